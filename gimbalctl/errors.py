@@ -1,0 +1,62 @@
+"""The error tree: one base class, each subclass also the matching built-in.
+
+Callers can catch everything gimbalctl raises with ``GimbalError``, or use the
+built-in they already know (``ValueError``, ``TimeoutError``).  The CLI maps
+each class to an exit code (see ``EXIT_CODES``).
+"""
+
+from __future__ import annotations
+
+
+class GimbalError(Exception):
+    """Base of every error gimbalctl raises on purpose."""
+
+
+class ConfigError(GimbalError, ValueError):
+    """A config file or value is missing, malformed or inconsistent."""
+
+
+class UnreachableError(GimbalError, ValueError):
+    """A target orientation or joint angle lies outside the joint limits.
+
+    Raised before anything is written to a servo.
+    """
+
+    def __init__(self, message: str, axis: str = "", angle_deg: float = 0.0,
+                 limit_deg: float = 0.0) -> None:
+        super().__init__(message)
+        self.axis = axis
+        self.angle_deg = angle_deg
+        self.limit_deg = limit_deg
+
+
+class BusError(GimbalError):
+    """The serial bus or a servo on it misbehaved."""
+
+
+class PortError(BusError, ConnectionError):
+    """The port could not be opened (missing device, busy, bad URL)."""
+
+
+class BusTimeoutError(BusError, TimeoutError):
+    """A servo did not answer in time."""
+
+    def __init__(self, message: str, servo_id: int | None = None, axis: str = "") -> None:
+        super().__init__(message)
+        self.servo_id = servo_id
+        self.axis = axis
+
+
+class ServoFaultError(BusError):
+    """A servo reported a hardware fault or an error status.
+
+    ``bits`` holds the decoded names (``("overload",)``), ``code`` the raw byte.
+    """
+
+    def __init__(self, message: str, servo_id: int | None = None, axis: str = "",
+                 bits: tuple[str, ...] = (), code: int = 0) -> None:
+        super().__init__(message)
+        self.servo_id = servo_id
+        self.axis = axis
+        self.bits = bits
+        self.code = code

@@ -1,0 +1,58 @@
+"""Project-wide test isolation: a private state directory, and no leaked ports or threads."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+
+def _pty_fds() -> set[str]:
+    """Open descriptors of this process that are pty masters or slaves."""
+    found = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if target == "/dev/ptmx" or target.startswith("/dev/pts/"):
+            found.add(f"{fd} -> {target}")
+    return found
+
+
+def _open_sim_ports() -> list[str]:
+    state = sys.modules.get("firmware_sim.state")
+    return list(state.open_names()) if state is not None else []
+
+
+def _new_threads(before: set[threading.Thread], grace_s: float = 2.0) -> list[str]:
+    """Threads started during the test still alive after a short grace to finish."""
+    deadline = time.monotonic() + grace_s
+    while True:
+        alive = [t for t in threading.enumerate() if t not in before and t.is_alive()]
+        if not alive or time.monotonic() > deadline:
+            return [t.name for t in alive]
+        time.sleep(0.01)
+
+
+@pytest.fixture(autouse=True)
+def isolated_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
+    """Point XDG_STATE_HOME at a fresh directory; fail a test that leaves a port open."""
+    state_home = tmp_path / "xdg-state"
+    monkeypatch.setenv("XDG_STATE_HOME", str(state_home))
+    threads, ptys = set(threading.enumerate()), _pty_fds()
+    yield state_home
+    leaks = []
+    if ports := _open_sim_ports():
+        leaks.append(f"sim ports still open: {ports}")
+    if names := _new_threads(threads):
+        leaks.append(f"threads still running: {names}")
+    if fds := _pty_fds() - ptys:
+        leaks.append(f"pty descriptors still open: {sorted(fds)}")
+    if leaks:
+        pytest.fail("; ".join(leaks))

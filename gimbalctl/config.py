@@ -1,0 +1,380 @@
+"""The gimbal configuration: TOML read with tomllib into frozen dataclasses.
+
+Every problem is a ConfigError whose one-line message names the file, the key
+(``axes[2].max_deg``) and what is wrong, so a user can fix the file without reading code.
+Standard library only: the CLI imports this on every start.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from typing import cast
+
+from .errors import ConfigError
+from .models import PROTOCOLS, Protocol, ServoModel, servo_model
+
+AXIS_LETTERS = ("x", "y", "z")
+PATHS = ("auto", "orientation", "joint")
+ENV_CONFIG = "GIMBALCTL_CONFIG"
+ENV_PORT = "GIMBALCTL_PORT"
+BUILTIN_SOURCE = "<built-in>"
+
+
+@dataclass(frozen=True, slots=True)
+class BusConfig:
+    """The serial bus: protocol, port (path, pyserial URL or sim://NAME) and timing."""
+
+    protocol: Protocol
+    port: str
+    baudrate: int
+    timeout_ms: int = 50
+    retries: int = 2
+
+
+@dataclass(frozen=True, slots=True)
+class ServoRef:
+    """Which servo drives an axis."""
+
+    id: int
+    model: str
+
+    @property
+    def servo_model(self) -> ServoModel:
+        """The model's facts (units, ranges, control table)."""
+        return servo_model(self.model)
+
+
+@dataclass(frozen=True, slots=True)
+class AxisConfig:
+    """One joint, base to camera: its axis letter, servo, limits and zero, in degrees."""
+
+    name: str
+    axis: str
+    servo: ServoRef
+    min_deg: float
+    max_deg: float
+    zero_ticks: int
+    direction: int
+    max_speed_dps: float
+    max_accel_dps2: float
+
+    def ticks(self, angle_deg: float) -> float:
+        """The servo position (unrounded ticks) at joint angle ``angle_deg``."""
+        return self.zero_ticks + self.direction * angle_deg / self.servo.servo_model.deg_per_tick
+
+    def angle_deg(self, ticks: float) -> float:
+        """The joint angle at servo position ``ticks``; the inverse of ``ticks``."""
+        return (ticks - self.zero_ticks) * self.direction * self.servo.servo_model.deg_per_tick
+
+    @property
+    def needs_multi_turn(self) -> bool:
+        """True when the joint range leaves the servo's single-turn tick range."""
+        model = self.servo.servo_model
+        return not all(model.tick_min <= self.ticks(limit) <= model.tick_max
+                       for limit in (self.min_deg, self.max_deg))
+
+
+@dataclass(frozen=True, slots=True)
+class ControlConfig:
+    """Control-loop settings; every key is optional in the file."""
+
+    rate_hz: float = 100.0
+    tolerance_deg: float = 0.5
+    path: str = "auto"
+    move_timeout_s: float = 10.0
+    following_error_deg: float = 15.0
+    singular_tolerance_deg: float = 0.05
+
+
+@dataclass(frozen=True, slots=True)
+class GimbalConfig:
+    """A whole gimbal.  ``source`` says where it came from and takes no part in equality."""
+
+    name: str
+    bus: BusConfig
+    axes: tuple[AxisConfig, ...]
+    control: ControlConfig
+    source: str = field(default="<config>", compare=False)
+
+    @property
+    def sequence(self) -> str:
+        """The intrinsic Euler sequence of the mechanism, base to camera (``"ZYX"``)."""
+        return "".join(axis.axis for axis in self.axes).upper()
+
+    def with_port(self, port: str) -> GimbalConfig:
+        """This config on another port."""
+        return replace(self, bus=replace(self.bus, port=port))
+
+
+def _keys(cls: type, *, leave_out: str = "") -> tuple[str, ...]:
+    """The TOML keys of a config dataclass: its field names."""
+    return tuple(f.name for f in fields(cls) if f.name != leave_out)
+
+
+def _default(cls: type, name: str) -> int:
+    """The default of field ``name`` (slots hide it from the class attribute)."""
+    value = next(f.default for f in fields(cls) if f.name == name)
+    assert isinstance(value, int)
+    return value
+
+
+def _kind(value: object) -> str:
+    """The TOML name of a value's type, for error messages."""
+    names = {bool: "a boolean", int: "an integer", float: "a float", str: "a string",
+             list: "an array", dict: "a table"}
+    return names.get(type(value), "a date/time")
+
+
+class _Table:
+    """One TOML table being read; it knows its key path so every error can name the key."""
+
+    def __init__(self, data: object, path: str, source: str, known: Iterable[str]) -> None:
+        self.path = path
+        self.source = source
+        if not isinstance(data, dict):
+            raise ConfigError(f"{source}: {path}: must be a table, not {_kind(data)}")
+        self.data: dict[str, object] = data
+        known = tuple(known)
+        for key in data:
+            if key not in known:
+                close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+                hint = f"did you mean {close[0]!r}?" if close else f"known: {', '.join(known)}"
+                raise self.error(key, f"unknown key ({hint})")
+
+    def key(self, name: str) -> str:
+        """The full key path of ``name`` in this table."""
+        return f"{self.path}.{name}" if self.path else name
+
+    def error(self, name: str, message: str) -> ConfigError:
+        """A ConfigError about key ``name`` of this table."""
+        return ConfigError(f"{self.source}: {self.key(name)}: {message}")
+
+    def get(self, name: str, default: object = None) -> object:
+        """The raw value of ``name``; its default when absent, an error if it has none."""
+        if name in self.data:
+            return self.data[name]
+        if default is None:
+            raise self.error(name, "missing")
+        return default
+
+    def text(self, name: str, default: str | None = None) -> str:
+        """A non-empty string."""
+        value = self.get(name, default)
+        if not isinstance(value, str):
+            raise self.error(name, f"must be a string, not {_kind(value)}")
+        if not value.strip():
+            raise self.error(name, "must not be empty")
+        return value
+
+    def choice(self, name: str, choices: Iterable[str], default: str | None = None) -> str:
+        """A string from ``choices``."""
+        value = self.text(name, default)
+        choices = tuple(choices)
+        if value not in choices:
+            raise self.error(name, f"{value!r} is not one of {', '.join(choices)}")
+        return value
+
+    def integer(self, name: str, default: int | None = None) -> int:
+        """An integer (never a boolean)."""
+        value = self.get(name, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(name, f"must be an integer, not {_kind(value)}")
+        return value
+
+    def number(self, name: str, default: float | None = None) -> float:
+        """A finite number; integers are accepted, booleans never."""
+        value = self.get(name, default)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(name, f"must be a number, not {_kind(value)}")
+        if not math.isfinite(value):
+            raise self.error(name, f"must be finite, not {value}")
+        return float(value)
+
+    def positive(self, name: str, default: float | None = None) -> float:
+        """A finite number greater than zero."""
+        value = self.number(name, default)
+        if value <= 0:
+            raise self.error(name, f"must be greater than 0, not {value:g}")
+        return value
+
+    def table(self, name: str, known: Iterable[str], *, optional: bool = False) -> _Table:
+        """The sub-table ``name``; empty when optional and absent."""
+        return _Table(self.get(name, {} if optional else None), self.key(name), self.source,
+                      known)
+
+
+def _parse_bus(table: _Table) -> BusConfig:
+    protocol = cast(Protocol, table.choice("protocol", PROTOCOLS))
+    baudrate = table.integer("baudrate")
+    if baudrate <= 0:
+        raise table.error("baudrate", f"must be greater than 0, not {baudrate}")
+    timeout_ms = table.integer("timeout_ms", _default(BusConfig, "timeout_ms"))
+    if timeout_ms <= 0:
+        raise table.error("timeout_ms", f"must be greater than 0, not {timeout_ms}")
+    retries = table.integer("retries", _default(BusConfig, "retries"))
+    if retries < 0:
+        raise table.error("retries", f"must be 0 or more, not {retries}")
+    return BusConfig(protocol, table.text("port"), baudrate, timeout_ms, retries)
+
+
+def _parse_servo(table: _Table, bus: BusConfig, bus_table: _Table) -> ServoRef:
+    name = table.text("model")
+    try:
+        model = servo_model(name)
+    except ValueError as exc:
+        raise table.error("model", str(exc)) from None
+    if model.protocol != bus.protocol:
+        raise table.error("model", f"{model.name} speaks {model.protocol}, but bus.protocol "
+                                   f"is {bus.protocol}")
+    if bus.baudrate not in model.bauds:
+        supported = ", ".join(str(baud) for baud in sorted(model.bauds))
+        raise bus_table.error("baudrate", f"{model.name} ({table.path}) does not support "
+                                          f"{bus.baudrate} baud; it supports {supported}")
+    servo_id = table.integer("id")
+    id_max = model.registers["ID"].max
+    if not 0 <= servo_id <= id_max:
+        raise table.error("id", f"must be 0..{id_max} on {model.protocol}, not {servo_id}")
+    return ServoRef(servo_id, model.name)
+
+
+def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
+    name = table.text("name")
+    letter = table.choice("axis", AXIS_LETTERS)
+    servo = _parse_servo(table.table("servo", _keys(ServoRef)), bus, bus_table)
+    min_deg = table.number("min_deg")
+    max_deg = table.number("max_deg")
+    if min_deg >= max_deg:
+        raise table.error("min_deg", f"must be less than max_deg ({min_deg:g} >= {max_deg:g})")
+    model = servo.servo_model
+    zero_ticks = table.integer("zero_ticks")
+    if not model.tick_min <= zero_ticks <= model.tick_max:
+        raise table.error("zero_ticks", f"{zero_ticks} is outside {model.name}'s tick range "
+                                        f"{model.tick_min}..{model.tick_max}")
+    direction = table.integer("direction")
+    if direction not in (1, -1):
+        raise table.error("direction", f"must be 1 or -1, not {direction}")
+    axis = AxisConfig(name, letter, servo, min_deg, max_deg, zero_ticks, direction,
+                      table.positive("max_speed_dps"), table.positive("max_accel_dps2"))
+    low, high = model.position_range
+    mode = "extended-position" if model.multi_turn else "single-turn"
+    for key, limit in (("min_deg", min_deg), ("max_deg", max_deg)):
+        ticks = axis.ticks(limit)
+        if not low - 1e-6 <= ticks <= high + 1e-6:
+            raise table.error(key, f"{limit:g}° is servo position {ticks:.1f}, outside "
+                                   f"{model.name}'s {mode} range {low}..{high}")
+    return axis
+
+
+def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisConfig, ...]:
+    items = top.get("axes")
+    if not isinstance(items, list):
+        raise top.error("axes", f"must be an array of tables ([[axes]]), not {_kind(items)}")
+    if len(items) != 3:
+        raise top.error("axes", f"needs exactly 3 axes, base to camera; found {len(items)}")
+    tables = [_Table(item, f"axes[{i}]", top.source, _keys(AxisConfig))
+              for i, item in enumerate(items)]
+    axes = tuple(_parse_axis(table, bus, bus_table) for table in tables)
+    for i in range(1, len(axes)):
+        if axes[i].axis == axes[i - 1].axis:
+            raise tables[i].error("axis", f"{axes[i].axis!r} repeats the axis of "
+                                          f"axes[{i - 1}]; adjacent axes must differ")
+    for i, axis in enumerate(axes):
+        for j in range(i):
+            if axis.servo.id == axes[j].servo.id:
+                raise tables[i].error("servo.id", f"servo id {axis.servo.id} already drives "
+                                               f"axes[{j}] ({axes[j].name})")
+            if axis.name == axes[j].name:
+                raise tables[i].error("name", f"{axis.name!r} already names axes[{j}]")
+    return axes
+
+
+def _parse_control(table: _Table) -> ControlConfig:
+    default = ControlConfig()
+    return ControlConfig(
+        rate_hz=table.positive("rate_hz", default.rate_hz),
+        tolerance_deg=table.positive("tolerance_deg", default.tolerance_deg),
+        path=table.choice("path", PATHS, default.path),
+        move_timeout_s=table.positive("move_timeout_s", default.move_timeout_s),
+        following_error_deg=table.positive("following_error_deg", default.following_error_deg),
+        singular_tolerance_deg=table.positive("singular_tolerance_deg",
+                                              default.singular_tolerance_deg),
+    )
+
+
+def parse_config(data: Mapping[str, object], source: str = "<config>") -> GimbalConfig:
+    """Validate parsed TOML ``data`` into a GimbalConfig; ``source`` names it in errors."""
+    top = _Table(dict(data), "", source, _keys(GimbalConfig, leave_out="source"))
+    name = top.text("name")
+    bus_table = top.table("bus", _keys(BusConfig))
+    bus = _parse_bus(bus_table)
+    axes = _parse_axes(top, bus, bus_table)
+    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True))
+    return GimbalConfig(name, bus, axes, control, source)
+
+
+def load_config(path: str | os.PathLike[str]) -> GimbalConfig:
+    """Read and validate the TOML config file at ``path``."""
+    source = os.fspath(path)
+    try:
+        with open(source, "rb") as file:
+            data = tomllib.load(file)
+    except OSError as exc:
+        raise ConfigError(f"{source}: cannot read config: {exc.strerror or exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{source}: not UTF-8 text") from None
+    return parse_config(data, source)
+
+
+def default_config() -> GimbalConfig:
+    """The built-in simulated gimbal (three XM430-W350 on sim://default)."""
+    text = resources.files("gimbalctl").joinpath("builtin.toml").read_text(encoding="utf-8")
+    return parse_config(tomllib.loads(text), BUILTIN_SOURCE)
+
+
+def resolve_config(path: str | None = None, port: str | None = None,
+                   environ: Mapping[str, str] | None = None) -> GimbalConfig:
+    """The config to use: flag > environment (GIMBALCTL_CONFIG, GIMBALCTL_PORT) > file >
+    built-in default.  A port from a flag or the environment replaces bus.port.
+    """
+    env = os.environ if environ is None else environ
+    config_path = path or env.get(ENV_CONFIG)
+    config = load_config(config_path) if config_path else default_config()
+    port = port or env.get(ENV_PORT)
+    return config.with_port(port) if port else config
+
+
+def _toml_value(value: object) -> str:
+    """``value`` as a TOML literal (strings, numbers and inline tables of dataclasses)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        # JSON string escapes are valid TOML basic-string escapes; DEL must be escaped too.
+        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
+    if isinstance(value, int | float):
+        return repr(value)
+    items = (f"{name} = {_toml_value(getattr(value, name))}" for name in _keys(type(value)))
+    return "{ " + ", ".join(items) + " }"
+
+
+def _toml_table(header: str, value: object) -> list[str]:
+    """A ``[header]`` line and one ``key = value`` line per field of ``value``."""
+    return [header, *(f"{name} = {_toml_value(getattr(value, name))}"
+                      for name in _keys(type(value)))]
+
+
+def config_to_toml(config: GimbalConfig) -> str:
+    """The TOML text of ``config``, without comments; parse_config reads it back equal."""
+    lines = [f"name = {_toml_value(config.name)}", "", *_toml_table("[bus]", config.bus)]
+    for axis in config.axes:
+        lines += ["", *_toml_table("[[axes]]", axis)]
+    lines += ["", *_toml_table("[control]", config.control)]
+    return "\n".join(lines) + "\n"

@@ -14,14 +14,17 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-# Instruction codes shared by Dynamixel Protocol 1.0/2.0 and Feetech (e-Manual, Feetech docs).
+from firmware_sim.protocols import dxl2
+
+# Protocol 2.0's codes; Protocol 1.0 and Feetech use the same codes for what they share.
 INSTRUCTION_NAMES = {
-    0x01: "ping", 0x02: "read", 0x03: "write", 0x04: "reg_write", 0x05: "action",
-    0x06: "factory_reset", 0x08: "reboot", 0x10: "clear", 0x20: "control_table_backup",
-    0x55: "status", 0x82: "sync_read", 0x83: "sync_write", 0x8A: "fast_sync_read",
-    0x92: "bulk_read", 0x93: "bulk_write", 0x9A: "fast_bulk_read",
+    dxl2.PING: "ping", dxl2.READ: "read", dxl2.WRITE: "write", dxl2.REG_WRITE: "reg_write",
+    dxl2.ACTION: "action", dxl2.FACTORY_RESET: "factory_reset", dxl2.REBOOT: "reboot",
+    dxl2.CLEAR: "clear", dxl2.SYNC_READ: "sync_read", dxl2.SYNC_WRITE: "sync_write",
+    dxl2.FAST_SYNC_READ: "fast_sync_read", dxl2.BULK_READ: "bulk_read",
+    dxl2.BULK_WRITE: "bulk_write", dxl2.FAST_BULK_READ: "fast_bulk_read",
 }
-_DXL2_HEADER = b"\xff\xff\xfd\x00"
+_DXL2_HEADER = dxl2.HEADER + b"\x00"
 
 
 def describe(frame: bytes, direction: str) -> dict[str, object]:

@@ -1,0 +1,65 @@
+"""Serve a simulated bus on a TCP port, for pyserial's ``socket://host:port``.
+
+One host at a time, as on a serial line: a second connection is closed at once. The host's
+baud is not carried over TCP, so the line stays at the bus's baud. Binds to 127.0.0.1 unless
+told otherwise.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+
+from firmware_sim.link import Link
+from firmware_sim.server import StreamServer
+
+
+class TcpServer(StreamServer):
+    """A Link served on a listening socket; ``url`` is what a host passes to pyserial."""
+
+    def __init__(self, link: Link, host: str = "127.0.0.1", port: int = 0) -> None:
+        super().__init__(link)
+        self._listener = socket.create_server((host, port))
+        self._client: socket.socket | None = None
+        self.host, self.port = self._listener.getsockname()[:2]
+        self.url = f"socket://{self.host}:{self.port}"
+
+    def _inputs(self) -> list[int]:
+        fds = [self._listener.fileno()]
+        return fds if self._client is None else [*fds, self._client.fileno()]
+
+    def _on_readable(self, fd: int) -> None:
+        if fd == self._listener.fileno():
+            conn, _ = self._listener.accept()
+            if self._client is None:
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self._client = conn
+            else:
+                conn.close()  # the line is taken
+            return
+        assert self._client is not None
+        try:
+            data = self._client.recv(1 << 16)
+        except OSError:
+            data = b""
+        if data:
+            self.link.write(data)
+        else:
+            self._drop_client()
+
+    def _drop_client(self) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+    def _send(self, data: bytes) -> None:
+        if self._client is not None:
+            try:
+                self._client.sendall(data)
+            except OSError:
+                self._drop_client()
+
+    def _close(self) -> None:
+        self._drop_client()
+        with contextlib.suppress(OSError):
+            self._listener.close()

@@ -404,7 +404,9 @@ SERVO_MODELS: Mapping[str, ServoModel] = MappingProxyType({
                          baud_max=7, indirect=28, second_indirect_bank=True,
                          pwm_slope=False)),
         # e-Manual docs/en/dxl/x/xl330-m288.md: model 1200, no load 103 rpm @ 5 V,
-        # Current Limit 0..1750 (1 mA), Velocity Limit 0..2047, 20 indirect items.
+        # Current Limit 0..1750 (1 mA), Velocity Limit 0..2047, 20 indirect items with
+        # data at 208 (firmware v52 on; the SDK's xl330_m288.model for older firmware has
+        # the X430 layout, data at 224).
         _model("XL330-M288", "dynamixel2", 1200, _X_TICK, 4095, True, _X330_BAUDS, 103 * _RPM,
                _x_series(voltage=(31, 70), current_limit=1750, velocity_limit=2047,
                          baud_max=6, indirect=20, second_indirect_bank=False,

@@ -68,7 +68,9 @@ class FamilyRules:
     status_return_level: str  # item: 0 = ping only ... ; see answers_read/answers_all
     srl_read_min: int  # lowest level at which reads are answered
     srl_all_min: int  # lowest level at which every instruction is answered
-    eeprom_lock: Literal["torque", "register"]  # what write-protects the EEPROM
+    # "torque": EEPROM writes refused while torque is on (and while Lock = 1);
+    # "register": EEPROM writes apply but are kept over power-off only while Lock = 0.
+    eeprom_lock: Literal["torque", "register"]
     lock_item: str | None  # Lock register (AX, Feetech)
     hardware_error_item: str | None  # register that latches hardware error bits
     shutdown_item: str  # mask of hardware errors that drop torque
@@ -76,7 +78,6 @@ class FamilyRules:
     fault_bits: Mapping[Fault, int]  # instruction fault -> error byte (P1 style) bits
     alert_bit: int  # set in every status while a hardware error is latched (0: none)
     offset_sign: int  # present = actual + sign * Homing_Offset
-    lock_persists: bool  # True: a locked EEPROM write is refused; False: not kept on reboot
 
 
 DXL2_RULES = FamilyRules(
@@ -93,7 +94,6 @@ DXL2_RULES = FamilyRules(
     fault_bits={},  # Protocol 2.0 sends the Fault number itself
     alert_bit=0x80,
     offset_sign=+1,
-    lock_persists=True,
 )
 
 DXL1_RULES = FamilyRules(
@@ -110,7 +110,6 @@ DXL1_RULES = FamilyRules(
                 Fault.DATA_LENGTH: 0x08, Fault.ACCESS: 0x08, Fault.DATA_LIMIT: 0x02},
     alert_bit=0,
     offset_sign=+1,
-    lock_persists=True,
 )
 
 FEETECH_RULES = FamilyRules(
@@ -127,7 +126,6 @@ FEETECH_RULES = FamilyRules(
     fault_bits={},  # Feetech reports no instruction faults (unconfirmed): write refused silently
     alert_bit=0,
     offset_sign=-1,
-    lock_persists=False,
 )
 
 

@@ -144,7 +144,8 @@ class _Table:
         known = tuple(known)
         for key in data:
             if key not in known:
-                close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+                close = [k for k in known if k.lower() == key.lower()]
+                close += difflib.get_close_matches(key.lower(), known, n=1, cutoff=0.6)
                 hint = f"did you mean {close[0]!r}?" if close else f"known: {', '.join(known)}"
                 raise self.error(key, f"unknown key ({hint})")
 

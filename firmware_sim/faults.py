@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, TypeVar
 
 if TYPE_CHECKING:
+    from firmware_sim.bus import SimBus
     from firmware_sim.servo import SimServo
 
 T = TypeVar("T", int, float)
@@ -36,6 +37,11 @@ class TimedFault:
     at: float
     servo_id: int
     what: str  # a HARDWARE_FAULTS kind, "vanish" or "return"
+
+    @property
+    def option(self) -> str:
+        """The URL option that asks for this fault."""
+        return "fault" if self.what in HARDWARE_FAULTS else "vanish"
 
     def fire(self, servo: SimServo) -> None:
         if self.what == "vanish":
@@ -57,9 +63,17 @@ class FaultPlan:
     seed: int = 0
     timed: tuple[TimedFault, ...] = ()
 
-    @property
-    def active(self) -> bool:
-        return bool(self.drop or self.corrupt or self.delay_s or self.timed)
+    def check(self, bus: SimBus) -> None:
+        """ValueError if a timed fault names a servo not on ``bus`` or a hardware error
+        its model does not have."""
+        for fault in self.timed:
+            servo = bus.servo(fault.servo_id)
+            if servo is None:
+                raise ValueError(f"option {fault.option}: no servo {fault.servo_id} on the bus")
+            kinds = servo.model.rules.hardware_bits
+            if fault.what in HARDWARE_FAULTS and fault.what not in kinds:
+                raise ValueError(f"option {fault.option}: {servo.model.name} has no "
+                                 f"{fault.what} error (it has {', '.join(kinds)})")
 
 
 NO_FAULTS = FaultPlan()

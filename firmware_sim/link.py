@@ -5,6 +5,8 @@ when their last bit would have arrived: 10 bits per byte at the line baud, after
 instruction itself, plus each reply's Return Delay Time, the replies of one chain back to back
 (``timing=False`` delivers them at once). Fault injection acts on the replies, physics is
 advanced to the clock's time before every instruction, and every frame goes to the bus log.
+A host that stops sending for longer than the inter-byte timeout leaves the servos waiting
+for a new header, so a truncated frame does not swallow the next one.
 
 With a stepped clock, a read that finds nothing arrived while bytes are still on the wire moves
 the clock to their arrival: the host would have waited for them, and a test need not.
@@ -27,6 +29,7 @@ if TYPE_CHECKING:
     from firmware_sim.bus import SimBus
 
 BITS_PER_BYTE = 10  # start bit, 8 data bits, stop bit
+INTER_BYTE_TIMEOUT_S = 0.0015  # a longer gap ends a partial frame (e-Manual "Byte to Byte Time")
 
 
 @dataclass
@@ -64,10 +67,12 @@ class Link:
         self.clock = clock
         self.timing = timing
         self.log = log
+        faults.check(bus)
         self._faults = FaultInjector(faults)
         self._opened = clock.now()
         self._physics_t = self._opened
         self._line_free = self._opened
+        self._host_done = self._opened  # when the host's last byte was on the wire
         self._wire: deque[_OnWire] = deque()
         self._received = bytearray()
         self._lock = threading.RLock()
@@ -98,10 +103,13 @@ class Link:
             self.settle()
             if self.log:
                 self.log.frame("tx", data)
+            now = self.clock.now()
+            if now - self._host_done > INTER_BYTE_TIMEOUT_S:
+                self.bus.line_idle()
             replies = self.bus.feed(bytes(data))
             byte_time = self.byte_time()
-            now = self.clock.now()
-            t = max(now, self._line_free) + len(data) * byte_time + self._faults.plan.delay_s
+            self._host_done = max(now, self._line_free) + len(data) * byte_time
+            t = self._host_done + self._faults.plan.delay_s
             for reply in replies:
                 fate = self._faults.on_reply(reply.frame)
                 if fate.frame is None:

@@ -148,26 +148,28 @@ def _ro(address: int, size: int, encoding: str = "unsigned", eeprom: bool = Fals
 
 
 def _x_series(*, voltage: tuple[int, int], current_limit: int | None, velocity_limit: int,
-              baud_max: int, indirect: int, second_indirect_bank: bool,
-              pwm_slope: bool) -> dict[str, Register]:
+              bauds: Mapping[int, int], drive_mode_max: int, protocol_type: tuple[int, int],
+              indirect: int, second_indirect_bank: bool, pwm_slope: bool,
+              ) -> dict[str, Register]:
     """The X-series control table (e-Manual XL430-W250 / XM430-W350 / XL330-M288 pages).
 
     The three share one layout; they differ in the voltage limits, the current items
-    (absent on XL430, whose 126 is Present Load), the velocity and baud ranges, the
-    indirect banks and the XL330's PWM Slope.  Goal Position spans ±1,048,575 (extended
-    position mode); in position mode the servo bounds it by Min/Max Position Limit.
+    (absent on XL430, whose 126 is Present Load), the velocity, baud, Drive Mode and
+    Protocol Type ranges, the indirect banks and the XL330's PWM Slope.  Goal Position
+    spans ±1,048,575 (extended position mode); in position mode the servo bounds it by
+    Min/Max Position Limit.
     """
     table: dict[str, Register] = {
         "Model_Number": _ro(0, 2, eeprom=True),
         "Model_Information": _ro(2, 4, eeprom=True),
         "Firmware_Version": _ro(6, 1, eeprom=True),
         "ID": _e(7, 1, 0, 252),
-        "Baud_Rate": _e(8, 1, 0, baud_max),
+        "Baud_Rate": _e(8, 1, 0, max(bauds.values())),
         "Return_Delay_Time": _e(9, 1, 0, 254),
-        "Drive_Mode": _e(10, 1, 0, 13),
+        "Drive_Mode": _e(10, 1, 0, drive_mode_max),
         "Operating_Mode": _e(11, 1, 0, 16),
-        "Secondary_ID": _e(12, 1, 0, 255),
-        "Protocol_Type": _e(13, 1, 1, 2),
+        "Secondary_ID": _e(12, 1, 0, 255),  # 253..255 switch the secondary ID off
+        "Protocol_Type": _e(13, 1, *protocol_type),
         "Homing_Offset": _e(20, 4, -1_044_479, 1_044_479, "twos"),
         "Moving_Threshold": _e(24, 4, 0, 1023),
         "Temperature_Limit": _e(31, 1, 0, 100),
@@ -395,22 +397,22 @@ SERVO_MODELS: Mapping[str, ServoModel] = MappingProxyType({
         # e-Manual docs/en/dxl/x/xl430-w250.md: model 1060, no load 57 rpm @ 11.1 V.
         _model("XL430-W250", "dynamixel2", 1060, _X_TICK, 4095, True, _X430_BAUDS, 57 * _RPM,
                _x_series(voltage=(60, 140), current_limit=None, velocity_limit=1023,
-                         baud_max=7, indirect=28, second_indirect_bank=True,
-                         pwm_slope=False)),
+                         bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
+                         indirect=28, second_indirect_bank=True, pwm_slope=False)),
         # e-Manual docs/en/dxl/x/xm430-w350.md: model 1020, no load 46 rpm @ 12 V,
         # Current Limit 0..1193 (2.69 mA).
         _model("XM430-W350", "dynamixel2", 1020, _X_TICK, 4095, True, _X430_BAUDS, 46 * _RPM,
                _x_series(voltage=(95, 160), current_limit=1193, velocity_limit=1023,
-                         baud_max=7, indirect=28, second_indirect_bank=True,
-                         pwm_slope=False)),
+                         bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
+                         indirect=28, second_indirect_bank=True, pwm_slope=False)),
         # e-Manual docs/en/dxl/x/xl330-m288.md: model 1200, no load 103 rpm @ 5 V,
-        # Current Limit 0..1750 (1 mA), Velocity Limit 0..2047, 20 indirect items with
-        # data at 208 (firmware v52 on; the SDK's xl330_m288.model for older firmware has
-        # the X430 layout, data at 224).
+        # Current Limit 0..1750 (1 mA), Velocity Limit 0..2047, Protocol Type 2..22 (2.0,
+        # S.BUS, iBUS, RC-PWM), 20 indirect items with data at 208 (firmware v52 on; the
+        # SDK's xl330_m288.model for older firmware has the X430 layout, data at 224).
         _model("XL330-M288", "dynamixel2", 1200, _X_TICK, 4095, True, _X330_BAUDS, 103 * _RPM,
                _x_series(voltage=(31, 70), current_limit=1750, velocity_limit=2047,
-                         baud_max=6, indirect=20, second_indirect_bank=False,
-                         pwm_slope=True)),
+                         bauds=_X330_BAUDS, drive_mode_max=5, protocol_type=(2, 22),
+                         indirect=20, second_indirect_bank=False, pwm_slope=True)),
         # e-Manual docs/en/dxl/ax/ax-12a.md: model 12, 0..1023 over 300°, no load 59 rpm
         # @ 12 V; no multi-turn mode (wheel mode only).
         _model("AX-12A", "dynamixel1", 12, 300.0 / 1024, 1023, False, _AX_BAUDS, 59 * _RPM,

@@ -95,6 +95,9 @@ def test_registers_do_not_overlap_and_respect_bounds(model: ServoModel) -> None:
     for name, reg in registers:
         assert reg.min <= reg.max, name
         assert reg.encode(reg.min) >= 0 and reg.encode(reg.max) < 1 << (8 * reg.size), name
+    baud = model.register("Baud_Rate")
+    assert all(baud.min <= value <= baud.max for value in model.bauds.values())
+    assert len(set(model.bauds.values())) == len(model.bauds)
 
 
 @pytest.mark.parametrize("model", list(SERVO_MODELS.values()), ids=list(SERVO_MODELS))

@@ -212,6 +212,7 @@ class _Table:
 
 
 def _parse_bus(table: _Table) -> BusConfig:
+    """The [bus] table."""
     protocol = cast(Protocol, table.choice("protocol", PROTOCOLS))
     baudrate = table.integer("baudrate")
     if baudrate <= 0:
@@ -226,6 +227,7 @@ def _parse_bus(table: _Table) -> BusConfig:
 
 
 def _parse_servo(table: _Table, bus: BusConfig, bus_table: _Table) -> ServoRef:
+    """An axis's servo: a known model that speaks the bus protocol at the bus baud rate."""
     name = table.text("model")
     try:
         model = servo_model(name)
@@ -246,6 +248,7 @@ def _parse_servo(table: _Table, bus: BusConfig, bus_table: _Table) -> ServoRef:
 
 
 def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
+    """One [[axes]] table, with joint limits the servo can reach."""
     name = table.text("name")
     letter = table.choice("axis", AXIS_LETTERS)
     servo = _parse_servo(table.table("servo", _keys(ServoRef)), bus, bus_table)
@@ -274,6 +277,7 @@ def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
 
 
 def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisConfig, ...]:
+    """The three axes, with distinct adjacent letters, servo ids and names."""
     items = top.get("axes")
     if not isinstance(items, list):
         raise top.error("axes", f"must be an array of tables ([[axes]]), not {_kind(items)}")
@@ -289,14 +293,15 @@ def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisCon
     for i, axis in enumerate(axes):
         for j in range(i):
             if axis.servo.id == axes[j].servo.id:
-                raise tables[i].error("servo.id", f"servo id {axis.servo.id} already drives "
-                                               f"axes[{j}] ({axes[j].name})")
+                raise tables[i].error("servo.id", f"servo id {axis.servo.id} already "
+                                                  f"drives axes[{j}] ({axes[j].name})")
             if axis.name == axes[j].name:
                 raise tables[i].error("name", f"{axis.name!r} already names axes[{j}]")
     return axes
 
 
 def _parse_control(table: _Table) -> ControlConfig:
+    """The optional [control] table."""
     default = ControlConfig()
     return ControlConfig(
         rate_hz=table.positive("rate_hz", default.rate_hz),

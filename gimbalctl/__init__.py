@@ -1,0 +1,33 @@
+"""gimbalctl: a pan-tilt-roll gimbal controller for serial-bus servos.
+
+The public names live here; see README.md for the tour.
+"""
+
+from gimbalctl.errors import (
+    BusError,
+    BusTimeoutError,
+    ConfigError,
+    GimbalError,
+    PortError,
+    ServoFaultError,
+    UnreachableError,
+)
+from gimbalctl.euler import EulerSequence
+from gimbalctl.kinematics import GimbalModel, Joint
+from gimbalctl.quaternion import Quaternion
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BusError",
+    "BusTimeoutError",
+    "ConfigError",
+    "EulerSequence",
+    "GimbalError",
+    "GimbalModel",
+    "Joint",
+    "PortError",
+    "Quaternion",
+    "ServoFaultError",
+    "UnreachableError",
+]

@@ -1,0 +1,195 @@
+"""Euler sequences: parsing, quaternion <-> angles, and where each sequence locks.
+
+A sequence is three letters of ``xyz`` (scipy's rule): UPPERCASE is intrinsic
+(rotations about the moving axes, as a stack of servos turns), lowercase is
+extrinsic (about the fixed base axes).  Adjacent letters must differ; the first
+and last may be equal (proper Euler, ``ZYZ``) or not (Tait-Bryan, ``ZYX``).
+
+Quaternion to angles uses the direct method of Bernardes & Viollet (2022),
+"Quaternion to Euler angles conversion: a direct, general and computationally
+efficient method", PLoS ONE 17(11): e0276302, in the atan2(hypot, hypot) form
+scipy adopted: no detour through the rotation matrix, and accurate right up to
+the singularity.  Everything here works on plain floats so the joint solver can
+call it without allocating quaternion objects.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+def _levi_civita(i: int, j: int, k: int) -> int:
+    """+1 for a cyclic permutation of (0, 1, 2), -1 for an anticyclic one."""
+    return (i - j) * (j - k) * (k - i) // 2
+
+
+@dataclass(frozen=True, slots=True)
+class EulerSequence:
+    """A validated Euler sequence with the constants its conversions need.
+
+    ``axes`` are the axis indices (0 = x, 1 = y, 2 = z) in the order the angles
+    are given.  ``lock_middle`` holds the two middle-angle values where the
+    sequence is singular (±90° for Tait-Bryan, 0° and 180° for proper Euler),
+    and ``coupling`` the sign s for each: at that lock only ``a1 + s*a3`` is
+    defined.
+    """
+
+    text: str
+    axes: tuple[int, int, int]
+    intrinsic: bool
+    proper: bool
+    lock_middle: tuple[float, float]
+    coupling: tuple[int, int]
+    _angles: Callable[[float, float, float, float], tuple[float, float, float]]
+
+    @staticmethod
+    def parse(text: str) -> EulerSequence:
+        """Validate ``text`` and return its sequence; ValueError names the problem."""
+        return _parse(text)
+
+    @property
+    def name(self) -> str:
+        """Words for the sequence, e.g. 'intrinsic Z-Y-X (Tait-Bryan)'."""
+        kind = "intrinsic" if self.intrinsic else "extrinsic"
+        family = "proper Euler" if self.proper else "Tait-Bryan"
+        return f"{kind} {'-'.join(self.text.upper())} ({family})"
+
+    def to_angles(self, w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """Angles of the unit quaternion (w, x, y, z), in sequence order.
+
+        First and third angles lie in (-pi, pi]; the middle one in [-pi/2, pi/2]
+        (Tait-Bryan) or [0, pi] (proper Euler).  At the singularity itself the
+        first angle takes the whole coupled sum, as scipy does (but scipy zeroes
+        the third angle inside a 1e-7 band; here only an exact zero does).
+        """
+        return self._angles(w, x, y, z)
+
+    def to_quaternion(self, a1: float, a2: float, a3: float) -> tuple[float, float, float, float]:
+        """The quaternion (w, x, y, z) of angles (a1, a2, a3) in sequence order."""
+        q = _elementary(self.axes[0], a1)
+        q = _product(q, _elementary(self.axes[1], a2)) if self.intrinsic else \
+            _product(_elementary(self.axes[1], a2), q)
+        if self.intrinsic:
+            return _product(q, _elementary(self.axes[2], a3))
+        return _product(_elementary(self.axes[2], a3), q)
+
+    def lock_distance(self, middle: float) -> float:
+        """Angle in radians from the middle angle to the nearest singular value."""
+        if self.proper:
+            return abs(math.asin(max(-1.0, min(1.0, math.sin(middle)))))
+        return abs(math.asin(max(-1.0, min(1.0, math.cos(middle)))))
+
+    def other_branch(self, a1: float, a2: float, a3: float) -> tuple[float, float, float]:
+        """The second solution for the same rotation, unwrapped later by the caller."""
+        if self.proper:
+            return a1 + _PI, -a2, a3 + _PI
+        return a1 + _PI, _PI - a2, a3 + _PI
+
+
+def _elementary(axis: int, angle: float) -> tuple[float, float, float, float]:
+    half = 0.5 * angle
+    s = math.sin(half)
+    if axis == 0:
+        return math.cos(half), s, 0.0, 0.0
+    if axis == 1:
+        return math.cos(half), 0.0, s, 0.0
+    return math.cos(half), 0.0, 0.0, s
+
+
+def _product(p: tuple[float, float, float, float],
+             q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    """Hamilton product p q of two (w, x, y, z) tuples."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    )
+
+
+@lru_cache(maxsize=64)
+def _parse(text: str) -> EulerSequence:
+    if not isinstance(text, str):
+        raise ValueError(f"an Euler sequence is a string like 'ZYX', got {text!r}")
+    if len(text) != 3 or any(ch not in "xyzXYZ" for ch in text):
+        raise ValueError(
+            f"Euler sequence {text!r} must be three letters of x, y, z "
+            "(UPPERCASE intrinsic, lowercase extrinsic)")
+    if not (text.isupper() or text.islower()):
+        raise ValueError(
+            f"Euler sequence {text!r} mixes cases: use all UPPERCASE (intrinsic) "
+            "or all lowercase (extrinsic)")
+    axes = (_AXIS_INDEX[text[0].lower()], _AXIS_INDEX[text[1].lower()],
+            _AXIS_INDEX[text[2].lower()])
+    if axes[0] == axes[1] or axes[1] == axes[2]:
+        raise ValueError(f"Euler sequence {text!r} repeats an axis in adjacent places")
+    intrinsic = text.isupper()
+    proper = axes[0] == axes[2]
+    # Bernardes-Viollet works in extrinsic order; an intrinsic sequence is the
+    # extrinsic one reversed.
+    i, j, k = axes if not intrinsic else (axes[2], axes[1], axes[0])
+    if proper:
+        k = 3 - i - j
+    sign = _levi_civita(i, j, k)
+    # Composition order: R = R(c0) R(c1) R(c2) with angles (b0, b1, b2).
+    c0, c1, c2 = axes if intrinsic else (axes[2], axes[1], axes[0])
+    if proper:
+        lock_middle = (0.0, _PI)
+        coupling_comp = (1, -1)
+    else:
+        lock_middle = (_PI / 2.0, -_PI / 2.0)
+        eps = _levi_civita(c0, c1, c2)
+        coupling_comp = (eps, -eps)
+    # The relation b0 + s*b2 = const holds for the composition-order angles; the
+    # same s relates a1 and a3 whichever of them comes first.
+    return EulerSequence(text, axes, intrinsic, proper, lock_middle, coupling_comp,
+                         _bernardes_viollet(i, j, k, sign, proper, intrinsic))
+
+
+def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsic: bool,
+                       ) -> Callable[[float, float, float, float], tuple[float, float, float]]:
+    """The quaternion-to-angles function of one sequence, constants bound once.
+
+    (i, j, k) is the extrinsic order (reversed for an intrinsic sequence), with
+    k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.
+    """
+    atan2, hypot, pi, two_pi = math.atan2, math.hypot, _PI, _TWO_PI
+    half_pi = 0.5 * _PI
+
+    def angles(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+        q = (x, y, z)
+        if proper:
+            a, b, c, d = w, q[i], q[j], q[k] * sign
+        else:
+            a, b, c, d = w - q[j], q[i] + q[k] * sign, q[j] + w, q[k] * sign - q[i]
+        middle = 2.0 * atan2(hypot(c, d), hypot(a, b))
+        half_sum = atan2(b, a)
+        half_diff = atan2(d, c)
+        first = half_sum - half_diff
+        third = half_sum + half_diff
+        if not proper:
+            third *= sign
+            middle -= half_pi
+        # Both halves lie in (-pi, pi], so one step wraps each sum to (-pi, pi].
+        if first > pi:
+            first -= two_pi
+        elif first <= -pi:
+            first += two_pi
+        if third > pi:
+            third -= two_pi
+        elif third <= -pi:
+            third += two_pi
+        if intrinsic:
+            return third, middle, first
+        return first, middle, third
+
+    return angles

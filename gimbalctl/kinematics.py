@@ -1,0 +1,256 @@
+"""The mechanism: forward kinematics and the gimbal-lock-aware joint solver.
+
+Three joints stacked base to camera, each a right-hand rotation about its own
+(moving) axis, so the camera's orientation is ``R(a1) R(a2) R(a3)``: the axis
+letters, uppercased, are the intrinsic Euler sequence of the mechanism.
+
+``solve`` turns a target orientation into joint angles.  Every orientation has
+two exact solutions per sequence (plus 2π copies where a joint turns further);
+the solver keeps the ones inside the joint limits and picks the one nearest the
+current joints, weighted by joint speed (the fastest move).  At and next to the
+singularity only the sum or difference of the outer angles is defined, a whole
+family of solutions: there the solver also considers holding one outer joint
+still, or sharing the coupled turn between both in proportion to their speeds,
+whenever that leaves the orientation within ``tolerance``.  So a path straight
+through the lock moves the joints smoothly, and the orientation stays exact.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from gimbalctl.errors import UnreachableError
+from gimbalctl.euler import EulerSequence
+from gimbalctl.quaternion import Quaternion
+
+if TYPE_CHECKING:
+    from gimbalctl.config import GimbalConfig
+
+Joints = tuple[float, float, float]
+
+_TWO_PI = 2.0 * math.pi
+_INV_TWO_PI = 1.0 / _TWO_PI
+_HALF_PI = 0.5 * math.pi
+_NEAR_LOCK = 1e-3  # rad from the lock inside which holding a joint is considered
+_LIMIT_SLACK = 1e-9  # rad: rounding noise at a limit is not a violation
+
+
+@dataclass(frozen=True, slots=True)
+class Joint:
+    """One axis of the mechanism, in radians."""
+
+    name: str
+    axis: str
+    min_rad: float
+    max_rad: float
+    max_speed: float = math.pi  # rad/s
+    max_accel: float = 4.0 * math.pi  # rad/s²
+
+
+def _wrap(angle: float) -> float:
+    """Wrap to [-pi, pi)."""
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+def _nearest_copy(angle: float, current: float, lo: float, hi: float) -> float | None:
+    """The 2π copy of ``angle`` inside [lo, hi] nearest ``current``, or None."""
+    c = angle + _TWO_PI * round((current - angle) / _TWO_PI)
+    if lo - _LIMIT_SLACK <= c <= hi + _LIMIT_SLACK:
+        return min(max(c, lo), hi)
+    best: float | None = None
+    for alt in (c - _TWO_PI, c + _TWO_PI):
+        if lo - _LIMIT_SLACK <= alt <= hi + _LIMIT_SLACK and (
+                best is None or abs(alt - current) < abs(best - current)):
+            best = min(max(alt, lo), hi)
+    return best
+
+
+def _limit_excess(angle: float, lo: float, hi: float) -> tuple[float, float, float]:
+    """(how far outside, the copy nearest the range, the limit it passes) for a report."""
+    best = (math.inf, angle, lo)
+    for k in (-2, -1, 0, 1, 2):
+        c = _wrap(angle) + k * _TWO_PI
+        if c < lo:
+            cand = (lo - c, c, lo)
+        elif c > hi:
+            cand = (c - hi, c, hi)
+        else:
+            cand = (0.0, c, c)
+        if cand[0] < best[0]:
+            best = cand
+    return best
+
+
+class GimbalModel:
+    """Forward kinematics and the joint solver of a three-axis gimbal."""
+
+    def __init__(self, joints: Sequence[Joint]) -> None:
+        if len(joints) != 3:
+            raise ValueError(f"a gimbal has three joints, got {len(joints)}")
+        for j in joints:
+            if not (math.isfinite(j.min_rad) and math.isfinite(j.max_rad)) or j.min_rad > j.max_rad:
+                raise ValueError(
+                    f"joint {j.name!r}: limits {j.min_rad}..{j.max_rad} are not a range")
+            if not j.max_speed > 0:
+                raise ValueError(f"joint {j.name!r}: max_speed must be positive")
+        self.joints: tuple[Joint, Joint, Joint] = (joints[0], joints[1], joints[2])
+        self.sequence = EulerSequence.parse("".join(j.axis for j in joints).upper())
+        self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)
+        self._inv_speed = tuple(1.0 / j.max_speed for j in self.joints)
+        self._angles = self.sequence.to_angles
+        self._proper = self.sequence.proper
+
+    @classmethod
+    def from_config(cls, config: GimbalConfig) -> GimbalModel:
+        """The model of a loaded config's ``[[axes]]``, base to camera."""
+        return cls([
+            Joint(a.name, a.axis, math.radians(a.min_deg), math.radians(a.max_deg),
+                  math.radians(a.max_speed_dps), math.radians(a.max_accel_dps2))
+            for a in config.axes
+        ])
+
+    @property
+    def names(self) -> tuple[str, str, str]:
+        """Joint names, base to camera."""
+        return self.joints[0].name, self.joints[1].name, self.joints[2].name
+
+    def forward(self, joints: Sequence[float]) -> Quaternion:
+        """The camera orientation for joint angles (radians, base to camera)."""
+        a1, a2, a3 = _check_joints(joints)
+        return Quaternion(*self.sequence.to_quaternion(a1, a2, a3))
+
+    def lock_distance(self, joints: Sequence[float]) -> float:
+        """Radians between the middle joint and the nearest singular position."""
+        return self.sequence.lock_distance(joints[1])
+
+    def within_limits(self, joints: Sequence[float]) -> bool:
+        """True when every joint lies inside its limits."""
+        return all(lo - _LIMIT_SLACK <= a <= hi + _LIMIT_SLACK
+                   for a, (lo, hi) in zip(joints, self._limits, strict=True))
+
+    def solve(self, target: Quaternion, current: Sequence[float] | None = None,
+              tolerance: float = 1e-9) -> Joints:
+        """Joint angles that put the camera at ``target``, nearest ``current``.
+
+        ``tolerance`` (radians) is the orientation error allowed when holding
+        an outer joint still near the singularity; the default keeps the result
+        exact.  Raises UnreachableError, naming the axis, the angle it would
+        need and its limit, when no solution lies inside the limits.
+        """
+        if current is None:
+            c1 = c2 = c3 = 0.0
+        else:
+            c1, c2, c3 = current
+            if not math.isfinite(c1 + c2 + c3):
+                raise ValueError(f"current joint angles must be finite, got {tuple(current)}")
+        w, x, y, z = target.w, target.x, target.y, target.z
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        if n == 0.0:
+            raise ValueError("the zero quaternion is not an orientation")
+        a1, a2, a3 = self._angles(w / n, x / n, y / n, z / n)
+        pi = math.pi
+        if self._proper:
+            candidates = [(a1, a2, a3), (a1 + pi, -a2, a3 + pi)]
+            delta = a2 if a2 < _HALF_PI else pi - a2
+        else:
+            candidates = [(a1, a2, a3), (a1 + pi, pi - a2, a3 + pi)]
+            delta = _HALF_PI - abs(a2)
+        if delta < _NEAR_LOCK or delta < 4.0 * tolerance:
+            candidates += self._on_the_lock(a1, a2, a3, c1, c3, delta, tolerance)
+
+        (lo1, hi1), (lo2, hi2), (lo3, hi3) = self._limits
+        w1, w2, w3 = self._inv_speed
+        floor, two_pi, inv_two_pi = math.floor, _TWO_PI, _INV_TWO_PI
+        best: Joints | None = None
+        best_max = best_sum = math.inf
+        for b1, b2, b3 in candidates:
+            # The 2π copy nearest the current joint; off to the slow path only
+            # when that copy is outside the limits.
+            j1 = b1 + two_pi * floor((c1 - b1) * inv_two_pi + 0.5)
+            if not lo1 <= j1 <= hi1:
+                alt = _nearest_copy(b1, c1, lo1, hi1)
+                if alt is None:
+                    continue
+                j1 = alt
+            j2 = b2 + two_pi * floor((c2 - b2) * inv_two_pi + 0.5)
+            if not lo2 <= j2 <= hi2:
+                alt = _nearest_copy(b2, c2, lo2, hi2)
+                if alt is None:
+                    continue
+                j2 = alt
+            j3 = b3 + two_pi * floor((c3 - b3) * inv_two_pi + 0.5)
+            if not lo3 <= j3 <= hi3:
+                alt = _nearest_copy(b3, c3, lo3, hi3)
+                if alt is None:
+                    continue
+                j3 = alt
+            t1, t2, t3 = abs(j1 - c1) * w1, abs(j2 - c2) * w2, abs(j3 - c3) * w3
+            t_max = t1 if t1 > t2 else t2
+            if t3 > t_max:
+                t_max = t3
+            t_sum = t1 * t1 + t2 * t2 + t3 * t3
+            if t_max < best_max or (t_max == best_max and t_sum < best_sum):
+                best, best_max, best_sum = (j1, j2, j3), t_max, t_sum
+        if best is None:
+            raise self._unreachable(candidates[:2])
+        return best
+
+    def _on_the_lock(self, a1: float, a2: float, a3: float, c1: float, c3: float,
+                     delta: float, tolerance: float) -> list[Joints]:
+        """Near-lock solutions that move the outer joints as little as possible.
+
+        At the lock only a1 + s*a3 is defined, a whole family of solutions.
+        Next to it, the family point a distance Δ (in a1) from the exact
+        solution costs an orientation error of 4 asin(|sin(Δ/2)| sin(δ/2)), δ the
+        distance to the lock, so the family is usable within a Δ that keeps
+        that error inside ``tolerance``.  From that stretch take: a1 held at its
+        current angle, a3 held, the coupled change shared between them in
+        proportion to their speeds (the fastest move) each way round, and each
+        outer joint at either limit (where the limits cut the family).
+        """
+        seq = self.sequence
+        toward_first = math.cos(a2) > 0 if seq.proper else math.sin(a2) > 0
+        s = seq.coupling[0] if toward_first else seq.coupling[1]
+        coupled = a1 + s * a3
+        v1, v3 = self.joints[0].max_speed, self.joints[2].max_speed
+        share = v1 / (v1 + v3)
+        change = _wrap(coupled - (c1 + s * c3))
+        other_way = change - math.copysign(_TWO_PI, change)
+        ratio = math.sin(0.25 * tolerance) / max(math.sin(0.5 * delta), 1e-300)
+        reach = math.pi if ratio >= 1.0 else 2.0 * math.asin(ratio)
+        (lo1, hi1), _, (lo3, hi3) = self._limits
+        found: list[Joints] = []
+        for b1 in (c1, coupled - s * c3, c1 + share * change, c1 + share * other_way,
+                   lo1, hi1, coupled - s * lo3, coupled - s * hi3):
+            off = _wrap(b1 - a1)
+            if abs(off) > reach:
+                b1 = a1 + math.copysign(reach, off)
+            found.append((b1, a2, s * (coupled - b1)))
+        return found
+
+    def _unreachable(self, branches: Sequence[Joints]) -> UnreachableError:
+        """The error for the branch that misses the limits by the least."""
+        worst_by_branch = []
+        for branch in branches:
+            worst = max(
+                ((*_limit_excess(angle, *limits), joint.name)
+                 for angle, limits, joint in zip(branch, self._limits, self.joints, strict=True)),
+                key=lambda item: item[0])
+            worst_by_branch.append(worst)
+        _, angle, limit, name = min(worst_by_branch, key=lambda item: item[0])
+        return UnreachableError(
+            f"target out of reach: {name} would need {math.degrees(angle):.1f}°, "
+            f"beyond its limit of {math.degrees(limit):.1f}°",
+            axis=name, angle_deg=math.degrees(angle), limit_deg=math.degrees(limit))
+
+
+def _check_joints(joints: Sequence[float]) -> Joints:
+    if len(joints) != 3:
+        raise ValueError(f"expected 3 joint angles, got {len(joints)}")
+    a1, a2, a3 = joints
+    if not (math.isfinite(a1) and math.isfinite(a2) and math.isfinite(a3)):
+        raise ValueError(f"joint angles must be finite, got {tuple(joints)}")
+    return float(a1), float(a2), float(a3)

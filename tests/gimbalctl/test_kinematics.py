@@ -1,0 +1,252 @@
+"""GimbalModel: forward kinematics and the gimbal-lock-aware solver.
+
+The oracle for "nearest solution inside the limits" is a brute-force search
+over scipy's Euler angles, both branches and every 2π copy.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError
+from tests.gimbalctl.strategies import INTRINSIC, scipy_xyzw, unit_quaternions
+
+TAU = 2 * math.pi
+EXACT = 1e-9 + 1e-15  # rad: the solver's promise for forward(solve(q)), plus rounding
+
+
+def model(seq: str, lo: Sequence[float] = (-TAU,) * 3, hi: Sequence[float] = (TAU,) * 3,
+          speeds: Sequence[float] = (1.0, 1.0, 1.0)) -> GimbalModel:
+    return GimbalModel([Joint(f"j{n}", axis.lower(), lo[n], hi[n], speeds[n])
+                        for n, axis in enumerate(seq)])
+
+
+def pan_tilt_roll(tilt_deg: float = 120.0) -> GimbalModel:
+    t = math.radians(tilt_deg)
+    return GimbalModel([Joint("pan", "z", -math.pi, math.pi, math.pi),
+                        Joint("tilt", "y", -t, t, math.pi),
+                        Joint("roll", "x", -math.pi, math.pi, math.pi)])
+
+
+def move_time(a: Sequence[float], b: Sequence[float], m: GimbalModel) -> float:
+    return max(abs(x - y) / j.max_speed for x, y, j in zip(a, b, m.joints, strict=True))
+
+
+def oracle_best_time(m: GimbalModel, q: Quaternion, current: Sequence[float]) -> float:
+    """The fastest move to any exact solution inside the limits (inf if none).
+
+    scipy zeroes the third angle within 1e-7 rad of the lock, so its answers
+    there count only when they are exact.
+    """
+    seq = m.sequence.text
+    a1, a2, a3 = Rotation.from_quat(scipy_xyzw(q)).as_euler(seq, suppress_warnings=True)
+    other = (a1 + math.pi, -a2 if m.sequence.proper else math.pi - a2, a3 + math.pi)
+    best = math.inf
+    for branch in ((a1, a2, a3), other):
+        copies = [[v + k * TAU for k in range(-3, 4) if j.min_rad <= v + k * TAU <= j.max_rad]
+                  for v, j in zip(branch, m.joints, strict=True)]
+        for combo in itertools.product(*copies):
+            if m.forward(combo).angle_to(q) <= EXACT:
+                best = min(best, move_time(combo, current, m))
+    return best
+
+
+joint_values = st.floats(-3.0, 3.0)
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@given(a=joint_values, b=joint_values, c=joint_values)
+def test_forward_is_the_intrinsic_sequence(seq: str, a: float, b: float, c: float) -> None:
+    ref = Quaternion.from_xyzw(Rotation.from_euler(seq, [a, b, c]).as_quat())
+    assert model(seq).forward((a, b, c)).same_rotation(ref, 1e-12)
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@given(q=unit_quaternions(), current=st.tuples(joint_values, joint_values, joint_values))
+def test_solve_is_exact_and_nearest(seq: str, q: Quaternion,
+                                    current: tuple[float, float, float]) -> None:
+    m = model(seq, speeds=(0.5, 2.0, 1.0))
+    joints = m.solve(q, current)
+    assert m.forward(joints).angle_to(q) <= EXACT
+    assert m.within_limits(joints)
+    assert move_time(joints, current, m) <= oracle_best_time(m, q, current) + 1e-9
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@given(q=unit_quaternions(), current=st.tuples(joint_values, joint_values, joint_values),
+       lo=st.tuples(*[st.floats(-TAU, 0.0)] * 3), hi=st.tuples(*[st.floats(0.0, TAU)] * 3),
+       speeds=st.tuples(*[st.floats(0.2, 5.0)] * 3))
+def test_solve_respects_any_limits(seq: str, q: Quaternion, current: tuple[float, float, float],
+                                   lo: tuple[float, float, float], hi: tuple[float, float, float],
+                                   speeds: tuple[float, float, float]) -> None:
+    m = model(seq, lo, hi, speeds)
+    best = oracle_best_time(m, q, current)
+    try:
+        joints = m.solve(q, current)
+    except UnreachableError:
+        assert best == math.inf
+        return
+    assert m.within_limits(joints)
+    assert m.forward(joints).angle_to(q) <= EXACT
+    assert move_time(joints, current, m) <= best + 1e-9
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@pytest.mark.parametrize("delta", [0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-5])
+@given(a=joint_values, c=joint_values,
+       current=st.tuples(joint_values, joint_values, joint_values), side=st.sampled_from([-1, 1]))
+def test_solve_is_exact_at_and_near_the_lock(seq: str, delta: float, a: float, c: float,
+                                            current: tuple[float, float, float],
+                                            side: int) -> None:
+    m = model(seq)
+    lock = m.sequence.lock_middle[0 if side > 0 else 1]
+    q = m.forward((a, lock + side * delta, c))
+    joints = m.solve(q, current)
+    assert m.forward(joints).angle_to(q) <= EXACT
+    assert m.lock_distance(joints) == pytest.approx(delta, abs=1e-7)
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+def test_at_the_lock_the_coupled_turn_is_shared_by_speed(seq: str) -> None:
+    """Only a1 ± a3 is defined at the lock: the outer joints share a small turn by speed.
+
+    The library answer (scipy) instead snaps the third angle to zero, a jump.
+    """
+    m = model(seq, speeds=(1.0, 1.0, 3.0))
+    lock = m.sequence.lock_middle[0]
+    current = (0.7, lock, -0.4)
+    q = m.forward((0.7 + 0.01, lock, -0.4))  # a small turn about the coupled axis
+    joints = m.solve(q, current)
+    assert m.forward(joints).angle_to(q) <= EXACT
+    moved = [j - c for j, c in zip(joints, current, strict=True)]
+    assert moved[1] == 0.0
+    assert abs(moved[0]) == pytest.approx(0.0025, abs=1e-12)  # speed 1 of 1 + 3
+    assert abs(moved[2]) == pytest.approx(0.0075, abs=1e-12)  # speed 3 of 1 + 3
+    scipy_angles = Rotation.from_quat(scipy_xyzw(q)).as_euler(seq, suppress_warnings=True)
+    assert scipy_angles[2] == 0.0
+
+
+def test_at_the_lock_a_joint_at_its_limit_holds() -> None:
+    """Roll pinned at its limit: pan takes the whole coupled turn."""
+    m = GimbalModel([Joint("pan", "z", -math.pi, math.pi), Joint("tilt", "y", -2, 2),
+                     Joint("roll", "x", -0.4, 0.4)])
+    current = (0.7, math.pi / 2, 0.4)
+    q = m.forward((0.7, math.pi / 2, 0.45))  # needs roll past its limit, or pan instead
+    joints = m.solve(q, current)
+    assert m.forward(joints).angle_to(q) <= EXACT
+    assert joints[2] == 0.4 and joints[1] == current[1]
+    assert joints[0] == pytest.approx(0.7 - 0.05, abs=1e-12)
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+def test_path_through_the_lock_moves_continuously(seq: str) -> None:
+    """A fine sweep of the middle joint across the lock, every joint moving a little."""
+    m = pan_tilt_roll() if seq == "ZYX" else model(seq)
+    lock = m.sequence.lock_middle[0]
+    n = 4000
+    span = math.radians(30)
+    path = [(0.5 + 0.2 * i / n, lock - span + 2 * span * i / n, -0.3 + 0.1 * i / n)
+            for i in range(n + 1)]
+    assert any(abs(p[1] - lock) < 1e-15 for p in path)  # one sample exactly at the lock
+    current = path[0]
+    largest = [0.0, 0.0, 0.0]
+    for pose in path[1:]:
+        joints = m.solve(m.forward(pose), current)
+        assert m.forward(joints).angle_to(m.forward(pose)) <= EXACT
+        largest = [max(big, abs(j - c)) for big, j, c in zip(largest, joints, current,
+                                                               strict=True)]
+        current = joints
+    # No joint steps by more than the whole mechanism moves along the path per
+    # sample; a branch flip or a snapping roll would step by degrees.
+    path_step = 0.2 / n + 2 * span / n + 0.1 / n
+    assert max(largest) <= path_step, largest
+    assert current == pytest.approx(path[-1], abs=1e-9)
+
+
+def test_tilt_past_ninety_keeps_the_branch() -> None:
+    """Tilting over the top (tilt beyond 90°) must not flip pan and roll by 180°."""
+    m = pan_tilt_roll(tilt_deg=150)
+    current = (math.radians(30), math.radians(60), math.radians(10))
+    for tilt in range(61, 121):
+        target = m.forward((math.radians(30), math.radians(tilt), math.radians(10)))
+        current = m.solve(target, current)
+    assert [math.degrees(v) for v in current] == pytest.approx([30, 120, 10], abs=1e-9)
+
+
+def test_nearest_copy_for_multi_turn_pan() -> None:
+    m = GimbalModel([Joint("pan", "z", -3 * math.pi, 3 * math.pi),
+                     Joint("tilt", "y", -2, 2), Joint("roll", "x", -2, 2)])
+    target = m.forward((0.1, 0.2, 0.3))
+    assert m.solve(target, (TAU + 0.05, 0.2, 0.3))[0] == pytest.approx(TAU + 0.1)
+    assert m.solve(target, (-TAU, 0.2, 0.3))[0] == pytest.approx(-TAU + 0.1)
+
+
+def test_speed_weighting_prefers_the_fast_joints() -> None:
+    """Home from (150°, 60°, 0°): pan 150° directly, or pan 30° with tilt 120° and roll 180°."""
+    def build(pan_speed: float) -> GimbalModel:
+        return GimbalModel([Joint("pan", "z", -math.pi, math.pi, pan_speed),
+                            Joint("tilt", "y", -math.pi, math.pi, 1.0),
+                            Joint("roll", "x", -math.pi, math.pi, 1.0)])
+    target = Quaternion.identity()
+    current = (math.radians(150), math.radians(60), 0.0)
+    slow_pan = [math.degrees(a) for a in build(0.1).solve(target, current)]
+    fast_pan = [math.degrees(a) for a in build(10.0).solve(target, current)]
+    assert fast_pan == pytest.approx([0, 0, 0], abs=1e-9)
+    assert slow_pan[0] == pytest.approx(180) and slow_pan[1] == pytest.approx(180)
+    assert abs(slow_pan[2]) == pytest.approx(180)
+
+
+def test_unreachable_names_axis_angle_and_limit() -> None:
+    m = GimbalModel([Joint("pan", "z", -math.pi, math.pi),
+                     Joint("tilt", "y", math.radians(-30), math.radians(30)),
+                     Joint("roll", "x", math.radians(-20), math.radians(20))])
+    target = m.forward((0.0, math.radians(60), 0.0))
+    with pytest.raises(UnreachableError) as info:
+        m.solve(target)
+    err = info.value
+    assert err.axis == "tilt"
+    assert err.angle_deg == pytest.approx(60.0)
+    assert err.limit_deg == pytest.approx(30.0)
+    assert "tilt" in str(err) and "60.0°" in str(err) and "30.0°" in str(err)
+    assert isinstance(err, ValueError)
+
+
+def test_solve_normalises_and_refuses_bad_input() -> None:
+    m = pan_tilt_roll()
+    q = m.forward((0.2, 0.3, 0.4))
+    assert m.solve(q * 5.0) == pytest.approx(m.solve(q), abs=1e-12)
+    with pytest.raises(ValueError, match="zero quaternion"):
+        m.solve(Quaternion(0, 0, 0, 0))
+    with pytest.raises(ValueError, match="finite"):
+        m.solve(q, (0.0, math.nan, 0.0))
+    with pytest.raises(ValueError, match="3 joint angles"):
+        m.forward((0.0, 0.0))
+
+
+def test_model_refuses_bad_mechanisms() -> None:
+    with pytest.raises(ValueError, match="adjacent"):
+        GimbalModel([Joint("a", "z", -1, 1), Joint("b", "z", -1, 1), Joint("c", "x", -1, 1)])
+    with pytest.raises(ValueError, match="three joints"):
+        GimbalModel([Joint("a", "z", -1, 1), Joint("b", "y", -1, 1)])
+    with pytest.raises(ValueError, match="not a range"):
+        GimbalModel([Joint("a", "z", 1, -1), Joint("b", "y", -1, 1), Joint("c", "x", -1, 1)])
+
+
+def test_loose_tolerance_holds_the_outer_joint_near_the_lock() -> None:
+    """With an orientation allowance (as a motion planner uses), pan stays put at 89.99°."""
+    m = pan_tilt_roll()
+    current = (0.5, math.radians(89.99), 0.0)
+    # Same pan - roll as now (the camera barely moved), a different split.
+    target = m.forward((0.5 + math.pi / 2, math.radians(89.99), math.pi / 2))
+    exact = m.solve(target, current)
+    loose = m.solve(target, current, tolerance=math.radians(0.05))
+    assert abs(exact[0] - current[0]) > 1.0  # exactness needs a big pan swing
+    assert loose[0] == current[0] and loose[2] == pytest.approx(0.0, abs=1e-12)
+    assert m.forward(loose).angle_to(target) <= math.radians(0.05)

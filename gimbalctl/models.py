@@ -259,7 +259,7 @@ def _ax12a_table() -> dict[str, Register]:
         "Return_Delay_Time": _e(5, 1, 0, 254),
         "Min_Position_Limit": _e(6, 2, 0, 1023),  # "CW Angle Limit"
         "Max_Position_Limit": _e(8, 2, 0, 1023),  # "CCW Angle Limit"
-        "Temperature_Limit": _e(11, 1, 10, 99),
+        "Temperature_Limit": _e(11, 1, 0, 99),
         "Min_Voltage_Limit": _e(12, 1, 50, 250),
         "Max_Voltage_Limit": _e(13, 1, 50, 250),
         "Max_Torque": _e(14, 2, 0, 1023),

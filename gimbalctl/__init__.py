@@ -3,6 +3,7 @@
 The public names live here; see README.md for the tour.
 """
 
+from gimbalctl.config import GimbalConfig, default_config, load_config, resolve_config
 from gimbalctl.errors import (
     BusError,
     BusTimeoutError,
@@ -23,6 +24,7 @@ __all__ = [
     "BusTimeoutError",
     "ConfigError",
     "EulerSequence",
+    "GimbalConfig",
     "GimbalError",
     "GimbalModel",
     "Joint",
@@ -30,4 +32,7 @@ __all__ = [
     "Quaternion",
     "ServoFaultError",
     "UnreachableError",
+    "default_config",
+    "load_config",
+    "resolve_config",
 ]

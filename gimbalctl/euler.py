@@ -62,7 +62,9 @@ class EulerSequence:
         return f"{kind} {'-'.join(self.text.upper())} ({family})"
 
     def to_angles(self, w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-        """Angles of the unit quaternion (w, x, y, z), in sequence order.
+        """Angles of the quaternion (w, x, y, z), in sequence order.
+
+        Any non-zero scale gives the same angles: every step is an atan2.
 
         First and third angles lie in (-pi, pi]; the middle one in [-pi/2, pi/2]
         (Tait-Bryan) or [0, pi] (proper Euler).  At the singularity itself the

@@ -147,16 +147,17 @@ class GimbalModel:
             if not math.isfinite(c1 + c2 + c3):
                 raise ValueError(f"current joint angles must be finite, got {tuple(current)}")
         w, x, y, z = target.w, target.x, target.y, target.z
-        n = math.sqrt(w * w + x * x + y * y + z * z)
-        if n == 0.0:
+        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
             raise ValueError("the zero quaternion is not an orientation")
-        a1, a2, a3 = self._angles(w / n, x / n, y / n, z / n)
+        # The conversion is scale-invariant: no need to normalise first.
+        a1, a2, a3 = self._angles(w, x, y, z)
         pi = math.pi
+        candidates: tuple[Joints, ...]
         if self._proper:
-            candidates = [(a1, a2, a3), (a1 + pi, -a2, a3 + pi)]
+            candidates = ((a1, a2, a3), (a1 + pi, -a2, a3 + pi))
             delta = a2 if a2 < _HALF_PI else pi - a2
         else:
-            candidates = [(a1, a2, a3), (a1 + pi, pi - a2, a3 + pi)]
+            candidates = ((a1, a2, a3), (a1 + pi, pi - a2, a3 + pi))
             delta = _HALF_PI - abs(a2)
         if delta < _NEAR_LOCK or delta < 4.0 * tolerance:
             candidates += self._on_the_lock(a1, a2, a3, c1, c3, delta, tolerance)
@@ -199,7 +200,7 @@ class GimbalModel:
         return best
 
     def _on_the_lock(self, a1: float, a2: float, a3: float, c1: float, c3: float,
-                     delta: float, tolerance: float) -> list[Joints]:
+                     delta: float, tolerance: float) -> tuple[Joints, ...]:
         """Near-lock solutions that move the outer joints as little as possible.
 
         At the lock only a1 + s*a3 is defined, a whole family of solutions.
@@ -229,7 +230,7 @@ class GimbalModel:
             if abs(off) > reach:
                 b1 = a1 + math.copysign(reach, off)
             found.append((b1, a2, s * (coupled - b1)))
-        return found
+        return tuple(found)
 
     def _unreachable(self, branches: Sequence[Joints]) -> UnreachableError:
         """The error for the branch that misses the limits by the least."""

@@ -262,8 +262,10 @@ class Quaternion:
         its current joints.
         """
         sequence = EulerSequence.parse(seq)
-        q = self.normalized()
-        angles = sequence.to_angles(q.w, q.x, q.y, q.z)
+        w, x, y, z = self.w, self.x, self.y, self.z
+        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
+            raise ValueError("the zero quaternion is not an orientation")
+        angles = sequence.to_angles(w, x, y, z)  # scale-invariant: no normalising needed
         if degrees:
             return math.degrees(angles[0]), math.degrees(angles[1]), math.degrees(angles[2])
         return angles

@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError
+from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError, default_config
 from tests.gimbalctl.strategies import INTRINSIC, scipy_xyzw, unit_quaternions
 
 TAU = 2 * math.pi
@@ -250,3 +250,10 @@ def test_loose_tolerance_holds_the_outer_joint_near_the_lock() -> None:
     assert abs(exact[0] - current[0]) > 1.0  # exactness needs a big pan swing
     assert loose[0] == current[0] and loose[2] == pytest.approx(0.0, abs=1e-12)
     assert m.forward(loose).angle_to(target) <= math.radians(0.05)
+
+
+def test_model_from_config_uses_the_axes_in_order() -> None:
+    config = default_config()
+    model = GimbalModel.from_config(config)
+    assert model.sequence.text == config.sequence
+    assert model.names == tuple(a.name for a in config.axes)

@@ -71,7 +71,6 @@ class Link:
         self._faults = FaultInjector(faults)
         self._opened = clock.now()
         self._physics_t = self._opened
-        self._line_free = self._opened
         self._host_done = self._opened  # when the host's last byte was on the wire
         self._wire: deque[_OnWire] = deque()
         self._received = bytearray()
@@ -98,9 +97,15 @@ class Link:
             self._physics_t = t
 
     def write(self, data: bytes) -> None:
-        """Host bytes onto the bus; the servos' replies go on the wire."""
+        """Host bytes onto the bus; the servos' replies go on the wire.
+
+        The line is half-duplex: what is left of replies still on the wire is garbled by the
+        host talking over it and never arrives.
+        """
         with self._lock:
             self.settle()
+            self._collect()
+            self._wire.clear()
             if self.log:
                 self.log.frame("tx", data)
             now = self.clock.now()
@@ -108,7 +113,7 @@ class Link:
                 self.bus.line_idle()
             replies = self.bus.feed(bytes(data))
             byte_time = self.byte_time()
-            self._host_done = max(now, self._line_free) + len(data) * byte_time
+            self._host_done = now + len(data) * byte_time
             t = self._host_done + self._faults.plan.delay_s
             for reply in replies:
                 fate = self._faults.on_reply(reply.frame)
@@ -122,7 +127,6 @@ class Link:
                                    at=time.time() + frame.start - now)
                 self._wire.append(frame)
                 t = frame.end
-            self._line_free = max(t, now)
 
     def _collect(self) -> None:
         now = self.clock.now()
@@ -157,7 +161,7 @@ class Link:
             return data
 
     def reset_input(self) -> None:
-        """Drop what has arrived (bytes still on the wire arrive later, as on a real line)."""
+        """Drop what has arrived; bytes still on the wire arrive later, as on a real line."""
         with self._lock:
             self._collect()
             self._received.clear()

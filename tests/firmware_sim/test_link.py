@@ -81,19 +81,27 @@ def test_timing_none_delivers_at_once() -> None:
 def test_delay_ms_makes_the_answer_late() -> None:
     link, _, clock = make_link([0], timing=False, faults=FaultPlan(delay_s=0.040))
     link.write(PING_1)
-    clock.advance(0.039)
-    link.reset_input()
     assert link.next_arrival() == pytest.approx(0.040)
-    clock.advance(0.002)
-    assert len(link.read(100)) == PING_STATUS_LEN  # the late reply outlives an early flush
+    assert len(link.read(100)) == PING_STATUS_LEN  # a stepped read waits for it
+    assert clock.now() == pytest.approx(0.040)
 
 
 def test_reset_input_drops_only_what_arrived() -> None:
     link, _, clock = make_link([0, 500])
     link.write(sync_read(PRESENT_POSITION, 4, [1, 2]))
-    clock.advance(0.0005)
+    clock.advance(0.0005)  # ID 1's status has arrived, ID 2's is still to come
     link.reset_input()
     assert link.read(100)[4] == 2
+
+
+def test_the_host_talking_over_a_reply_garbles_its_rest() -> None:
+    link, _, clock = make_link([0])
+    link.write(PING_1)
+    clock.advance((len(PING_1) + 5) * 1e-5)  # 5 bytes of the status are in
+    link.write(PING_1)
+    assert len(link.read(100)) == 5  # the first status, cut short
+    assert len(link.read(100)) == PING_STATUS_LEN  # the second, whole
+    assert link.read(100) == b"" and link.next_arrival() is None
 
 
 def test_physics_runs_to_the_clock_before_each_instruction() -> None:

@@ -68,9 +68,10 @@ class FamilyRules:
     status_return_level: str  # item: 0 = ping only ... ; see answers_read/answers_all
     srl_read_min: int  # lowest level at which reads are answered
     srl_all_min: int  # lowest level at which every instruction is answered
-    # "torque": EEPROM writes refused while torque is on (and while Lock = 1);
-    # "register": EEPROM writes apply but are kept over power-off only while Lock = 0.
-    eeprom_lock: Literal["torque", "register"]
+    # "torque": EEPROM writes refused while torque is on (X series);
+    # "lock": refused while Lock = 1, and Lock stays 1 until power-off (AX series);
+    # "unsaved": they apply, but survive power-off only if made while Lock = 0 (Feetech).
+    eeprom_lock: Literal["torque", "lock", "unsaved"]
     lock_item: str | None  # Lock register (AX, Feetech)
     hardware_error_item: str | None  # register that latches hardware error bits
     shutdown_item: str  # mask of hardware errors that drop torque
@@ -100,7 +101,7 @@ DXL1_RULES = FamilyRules(
     status_return_level="Status_Return_Level",
     srl_read_min=1,
     srl_all_min=2,
-    eeprom_lock="torque",
+    eeprom_lock="lock",
     lock_item="Lock",
     hardware_error_item=None,
     shutdown_item="Shutdown",
@@ -116,7 +117,7 @@ FEETECH_RULES = FamilyRules(
     status_return_level="Response_Status_Level",
     srl_read_min=0,
     srl_all_min=1,
-    eeprom_lock="register",
+    eeprom_lock="unsaved",
     lock_item="Lock",
     hardware_error_item="Status",
     shutdown_item="Unloading_Condition",

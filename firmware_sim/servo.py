@@ -307,8 +307,10 @@ class SimServo:
         rules = self.model.rules
         if item.access == "R":
             return Fault.ACCESS
-        if item.eeprom and rules.eeprom_lock == "torque" and (
-                self._get("Torque_Enable") or (rules.lock_item and self._get(rules.lock_item))):
+        if rules.eeprom_lock == "torque" and item.eeprom and self._get("Torque_Enable"):
+            return Fault.ACCESS
+        if (rules.eeprom_lock == "lock" and rules.lock_item and self._get(rules.lock_item)
+                and (item.eeprom or item.name == rules.lock_item)):
             return Fault.ACCESS
         if not item.minimum <= value <= item.maximum:
             return Fault.DATA_RANGE
@@ -343,7 +345,7 @@ class SimServo:
     def _save_eeprom(self) -> None:
         """Keep the EEPROM over power-off, unless a Feetech Lock register forbids it."""
         lock = self.model.rules.lock_item
-        if self.model.rules.eeprom_lock == "torque" or lock is None or not self._get(lock):
+        if self.model.rules.eeprom_lock != "unsaved" or lock is None or not self._get(lock):
             self._eeprom_saved = self._eeprom_image()
 
     def _shutdown_latched(self) -> bool:

@@ -106,7 +106,10 @@ class Serial(SerialBase):
             log = BusLog(url.log) if url.log else None
             self._link = Link(bus, clock, timing=url.timing, faults=url.faults, log=log)
             state.register(url.name, self._link)
-        except (OSError, ValueError) as e:
+        except ValueError as e:  # an option that does not fit the bus
+            self._release()
+            raise SimUrlError(f"could not open sim://{url.name}: {e}") from e
+        except OSError as e:
             self._release()
             raise SerialException(f"could not open sim://{url.name}: {e}") from e
         self._url = url

@@ -1,0 +1,137 @@
+"""Persistence of ``sim://NAME`` between opens, the port lock, reset and status."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+import serial
+
+from firmware_sim import state, urlhandler
+from firmware_sim.protocols import dxl2
+from firmware_sim.urlhandler.protocol_sim import Serial
+
+TORQUE_ENABLE, RETURN_DELAY, GOAL_POSITION = 64, 9, 116  # XM430-W350 addresses
+
+
+@contextmanager
+def sim(name: str, options: str = "clock=manual&timing=none") -> Iterator[Serial]:
+    urlhandler.register()
+    port = serial.serial_for_url(f"sim://{name}?{options}", baudrate=1_000_000, timeout=0)
+    assert isinstance(port, Serial)
+    try:
+        yield port
+    finally:
+        port.close()
+
+
+def write(port: Serial, servo_id: int, address: int, value: bytes) -> None:
+    port.write(dxl2.instruction_packet(servo_id, dxl2.WRITE,
+                                       address.to_bytes(2, "little") + value))
+    assert port.read(100)[8] == 0  # status error byte
+
+
+def age_state(name: str, seconds: float) -> None:
+    """Pretend the saved state was written ``seconds`` earlier."""
+    path = state.state_path(name)
+    document = json.loads(path.read_text())
+    document["saved_at"] -= seconds
+    path.write_text(json.dumps(document))
+
+
+def test_the_state_file_follows_xdg_state_home(isolated_state: Path) -> None:
+    assert state.state_path("x") == isolated_state / "gimbalctl" / "sim-x.json"
+
+
+def test_the_default_state_home(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.delenv("XDG_STATE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert state.state_path("x") == tmp_path / ".local" / "state" / "gimbalctl" / "sim-x.json"
+
+
+def test_servos_move_on_between_two_opens() -> None:
+    with sim("keep") as port:
+        write(port, 1, TORQUE_ENABLE, b"\x01")
+        write(port, 1, GOAL_POSITION, (3000).to_bytes(4, "little"))
+        write(port, 2, RETURN_DELAY, b"\x07")
+        servo = state.open_link("keep").bus.servo(1)
+        assert servo is not None and servo.read_item("Present_Position") == 2048
+    age_state("keep", 5.0)  # the next process looks 5 s later
+    with sim("keep") as port:
+        bus = state.open_link("keep").bus
+        one, two = bus.servo(1), bus.servo(2)
+        assert one is not None and two is not None
+        assert one.read_item("Present_Position") == 3000
+        assert one.read_item("Torque_Enable") == 1
+        assert two.read_item("Return_Delay_Time") == 7
+
+
+def test_servos_option_applies_only_to_a_new_state() -> None:
+    with sim("rigged", "servos=5:XL430-W250"):
+        assert [s.servo_id for s in state.open_link("rigged").bus.servos] == [5]
+    with sim("rigged", "servos=1:XM430-W350,2:XM430-W350"):
+        assert [s.model.name for s in state.open_link("rigged").bus.servos] == ["XL430-W250"]
+    with sim("rigged", "state=none"):
+        assert len(state.open_link("rigged").bus.servos) == 3
+
+
+def test_one_holder_at_a_time() -> None:
+    with sim("held"):
+        with pytest.raises(serial.SerialException, match="busy"):
+            serial.serial_for_url("sim://held", baudrate=1_000_000)
+        other = subprocess.run(
+            [sys.executable, "-c", "import serial, firmware_sim.urlhandler as u; u.register(); "
+             "serial.serial_for_url('sim://held')"],
+            capture_output=True, text=True, timeout=60)
+        assert other.returncode != 0 and "busy" in other.stderr
+    with sim("held"):
+        pass  # free again once closed
+
+
+def test_a_failed_save_keeps_the_old_state(monkeypatch: pytest.MonkeyPatch) -> None:
+    with sim("safe") as port:
+        write(port, 1, RETURN_DELAY, b"\x03")
+    before = state.state_path("safe").read_text()
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(state.json, "dump", broken)
+    bus = state.load("safe")
+    assert bus is not None
+    with pytest.raises(OSError, match="disk full"):
+        state.save("safe", bus)
+    assert state.state_path("safe").read_text() == before
+    assert sorted(p.name for p in state.state_dir().iterdir()) == ["sim-safe.json",
+                                                                   "sim-safe.lock"]
+
+
+def test_an_unreadable_state_is_named() -> None:
+    path = state.state_path("junk")
+    path.parent.mkdir(parents=True)
+    path.write_text("{not json")
+    with pytest.raises(serial.SerialException, match=r"sim-junk\.json"):
+        serial.serial_for_url("sim://junk")
+
+
+def test_reset_power_cycles_and_forget_deletes() -> None:
+    with sim("cycle") as port:
+        write(port, 1, TORQUE_ENABLE, b"\x01")
+        write(port, 2, TORQUE_ENABLE, b"\x00")
+        write(port, 2, RETURN_DELAY, b"\x09")
+    assert state.reset("cycle") is True
+    servos = {s["id"]: s for s in state.status("cycle")["servos"]}  # type: ignore[union-attr]
+    assert servos[1]["torque"] is False  # RAM back to defaults
+    bus = state.load("cycle")
+    assert bus is not None and bus.servos[1].read_item("Return_Delay_Time") == 9  # EEPROM kept
+    with sim("cycle"), pytest.raises(state.PortBusyError):
+        state.reset("cycle")
+    assert state.reset("cycle", forget=True) is True
+    assert not state.state_path("cycle").exists()
+    assert state.status("cycle")["saved"] is False
+    assert state.reset("cycle") is False

@@ -79,21 +79,18 @@ def serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_status(report: dict[str, object], as_json: bool) -> None:
+def _print_status(report: state.BusStatus, as_json: bool) -> None:
     if as_json:
         print(json.dumps(report))
-        return
-    servos = report["servos"]
-    assert isinstance(servos, list)
-    if not servos:
+    elif not report["saved"]:
         print(f"sim://{report['name']}: no saved state (the next open builds a new rig)")
-        return
-    print(f"sim://{report['name']} ({report['state_file']})")
-    for s in servos:
-        torque = "on" if s["torque"] else "off"
-        power = "" if s["powered"] else "  unpowered"
-        print(f"  id {s['id']:3}  {s['model']:<11} {s['baudrate']:>8} bps  torque {torque:<3}"
-              f"  position {s['position']:>6}  goal {s['goal']:>6}{power}")
+    else:
+        print(f"sim://{report['name']} ({report['state_file']})")
+        for s in report["servos"]:
+            torque = "on" if s["torque"] else "off"
+            power = "" if s["powered"] else "  unpowered"
+            print(f"  id {s['id']:3}  {s['model']:<11} {s['baudrate']:>8} bps  torque {torque:<3}"
+                  f"  position {s['position']:>6}  goal {s['goal']:>6}{power}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,6 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 from types import TracebackType
+from typing import TypedDict
 
 from firmware_sim.bus import SimBus
 from firmware_sim.link import Link
@@ -161,11 +162,28 @@ def reset(name: str, *, forget: bool = False) -> bool:
         return True
 
 
-def status(name: str) -> dict[str, object]:
+class ServoStatus(TypedDict):
+    id: int
+    model: str
+    baudrate: int
+    powered: bool
+    torque: bool
+    position: int
+    goal: int
+
+
+class BusStatus(TypedDict):
+    name: str
+    state_file: str
+    saved: bool  # False: no state yet (the next open builds a new rig)
+    servos: list[ServoStatus]
+
+
+def status(name: str) -> BusStatus:
     """What ``sim://NAME`` holds now: each servo's model, baud, torque, position and goal
     (physics run on to the present). ``servos`` is empty if no state was saved yet."""
     bus = load(name)
-    servos = [] if bus is None else [
+    servos: list[ServoStatus] = [] if bus is None else [
         {
             "id": servo.servo_id,
             "model": servo.model.name,

@@ -101,7 +101,7 @@ def test_a_failed_save_keeps_the_old_state(monkeypatch: pytest.MonkeyPatch) -> N
     def broken(*args: object, **kwargs: object) -> None:
         raise OSError("disk full")
 
-    monkeypatch.setattr(state.json, "dump", broken)
+    monkeypatch.setattr("firmware_sim.state.json.dump", broken)
     bus = state.load("safe")
     assert bus is not None
     with pytest.raises(OSError, match="disk full"):
@@ -125,7 +125,7 @@ def test_reset_power_cycles_and_forget_deletes() -> None:
         write(port, 2, TORQUE_ENABLE, b"\x00")
         write(port, 2, RETURN_DELAY, b"\x09")
     assert state.reset("cycle") is True
-    servos = {s["id"]: s for s in state.status("cycle")["servos"]}  # type: ignore[union-attr]
+    servos = {s["id"]: s for s in state.status("cycle")["servos"]}
     assert servos[1]["torque"] is False  # RAM back to defaults
     bus = state.load("cycle")
     assert bus is not None and bus.servos[1].read_item("Return_Delay_Time") == 9  # EEPROM kept

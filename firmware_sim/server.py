@@ -54,10 +54,16 @@ class StreamServer:
                 if data := self.link.read(1 << 16):
                     self._send(data)
         finally:
-            self._close()
-            self.link.close()
-            os.close(self._wake_r)
-            os.close(self._wake_w)
+            self._release()
+
+    def _release(self) -> None:
+        if self._wake_r < 0:
+            return
+        self._close()
+        self.link.close()
+        os.close(self._wake_r)
+        os.close(self._wake_w)
+        self._wake_r = self._wake_w = -1
 
     def request_stop(self) -> None:
         """Ask the loop to end (async-signal-safe)."""
@@ -71,11 +77,12 @@ class StreamServer:
         self._thread.start()
 
     def stop(self) -> None:
-        """Stop the background thread and wait for it."""
+        """Stop serving (waiting for the background thread, if any) and release everything."""
         self.request_stop()
         if self._thread is not None:
             self._thread.join()
             self._thread = None
+        self._release()
 
     def __enter__(self) -> StreamServer:
         self.start()

@@ -12,7 +12,8 @@ from typing import Literal
 
 from firmware_sim.models import Fault, Item, ModelSpec, baud_matches, model_by_name
 
-PHYSICS_STEP_S = 0.001  # integration step of advance()
+PHYSICS_STEP_S = 0.001  # integration step of advance() while anything moves
+STEADY_STEP_S = 1.0  # step while the motion is steady (see SimServo._steady)
 AMBIENT_C = 25.0
 # Simulation parameters (not datasheet facts): time to reach no-load speed at stall torque
 # (sets the rotor inertia), heating at 100 % load, cooling time constant, and how long
@@ -200,10 +201,11 @@ class SimServo:
         self._publish()
 
     def advance(self, dt: float) -> None:
-        """Run the physics for ``dt`` seconds in steps of at most PHYSICS_STEP_S."""
+        """Run the physics for ``dt`` seconds: fine steps while accelerating, long ones
+        while the motion is steady (hours of idle time cost little)."""
         remaining = dt
         while remaining > 1e-12:
-            h = min(PHYSICS_STEP_S, remaining)
+            h = min(STEADY_STEP_S if self._steady() else PHYSICS_STEP_S, remaining)
             self._step(h)
             remaining -= h
         self._publish()
@@ -429,14 +431,17 @@ class SimServo:
             amax = min(amax, acc * 100.0) if acc else amax
         self._vmax, self._amax = vmax, amax
 
+    def _goal_velocity(self) -> float:
+        """Velocity-mode goal in ticks/s, bounded by the speed the servo can reach."""
+        goal = self._get(self._first("Goal_Velocity", "Goal_Speed")) * self.model.velocity_unit
+        return max(-self._speed_cap(), min(self._speed_cap(), goal))
+
     def _motor_acceleration(self, h: float) -> float:
         """Acceleration (ticks/s²) the controller asks for over the next step ``h``."""
         mode = self._mode()
         v = self._velocity
         if mode == "velocity":
-            name = self._first("Goal_Velocity", "Goal_Speed")
-            goal_v = max(-self._speed_cap(), min(self._speed_cap(),
-                                                 self._get(name) * self.model.velocity_unit))
+            goal_v = self._goal_velocity()
             amax = self._accel_cap()
             if self.model.has("Profile_Acceleration") and self._get("Profile_Acceleration"):
                 amax = min(amax, self._get("Profile_Acceleration") * 214.577 / 3600.0
@@ -472,10 +477,23 @@ class SimServo:
         self._actual, self._velocity = x1, v1
         self._thermal_and_faults(h, torque_on)
 
+    def _steady(self) -> bool:
+        """Whether the motion is steady, so a long step integrates it exactly: the horn
+        rests at its goal or turns at its goal velocity, or torque is off (the horn then
+        turns at the speed the external torque sets).  Not while overloaded."""
+        if not self._get("Torque_Enable"):
+            return True
+        if abs(self.external_torque) > self.model.stall_torque:
+            return False
+        if self._mode() == "velocity":
+            return abs(self._velocity - self._goal_velocity()) < 1e-9
+        return not self._velocity and self._target in (None, self._actual)
+
     def _thermal_and_faults(self, h: float, torque_on: bool) -> None:
         load = max(-1.0, min(1.0, self._load))
-        self._temperature += h * (HEAT_C_PER_S * load * load
-                                  - (self._temperature - AMBIENT_C) / COOL_TAU_S)
+        # First-order heating, solved exactly over the step so long steps stay accurate.
+        steady = AMBIENT_C + HEAT_C_PER_S * load * load * COOL_TAU_S
+        self._temperature = steady + (self._temperature - steady) * math.exp(-h / COOL_TAU_S)
         self._overload_s = self._overload_s + h if torque_on and abs(self._load) >= 1.0 else 0.0
         bits = self.model.rules.hardware_bits
         conditions = {

@@ -63,7 +63,8 @@ P = TypeVar("P", DxlPort, ScsPort)
 def opened(kind: type[P], name: str, baudrate: int = 1_000_000) -> Iterator[P]:
     """An SDK port of ``kind`` on ``name`` (a path or URL), open at ``baudrate``, then closed."""
     port = kind(name)
-    assert port.openPort() and port.setBaudRate(baudrate)
+    port.baudrate = baudrate  # openPort opens at the port's baudrate
+    assert port.openPort()
     try:
         yield port
     finally:

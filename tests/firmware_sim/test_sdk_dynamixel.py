@@ -66,6 +66,7 @@ def test_ping_and_read_identity(bus_port: Rig, packets: dxl.Protocol2PacketHandl
         assert ok(packets.ping(port, i)) == XM430_W350
         assert ok(packets.read2ByteTxRx(port, i, MODEL_NUMBER)) == XM430_W350
         assert ok(packets.read1ByteTxRx(port, i, ID)) == i
+    port.timeout_ms = 30.0
     _, comm, _ = packets.ping(port, 4)
     assert comm == dxl.COMM_RX_TIMEOUT
 

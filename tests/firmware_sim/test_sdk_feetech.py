@@ -58,6 +58,7 @@ def test_sts_ping_read_write(sts_port: Rig) -> None:
     assert ok(packets.read2ByteTxRx(port, 2, GOAL_POSITION)) == 0x0123
     servo = bus.servo(2)
     assert servo is not None and servo.read_item("Goal_Position") == 0x0123
+    port.timeout_ms = 30.0
     assert packets.ping(port, 7)[1] == scs.COMM_RX_TIMEOUT
 
 

@@ -141,3 +141,19 @@ def test_manual_clock_moves_the_servos() -> None:
         assert servo.read_item("Present_Position") == 3000
     finally:
         port.close()
+
+
+def test_a_servo_vanishes_and_comes_back() -> None:
+    port = open_url("sim://flaky?state=none&clock=manual&timing=none&vanish=2@1-2")
+    ping_2 = dxl2.instruction_packet(2, dxl2.PING)
+    try:
+        clock = state.open_link("flaky").clock
+        assert isinstance(clock, ManualClock)
+        answered = []
+        for at in (0.5, 1.5, 2.5):
+            clock.advance(at - clock.now())
+            port.write(ping_2)
+            answered.append(len(port.read(100)) == PING_STATUS_LEN)
+        assert answered == [True, False, True]
+    finally:
+        port.close()

@@ -121,6 +121,10 @@ class Serial(SerialBase):
         return SimBus(servos, baudrate=int(self.baudrate))
 
     def _release(self) -> None:
+        """Let go of what ``open`` took: the link (and its log), then the port lock."""
+        if self._link is not None:
+            self._link.close()
+            self._link = None
         if self._lock is not None:
             self._lock.release()
             self._lock = None
@@ -128,14 +132,13 @@ class Serial(SerialBase):
     def close(self) -> None:
         """Stop the bus; with persistence, save it and free the port for others."""
         if self.is_open and self._link is not None and self._url is not None:
-            self._link.close()
             try:
                 if self._url.persist:
+                    self._link.settle()
                     state.save(self._url.name, self._link.bus)
             finally:
                 state.unregister(self._url.name)
                 self._release()
-                self._link = None
         self.is_open = False
 
     def _reconfigure_port(self) -> None:

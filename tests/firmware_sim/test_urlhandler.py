@@ -157,3 +157,14 @@ def test_a_servo_vanishes_and_comes_back() -> None:
         assert answered == [True, False, True]
     finally:
         port.close()
+
+
+def test_a_second_open_in_this_process_is_refused(tmp_path: Path) -> None:
+    log = tmp_path / "bus.jsonl"
+    port = open_url("sim://twice?state=none")
+    try:
+        with pytest.raises(serial.SerialException, match="busy"):
+            open_url(f"sim://twice?state=none&log={log}")
+        assert state.open_link("twice").bus is not None
+    finally:
+        port.close()

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Literal
 
 from firmware_sim.models import Fault
 from firmware_sim.protocols import BROADCAST_ID, Framer, Packet, dxl1, dxl2, feetech
 from firmware_sim.servo import Request, SimServo
 
-Family = str  # "dxl2" or "p1" (Dynamixel Protocol 1.0 and Feetech framing)
+Family = Literal["dxl2", "p1"]  # p1: Dynamixel Protocol 1.0 and Feetech share framing
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,8 @@ class SimBus:
         """Run an instruction on each addressed servo and build its status reply.
 
         ``reply_first``: the status leaves before the instruction takes effect (reboot, reset).
-        The reply always comes from the ID the servo had when it heard the instruction.
+        The reply comes from the ID, and follows the Status Return Level, the servo had
+        when it heard the instruction.
         """
         replies: list[Reply] = []
         for servo in servos:
@@ -161,6 +163,8 @@ class SimBus:
             return self._unicast(servos, request, _reboot, status, reply_first=True)
         if inst == dxl2.FACTORY_RESET:
             option = params[0] if params else 0xFF
+            if option not in (0xFF, 0x01, 0x02):
+                return self._unicast(servos, request, lambda s: (Fault.DATA_RANGE, b""), status)
             return self._unicast(servos, request, lambda s: (s.factory_reset(option), b""),
                                  status, reply_first=True)
         return self._unicast(servos, request, lambda s: _dxl2_execute(s, inst, params), status)
@@ -248,7 +252,8 @@ class SimBus:
         return []
 
     @staticmethod
-    def _p1_replies(answers: list[tuple[SimServo, Fault, bytes]], kind: str) -> list[Reply]:
+    def _p1_replies(answers: list[tuple[SimServo, Fault, bytes]],
+                    kind: Literal["dxl1", "feetech"]) -> list[Reply]:
         """Status replies of a Sync/Bulk Read chain; only ``kind`` servos take part in it."""
         replies: list[Reply] = []
         for servo, fault, data in answers:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Literal
 
-from firmware_sim.protocols import from_sign_magnitude, to_sign_magnitude
+from firmware_sim.protocols import dxl1, feetech, from_sign_magnitude, to_sign_magnitude
 
 Protocol = Literal["dxl2", "dxl1", "feetech-sts", "feetech-scs"]
 Encoding = Literal["unsigned", "twos", "sign_magnitude"]
@@ -105,10 +105,12 @@ DXL1_RULES = FamilyRules(
     lock_item="Lock",
     hardware_error_item=None,
     shutdown_item="Shutdown",
-    # e-Manual "Protocol 1.0" status error bits.
-    hardware_bits={"voltage": 0x01, "overheating": 0x04, "overload": 0x20},
-    fault_bits={Fault.INSTRUCTION: 0x40, Fault.CRC: 0x10, Fault.DATA_RANGE: 0x08,
-                Fault.DATA_LENGTH: 0x08, Fault.ACCESS: 0x08, Fault.DATA_LIMIT: 0x02},
+    hardware_bits={"voltage": dxl1.ERR_VOLTAGE, "overheating": dxl1.ERR_OVERHEATING,
+                   "overload": dxl1.ERR_OVERLOAD},
+    # Protocol 1.0 has no access or length errors: the firmware reports them as Range.
+    fault_bits={Fault.INSTRUCTION: dxl1.ERR_INSTRUCTION, Fault.CRC: dxl1.ERR_CHECKSUM,
+                Fault.DATA_RANGE: dxl1.ERR_RANGE, Fault.DATA_LENGTH: dxl1.ERR_RANGE,
+                Fault.ACCESS: dxl1.ERR_RANGE, Fault.DATA_LIMIT: dxl1.ERR_ANGLE_LIMIT},
     alert_bit=0,
     offset_sign=+1,
 )
@@ -121,9 +123,9 @@ FEETECH_RULES = FamilyRules(
     lock_item="Lock",
     hardware_error_item="Status",
     shutdown_item="Unloading_Condition",
-    # scservo_sdk ERRBIT_*: voltage, angle sensor, overheat, over-current, overload.
-    hardware_bits={"voltage": 0x01, "encoder": 0x02, "overheating": 0x04, "shock": 0x08,
-                   "overload": 0x20},
+    hardware_bits={"voltage": feetech.ERR_VOLTAGE, "encoder": feetech.ERR_ANGLE_SENSOR,
+                   "overheating": feetech.ERR_OVERHEAT, "shock": feetech.ERR_OVERCURRENT,
+                   "overload": feetech.ERR_OVERLOAD},
     fault_bits={},  # Feetech reports no instruction faults (unconfirmed): write refused silently
     alert_bit=0,
     offset_sign=-1,
@@ -371,9 +373,12 @@ AX_12A = ModelSpec(
 def _feetech(*, scs: bool, max_volt: int, min_volt: int) -> dict[str, Item]:
     """Feetech STS/SCS memory table (LeRobot ``feetech/tables.py``, FTServo ``sms_sts.py``).
 
-    Defaults from the Feetech STS memory-table translation
+    Addresses and sizes agree across those sources.  Defaults of ID, Baud_Rate,
+    Response_Status_Level, the position limits and Max_Temperature_Limit come from the
+    Feetech STS memory-table translation
     (https://wiki.aifitlab.com/feetech-servo-motor-docs/feetech-sts-servo-memory-table-analysis);
-    Return_Delay_Time 250 and Unloading_Condition 44 are *unconfirmed*.
+    Return_Delay_Time 250 follows servo-protocols.md §3.6, Unloading_Condition 44 a
+    third-party table; every other default and the firmware version are *unconfirmed*.
     """
     pos_max, pos_bit = (1023, 15) if scs else (4095, 15)
     rows: list[tuple[object, ...]] = [

@@ -31,6 +31,9 @@ Mode = Literal["position", "extended", "velocity", "none"]
 # Operating Mode register values (e-Manual X series "Operating Mode (11)"; Feetech "Mode (33)").
 _DXL2_MODES: dict[int, Mode] = {3: "position", 4: "extended", 5: "extended", 1: "velocity"}
 _FEETECH_MODES: dict[int, Mode] = {0: "position", 1: "velocity"}
+# Goals bounded by a configured limit: outside it, Data Limit (e-Manual X series).
+_GOAL_LIMITS = {"Goal_Velocity": "Velocity_Limit", "Goal_Current": "Current_Limit",
+                "Goal_PWM": "PWM_Limit"}
 
 
 class SimServo:
@@ -111,7 +114,7 @@ class SimServo:
         values = {item.name: item.from_raw(self._decode_raw(item, data[item.address - address :]))
                   for item in items}
         for item in items:
-            fault = self._check(item, values[item.name], values)
+            fault = self._check(item, values[item.name])
             if fault is not Fault.OK:
                 return fault
         self._mem[address : address + len(data)] = data
@@ -305,7 +308,8 @@ class SimServo:
             cursor += item.size
         return items, Fault.OK
 
-    def _check(self, item: Item, value: int, values: dict[str, int]) -> Fault:
+    def _check(self, item: Item, value: int) -> Fault:
+        """The firmware's verdict on writing ``value`` to ``item``."""
         rules = self.model.rules
         if item.access == "R":
             return Fault.ACCESS
@@ -324,7 +328,8 @@ class SimServo:
             limits = self._position_limits()
             if limits is not None and not limits[0] <= value <= limits[1]:
                 return Fault.DATA_LIMIT
-        if item.name == "Goal_Velocity" and abs(value) > self._get("Velocity_Limit"):
+        limit = _GOAL_LIMITS.get(item.name)
+        if limit is not None and self.model.has(limit) and abs(value) > self._get(limit):
             return Fault.DATA_LIMIT
         return Fault.OK
 

@@ -147,6 +147,9 @@ def test_eeprom_write_with_torque_on_is_an_access_error() -> None:
     (write(1, 64, 2, 1), 0x04),  # Torque Enable is 0..1
     (inst(1, 0x7F), 0x02),  # no such instruction
     (inst(1, dxl2.ACTION), 0x02),  # Action with nothing registered
+    (inst(1, dxl2.FACTORY_RESET, "05"), 0x04),  # no such reset option
+    (write(1, 104, 400, 4), 0x06),  # Goal Velocity above Velocity Limit 350
+    (write(1, 0xFFFE, 0, 1), 0x07),  # far past the table
 ])
 def test_refused_instructions_report_their_error_number(wire: bytes, error: int) -> None:
     [reply] = frames(SimBus([xm()]), wire)
@@ -160,6 +163,9 @@ def test_goal_outside_position_limits_is_a_data_limit_error() -> None:
     [reply] = frames(bus, write(1, 116, 3500, 4))
     assert error_of(reply) == 0x06
     assert servo.read_item("Goal_Position") == 2048
+    bus.feed(write(1, 38, 500, 2))  # Current Limit
+    assert error_of(frames(bus, write(1, 102, 600, 2))[0]) == 0x06
+    assert error_of(frames(bus, write(1, 102, -500, 2))[0]) == 0
     bus.feed(write(1, 11, 4, 1))  # extended position mode ignores the limits
     assert error_of(frames(bus, write(1, 116, 9000, 4))[0]) == 0
     assert servo.read_item("Goal_Position") == 9000

@@ -71,6 +71,23 @@ def test_servos_move_on_between_two_opens() -> None:
         assert two.read_item("Return_Delay_Time") == 7
 
 
+def test_a_goal_written_by_another_process_is_reached_here() -> None:
+    writer = (
+        "import serial, firmware_sim.urlhandler as u\n"
+        "from firmware_sim.protocols import dxl2\n"
+        "u.register()\n"
+        "port = serial.serial_for_url('sim://shared?timing=none', baudrate=1000000)\n"
+        "port.write(dxl2.instruction_packet(3, dxl2.WRITE, bytes([64, 0, 1])))\n"
+        "port.write(dxl2.instruction_packet(3, dxl2.WRITE, bytes([116, 0, 0x10, 0x04, 0, 0])))\n"
+        "port.close()\n"
+    )
+    subprocess.run([sys.executable, "-c", writer], check=True, timeout=60)
+    age_state("shared", 5.0)
+    with sim("shared"):
+        servo = state.open_link("shared").bus.servo(3)
+        assert servo is not None and servo.read_item("Present_Position") == 0x0410
+
+
 def test_servos_option_applies_only_to_a_new_state() -> None:
     with sim("rigged", "servos=5:XL430-W250"):
         assert [s.servo_id for s in state.open_link("rigged").bus.servos] == [5]

@@ -7,6 +7,8 @@ import random
 import dynamixel_sdk as dxl_sdk
 import pytest
 import scservo_sdk as scs_sdk
+from hypothesis import given
+from hypothesis import strategies as st
 
 from firmware_sim.bus import Reply, SimBus
 from firmware_sim.protocols import dxl1, dxl2
@@ -343,6 +345,12 @@ def test_protocol1_sync_write_and_bulk_read() -> None:
         dxl1.packet(1, 0, H("20 02")), dxl1.packet(2, 0, H("23 01"))]
 
 
+def test_protocol1_bulk_read_chain_stops_at_a_missing_servo() -> None:
+    bus = SimBus([ax(1), ax(3)])
+    assert [r.servo_id for r in bus.feed(dxl1.packet(0xFE, dxl1.BULK_READ, H(
+        "00 02 01 24 02 02 24 02 03 24")))] == [1]
+
+
 @pytest.mark.parametrize(("wire", "error"), [
     (H("FF FF 01 02 01 FA"), 0x10),  # bad checksum
     (dxl1.packet(1, 0x7F), 0x40),  # undefined instruction
@@ -374,6 +382,11 @@ def test_feetech_ping_and_model_number() -> None:
     assert frames(bus, H("FF FF 01 02 01 FB")) == [H("FF FF 01 02 00 FC")]
     assert frames(bus, dxl1.packet(1, dxl1.READ, H("03 02"))) == [H("FF FF 01 04 00 09 03 EE")]
     assert frames(bus, dxl1.packet(2, dxl1.READ, H("03 02")))[0][5:7] == H("05 04")  # big-endian
+
+
+def test_feetech_broadcast_ping_answers_in_id_order_and_ax_stays_silent() -> None:
+    bus = SimBus([SimServo("STS3215", 9), SimServo("SCS0009", 4), ax(2)])
+    assert frames(bus, dxl1.packet(0xFE, dxl1.PING)) == [dxl1.packet(4, 0), dxl1.packet(9, 0)]
 
 
 def test_feetech_sync_read_and_write_through_sdk_packets() -> None:
@@ -471,6 +484,14 @@ def test_random_and_truncated_frames_never_raise_and_a_ping_still_works() -> Non
     assert bus.feed(H("FF FF FD 00 01 03 00 01 19 4E")) == [
         Reply(1, sdk_status(1, 0, bytes([0xFC, 0x03, 52])), 500e-6)]
     assert frames(bus, dxl1.packet(7, 1)) == [dxl1.packet(7, 0)]
+
+
+@given(st.lists(st.binary(max_size=64), max_size=8))
+def test_arbitrary_bytes_never_raise(chunks: list[bytes]) -> None:
+    bus = SimBus([xm(1), SimServo("STS3215", 2), ax(3)])
+    for chunk in chunks:
+        for reply in bus.feed(chunk):
+            assert reply.frame[:2] == b"\xff\xff"
 
 
 def test_bus_state_round_trips() -> None:

@@ -1,0 +1,471 @@
+"""ServoBus: the public bus operations, written once; each protocol backend supplies hooks.
+
+As in python-can, the methods a user calls live here and a backend (``dynamixel``,
+``feetech``) only fills in what differs: the SDK objects, result codes, status-byte
+decoding, unit scales and the few instructions one protocol lacks.  Registers are addressed
+by name through the model table of the servo (``attach``), values range-checked before any
+byte is sent.  Every SDK result goes through ``_run``, the one place that retries transient
+faults, counts them and turns the rest into the gimbalctl error tree.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any, ClassVar, TypeVar
+
+from gimbalctl.config import BusConfig
+from gimbalctl.errors import BusError, BusTimeoutError, ServoFaultError
+from gimbalctl.models import SERVO_MODELS, Protocol, Register, ServoModel, servo_model
+
+from .stats import BusStats
+
+T = TypeVar("T")
+# What one SDK call returns, normalised: (value, SDK result code, {servo id: status byte}).
+Outcome = tuple[T, int, dict[int, int]]
+Unit = tuple[str, float]  # a register and the physical value of one of its units
+
+BACKENDS: Mapping[Protocol, str] = {
+    "dynamixel2": "gimbalctl.bus.dynamixel:Protocol2Bus",
+    "dynamixel1": "gimbalctl.bus.dynamixel:Protocol1Bus",
+    "feetech-sts": "gimbalctl.bus.feetech:StsBus",
+    "feetech-scs": "gimbalctl.bus.feetech:ScsBus",
+}
+
+SDK_SUCCESS = 0  # COMM_SUCCESS in both SDKs
+
+# The registers a telemetry read covers, in one block read per servo.
+TELEMETRY = ("Torque_Enable", "Moving", "Present_Velocity", "Present_Position",
+             "Present_Input_Voltage", "Present_Temperature")
+
+
+@dataclass(frozen=True, slots=True)
+class Found:
+    """A servo that answered a scan."""
+
+    servo_id: int
+    baudrate: int
+    model_number: int
+    model: str | None  # the model's name, None for a model gimbalctl does not know
+    firmware: int
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """One servo's state in physical units (position in the servo's own ticks)."""
+
+    position_ticks: int
+    velocity_dps: float
+    temperature_c: float
+    voltage_v: float
+    load_pct: float
+    moving: bool
+    torque_on: bool
+    hardware_errors: tuple[str, ...]
+
+
+def open_bus(config: BusConfig) -> ServoBus:
+    """The ServoBus of ``config.protocol``, open; its backend module is imported only now."""
+    module, _, name = BACKENDS[config.protocol].partition(":")
+    cls: type[ServoBus] = getattr(importlib.import_module(module), name)
+    return cls(config).open()
+
+
+def bits_of(error: int, names: Mapping[int, str]) -> tuple[str, ...]:
+    """The names of the bits set in ``error``, lowest bit first."""
+    return tuple(name for bit, name in sorted(names.items()) if error & (1 << bit))
+
+
+class ServoBus:
+    """One serial bus of servos of one protocol; a context manager, ``close`` idempotent."""
+
+    protocol: ClassVar[Protocol]
+    #: Address of the firmware version byte, the same on every model of the protocol.
+    FIRMWARE_ADDRESS: ClassVar[int]
+    #: Hardware-fault bits of the status byte (Protocol 1.0, Feetech) or the hardware error
+    #: register (Protocol 2.0), by bit number.
+    HARDWARE_BITS: ClassVar[Mapping[int, str]]
+    #: Raw Present_Load at 100 %.
+    LOAD_FULL_SCALE: ClassVar[float] = 1000.0
+    #: Whether the protocol has a Sync Read instruction.
+    HAS_SYNC_READ: ClassVar[bool] = True
+
+    def __init__(self, config: BusConfig) -> None:
+        self.config = config
+        self.stats = BusStats()
+        self.axes: dict[int, str] = {}
+        self.models: dict[int, ServoModel] = {}
+        self.firmwares: dict[int, int] = {}
+        self._port: Any = None
+        self._handler: Any = None
+
+    # ---- backend hooks ---------------------------------------------------------------------
+
+    def _new_port(self) -> Any:
+        """An unopened SDK PortHandler (with ``UrlPortMixin``) on ``config.port``."""
+        raise NotImplementedError
+
+    def _new_handler(self) -> Any:
+        """The SDK packet handler."""
+        raise NotImplementedError
+
+    def _result_kind(self, result: int) -> str:
+        """``"ok"``, ``"timeouts"``, ``"corrupt"`` or ``"other"`` for an SDK result code."""
+        raise NotImplementedError
+
+    def _status_errors(self, error: int) -> tuple[str, ...]:
+        """The instruction errors (not hardware faults) a status byte reports."""
+        raise NotImplementedError
+
+    def _has_alert(self, error: int) -> bool:
+        """Whether a status byte reports a hardware fault."""
+        return bool(bits_of(error, self.HARDWARE_BITS))
+
+    def _group_read(self, address: int, size: int,
+                    ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
+        """One Sync Read of ``size`` bytes at ``address`` from ``ids``."""
+        raise NotImplementedError
+
+    def _read_replies(self, size: int, ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
+        """The status packets of a Sync Read just sent, one per servo in ``ids`` order."""
+        data: dict[int, bytes] = {}
+        errors: dict[int, int] = {}
+        for servo_id in ids:
+            raw, result, errors[servo_id] = self._handler.readRx(self._port, servo_id, size)
+            if result != SDK_SUCCESS:
+                return {}, result, {}
+            data[servo_id] = bytes(raw)
+        return data, SDK_SUCCESS, errors
+
+    def _velocity_unit_dps(self, model: ServoModel) -> float:
+        """°/s per unit of Present_Velocity."""
+        raise NotImplementedError
+
+    def _profile_units(self, model: ServoModel) -> tuple[Unit, Unit | None]:
+        """(register, °/s per unit) of the speed profile and (register, °/s² per unit) of the
+        acceleration profile, None where the model has none; 0 in either means unlimited."""
+        raise NotImplementedError
+
+    def hardware_errors(self, servo_id: int) -> tuple[str, ...]:
+        """The hardware faults a servo reports now (empty when healthy)."""
+        _, error = self._read_raw(servo_id, self.FIRMWARE_ADDRESS, 1, alerts=False)
+        return bits_of(error, self.HARDWARE_BITS)
+
+    def reboot(self, servo_id: int) -> None:
+        """Restart a servo's firmware (clears a latched hardware fault)."""
+        raise BusError(f"{self.protocol} has no reboot instruction")
+
+    def factory_reset(self, servo_id: int) -> None:
+        """Restore a servo's factory settings."""
+        raise BusError(f"{self.protocol} has no factory reset instruction")
+
+    # ---- opening and closing ---------------------------------------------------------------
+
+    def open(self) -> ServoBus:
+        """Open the port at ``config.baudrate``; PortError naming the port if it cannot."""
+        if self._port is None:
+            port = self._new_port()
+            port.timeout_ms = float(self.config.timeout_ms)
+            port.baudrate = self.config.baudrate
+            port.setupPort(self.config.baudrate)
+            self._port, self._handler = port, self._new_handler()
+        return self
+
+    def close(self) -> None:
+        """Close the port; closing a closed bus does nothing."""
+        if self._port is not None:
+            port, self._port = self._port, None
+            port.closePort()
+
+    @property
+    def is_open(self) -> bool:
+        return self._port is not None
+
+    def __enter__(self) -> ServoBus:
+        return self.open()
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.close()
+
+    @property
+    def baudrate(self) -> int:
+        return int(self._open_port().baudrate)
+
+    @baudrate.setter
+    def baudrate(self, baudrate: int) -> None:
+        self._open_port().setBaudRate(baudrate)
+
+    @property
+    def timeout_ms(self) -> float:
+        """How long to wait for a reply beyond its time on the line."""
+        return float(self._open_port().timeout_ms)
+
+    @timeout_ms.setter
+    def timeout_ms(self, timeout_ms: float) -> None:
+        self._open_port().timeout_ms = float(timeout_ms)
+
+    def _open_port(self) -> Any:
+        if self._port is None:
+            raise BusError(f"bus on {self.config.port} is closed")
+        return self._port
+
+    # ---- servos ----------------------------------------------------------------------------
+
+    def attach(self, servo_id: int, model: str, axis: str = "", firmware: int | None = None,
+               ) -> None:
+        """Declare the model (and axis name, firmware) of a servo, for addressing by name."""
+        self.models[servo_id] = servo_model(model)
+        if axis:
+            self.axes[servo_id] = axis
+        if firmware is not None:
+            self.firmwares[servo_id] = firmware
+
+    def model_of(self, servo_id: int) -> ServoModel:
+        try:
+            return self.models[servo_id]
+        except KeyError:
+            raise ValueError(f"servo {servo_id} has no model: attach() it first") from None
+
+    def where(self, servo_id: int) -> str:
+        """``servo 2 (tilt)``: how messages name a servo."""
+        axis = self.axes.get(servo_id)
+        return f"servo {servo_id} ({axis})" if axis else f"servo {servo_id}"
+
+    # ---- the one place SDK results become values or errors -------------------------------
+
+    def _run(self, ids: tuple[int, ...], attempt: Callable[[], Outcome[T]], what: str,
+             *, alerts: bool = True, retries: int | None = None) -> T:
+        """Run ``attempt``, retrying timeouts and corrupt replies; raise on anything else.
+
+        A status byte with instruction errors raises ServoFaultError naming them; one with a
+        hardware fault raises ServoFaultError naming its bits unless ``alerts`` is False.
+        """
+        port = self._open_port()
+        tries = self.config.retries if retries is None else retries
+        kind = "timeouts"
+        for n in range(tries + 1):
+            if n:
+                self.stats.count(ids, "retries")
+            self.stats.count(ids, "transactions")
+            value, result, errors = attempt()
+            kind = self._result_kind(result)
+            if kind == "ok":
+                for servo_id, error in errors.items():
+                    self._check_status(servo_id, error, what, alerts)
+                return value
+            if kind == "other":
+                text = self._handler.getTxRxResult(result)
+                raise BusError(f"{what} on {self.config.port}: {text}")
+            self.stats.count(ids, kind)
+            port.clearPort()  # a late reply must not answer the next request
+        who = ", ".join(self.where(i) for i in ids) or f"bus {self.config.port}"
+        if kind == "timeouts":
+            raise BusTimeoutError(f"{who} did not answer {what} "
+                                  f"({tries + 1} tries, {self.config.timeout_ms} ms each)",
+                                  servo_id=ids[0] if len(ids) == 1 else None,
+                                  axis=self.axes.get(ids[0], "") if len(ids) == 1 else "")
+        raise BusError(f"{who}: corrupt reply to {what} ({tries + 1} tries)")
+
+    def _check_status(self, servo_id: int, error: int, what: str, alerts: bool) -> None:
+        axis = self.axes.get(servo_id, "")
+        if names := self._status_errors(error):
+            raise ServoFaultError(f"{self.where(servo_id)} refused {what}: {', '.join(names)}",
+                                  servo_id=servo_id, axis=axis, bits=names, code=error)
+        if alerts and self._has_alert(error):
+            bits = self.hardware_errors(servo_id)
+            raise ServoFaultError(f"{self.where(servo_id)} hardware error: "
+                                  f"{', '.join(bits) or 'unknown'}",
+                                  servo_id=servo_id, axis=axis, bits=bits, code=error)
+
+    # ---- single-servo operations -----------------------------------------------------------
+
+    def ping(self, servo_id: int, *, retries: int | None = None) -> int:
+        """The model number of the servo at ``servo_id``; BusTimeoutError if none answers."""
+        def attempt() -> Outcome[int]:
+            model, result, error = self._handler.ping(self._port, servo_id)
+            return int(model), result, {servo_id: error}
+        return self._run((servo_id,), attempt, "ping", alerts=False, retries=retries)
+
+    def firmware(self, servo_id: int) -> int:
+        """The firmware version of a servo (the major version on Feetech)."""
+        data, _ = self._read_raw(servo_id, self.FIRMWARE_ADDRESS, 1, alerts=False)
+        return data[0]
+
+    def scan(self, ids: Iterable[int] = range(253), bauds: Sequence[int] | None = None,
+             ) -> list[Found]:
+        """The servos answering among ``ids`` at each baud (default: the configured one).
+
+        The bus is left at the configured baud.
+        """
+        wanted = set(ids)
+        found: list[Found] = []
+        try:
+            for baud in bauds or (self.config.baudrate,):
+                self.baudrate = baud
+                for servo_id, model_number in sorted(self._find(wanted).items()):
+                    model = next((m.name for m in SERVO_MODELS.values()
+                                  if m.protocol == self.protocol
+                                  and m.model_number == model_number), None)
+                    found.append(Found(servo_id, baud, model_number, model,
+                                       self.firmware(servo_id)))
+        finally:
+            self.baudrate = self.config.baudrate
+        return found
+
+    def _find(self, ids: set[int]) -> dict[int, int]:
+        """{id: model number} of the servos among ``ids`` that answer a ping."""
+        found = {}
+        for servo_id in sorted(ids):
+            with contextlib.suppress(BusTimeoutError):
+                found[servo_id] = self.ping(servo_id, retries=0)
+        return found
+
+    def _read_raw(self, servo_id: int, address: int, size: int, *,
+                  alerts: bool = True) -> tuple[bytes, int]:
+        """``size`` bytes at ``address``, and the status byte."""
+        def attempt() -> Outcome[tuple[bytes, int]]:
+            data, result, error = self._handler.readTxRx(self._port, servo_id, address, size)
+            return (bytes(data), error), result, {servo_id: error}
+        return self._run((servo_id,), attempt, f"a read of {size} bytes at {address}",
+                         alerts=alerts)
+
+    def read(self, servo_id: int, name: str, *, alerts: bool = True) -> int:
+        """The value of register ``name``."""
+        return self.read_registers(servo_id, (name,), alerts=alerts)[name]
+
+    def read_registers(self, servo_id: int, names: Sequence[str], *,
+                       alerts: bool = True) -> dict[str, int]:
+        """Several registers in one read of the span that covers them."""
+        model = self.model_of(servo_id)
+        regs = {name: model.register(name) for name in names}
+        start = min(r.address for r in regs.values())
+        end = max(r.address + r.size for r in regs.values())
+        data, _ = self._read_raw(servo_id, start, end - start, alerts=alerts)
+        return {name: self._decode(model, r, data[r.address - start:r.address - start + r.size])
+                for name, r in regs.items()}
+
+    def write(self, servo_id: int, name: str, value: int, *, alerts: bool = True) -> None:
+        """Write register ``name``; ValueError (nothing sent) if it is read-only or out of range."""
+        model = self.model_of(servo_id)
+        data = self._encode(model, name, value, servo_id)
+        reg = model.register(name)
+        self._command(servo_id, f"the write of {name} = {value}",
+                      lambda: self._handler.writeTxRx(self._port, servo_id, reg.address,
+                                                      reg.size, list(data)), alerts=alerts)
+
+    def _command(self, servo_id: int, what: str, call: Callable[[], tuple[int, int]], *,
+                 alerts: bool = False) -> None:
+        """Run an SDK call that returns (result, status byte) and carries no data."""
+        def attempt() -> Outcome[None]:
+            result, error = call()
+            return None, result, {servo_id: error}
+        self._run((servo_id,), attempt, what, alerts=alerts)
+
+    @staticmethod
+    def _decode(model: ServoModel, reg: Register, data: bytes) -> int:
+        return reg.decode(int.from_bytes(data, model.byteorder))
+
+    def _encode(self, model: ServoModel, name: str, value: int, servo_id: int) -> bytes:
+        reg = model.register(name)
+        if reg.access != "RW":
+            raise ValueError(f"{self.where(servo_id)}: {model.name} {name} is read-only")
+        try:
+            raw = reg.encode(value)
+        except ValueError as e:
+            raise ValueError(f"{self.where(servo_id)}: {model.name} {name}: {e}") from None
+        return raw.to_bytes(reg.size, model.byteorder)
+
+    # ---- several servos at once ----------------------------------------------------------
+
+    def _shared_register(self, ids: Iterable[int], name: str) -> Register:
+        """The register ``name``, which must sit at one address and size on every servo."""
+        regs = {self.model_of(i).register(name) for i in ids}
+        places = {(r.address, r.size) for r in regs}
+        if len(places) != 1:
+            raise ValueError(f"{name} is not at one address on servos {sorted(ids)}")
+        return next(iter(regs))
+
+    def sync_read(self, name: str, ids: Sequence[int]) -> dict[int, int]:
+        """Register ``name`` of every servo in ``ids``, in one Sync Read where there is one.
+
+        If the group read keeps failing, each servo is read alone, so the error names the
+        servo that does not answer.
+        """
+        ids = tuple(ids)
+        if not self.HAS_SYNC_READ:
+            return {i: self.read(i, name) for i in ids}
+        reg = self._shared_register(ids, name)
+        try:
+            data = self._run(ids, lambda: self._group_read(reg.address, reg.size, ids),
+                             f"a sync read of {name}")
+        except BusError as e:
+            if isinstance(e, ServoFaultError):
+                raise
+            return {i: self.read(i, name) for i in ids}
+        return {i: self._decode(self.model_of(i), reg, data[i]) for i in ids}
+
+    def sync_write(self, name: str, values: Mapping[int, int]) -> None:
+        """Write register ``name`` on several servos in one Sync Write (no replies).
+
+        Every value is checked before the packet is sent.
+        """
+        reg = self._shared_register(values, name)
+        param: list[int] = []
+        for servo_id, value in values.items():
+            param += [servo_id, *self._encode(self.model_of(servo_id), name, value, servo_id)]
+
+        def attempt() -> Outcome[None]:
+            result = self._handler.syncWriteTxOnly(self._port, reg.address, reg.size, param,
+                                                   len(param))
+            return None, result, {}
+        self._run((), attempt, f"a sync write of {name}")
+
+    # ---- the servo in physical terms -------------------------------------------------------
+
+    def torque(self, on: bool, ids: Iterable[int]) -> None:
+        """Switch torque on or off; switching off works on a servo in a fault state too."""
+        for servo_id in ids:
+            self.write(servo_id, "Torque_Enable", int(on), alerts=on)
+
+    def set_profile(self, servo_id: int, speed_dps: float | None,
+                    accel_dps2: float | None) -> None:
+        """The servo's own motion profile; None is unlimited (the firmware default).
+
+        Values are rounded to the register's unit, at least 1 (0 would mean unlimited) and at
+        most the register's maximum.
+        """
+        model = self.model_of(servo_id)
+        for units, limit in zip(self._profile_units(model), (speed_dps, accel_dps2),
+                                strict=True):
+            if units is None:
+                continue
+            name, unit = units
+            raw = 0 if limit is None else round(abs(limit) / unit)
+            if limit is not None:
+                raw = min(max(raw, 1), model.register(name).max)
+            self.write(servo_id, name, raw)
+
+    def telemetry(self, servo_id: int) -> Telemetry:
+        """Position, speed, temperature, voltage, load, motion, torque and faults of a servo."""
+        model = self.model_of(servo_id)
+        current = "Current_Limit" in model.registers
+        load = "Present_Current" if current else "Present_Load"
+        values = self.read_registers(servo_id, (*TELEMETRY, load), alerts=False)
+        if current:
+            load_pct = 100.0 * values[load] / model.register("Current_Limit").max
+        else:
+            load_pct = 100.0 * values[load] / self.LOAD_FULL_SCALE
+        return Telemetry(
+            position_ticks=values["Present_Position"],
+            velocity_dps=values["Present_Velocity"] * self._velocity_unit_dps(model),
+            temperature_c=float(values["Present_Temperature"]),
+            voltage_v=values["Present_Input_Voltage"] / 10.0,
+            load_pct=load_pct,
+            moving=bool(values["Moving"]),
+            torque_on=bool(values["Torque_Enable"]),
+            hardware_errors=self.hardware_errors(servo_id),
+        )

@@ -1,0 +1,164 @@
+"""ROBOTIS Dynamixel backends over ``dynamixel_sdk``: Protocol 2.0 (X series) and 1.0 (AX).
+
+Facts from the ROBOTIS e-Manual (protocol2.md, protocol1.md, the X-series and AX-12A pages)
+and servo-protocols.md §1: the Protocol 2.0 status byte carries an error number in bits 0-6
+and the Alert bit 0x80, whose cause is in Hardware_Error_Status; Protocol 1.0's status byte
+is a bitfield mixing instruction errors and hardware faults, and it has no Sync Read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import dynamixel_sdk as dxl
+
+from gimbalctl.models import Protocol, ServoModel
+
+from .base import Outcome, ServoBus, Unit, bits_of
+from .port import UrlPortMixin
+
+
+class DynamixelPort(UrlPortMixin, dxl.PortHandler):  # type: ignore[misc]
+    """The SDK's PortHandler on any port string, with explicit timing."""
+
+
+# Fast Sync Read (0x8A) needs X430/X540 firmware 45, X330 firmware 46 (e-Manual protocol2.md).
+FAST_SYNC_READ_FIRMWARE: Mapping[str, int] = {"XL430-W250": 45, "XM430-W350": 45,
+                                              "XL330-M288": 46}
+
+_RPM_DPS = 6.0  # °/s per rpm
+
+
+class _DynamixelBus(ServoBus):
+    """What both Dynamixel protocols share: the SDK and its result codes."""
+
+    PROTOCOL_VERSION: ClassVar[float]
+
+    def _new_port(self) -> Any:
+        return DynamixelPort(self.config.port)
+
+    def _new_handler(self) -> Any:
+        return dxl.PacketHandler(self.PROTOCOL_VERSION)
+
+    def _result_kind(self, result: int) -> str:
+        return {dxl.COMM_SUCCESS: "ok", dxl.COMM_RX_TIMEOUT: "timeouts",
+                dxl.COMM_RX_CORRUPT: "corrupt"}.get(result, "other")
+
+
+class Protocol2Bus(_DynamixelBus):
+    """Dynamixel Protocol 2.0: broadcast ping, (fast) sync read, reboot, factory reset."""
+
+    protocol: ClassVar[Protocol] = "dynamixel2"
+    PROTOCOL_VERSION = 2.0
+    FIRMWARE_ADDRESS = 6
+    # Hardware Error Status (70), e-Manual control_table_shutdown.md.
+    HARDWARE_BITS: ClassVar[Mapping[int, str]] = {
+        0: "input voltage", 2: "overheating", 3: "encoder", 4: "electrical shock",
+        5: "overload"}
+    ALERT = 0x80
+    ERROR_NUMBERS: ClassVar[Mapping[int, str]] = {
+        1: "result fail", 2: "instruction error", 3: "CRC error", 4: "data range error",
+        5: "data length error", 6: "data limit error", 7: "access error"}
+    #: None: use Fast Sync Read when every attached servo's firmware has it.
+    use_fast_sync_read: bool | None = None
+
+    def _status_errors(self, error: int) -> tuple[str, ...]:
+        number = error & ~self.ALERT
+        return (self.ERROR_NUMBERS.get(number, f"error {number}"),) if number else ()
+
+    def _has_alert(self, error: int) -> bool:
+        return bool(error & self.ALERT)
+
+    def hardware_errors(self, servo_id: int) -> tuple[str, ...]:
+        return bits_of(self.read(servo_id, "Hardware_Error_Status", alerts=False),
+                       self.HARDWARE_BITS)
+
+    @property
+    def fast_sync_read(self) -> bool:
+        """Whether sync reads use Fast Sync Read."""
+        if self.use_fast_sync_read is not None:
+            return self.use_fast_sync_read
+        return bool(self.models) and all(
+            self.firmwares.get(i, 0) >= FAST_SYNC_READ_FIRMWARE.get(m.name, 256)
+            for i, m in self.models.items())
+
+    def _group_read(self, address: int, size: int,
+                    ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
+        fast = self.fast_sync_read
+        result = self._handler.syncReadTx(self._port, address, size, list(ids), len(ids), fast)
+        if result != dxl.COMM_SUCCESS:
+            return {}, result, {}
+        return self._fast_replies(size, ids) if fast else self._read_replies(size, ids)
+
+    def _fast_replies(self, size: int, ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
+        """Split the one combined Fast Sync Read status: ERR ID DATA CRC per servo."""
+        raw, result, _ = self._handler.fastSyncReadRx(self._port, dxl.BROADCAST_ID,
+                                                      (size + 4) * len(ids))
+        if result != dxl.COMM_SUCCESS:
+            return {}, result, {}
+        data: dict[int, bytes] = {}
+        errors: dict[int, int] = {}
+        for n in range(len(ids)):
+            block = bytes(raw[n * (size + 4):(n + 1) * (size + 4)])
+            errors[block[1]], data[block[1]] = block[0], block[2:2 + size]
+        if set(data) != set(ids):
+            return {}, dxl.COMM_RX_CORRUPT, {}
+        return data, result, errors
+
+    def _find(self, ids: set[int]) -> dict[int, int]:
+        """One broadcast ping: every servo answers in its own slot of a fixed window."""
+        def attempt() -> Outcome[dict[int, int]]:
+            found, result = self._handler.broadcastPing(self._port)
+            return {i: int(v[0]) for i, v in found.items() if i in ids}, result, {}
+        try:
+            return self._run((), attempt, "a broadcast ping", retries=0)
+        except TimeoutError:
+            return {}
+
+    def _velocity_unit_dps(self, model: ServoModel) -> float:
+        return 0.229 * _RPM_DPS
+
+    def _profile_units(self, model: ServoModel) -> tuple[Unit, Unit | None]:
+        # Profile_Velocity 0.229 rpm, Profile_Acceleration 214.577 rev/min² (velocity-based).
+        return ("Profile_Velocity", 0.229 * _RPM_DPS), ("Profile_Acceleration",
+                                                         214.577 * 360.0 / 3600.0)
+
+    def reboot(self, servo_id: int) -> None:
+        self._command(servo_id, "reboot", lambda: self._handler.reboot(self._port, servo_id))
+
+    def factory_reset(self, servo_id: int) -> None:
+        """Factory settings except ID and baud (option 0x02), so the servo stays reachable."""
+        self._command(servo_id, "factory reset",
+                      lambda: self._handler.factoryReset(self._port, servo_id, 0x02))
+
+
+class Protocol1Bus(_DynamixelBus):
+    """Dynamixel Protocol 1.0: no sync read (servos are read one by one), no reboot."""
+
+    protocol: ClassVar[Protocol] = "dynamixel1"
+    PROTOCOL_VERSION = 1.0
+    FIRMWARE_ADDRESS = 2
+    HAS_SYNC_READ = False
+    LOAD_FULL_SCALE = 1023.0  # AX-12A Present Load: 0..1023 is 0..100 %
+    # Status byte bits (e-Manual protocol1.md "Status Packet").
+    HARDWARE_BITS: ClassVar[Mapping[int, str]] = {0: "input voltage", 2: "overheating",
+                                                  5: "overload"}
+    INSTRUCTION_BITS: ClassVar[Mapping[int, str]] = {
+        1: "angle limit error", 3: "range error", 4: "checksum error", 6: "instruction error"}
+
+    def _status_errors(self, error: int) -> tuple[str, ...]:
+        return bits_of(error, self.INSTRUCTION_BITS)
+
+    def _velocity_unit_dps(self, model: ServoModel) -> float:
+        return 0.111 * _RPM_DPS  # AX-12A Present Speed: 0.111 rpm
+
+    def _profile_units(self, model: ServoModel) -> tuple[Unit, Unit | None]:
+        # Moving_Speed 0.111 rpm; the AX-12A has no acceleration register.
+        return ("Moving_Speed", 0.111 * _RPM_DPS), None
+
+    def factory_reset(self, servo_id: int) -> None:
+        """Every factory setting, ID (to 1) and baud (to 1 Mbps) included: Protocol 1.0's
+        only reset."""
+        self._command(servo_id, "factory reset",
+                      lambda: self._handler.factoryReset(self._port, servo_id))

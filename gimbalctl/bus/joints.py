@@ -1,0 +1,196 @@
+"""JointBus: the gimbal's three joints in radians, over a ServoBus.
+
+Above this module nothing knows ticks, addresses or SDK codes.  A joint angle maps to servo
+ticks by the axis config (``zero_ticks``, ``direction``, the model's degrees per tick) plus
+a whole number of turns found at start-up, so a multi-turn servo resting at -30° reads -30°
+and not 330°.  No goal outside a joint's limits is ever sent.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from types import TracebackType
+
+from gimbalctl.config import AxisConfig, GimbalConfig
+from gimbalctl.errors import ConfigError, ServoFaultError, UnreachableError
+
+from .base import ServoBus, open_bus
+from .stats import BusStats
+
+EXTENDED_POSITION_MODE = 4  # X-series Operating_Mode (e-Manual control_table_mx_opmode_2.md)
+_LIMIT_SLACK_DEG = 1e-9  # float noise allowed at a limit
+
+
+@dataclass(frozen=True, slots=True)
+class ServoStatus:
+    """One axis servo's state, in SI units and joint sign."""
+
+    axis: str
+    servo_id: int
+    model: str
+    position_rad: float
+    velocity_rad_s: float
+    temperature_c: float
+    voltage_v: float
+    load_pct: float
+    moving: bool
+    torque_on: bool
+    hardware_errors: tuple[str, ...]
+
+
+def _turn_offset(axis: AxisConfig, ticks: int) -> int:
+    """The whole turns (in ticks) to add to ``ticks`` to land in the joint's range.
+
+    The reading itself is kept when it lies in range; otherwise the copy nearest the range.
+    """
+    per_turn = round(axis.servo.servo_model.ticks_per_rev)
+    lo, hi = sorted((axis.ticks(axis.min_deg), axis.ticks(axis.max_deg)))
+    if lo <= ticks <= hi:
+        return 0
+
+    def distance(turns: int) -> float:
+        t = ticks + turns * per_turn
+        return max(lo - t, t - hi, 0.0)
+    near = round(((lo + hi) / 2 - ticks) / per_turn)
+    return per_turn * min((near - 1, near, near + 1), key=lambda n: (distance(n), abs(n)))
+
+
+class JointBus:
+    """The axes of a gimbal as joints: read and write radians, torque, profile, health."""
+
+    def __init__(self, config: GimbalConfig, bus: ServoBus) -> None:
+        self.config = config
+        self.bus = bus
+        names = tuple(axis.name for axis in config.axes)
+        if len(names) != 3:
+            raise ConfigError(f"{config.source}: a gimbal has 3 axes, not {len(names)}")
+        self.names: tuple[str, str, str] = (names[0], names[1], names[2])
+        self._ids = tuple(axis.servo.id for axis in config.axes)
+        self._offsets = [0, 0, 0]
+
+    @classmethod
+    def open(cls, config: GimbalConfig) -> JointBus:
+        """Open the bus, check every axis servo, and read where the joints are.
+
+        Nothing that moves a servo is written; torque is touched only to put a multi-turn
+        axis into extended position mode, and restored after.
+        """
+        bus = open_bus(config.bus)
+        try:
+            joints = cls(config, bus)
+            joints._start()
+        except BaseException:
+            bus.close()
+            raise
+        return joints
+
+    def _start(self) -> None:
+        for axis in self.config.axes:
+            self._check_servo(axis)
+        positions = self.bus.sync_read("Present_Position", self._ids)
+        self._offsets = [_turn_offset(axis, positions[axis.servo.id])
+                         for axis in self.config.axes]
+
+    def _check_servo(self, axis: AxisConfig) -> None:
+        servo_id, model = axis.servo.id, axis.servo.servo_model
+        self.bus.attach(servo_id, model.name, axis.name)
+        found = self.bus.ping(servo_id)
+        if found != model.model_number:
+            raise ConfigError(f"axis {axis.name}: servo {servo_id} is model number {found}, "
+                              f"the config says {model.name} ({model.model_number})")
+        self.bus.attach(servo_id, model.name, axis.name, self.bus.firmware(servo_id))
+        if not axis.needs_multi_turn:
+            return
+        if not model.multi_turn:
+            raise ConfigError(f"axis {axis.name}: {axis.min_deg}..{axis.max_deg}° leaves the "
+                              f"single-turn range of the {model.name}")
+        if self.bus.read(servo_id, "Operating_Mode") != EXTENDED_POSITION_MODE:
+            torque_on = bool(self.bus.read(servo_id, "Torque_Enable"))
+            if torque_on:
+                self.bus.torque(False, (servo_id,))
+            self.bus.write(servo_id, "Operating_Mode", EXTENDED_POSITION_MODE)
+            if torque_on:
+                self.bus.torque(True, (servo_id,))
+
+    # ---- joints ----------------------------------------------------------------------------
+
+    def read_joints(self) -> tuple[float, float, float]:
+        """The joint angles in radians, axis order (one sync read)."""
+        ticks = self.bus.sync_read("Present_Position", self._ids)
+        a, b, c = (math.radians(axis.angle_deg(ticks[axis.servo.id] + offset))
+                   for axis, offset in zip(self.config.axes, self._offsets, strict=True))
+        return a, b, c
+
+    def write_joints(self, joints: Sequence[float]) -> None:
+        """Send goal angles (radians); UnreachableError before anything is sent if any joint
+        lies outside its limits."""
+        if len(joints) != 3:
+            raise ValueError(f"expected 3 joint angles, got {len(joints)}")
+        goals = {}
+        for axis, offset, angle in zip(self.config.axes, self._offsets, joints, strict=True):
+            deg = math.degrees(angle)
+            if not axis.min_deg - _LIMIT_SLACK_DEG <= deg <= axis.max_deg + _LIMIT_SLACK_DEG:
+                limit = axis.min_deg if deg < axis.min_deg else axis.max_deg
+                raise UnreachableError(f"axis {axis.name}: {deg:.3f}° is outside its limits "
+                                       f"{axis.min_deg}..{axis.max_deg}°",
+                                       axis=axis.name, angle_deg=deg, limit_deg=limit)
+            goals[axis.servo.id] = round(axis.ticks(deg)) - offset
+        self.bus.sync_write("Goal_Position", goals)
+
+    def cycle(self, joints: Sequence[float]) -> tuple[float, float, float]:
+        """One control-loop step: one sync write of the goals, one sync read of positions."""
+        self.write_joints(joints)
+        return self.read_joints()
+
+    # ---- servo settings and health --------------------------------------------------------
+
+    def torque(self, on: bool) -> None:
+        """Torque on or off on every axis (off works on a faulted servo too)."""
+        self.bus.torque(on, self._ids)
+
+    def set_profile(self, speed_rad_s: Sequence[float] | None,
+                    accel_rad_s2: Sequence[float] | None) -> None:
+        """The servo-side motion profile per axis; None is unlimited (firmware default)."""
+        for n, servo_id in enumerate(self._ids):
+            speed = None if speed_rad_s is None else math.degrees(speed_rad_s[n])
+            accel = None if accel_rad_s2 is None else math.degrees(accel_rad_s2[n])
+            self.bus.set_profile(servo_id, speed, accel)
+
+    def telemetry(self) -> list[ServoStatus]:
+        """The state of every axis servo, axis order."""
+        statuses = []
+        for axis, offset in zip(self.config.axes, self._offsets, strict=True):
+            t = self.bus.telemetry(axis.servo.id)
+            statuses.append(ServoStatus(
+                axis=axis.name, servo_id=axis.servo.id, model=axis.servo.model,
+                position_rad=math.radians(axis.angle_deg(t.position_ticks + offset)),
+                velocity_rad_s=math.radians(t.velocity_dps) * axis.direction,
+                temperature_c=t.temperature_c, voltage_v=t.voltage_v, load_pct=t.load_pct,
+                moving=t.moving, torque_on=t.torque_on, hardware_errors=t.hardware_errors))
+        return statuses
+
+    def check_faults(self) -> None:
+        """ServoFaultError naming the servo, axis and bits of the first axis in alert."""
+        for axis in self.config.axes:
+            if bits := self.bus.hardware_errors(axis.servo.id):
+                raise ServoFaultError(f"{self.bus.where(axis.servo.id)} hardware error: "
+                                      f"{', '.join(bits)}", servo_id=axis.servo.id,
+                                      axis=axis.name, bits=bits)
+
+    @property
+    def stats(self) -> BusStats:
+        """Transactions, retries, timeouts and corrupt replies, total and per servo."""
+        return self.bus.stats
+
+    def close(self) -> None:
+        """Close the bus; idempotent."""
+        self.bus.close()
+
+    def __enter__(self) -> JointBus:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.close()

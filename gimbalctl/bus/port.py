@@ -1,0 +1,75 @@
+"""The port adapter shared by both SDKs' ``PortHandler``: any port string, explicit timing.
+
+Each backend subclasses its SDK's ``PortHandler`` once with ``UrlPortMixin`` first, so the
+SDK's packet code runs unchanged while the port underneath:
+
+- opens through ``serial.serial_for_url`` (device paths, ``socket://``, ``rfc2217://``,
+  ``loop://`` and the simulator's ``sim://``, whose handler package is named, not imported);
+- changes baud on an open port by setting ``ser.baudrate`` instead of reopening it;
+- waits ``timeout_ms`` plus the packet's byte time for a reply, instead of the SDKs' fixed
+  2 * 16 + 2 ms USB-latency allowance;
+- drops unread input before every transaction (``clearPort``): the Feetech SDK only flushes
+  output there, so a late reply would otherwise be taken as the answer to the next request.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from gimbalctl.errors import PortError
+
+SIM_HANDLER_PACKAGE = "firmware_sim.urlhandler"
+
+
+def open_serial(port: str, baudrate: int) -> Any:
+    """``serial_for_url(port)`` non-blocking at ``baudrate``; PortError naming the port."""
+    import serial
+
+    if SIM_HANDLER_PACKAGE not in serial.protocol_handler_packages:
+        serial.protocol_handler_packages.append(SIM_HANDLER_PACKAGE)
+    try:
+        return serial.serial_for_url(port, baudrate=baudrate, bytesize=serial.EIGHTBITS,
+                                     timeout=0)
+    except (serial.SerialException, OSError, ValueError) as e:
+        reason = " ".join(str(e).split()) or type(e).__name__
+        raise PortError(f"cannot open port {port}: {reason}") from None
+
+
+class UrlPortMixin:
+    """Overrides of the SDK ``PortHandler`` methods; the attributes are the SDK's own."""
+
+    port_name: str
+    baudrate: int
+    is_open: bool
+    ser: Any
+    tx_time_per_byte: float
+    timeout_ms: float = 50.0
+
+    def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 (the SDK's name)
+        """Open the port (the SDK calls this from ``setBaudRate`` while closed)."""
+        self.ser = open_serial(self.port_name, self.baudrate)
+        self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = 10_000.0 / self.baudrate
+        return True
+
+    def setBaudRate(self, baudrate: int) -> bool:  # noqa: N802 (the SDK's name)
+        """Open at ``baudrate``, or change the baud of the open port without reopening."""
+        self.baudrate = baudrate
+        if not self.is_open:
+            return self.setupPort(baudrate)
+        self.ser.baudrate = baudrate
+        self.tx_time_per_byte = 10_000.0 / baudrate
+        return True
+
+    def clearPort(self) -> None:  # noqa: N802 (the SDK's name)
+        """Drop unread input, so no stale reply survives into the next transaction."""
+        self.ser.reset_input_buffer()
+
+    def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (the SDK's name)
+        """Wait ``timeout_ms`` beyond the time ``packet_length`` bytes take on the line."""
+        self.setPacketTimeoutMillis(self.timeout_ms + self.tx_time_per_byte * packet_length)
+
+    if TYPE_CHECKING:
+        def setPacketTimeoutMillis(self, msec: float) -> None:  # noqa: N802 (the SDK's)
+            """Supplied by the SDK's PortHandler."""

@@ -24,7 +24,6 @@ COOL_TAU_S = 300.0
 OVERLOAD_TIME_S = 1.0
 BACKDRIVE_FRICTION = 0.05  # fraction of stall torque needed to turn a torque-off horn
 CLEAR_MULTI_TURN = bytes([0x01, 0x44, 0x58, 0x4C, 0x22])  # e-Manual "Clear (0x10)"
-HARDWARE_ERRORS = ("overload", "overheating", "voltage", "encoder", "shock")
 
 Request = Literal["ping", "read", "other"]
 Mode = Literal["position", "extended", "velocity", "none"]
@@ -340,12 +339,12 @@ class SimServo:
             self._set("Profile_Acceleration", 0)
         if any(self.model.item(n).eeprom for n in values):
             self._save_eeprom()
-        if "Torque_Enable" in values:
-            if values["Torque_Enable"]:
+        positioning = self._get("Torque_Enable") and self._mode() in ("position", "extended")
+        if "Torque_Enable" in values or "Operating_Mode" in values:
+            self._target = None
+            if positioning:
                 self._start_move(self._get("Goal_Position"))
-            else:
-                self._target = None
-        elif "Goal_Position" in values and self._get("Torque_Enable"):
+        elif "Goal_Position" in values and positioning:
             self._start_move(values["Goal_Position"])
         self._publish()
 
@@ -488,11 +487,12 @@ class SimServo:
         turns at the speed the external torque sets).  Not while overloaded."""
         if not self._get("Torque_Enable"):
             return True
-        if abs(self.external_torque) > self.model.stall_torque:
-            return False
-        if self._mode() == "velocity":
+        if abs(self.external_torque) > self.model.stall_torque:  # back-driven, once latched
+            return bool(self._hw_errors & self.model.rules.hardware_bits["overload"])
+        mode = self._mode()
+        if mode == "velocity":
             return abs(self._velocity - self._goal_velocity()) < 1e-9
-        return not self._velocity and self._target in (None, self._actual)
+        return not self._velocity and (mode == "none" or self._target in (None, self._actual))
 
     def _thermal_and_faults(self, h: float, torque_on: bool) -> None:
         load = max(-1.0, min(1.0, self._load))

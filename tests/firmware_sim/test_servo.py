@@ -295,3 +295,20 @@ def test_an_hour_of_steady_spinning_integrates_exactly() -> None:
     servo.advance(3600.0)
     assert servo.read_item("Present_Position") - start == round(50 * X_VELOCITY_UNIT * 3600)
     assert servo.read_item("Present_Temperature") == 25  # no load at constant speed
+
+
+def test_unsimulated_mode_holds_still_with_torque_on() -> None:
+    servo = torque_on(Operating_Mode=16)  # PWM mode: no position or velocity control
+    servo.poke_item("Goal_Position", 3000)
+    servo.advance(3600.0)
+    assert (servo.read_item("Present_Position"), servo.read_item("Moving")) == (2048, 0)
+
+
+def test_overload_outside_the_shutdown_mask_keeps_torque_while_back_driven() -> None:
+    servo = torque_on(Shutdown=0)
+    servo.external_torque = 2 * 4.1  # twice the stall torque
+    servo.advance(30.0)  # long enough to latch the overload, too short to overheat
+    assert (servo.read_item("Hardware_Error_Status"), servo.read_item("Torque_Enable")) == (
+        0x20, 1)
+    expected_speed = (2.0 - 1.0) * 46.0 / 0.229  # along the speed line, in velocity units
+    assert servo.read_item("Present_Velocity") == round(expected_speed)

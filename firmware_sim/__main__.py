@@ -33,7 +33,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", help="gimbalctl config TOML: the servos to simulate")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal")
-    where.add_argument("--listen", metavar="HOST:PORT", help="serve on TCP (socket:// URL)")
+    where.add_argument("--listen", metavar="[HOST:]PORT",
+                       help="serve on TCP, for a socket:// URL (HOST defaults to 127.0.0.1)")
     parser.add_argument("--log", metavar="FILE", help="append the bus log (JSON lines)")
     parser.add_argument("--timing", choices=("wire", "none"), default="wire",
                         help="pace replies at the baud plus Return Delay Time (default: wire)")
@@ -49,10 +50,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _listen_address(text: str) -> tuple[str, int]:
-    host, colon, port = text.rpartition(":")
-    if not (colon and host and port.isdigit() and int(port) < 65536):
-        raise ValueError(f"--listen {text}: expected HOST:PORT")
-    return host, int(port)
+    """``HOST:PORT``, or ``PORT`` alone on 127.0.0.1."""
+    host, _, port = text.rpartition(":")
+    if not (port.isdigit() and int(port) < 65536):
+        raise ValueError(f"--listen {text}: expected [HOST:]PORT")
+    return host or "127.0.0.1", int(port)
 
 
 def serve(args: argparse.Namespace) -> int:

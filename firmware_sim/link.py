@@ -167,14 +167,15 @@ class Link:
             self._received.clear()
 
     def next_arrival(self) -> float | None:
-        """Clock time at which the next unread byte arrives, or None if the wire is idle."""
+        """Clock time by which the next reply frame has fully arrived (now, if unread bytes
+        are waiting), or None if the wire is idle. A server that delivers whole frames then
+        wakes once per frame rather than once per byte."""
         with self._lock:
             if self._received:
                 return self.clock.now()
             if not self._wire:
                 return None
-            frame = self._wire[0]
-            return frame.start + frame.byte_time
+            return self._wire[0].end
 
     def close(self) -> None:
         """Bring physics up to date and close the log."""

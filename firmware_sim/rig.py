@@ -59,7 +59,10 @@ def rig_from_config(path: str | Path) -> tuple[list[SimServo], int]:
         if not (isinstance(servo, dict) and isinstance(servo.get("id"), int)
                 and isinstance(servo.get("model"), str)):
             raise ValueError(f"{path}: axes[{n}].servo must be {{id = INT, model = STR}}")
-        servos.append(make_servo(servo["model"], servo["id"], baudrate))
+        try:
+            servos.append(make_servo(servo["model"], servo["id"], baudrate))
+        except ValueError as e:
+            raise ValueError(f"{path}: axes[{n}].servo: {e}") from None
     if not servos:
         raise ValueError(f"{path}: no [[axes]] with a servo")
     return servos, baudrate

@@ -45,7 +45,7 @@ def test_a_sync_read_chain_arrives_at_wire_time() -> None:
     request = sync_read(PRESENT_POSITION, 4, [1, 2])
     link.write(request)
     first_start = len(request) * bt + 500e-6
-    assert link.next_arrival() == pytest.approx(first_start + bt)  # its first byte complete
+    assert link.next_arrival() == pytest.approx(first_start + READ4_STATUS_LEN * bt)
     clock.advance(first_start + bt * 1.5)
     assert link.in_waiting == 1
     clock.advance(4 * bt)
@@ -81,7 +81,7 @@ def test_timing_none_delivers_at_once() -> None:
 def test_delay_ms_makes_the_answer_late() -> None:
     link, _, clock = make_link([0], timing=False, faults=FaultPlan(delay_s=0.040))
     link.write(PING_1)
-    assert link.next_arrival() == pytest.approx(0.040)
+    assert link.next_arrival() == pytest.approx(0.040)  # (the whole frame, with timing off)
     assert len(link.read(100)) == PING_STATUS_LEN  # a stepped read waits for it
     assert clock.now() == pytest.approx(0.040)
 

@@ -58,7 +58,7 @@ def test_serves_a_pty_until_signalled(stop: signal.Signals, tmp_path: Path) -> N
 
 def test_serves_tcp_with_the_config_servos() -> None:
     config = str(CONFIGS / "ax12a-protocol1.toml")
-    with serving("--config", config, "--listen", "127.0.0.1:0") as (proc, url):
+    with serving("--config", config, "--listen", "0") as (proc, url):
         assert url.startswith("socket://127.0.0.1:")
         packets = dxl.PacketHandler(1.0)
         with opened(DxlUrlPort, url) as port:

@@ -30,6 +30,14 @@ class UnreachableError(GimbalError, ValueError):
         self.limit_deg = limit_deg
 
 
+class MotionError(GimbalError, ValueError):
+    """A move cannot be made as asked (say, in less time than the joint limits allow)."""
+
+
+class MoveTimeoutError(GimbalError, TimeoutError):
+    """The servos did not reach a move's goal within the move timeout."""
+
+
 class BusError(GimbalError):
     """The serial bus or a servo on it misbehaved."""
 

@@ -131,6 +131,16 @@ class GimbalModel:
         return all(lo - _LIMIT_SLACK <= a <= hi + _LIMIT_SLACK
                    for a, (lo, hi) in zip(joints, self._limits, strict=True))
 
+    def check_limits(self, joints: Sequence[float]) -> None:
+        """Raise UnreachableError naming the first joint outside its limits."""
+        for angle, joint in zip(joints, self.joints, strict=True):
+            if not joint.min_rad - _LIMIT_SLACK <= angle <= joint.max_rad + _LIMIT_SLACK:
+                limit = joint.min_rad if angle < joint.min_rad else joint.max_rad
+                raise UnreachableError(
+                    f"{joint.name} {math.degrees(angle):.1f}° is beyond its limit of "
+                    f"{math.degrees(limit):.1f}°", axis=joint.name,
+                    angle_deg=math.degrees(angle), limit_deg=math.degrees(limit))
+
     def solve(self, target: Quaternion, current: Sequence[float] | None = None,
               tolerance: float = 1e-9) -> Joints:
         """Joint angles that put the camera at ``target``, nearest ``current``.

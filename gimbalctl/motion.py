@@ -1,0 +1,256 @@
+"""Motion planning: paths in quaternion or joint space, timed to the joint limits.
+
+A move is planned as a path of joint samples and then timed.
+
+- An *orientation* path follows the geodesic (slerp) from the current
+  orientation to the target; every sample is solved near the previous one, so
+  the joints never flip, and samples are added where the joints move fast
+  (next to gimbal lock a small turn of the camera needs a large turn of the
+  outer joints).
+- A *joint* path moves all joints together in a straight line from the
+  current joints to the target's solution (as PTZ heads do): often faster
+  near the lock, but the camera does not turn about a fixed axis.
+- *auto* plans both and keeps the faster.
+
+Timing gives each segment of the path the shortest duration that keeps every
+joint within its speed limit, the camera within the requested speed, and every
+change of joint velocity within the acceleration limits (a forward and a
+backward pass, as in time-optimal path parameterisation).  So where a path
+passes close to the singularity and the joint rates grow, the motion slows
+there instead of the joints jumping.  The last sample of every path is the
+target's exact solution.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from gimbalctl.errors import MotionError, UnreachableError
+from gimbalctl.kinematics import GimbalModel, Joints
+from gimbalctl.quaternion import Quaternion
+
+PATH_MODES = ("auto", "orientation", "joint")
+
+_STEP = math.radians(1.0)  # a path sample every degree of camera turn, refined below
+_MAX_JOINT_STEP = math.radians(1.0)  # refine until no joint steps further between samples
+_MIN_SPLIT = 1e-7  # fraction of the path below which a segment is not split again
+_JUMP = math.radians(20.0)  # a step this large after refining is a discontinuity
+_MIN_DT = 1e-4  # s: no segment shorter than this (a standstill still takes time)
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """A timed joint path: ``joints[i]`` at ``times[i]``, straight lines in between.
+
+    ``quats[i]`` is the camera orientation the path means at sample i (for
+    telemetry: the orientation error of what the servos do).
+    """
+
+    mode: str
+    times: tuple[float, ...]
+    joints: tuple[Joints, ...]
+    quats: tuple[Quaternion, ...]
+
+    @property
+    def duration(self) -> float:
+        """Seconds from start to standstill at the target."""
+        return self.times[-1]
+
+    @property
+    def final(self) -> Joints:
+        """The last goal: the target's exact solution."""
+        return self.joints[-1]
+
+    @property
+    def peak_rates(self) -> Joints:
+        """The fastest each joint turns along the path, rad/s."""
+        peak = [0.0, 0.0, 0.0]
+        for i in range(len(self.times) - 1):
+            dt = self.times[i + 1] - self.times[i]
+            for j in range(3):
+                peak[j] = max(peak[j], abs(self.joints[i + 1][j] - self.joints[i][j]) / dt)
+        return peak[0], peak[1], peak[2]
+
+    def sample(self, t: float) -> Joints:
+        """The joint goals at time ``t`` (clamped to the ends)."""
+        times = self.times
+        if t <= 0.0:
+            return self.joints[0]
+        if t >= times[-1]:
+            return self.joints[-1]
+        i = bisect.bisect_right(times, t) - 1
+        f = (t - times[i]) / (times[i + 1] - times[i])
+        a, b = self.joints[i], self.joints[i + 1]
+        return a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])
+
+    def orientation(self, t: float) -> Quaternion:
+        """The camera orientation the path means at time ``t``."""
+        times = self.times
+        if t <= 0.0:
+            return self.quats[0]
+        if t >= times[-1]:
+            return self.quats[-1]
+        i = bisect.bisect_right(times, t) - 1
+        f = (t - times[i]) / (times[i + 1] - times[i])
+        return self.quats[i].slerp(self.quats[i + 1], f)
+
+
+def plan_move(model: GimbalModel, start: Sequence[float], target: Quaternion, *,
+              mode: str = "auto", speed: float | None = None, duration: float | None = None,
+              hold_tolerance: float = 1e-9) -> Trajectory:
+    """Plan a move from joints ``start`` to orientation ``target``.
+
+    ``speed`` caps the camera's angular speed (rad/s); ``duration`` stretches
+    the move to last that long (MotionError if the limits need longer).
+    ``hold_tolerance`` is the orientation error (rad) allowed along an
+    orientation path for holding an outer joint still next to the lock.
+    Raises UnreachableError before anything moves when the target is out of
+    reach, or (mode 'orientation') when the geodesic leaves the joint limits.
+    """
+    if mode not in PATH_MODES:
+        raise ValueError(f"path mode {mode!r}: expected one of {', '.join(PATH_MODES)}")
+    start_j = (float(start[0]), float(start[1]), float(start[2]))
+    final = model.solve(target, start_j)  # out of reach: say so before any path is tried
+    plans: list[Trajectory] = []
+    if mode in ("orientation", "auto"):
+        try:
+            samples, quats = orientation_path(model, start_j, target, hold_tolerance)
+            plans.append(time_path(model, "orientation", samples, quats, speed))
+        except UnreachableError:
+            if mode == "orientation":
+                raise
+    if mode in ("joint", "auto"):
+        samples = joint_path(start_j, final)
+        quats = [model.forward(j) for j in samples]
+        plans.append(time_path(model, "joint", samples, quats, speed))
+    best = min(plans, key=lambda p: p.duration)
+    if duration is not None:
+        best = stretch(best, duration)
+    return best
+
+
+def plan_joint_move(model: GimbalModel, start: Sequence[float], goal: Sequence[float], *,
+                    speed: float | None = None, duration: float | None = None) -> Trajectory:
+    """A synchronised joint move to explicit joint goals (radians)."""
+    start_j = (float(start[0]), float(start[1]), float(start[2]))
+    goal_j = (float(goal[0]), float(goal[1]), float(goal[2]))
+    model.check_limits(goal_j)
+    samples = joint_path(start_j, goal_j)
+    plan = time_path(model, "joint", samples, [model.forward(j) for j in samples], speed)
+    return stretch(plan, duration) if duration is not None else plan
+
+
+def orientation_path(model: GimbalModel, start: Joints, target: Quaternion,
+                     hold_tolerance: float) -> tuple[list[Joints], list[Quaternion]]:
+    """Joint samples along the geodesic from forward(start) to ``target``."""
+    q0 = model.forward(start)
+    angle = q0.angle_to(target)
+    n = max(2, math.ceil(angle / _STEP))
+    fractions = [i / n for i in range(n + 1)]
+    def solve(f: float, near: Joints) -> Joints:
+        # The hold allowance tapers to zero over the last quarter, so the path
+        # meets the exact final solution without a step.
+        try:
+            return model.solve(q0.slerp(target, f), near,
+                               tolerance=hold_tolerance * min(1.0, 4.0 * (1.0 - f)))
+        except UnreachableError as exc:
+            raise UnreachableError(
+                f"the orientation path leaves the joint limits ({exc.axis} would need "
+                f"{exc.angle_deg:.1f}° {100 * f:.0f}% of the way); use path joint",
+                axis=exc.axis, angle_deg=exc.angle_deg, limit_deg=exc.limit_deg) from None
+
+    joints = [start]
+    for f in fractions[1:]:
+        joints.append(solve(f, joints[-1]))
+    # Refine where the joints move faster than the camera: split the segment in two.
+    i = 0
+    while i < len(joints) - 1:
+        step = max(abs(a - b) for a, b in zip(joints[i], joints[i + 1], strict=True))
+        span = fractions[i + 1] - fractions[i]
+        if step > _MAX_JOINT_STEP and span > _MIN_SPLIT:
+            mid = 0.5 * (fractions[i] + fractions[i + 1])
+            fractions.insert(i + 1, mid)
+            joints.insert(i + 1, solve(mid, joints[i]))
+            continue
+        if step > _JUMP:
+            raise UnreachableError(
+                "the orientation path cannot be followed within the joint limits "
+                f"(a joint would jump {math.degrees(step):.0f}° near "
+                f"{100 * fractions[i]:.0f}% of the way); use path joint")
+        i += 1
+    return joints, [q0.slerp(target, f) for f in fractions]
+
+
+def joint_path(start: Joints, goal: Joints, segments: int = 64) -> list[Joints]:
+    """Evenly spaced samples of the straight line in joint space."""
+    (a1, a2, a3), (b1, b2, b3) = start, goal
+    return [(a1 + (b1 - a1) * f, a2 + (b2 - a2) * f, a3 + (b3 - a3) * f)
+            for f in (i / segments for i in range(segments + 1))]
+
+
+def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
+              quats: Sequence[Quaternion], speed: float | None,
+              min_dts: Sequence[float] | None = None) -> Trajectory:
+    """Time a joint path to the model's speed and acceleration limits.
+
+    Each segment moves its joints at constant velocity; a segment's duration
+    is raised until every joint is within its speed, the camera within
+    ``speed``, and each velocity change at a sample (including the start and
+    the stop at rest) within the acceleration limit over the time around it.
+    ``min_dts`` gives each segment a shortest duration (keyframe timing).
+    """
+    vmax = [j.max_speed for j in model.joints]
+    amax = [j.max_accel for j in model.joints]
+    n = len(joints) - 1
+    deltas = [tuple(joints[i + 1][j] - joints[i][j] for j in range(3)) for i in range(n)]
+    dts = []
+    for i in range(n):
+        dt = max(abs(deltas[i][j]) / vmax[j] for j in range(3))
+        if speed is not None:
+            dt = max(dt, quats[i].angle_to(quats[i + 1]) / speed)
+        dts.append(max(dt, _MIN_DT, min_dts[i] if min_dts else 0.0))
+
+    def required(delta: float, v_prev: float, dt_prev: float, a: float) -> float:
+        # Smallest dt with |delta/dt - v_prev| <= a (dt_prev + dt) / 2 (see module doc).
+        if delta == 0.0:
+            c = 0.5 * a * dt_prev - abs(v_prev)
+            return 0.0 if c >= 0 else 2.0 * -c / a  # enough time to stop from v_prev
+        same = v_prev * delta > 0
+        c = 0.5 * a * dt_prev + (abs(v_prev) if same else -abs(v_prev))
+        return (-c + math.sqrt(c * c + 2.0 * a * abs(delta))) / a
+
+    for _ in range(100):
+        changed = False
+        for order in (range(n), range(n - 1, -1, -1)):
+            forward = order.step == 1
+            for i in order:
+                k = i - 1 if forward else i + 1
+                prev_dt = dts[k] if 0 <= k < n else 0.0
+                need = dts[i]
+                for j in range(3):
+                    v_prev = deltas[k][j] / dts[k] if 0 <= k < n else 0.0
+                    need = max(need, required(deltas[i][j], v_prev, prev_dt, amax[j]))
+                if need > dts[i] * (1 + 1e-12):
+                    dts[i] = need
+                    changed = True
+        if not changed:
+            break
+    times = [0.0]
+    for dt in dts:
+        times.append(times[-1] + dt)
+    return Trajectory(mode, tuple(times), tuple(joints), tuple(quats))
+
+
+def stretch(plan: Trajectory, duration: float) -> Trajectory:
+    """The same path, uniformly slowed to last ``duration`` seconds."""
+    if not math.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    if duration < plan.duration * (1 - 1e-9):
+        raise MotionError(f"cannot finish in {duration:g} s: the joint limits need at least "
+                          f"{plan.duration:.2f} s")
+    k = duration / plan.duration if plan.duration > 0 else 1.0
+    return Trajectory(plan.mode, tuple(t * k for t in plan.times), plan.joints, plan.quats)
+

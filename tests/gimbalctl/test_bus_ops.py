@@ -1,0 +1,175 @@
+"""Every ServoBus and JointBus operation on all four protocols, against firmware_sim."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import pytest
+
+from firmware_sim import state
+from gimbalctl.bus import JointBus, open_bus
+from gimbalctl.models import Protocol, servo_model
+
+from .bus_rigs import PROTOCOLS, RIGS, rig_config, sim_url
+
+
+@pytest.fixture(params=PROTOCOLS)
+def joints(request: pytest.FixtureRequest) -> Iterator[JointBus]:
+    protocol: Protocol = request.param
+    with JointBus.open(rig_config(protocol, sim_url(protocol))) as bus:
+        yield bus
+
+
+def sim_servo(joints: JointBus, servo_id: int):  # type: ignore[no-untyped-def]
+    """The simulated servo behind the JointBus's port."""
+    name = joints.config.bus.port.removeprefix("sim://").partition("?")[0]
+    servo = state.open_link(name).bus.servo(servo_id)
+    assert servo is not None
+    return servo
+
+
+def test_ping_scan_model_and_firmware(joints: JointBus) -> None:
+    bus, models = joints.bus, RIGS[joints.config.bus.protocol]
+    for servo_id, model in enumerate(models, start=1):
+        assert bus.ping(servo_id) == servo_model(model).model_number
+    found = bus.scan(range(0, 6))
+    assert [(f.servo_id, f.model, f.baudrate) for f in found] == [
+        (i, m, 1_000_000) for i, m in enumerate(models, start=1)]
+    assert all(f.firmware == bus.firmware(f.servo_id) > 0 for f in found)
+
+
+def test_scan_at_several_bauds_finds_each_servo_at_its_own() -> None:
+    url = sim_url("dynamixel2", models=("XM430-W350", "XL430-W250@57600", "XL330-M288"))
+    config = rig_config("dynamixel2", url)
+    with open_bus(config.bus) as bus:
+        found = bus.scan(range(1, 4), bauds=(57600, 1_000_000))
+        assert [(f.baudrate, f.servo_id) for f in found] == [(57600, 2), (1_000_000, 1),
+                                                           (1_000_000, 3)]
+        assert bus.baudrate == 1_000_000
+        assert bus.ping(1) == servo_model("XM430-W350").model_number
+
+
+def test_register_write_read_by_name(joints: JointBus) -> None:
+    bus = joints.bus
+    bus.write(2, "Return_Delay_Time", 7)
+    assert bus.read(2, "Return_Delay_Time") == 7
+    assert sim_servo(joints, 2).read_item("Return_Delay_Time") == 7
+    limit = bus.model_of(2).register("Max_Position_Limit").max
+    with pytest.raises(ValueError, match="Max_Position_Limit"):
+        bus.write(2, "Max_Position_Limit", limit + 1)
+    with pytest.raises(ValueError, match="read-only"):
+        bus.write(2, "Present_Position", 0)
+
+
+def test_cycle_writes_goal_ticks_and_reads_joints(joints: JointBus) -> None:
+    goals = (0.3, -0.2, 0.1)
+    joints.torque(True)
+    assert all(sim_servo(joints, i).read_item("Torque_Enable") == 1 for i in (1, 2, 3))
+    joints.cycle(goals)
+    for axis, goal in zip(joints.config.axes, goals, strict=True):
+        model = servo_model(axis.servo.model)
+        expected = axis.zero_ticks + axis.direction * round(math.degrees(goal)
+                                                            / model.deg_per_tick)
+        assert sim_servo(joints, axis.servo.id).read_item("Goal_Position") == expected
+    for axis, goal in zip(joints.config.axes, goals, strict=True):
+        servo = sim_servo(joints, axis.servo.id)
+        servo.poke_item("Present_Position", servo.read_item("Goal_Position"))
+    tick = [math.radians(servo_model(a.servo.model).deg_per_tick) for a in joints.config.axes]
+    for got, goal, step in zip(joints.read_joints(), goals, tick, strict=True):
+        assert abs(got - goal) <= step / 2
+
+
+def test_torque_off(joints: JointBus) -> None:
+    joints.torque(True)
+    joints.torque(False)
+    assert [s.torque_on for s in joints.telemetry()] == [False, False, False]
+
+
+def test_profile_registers(joints: JointBus) -> None:
+    joints.set_profile([math.radians(90.0)] * 3, [math.radians(360.0)] * 3)
+    bus, protocol = joints.bus, joints.config.bus.protocol
+    speed_reg = {"dynamixel2": "Profile_Velocity", "dynamixel1": "Moving_Speed"}.get(
+        protocol, "Goal_Speed")
+    speed_unit = {"dynamixel2": 0.229 * 6, "dynamixel1": 0.111 * 6}.get(
+        protocol, servo_model(RIGS[protocol][0]).deg_per_tick)
+    assert bus.read(1, speed_reg) == round(90.0 / speed_unit)
+    if protocol == "dynamixel2":
+        assert bus.read(1, "Profile_Acceleration") == round(360.0 / 21.4577)
+    if protocol == "feetech-sts":
+        assert bus.read(1, "Acceleration") == round(360.0 / (100 * 360 / 4096))
+    joints.set_profile(None, None)
+    assert bus.read(1, speed_reg) == 0
+
+
+def test_telemetry_in_physical_units(joints: JointBus) -> None:
+    servo = sim_servo(joints, 3)
+    servo.poke_item("Present_Temperature", 41)
+    status = joints.telemetry()
+    assert [s.axis for s in status] == ["pan", "tilt", "roll"]
+    assert [s.servo_id for s in status] == [1, 2, 3]
+    assert status[2].temperature_c == 41.0
+    assert status[2].voltage_v == pytest.approx(servo.input_voltage, abs=0.051)
+    assert status[2].hardware_errors == ()
+    assert status[2].position_rad == pytest.approx(joints.read_joints()[2])
+
+
+def test_sync_read_matches_single_reads(joints: JointBus) -> None:
+    bus = joints.bus
+    for servo_id, ticks in ((1, 100), (2, 700), (3, 1000)):
+        sim_servo(joints, servo_id).poke_item("Present_Position", ticks)
+    assert bus.sync_read("Present_Position", (1, 2, 3)) == {
+        i: bus.read(i, "Present_Position") for i in (1, 2, 3)} == {1: 100, 2: 700, 3: 1000}
+
+
+def test_stats_count_transactions(joints: JointBus) -> None:
+    before = joints.stats.total.transactions
+    joints.read_joints()
+    one_read = 1 if joints.config.bus.protocol != "dynamixel1" else 3
+    assert joints.stats.total.transactions == before + one_read
+    assert joints.stats.total.retries == 0
+
+
+def test_close_is_idempotent() -> None:
+    bus = JointBus.open(rig_config("dynamixel2", sim_url("dynamixel2")))
+    bus.close()
+    bus.close()
+    assert not bus.bus.is_open
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_fast_and_plain_sync_read_agree(fast: bool) -> None:
+    with JointBus.open(rig_config("dynamixel2", sim_url("dynamixel2"))) as joints:
+        assert joints.bus.fast_sync_read  # firmware 52 on the simulator
+        joints.bus.use_fast_sync_read = fast
+        joints.bus.write(2, "Operating_Mode", 3)  # no-op rewrite: also proves torque is off
+        assert joints.bus.sync_read("Present_Position", (1, 2, 3)) == {
+            i: joints.bus.read(i, "Present_Position") for i in (1, 2, 3)}
+
+
+def test_fast_sync_read_needs_firmware() -> None:
+    with open_bus(rig_config("dynamixel2", sim_url("dynamixel2")).bus) as bus:
+        bus.attach(1, "XM430-W350", firmware=45)
+        bus.attach(2, "XL330-M288", firmware=45)
+        assert not bus.fast_sync_read
+        bus.attach(2, "XL330-M288", firmware=46)
+        assert bus.fast_sync_read
+
+
+def test_reboot_and_factory_reset_protocol2() -> None:
+    with JointBus.open(rig_config("dynamixel2", sim_url("dynamixel2"))) as joints:
+        bus = joints.bus
+        bus.write(1, "LED", 1)
+        bus.reboot(1)
+        assert bus.read(1, "LED") == 0
+        bus.write(1, "Return_Delay_Time", 100)
+        bus.factory_reset(1)
+        assert bus.read(1, "Return_Delay_Time") == 250  # the factory default
+        assert bus.ping(1) == 1020  # ID and baud kept
+
+
+@pytest.mark.parametrize("protocol", ["dynamixel1", "feetech-sts"])
+def test_reboot_unavailable_says_so(protocol: Protocol) -> None:
+    with open_bus(rig_config(protocol, sim_url(protocol)).bus) as bus:
+        with pytest.raises(Exception, match="no reboot"):
+            bus.reboot(1)

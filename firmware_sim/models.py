@@ -228,7 +228,7 @@ _I32 = 2**31 - 1
 
 def _x_series(*, max_volt: int, min_volt: int, temp: int, vel_limit: int, shutdown: int,
               gains: tuple[int, int, int, int, int], current: tuple[str, int] | None,
-              load_name: str) -> dict[str, Item]:
+              load_name: str, extra: tuple[tuple[object, ...], ...] = ()) -> dict[str, Item]:
     """The X-series layout shared by XL430-W250, XM430-W350 and XL330-M288 (addr 0..146)."""
     vel_i, vel_p, pos_d, pos_i, pos_p = gains
     rows: list[tuple[object, ...]] = [
@@ -286,7 +286,7 @@ def _x_series(*, max_volt: int, min_volt: int, temp: int, vel_limit: int, shutdo
         limit_name, limit = current
         rows += [(38, 2, limit_name, "RW", limit, 0, limit),
                  (102, 2, "Goal_Current", "RW", 0, -limit, limit, "twos")]
-    return _table(rows, eeprom_end=64)
+    return _table([*rows, *extra], eeprom_end=64)
 
 
 _X430_BAUD = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000,
@@ -323,7 +323,9 @@ XL330_M288 = ModelSpec(
     source="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
     items=_x_series(max_volt=70, min_volt=35, temp=70, vel_limit=445, shutdown=53,
                     gains=(1600, 180, 0, 0, 400), current=("Current_Limit", 1750),
-                    load_name="Present_Current"),
+                    load_name="Present_Current",
+                    extra=((60, 1, "Startup_Configuration", "RW", 0, 0, 3),
+                           (62, 1, "PWM_Slope", "RW", 140, 1, 255))),
     baud_rates=_X330_BAUD, ticks_per_rev=4096, rated_voltage=5.0, no_load_rpm=103.0,
     stall_torque=0.52, stall_current=1.47, velocity_unit_rpm=_RPM_X, current_unit_a=0.001,
 )

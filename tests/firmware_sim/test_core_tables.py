@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from importlib.util import find_spec
 from pathlib import Path
 
-import dynamixel_easy_sdk
 import pytest
 
 from firmware_sim.models import MODELS, ModelSpec, model_by_name
 
-TABLES = Path(dynamixel_easy_sdk.__file__).parent / "control_table"
+_SPEC = find_spec("dynamixel_easy_sdk")  # shipped in the dynamixel-sdk 4.1.0 wheel
+assert _SPEC is not None and _SPEC.origin is not None
+TABLES = Path(_SPEC.origin).parent / "control_table"
 INDIRECT_START = 168  # indirect addressing is not simulated
 NOT_IN_SDK_FILES = {"Startup_Configuration"}  # e-Manual XL330, firmware 52 and later
 

@@ -1,0 +1,163 @@
+"""Faults as the user sees them: retried and counted, or an error naming servo and axis."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from firmware_sim import state
+from gimbalctl.bus import JointBus, open_bus
+from gimbalctl.errors import (
+    BusError,
+    BusTimeoutError,
+    ConfigError,
+    ServoFaultError,
+    UnreachableError,
+)
+from gimbalctl.models import Protocol
+
+from .bus_rigs import PROTOCOLS, logged_frames, rig_config, sim_url
+
+WRITES = {0x03, 0x04, 0x83}  # Write, Reg Write, Sync Write: the same codes on every protocol
+
+
+def link_of(joints: JointBus):  # type: ignore[no-untyped-def]
+    return state.open_link(joints.config.bus.port.removeprefix("sim://").partition("?")[0])
+
+
+def instruction(frame: bytes, protocol: Protocol) -> int:
+    """The instruction byte of a host frame (Protocol 2.0 header is 7 bytes, others 4)."""
+    return frame[7] if protocol == "dynamixel2" else frame[4]
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_dropped_replies_are_retried_and_counted(protocol: Protocol) -> None:
+    url = sim_url(protocol, "drop=0.2", "seed=7")
+    with JointBus.open(rig_config(protocol, url, retries=4)) as joints:
+        servos = [link_of(joints).bus.servo(i) for i in (1, 2, 3)]
+        for n in range(8):
+            for servo in servos:
+                servo.poke_item("Present_Position", 400 + 10 * n + servo.servo_id)
+            ticks = [round(a.ticks(math.degrees(j)))
+                     for a, j in zip(joints.config.axes, joints.read_joints(), strict=True)]
+            assert ticks == [400 + 10 * n + i for i in (1, 2, 3)]
+        total = joints.stats.total
+        assert total.timeouts > 0
+        assert total.retries >= total.timeouts - 1
+        assert sum(joints.stats.servo(i).timeouts for i in (1, 2, 3)) >= total.timeouts
+
+
+@pytest.mark.parametrize("protocol", ["dynamixel2", "feetech-sts"])
+def test_corrupt_replies_are_retried_and_counted(protocol: Protocol) -> None:
+    url = sim_url(protocol, "corrupt=0.3", "seed=3")
+    with JointBus.open(rig_config(protocol, url, retries=5)) as joints:
+        link_of(joints).bus.servo(2).poke_item("Present_Position", 1234)
+        for _ in range(6):
+            assert joints.bus.read(2, "Present_Position") == 1234
+        stats = joints.stats
+        assert stats.total.corrupt + stats.total.timeouts > 0  # a flipped header is unseen
+        assert stats.servo(2).retries > 0
+
+
+@pytest.mark.parametrize("protocol", ["dynamixel2", "dynamixel1", "feetech-scs"])
+def test_vanished_servo_names_servo_and_axis(protocol: Protocol) -> None:
+    url = sim_url(protocol, "clock=manual", "vanish=2@5-100")
+    with JointBus.open(rig_config(protocol, url)) as joints:
+        joints.read_joints()
+        link_of(joints).clock.advance(6.0)
+        with pytest.raises(BusTimeoutError, match=r"servo 2 \(tilt\)") as caught:
+            joints.read_joints()
+        assert (caught.value.servo_id, caught.value.axis) == (2, "tilt")
+        assert joints.stats.servo(2).timeouts >= 3
+        assert joints.stats.servo(1).transactions > joints.stats.servo(1).timeouts
+
+
+def test_missing_servo_at_open_names_it() -> None:
+    url = sim_url("dynamixel2", models=("XM430-W350", "XM430-W350", "XM430-W350"))
+    config = rig_config("dynamixel2", url, models=("XM430-W350",) * 3)
+    config = config.with_port(url.replace("servos=1:XM430-W350,2:", "servos=1:XM430-W350,4:"))
+    with pytest.raises(BusTimeoutError, match=r"servo 2 \(tilt\) did not answer ping"):
+        JointBus.open(config)
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_overload_alert_raises_with_bits(protocol: Protocol) -> None:
+    url = sim_url(protocol, "clock=manual", "fault=3:overload@1")
+    with JointBus.open(rig_config(protocol, url)) as joints:
+        joints.check_faults()
+        link_of(joints).clock.advance(2.0)
+        with pytest.raises(ServoFaultError) as caught:
+            joints.read_joints()
+        assert "overload" in caught.value.bits
+        assert (caught.value.servo_id, caught.value.axis) == (3, "roll")
+        with pytest.raises(ServoFaultError, match=r"servo 3 \(roll\).*overload"):
+            joints.check_faults()
+        assert "overload" in joints.telemetry()[2].hardware_errors
+        joints.torque(False)  # still possible: the controlled stop after a fault
+
+
+def test_reboot_clears_the_alert() -> None:
+    url = sim_url("dynamixel2", "clock=manual", "fault=1:overheating@1")
+    with JointBus.open(rig_config("dynamixel2", url)) as joints:
+        link_of(joints).clock.advance(2.0)
+        assert joints.bus.hardware_errors(1) == ("overheating",)
+        joints.bus.reboot(1)
+        joints.check_faults()
+
+
+@pytest.mark.parametrize("protocol", ["dynamixel2", "dynamixel1"])
+def test_eeprom_write_refused(protocol: Protocol) -> None:
+    """X series lock the EEPROM while torque is on, the AX-12A by its Lock register."""
+    with JointBus.open(rig_config(protocol, sim_url(protocol))) as joints:
+        if protocol == "dynamixel1":
+            joints.bus.write(1, "Lock", 1)
+        else:
+            joints.torque(True)
+        with pytest.raises(ServoFaultError, match=r"servo 1 \(pan\) refused") as caught:
+            joints.bus.write(1, "Return_Delay_Time", 3)
+        assert caught.value.bits  # the status error, by name
+        assert joints.bus.read(1, "Return_Delay_Time") == 0
+
+
+def test_wrong_model_on_an_axis() -> None:
+    url = sim_url("dynamixel2", models=("XM430-W350", "XL330-M288", "XM430-W350"))
+    with pytest.raises(ConfigError, match=r"axis tilt: servo 2 .*1200.*XL430-W250"):
+        JointBus.open(rig_config("dynamixel2", url))
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_goal_outside_limits_is_refused_before_sending(protocol: Protocol,
+                                                       tmp_path: Path) -> None:
+    log = tmp_path / "bus.jsonl"
+    with JointBus.open(rig_config(protocol, sim_url(protocol, f"log={log}"))) as joints:
+        with pytest.raises(UnreachableError, match="axis roll") as caught:
+            joints.cycle((0.0, 0.1, math.radians(90.5)))
+        assert caught.value.axis == "roll"
+        assert caught.value.limit_deg == 90.0
+    sent = logged_frames(log)
+    assert sent, "the log records the host's frames"
+    assert not [f for f in sent if instruction(f, protocol) in WRITES]
+
+
+def test_feetech_stale_reply_is_never_taken_for_the_next() -> None:
+    url = sim_url("feetech-sts", "delay_ms=30")
+    with open_bus(rig_config("feetech-sts", url, retries=0).bus) as bus:
+        bus.attach(2, "STS3215")
+        link = state.open_link(url.removeprefix("sim://").partition("?")[0])
+        link.bus.servo(2).poke_item("Present_Position", 2000)
+        with pytest.raises(BusTimeoutError):
+            bus.read(2, "Present_Position")  # answered 30 ms later, after the 20 ms wait
+        while not link.in_waiting:  # the late reply has now arrived, unread
+            pass
+        bus.timeout_ms = 200
+        assert bus.read(2, "Goal_Position") == 2048  # not the stale 2000
+
+
+def test_sts_and_scs_cannot_be_open_together() -> None:
+    with open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus):
+        with pytest.raises(BusError, match="feetech-scs.*feetech-sts.*byte order"):
+            open_bus(rig_config("feetech-scs", sim_url("feetech-scs")).bus)
+    with open_bus(rig_config("feetech-scs", sim_url("feetech-scs")).bus) as scs:
+        assert scs.ping(1) == 1284

@@ -186,10 +186,10 @@ class ModelSpec:
         return self._by_address.get(address)
 
     def baud_index(self, baudrate: int) -> int:
-        """The Baud_Rate register value for ``baudrate``; ValueError if the model lacks it."""
-        for index, baud in self.baud_rates.items():
-            if baud_matches(baud, baudrate):
-                return index
+        """The Baud_Rate register value nearest ``baudrate``; ValueError if none is near."""
+        index = min(self.baud_rates, key=lambda i: abs(self.baud_rates[i] - baudrate))
+        if baud_matches(self.baud_rates[index], baudrate):
+            return index
         raise ValueError(f"{self.name} does not support {baudrate} bit/s; it supports "
                          f"{sorted(set(self.baud_rates.values()))}")
 

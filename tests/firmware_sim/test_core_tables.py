@@ -50,3 +50,12 @@ def test_items_do_not_overlap_and_defaults_are_in_range(spec: ModelSpec) -> None
             taken[address] = item.name
         assert item.minimum <= item.default <= item.maximum, item.name
     assert spec.item("Baud_Rate").default in spec.baud_rates
+
+
+@pytest.mark.parametrize(("name", "baud", "index"), [
+    ("AX-12A", 1_000_000, 1), ("AX-12A", 57_600, 34), ("AX-12A", 9_600, 207),  # 2 Mbps/(n+1)
+    ("XM430-W350", 57_600, 1), ("XL330-M288", 4_000_000, 6), ("STS3215", 1_000_000, 0),
+    ("STS3215", 57_600, 6), ("SCS0009", 38_400, 7),
+])
+def test_baud_index_is_the_nearest_register_value(name: str, baud: int, index: int) -> None:
+    assert model_by_name(name).baud_index(baud) == index

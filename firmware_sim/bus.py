@@ -188,10 +188,9 @@ class SimBus:
                  for (s, f, data), (_, _, length) in zip(answers, requests, strict=False)]
         parts += [(0, servo_id, bytes(length)) for servo_id, _, length in requests[len(answers):]]
         frame = dxl2.fast_status_packet(parts)
-        # Each servo sends its own part; the first silent one leaves the packet unfinished.
+        # Each servo sends its own part (header + instruction come with the first); the
+        # first silent one leaves the packet unfinished.
         sent = 8 + sum(len(data) + 4 for _, _, data in parts[: len(answers)])
-        if len(answers) == len(requests):
-            sent = len(frame)
         return [Reply(BROADCAST_ID, frame[:sent], answers[0][0].return_delay_s)]
 
     def _dxl2_bulk_write(self, params: bytes) -> None:

@@ -150,10 +150,14 @@ class ModelSpec:
     stall_current: float  # A at rated_voltage
     velocity_unit_rpm: float  # rpm per unit of the velocity registers
     current_unit_a: float = 0.0  # A per unit of Present_Current (0: the model reports load)
+    # Items that take only some values of their range (Baud_Rate: the baud table's keys).
+    choices: Mapping[str, frozenset[int]] = field(default_factory=dict)
     _by_address: Mapping[int, Item] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_by_address", {i.address: i for i in self.items.values()})
+        object.__setattr__(self, "choices", {**self.choices,
+                                             "Baud_Rate": frozenset(self.baud_rates)})
 
     @property
     def rules(self) -> FamilyRules:
@@ -298,12 +302,15 @@ _FEETECH_BAUD = {0: 1_000_000, 1: 500_000, 2: 250_000, 3: 128_000, 4: 115_200, 5
                  6: 57_600, 7: 38_400}
 
 _RPM_X = 0.229  # X-series velocity unit (e-Manual "Velocity Limit (44)")
+# Operating Mode values of models with current sensing (e-Manual "Operating Mode (11)").
+_X_CURRENT_MODES = frozenset({0, 1, 3, 4, 5, 16})
 
 XL430_W250 = ModelSpec(
     name="XL430-W250", model_number=1060, firmware_version=52, protocol="dxl2",
     source="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
     items=_x_series(max_volt=140, min_volt=60, temp=72, vel_limit=415, shutdown=52,
                     gains=(1000, 100, 4000, 0, 640), current=None, load_name="Present_Load"),
+    choices={"Operating_Mode": frozenset({1, 3, 4, 16})},  # no current control on XL430
     baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=11.1, no_load_rpm=57.0,
     stall_torque=1.4, stall_current=1.3, velocity_unit_rpm=_RPM_X,
 )
@@ -314,6 +321,7 @@ XM430_W350 = ModelSpec(
     items=_x_series(max_volt=160, min_volt=95, temp=80, vel_limit=350, shutdown=52,
                     gains=(1920, 100, 0, 0, 800), current=("Current_Limit", 1193),
                     load_name="Present_Current"),
+    choices={"Operating_Mode": _X_CURRENT_MODES},
     baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=12.0, no_load_rpm=46.0,
     stall_torque=4.1, stall_current=2.3, velocity_unit_rpm=_RPM_X, current_unit_a=0.00269,
 )
@@ -326,6 +334,7 @@ XL330_M288 = ModelSpec(
                     load_name="Present_Current",
                     extra=((60, 1, "Startup_Configuration", "RW", 0, 0, 3),
                            (62, 1, "PWM_Slope", "RW", 140, 1, 255))),
+    choices={"Operating_Mode": _X_CURRENT_MODES},
     baud_rates=_X330_BAUD, ticks_per_rev=4096, rated_voltage=5.0, no_load_rpm=103.0,
     stall_torque=0.52, stall_current=1.47, velocity_unit_rpm=_RPM_X, current_unit_a=0.001,
 )
@@ -380,7 +389,8 @@ def _feetech(*, scs: bool, max_volt: int, min_volt: int) -> dict[str, Item]:
     Feetech STS memory-table translation
     (https://wiki.aifitlab.com/feetech-servo-motor-docs/feetech-sts-servo-memory-table-analysis);
     Return_Delay_Time 250 follows servo-protocols.md §3.6, Unloading_Condition 44 a
-    third-party table; every other default and the firmware version are *unconfirmed*.
+    third-party table; every other default and range, and the firmware version, are
+    *unconfirmed*.
     """
     pos_max, pos_bit = (1023, 15) if scs else (4095, 15)
     rows: list[tuple[object, ...]] = [

@@ -319,7 +319,7 @@ class SimServo:
             return Fault.ACCESS
         if not item.minimum <= value <= item.maximum:
             return Fault.DATA_RANGE
-        if item.name == "Baud_Rate" and value not in self.model.baud_rates:
+        if value not in self.model.choices.get(item.name, (value,)):
             return Fault.DATA_RANGE
         if item.name == "Torque_Enable" and value and self._shutdown_latched():
             return Fault.RESULT_FAIL

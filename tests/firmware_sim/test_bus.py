@@ -147,6 +147,7 @@ def test_eeprom_write_with_torque_on_is_an_access_error() -> None:
     (write(1, 14, 0, 1), 0x07),  # no item at 14
     (write(1, 116, 100, 2), 0x05),  # half of Goal Position
     (write(1, 64, 2, 1), 0x04),  # Torque Enable is 0..1
+    (write(1, 11, 2, 1), 0x04),  # Operating Mode 2 does not exist
     (inst(1, 0x7F), 0x02),  # no such instruction
     (inst(1, dxl2.ACTION), 0x02),  # Action with nothing registered
     (inst(1, dxl2.FACTORY_RESET, "05"), 0x04),  # no such reset option
@@ -156,6 +157,14 @@ def test_eeprom_write_with_torque_on_is_an_access_error() -> None:
 def test_refused_instructions_report_their_error_number(wire: bytes, error: int) -> None:
     [reply] = frames(SimBus([xm()]), wire)
     assert (error_of(reply), reply[5]) == (error, 4)  # error, no params
+
+
+def test_values_a_model_lacks_are_out_of_range() -> None:
+    bus = SimBus([xm(1, "XL330-M288"), xm(2, "XL430-W250")])
+    assert error_of(frames(bus, write(1, 8, 7, 1))[0]) == 0x04  # 4.5 Mbps: X430 only
+    assert error_of(frames(bus, write(2, 8, 7, 1))[0]) == 0
+    assert error_of(frames(bus, write(2, 11, 0, 1))[0]) == 0x04  # XL430: no current mode
+    assert error_of(frames(bus, write(1, 11, 0, 1))[0]) == 0
 
 
 def test_goal_outside_position_limits_is_a_data_limit_error() -> None:

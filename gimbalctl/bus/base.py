@@ -208,6 +208,11 @@ class ServoBus:
     def timeout_ms(self, timeout_ms: float) -> None:
         self._open_port().timeout_ms = float(timeout_ms)
 
+    @property
+    def sdk_port(self) -> Any:
+        """The SDK PortHandler underneath, for SDK code this class does not wrap."""
+        return self._open_port()
+
     def _open_port(self) -> Any:
         if self._port is None:
             raise BusError(f"bus on {self.config.port} is closed")

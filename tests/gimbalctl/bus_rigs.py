@@ -33,7 +33,7 @@ def rig_config(protocol: Protocol, port: str, *, models: Sequence[str] | None = 
                limits: tuple[float, float] = (-90.0, 90.0), zero_ticks: int | None = None,
                timeout_ms: int = 20, retries: int = 2) -> GimbalConfig:
     """A three-axis gimbal of the rig's models on ``port``, zero at mid-range."""
-    axes = []
+    axes: list[dict[str, object]] = []
     for (name, letter), model, direction in zip(AXES, models or RIGS[protocol], DIRECTIONS,
                                                 strict=True):
         spec = servo_model(model)

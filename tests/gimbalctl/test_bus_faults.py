@@ -8,6 +8,9 @@ from pathlib import Path
 import pytest
 
 from firmware_sim import state
+from firmware_sim.clock import ManualClock
+from firmware_sim.link import Link
+from firmware_sim.servo import SimServo
 from gimbalctl.bus import JointBus, open_bus
 from gimbalctl.errors import (
     BusError,
@@ -23,8 +26,21 @@ from .bus_rigs import PROTOCOLS, logged_frames, rig_config, sim_url
 WRITES = {0x03, 0x04, 0x83}  # Write, Reg Write, Sync Write: the same codes on every protocol
 
 
-def link_of(joints: JointBus):  # type: ignore[no-untyped-def]
+def link_of(joints: JointBus) -> Link:
     return state.open_link(joints.config.bus.port.removeprefix("sim://").partition("?")[0])
+
+
+def advance(joints: JointBus, seconds: float) -> None:
+    """Step the simulated time of a ``clock=manual`` bus."""
+    clock = link_of(joints).clock
+    assert isinstance(clock, ManualClock)
+    clock.advance(seconds)
+
+
+def sim_servo(link: Link, servo_id: int) -> SimServo:
+    servo = link.bus.servo(servo_id)
+    assert servo is not None
+    return servo
 
 
 def instruction(frame: bytes, protocol: Protocol) -> int:
@@ -36,7 +52,7 @@ def instruction(frame: bytes, protocol: Protocol) -> int:
 def test_dropped_replies_are_retried_and_counted(protocol: Protocol) -> None:
     url = sim_url(protocol, "drop=0.2", "seed=7")
     with JointBus.open(rig_config(protocol, url, retries=4)) as joints:
-        servos = [link_of(joints).bus.servo(i) for i in (1, 2, 3)]
+        servos = [sim_servo(link_of(joints), i) for i in (1, 2, 3)]
         for n in range(8):
             for servo in servos:
                 servo.poke_item("Present_Position", 400 + 10 * n + servo.servo_id)
@@ -53,7 +69,7 @@ def test_dropped_replies_are_retried_and_counted(protocol: Protocol) -> None:
 def test_corrupt_replies_are_retried_and_counted(protocol: Protocol) -> None:
     url = sim_url(protocol, "corrupt=0.3", "seed=3")
     with JointBus.open(rig_config(protocol, url, retries=5)) as joints:
-        link_of(joints).bus.servo(2).poke_item("Present_Position", 1234)
+        sim_servo(link_of(joints), 2).poke_item("Present_Position", 1234)
         for _ in range(6):
             assert joints.bus.read(2, "Present_Position") == 1234
         stats = joints.stats
@@ -66,7 +82,7 @@ def test_vanished_servo_names_servo_and_axis(protocol: Protocol) -> None:
     url = sim_url(protocol, "clock=manual", "vanish=2@5-100")
     with JointBus.open(rig_config(protocol, url)) as joints:
         joints.read_joints()
-        link_of(joints).clock.advance(6.0)
+        advance(joints, 6.0)
         with pytest.raises(BusTimeoutError, match=r"servo 2 \(tilt\)") as caught:
             joints.read_joints()
         assert (caught.value.servo_id, caught.value.axis) == (2, "tilt")
@@ -87,7 +103,7 @@ def test_overload_alert_raises_with_bits(protocol: Protocol) -> None:
     url = sim_url(protocol, "clock=manual", "fault=3:overload@1")
     with JointBus.open(rig_config(protocol, url)) as joints:
         joints.check_faults()
-        link_of(joints).clock.advance(2.0)
+        advance(joints, 2.0)
         with pytest.raises(ServoFaultError) as caught:
             joints.read_joints()
         assert "overload" in caught.value.bits
@@ -101,7 +117,7 @@ def test_overload_alert_raises_with_bits(protocol: Protocol) -> None:
 def test_reboot_clears_the_alert() -> None:
     url = sim_url("dynamixel2", "clock=manual", "fault=1:overheating@1")
     with JointBus.open(rig_config("dynamixel2", url)) as joints:
-        link_of(joints).clock.advance(2.0)
+        advance(joints, 2.0)
         assert joints.bus.hardware_errors(1) == ("overheating",)
         joints.bus.reboot(1)
         joints.check_faults()
@@ -146,7 +162,7 @@ def test_feetech_stale_reply_is_never_taken_for_the_next() -> None:
     with open_bus(rig_config("feetech-sts", url, retries=0).bus) as bus:
         bus.attach(2, "STS3215")
         link = state.open_link(url.removeprefix("sim://").partition("?")[0])
-        link.bus.servo(2).poke_item("Present_Position", 2000)
+        sim_servo(link, 2).poke_item("Present_Position", 2000)
         with pytest.raises(BusTimeoutError):
             bus.read(2, "Present_Position")  # answered 30 ms later, after the 20 ms wait
         while not link.in_waiting:  # the late reply has now arrived, unread
@@ -156,8 +172,8 @@ def test_feetech_stale_reply_is_never_taken_for_the_next() -> None:
 
 
 def test_sts_and_scs_cannot_be_open_together() -> None:
-    with open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus):
-        with pytest.raises(BusError, match="feetech-scs.*feetech-sts.*byte order"):
-            open_bus(rig_config("feetech-scs", sim_url("feetech-scs")).bus)
+    with (open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus),
+          pytest.raises(BusError, match=r"feetech-scs.*feetech-sts.*byte order")):
+        open_bus(rig_config("feetech-scs", sim_url("feetech-scs")).bus)
     with open_bus(rig_config("feetech-scs", sim_url("feetech-scs")).bus) as scs:
         assert scs.ping(1) == 1284

@@ -8,7 +8,10 @@ from collections.abc import Iterator
 import pytest
 
 from firmware_sim import state
+from firmware_sim.servo import SimServo
 from gimbalctl.bus import JointBus, open_bus
+from gimbalctl.bus.dynamixel import Protocol2Bus
+from gimbalctl.errors import BusError
 from gimbalctl.models import Protocol, servo_model
 
 from .bus_rigs import PROTOCOLS, RIGS, rig_config, sim_url
@@ -21,7 +24,7 @@ def joints(request: pytest.FixtureRequest) -> Iterator[JointBus]:
         yield bus
 
 
-def sim_servo(joints: JointBus, servo_id: int):  # type: ignore[no-untyped-def]
+def sim_servo(joints: JointBus, servo_id: int) -> SimServo:
     """The simulated servo behind the JointBus's port."""
     name = joints.config.bus.port.removeprefix("sim://").partition("?")[0]
     servo = state.open_link(name).bus.servo(servo_id)
@@ -72,7 +75,7 @@ def test_cycle_writes_goal_ticks_and_reads_joints(joints: JointBus) -> None:
         expected = axis.zero_ticks + axis.direction * round(math.degrees(goal)
                                                             / model.deg_per_tick)
         assert sim_servo(joints, axis.servo.id).read_item("Goal_Position") == expected
-    for axis, goal in zip(joints.config.axes, goals, strict=True):
+    for axis in joints.config.axes:
         servo = sim_servo(joints, axis.servo.id)
         servo.poke_item("Present_Position", servo.read_item("Goal_Position"))
     tick = [math.radians(servo_model(a.servo.model).deg_per_tick) for a in joints.config.axes]
@@ -140,6 +143,7 @@ def test_close_is_idempotent() -> None:
 @pytest.mark.parametrize("fast", [False, True])
 def test_fast_and_plain_sync_read_agree(fast: bool) -> None:
     with JointBus.open(rig_config("dynamixel2", sim_url("dynamixel2"))) as joints:
+        assert isinstance(joints.bus, Protocol2Bus)
         assert joints.bus.fast_sync_read  # firmware 52 on the simulator
         joints.bus.use_fast_sync_read = fast
         joints.bus.write(2, "Operating_Mode", 3)  # no-op rewrite: also proves torque is off
@@ -149,6 +153,7 @@ def test_fast_and_plain_sync_read_agree(fast: bool) -> None:
 
 def test_fast_sync_read_needs_firmware() -> None:
     with open_bus(rig_config("dynamixel2", sim_url("dynamixel2")).bus) as bus:
+        assert isinstance(bus, Protocol2Bus)
         bus.attach(1, "XM430-W350", firmware=45)
         bus.attach(2, "XL330-M288", firmware=45)
         assert not bus.fast_sync_read
@@ -170,6 +175,6 @@ def test_reboot_and_factory_reset_protocol2() -> None:
 
 @pytest.mark.parametrize("protocol", ["dynamixel1", "feetech-sts"])
 def test_reboot_unavailable_says_so(protocol: Protocol) -> None:
-    with open_bus(rig_config(protocol, sim_url(protocol)).bus) as bus:
-        with pytest.raises(Exception, match="no reboot"):
-            bus.reboot(1)
+    with (open_bus(rig_config(protocol, sim_url(protocol)).bus) as bus,
+          pytest.raises(BusError, match="no reboot")):
+        bus.reboot(1)

@@ -1,0 +1,105 @@
+"""The port adapter: any port string, errors naming the port, baud changes, explicit timing;
+and the whole bus over a pty and TCP served by ``python -m firmware_sim``."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from firmware_sim import state
+from gimbalctl.bus import JointBus, open_bus
+from gimbalctl.config import config_to_toml
+from gimbalctl.errors import BusError, PortError
+from gimbalctl.models import Protocol
+
+from .bus_rigs import rig_config, sim_url
+
+
+def test_missing_device_is_a_port_error_naming_it() -> None:
+    config = rig_config("dynamixel2", "/dev/ttyGIMBALCTL-NONE")
+    with pytest.raises(PortError, match=r"^cannot open port /dev/ttyGIMBALCTL-NONE: ") as e:
+        open_bus(config.bus)
+    assert "\n" not in str(e.value)
+
+
+def test_busy_port_is_a_port_error_naming_it() -> None:
+    port = "sim://held?timing=none&servos=1:XM430-W350"
+    with (open_bus(rig_config("dynamixel2", port).bus),
+          pytest.raises(PortError, match=r"cannot open port sim://held.*busy")):
+        open_bus(rig_config("dynamixel2", port).bus)
+
+
+def test_unknown_url_scheme_is_a_port_error() -> None:
+    with pytest.raises(PortError, match="nosuch://x"):
+        open_bus(rig_config("feetech-sts", "nosuch://x").bus)
+
+
+def test_baud_change_keeps_the_port_open() -> None:
+    url = sim_url("dynamixel2", models=("XM430-W350@57600", "XM430-W350", "XM430-W350"))
+    with open_bus(rig_config("dynamixel2", url).bus) as bus:
+        link = state.open_link(url.removeprefix("sim://").partition("?")[0])
+        serial_port = bus.sdk_port.ser
+        bus.baudrate = 57600
+        assert bus.sdk_port.ser is serial_port
+        assert state.open_link(url.removeprefix("sim://").partition("?")[0]) is link
+        assert link.bus.baudrate == 57600
+        assert bus.ping(1) == 1020
+
+
+def test_packet_timeout_comes_from_the_config() -> None:
+    with open_bus(rig_config("feetech-sts", sim_url("feetech-sts"), timeout_ms=7).bus) as bus:
+        port = bus.sdk_port
+        port.setPacketTimeout(100)
+        assert port.packet_timeout == pytest.approx(7 + 100 * 10_000 / 1_000_000)
+        bus.timeout_ms = 3
+        port.setPacketTimeout(0)
+        assert port.packet_timeout == 3
+
+
+def test_loop_url_opens_and_its_echo_is_no_answer() -> None:
+    """loop:// echoes the host's own packet back, which is not a status packet."""
+    config = rig_config("dynamixel2", "loop://", retries=1)
+    with open_bus(config.bus) as bus, pytest.raises(BusError, match="servo 5: corrupt"):
+        bus.ping(5)
+    assert bus.stats.servo(5).corrupt == 2
+
+
+@contextmanager
+def served(config_file: Path, *where: str) -> Iterator[str]:
+    """``python -m firmware_sim`` serving ``config_file``; yields the port it prints."""
+    proc = subprocess.Popen([sys.executable, "-m", "firmware_sim", "--config", str(config_file),
+                             *where, "--timing", "none"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        yield proc.stdout.readline().strip()
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)
+
+
+@pytest.mark.parametrize(("protocol", "where"), [
+    ("dynamixel2", ("--pty",)), ("feetech-sts", ("--pty",)), ("dynamixel1", ("--pty",)),
+    ("feetech-scs", ("--listen", "127.0.0.1:0"))])
+def test_joint_bus_through_a_served_port(protocol: Protocol, where: tuple[str, ...],
+                                         tmp_path: Path) -> None:
+    config_file = tmp_path / "gimbal.toml"
+    config_file.write_text(config_to_toml(rig_config(protocol, "unused")))
+    with served(config_file, *where) as port:
+        config = rig_config(protocol, port, timeout_ms=200)
+        with JointBus.open(config) as joints:
+            joints.torque(True)
+            goals = (0.2, -0.1, 0.0)
+            joints.cycle(goals)
+            assert [s.torque_on for s in joints.telemetry()] == [True, True, True]
+            assert [f.servo_id for f in joints.bus.scan(range(1, 5))] == [1, 2, 3]
+            assert joints.bus.sync_read("Goal_Position", (1, 2, 3)) == {
+                a.servo.id: round(a.ticks(math.degrees(g)))
+                for a, g in zip(config.axes, goals, strict=True)}
+            joints.torque(False)

@@ -160,11 +160,13 @@ def test_refused_instructions_report_their_error_number(wire: bytes, error: int)
 
 
 def test_values_a_model_lacks_are_out_of_range() -> None:
-    bus = SimBus([xm(1, "XL330-M288"), xm(2, "XL430-W250")])
-    assert error_of(frames(bus, write(1, 8, 7, 1))[0]) == 0x04  # 4.5 Mbps: X430 only
-    assert error_of(frames(bus, write(2, 8, 7, 1))[0]) == 0
+    xl430 = xm(2, "XL430-W250")
+    bus = SimBus([xm(1, "XL330-M288"), xl430])
     assert error_of(frames(bus, write(2, 11, 0, 1))[0]) == 0x04  # XL430: no current mode
     assert error_of(frames(bus, write(1, 11, 0, 1))[0]) == 0
+    assert error_of(frames(bus, write(1, 8, 7, 1))[0]) == 0x04  # 4.5 Mbps: X430 only
+    assert error_of(frames(bus, write(2, 8, 7, 1))[0]) == 0
+    assert xl430.baudrate == 4_500_000
 
 
 def test_goal_outside_position_limits_is_a_data_limit_error() -> None:

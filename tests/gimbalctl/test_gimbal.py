@@ -1,0 +1,267 @@
+"""The Gimbal on the simulated bus, in stepped simulated time.
+
+Each test opens its own ``sim://`` bus with ``clock=manual``: the control loop's
+sleeps and the wire's byte times advance the simulated clock instantly, so a
+ten-second move runs in a fraction of a second and every run is the same.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from firmware_sim import state
+from firmware_sim.clock import ManualClock
+from gimbalctl import (
+    BusTimeoutError,
+    GimbalConfig,
+    MoveTimeoutError,
+    Quaternion,
+    ServoFaultError,
+    UnreachableError,
+    default_config,
+)
+from gimbalctl.gimbal import Gimbal
+from gimbalctl.keyframes import Keyframe
+from gimbalctl.targets import Euler, JointAngles
+
+R = math.radians
+_names = itertools.count()
+
+
+def open_sim(options: str = "", config: GimbalConfig | None = None) -> tuple[Gimbal, str]:
+    """A Gimbal on a fresh simulated bus in manual time; returns it and the bus name."""
+    name = f"gimbal{next(_names)}"
+    cfg = (config or default_config()).with_port(
+        f"sim://{name}?state=none&clock=manual{'&' + options if options else ''}")
+    gimbal = Gimbal.open(cfg)
+    gimbal.clock = state.open_link(name).clock  # the simulator's clock drives the loop
+    return gimbal, name
+
+
+@pytest.fixture
+def gimbal() -> Iterator[Gimbal]:
+    g, _ = open_sim()
+    yield g
+    g.close()
+
+
+def sync_writes(log: Path) -> list[dict[str, object]]:
+    """Host frames of the bus log that are Protocol 2.0 Sync Writes (instruction 0x83)."""
+    frames = [json.loads(line) for line in log.read_text().splitlines()]
+    return [f for f in frames if f["dir"] == "tx"
+            and str(f["hex"]).split()[7:8] == ["83"]]
+
+
+def test_open_reads_positions_and_moves_nothing(gimbal: Gimbal) -> None:
+    assert gimbal.joints == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)
+    assert gimbal.orientation.same_rotation(Quaternion.identity(), 1e-3)
+
+
+def test_goto_euler_reaches_the_target(gimbal: Gimbal) -> None:
+    plan = gimbal.goto(Euler((30, -20, 10), degrees=True))
+    target = Quaternion.from_euler("ZYX", (30, -20, 10), degrees=True)
+    assert plan.duration > 0 and all(r <= R(180) + 1e-9 for r in plan.peak_rates)
+    assert gimbal.model.forward(plan.final).angle_to(target) <= 1e-9
+    assert gimbal.orientation.angle_to(target) <= R(0.5) * 2
+    stats = gimbal.status().loop
+    assert stats.p50 == pytest.approx(0.01, rel=0.05) and stats.cycles > 10
+
+
+def test_every_target_kind(gimbal: Gimbal) -> None:
+    gimbal.goto(JointAngles((10, 20, -5), degrees=True))
+    assert [math.degrees(a) for a in gimbal.joints] == pytest.approx([10, 20, -5], abs=0.5)
+    gimbal.goto(Quaternion.from_axis_angle((0, 0, 1), R(-45)))
+    assert gimbal.orientation.angle_to(Quaternion.from_axis_angle((0, 0, 1), R(-45))) < R(1)
+    gimbal.home()
+    assert gimbal.joints == pytest.approx((0.0, 0.0, 0.0), abs=R(0.5))
+
+
+def test_jog_turns_about_the_camera_or_the_base_axis(gimbal: Gimbal) -> None:
+    gimbal.goto(Euler((0, 30, 0), degrees=True))
+    before = gimbal.model.forward(gimbal.bus.read_joints())
+    gimbal.jog(R(20), "pan", frame="camera")
+    expected = before * Quaternion.from_axis_angle((0, 0, 1), R(20))
+    assert gimbal.orientation.angle_to(expected) < R(1)
+    before = gimbal.orientation
+    gimbal.jog(R(20), "pan", frame="base")
+    expected = Quaternion.from_axis_angle((0, 0, 1), R(20)) * before
+    assert gimbal.orientation.angle_to(expected) < R(1)
+    with pytest.raises(ValueError, match="frame"):
+        gimbal.jog(R(5), "pan", frame="world")
+
+
+def test_look_at_points_the_optical_axis_with_a_level_horizon(gimbal: Gimbal) -> None:
+    point = (2.0, 1.0, -1.0)
+    gimbal.look_at(point)
+    forward = gimbal.orientation.rotate((1, 0, 0))
+    n = math.hypot(*point)
+    assert math.degrees(math.acos(sum(f * p / n for f, p in zip(forward, point,
+                                                                strict=True)))) < 1.0
+    assert abs(gimbal.orientation.rotate((0, 1, 0))[2]) < R(1)  # camera's left is level
+
+
+def test_move_through_the_lock_is_continuous_and_within_limits(tmp_path: Path) -> None:
+    """Tilting from 60° to 119° passes straight through gimbal lock."""
+    g, _ = open_sim()
+    try:
+        g.goto(JointAngles((20, 60, 10), degrees=True))
+        log = tmp_path / "move.csv"
+        g.record(log)
+        target = g.model.forward((R(20), R(119), R(10)))
+        plan = g.goto(target, path="orientation")
+        g.stop_recording()
+    finally:
+        g.close()
+    rows = list(csv.DictReader(log.open()))
+    goals = [[float(r[f"goal_{k}"]) for k in (1, 2, 3)] for r in rows]
+    times = [float(r["t"]) for r in rows]
+    for (t0, a), (t1, b) in itertools.pairwise(zip(times, goals, strict=True)):
+        for j in range(3):
+            assert abs(b[j] - a[j]) / (t1 - t0) <= 180.0 * 1.01  # every joint within its speed
+    assert max(abs(g2[0] - 20) for g2 in goals) < 1.0  # pan never swings (a 180° flip)
+    assert g.model.forward(plan.final).angle_to(target) <= 1e-9
+    assert goals[-1] == pytest.approx([20, 119, 10], abs=1e-6)
+    assert max(float(r["orientation_error_deg"]) for r in rows) < 5.0
+
+
+def test_unreachable_target_sends_no_goal(tmp_path: Path) -> None:
+    log = tmp_path / "bus.jsonl"
+    g, _ = open_sim(f"log={log}")
+    try:
+        before = len(sync_writes(log))
+        with pytest.raises(UnreachableError, match="tilt"):
+            g.goto(Euler((0, 150, 0), degrees=True))
+        with pytest.raises(UnreachableError, match="roll"):
+            g.goto(JointAngles((0, 0, 120), degrees=True))
+        assert len(sync_writes(log)) == before
+    finally:
+        g.close()
+
+
+def test_overload_mid_move_stops_and_names_the_servo() -> None:
+    g, name = open_sim("fault=2:overload@0.25")
+    try:
+        with pytest.raises(ServoFaultError) as info:
+            g.goto(JointAngles((90, 60, 30), degrees=True))
+        err = info.value
+        assert err.servo_id == 2 and err.axis == "tilt" and "overload" in err.bits
+        link = state.open_link(name)
+        link.clock.advance(2.0)  # let everything come to rest
+        link.settle()
+        pan, roll = link.bus.servo(1), link.bus.servo(3)
+        assert pan is not None and roll is not None
+        # The other axes were braked where they were, not driven on to the goal.
+        assert abs(pan.read_item("Goal_Position") - 2048) < 1024  # short of 90° (3072)
+        assert abs(roll.read_item("Goal_Position") - 2048) < 341  # short of 30°
+    finally:
+        g.close()
+
+
+def test_lost_servo_mid_move_names_servo_and_axis() -> None:
+    g, _ = open_sim("vanish=3@0.2-9")
+    try:
+        with pytest.raises(BusTimeoutError) as info:
+            g.goto(JointAngles((60, 0, 40), degrees=True))
+        assert info.value.servo_id == 3 and info.value.axis == "roll"
+    finally:
+        g.close()
+
+
+class InterruptingClock(ManualClock):
+    """A manual clock whose n-th sleep raises KeyboardInterrupt, like Ctrl-C."""
+
+    def __init__(self, inner: ManualClock, after: int) -> None:
+        super().__init__()
+        self.inner, self.left = inner, after
+
+    def monotonic(self) -> float:
+        return self.inner.monotonic()
+
+    def sleep(self, dt: float) -> None:
+        self.left -= 1
+        if self.left == 0:
+            raise KeyboardInterrupt
+        self.inner.sleep(dt)
+
+
+def test_ctrl_c_decelerates_to_a_stop_then_raises(tmp_path: Path) -> None:
+    g, _ = open_sim()
+    try:
+        g.clock = InterruptingClock(g.clock, after=30)  # type: ignore[arg-type]
+        log = tmp_path / "stop.jsonl"
+        g.record(log)
+        with pytest.raises(KeyboardInterrupt):
+            g.goto(JointAngles((170, 0, 0), degrees=True))
+        g.stop_recording()
+    finally:
+        g.close()
+    pans = [json.loads(line)["goal_1"] for line in log.read_text().splitlines()]
+    steps = [b - a for a, b in itertools.pairwise(pans)]
+    assert pans[-1] < 150  # stopped well short of the goal
+    assert steps[-1] == pytest.approx(0.0, abs=0.5)  # came to rest
+    peak = max(steps)
+    after_peak = steps[steps.index(peak):]
+    assert all(b <= a + 1e-9 for a, b in itertools.pairwise(after_peak))  # braking, no jump
+    # Deceleration within 720°/s² at 100 Hz: at most 0.072° less per cycle each cycle.
+    assert all(a - b <= 720 * 0.01 * 0.01 * 1.01 for a, b in itertools.pairwise(after_peak))
+
+
+def test_rate_jog_lapses_on_its_own(gimbal: Gimbal) -> None:
+    gimbal.jog_rate((0.0, 0.0, R(45)), timeout=0.5)
+    gimbal.run_for(2.0)
+    pan = math.degrees(gimbal.joints[0])
+    # 0.5 s at up to 45°/s, then braking: it turned, but stopped far short of 90°.
+    assert 10 < pan < 30
+    gimbal.run_for(1.0)
+    assert math.degrees(gimbal.joints[0]) == pytest.approx(pan, abs=0.3)
+
+
+def test_keyframes_play_through_every_orientation(gimbal: Gimbal) -> None:
+    frames = [Keyframe(Quaternion.from_euler("ZYX", e, degrees=True), time=1.0)
+              for e in [(0, 0, 0), (40, 20, 0), (80, -10, 10), (20, 30, 0)]]
+    plan = gimbal.play(frames)
+    assert plan.duration >= 3.0
+    assert gimbal.orientation.angle_to(frames[-1].orientation) < R(1)
+
+
+def test_no_wait_hands_the_move_to_the_servos() -> None:
+    g, name = open_sim()
+    try:
+        g.goto(JointAngles((45, -30, 0), degrees=True), wait=False)
+        link = state.open_link(name)
+        link.clock.advance(3.0)
+        joints = g.bus.read_joints()
+        assert [math.degrees(a) for a in joints] == pytest.approx([45, -30, 0], abs=0.3)
+    finally:
+        g.close()
+
+
+def test_move_timeout_is_a_clear_error() -> None:
+    base = default_config()
+    config = replace(base, control=replace(base.control, tolerance_deg=0.001,
+                                           move_timeout_s=0.5))
+    g, _ = open_sim(config=config)
+    try:
+        with pytest.raises(MoveTimeoutError, match=r"did not reach its goal within 0\.5 s"):
+            g.goto(JointAngles((10.03, 0, 0), degrees=True))
+    finally:
+        g.close()
+
+
+def test_status_reports_everything(gimbal: Gimbal) -> None:
+    gimbal.goto(JointAngles((0, 80, 0), degrees=True))
+    status = gimbal.status()
+    assert status.sequence == "ZYX"
+    assert set(status.joints) == {"pan", "tilt", "roll"}
+    assert math.degrees(status.lock_distance) == pytest.approx(10, abs=0.5)
+    assert [s.servo_id for s in status.servos] == [1, 2, 3]
+    assert all(s.torque_on for s in status.servos)
+    assert status.bus.total.transactions > 0

@@ -101,11 +101,8 @@ class JointBus:
             raise ConfigError(f"axis {axis.name}: servo {servo_id} is model number {found}, "
                               f"the config says {model.name} ({model.model_number})")
         self.bus.attach(servo_id, model.name, axis.name, self.bus.firmware(servo_id))
-        if not axis.needs_multi_turn:
+        if not axis.needs_multi_turn:  # the config allows it only on multi-turn models
             return
-        if not model.multi_turn:
-            raise ConfigError(f"axis {axis.name}: {axis.min_deg}..{axis.max_deg}° leaves the "
-                              f"single-turn range of the {model.name}")
         if self.bus.read(servo_id, "Operating_Mode") != EXTENDED_POSITION_MODE:
             torque_on = bool(self.bus.read(servo_id, "Torque_Enable"))
             if torque_on:

@@ -4,13 +4,12 @@
 from __future__ import annotations
 
 import os
-from typing import cast
 
 import pytest
 
 from gimbalctl.bus import open_bus
 from gimbalctl.config import BusConfig
-from gimbalctl.models import PROTOCOLS, Protocol
+from gimbalctl.models import PROTOCOLS
 
 PORT = os.environ.get("GIMBALCTL_TEST_PORT", "")
 pytestmark = pytest.mark.skipif(not PORT, reason="GIMBALCTL_TEST_PORT is not set")
@@ -20,7 +19,7 @@ def hardware_bus() -> BusConfig:
     protocol = os.environ.get("GIMBALCTL_TEST_PROTOCOL", "dynamixel2")
     assert protocol in PROTOCOLS, f"GIMBALCTL_TEST_PROTOCOL must be one of {PROTOCOLS}"
     baud = int(os.environ.get("GIMBALCTL_TEST_BAUD", "1000000"))
-    return BusConfig(cast(Protocol, protocol), PORT, baud)
+    return BusConfig(protocol, PORT, baud)
 
 
 def test_scan_and_read_positions() -> None:

@@ -230,8 +230,11 @@ class SimServo:
     def from_state(cls, d: dict[str, object]) -> SimServo:
         """Rebuild a servo from ``to_state`` output."""
         servo = cls(str(d["model"]))
-        servo._mem = bytearray.fromhex(str(d["memory"]))
-        servo._eeprom_saved = bytes.fromhex(str(d["eeprom_saved"]))
+        memory, eeprom = bytearray.fromhex(str(d["memory"])), bytes.fromhex(str(d["eeprom_saved"]))
+        if (len(memory), len(eeprom)) != (len(servo._mem), len(servo._eeprom_saved)):
+            raise ValueError(f"{servo.model.name} state has a {len(memory)}-byte control table; "
+                             f"the model's is {len(servo._mem)} bytes")
+        servo._mem, servo._eeprom_saved = memory, eeprom
         servo.powered = bool(d["powered"])
         servo.external_torque = _num(d["external_torque"])
         servo.input_voltage = _num(d["input_voltage"])

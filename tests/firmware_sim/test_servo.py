@@ -312,3 +312,10 @@ def test_overload_outside_the_shutdown_mask_keeps_torque_while_back_driven() -> 
         0x20, 1)
     expected_speed = (2.0 - 1.0) * 46.0 / 0.229  # along the speed line, in velocity units
     assert servo.read_item("Present_Velocity") == round(expected_speed)
+
+
+def test_state_of_another_table_size_is_refused() -> None:
+    state = SimServo("XL330-M288").to_state()
+    state["memory"] = str(state["memory"])[:-2]
+    with pytest.raises(ValueError, match="control table"):
+        SimServo.from_state(state)

@@ -536,6 +536,12 @@ class SimServo:
                   round(self.input_voltage * 10))
         self._set("Present_Temperature", round(self._temperature))
         self._set("Moving", int(self._moving()))
+        if self.model.has("Moving_Status"):  # bit 0 in position, bit 1 profile ongoing
+            ongoing = self._target is not None and abs(self._target - self._actual) >= 0.5
+            self._set("Moving_Status", 2 if ongoing else int(self._target is not None))
+            # The motion follows its profile exactly, so the profile is the present motion.
+            self._set("Position_Trajectory", self._get("Present_Position"))
+            self._set("Velocity_Trajectory", self._get("Present_Velocity"))
         self._set(self._first("Registered_Instruction", "Registered"),
                   int(self._registered is not None))
         if self.model.rules.hardware_error_item:

@@ -319,3 +319,15 @@ def test_state_of_another_table_size_is_refused() -> None:
     state["memory"] = str(state["memory"])[:-2]
     with pytest.raises(ValueError, match="control table"):
         SimServo.from_state(state)
+
+
+def test_moving_status_and_trajectory_registers_follow_the_profile() -> None:
+    servo = torque_on(Profile_Velocity=60, Profile_Acceleration=20)
+    assert servo.read_item("Moving_Status") == 0x01  # holding its goal: in position
+    servo.poke_item("Goal_Position", 2600)
+    servo.advance(0.3)
+    assert servo.read_item("Moving_Status") == 0x02  # profile ongoing
+    assert servo.read_item("Position_Trajectory") == servo.read_item("Present_Position")
+    assert servo.read_item("Velocity_Trajectory") == servo.read_item("Present_Velocity") > 0
+    servo.advance(2.0)
+    assert servo.read_item("Moving_Status") == 0x01

@@ -65,7 +65,7 @@ class Item:
 class FamilyRules:
     """Firmware rules shared by a protocol family, as data (names, masks, error bits)."""
 
-    status_return_level: str  # item: 0 = ping only ... ; see answers_read/answers_all
+    status_return_level: str  # the item that says which requests get a status reply
     srl_read_min: int  # lowest level at which reads are answered
     srl_all_min: int  # lowest level at which every instruction is answered
     # "torque": EEPROM writes refused while torque is on (X series);

@@ -3,6 +3,7 @@ and the whole bus over a pty and TCP served by ``python -m firmware_sim``."""
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -103,3 +104,12 @@ def test_joint_bus_through_a_served_port(protocol: Protocol, where: tuple[str, .
                 a.servo.id: round(a.ticks(math.degrees(g)))
                 for a, g in zip(config.axes, goals, strict=True)}
             joints.torque(False)
+
+
+def test_importing_the_bus_layer_loads_no_sdk_or_serial() -> None:
+    code = ("import sys, json, gimbalctl.bus; "
+            "print(json.dumps(sorted(m.split('.')[0] for m in sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert not set(json.loads(out)) & {"dynamixel_sdk", "scservo_sdk", "serial",
+                                        "firmware_sim"}

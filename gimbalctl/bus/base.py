@@ -229,6 +229,11 @@ class ServoBus:
         if firmware is not None:
             self.firmwares[servo_id] = firmware
 
+    def model_name(self, model_number: int) -> str | None:
+        """The name of the model of this protocol with ``model_number``; None if unknown."""
+        return next((m.name for m in SERVO_MODELS.values()
+                     if m.protocol == self.protocol and m.model_number == model_number), None)
+
     def model_of(self, servo_id: int) -> ServoModel:
         try:
             return self.models[servo_id]
@@ -312,11 +317,8 @@ class ServoBus:
             for baud in bauds or (self.config.baudrate,):
                 self.baudrate = baud
                 for servo_id, model_number in sorted(self._find(wanted).items()):
-                    model = next((m.name for m in SERVO_MODELS.values()
-                                  if m.protocol == self.protocol
-                                  and m.model_number == model_number), None)
-                    found.append(Found(servo_id, baud, model_number, model,
-                                       self.firmware(servo_id)))
+                    found.append(Found(servo_id, baud, model_number,
+                                       self.model_name(model_number), self.firmware(servo_id)))
         finally:
             self.baudrate = self.config.baudrate
         return found

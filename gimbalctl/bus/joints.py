@@ -98,8 +98,9 @@ class JointBus:
         self.bus.attach(servo_id, model.name, axis.name)
         found = self.bus.ping(servo_id)
         if found != model.model_number:
-            raise ConfigError(f"axis {axis.name}: servo {servo_id} is model number {found}, "
-                              f"the config says {model.name} ({model.model_number})")
+            name = self.bus.model_name(found) or "an unknown model"
+            raise ConfigError(f"axis {axis.name}: servo {servo_id} is {name} (model number "
+                              f"{found}), the config says {model.name}")
         self.bus.attach(servo_id, model.name, axis.name, self.bus.firmware(servo_id))
         if not axis.needs_multi_turn:  # the config allows it only on multi-turn models
             return

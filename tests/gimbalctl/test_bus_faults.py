@@ -139,7 +139,8 @@ def test_eeprom_write_refused(protocol: Protocol) -> None:
 
 def test_wrong_model_on_an_axis() -> None:
     url = sim_url("dynamixel2", models=("XM430-W350", "XL330-M288", "XM430-W350"))
-    with pytest.raises(ConfigError, match=r"axis tilt: servo 2 .*1200.*XL430-W250"):
+    found = r"axis tilt: servo 2 is XL330-M288 \(model number 1200\), the config says XL430"
+    with pytest.raises(ConfigError, match=found):
         JointBus.open(rig_config("dynamixel2", url))
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +39,15 @@ Target = Quaternion | Euler | JointAngles
 
 _AXES = {"roll": (1.0, 0.0, 0.0), "tilt": (0.0, 1.0, 0.0), "pan": (0.0, 0.0, 1.0),
          "x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+@dataclass(frozen=True, slots=True)
+class _Move:
+    """A move being streamed: its plan, when it started, when it must have settled."""
+
+    plan: Trajectory
+    t0: float
+    deadline: float
 
 
 class Clock(Protocol):
@@ -93,6 +102,7 @@ class Gimbal:
         self._goal: Joints = self._joints
         self._velocity: Joints = (0.0, 0.0, 0.0)
         self._rate: tuple[tuple[float, float, float], str, float] | None = None
+        self._move: _Move | None = None
         self._torque_on = all(servo.torque_on for servo in bus.telemetry())
         self._profile: str | None = None
 
@@ -174,7 +184,8 @@ class Gimbal:
     # -- moving ------------------------------------------------------------------------
 
     def goto(self, target: Target, *, speed: float | None = None, duration: float | None = None,
-             path: str | None = None, wait: bool = True) -> Trajectory:
+             path: str | None = None, wait: bool = True,
+             progress: Callable[[float], None] | None = None) -> Trajectory:
         """Move the camera to ``target`` and (by default) wait until it is there.
 
         With ``wait=False`` the final goal is handed to the servos, whose own
@@ -183,7 +194,7 @@ class Gimbal:
         """
         plan = self.plan(target, speed=speed, duration=duration, path=path)
         if wait:
-            self.execute(plan)
+            self.execute(plan, progress)
         else:
             self._engage()
             self._use_profile("servo")
@@ -251,37 +262,37 @@ class Gimbal:
 
     # -- the control loop ------------------------------------------------------------
 
-    def execute(self, plan: Trajectory) -> None:
+    def start(self, plan: Trajectory) -> None:
+        """Begin streaming ``plan``; the loop (``run_for``, ``wait``) carries it out."""
+        self._engage()
+        now = self.clock.monotonic()
+        self._rate = None
+        self._move = _Move(plan, now, now + plan.duration + self.config.control.move_timeout_s)
+
+    @property
+    def moving(self) -> bool:
+        """True while a started move has not yet settled on its goal."""
+        return self._move is not None
+
+    def execute(self, plan: Trajectory,
+                progress: Callable[[float], None] | None = None) -> None:
         """Stream a planned move and wait until the servos settle on its goal.
 
-        Raises MoveTimeoutError when they do not within the move timeout, and
-        the bus's error after a controlled stop on any fault or Ctrl-C.
+        ``progress`` is called every cycle with the fraction of the planned
+        time gone.  Raises MoveTimeoutError when the servos do not settle
+        within the move timeout, and the bus's error after a controlled stop
+        on any fault or Ctrl-C.
         """
-        self._engage()
-        start = self.clock.monotonic()
-        deadline = plan.duration + self.config.control.move_timeout_s
-        self._timer.restart()
-        with self._guarded():
-            k = 0
-            while True:
-                t = self.clock.monotonic() - start
-                measured = self._cycle(plan.sample(t), plan.orientation(t))
-                if t >= plan.duration:
-                    off = max(abs(a - b) for a, b in zip(measured, plan.final, strict=True))
-                    if off <= self._tolerance:
-                        return
-                    if t >= deadline:
-                        worst = max(range(3), key=lambda i: abs(measured[i] - plan.final[i]))
-                        raise MoveTimeoutError(
-                            f"{self.model.names[worst]} did not reach its goal within "
-                            f"{self.config.control.move_timeout_s:g} s after the move "
-                            f"(off by {math.degrees(off):.2f}°)")
-                k += 1
-                self._sleep_until(start + k * self._period)
+        self.start(plan)
+        self.wait(progress)
+
+    def wait(self, progress: Callable[[float], None] | None = None) -> None:
+        """Run the loop until the started move has settled."""
+        self._loop(lambda: self._move is not None, progress)
 
     def jog_rate(self, rate: Sequence[float], *, frame: str = "camera",
                  timeout: float = 0.3) -> None:
-        """Turn the camera at ``rate`` (rad/s about x, y, z) while ``run_for`` runs.
+        """Turn the camera at ``rate`` (rad/s about x, y, z) while the loop runs.
 
         The command lapses on its own ``timeout`` seconds after it was given,
         and the joints then slow to a stop, so a lost client cannot leave the
@@ -290,27 +301,29 @@ class Gimbal:
         if frame not in ("camera", "base"):
             raise ValueError(f"unknown frame {frame!r}: use camera or base")
         wx, wy, wz = (float(v) for v in rate)
+        self._move = None
         self._rate = ((wx, wy, wz), frame, self.clock.monotonic() + timeout)
 
     def run_for(self, seconds: float) -> None:
-        """Run the control loop for ``seconds``: rate jogs, or holding still."""
-        self._engage()
-        start = self.clock.monotonic()
-        self._timer.restart()
-        with self._guarded():
-            k = 0
-            while self.clock.monotonic() - start < seconds:
-                goal = self._rate_goal()
-                self._cycle(goal, self.model.forward(goal))
-                k += 1
-                self._sleep_until(start + k * self._period)
+        """Run the control loop for ``seconds``: a started move, a rate jog, or holding."""
+        end = self.clock.monotonic() + seconds
+        self._loop(lambda: self.clock.monotonic() < end)
 
     def stop(self) -> None:
-        """Decelerate every joint to a standstill within its acceleration limit."""
+        """Decelerate every joint to a standstill within its acceleration limit.
+
+        A move the servos carry out themselves (``wait=False``) is braked too:
+        each joint's goal becomes the point where it can stop.
+        """
+        self._move = None
+        self._rate = None
+        if self._velocity == (0.0, 0.0, 0.0):
+            self._brake_servos()
+            return
         for goal in self._stopping_goals():
             self._cycle(goal, self.model.forward(goal))
             self._sleep_until(self.clock.monotonic() + self._period)
-        self._rate = None
+        self._velocity = (0.0, 0.0, 0.0)
 
     # -- telemetry ---------------------------------------------------------------------
 
@@ -351,6 +364,57 @@ class Gimbal:
             self._recorder.write(now - self._record_t0, meant, goal, measured, error)
         return measured
 
+    def _loop(self, running: Callable[[], bool],
+              progress: Callable[[float], None] | None = None) -> None:
+        """Cycle at the loop rate while ``running()``; guarded by the controlled stop."""
+        self._engage()
+        self._timer.restart()
+        start = self.clock.monotonic()
+        with self._guarded():
+            k = 0
+            while running():
+                self._step()
+                if progress is not None and self._move is not None:
+                    move = self._move
+                    progress(min(1.0, (self.clock.monotonic() - move.t0) / max(
+                        move.plan.duration, 1e-9)))
+                k += 1
+                self._sleep_until(start + k * self._period)
+
+    def _step(self) -> None:
+        """One cycle of whatever drives the joints: a move, a rate jog, or holding."""
+        move = self._move
+        if move is None:
+            goal = self._rate_goal()
+            self._cycle(goal, self.model.forward(goal))
+            return
+        t = self.clock.monotonic() - move.t0
+        measured = self._cycle(move.plan.sample(t), move.plan.orientation(t))
+        if t < move.plan.duration:
+            return
+        final = move.plan.final
+        off = max(abs(a - b) for a, b in zip(measured, final, strict=True))
+        if off <= self._tolerance:
+            self._move = None
+            self._velocity = (0.0, 0.0, 0.0)
+        elif self.clock.monotonic() >= move.deadline:
+            self._move = None
+            worst = max(range(3), key=lambda i: abs(measured[i] - final[i]))
+            raise MoveTimeoutError(
+                f"{self.model.names[worst]} did not reach its goal within "
+                f"{self.config.control.move_timeout_s:g} s after the move "
+                f"(off by {math.degrees(off):.2f}°)")
+
+    def _brake_servos(self) -> None:
+        """Goals where each joint, moving on its own profile, can come to rest."""
+        goals = []
+        for servo, joint in zip(self.bus.telemetry(), self.model.joints, strict=True):
+            v = servo.velocity_rad_s
+            goals.append(_clamp(servo.position_rad + v * abs(v) / (2 * joint.max_accel),
+                                joint.min_rad, joint.max_rad))
+        self.bus.write_joints(goals)
+        self._goal = (goals[0], goals[1], goals[2])
+
     def _engage(self) -> None:
         """Torque on before a move, if it is off, and the servos set for streaming."""
         if not self._torque_on:
@@ -390,6 +454,7 @@ class Gimbal:
 
     def _emergency_stop(self) -> None:
         """Decelerate what still answers, writing goals only (a servo may be gone)."""
+        self._move = None
         for goal in self._stopping_goals():
             try:
                 self.bus.write_joints(goal)

@@ -34,7 +34,7 @@ Joints = tuple[float, float, float]
 _TWO_PI = 2.0 * math.pi
 _INV_TWO_PI = 1.0 / _TWO_PI
 _HALF_PI = 0.5 * math.pi
-_NEAR_LOCK = 1e-3  # rad from the lock inside which holding a joint is considered
+_NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
 _LIMIT_SLACK = 1e-9  # rad: rounding noise at a limit is not a violation
 
 
@@ -169,7 +169,9 @@ class GimbalModel:
         else:
             candidates = ((a1, a2, a3), (a1 + pi, pi - a2, a3 + pi))
             delta = _HALF_PI - abs(a2)
-        if delta < _NEAR_LOCK or delta < 4.0 * tolerance:
+        # The usable stretch is about tolerance/δ wide: worth a look while that is
+        # more than rounding, so a solution leaving it does not step.
+        if tolerance > _NEGLIGIBLE * delta:
             candidates += self._on_the_lock(a1, a2, a3, c1, c3, delta, tolerance)
 
         (lo1, hi1), (lo2, hi2), (lo3, hi3) = self._limits
@@ -236,9 +238,10 @@ class GimbalModel:
         found: list[Joints] = []
         for b1 in (c1, coupled - s * c3, c1 + share * change, c1 + share * other_way,
                    lo1, hi1, coupled - s * lo3, coupled - s * hi3):
-            off = _wrap(b1 - a1)
-            if abs(off) > reach:
-                b1 = a1 + math.copysign(reach, off)
+            if abs(_wrap(b1 - a1)) > reach:
+                # Outside the usable stretch: its end nearer b1 (going round either way).
+                up, down = a1 + reach, a1 - reach
+                b1 = up if abs(_wrap(b1 - up)) <= abs(_wrap(b1 - down)) else down
             found.append((b1, a2, s * (coupled - b1)))
         return tuple(found)
 

@@ -145,11 +145,16 @@ def plan_joint_move(model: GimbalModel, start: Sequence[float], goal: Sequence[f
 
 def orientation_path(model: GimbalModel, start: Joints, target: Quaternion,
                      hold_tolerance: float) -> tuple[list[Joints], list[Quaternion]]:
-    """Joint samples along the geodesic from forward(start) to ``target``."""
+    """Joint samples along the geodesic from forward(start) to ``target``.
+
+    The path is walked in steps of about a degree of camera turn; a step whose
+    joints move further than that is halved until they do not, each sample
+    solved near the one before it, so next to the lock (where a small turn of
+    the camera needs a large turn of the outer joints) the samples crowd in.
+    """
     q0 = model.forward(start)
-    angle = q0.angle_to(target)
-    n = max(2, math.ceil(angle / _STEP))
-    fractions = [i / n for i in range(n + 1)]
+    nominal = 1.0 / max(2, math.ceil(q0.angle_to(target) / _STEP))
+
     def solve(f: float, near: Joints) -> Joints:
         # The hold allowance tapers to zero over the last quarter, so the path
         # meets the exact final solution without a step.
@@ -162,25 +167,24 @@ def orientation_path(model: GimbalModel, start: Joints, target: Quaternion,
                 f"{exc.angle_deg:.1f}° {100 * f:.0f}% of the way); use path joint",
                 axis=exc.axis, angle_deg=exc.angle_deg, limit_deg=exc.limit_deg) from None
 
+    fractions = [0.0]
     joints = [start]
-    for f in fractions[1:]:
-        joints.append(solve(f, joints[-1]))
-    # Refine where the joints move faster than the camera: split the segment in two.
-    i = 0
-    while i < len(joints) - 1:
-        step = max(abs(a - b) for a, b in zip(joints[i], joints[i + 1], strict=True))
-        span = fractions[i + 1] - fractions[i]
-        if step > _MAX_JOINT_STEP and span > _MIN_SPLIT:
-            mid = 0.5 * (fractions[i] + fractions[i + 1])
-            fractions.insert(i + 1, mid)
-            joints.insert(i + 1, solve(mid, joints[i]))
+    h = nominal
+    while fractions[-1] < 1.0:
+        f = min(1.0, fractions[-1] + h)
+        j = solve(f, joints[-1])
+        step = max(abs(a - b) for a, b in zip(j, joints[-1], strict=True))
+        if step > _MAX_JOINT_STEP and h > _MIN_SPLIT:
+            h *= 0.5
             continue
         if step > _JUMP:
             raise UnreachableError(
                 "the orientation path cannot be followed within the joint limits "
                 f"(a joint would jump {math.degrees(step):.0f}° near "
-                f"{100 * fractions[i]:.0f}% of the way); use path joint")
-        i += 1
+                f"{100 * f:.0f}% of the way); use path joint")
+        fractions.append(f)
+        joints.append(j)
+        h = min(nominal, 2.0 * h)
     return joints, [q0.slerp(target, f) for f in fractions]
 
 

@@ -178,3 +178,17 @@ def test_reboot_unavailable_says_so(protocol: Protocol) -> None:
     with (open_bus(rig_config(protocol, sim_url(protocol)).bus) as bus,
           pytest.raises(BusError, match="no reboot")):
         bus.reboot(1)
+
+
+def test_factory_reset_protocol1() -> None:
+    with open_bus(rig_config("dynamixel1", sim_url("dynamixel1")).bus) as bus:
+        bus.attach(1, "AX-12A")
+        bus.write(1, "Return_Delay_Time", 9)
+        bus.factory_reset(1)  # ID 1 and 1 Mbps are the factory settings: still reachable
+        assert bus.read(1, "Return_Delay_Time") == 250
+
+
+def test_factory_reset_unavailable_on_feetech() -> None:
+    with (open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus) as bus,
+          pytest.raises(BusError, match="feetech-sts has no factory reset")):
+        bus.factory_reset(1)

@@ -232,7 +232,8 @@ class GimbalModel:
         share = v1 / (v1 + v3)
         change = _wrap(coupled - (c1 + s * c3))
         other_way = change - math.copysign(_TWO_PI, change)
-        ratio = math.sin(0.25 * tolerance) / max(math.sin(0.5 * delta), 1e-300)
+        # (A hair inside the allowance, so rounding cannot carry a point past it.)
+        ratio = math.sin(0.25 * tolerance * (1 - 1e-6)) / max(math.sin(0.5 * delta), 1e-300)
         reach = math.pi if ratio >= 1.0 else 2.0 * math.asin(ratio)
         (lo1, hi1), _, (lo3, hi3) = self._limits
         found: list[Joints] = []

@@ -257,3 +257,44 @@ def test_model_from_config_uses_the_axes_in_order() -> None:
     model = GimbalModel.from_config(config)
     assert model.sequence.text == config.sequence
     assert model.names == tuple(a.name for a in config.axes)
+
+
+
+def test_with_an_allowance_a_path_skimming_the_lock_never_steps() -> None:
+    """Passing 0.02° from the lock with 0.05° allowed: the joints move without a jump.
+
+    Next to the lock the allowed family of solutions shrinks fast, so the
+    joints may have to turn much faster than the camera; but every step
+    shrinks below a degree when the camera step is made small enough.  (Pan
+    turns past 180° on the way, so it gets a multi-turn range.)
+    """
+    m = GimbalModel([Joint("pan", "z", -1.5 * math.pi, 1.5 * math.pi, math.pi),
+                     Joint("tilt", "y", math.radians(-120), math.radians(120), math.pi),
+                     Joint("roll", "x", -1.5 * math.pi, 1.5 * math.pi, math.pi)])
+    start = m.forward((math.radians(20.04), math.radians(60.03), math.radians(10.02)))
+    target = m.forward((math.radians(20), math.radians(119), math.radians(10)))
+    allowance = math.radians(0.05)
+
+    def solve(f: float, near: tuple[float, float, float]) -> tuple[float, float, float]:
+        q = start.slerp(target, f)
+        joints = m.solve(q, near, tolerance=allowance)
+        assert m.forward(joints).angle_to(q) <= allowance + 1e-12
+        return joints
+
+    def step(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+        return max(abs(x - y) for x, y in zip(a, b, strict=True))
+
+    f, current, h = 0.0, m.solve(start), 1e-3
+    while f < 1.0:
+        nxt = min(1.0, f + h)
+        joints = solve(nxt, current)
+        if step(joints, current) > math.radians(1.0):
+            assert h > 1e-12, f"a jump of {math.degrees(step(joints, current)):.1f}° at {f}"
+            h /= 2
+            continue
+        f, current, h = nxt, joints, min(1e-3, 2 * h)
+    # Skimming the lock swung the outer joints round, onto the other branch: the
+    # exact solution there is a hair away, not a flip.
+    exact = m.solve(target, current)
+    assert step(exact, current) < math.radians(0.5)
+    assert m.forward(exact).angle_to(target) <= 1e-9

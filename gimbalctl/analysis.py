@@ -21,14 +21,18 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, is_dataclass
+from typing import TYPE_CHECKING
 
 from gimbalctl.config import GimbalConfig
 from gimbalctl.errors import UnreachableError
 from gimbalctl.euler import EulerSequence
 from gimbalctl.kinematics import GimbalModel, Joint
 from gimbalctl.quaternion import Quaternion
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 AMPLIFICATION_CAP = 100.0  # reported amplifications stop here (distance ≈ 0.57° from lock)
 AMPLIFICATION_LEVELS = (2.0, 5.0, 10.0)  # the sphere statistics count attitudes beyond these
@@ -230,8 +234,8 @@ class Region:
 
     def describe(self) -> str:
         """One line, e.g. 'pan any, tilt -30°..90°, roll -20°..20°'."""
-        return ", ".join(f"{name} {_range_words(name, lo, hi)}"
-                         for name, (lo, hi) in self._ranges())
+        return ", ".join(f"{name} {_range_words(name, lo, hi)}" for name, (lo, hi) in
+                         (("pan", self.pan), ("tilt", self.tilt), ("roll", self.roll)))
 
     def to_dict(self) -> dict[str, object]:
         """Plain JSON types."""
@@ -247,9 +251,6 @@ class Region:
         out = [((p, t, r), wp * wt * wr) for p, wp in pans for t, wt in tilts for r, wr in rolls]
         total = sum(w for _, w in out)
         return [(a, w / total if total > 0 else 1.0 / len(out)) for a, w in out]
-
-    def _ranges(self) -> Iterator[tuple[str, tuple[float, float]]]:
-        yield from (("pan", self.pan), ("tilt", self.tilt), ("roll", self.roll))
 
 
 def _range_words(name: str, lo: float, hi: float) -> str:
@@ -269,10 +270,7 @@ def _parse_range(name: str, value: str, part: str) -> tuple[float, float]:
         half = abs(float(m[1]))
         return -half, half
     if m := re.fullmatch(rf"({_NUMBER})\s*\.\.\s*({_NUMBER})", value):
-        lo, hi = float(m[1]), float(m[2])
-        if lo > hi:
-            raise ValueError(f"region part {part!r}: {lo:g} is above {hi:g}")
-        return lo, hi
+        return float(m[1]), float(m[2])  # the Region checks that lo <= hi
     if re.fullmatch(_NUMBER, value):
         return float(value), float(value)
     raise ValueError(f"region part {part!r}: expected any, LO..HI, ±N or a number")
@@ -623,9 +621,9 @@ def pointing_map(sequence: str, step_deg: float = 2.0, roll_deg: float = 0.0) ->
     return PointingMap(seq.text, roll_deg, pans, tilts, rows)
 
 
-def _as_dict(record: object) -> dict[str, object]:
+def _as_dict(record: DataclassInstance) -> dict[str, object]:
     """A dataclass record as a dict of plain JSON types."""
-    return {f.name: _plain(getattr(record, f.name)) for f in fields(record)}  # type: ignore[arg-type]
+    return {f.name: _plain(getattr(record, f.name)) for f in fields(record)}
 
 
 def _plain(value: object) -> object:

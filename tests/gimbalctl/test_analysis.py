@@ -263,7 +263,7 @@ def test_region_parse(text: str, expected: tuple[tuple[float, float], ...]) -> N
     ("pan=any, tilt=-30..", "tilt=-30.."),
     ("yaw=5", "yaw=5"),
     ("tilt=-100..90", "tilt"),
-    ("roll=20..-20", "roll=20..-20"),
+    ("roll=20..-20", "roll: 20..-20 is not a range"),
     ("pan=1, pan=2", "pan=2"),
     ("pan=-180..270", "pan"),
     ("tilt", "tilt"),

@@ -114,9 +114,9 @@ class LockSet:
     attitude: str
     text: str
 
-    def describe(self) -> list[str]:
-        """Human-readable lines for the CLI."""
-        return [f"{self.sequence}: locks with the middle joint ({self.middle_axis}) at "
+    def describe(self, middle_name: str = "its middle joint") -> list[str]:
+        """Human-readable lines for the CLI; ``middle_name`` names the middle joint."""
+        return [f"{self.sequence}: locks with {middle_name} ({self.middle_axis}) at "
                 f"{_values(self.lock_deg)}: {self.text} ({self.attitude})"]
 
     def to_dict(self) -> dict[str, object]:
@@ -486,7 +486,7 @@ class Analysis:
         """Human-readable lines for the CLI."""
         label = order_label(self.sequence, self.joints)
         lines = [f"{self.name + ': ' if self.name else ''}{label} ({self.sequence})",
-                 *self.lock.describe()]
+                 *self.lock.describe(f"its middle joint {self.joints[1]}")]
         near = ", ".join(f"{share:.1%} beyond {level:g}×" for level, share in self.near_lock)
         lines.append(f"joint-rate amplification over all attitudes (the same for every axis "
                      f"order): {near}")

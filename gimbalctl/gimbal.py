@@ -203,7 +203,8 @@ class Gimbal:
         return plan
 
     def jog(self, angle: float, axis: str | Sequence[float] = "pan", *,
-            frame: str = "camera", speed: float | None = None, wait: bool = True) -> Trajectory:
+            frame: str = "camera", speed: float | None = None, wait: bool = True,
+            progress: Callable[[float], None] | None = None) -> Trajectory:
         """Turn the camera by ``angle`` (rad) about an axis, relative to where it is.
 
         ``axis`` is pan (up, z), tilt (left, y), roll (forward, x) or any
@@ -221,7 +222,7 @@ class Gimbal:
             target = turn * now
         else:
             raise ValueError(f"unknown frame {frame!r}: use camera or base")
-        return self.goto(target, speed=speed, wait=wait)
+        return self.goto(target, speed=speed, wait=wait, progress=progress)
 
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
                 duration: float | None = None, wait: bool = True) -> Trajectory:
@@ -229,9 +230,11 @@ class Gimbal:
         target = look_at_orientation(point, self.model.forward(self.bus.read_joints()))
         return self.goto(target, speed=speed, duration=duration, wait=wait)
 
-    def home(self, *, speed: float | None = None, wait: bool = True) -> Trajectory:
+    def home(self, *, speed: float | None = None, wait: bool = True,
+             progress: Callable[[float], None] | None = None) -> Trajectory:
         """All joints to zero: the camera looks along the base's x axis."""
-        return self.goto(JointAngles((0.0, 0.0, 0.0)), speed=speed, wait=wait)
+        return self.goto(JointAngles((0.0, 0.0, 0.0)), speed=speed, wait=wait,
+                         progress=progress)
 
     def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Trajectory:
         """Fly through keyframes smoothly (continuous angular velocity), ``loops`` times.

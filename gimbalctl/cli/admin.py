@@ -1,0 +1,219 @@
+"""Setting up: config check, calibrate, and the simulator's saved state."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import urllib.parse
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import click
+
+from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+
+if TYPE_CHECKING:
+    from gimbalctl.config import AxisConfig, GimbalConfig
+    from gimbalctl.gimbal import Gimbal
+
+json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
+
+
+def lock_words(config: GimbalConfig) -> str:
+    """Where the mechanism's gimbal lock lies, from its middle axis."""
+    from gimbalctl.euler import EulerSequence
+
+    seq = EulerSequence.parse(config.sequence)
+    middle = config.axes[1].name
+    at = "0° or 180°" if seq.proper else "±90°"
+    return f"gimbal lock when {middle} is at {at} (see gimbalctl analyze)"
+
+
+def explain(config: GimbalConfig) -> dict[str, Any]:
+    """The config in plain terms, as data."""
+    from gimbalctl.euler import EulerSequence
+
+    return {
+        "name": config.name,
+        "source": config.source,
+        "bus": {"protocol": config.bus.protocol, "port": config.bus.port,
+                "baudrate": config.bus.baudrate, "timeout_ms": config.bus.timeout_ms,
+                "retries": config.bus.retries},
+        "sequence": config.sequence,
+        "sequence_name": EulerSequence.parse(config.sequence).name,
+        "gimbal_lock": lock_words(config),
+        "axes": [{"name": a.name, "axis": a.axis, "servo_id": a.servo.id,
+                  "model": a.servo.model, "min_deg": a.min_deg, "max_deg": a.max_deg,
+                  "zero_ticks": a.zero_ticks, "direction": a.direction,
+                  "max_speed_dps": a.max_speed_dps, "max_accel_dps2": a.max_accel_dps2,
+                  "multi_turn": a.needs_multi_turn} for a in config.axes],
+        "control": {"rate_hz": config.control.rate_hz,
+                    "tolerance_deg": config.control.tolerance_deg,
+                    "path": config.control.path,
+                    "move_timeout_s": config.control.move_timeout_s,
+                    "following_error_deg": config.control.following_error_deg,
+                    "singular_tolerance_deg": config.control.singular_tolerance_deg},
+    }
+
+
+@click.group("config")
+def config_group() -> None:
+    """Check and explain gimbal configs."""
+
+
+@config_group.command("check")
+@click.argument("file", type=click.Path(dir_okay=False))
+@json_option
+def config_check(file: str, as_json: bool) -> None:
+    """Validate FILE and explain what it describes."""
+    from gimbalctl.config import load_config
+
+    info = explain(load_config(file))
+    if as_json:
+        emit_json(info)
+        return
+    bus = info["bus"]
+    click.echo(f"{file}: ok — {info['name']}")
+    click.echo(f"bus     {bus['protocol']} on {bus['port']} at {bus['baudrate']} baud")
+    click.echo(f"order   {info['sequence']}: {info['sequence_name']}, base to camera")
+    click.echo(f"lock    {info['gimbal_lock']}")
+    for a in info["axes"]:
+        turns = ", multi-turn" if a["multi_turn"] else ""
+        click.echo(f"axis    {a['name']:<6} about {a['axis']}  servo {a['servo_id']} "
+                   f"{a['model']}  {a['min_deg']:g}..{a['max_deg']:g}°  zero at "
+                   f"{a['zero_ticks']} ticks{turns}  {a['max_speed_dps']:g}°/s, "
+                   f"{a['max_accel_dps2']:g}°/s²")
+
+
+def _sim_name(session: Session) -> str:
+    port = session.config().bus.port
+    parts = urllib.parse.urlsplit(port)
+    if parts.scheme != "sim":
+        fail(f"the port {port} is not the simulator (sim://NAME)")
+    return parts.netloc or "default"
+
+
+def _firmware_sim(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "firmware_sim", *args], capture_output=True,
+                          text=True, check=False)
+
+
+@click.group("sim")
+def sim_group() -> None:
+    """The built-in simulator's saved state (servos keep it between commands)."""
+
+
+@sim_group.command("reset")
+@pass_session
+def sim_reset(session: Session) -> None:
+    """Power-cycle the simulated servos: back to where a fresh simulator starts."""
+    name = _sim_name(session)
+    done = _firmware_sim("reset", name, "--forget")
+    if done.returncode != 0:
+        fail(done.stderr.strip() or f"could not reset sim://{name}", code=3)
+    click.echo(f"sim://{name} reset")
+
+
+@sim_group.command("status")
+@json_option
+@pass_session
+def sim_status(session: Session, as_json: bool) -> None:
+    """What the simulator has saved: its servos, their positions."""
+    name = _sim_name(session)
+    done = _firmware_sim("status", name, *(["--json"] if as_json else []))
+    if done.returncode != 0:
+        fail(done.stderr.strip() or f"no state for sim://{name}", code=3)
+    click.echo(done.stdout.rstrip("\n"))
+
+
+def _full_range(axis: AxisConfig) -> AxisConfig:
+    """The axis with its limits opened to the servo's whole single-turn range."""
+    model = axis.servo.servo_model
+    ends = sorted((axis.angle_deg(model.tick_min), axis.angle_deg(model.tick_max)))
+    return replace(axis, min_deg=ends[0], max_deg=ends[1])
+
+
+def _calibrated(axis: AxisConfig, zero_deg: float, low_deg: float, high_deg: float,
+                ) -> AxisConfig:
+    """The axis with its zero moved to ``zero_deg`` and limits at the marked angles."""
+    zero_ticks = round(axis.ticks(zero_deg))
+    moved = replace(axis, zero_ticks=zero_ticks)
+    low, high = sorted(moved.angle_deg(axis.ticks(d)) for d in (low_deg, high_deg))
+    return replace(moved, min_deg=round(low, 2), max_deg=round(high, 2))
+
+
+def _mark(gimbal: Gimbal, index: int, prompt: str) -> float:
+    """Jog one joint with the keys until Enter; its angle in degrees then."""
+    from gimbalctl.cli.interactive import STEPS, keyboard, read_keys
+    from gimbalctl.targets import JointAngles
+
+    click.echo(f"{prompt}: left/right move, 1-4 step, Enter marks, q aborts", err=True)
+    step = 1.0
+    fd = sys.stdin.fileno()
+    with keyboard(fd):
+        while True:
+            for key in read_keys(fd, 0.05):
+                if key in ("\r", "\n"):
+                    click.echo("", err=True)
+                    return math.degrees(gimbal.joints[index])
+                if key == "q":
+                    raise click.Abort()
+                if key in STEPS:
+                    step = STEPS[key]
+                elif key in ("left", "right"):
+                    goal = [math.degrees(v) for v in gimbal.joints]
+                    goal[index] += step if key == "right" else -step
+                    joint = gimbal.model.joints[index]
+                    goal[index] = max(math.degrees(joint.min_rad),
+                                      min(math.degrees(joint.max_rad), goal[index]))
+                    gimbal.goto(JointAngles((goal[0], goal[1], goal[2]), degrees=True))
+            click.echo(f"\r{gimbal.model.names[index]} {math.degrees(gimbal.joints[index]):8.2f}°"
+                       f"  step {step:g}°   ", err=True, nl=False)
+
+
+@click.command()
+@click.option("--output", "output", type=click.Path(dir_okay=False), required=True,
+              help="Config file to write (may be the one you read).")
+@click.option("--zero-here", is_flag=True,
+              help="Mark where the joints are now as their zero, keep the limits' span, "
+                   "and ask nothing.")
+@pass_session
+def calibrate(session: Session, output: str, zero_here: bool) -> None:
+    """Find each joint's mechanical zero and limits, and write them to --output.
+
+    Interactive: for each axis, jog it to its zero, then to its lower and upper
+    limit, pressing Enter at each.  While calibrating, an axis may move over
+    its servo's whole range, slowly: watch the mechanism.
+    """
+    from gimbalctl.config import config_to_toml
+    from gimbalctl.gimbal import Gimbal
+
+    config = session.config()
+    if not zero_here and not sys.stdin.isatty():
+        raise click.UsageError("calibrate asks questions: run it in a terminal, or use "
+                               "--zero-here")
+    axes = list(config.axes)
+    if zero_here:
+        with session.open_gimbal() as gimbal:
+            here = [math.degrees(v) for v in gimbal.joints]
+        axes = [_calibrated(a, z, a.min_deg + z, a.max_deg + z) for a, z in zip(axes, here,
+                                                                                 strict=True)]
+    else:
+        wide = replace(config, axes=tuple(replace(_full_range(a), max_speed_dps=min(
+            a.max_speed_dps, 30.0)) for a in axes))
+        with Gimbal.open(wide) as gimbal:
+            for n, axis in enumerate(axes):
+                zero = _mark(gimbal, n, f"{axis.name}: jog to its mechanical zero")
+                low = _mark(gimbal, n, f"{axis.name}: jog to its lower limit")
+                high = _mark(gimbal, n, f"{axis.name}: jog to its upper limit")
+                axes[n] = _calibrated(axis, zero, low, high)
+    result = replace(config, axes=tuple(axes))
+    Path(output).write_text(config_to_toml(result), encoding="utf-8")
+    for a in axes:
+        click.echo(f"{a.name}: zero at {a.zero_ticks} ticks, limits {a.min_deg:g}..{a.max_deg:g}°")
+    click.echo(f"written to {output}")
+
+
+COMMANDS = (config_group, sim_group, calibrate)

@@ -1,0 +1,44 @@
+"""``gimbalctl analyze``: where gimbal lock lies, and which axis order keeps it away."""
+
+from __future__ import annotations
+
+import click
+
+from gimbalctl.cli.session import Session, emit_json, pass_session
+
+
+@click.command()
+@click.option("--region", metavar="SPEC",
+              help="Working region in camera attitude (degrees; positive tilt looks down), "
+                   "e.g. 'pan=any, tilt=-30..90, roll=-20..20'.")
+@click.option("--step", "step_deg", type=click.FloatRange(min=1.0, max=45.0), default=10.0,
+              show_default=True, metavar="DEG", help="Sampling step over the region.")
+@click.option("--plot", metavar="FILE.png", type=click.Path(dir_okay=False),
+              help="Draw the map (needs matplotlib: pip install 'gimbalctl[plot]').")
+@click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
+@pass_session
+def analyze(session: Session, region: str | None, step_deg: float, plot: str | None,
+            as_json: bool) -> None:
+    """Show where the mechanism's gimbal lock lies and rank the axis orders for a region."""
+    from gimbalctl.analysis import Region
+    from gimbalctl.analysis import analyze as run_analysis
+
+    try:
+        parsed = Region.parse(region) if region else None
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--region") from None
+    result = run_analysis(session.config(), parsed, step_deg=step_deg)
+    if plot:
+        try:
+            from gimbalctl.analysis_plot import plot_map
+        except ImportError:
+            raise click.UsageError(
+                "--plot needs matplotlib: pip install 'gimbalctl[plot]'") from None
+        plot_map(result, plot)
+    if as_json:
+        emit_json(result.to_dict())
+    else:
+        for line in result.report():
+            click.echo(line)
+        if plot:
+            click.echo(f"map written to {plot}")

@@ -1,0 +1,206 @@
+"""Commands that look without moving: status, scan, doctor."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import click
+
+from gimbalctl.cli.session import Session, degrees_by_name, emit_json, fail, pass_session
+
+if TYPE_CHECKING:
+    from gimbalctl.bus import ServoBus
+    from gimbalctl.config import GimbalConfig
+    from gimbalctl.gimbal import GimbalStatus
+
+json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
+
+
+def status_dict(status: GimbalStatus) -> dict[str, Any]:
+    """The JSON form of a status (degrees, plain types)."""
+    names = tuple(status.joints)
+    return {
+        "quaternion": [round(v, 9) for v in status.orientation.as_wxyz()],
+        "euler_deg": [round(math.degrees(v), 4) for v in status.euler],
+        "sequence": status.sequence,
+        "joints_deg": degrees_by_name(names, tuple(status.joints.values())),
+        "lock_distance_deg": round(math.degrees(status.lock_distance), 4),
+        "servos": [{**asdict(s), "position_deg": round(math.degrees(s.position_rad), 4),
+                    "velocity_dps": round(math.degrees(s.velocity_rad_s), 4),
+                    "hardware_errors": list(s.hardware_errors)}
+                   for s in status.servos],
+        "loop": asdict(status.loop),
+        "bus": {"total": asdict(status.bus.total),
+                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()}},
+    }
+
+
+def print_status(status: GimbalStatus) -> None:
+    """The status for people."""
+    q = status.orientation
+    euler = ", ".join(f"{math.degrees(v):.2f}" for v in status.euler)
+    click.echo(f"orientation  q = [{', '.join(f'{v:.5f}' for v in q.as_wxyz())}]  "
+               f"{status.sequence} = ({euler})°")
+    click.echo("joints       " + "  ".join(f"{n} {math.degrees(v):.2f}°"
+                                           for n, v in status.joints.items()))
+    click.echo(f"gimbal lock  {math.degrees(status.lock_distance):.1f}° away "
+               f"(the middle joint at its singular angle)")
+    click.echo(f"{'servo':>5} {'axis':<6} {'model':<11} {'temp':>6} {'volt':>6} {'load':>6} "
+               f"{'torque':>6}  errors")
+    for s in status.servos:
+        click.echo(f"{s.servo_id:>5} {s.axis:<6} {s.model:<11} {s.temperature_c:>4.0f}°C "
+                   f"{s.voltage_v:>5.1f}V {s.load_pct:>5.1f}% {'on' if s.torque_on else 'off':>6}"
+                   f"  {', '.join(s.hardware_errors) or '-'}")
+
+
+@click.command()
+@click.option("--watch", is_flag=True, help="Refresh twice a second until Ctrl-C.")
+@json_option
+@pass_session
+def status(session: Session, watch: bool, as_json: bool) -> None:
+    """Where the camera points, the joints, each servo's health, distance to gimbal lock."""
+    with session.open_gimbal() as gimbal:
+        while True:
+            current = gimbal.status()
+            if as_json:
+                emit_json(status_dict(current))
+            else:
+                if watch:
+                    click.clear()
+                print_status(current)
+            if not watch:
+                return
+            time.sleep(0.5)
+
+
+def _id_range(text: str) -> range:
+    match = re.fullmatch(r"(\d+)(?:-(\d+))?", text.strip())
+    if not match:
+        raise click.BadParameter(f"{text!r} is not an ID or a range like 1-20",
+                                 param_hint="--ids")
+    lo = int(match.group(1))
+    hi = int(match.group(2) or lo)
+    if not 0 <= lo <= hi <= 252:
+        raise click.BadParameter(f"{text!r}: IDs run from 0 to 252", param_hint="--ids")
+    return range(lo, hi + 1)
+
+
+@click.command()
+@click.option("--baud", "bauds", type=int, multiple=True, metavar="BAUD",
+              help="Baud rate to try (repeat for several). Default: the config's.")
+@click.option("--ids", default="0-252", show_default=True, metavar="A-B",
+              help="IDs to look for.")
+@json_option
+@pass_session
+def scan(session: Session, bauds: tuple[int, ...], ids: str, as_json: bool) -> None:
+    """Find the servos on the bus: ID, model, firmware and baud rate."""
+    from gimbalctl.bus import open_bus
+
+    wanted = _id_range(ids)
+    config = session.config()
+    for baud in bauds:
+        if baud <= 0:
+            raise click.BadParameter(f"{baud} is not a baud rate", param_hint="--baud")
+    with open_bus(config.bus) as bus:
+        found = bus.scan(wanted, list(bauds) or None)
+    if as_json:
+        emit_json([asdict(f) for f in found])
+        return
+    if not found:
+        click.echo("no servo answered")
+    for f in found:
+        click.echo(f"id {f.servo_id:>3}  {f.model or f'model {f.model_number}':<11}  "
+                   f"firmware {f.firmware:<3}  {f.baudrate} baud")
+
+
+def _latency_timer(port: str) -> tuple[str, str] | None:
+    """(state, fix) of the USB-serial latency timer behind a Linux tty, if it has one."""
+    name = Path(os.path.realpath(port)).name
+    timer = Path("/sys/bus/usb-serial/devices") / name / "latency_timer"
+    if not timer.exists():
+        return None
+    ms = int(timer.read_text().strip())
+    if ms <= 1:
+        return "ok", f"latency timer {ms} ms"
+    return "warn", (f"latency timer {ms} ms caps the loop near {1000 // (2 * ms)} Hz; set it "
+                    f"to 1: echo 1 | sudo tee {timer}")
+
+
+def _check_port(config: GimbalConfig) -> tuple[str, str]:
+    port = config.bus.port
+    if "://" in port:
+        return "ok", f"{port} (a URL: opened below)"
+    if not os.path.exists(port):
+        return "fail", f"{port} does not exist: is the adapter plugged in? (ls /dev/tty*)"
+    if not os.access(port, os.R_OK | os.W_OK):
+        return "fail", (f"{port} is not readable and writable by you: add yourself to its "
+                        "group (sudo usermod -aG dialout $USER, then log in again)")
+    return "ok", f"{port} exists and is accessible"
+
+
+def _check_servos(bus: ServoBus, config: GimbalConfig) -> list[tuple[str, str]]:
+    """Each configured servo: found at the configured baud, else where; its Return Delay."""
+    results = []
+    for axis in config.axes:
+        sid = axis.servo.id
+        found = bus.scan([sid])
+        if not found:
+            model = axis.servo.servo_model
+            others = [b for b in model.bauds if b != config.bus.baudrate]
+            elsewhere = bus.scan([sid], others)
+            if elsewhere:
+                results.append(("fail", f"servo {sid} ({axis.name}) answers at "
+                                f"{elsewhere[0].baudrate} baud, the config says "
+                                f"{config.bus.baudrate}: change bus.baudrate, or set the "
+                                f"servo's baud (gimbalctl servo set-baud)"))
+            else:
+                results.append(("fail", f"servo {sid} ({axis.name}) does not answer at any "
+                                "baud: check power, wiring and ID (gimbalctl scan)"))
+            continue
+        results.append(("ok", f"servo {sid} ({axis.name}) answers: "
+                        f"{found[0].model or found[0].model_number}, firmware "
+                        f"{found[0].firmware}"))
+        delay = bus.read(sid, "Return_Delay_Time") * 2
+        if delay > 0:
+            results.append(("warn", f"servo {sid} waits {delay} µs before every reply: "
+                            f"set Return_Delay_Time to 0 (gimbalctl servo write {sid} "
+                            "Return_Delay_Time 0)"))
+        else:
+            results.append(("ok", f"servo {sid} replies at once (Return Delay Time 0)"))
+    return results
+
+
+@click.command()
+@json_option
+@pass_session
+def doctor(session: Session, as_json: bool) -> None:
+    """Check the port, the baud rate, the USB latency timer and the servos' reply delay."""
+    from gimbalctl.bus import open_bus
+    from gimbalctl.errors import GimbalError
+
+    config = session.config()
+    checks = [_check_port(config)]
+    if timer := _latency_timer(config.bus.port):
+        checks.append(timer)
+    if checks[0][0] != "fail":
+        try:
+            with open_bus(config.bus) as bus:
+                checks += _check_servos(bus, config)
+        except GimbalError as exc:
+            checks.append(("fail", str(exc)))
+    if as_json:
+        emit_json([{"status": s, "message": m} for s, m in checks])
+    else:
+        for s, m in checks:
+            click.echo(f"{s:>4}  {m}")
+    if any(s == "fail" for s, _ in checks):
+        fail("some checks failed (see above)", code=3)
+
+
+COMMANDS = (status, scan, doctor)

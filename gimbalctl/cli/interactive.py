@@ -1,0 +1,116 @@
+"""Interactive jog from the keyboard, with a live status line.
+
+Keys: left/right pan (about the base's up axis, so the horizon stays level),
+up/down tilt (about the camera's left axis: up looks up), ``[``/``]`` roll,
+``1``-``4`` pick the step (0.5, 1, 5, 15°), space stops, ``h`` homes, ``q``
+(or Ctrl-C) quits.  Key presses queue up: the camera heads for the sum of the
+steps asked for, and a step past a joint limit is refused on the spot.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import select
+import sys
+import termios
+import tty
+from collections.abc import Iterator
+
+import click
+
+from gimbalctl.errors import UnreachableError
+from gimbalctl.gimbal import Gimbal
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.targets import JointAngles
+
+STEPS = {"1": 0.5, "2": 1.0, "3": 5.0, "4": 15.0}
+_ESCAPES = {b"\x1b[A": "up", b"\x1b[B": "down", b"\x1b[C": "right", b"\x1b[D": "left"}
+# key -> (axis, sign, frame): right-hand turns; up looks up, which is a negative tilt.
+_TURNS = {"left": ((0.0, 0.0, 1.0), 1, "base"), "right": ((0.0, 0.0, 1.0), -1, "base"),
+          "up": ((0.0, 1.0, 0.0), -1, "camera"), "down": ((0.0, 1.0, 0.0), 1, "camera"),
+          "[": ((1.0, 0.0, 0.0), -1, "camera"), "]": ((1.0, 0.0, 0.0), 1, "camera")}
+
+
+def parse_keys(data: bytes) -> list[str]:
+    """Key names in a chunk read from the terminal (arrows as 'up', 'left' ...)."""
+    keys = []
+    i = 0
+    while i < len(data):
+        chunk = data[i:i + 3]
+        if chunk in _ESCAPES:
+            keys.append(_ESCAPES[chunk])
+            i += 3
+        else:
+            keys.append(chr(data[i]))
+            i += 1
+    return keys
+
+
+@contextlib.contextmanager
+def keyboard(fd: int) -> Iterator[None]:
+    """Keys one at a time, unechoed, for the life of the block."""
+    saved = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd)
+        yield
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+
+
+def read_keys(fd: int, timeout: float) -> list[str]:
+    """The keys pressed within ``timeout`` seconds (maybe none)."""
+    ready, _, _ = select.select([fd], [], [], timeout)
+    return parse_keys(os.read(fd, 64)) if ready else []
+
+
+def interactive_jog(gimbal: Gimbal) -> None:
+    """Drive the gimbal from the keyboard until q."""
+    fd = sys.stdin.fileno()
+    step = 5.0
+    target = gimbal.orientation
+    note = ""
+    click.echo("arrows pan/tilt, [ ] roll, 1-4 step, space stop, h home, q quit", err=True)
+    with keyboard(fd):
+        try:
+            while True:
+                for key in read_keys(fd, 0.02):
+                    if key == "q":
+                        gimbal.stop()
+                        return
+                    if key in STEPS:
+                        step = STEPS[key]
+                    elif key == " ":
+                        gimbal.stop()
+                        target = gimbal.orientation
+                    elif key == "h":
+                        gimbal.start(gimbal.plan(JointAngles((0.0, 0.0, 0.0))))
+                        target = gimbal.model.forward((0.0, 0.0, 0.0))
+                    elif key in _TURNS:
+                        target, note = _turned(gimbal, target, key, step)
+                if not gimbal.moving and not target.same_rotation(gimbal.orientation, 1e-3):
+                    gimbal.start(gimbal.plan(target))
+                gimbal.run_for(0.02)
+                _status_line(gimbal, step, note)
+        finally:
+            click.echo("", err=True)
+
+
+def _turned(gimbal: Gimbal, target: Quaternion, key: str, step: float) -> tuple[Quaternion, str]:
+    """The target after one key's step, or the same target if a limit is in the way."""
+    axis, sign, frame = _TURNS[key]
+    turn = Quaternion.from_axis_angle(axis, sign * math.radians(step))
+    wanted = turn * target if frame == "base" else target * turn
+    try:
+        gimbal.model.solve(wanted, gimbal.joints)
+    except UnreachableError as exc:
+        return target, f"limit: {exc.axis}"
+    return wanted, ""
+
+
+def _status_line(gimbal: Gimbal, step: float, note: str) -> None:
+    joints = "  ".join(f"{name} {math.degrees(v):7.2f}°"
+                       for name, v in zip(gimbal.model.names, gimbal.joints, strict=True))
+    state = "moving" if gimbal.moving else "still "
+    click.echo(f"\r{joints}  step {step:g}°  {state} {note:<14}", err=True, nl=False)

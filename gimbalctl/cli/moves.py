@@ -1,0 +1,236 @@
+"""Commands that move the gimbal: goto, jog, home, stop, torque, run."""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import TYPE_CHECKING, Any
+
+import click
+
+from gimbalctl.cli.session import (
+    Session,
+    degrees_by_name,
+    emit_json,
+    numbers,
+    pass_session,
+    positive,
+    progress_bar,
+)
+
+if TYPE_CHECKING:
+    from gimbalctl.gimbal import Gimbal
+    from gimbalctl.motion import Trajectory
+
+json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
+speed_option = click.option("--speed", type=float, metavar="DEG/S",
+                            help="Cap the camera's turning speed.")
+
+
+def report_move(gimbal: Gimbal, plan: Trajectory, as_json: bool, waited: bool) -> None:
+    """Say what the move was planned to be and where the gimbal ended up."""
+    names = gimbal.model.names
+    peaks = degrees_by_name(names, plan.peak_rates)
+    planned = {"path": plan.mode, "duration_s": round(plan.duration, 4),
+               "peak_rates_dps": peaks, "goal_deg": degrees_by_name(names, plan.final)}
+    if not waited:
+        if as_json:
+            emit_json({"planned": planned, "waited": False})
+        else:
+            click.echo(f"sent: {plan.duration:.2f} s by the servos' own profiles")
+        return
+    joints = gimbal.joints
+    q = gimbal.model.forward(joints)
+    if as_json:
+        emit_json({"planned": planned, "waited": True,
+                   "quaternion": [round(v, 9) for v in q.as_wxyz()],
+                   "joints_deg": degrees_by_name(names, joints)})
+        return
+    rates = ", ".join(f"{n} {v:.0f}" for n, v in peaks.items())
+    click.echo(f"moved in {plan.duration:.2f} s ({plan.mode} path; peak °/s: {rates})")
+    click.echo("joints: " + "  ".join(f"{n} {math.degrees(v):.2f}°"
+                                      for n, v in zip(names, joints, strict=True)))
+
+
+def run_move(session: Session, as_json: bool, wait: bool, make: Any) -> None:
+    """Open the gimbal, plan with ``make(gimbal, progress)``, report."""
+    show, done = progress_bar(wait and not as_json and sys.stdout.isatty())
+    with session.open_gimbal() as gimbal:
+        try:
+            plan = make(gimbal, show)
+        finally:
+            done()
+        report_move(gimbal, plan, as_json, wait)
+
+
+@click.command()
+@click.option("--quat", metavar="W,X,Y,Z", help="Target orientation as a quaternion.")
+@click.option("--euler", metavar="A,B,C", help="Target as Euler angles (degrees) in --order.")
+@click.option("--order", metavar="SEQ",
+              help="Euler sequence for --euler: ZYX, zyx, ZXY, ZYZ ... (UPPERCASE intrinsic, "
+                   "lowercase extrinsic). Default: the mechanism's own axis order.")
+@click.option("--joints", metavar="A,B,C", help="Joint angles (degrees), base to camera.")
+@click.option("--look-at", "look_at", metavar="X,Y,Z",
+              help="Point the camera at a point (base frame: x forward, y left, z up).")
+@speed_option
+@click.option("--duration", type=float, metavar="S", help="Take this long (at least).")
+@click.option("--path", type=click.Choice(["auto", "orientation", "joint"]),
+              help="Turn about a fixed axis (orientation), move the joints together "
+                   "(joint), or whichever is faster (auto, the default).")
+@click.option("--no-wait", is_flag=True,
+              help="Hand the move to the servos and return at once.")
+@json_option
+@pass_session
+def goto(session: Session, quat: str | None, euler: str | None, order: str | None,
+         joints: str | None, look_at: str | None, speed: float | None,
+         duration: float | None, path: str | None, no_wait: bool, as_json: bool) -> None:
+    """Move the camera to an orientation, joint angles or a point to look at."""
+    from gimbalctl.euler import EulerSequence
+    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.targets import Euler, JointAngles
+
+    given = [name for name, value in (("--quat", quat), ("--euler", euler),
+                                      ("--joints", joints), ("--look-at", look_at)) if value]
+    if len(given) != 1:
+        raise click.UsageError("give exactly one of --quat, --euler, --joints, --look-at"
+                               + (f" (got {', '.join(given)})" if given else ""))
+    if order is not None and euler is None:
+        raise click.UsageError("--order goes with --euler")
+    positive(speed, "--speed")
+    positive(duration, "--duration")
+    target: Any
+    point: tuple[float, ...] | None = None
+    if quat:
+        w, x, y, z = numbers(quat, 4, "--quat")
+        if w == x == y == z == 0:
+            raise click.BadParameter("the zero quaternion is not an orientation",
+                                     param_hint="--quat")
+        target = Quaternion(w, x, y, z).normalized()
+    elif euler:
+        if order is not None:
+            try:
+                EulerSequence.parse(order)
+            except ValueError as exc:
+                raise click.BadParameter(str(exc), param_hint="--order") from None
+        a, b, c = numbers(euler, 3, "--euler")
+        target = Euler((a, b, c), order, degrees=True)
+    elif joints:
+        a, b, c = numbers(joints, 3, "--joints")
+        target = JointAngles((a, b, c), degrees=True)
+    else:
+        assert look_at is not None
+        point = numbers(look_at, 3, "--look-at")
+        if not any(point):
+            raise click.BadParameter("the point is where the camera is", param_hint="--look-at")
+    rad_speed = None if speed is None else math.radians(speed)
+
+    def make(gimbal: Gimbal, progress: Any) -> Trajectory:
+        if point is not None:
+            from gimbalctl.targets import look_at_orientation
+
+            aim = look_at_orientation(point, gimbal.orientation)
+            return gimbal.goto(aim, speed=rad_speed, duration=duration, path=path,
+                               wait=not no_wait, progress=progress)
+        return gimbal.goto(target, speed=rad_speed, duration=duration, path=path,
+                           wait=not no_wait, progress=progress)
+
+    run_move(session, as_json, not no_wait, make)
+
+
+@click.command(context_settings={"ignore_unknown_options": True})
+@click.argument("words", nargs=-1, metavar="[AXIS] [DEGREES]")
+@click.option("--axis", "vector", metavar="X,Y,Z", help="Turn about this axis instead.")
+@click.option("--frame", type=click.Choice(["camera", "base"]), default="camera",
+              show_default=True, help="Whose axes: the camera's own, or the base's.")
+@speed_option
+@json_option
+@pass_session
+def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str,
+        speed: float | None, as_json: bool) -> None:
+    """Turn the camera by DEGREES about pan, tilt or roll (or --axis X,Y,Z).
+
+    \b
+    pan   turns about the up axis (z): positive turns left
+    tilt  turns about the left axis (y): positive looks down
+    roll  turns about the optical axis (x): positive rolls right side down
+    With no arguments, jog is interactive: arrow keys pan and tilt, [ and ] roll,
+    1-4 pick the step (0.5, 1, 5, 15°), space stops, h homes, q quits.
+    """
+    positive(speed, "--speed")
+    if not words and vector is None:
+        from gimbalctl.cli.interactive import interactive_jog
+
+        if not sys.stdin.isatty():
+            raise click.UsageError("interactive jog needs a terminal; give AXIS DEGREES")
+        with session.open_gimbal() as gimbal:
+            interactive_jog(gimbal)
+        return
+    axis: Any
+    if vector is not None:
+        if len(words) != 1:
+            raise click.UsageError("with --axis give only DEGREES")
+        axis = numbers(vector, 3, "--axis")
+        if not any(axis):
+            raise click.BadParameter("the axis must not be the zero vector", param_hint="--axis")
+        amount = words[0]
+    else:
+        if len(words) != 2 or words[0] not in ("pan", "tilt", "roll"):
+            raise click.UsageError("give AXIS (pan, tilt or roll) and DEGREES, e.g. jog pan 10")
+        axis, amount = words
+    (degrees,) = numbers(amount, 1, "DEGREES")
+    rad_speed = None if speed is None else math.radians(speed)
+    run_move(session, as_json, True,
+             lambda g, progress: g.jog(math.radians(degrees), axis, frame=frame,
+                                       speed=rad_speed, progress=progress))
+
+
+@click.command()
+@speed_option
+@json_option
+@pass_session
+def home(session: Session, speed: float | None, as_json: bool) -> None:
+    """Move every joint to zero: the camera looks straight ahead along the base's x axis."""
+    positive(speed, "--speed")
+    rad_speed = None if speed is None else math.radians(speed)
+    run_move(session, as_json, True,
+             lambda g, progress: g.home(speed=rad_speed, progress=progress))
+
+
+@click.command()
+@pass_session
+def stop(session: Session) -> None:
+    """Brake every joint to a standstill (for a move started with --no-wait)."""
+    with session.open_gimbal() as gimbal:
+        gimbal.stop()
+    click.echo("stopped")
+
+
+@click.command()
+@click.argument("state", type=click.Choice(["on", "off"]))
+@pass_session
+def torque(session: Session, state: str) -> None:
+    """Switch the servos' torque on (holding where they are) or off (limp)."""
+    with session.open_gimbal() as gimbal:
+        gimbal.torque(state == "on")
+    click.echo(f"torque {state}")
+
+
+@click.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--loops", type=click.IntRange(min=1), help="Play this many times "
+              "(default: the file's loops, else once).")
+@json_option
+@pass_session
+def run(session: Session, file: str, loops: int | None, as_json: bool) -> None:
+    """Play a keyframe move from a TOML file (see README: keyframe files)."""
+    from gimbalctl.keyframe_file import load_keyframes
+    from gimbalctl.kinematics import GimbalModel
+
+    model = GimbalModel.from_config(session.config())
+    script = load_keyframes(file, model)  # checked before any servo is touched
+    with session.open_gimbal() as gimbal:
+        plan = gimbal.play(script.keyframes, loops=loops or script.loops)
+        report_move(gimbal, plan, as_json, True)
+
+
+COMMANDS = (goto, jog, home, stop, torque, run)

@@ -1,0 +1,103 @@
+"""What every command shares: the chosen config and port, output, input parsing.
+
+Kept light (click and the standard library): the modules that talk to servos
+are imported inside the commands that need them, so ``gimbalctl --help``
+starts fast.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, NoReturn
+
+import click
+
+if TYPE_CHECKING:
+    from gimbalctl.config import GimbalConfig
+    from gimbalctl.gimbal import Gimbal
+
+
+@dataclass
+class Session:
+    """The global options of one invocation."""
+
+    config_path: str | None = None
+    port: str | None = None
+    verbose: bool = False
+    _config: GimbalConfig | None = field(default=None, repr=False)
+
+    def config(self) -> GimbalConfig:
+        """The config: --config, else $GIMBALCTL_CONFIG, else the built-in simulated rig."""
+        if self._config is None:
+            from gimbalctl.config import resolve_config
+
+            self._config = resolve_config(self.config_path, self.port)
+        return self._config
+
+    def open_gimbal(self) -> Gimbal:
+        """Open the gimbal: every servo must answer before anything can move."""
+        from gimbalctl.gimbal import Gimbal
+
+        return Gimbal.open(self.config())
+
+
+pass_session = click.make_pass_decorator(Session, ensure=True)
+
+
+def numbers(text: str, count: int, option: str) -> tuple[float, ...]:
+    """``count`` finite comma-separated numbers, or a usage error naming ``option``."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != count:
+        raise click.BadParameter(f"needs {count} comma-separated numbers, got {text!r}",
+                                 param_hint=option)
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise click.BadParameter(f"{text!r} is not {count} numbers", param_hint=option) from None
+    if not all(math.isfinite(v) for v in values):
+        raise click.BadParameter(f"{text!r} has a value that is not finite", param_hint=option)
+    return values
+
+
+def positive(value: float | None, option: str) -> float | None:
+    """``value`` if it is None or a positive finite number, else a usage error."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise click.BadParameter(f"must be a positive number, got {value}", param_hint=option)
+    return value
+
+
+def emit_json(data: Mapping[str, Any] | list[Any]) -> None:
+    """Print ``data`` as JSON on stdout."""
+    click.echo(json.dumps(data, indent=2))
+
+
+def fail(message: str, code: int = 2) -> NoReturn:
+    """One line on stderr, then exit with ``code``."""
+    click.echo(f"gimbalctl: error: {message}", err=True)
+    sys.exit(code)
+
+
+def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
+    """{axis name: degrees}, rounded for people and scripts alike."""
+    return {n: round(math.degrees(r), 4) for n, r in zip(names, radians, strict=True)}
+
+
+def progress_bar(enabled: bool) -> tuple[Callable[[float], None] | None, Callable[[], None]]:
+    """A one-line progress bar on stderr (when ``enabled``) and a function to end it."""
+    if not enabled:
+        return None, lambda: None
+    width = 30
+
+    def show(fraction: float) -> None:
+        filled = round(width * fraction)
+        click.echo(f"\r[{'#' * filled}{'.' * (width - filled)}] {100 * fraction:3.0f}%",
+                   err=True, nl=False)
+
+    def done() -> None:
+        click.echo("", err=True)
+
+    return show, done

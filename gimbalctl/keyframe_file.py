@@ -1,0 +1,125 @@
+"""Keyframe files for ``gimbalctl run``: TOML describing a camera move.
+
+::
+
+    loops = 1                 # optional: how many times to play it
+    [[keyframe]]
+    euler = [0, -10, 0]       # degrees in the mechanism's order (or order = "ZYX" ...)
+    dwell = 1.0               # seconds to stay (optional)
+    [[keyframe]]
+    look_at = [5.0, 2.0, -1.0]
+    time = 3.0                # seconds from the previous keyframe (or speed_dps = 20)
+
+Each keyframe gives exactly one of ``euler`` (with an optional ``order``),
+``quat`` ([w, x, y, z]), ``joints`` (degrees, base to camera) or ``look_at``
+(a point in the base frame).  Errors name the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from gimbalctl.errors import ConfigError
+from gimbalctl.keyframes import Keyframe
+from gimbalctl.kinematics import GimbalModel
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.targets import look_at_orientation
+
+_TARGETS = ("euler", "quat", "joints", "look_at")
+_KEYS = {*_TARGETS, "order", "time", "speed_dps", "dwell"}
+
+
+@dataclass(frozen=True, slots=True)
+class KeyframeScript:
+    """The keyframes of a file and how often to play them."""
+
+    keyframes: tuple[Keyframe, ...]
+    loops: int
+
+
+def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
+    """Read and check a keyframe file; orientations are resolved with ``model``."""
+    source = str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: no such keyframe file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{source}: cannot read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    unknown = set(data) - {"loops", "keyframe"}
+    if unknown:
+        raise ConfigError(f"{source}: unknown key {sorted(unknown)[0]!r} "
+                          "(expected loops and [[keyframe]] tables)")
+    loops = data.get("loops", 1)
+    if not isinstance(loops, int) or isinstance(loops, bool) or loops < 1:
+        raise ConfigError(f"{source}: loops: must be a whole number of at least 1")
+    frames = data.get("keyframe")
+    if not isinstance(frames, list) or not frames:
+        raise ConfigError(f"{source}: keyframe: give at least one [[keyframe]] table")
+    keyframes: list[Keyframe] = []
+    for n, table in enumerate(frames):
+        where = f"{source}: keyframe[{n}]"
+        previous = keyframes[-1].orientation if keyframes else model.forward((0.0, 0.0, 0.0))
+        keyframes.append(_keyframe(table, where, model, previous))
+    return KeyframeScript(tuple(keyframes), loops)
+
+
+def _number(table: dict[str, object], key: str, where: str) -> float | None:
+    value = table.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where}.{key}: must be a finite number, not {value!r}")
+    return float(value)
+
+
+def _numbers(table: dict[str, object], key: str, count: int, where: str) -> list[float]:
+    value = table[key]
+    if not isinstance(value, list) or len(value) != count:
+        raise ConfigError(f"{where}.{key}: must be a list of {count} numbers")
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ConfigError(f"{where}.{key}: {v!r} is not a finite number")
+    return [float(v) for v in value]
+
+
+def _keyframe(table: object, where: str, model: GimbalModel, previous: Quaternion) -> Keyframe:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: must be a table")
+    unknown = set(table) - _KEYS
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {sorted(unknown)[0]!r}")
+    given = [k for k in _TARGETS if k in table]
+    if len(given) != 1:
+        raise ConfigError(f"{where}: give exactly one of {', '.join(_TARGETS)}")
+    kind = given[0]
+    if "order" in table and kind != "euler":
+        raise ConfigError(f"{where}.order: goes with euler")
+    try:
+        if kind == "euler":
+            order = table.get("order", model.sequence.text)
+            if not isinstance(order, str):
+                raise ConfigError(f"{where}.order: must be a sequence like 'ZYX'")
+            q = Quaternion.from_euler(order, _numbers(table, "euler", 3, where), degrees=True)
+        elif kind == "quat":
+            q = Quaternion(*_numbers(table, "quat", 4, where)).normalized()
+        elif kind == "joints":
+            q = model.forward([math.radians(v) for v in _numbers(table, "joints", 3, where)])
+        else:
+            q = look_at_orientation(_numbers(table, "look_at", 3, where), previous)
+        return Keyframe(q, time=_number(table, "time", where),
+                        speed=_radians(_number(table, "speed_dps", where)),
+                        dwell=_number(table, "dwell", where) or 0.0)
+    except ConfigError:
+        raise
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _radians(degrees: float | None) -> float | None:
+    return None if degrees is None else math.radians(degrees)

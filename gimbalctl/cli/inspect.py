@@ -163,6 +163,7 @@ def _check_servos(bus: ServoBus, config: GimbalConfig) -> list[tuple[str, str]]:
                 results.append(("fail", f"servo {sid} ({axis.name}) does not answer at any "
                                 "baud: check power, wiring and ID (gimbalctl scan)"))
             continue
+        bus.attach(sid, axis.servo.model, axis.name)
         results.append(("ok", f"servo {sid} ({axis.name}) answers: "
                         f"{found[0].model or found[0].model_number}, firmware "
                         f"{found[0].firmware}"))

@@ -1,0 +1,5 @@
+"""``python -m gimbalctl``: the same as the ``gimbalctl`` command."""
+
+from gimbalctl.cli import main
+
+main()

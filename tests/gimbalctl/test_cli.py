@@ -1,0 +1,265 @@
+"""The command line end to end: real subprocesses on the built-in simulator.
+
+Every test runs ``gimbalctl`` as a user would, with the simulator's saved
+state in the test's own XDG_STATE_HOME (so commands see each other's moves,
+as powered servos would), and checks exit codes, JSON and error lines.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pty
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def gimbalctl(*args: str, check: bool = True, timeout: float = 60,
+              ) -> subprocess.CompletedProcess[str]:
+    """Run the CLI; with ``check``, fail the test on a non-zero exit."""
+    done = subprocess.run([sys.executable, "-m", "gimbalctl", *args], capture_output=True,
+                          text=True, timeout=timeout, check=False)
+    if check and done.returncode != 0:
+        pytest.fail(f"gimbalctl {' '.join(args)} exited {done.returncode}: {done.stderr}")
+    return done
+
+
+def as_json(*args: str) -> Any:
+    return json.loads(gimbalctl(*args, "--json").stdout)
+
+
+def joints_deg() -> dict[str, float]:
+    return as_json("status")["joints_deg"]  # type: ignore[no-any-return]
+
+
+def bad_input(*args: str, words: str, code: int = 2) -> None:
+    """The command fails with ``code`` and one line on stderr naming the problem."""
+    done = gimbalctl(*args, check=False)
+    assert done.returncode == code, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("gimbalctl: error:") and words in lines[0], lines[0]
+    assert "Traceback" not in done.stderr
+
+
+def test_help_lists_the_commands() -> None:
+    out = gimbalctl("--help").stdout
+    for command in ("goto", "jog", "status", "scan", "home", "stop", "torque", "calibrate",
+                    "run", "sim", "doctor", "config", "analyze"):
+        assert f"  {command} " in out
+
+
+def test_help_imports_nothing_heavy() -> None:
+    code = ("import sys; from gimbalctl.cli import cli; "
+            "print(sorted({m.split('.')[0] for m in sys.modules}))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True).stdout
+    for heavy in ("serial", "dynamixel_sdk", "scservo_sdk", "numpy", "scipy", "firmware_sim"):
+        assert f"'{heavy}'" not in loaded
+
+
+def test_status_json_describes_the_built_in_gimbal() -> None:
+    status = as_json("status")
+    assert len(status["quaternion"]) == 4
+    assert math.isclose(math.fsum(v * v for v in status["quaternion"]), 1.0, rel_tol=1e-6)
+    assert set(status["joints_deg"]) == {"pan", "tilt", "roll"}
+    assert [s["servo_id"] for s in status["servos"]] == [1, 2, 3]
+    assert all(s["model"] == "XM430-W350" for s in status["servos"])
+    assert status["sequence"] == "ZYX"
+
+
+def test_goto_then_status_sees_the_move() -> None:
+    out = as_json("goto", "--euler=30,-20,0")
+    assert out["planned"]["duration_s"] > 0
+    assert set(out["planned"]["peak_rates_dps"]) == {"pan", "tilt", "roll"}
+    joints = joints_deg()
+    assert joints["pan"] == pytest.approx(30, abs=0.5)
+    assert joints["tilt"] == pytest.approx(-20, abs=0.5)
+    assert joints["roll"] == pytest.approx(0, abs=0.5)
+
+
+def test_goto_every_target_kind() -> None:
+    gimbalctl("goto", "--joints", "10,20,-5")
+    assert list(joints_deg().values()) == pytest.approx([10, 20, -5], abs=0.5)
+    gimbalctl("goto", "--quat", "0.9659258,0,0,0.258819")  # 30° of pan
+    assert joints_deg()["pan"] == pytest.approx(30, abs=0.5)
+    gimbalctl("goto", "--euler", "0,-10,30", "--order", "XYZ", "--path", "joint")
+    status = as_json("status")
+    assert status["joints_deg"]["roll"] != pytest.approx(0, abs=1)
+    gimbalctl("goto", "--look-at", "1,1,0")  # 45° to the left, level
+    assert list(joints_deg().values()) == pytest.approx([45, 0, 0], abs=0.6)
+
+
+def test_jog_home_and_frames() -> None:
+    gimbalctl("jog", "pan", "10")
+    assert joints_deg()["pan"] == pytest.approx(10, abs=0.5)
+    gimbalctl("jog", "tilt", "-5")
+    assert joints_deg()["tilt"] == pytest.approx(-5, abs=0.5)
+    gimbalctl("jog", "--axis", "0,0,1", "-10", "--frame", "base")
+    assert joints_deg()["pan"] == pytest.approx(0, abs=0.6)
+    gimbalctl("home")
+    assert list(joints_deg().values()) == pytest.approx([0, 0, 0], abs=0.5)
+
+
+def test_no_wait_returns_and_the_servos_finish_on_their_own() -> None:
+    out = as_json("goto", "--joints", "40,0,0", "--no-wait")
+    assert out["waited"] is False
+    time.sleep(0.6)  # the simulated servos move on between commands
+    assert joints_deg()["pan"] == pytest.approx(40, abs=0.5)
+
+
+def test_torque_off_and_on() -> None:
+    gimbalctl("torque", "on")
+    assert all(s["torque_on"] for s in as_json("status")["servos"])
+    gimbalctl("torque", "off")
+    assert not any(s["torque_on"] for s in as_json("status")["servos"])
+
+
+def test_bad_input_is_one_line_exit_2_and_nothing_moves(tmp_path: Path) -> None:
+    log = tmp_path / "bus.jsonl"
+    port = f"sim://default?log={log}"
+    gimbalctl("--port", port, "status")
+    sent = len(log.read_text().splitlines())
+    bad_input("--port", port, "goto", "--quat", "0,0,0,0", words="zero quaternion")
+    bad_input("--port", port, "goto", "--quat", "nan,0,0,1", words="not finite")
+    bad_input("--port", port, "goto", "--euler", "1,2", words="needs 3")
+    bad_input("--port", port, "goto", "--euler", "1,2,3", "--order", "XXY", words="adjacent")
+    bad_input("--port", port, "goto", "--path", "fast", "--euler", "1,2,3", words="fast")
+    bad_input("--port", port, "goto", words="exactly one of")
+    bad_input("--port", port, "goto", "--joints", "0,0,100", words="roll")
+    bad_input("--port", port, "goto", "--euler", "0,150,0", words="tilt")
+    bad_input("--port", port, "goto", "--euler", "0,0,0", "--speed", "-3", words="positive")
+    bad_input("--port", port, "jog", "yaw", "10", words="AXIS")
+    bad_input("--port", port, "frobnicate", words="No such command")
+    frames = [json.loads(line) for line in log.read_text().splitlines()[sent:]]
+    # Opening reads the servos; no instruction that writes (Write, Sync Write) was sent.
+    writes = [f for f in frames if f["dir"] == "tx" and f["hex"].split()[7] in ("03", "83")]
+    assert writes == []
+
+
+def test_config_and_port_errors(tmp_path: Path) -> None:
+    bad_input("--config", str(tmp_path / "missing.toml"), "status", words="missing.toml")
+    broken = tmp_path / "broken.toml"
+    broken.write_text((ROOT / "configs" / "sim-xm430-w350.toml").read_text().replace(
+        "max_deg = 120.0", "max_deg = -200.0", 1))
+    bad_input("--config", str(broken), "status", words="axes[1]")
+    bad_input("--port", "/dev/ttyGIMBALCTL-NONE", "status", words="/dev/ttyGIMBALCTL-NONE")
+
+
+def test_verbose_shows_the_traceback(tmp_path: Path) -> None:
+    done = gimbalctl("-v", "--config", str(tmp_path / "none.toml"), "status", check=False)
+    assert done.returncode == 2 and "Traceback" in done.stderr
+
+
+def test_scan_and_doctor() -> None:
+    found = as_json("scan", "--ids", "0-5")
+    assert [(f["servo_id"], f["model"], f["baudrate"]) for f in found] == [
+        (i, "XM430-W350", 1_000_000) for i in (1, 2, 3)]
+    checks = as_json("doctor")
+    assert checks and all(c["status"] == "ok" for c in checks)
+
+
+def test_doctor_finds_a_baud_mismatch(tmp_path: Path) -> None:
+    port = "sim://slowtilt?servos=1:XM430-W350,2:XM430-W350@57600,3:XM430-W350"
+    done = gimbalctl("--port", port, "doctor", check=False)
+    assert done.returncode == 3
+    assert "servo 2 (tilt) answers at 57600 baud" in done.stdout
+
+
+def test_config_check_explains_every_example() -> None:
+    for path in sorted((ROOT / "configs").glob("*.toml")):
+        info = as_json("config", "check", str(path))
+        assert len(info["axes"]) == 3 and info["sequence"] == "".join(
+            a["axis"] for a in info["axes"]).upper()
+    text = gimbalctl("config", "check", str(ROOT / "configs" / "sim-xm430-w350.toml")).stdout
+    assert "ok" in text and "tilt is at ±90°" in text
+
+
+def test_run_keyframes(tmp_path: Path) -> None:
+    script = tmp_path / "move.toml"
+    script.write_text('[[keyframe]]\neuler = [0, 0, 0]\n'
+                      '[[keyframe]]\neuler = [30, 10, 0]\ntime = 0.5\n'
+                      '[[keyframe]]\njoints = [-20, 0, 0]\ntime = 0.5\ndwell = 0.2\n')
+    out = as_json("run", str(script))
+    assert out["planned"]["duration_s"] >= 1.2
+    assert joints_deg()["pan"] == pytest.approx(-20, abs=0.5)
+    script.write_text('[[keyframe]]\neuler = [0, 0]\n')
+    bad_input("run", str(script), words="keyframe[0].euler")
+
+
+def test_sim_status_and_reset() -> None:
+    gimbalctl("goto", "--joints", "25,0,0")
+    status = json.loads(gimbalctl("sim", "status", "--json").stdout)
+    assert len(status["servos"]) == 3
+    gimbalctl("sim", "reset")
+    assert joints_deg()["pan"] == pytest.approx(0, abs=0.1)
+    bad_input("--port", "/dev/null", "sim", "status", words="not the simulator")
+
+
+def test_calibrate_zero_here_writes_the_config(tmp_path: Path) -> None:
+    gimbalctl("goto", "--joints", "10,0,0")
+    out = tmp_path / "calibrated.toml"
+    gimbalctl("calibrate", "--zero-here", "--output", str(out))
+    assert joints_deg()["pan"] == pytest.approx(10, abs=0.5)
+    calibrated = as_json("--config", str(out), "status")
+    assert calibrated["joints_deg"]["pan"] == pytest.approx(0, abs=0.1)
+
+
+def test_analyze_shows_the_trap_and_the_fix() -> None:
+    report = as_json("analyze", "--region", "pan=any, tilt=-30..90, roll=-20..20")
+    assert json.dumps(report)  # plain JSON
+    text = gimbalctl("analyze", "--region", "pan=any, tilt=-30..90, roll=-20..20").stdout
+    assert "ZXY" in text and "straight down" in text
+
+
+def test_ctrl_c_stops_the_move_and_exits_130() -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "goto", "--joints", "170,0,0",
+                             "--speed", "30"], stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)  # well into a move of several seconds
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "stopped" in err
+    pan = joints_deg()["pan"]
+    assert 5 < pan < 150  # stopped on the way, not at the goal
+
+
+def test_interactive_jog_through_a_pty() -> None:
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: gimbalctl with the pty as its terminal
+        os.execv(sys.executable, [sys.executable, "-m", "gimbalctl", "jog"])
+    output = b""
+
+    def read_for(seconds: float) -> None:
+        nonlocal output
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ready, _, _ = select.select([fd], [], [], 0.05)
+            if ready:
+                try:
+                    output += os.read(fd, 4096)
+                except OSError:
+                    return
+
+    try:
+        read_for(3.0)
+        assert b"q quit" in output
+        os.write(fd, b"3\x1b[D\x1b[D")  # step 5°, pan left twice
+        read_for(2.0)
+        os.write(fd, b"q")
+        read_for(2.0)
+    finally:
+        _, status = os.waitpid(pid, 0)
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 0, output.decode(errors="replace")
+    assert joints_deg()["pan"] == pytest.approx(10, abs=0.6)

@@ -94,6 +94,17 @@ class ControlConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class AnalysisConfig:
+    """The optional [analysis] table: the working region ``gimbalctl analyze`` checks.
+
+    ``region`` is in camera attitude, e.g. ``"pan=any, tilt=-30..90, roll=-20..20"``
+    (positive tilt looks down); empty means none given.
+    """
+
+    region: str = ""
+
+
+@dataclass(frozen=True, slots=True)
 class GimbalConfig:
     """A whole gimbal.  ``source`` says where it came from and takes no part in equality."""
 
@@ -102,6 +113,7 @@ class GimbalConfig:
     axes: tuple[AxisConfig, ...]
     control: ControlConfig
     source: str = field(default="<config>", compare=False)
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
 
     @property
     def sequence(self) -> str:
@@ -314,6 +326,19 @@ def _parse_control(table: _Table) -> ControlConfig:
     )
 
 
+def _parse_analysis(table: _Table) -> AnalysisConfig:
+    """The optional [analysis] table; the region is checked here, where its key is known."""
+    region = table.text("region") if "region" in table.data else ""
+    if region:
+        from gimbalctl.analysis import Region
+
+        try:
+            Region.parse(region)
+        except ValueError as exc:
+            raise table.error("region", str(exc)) from None
+    return AnalysisConfig(region)
+
+
 def parse_config(data: Mapping[str, object], source: str = "<config>") -> GimbalConfig:
     """Validate parsed TOML ``data`` into a GimbalConfig; ``source`` names it in errors."""
     top = _Table(dict(data), "", source, _keys(GimbalConfig, leave_out="source"))
@@ -322,7 +347,8 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     bus = _parse_bus(bus_table)
     axes = _parse_axes(top, bus, bus_table)
     control = _parse_control(top.table("control", _keys(ControlConfig), optional=True))
-    return GimbalConfig(name, bus, axes, control, source)
+    analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True))
+    return GimbalConfig(name, bus, axes, control, source, analysis)
 
 
 def load_config(path: str | os.PathLike[str]) -> GimbalConfig:
@@ -383,4 +409,6 @@ def config_to_toml(config: GimbalConfig) -> str:
     for axis in config.axes:
         lines += ["", *_toml_table("[[axes]]", axis)]
     lines += ["", *_toml_table("[control]", config.control)]
+    if config.analysis != AnalysisConfig():
+        lines += ["", *_toml_table("[analysis]", config.analysis)]
     return "\n".join(lines) + "\n"

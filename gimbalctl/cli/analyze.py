@@ -10,7 +10,8 @@ from gimbalctl.cli.session import Session, emit_json, pass_session
 @click.command()
 @click.option("--region", metavar="SPEC",
               help="Working region in camera attitude (degrees; positive tilt looks down), "
-                   "e.g. 'pan=any, tilt=-30..90, roll=-20..20'.")
+                   "e.g. 'pan=any, tilt=-30..90, roll=-20..20'. Default: the config's "
+                   "[analysis] region.")
 @click.option("--step", "step_deg", type=click.FloatRange(min=1.0, max=45.0), default=10.0,
               show_default=True, metavar="DEG", help="Sampling step over the region.")
 @click.option("--plot", metavar="FILE.png", type=click.Path(dir_okay=False),
@@ -23,11 +24,14 @@ def analyze(session: Session, region: str | None, step_deg: float, plot: str | N
     from gimbalctl.analysis import Region
     from gimbalctl.analysis import analyze as run_analysis
 
+    config = session.config()
     try:
         parsed = Region.parse(region) if region else None
     except ValueError as exc:
         raise click.BadParameter(str(exc), param_hint="--region") from None
-    result = run_analysis(session.config(), parsed, step_deg=step_deg)
+    if parsed is None and config.analysis.region:
+        parsed = Region.parse(config.analysis.region)  # checked when the config was read
+    result = run_analysis(config, parsed, step_deg=step_deg)
     if plot:
         try:
             from gimbalctl.analysis_plot import plot_map

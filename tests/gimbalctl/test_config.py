@@ -78,7 +78,7 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("bus.retries", -1, "bus.retries: must be 0 or more"),
     ("bus.prot", "dynamixel2", "bus.prot: unknown key (did you mean 'port'?)"),
     ("buss", {}, "buss: unknown key (did you mean 'bus'?)"),
-    ("colour", "red", "colour: unknown key (known: name, bus, axes, control)"),
+    ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis)"),
     ("axes", {}, "axes: must be an array of tables ([[axes]]), not a table"),
     ("axes[1]", 3, "axes[1]: must be a table, not an integer"),
     ("axes[1].max_deg", DELETE, "axes[1].max_deg: missing"),
@@ -317,3 +317,12 @@ def test_numbers_round_trip_exactly(value: float) -> None:
     config = dataclasses.replace(config, control=control)
     assert parse_config(tomllib.loads(config_to_toml(config))).control.rate_hz == \
         control.rate_hz
+
+
+def test_analysis_region_is_optional_and_checked() -> None:
+    assert parse_config(_data()).analysis.region == "pan=any, tilt=-30..90, roll=-20..20"
+    bare = _edit(_data(), "analysis", DELETE)
+    assert parse_config(bare).analysis.region == ""
+    assert "analysis.region: region part 'tilt=up'" in _error(
+        _edit(_data(), "analysis.region", "pan=any, tilt=up"))
+    assert "analysis.region: must not be empty" in _error(_edit(_data(), "analysis.region", ""))

@@ -1,35 +1,43 @@
 """gimbalctl: a pan-tilt-roll gimbal controller for serial-bus servos.
 
-The public names live here; see README.md for the tour.
+The public names live here (see README.md for the tour).  They are loaded on
+first use, so ``import gimbalctl`` and ``gimbalctl --help`` stay fast.
 """
 
-from gimbalctl.config import GimbalConfig, default_config, load_config, resolve_config
-from gimbalctl.errors import (
-    BusError,
-    BusTimeoutError,
-    ConfigError,
-    GimbalError,
-    MotionError,
-    MoveTimeoutError,
-    PortError,
-    ServoFaultError,
-    UnreachableError,
-)
-from gimbalctl.euler import EulerSequence
-from gimbalctl.kinematics import GimbalModel, Joint
-from gimbalctl.quaternion import Quaternion
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
+_HOMES = {
+    "gimbalctl.config": ("GimbalConfig", "default_config", "load_config", "resolve_config"),
+    "gimbalctl.errors": ("BusError", "BusTimeoutError", "ConfigError", "GimbalError",
+                         "MotionError", "MoveTimeoutError", "PortError", "ServoFaultError",
+                         "UnreachableError"),
+    "gimbalctl.euler": ("EulerSequence",),
+    "gimbalctl.gimbal": ("Gimbal", "GimbalStatus"),
+    "gimbalctl.keyframes": ("Keyframe",),
+    "gimbalctl.kinematics": ("GimbalModel", "Joint"),
+    "gimbalctl.quaternion": ("Quaternion",),
+    "gimbalctl.targets": ("Euler", "JointAngles"),
+}
+_WHERE = {name: module for module, names in _HOMES.items() for name in names}
 __all__ = [
     "BusError",
     "BusTimeoutError",
     "ConfigError",
+    "Euler",
     "EulerSequence",
+    "Gimbal",
     "GimbalConfig",
     "GimbalError",
     "GimbalModel",
+    "GimbalStatus",
     "Joint",
+    "JointAngles",
+    "Keyframe",
     "MotionError",
     "MoveTimeoutError",
     "PortError",
@@ -40,3 +48,35 @@ __all__ = [
     "load_config",
     "resolve_config",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module the first time the name is used."""
+    try:
+        module = _WHERE[name]
+    except KeyError:
+        raise AttributeError(f"module 'gimbalctl' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+if TYPE_CHECKING:
+    from gimbalctl.config import GimbalConfig, default_config, load_config, resolve_config
+    from gimbalctl.errors import (
+        BusError,
+        BusTimeoutError,
+        ConfigError,
+        GimbalError,
+        MotionError,
+        MoveTimeoutError,
+        PortError,
+        ServoFaultError,
+        UnreachableError,
+    )
+    from gimbalctl.euler import EulerSequence
+    from gimbalctl.gimbal import Gimbal, GimbalStatus
+    from gimbalctl.keyframes import Keyframe
+    from gimbalctl.kinematics import GimbalModel, Joint
+    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.targets import Euler, JointAngles

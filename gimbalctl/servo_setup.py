@@ -136,13 +136,17 @@ class Reading:
             physical = round(value * step, 6)
         return cls(name, reg.address, reg.size, reg.access, reg.eeprom, value, physical, unit)
 
+    def shown(self) -> str:
+        """``250 (500 µs)``: the raw value, and the physical one where there is one."""
+        if self.physical is None:
+            return str(self.value)
+        number = self.physical
+        text = str(int(number)) if number.is_integer() else f"{number:.6g}"
+        return f"{self.value} ({text} {self.unit})"
+
     def text(self) -> str:
         """``Return_Delay_Time = 250 (500 µs)``."""
-        if self.physical is None:
-            return f"{self.name} = {self.value}"
-        number = self.physical
-        shown = str(int(number)) if number.is_integer() else f"{number:.6g}"
-        return f"{self.name} = {self.value} ({shown} {self.unit})"
+        return f"{self.name} = {self.shown()}"
 
     def as_dict(self) -> dict[str, Any]:
         return {"name": self.name, "address": self.address, "size": self.size,

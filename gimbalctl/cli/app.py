@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import click
 
 from gimbalctl import __version__
-from gimbalctl.cli import admin, inspect, moves
+from gimbalctl.cli import admin, inspect, moves, servo
 from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.session import Session
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError
@@ -41,7 +41,7 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
     ctx.obj = Session(config_path, port, verbose)
 
 
-for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, *admin.COMMANDS):
+for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, *admin.COMMANDS, *servo.COMMANDS):
     cli.add_command(command)
 
 

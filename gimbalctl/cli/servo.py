@@ -1,0 +1,289 @@
+"""``gimbalctl servo ...``: set servos up one at a time: IDs, bauds, registers, reboot, reset.
+
+The servo commands talk to whatever servo answers at an ID (its model comes from its model
+number), at the config's bus protocol and baud unless ``--baud`` says otherwise; the logic is
+in ``gimbalctl.servo_setup``.  ``setup`` asks its questions on stderr and reads the answers
+from stdin line by line, so it runs in a terminal, a pty or a pipe alike.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import click
+
+from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+
+if TYPE_CHECKING:
+    from gimbalctl.bus import Found, ServoBus
+    from gimbalctl.servo_setup import Reading
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
+
+
+def baud_option(command: F) -> F:
+    """``--baud``: talk at another baud than the config's bus.baudrate."""
+    return click.option("--baud", type=click.IntRange(min=1), metavar="BAUD",
+                        help="Talk to the servo at this baud. Default: the config's "
+                             "bus.baudrate.")(command)
+
+
+@contextmanager
+def open_servo(session: Session, baud: int | None, servo_id: int,
+               ) -> Iterator[tuple[ServoBus, Found]]:
+    """The bus at ``baud`` (default the config's) and the servo answering at ``servo_id``."""
+    from gimbalctl.bus import open_bus
+    from gimbalctl.servo_setup import identify, replace_baud
+
+    config = replace_baud(session.config(), baud)
+    with open_bus(config.bus) as bus:
+        yield bus, identify(bus, servo_id)
+
+
+def where(found: Found) -> str:
+    """``servo 2 (XM430-W350, firmware 52, 1000000 baud)``."""
+    return (f"servo {found.servo_id} ({found.model}, firmware {found.firmware}, "
+            f"{found.baudrate} baud)")
+
+
+def report(as_json: bool, message: str, before: Found, now: Found,
+           readings: Sequence[Reading]) -> None:
+    """What a change did: where the servo was, where it answers now, what it reads back."""
+    from gimbalctl.servo_setup import found_dict
+
+    if as_json:
+        emit_json({"before": found_dict(before), "now": found_dict(now),
+                   "registers": [r.as_dict() for r in readings]})
+        return
+    click.echo(message)
+    click.echo(f"now answers as {where(now)}: " + ", ".join(r.text() for r in readings))
+
+
+@click.group("servo")
+def servo_group() -> None:
+    """Set servos up: IDs, baud rates, registers, reboot, factory reset.
+
+    New servos ship at ID 1 and the factory baud (X series 57600, AX-12A and
+    Feetech 1000000): `gimbalctl servo setup` gives each its axis's ID and
+    the config's baud, one servo at a time.
+    """
+
+
+def _ask(prompt: str) -> str:
+    """One answer from stdin (a terminal, pty or pipe); end of input stops the walk."""
+    click.echo(f"{prompt}: ", err=True, nl=False)
+    line = sys.stdin.readline()
+    if not line:
+        click.echo("", err=True)
+        fail("setup stopped: no more answers on stdin", code=130)
+    return line
+
+
+def _say(message: str) -> None:
+    click.echo(message, err=True)
+
+
+@servo_group.command("setup")
+@click.option("--axis", "axis_names", multiple=True, metavar="NAME",
+              help="Set up only this axis (repeat for several). Default: every axis.")
+@click.option("--search-baud", "bauds", type=click.IntRange(min=1), multiple=True,
+              metavar="BAUD", help="Look for the servos only at this baud (repeat for "
+                                   "several). Default: every baud the model supports.")
+@json_option
+@pass_session
+def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
+          as_json: bool) -> None:
+    """Walk through the config's axes: connect each servo alone, press Enter, and it gets
+    its axis's ID, the bus baud, Return Delay Time 0 and position limits from the joint
+    limits.
+
+    Servos are found at any ID and baud.  Running it again leaves servos that are
+    already set up alone.
+    """
+    from gimbalctl.bus import open_bus
+    from gimbalctl.servo_setup import setup_axes
+
+    config = session.config()
+    names = [a.name for a in config.axes]
+    for name in axis_names:
+        if name not in names:
+            raise click.BadParameter(f"{name!r} is not an axis of the config "
+                                     f"({', '.join(names)})", param_hint="--axis")
+    axes = [a for a in config.axes if not axis_names or a.name in axis_names]
+    for baud in bauds:
+        for axis in axes:
+            if baud not in axis.servo.servo_model.bauds:
+                raise click.BadParameter(f"{axis.servo.model} ({axis.name}) does not support "
+                                         f"{baud} baud", param_hint="--search-baud")
+    with open_bus(config.bus) as bus:
+        done = setup_axes(bus, config, _ask, _say, axes=axes, bauds=bauds)
+    if as_json:
+        emit_json({"axes": [result.as_dict() for result in done]})
+        return
+    for result in done:
+        what = "already set up" if result.left_alone else "set up"
+        settings = ", ".join(f"{n} {v}" for n, v in result.settings.items())
+        click.echo(f"{result.axis}: {what}: servo {result.now.servo_id} at "
+                   f"{result.now.baudrate} baud reads {settings}")
+    skipped = [a.name for a in axes if a.name not in {r.axis for r in done}]
+    if skipped:
+        click.echo(f"not set up: {', '.join(skipped)}")
+
+
+@servo_group.command("set-id")
+@click.argument("old", type=click.IntRange(0, 253))
+@click.argument("new", type=int)
+@baud_option
+@json_option
+@pass_session
+def set_id_command(session: Session, old: int, new: int, baud: int | None,
+                   as_json: bool) -> None:
+    """Give servo OLD the ID NEW (refused if NEW already answers)."""
+    from gimbalctl.servo_setup import read_register, set_id
+
+    with open_servo(session, baud, old) as (bus, before):
+        now = set_id(bus, old, new)
+        report(as_json, f"servo {old} is now servo {new}", before, now,
+               [read_register(bus, new, "ID")])
+
+
+@servo_group.command("set-baud")
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("new_baud", metavar="BAUD", type=click.IntRange(min=1))
+@baud_option
+@json_option
+@pass_session
+def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int | None,
+                     as_json: bool) -> None:
+    """Switch servo ID to BAUD and check that it answers there."""
+    from gimbalctl.servo_setup import read_register, set_baud
+
+    with open_servo(session, baud, servo_id) as (bus, before):
+        now = set_baud(bus, servo_id, new_baud)
+        report(as_json, f"servo {servo_id} moved from {before.baudrate} to {new_baud} baud",
+               before, now, [read_register(bus, servo_id, "Baud_Rate")])
+
+
+@servo_group.command("reboot")
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@baud_option
+@json_option
+@pass_session
+def reboot_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
+    """Restart servo ID's firmware (Protocol 2.0), which clears a latched hardware error."""
+    from gimbalctl.servo_setup import read_register, reboot
+
+    with open_servo(session, baud, servo_id) as (bus, before):
+        now = reboot(bus, servo_id)
+        report(as_json, f"servo {servo_id} rebooted", before, now,
+               [read_register(bus, servo_id, n) for n in ("Torque_Enable",
+                                                           "Hardware_Error_Status")])
+
+
+@servo_group.command("factory-reset")
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.option("--keep-id", is_flag=True, help="Keep the servo's ID (Protocol 2.0).")
+@click.option("--keep-baud", is_flag=True,
+              help="Keep its baud too (Protocol 2.0, with --keep-id).")
+@click.option("--yes", is_flag=True, help="Do not ask for confirmation.")
+@baud_option
+@json_option
+@pass_session
+def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_baud: bool,
+                          yes: bool, baud: int | None, as_json: bool) -> None:
+    """Restore servo ID's factory settings.
+
+    Protocol 2.0 resets everything, everything but the ID (--keep-id), or everything but
+    the ID and baud (--keep-id --keep-baud).  Protocol 1.0 always resets the ID to 1 and
+    the baud to 1000000.  Feetech servos have no factory reset.
+    """
+    from gimbalctl.servo_setup import factory_reset, read_register, reset_target
+
+    with open_servo(session, baud, servo_id) as (bus, before):
+        new_id, new_baud = reset_target(bus, servo_id, keep_id, keep_baud)
+        if not yes:
+            question = (f"reset {where(before)} to factory settings (it will answer at ID "
+                        f"{new_id}, {new_baud} baud)?")
+            try:
+                confirmed = click.confirm(question, err=True)
+            except click.Abort:
+                confirmed = False
+            if not confirmed:
+                fail("factory reset not confirmed: nothing written", code=130)
+        now = factory_reset(bus, servo_id, keep_id=keep_id, keep_baud=keep_baud)
+        report(as_json, f"servo {servo_id} reset to factory settings", before, now,
+               [read_register(bus, now.servo_id, n) for n in ("ID", "Baud_Rate",
+                                                               "Return_Delay_Time")])
+
+
+@servo_group.command("read")
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("register", metavar="REGISTER")
+@baud_option
+@json_option
+@pass_session
+def read_command(session: Session, servo_id: int, register: str, baud: int | None,
+                 as_json: bool) -> None:
+    """Read REGISTER of servo ID: a control-table name (Present_Position) or @ADDRESS:SIZE."""
+    from gimbalctl.servo_setup import found_dict, read_register
+
+    with open_servo(session, baud, servo_id) as (bus, found):
+        reading = read_register(bus, servo_id, register)
+    if as_json:
+        emit_json({"servo": found_dict(found), "register": reading.as_dict()})
+    else:
+        click.echo(f"{where(found)} @{reading.address}:{reading.size} {reading.text()}")
+
+
+@servo_group.command("write")
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("register", metavar="REGISTER")
+@click.argument("value", type=int)
+@baud_option
+@json_option
+@pass_session
+def write_command(session: Session, servo_id: int, register: str, value: int,
+                  baud: int | None, as_json: bool) -> None:
+    """Write VALUE (raw) to REGISTER of servo ID and read it back.
+
+    EEPROM registers are written with torque off (restored after).  Writing ID or
+    Baud_Rate moves the servo, with the checks of set-id and set-baud.
+    """
+    from gimbalctl.servo_setup import write_register
+
+    with open_servo(session, baud, servo_id) as (bus, before):
+        change = write_register(bus, servo_id, register, value)
+    report(as_json, f"servo {servo_id} {change.before.text()} -> {change.after.shown()}",
+           before, change.servo, [change.after])
+
+
+@servo_group.command("dump")
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@baud_option
+@json_option
+@pass_session
+def dump_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
+    """Print servo ID's whole control table, raw and in units (E: EEPROM)."""
+    from gimbalctl.servo_setup import dump, found_dict
+
+    with open_servo(session, baud, servo_id) as (bus, found):
+        readings, refused = dump(bus, servo_id)
+    if as_json:
+        emit_json({"servo": found_dict(found), "registers": [r.as_dict() for r in readings],
+                   "unreadable": refused})
+        return
+    click.echo(where(found))
+    click.echo(f"{'addr':>4} {'size':>4} {'':2} {'':1} {'register':<26} value")
+    for r in readings:
+        click.echo(f"{r.address:>4} {r.size:>4} {r.access:<2} {'E' if r.eeprom else ' '} "
+                   f"{r.name:<26} {r.shown()}")
+    if refused:
+        click.echo(f"not readable on this firmware: {', '.join(refused)}")
+
+
+COMMANDS = (servo_group,)

@@ -1,0 +1,100 @@
+"""The control loop on the simulated 1 Mbps bus, in real time.
+
+Prints, for the Gimbal's fixed-rate loop (one sync write and one sync read of
+three XM430-W350 per cycle, wire timing on, Return Delay Time 0):
+
+- at 100 Hz and at rates up to the bus's limit: the rate achieved and the
+  period's p50, p99 and max, with the ratio to the wire-time limit of a
+  cycle (91 bytes at 1 Mbps = 0.91 ms, measured from the bus log);
+- along a move straight through gimbal lock (tilt 60° -> 119°): the
+  orientation error between the planned path and what the servos did
+  (median and max), and of the goals themselves (the solver's allowance).
+
+Run: ``python bench/bench_loop.py [--seconds 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+from gimbalctl import Gimbal, JointAngles, Quaternion, default_config
+
+
+def cycle_wire_time(log: Path, baud: int) -> float:
+    """Seconds on the wire of one control cycle, from the frames of the bus log."""
+    frames = [json.loads(line) for line in log.read_text().splitlines()]
+    sync_writes = [i for i, f in enumerate(frames)
+                   if f["dir"] == "tx" and f["hex"].split()[7] == "83"]
+    a, b = sync_writes[-2], sync_writes[-1]  # one whole cycle: write, read, 3 replies
+    nbytes = sum(len(f["hex"].split()) for f in frames[a:b])
+    return nbytes * 10 / baud
+
+
+def loop_at(rate_hz: float, seconds: float) -> tuple[float, float, float, float, int]:
+    """(achieved Hz, p50, p99, max period, cycles) of a rate jog at ``rate_hz``."""
+    base = default_config()
+    config = replace(base, control=replace(base.control, rate_hz=rate_hz)).with_port(
+        "sim://bench-loop?state=none")
+    with Gimbal.open(config) as gimbal:
+        gimbal.goto(JointAngles((0.0, 0.0, 0.0)))
+        gimbal.jog_rate((0.0, 0.0, math.radians(20)), timeout=seconds + 1)
+        start = gimbal.status().loop.cycles
+        gimbal.run_for(seconds)
+        stats = gimbal.status().loop
+    cycles = stats.cycles - start
+    return cycles / seconds, stats.p50, stats.p99, stats.max, cycles
+
+
+def move_through_lock() -> tuple[float, float, float, float]:
+    """(median, max) orientation error of measured and of goal vs the path, degrees."""
+    with tempfile.TemporaryDirectory() as tmp:
+        record = Path(tmp) / "move.jsonl"
+        with Gimbal.open(default_config().with_port("sim://bench-lock?state=none")) as g:
+            g.goto(JointAngles((20, 60, 10), degrees=True))
+            g.record(record)
+            target = g.model.forward((math.radians(20), math.radians(119), math.radians(10)))
+            g.goto(target, path="orientation")
+            g.stop_recording()
+            rows = [json.loads(line) for line in record.read_text().splitlines()]
+            goal_errors = []
+            for r in rows:
+                goal = [math.radians(r[f"goal_{k}"]) for k in (1, 2, 3)]
+                meant = Quaternion(r["target_w"], r["target_x"], r["target_y"], r["target_z"])
+                goal_errors.append(math.degrees(g.model.forward(goal).angle_to(meant)))
+    measured = [r["orientation_error_deg"] for r in rows]
+    return (statistics.median(measured), max(measured), statistics.median(goal_errors),
+            max(goal_errors))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="per loop-rate figure")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "bus.jsonl"
+        config = default_config().with_port(f"sim://bench-wire?state=none&log={log}")
+        with Gimbal.open(config) as gimbal:
+            gimbal.run_for(0.1)
+        wire = cycle_wire_time(log, config.bus.baudrate)
+    print(f"wire time of one cycle at {default_config().bus.baudrate} baud: {wire * 1e3:.3f} ms "
+          f"(limit {1 / wire:.0f} Hz)")
+    print(f"{'asked Hz':>9} {'got Hz':>8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} "
+          f"{'cycles':>7} {'wire/p50':>9}")
+    for rate in (100.0, 250.0, 500.0, 1000.0, 2000.0):
+        got, p50, p99, worst, cycles = loop_at(rate, args.seconds)
+        print(f"{rate:9.0f} {got:8.1f} {p50 * 1e3:8.3f} {p99 * 1e3:8.3f} {worst * 1e3:8.3f} "
+              f"{cycles:7d} {wire / p50:9.2f}")
+    med, worst, goal_med, goal_worst = move_through_lock()
+    print("move through gimbal lock (tilt 60° -> 119°, orientation path):")
+    print(f"  measured vs path: median {med:.3f}°, max {worst:.3f}°")
+    print(f"  goals vs path:    median {goal_med:.5f}°, max {goal_worst:.5f}°")
+
+
+if __name__ == "__main__":
+    main()

@@ -181,7 +181,8 @@ class GimbalModel:
         best_max = best_sum = math.inf
         for b1, b2, b3 in candidates:
             # The 2π copy nearest the current joint; off to the slow path only
-            # when that copy is outside the limits.
+            # when that copy is outside the limits.  (Written out per joint: this
+            # loop is the solver's hot path, and a call per joint would double it.)
             j1 = b1 + two_pi * floor((c1 - b1) * inv_two_pi + 0.5)
             if not lo1 <= j1 <= hi1:
                 alt = _nearest_copy(b1, c1, lo1, hi1)

@@ -76,26 +76,24 @@ class Trajectory:
 
     def sample(self, t: float) -> Joints:
         """The joint goals at time ``t`` (clamped to the ends)."""
-        times = self.times
-        if t <= 0.0:
-            return self.joints[0]
-        if t >= times[-1]:
-            return self.joints[-1]
-        i = bisect.bisect_right(times, t) - 1
-        f = (t - times[i]) / (times[i + 1] - times[i])
-        a, b = self.joints[i], self.joints[i + 1]
+        i, f = self._locate(t)
+        a, b = self.joints[i], self.joints[min(i + 1, len(self.joints) - 1)]
         return a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])
 
     def orientation(self, t: float) -> Quaternion:
         """The camera orientation the path means at time ``t``."""
+        i, f = self._locate(t)
+        return self.quats[i].slerp(self.quats[min(i + 1, len(self.quats) - 1)], f)
+
+    def _locate(self, t: float) -> tuple[int, float]:
+        """The segment at time ``t`` and how far along it (the ends clamp)."""
         times = self.times
         if t <= 0.0:
-            return self.quats[0]
+            return 0, 0.0
         if t >= times[-1]:
-            return self.quats[-1]
+            return len(times) - 1, 0.0
         i = bisect.bisect_right(times, t) - 1
-        f = (t - times[i]) / (times[i + 1] - times[i])
-        return self.quats[i].slerp(self.quats[i + 1], f)
+        return i, (t - times[i]) / (times[i + 1] - times[i])
 
 
 def plan_move(model: GimbalModel, start: Sequence[float], target: Quaternion, *,

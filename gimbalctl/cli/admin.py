@@ -15,6 +15,7 @@ import click
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
+    from gimbalctl.cli.interactive import Keys
     from gimbalctl.config import AxisConfig, GimbalConfig
     from gimbalctl.gimbal import Gimbal
 
@@ -144,33 +145,30 @@ def _calibrated(axis: AxisConfig, zero_deg: float, low_deg: float, high_deg: flo
     return replace(moved, min_deg=round(low, 2), max_deg=round(high, 2))
 
 
-def _mark(gimbal: Gimbal, index: int, prompt: str) -> float:
+def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
     """Jog one joint with the keys until Enter; its angle in degrees then."""
-    from gimbalctl.cli.interactive import STEPS, keyboard, read_keys
+    from gimbalctl.cli.interactive import STEPS
     from gimbalctl.targets import JointAngles
 
     click.echo(f"{prompt}: left/right move, 1-4 step, Enter marks, q aborts", err=True)
     step = 1.0
-    fd = sys.stdin.fileno()
-    with keyboard(fd):
-        while True:
-            for key in read_keys(fd, 0.05):
-                if key in ("\r", "\n"):
-                    click.echo("", err=True)
-                    return math.degrees(gimbal.joints[index])
-                if key == "q":
-                    raise click.Abort()
-                if key in STEPS:
-                    step = STEPS[key]
-                elif key in ("left", "right"):
-                    goal = [math.degrees(v) for v in gimbal.joints]
-                    goal[index] += step if key == "right" else -step
-                    joint = gimbal.model.joints[index]
-                    goal[index] = max(math.degrees(joint.min_rad),
-                                      min(math.degrees(joint.max_rad), goal[index]))
-                    gimbal.goto(JointAngles((goal[0], goal[1], goal[2]), degrees=True))
-            click.echo(f"\r{gimbal.model.names[index]} {math.degrees(gimbal.joints[index]):8.2f}°"
-                       f"  step {step:g}°   ", err=True, nl=False)
+    while True:
+        key = keys.next(0.05)
+        if key in ("\r", "\n"):
+            click.echo("", err=True)
+            return math.degrees(gimbal.joints[index])
+        if key == "q":
+            raise click.Abort()
+        if key in STEPS:
+            step = STEPS[key]
+        elif key in ("left", "right"):
+            goal = [math.degrees(v) for v in gimbal.joints]
+            joint = gimbal.model.joints[index]
+            goal[index] = max(math.degrees(joint.min_rad), min(
+                math.degrees(joint.max_rad), goal[index] + (step if key == "right" else -step)))
+            gimbal.goto(JointAngles((goal[0], goal[1], goal[2]), degrees=True))
+        click.echo(f"\r{gimbal.model.names[index]} {math.degrees(gimbal.joints[index]):8.2f}°"
+                   f"  step {step:g}°   ", err=True, nl=False)
 
 
 @click.command()
@@ -203,11 +201,15 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
     else:
         wide = replace(config, axes=tuple(replace(_full_range(a), max_speed_dps=min(
             a.max_speed_dps, 30.0)) for a in axes))
-        with Gimbal.open(wide) as gimbal:
+        from gimbalctl.cli.interactive import Keys, keyboard
+
+        fd = sys.stdin.fileno()
+        keys = Keys(fd)
+        with Gimbal.open(wide) as gimbal, keyboard(fd):
             for n, axis in enumerate(axes):
-                zero = _mark(gimbal, n, f"{axis.name}: jog to its mechanical zero")
-                low = _mark(gimbal, n, f"{axis.name}: jog to its lower limit")
-                high = _mark(gimbal, n, f"{axis.name}: jog to its upper limit")
+                zero = _mark(gimbal, keys, n, f"{axis.name}: jog to its mechanical zero")
+                low = _mark(gimbal, keys, n, f"{axis.name}: jog to its lower limit")
+                high = _mark(gimbal, keys, n, f"{axis.name}: jog to its upper limit")
                 axes[n] = _calibrated(axis, zero, low, high)
     result = replace(config, axes=tuple(axes))
     Path(output).write_text(config_to_toml(result), encoding="utf-8")

@@ -59,15 +59,35 @@ def keyboard(fd: int) -> Iterator[None]:
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
 
 
-def read_keys(fd: int, timeout: float) -> list[str]:
-    """The keys pressed within ``timeout`` seconds (maybe none)."""
-    ready, _, _ = select.select([fd], [], [], timeout)
-    return parse_keys(os.read(fd, 64)) if ready else []
+class Keys:
+    """Keys from a terminal, kept in order: none is lost between two readers."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+        self._queue: list[str] = []
+
+    def pending(self, timeout: float) -> list[str]:
+        """Every key pressed so far, waiting up to ``timeout`` s for the first."""
+        if not self._queue:
+            ready, _, _ = select.select([self.fd], [], [], timeout)
+            if ready:
+                self._queue += parse_keys(os.read(self.fd, 64))
+        keys, self._queue = self._queue, []
+        return keys
+
+    def next(self, timeout: float) -> str | None:
+        """The next key, or None if none comes within ``timeout`` s."""
+        keys = self.pending(timeout)
+        if not keys:
+            return None
+        self._queue = keys[1:] + self._queue
+        return keys[0]
 
 
 def interactive_jog(gimbal: Gimbal) -> None:
     """Drive the gimbal from the keyboard until q."""
     fd = sys.stdin.fileno()
+    keys = Keys(fd)
     step = 5.0
     target = gimbal.orientation
     note = ""
@@ -75,7 +95,7 @@ def interactive_jog(gimbal: Gimbal) -> None:
     with keyboard(fd):
         try:
             while True:
-                for key in read_keys(fd, 0.02):
+                for key in keys.pending(0.02):
                     if key == "q":
                         gimbal.stop()
                         return

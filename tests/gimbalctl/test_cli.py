@@ -7,6 +7,7 @@ as powered servos would), and checks exit codes, JSON and error lines.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -234,32 +235,85 @@ def test_ctrl_c_stops_the_move_and_exits_130() -> None:
     assert 5 < pan < 150  # stopped on the way, not at the goal
 
 
-def test_interactive_jog_through_a_pty() -> None:
-    pid, fd = pty.fork()
-    if pid == 0:  # the child: gimbalctl with the pty as its terminal
-        os.execv(sys.executable, [sys.executable, "-m", "gimbalctl", "jog"])
-    output = b""
+class Terminal:
+    """gimbalctl running with a pty as its terminal: type keys, read the screen."""
 
-    def read_for(seconds: float) -> None:
-        nonlocal output
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            ready, _, _ = select.select([fd], [], [], 0.05)
+    def __init__(self, *args: str) -> None:
+        self.pid, self.fd = pty.fork()
+        if self.pid == 0:  # the child
+            os.execv(sys.executable, [sys.executable, "-m", "gimbalctl", *args])
+        self.output = b""
+
+    def read_until(self, text: bytes, timeout: float = 20.0) -> None:
+        """Read the screen until ``text`` has appeared (fail after ``timeout``)."""
+        end = time.monotonic() + timeout
+        while text not in self.output:
+            assert time.monotonic() < end, f"no {text!r} in {self.output!r}"
+            ready, _, _ = select.select([self.fd], [], [], 0.05)
             if ready:
                 try:
-                    output += os.read(fd, 4096)
+                    self.output += os.read(self.fd, 4096)
                 except OSError:
-                    return
+                    break
 
-    try:
-        read_for(3.0)
-        assert b"q quit" in output
-        os.write(fd, b"3\x1b[D\x1b[D")  # step 5°, pan left twice
-        read_for(2.0)
-        os.write(fd, b"q")
-        read_for(2.0)
-    finally:
-        _, status = os.waitpid(pid, 0)
-        os.close(fd)
-    assert os.waitstatus_to_exitcode(status) == 0, output.decode(errors="replace")
+    def type(self, keys: bytes) -> None:
+        os.write(self.fd, keys)
+
+    def exit_code(self) -> int:
+        """Wait for the program to end; its exit code."""
+        with contextlib.suppress(OSError):
+            while os.read(self.fd, 4096):
+                pass
+        _, status = os.waitpid(self.pid, 0)
+        os.close(self.fd)
+        return os.waitstatus_to_exitcode(status)
+
+
+def test_interactive_jog_through_a_pty() -> None:
+    term = Terminal("jog")
+    term.read_until(b"q quit")
+    term.type(b"3\x1b[D\x1b[D")  # step 5°, pan left twice
+    term.read_until(b"pan   10.")
+    term.type(b"q")
+    assert term.exit_code() == 0, term.output.decode(errors="replace")
     assert joints_deg()["pan"] == pytest.approx(10, abs=0.6)
+
+
+def test_interactive_calibrate_through_a_pty(tmp_path: Path) -> None:
+    out = tmp_path / "calibrated.toml"
+    term = Terminal("calibrate", "--output", str(out))
+    right, left, enter = b"\x1b[C", b"\x1b[D", b"\r"
+    answers = {
+        # pan: zero 10° from where it is now; limits at -10° and +30° where it is now,
+        # which are -20° and +20° from the new zero
+        b"pan: jog to its mechanical zero": b"3" + right * 2 + enter,
+        b"pan: jog to its lower limit": b"3" + left * 4 + enter,
+        b"pan: jog to its upper limit": b"3" + right * 8 + enter,
+        b"tilt: jog to its mechanical zero": enter,
+        b"tilt: jog to its lower limit": left * 2 + enter,
+        b"tilt: jog to its upper limit": right * 4 + enter,
+        b"roll: jog to its mechanical zero": enter,
+        b"roll: jog to its lower limit": left + enter,
+        b"roll: jog to its upper limit": right * 2 + enter,
+    }
+    for prompt, keys in answers.items():
+        term.read_until(prompt)
+        term.type(keys)
+    assert term.exit_code() == 0, term.output.decode(errors="replace")
+    info = as_json("config", "check", str(out))
+    pan, tilt, roll = info["axes"]
+    # Marks are where the servos settled: within the move tolerance (0.5°) of the keys.
+    tick = 360 / 4096
+    assert pan["zero_ticks"] == pytest.approx(2048 + 10 / tick, abs=0.5 / tick)
+    assert (pan["min_deg"], pan["max_deg"]) == pytest.approx((-20, 20), abs=1.0)
+    assert (tilt["min_deg"], tilt["max_deg"]) == pytest.approx((-2, 2), abs=1.0)
+    assert (roll["min_deg"], roll["max_deg"]) == pytest.approx((-1, 1), abs=1.0)
+    assert as_json("--config", str(out), "status")["joints_deg"]["pan"] == pytest.approx(
+        pan["max_deg"], abs=0.5)
+
+
+def test_analyze_plot_is_a_png(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    image = tmp_path / "map.png"
+    gimbalctl("analyze", "--plot", str(image))
+    assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

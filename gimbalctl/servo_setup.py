@@ -38,7 +38,6 @@ FACTORY_BAUD: Mapping[Protocol, int] = MappingProxyType({
     "dynamixel2": 57600, "dynamixel1": 1_000_000, "feetech-sts": 1_000_000,
     "feetech-scs": 1_000_000})
 FACTORY_ID = 1
-DUMP_CHUNK = 128  # bytes per read when dumping a control table
 
 # Protocol 2.0 Factory Reset options (e-Manual protocol2.md "Factory Reset"), by
 # (keep ID, keep baud).
@@ -268,29 +267,17 @@ def read_register(bus: ServoBus, servo_id: int, spec: str) -> Reading:
 
 def dump(bus: ServoBus, servo_id: int) -> tuple[list[Reading], list[str]]:
     """The whole control table of an identified servo, and the registers it refused to read
-    (items its firmware lacks).  Reads spans of at most DUMP_CHUNK bytes; a refused span is
-    read register by register."""
+    (items its firmware lacks).  One read per register: a span read across an item the
+    firmware lacks would fail, or on Feetech come back short, for every item in it."""
     model = bus.model_of(servo_id)
-    chunks: list[list[str]] = []
-    start = -DUMP_CHUNK
-    for name, reg in sorted(model.registers.items(), key=lambda item: item[1].address):
-        if reg.address + reg.size - start > DUMP_CHUNK:
-            chunks.append([])
-            start = reg.address
-        chunks[-1].append(name)
-    values: dict[str, int] = {}
+    readings: list[Reading] = []
     refused: list[str] = []
-    for names in chunks:
+    for name in sorted(model.registers, key=lambda n: model.registers[n].address):
         try:
-            values |= bus.read_registers(servo_id, names, alerts=False)
+            readings.append(Reading.of(model, name, bus.read(servo_id, name, alerts=False)))
         except ServoFaultError:
-            for name in names:
-                try:
-                    values[name] = bus.read(servo_id, name, alerts=False)
-                except ServoFaultError:
-                    refused.append(name)
-    readings = [Reading.of(model, name, value) for name, value in values.items()]
-    return sorted(readings, key=lambda r: r.address), refused
+            refused.append(name)
+    return readings, refused
 
 
 def check_write(model: ServoModel, name: str, value: int) -> Register:

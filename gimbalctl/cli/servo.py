@@ -74,12 +74,18 @@ def servo_group() -> None:
     """
 
 
+def _end_answer() -> None:
+    """End the prompt's line where no terminal echoed the answer (stdin is a pipe)."""
+    if not sys.stdin.isatty():
+        click.echo("", err=True)
+
+
 def _ask(prompt: str) -> str:
     """One answer from stdin (a terminal, pty or pipe); end of input stops the walk."""
     click.echo(f"{prompt}: ", err=True, nl=False)
     line = sys.stdin.readline()
+    _end_answer()
     if not line:
-        click.echo("", err=True)
         fail("setup stopped: no more answers on stdin", code=130)
     return line
 
@@ -213,6 +219,7 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
                 confirmed = click.confirm(question, err=True)
             except click.Abort:
                 confirmed = False
+            _end_answer()
             if not confirmed:
                 fail("factory reset not confirmed: nothing written", code=130)
         now = factory_reset(bus, servo_id, keep_id=keep_id, keep_baud=keep_baud)

@@ -329,9 +329,12 @@ class Unlocked:
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
                  traceback: TracebackType | None) -> None:
-        with contextlib.suppress(*((GimbalError,) if error is not None else ())):
+        try:
             for name, value in self._restore:
                 self.bus.write(self.servo_id, name, value, alerts=False)
+        except GimbalError:
+            if error is None:
+                raise  # else the error that ended the writes is the one to report
 
 
 def write_settings(bus: ServoBus, servo_id: int, settings: Mapping[str, int]) -> dict[str, int]:
@@ -411,12 +414,19 @@ class Change:
                 "after": self.after.as_dict()}
 
 
-def write_register(bus: ServoBus, servo_id: int, spec: str, value: int) -> Change:
+def write_register(bus: ServoBus, servo_id: int, spec: str, value: int,
+                   axis: AxisConfig | None = None) -> Change:
     """Write one register by name or address; ``ID`` and ``Baud_Rate`` go through
-    ``set_id``/``set_baud`` and their checks."""
+    ``set_id``/``set_baud`` and their checks.  A Goal_Position for the servo of ``axis``
+    must lie within the joint limits."""
     model = bus.model_of(servo_id)
     name = resolve_register(model, spec)
     check_write(model, name, value)
+    if name == "Goal_Position" and axis is not None:
+        low, high = sorted(axis.ticks(d) for d in (axis.min_deg, axis.max_deg))
+        if not low <= value <= high:
+            raise ValueError(f"Goal_Position {value} is outside {axis.name}'s joint limits "
+                             f"({math.ceil(low)}..{math.floor(high)} ticks)")
     before = Reading.of(model, name, bus.read(servo_id, name, alerts=False))
     if name == "ID":
         found = set_id(bus, servo_id, value)
@@ -542,6 +552,19 @@ class AxisSetup:
                 "settings": self.settings}
 
 
+def set_up_as(bus: ServoBus, config: GimbalConfig, axis: AxisConfig, found: Found,
+              ) -> AxisConfig | None:
+    """The other axis whose ID, baud and settings the servo ``found`` already has, if any:
+    that axis's servo was left connected."""
+    for other in config.axes:
+        if (other is not axis and (found.servo_id, found.baudrate, found.model) == (
+                other.servo.id, config.bus.baudrate, other.servo.model)):
+            wanted = axis_settings(other)
+            if bus.read_registers(found.servo_id, list(wanted), alerts=False) == wanted:
+                return other
+    return None
+
+
 def setup_servo(bus: ServoBus, config: GimbalConfig, axis: AxisConfig, found: Found,
                 ) -> AxisSetup:
     """Give the servo ``found`` (the bus at its baud) the axis's ID, baud and settings."""
@@ -551,13 +574,10 @@ def setup_servo(bus: ServoBus, config: GimbalConfig, axis: AxisConfig, found: Fo
     settings = axis_settings(axis)
     target = {**settings, "ID": axis.servo.id,
               "Baud_Rate": axis.servo.servo_model.bauds[config.bus.baudrate]}
+    if (other := set_up_as(bus, config, axis, found)) is not None:
+        raise ValueError(f"the servo connected is already set up as {other.name} (ID "
+                         f"{other.servo.id}): connect only the {axis.name} servo")
     before = bus.read_registers(found.servo_id, list(target), alerts=False)
-    for other in config.axes:
-        if (other is not axis and before["ID"] == other.servo.id
-                and found.baudrate == config.bus.baudrate and before == {
-                    **before, **axis_settings(other), "ID": other.servo.id}):
-            raise ValueError(f"the servo connected is already set up as {other.name} (ID "
-                             f"{other.servo.id}): connect only the {axis.name} servo")
     write_settings(bus, found.servo_id, settings)
     set_id(bus, found.servo_id, axis.servo.id)
     now = set_baud(bus, axis.servo.id, config.bus.baudrate)

@@ -259,12 +259,15 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
     """Write VALUE (raw) to REGISTER of servo ID and read it back.
 
     EEPROM registers are written with torque off (restored after).  Writing ID or
-    Baud_Rate moves the servo, with the checks of set-id and set-baud.
+    Baud_Rate moves the servo, with the checks of set-id and set-baud.  A
+    Goal_Position for the servo of a configured axis must be within its joint limits.
     """
     from gimbalctl.servo_setup import write_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
-        change = write_register(bus, servo_id, register, value)
+        axis = next((a for a in session.config().axes
+                     if (a.servo.id, a.servo.model) == (servo_id, before.model)), None)
+        change = write_register(bus, servo_id, register, value, axis)
     report(as_json, f"servo {servo_id} {change.before.text()} -> {change.after.shown()}",
            before, change.servo, [change.after])
 

@@ -247,6 +247,16 @@ def test_write(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
     refused(capsys, rig, "write", "2", "Baud_Rate", "8", words="outside 0..7")
 
 
+def test_write_keeps_goals_within_the_joint_limits(capsys: pytest.CaptureFixture[str],
+                                                   rig: Path) -> None:
+    # Servo 1 drives pan (an XM430-W350, -60..90° about 2048 ticks, 4096 per turn).
+    refused(capsys, rig, "write", "1", "Goal_Position", "1365",
+            words="Goal_Position 1365 is outside pan's joint limits (1366..3072 ticks)")
+    code, _, err = run(capsys, rig, "write", "1", "Goal_Position", "3072")
+    assert code == 0, err
+    assert saved()[0].read_item("Goal_Position") == 3072
+
+
 def test_write_baud_rate_moves_the_servo(capsys: pytest.CaptureFixture[str],
                                          rig: Path) -> None:
     code, out, err = run(capsys, rig, "write", "2", "@8:1", "4", "--json")

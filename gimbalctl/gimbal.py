@@ -196,11 +196,19 @@ class Gimbal:
         if wait:
             self.execute(plan, progress)
         else:
-            self._engage()
-            self._use_profile("servo")
-            self.bus.write_joints(plan.final)
-            self._goal = plan.final
+            self.send(plan)
         return plan
+
+    def send(self, plan: Trajectory) -> None:
+        """Hand ``plan``'s final goal to the servos and return at once.
+
+        The servos' own motion profiles, set to each joint's speed and
+        acceleration limit, carry the move out; it survives this process.
+        """
+        self._engage()
+        self._use_profile("servo")
+        self.bus.write_joints(plan.final)
+        self._goal = plan.final
 
     def jog(self, angle: float, axis: str | Sequence[float] = "pan", *,
             frame: str = "camera", speed: float | None = None, wait: bool = True,
@@ -211,18 +219,22 @@ class Gimbal:
         3-vector; ``frame`` says whether it is the camera's own axis or the
         base's.
         """
+        return self.goto(self.turned(angle, axis, frame=frame), speed=speed, wait=wait,
+                         progress=progress)
+
+    def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
+               frame: str = "camera") -> Quaternion:
+        """The orientation ``angle`` (rad) about ``axis`` from where the camera is (see jog)."""
         vector = _AXES[axis] if isinstance(axis, str) and axis in _AXES else axis
         if isinstance(vector, str):
             raise ValueError(f"unknown jog axis {axis!r}: use pan, tilt, roll or a vector")
         turn = Quaternion.from_axis_angle(vector, angle)
         now = self.model.forward(self.bus.read_joints())
         if frame == "camera":
-            target = now * turn
-        elif frame == "base":
-            target = turn * now
-        else:
-            raise ValueError(f"unknown frame {frame!r}: use camera or base")
-        return self.goto(target, speed=speed, wait=wait, progress=progress)
+            return now * turn
+        if frame == "base":
+            return turn * now
+        raise ValueError(f"unknown frame {frame!r}: use camera or base")
 
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
                 duration: float | None = None, wait: bool = True) -> Trajectory:

@@ -91,8 +91,9 @@ def interactive_jog(gimbal: Gimbal) -> None:
     step = 5.0
     target = gimbal.orientation
     note = ""
-    click.echo("arrows pan/tilt, [ ] roll, 1-4 step, space stop, h home, q quit", err=True)
     with keyboard(fd):
+        # Only now: keys typed before the terminal switched mode would be dropped.
+        click.echo("arrows pan/tilt, [ ] roll, 1-4 step, space stop, h home, q quit", err=True)
         try:
             while True:
                 for key in keys.pending(0.02):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -27,40 +28,49 @@ speed_option = click.option("--speed", type=float, metavar="DEG/S",
                             help="Cap the camera's turning speed.")
 
 
-def report_move(gimbal: Gimbal, plan: Trajectory, as_json: bool, waited: bool) -> None:
-    """Say what the move was planned to be and where the gimbal ended up."""
+def planned(gimbal: Gimbal, plan: Trajectory) -> dict[str, Any]:
+    """The plan as data: path, duration, peak joint rates, final goal."""
     names = gimbal.model.names
-    peaks = degrees_by_name(names, plan.peak_rates)
-    planned = {"path": plan.mode, "duration_s": round(plan.duration, 4),
-               "peak_rates_dps": peaks, "goal_deg": degrees_by_name(names, plan.final)}
-    if not waited:
-        if as_json:
-            emit_json({"planned": planned, "waited": False})
-        else:
-            click.echo(f"sent: {plan.duration:.2f} s by the servos' own profiles")
-        return
-    joints = gimbal.joints
-    q = gimbal.model.forward(joints)
-    if as_json:
-        emit_json({"planned": planned, "waited": True,
-                   "quaternion": [round(v, 9) for v in q.as_wxyz()],
-                   "joints_deg": degrees_by_name(names, joints)})
-        return
-    rates = ", ".join(f"{n} {v:.0f}" for n, v in peaks.items())
-    click.echo(f"moved in {plan.duration:.2f} s ({plan.mode} path; peak °/s: {rates})")
-    click.echo("joints: " + "  ".join(f"{n} {math.degrees(v):.2f}°"
-                                      for n, v in zip(names, joints, strict=True)))
+    return {"path": plan.mode, "duration_s": round(plan.duration, 4),
+            "peak_rates_dps": degrees_by_name(names, plan.peak_rates),
+            "goal_deg": degrees_by_name(names, plan.final)}
 
 
-def run_move(session: Session, as_json: bool, wait: bool, make: Any) -> None:
-    """Open the gimbal, plan with ``make(gimbal, progress)``, report."""
-    show, done = progress_bar(wait and not as_json and sys.stdout.isatty())
+def run_move(session: Session, as_json: bool, wait: bool,
+             make: Callable[[Gimbal], Trajectory]) -> None:
+    """Open the gimbal, plan with ``make``, say the plan, carry it out, report.
+
+    The plan (how long, how fast each joint turns) is printed before anything
+    moves; a target out of reach stops here with nothing sent.
+    """
     with session.open_gimbal() as gimbal:
+        plan = make(gimbal)
+        info = planned(gimbal, plan)
+        if not as_json:
+            rates = ", ".join(f"{n} {v:.0f}" for n, v in info["peak_rates_dps"].items())
+            click.echo(f"planned: {plan.duration:.2f} s on the {plan.mode} path "
+                       f"(peak °/s: {rates})")
+        if not wait:
+            gimbal.send(plan)
+            if as_json:
+                emit_json({"planned": info, "waited": False})
+            else:
+                click.echo("sent: the servos carry the move out on their own")
+            return
+        show, done = progress_bar(not as_json and sys.stdout.isatty())
         try:
-            plan = make(gimbal, show)
+            gimbal.execute(plan, show)
         finally:
             done()
-        report_move(gimbal, plan, as_json, wait)
+        joints = gimbal.joints
+        if as_json:
+            emit_json({"planned": info, "waited": True,
+                       "quaternion": [round(v, 9) for v in gimbal.orientation.as_wxyz()],
+                       "joints_deg": degrees_by_name(gimbal.model.names, joints)})
+        else:
+            click.echo("done: " + "  ".join(
+                f"{n} {math.degrees(v):.2f}°"
+                for n, v in zip(gimbal.model.names, joints, strict=True)))
 
 
 @click.command()
@@ -98,7 +108,7 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
         raise click.UsageError("--order goes with --euler")
     positive(speed, "--speed")
     positive(duration, "--duration")
-    target: Any
+    target: Any = None
     point: tuple[float, ...] | None = None
     if quat:
         w, x, y, z = numbers(quat, 4, "--quat")
@@ -124,15 +134,13 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
             raise click.BadParameter("the point is where the camera is", param_hint="--look-at")
     rad_speed = None if speed is None else math.radians(speed)
 
-    def make(gimbal: Gimbal, progress: Any) -> Trajectory:
+    def make(gimbal: Gimbal) -> Trajectory:
+        aim = target
         if point is not None:
             from gimbalctl.targets import look_at_orientation
 
             aim = look_at_orientation(point, gimbal.orientation)
-            return gimbal.goto(aim, speed=rad_speed, duration=duration, path=path,
-                               wait=not no_wait, progress=progress)
-        return gimbal.goto(target, speed=rad_speed, duration=duration, path=path,
-                           wait=not no_wait, progress=progress)
+        return gimbal.plan(aim, speed=rad_speed, duration=duration, path=path)
 
     run_move(session, as_json, not no_wait, make)
 
@@ -180,8 +188,8 @@ def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str
     (degrees,) = numbers(amount, 1, "DEGREES")
     rad_speed = None if speed is None else math.radians(speed)
     run_move(session, as_json, True,
-             lambda g, progress: g.jog(math.radians(degrees), axis, frame=frame,
-                                       speed=rad_speed, progress=progress))
+             lambda g: g.plan(g.turned(math.radians(degrees), axis, frame=frame),
+                              speed=rad_speed))
 
 
 @click.command()
@@ -192,8 +200,10 @@ def home(session: Session, speed: float | None, as_json: bool) -> None:
     """Move every joint to zero: the camera looks straight ahead along the base's x axis."""
     positive(speed, "--speed")
     rad_speed = None if speed is None else math.radians(speed)
+    from gimbalctl.targets import JointAngles
+
     run_move(session, as_json, True,
-             lambda g, progress: g.home(speed=rad_speed, progress=progress))
+             lambda g: g.plan(JointAngles((0.0, 0.0, 0.0)), speed=rad_speed))
 
 
 @click.command()
@@ -230,7 +240,12 @@ def run(session: Session, file: str, loops: int | None, as_json: bool) -> None:
     script = load_keyframes(file, model)  # checked before any servo is touched
     with session.open_gimbal() as gimbal:
         plan = gimbal.play(script.keyframes, loops=loops or script.loops)
-        report_move(gimbal, plan, as_json, True)
+        info = planned(gimbal, plan)
+        if as_json:
+            emit_json({"planned": info, "waited": True,
+                       "joints_deg": degrees_by_name(gimbal.model.names, gimbal.joints)})
+        else:
+            click.echo(f"played {len(script.keyframes)} keyframes: {plan.duration:.2f} s a pass")
 
 
 COMMANDS = (goto, jog, home, stop, torque, run)

@@ -248,7 +248,7 @@ class Terminal:
         """Read the screen until ``text`` has appeared (fail after ``timeout``)."""
         end = time.monotonic() + timeout
         while text not in self.output:
-            assert time.monotonic() < end, f"no {text!r} in {self.output!r}"
+            assert time.monotonic() < end, f"no {text!r} in ...{self.output[-300:]!r}"
             ready, _, _ = select.select([self.fd], [], [], 0.05)
             if ready:
                 try:
@@ -259,23 +259,34 @@ class Terminal:
     def type(self, keys: bytes) -> None:
         os.write(self.fd, keys)
 
-    def exit_code(self) -> int:
-        """Wait for the program to end; its exit code."""
-        with contextlib.suppress(OSError):
-            while os.read(self.fd, 4096):
-                pass
-        _, status = os.waitpid(self.pid, 0)
+    def exit_code(self, timeout: float = 30.0) -> int:
+        """Wait for the program to end (killing it after ``timeout``); its exit code."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                break
+            ready, _, _ = select.select([self.fd], [], [], 0.05)
+            if ready:
+                with contextlib.suppress(OSError):
+                    self.output += os.read(self.fd, 4096)
+        else:
+            os.kill(self.pid, signal.SIGKILL)
+            _, status = os.waitpid(self.pid, 0)
         os.close(self.fd)
         return os.waitstatus_to_exitcode(status)
 
 
 def test_interactive_jog_through_a_pty() -> None:
     term = Terminal("jog")
-    term.read_until(b"q quit")
-    term.type(b"3\x1b[D\x1b[D")  # step 5°, pan left twice
-    term.read_until(b"pan   10.")
-    term.type(b"q")
-    assert term.exit_code() == 0, term.output.decode(errors="replace")
+    try:
+        term.read_until(b"q quit")
+        term.type(b"3\x1b[D\x1b[D")  # step 5°, pan left twice
+        term.read_until(b"pan   10.")
+        term.type(b"q")
+    finally:
+        code = term.exit_code()
+    assert code == 0, term.output.decode(errors="replace")
     assert joints_deg()["pan"] == pytest.approx(10, abs=0.6)
 
 
@@ -296,10 +307,13 @@ def test_interactive_calibrate_through_a_pty(tmp_path: Path) -> None:
         b"roll: jog to its lower limit": left + enter,
         b"roll: jog to its upper limit": right * 2 + enter,
     }
-    for prompt, keys in answers.items():
-        term.read_until(prompt)
-        term.type(keys)
-    assert term.exit_code() == 0, term.output.decode(errors="replace")
+    try:
+        for prompt, keys in answers.items():
+            term.read_until(prompt)
+            term.type(keys)
+    finally:
+        code = term.exit_code()
+    assert code == 0, term.output.decode(errors="replace")
     info = as_json("config", "check", str(out))
     pan, tilt, roll = info["axes"]
     # Marks are where the servos settled: within the move tolerance (0.5°) of the keys.

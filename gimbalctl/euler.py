@@ -47,7 +47,8 @@ class EulerSequence:
     proper: bool
     lock_middle: tuple[float, float]
     coupling: tuple[int, int]
-    _angles: Callable[[float, float, float, float], tuple[float, float, float]]
+    #: ``to_angles`` itself, without the method call: for the solver's hot path.
+    angles_of: Callable[[float, float, float, float], tuple[float, float, float]]
 
     @staticmethod
     def parse(text: str) -> EulerSequence:
@@ -71,7 +72,7 @@ class EulerSequence:
         first angle takes the whole coupled sum, as scipy does (but scipy zeroes
         the third angle inside a 1e-7 band; here only an exact zero does).
         """
-        return self._angles(w, x, y, z)
+        return self.angles_of(w, x, y, z)
 
     def to_quaternion(self, a1: float, a2: float, a3: float) -> tuple[float, float, float, float]:
         """The quaternion (w, x, y, z) of angles (a1, a2, a3) in sequence order."""

@@ -32,7 +32,6 @@ if TYPE_CHECKING:
 Joints = tuple[float, float, float]
 
 _TWO_PI = 2.0 * math.pi
-_INV_TWO_PI = 1.0 / _TWO_PI
 _HALF_PI = 0.5 * math.pi
 _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
 _LIMIT_SLACK = 1e-9  # rad: rounding noise at a limit is not a violation
@@ -100,7 +99,7 @@ class GimbalModel:
         self.sequence = EulerSequence.parse("".join(j.axis for j in joints).upper())
         self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)
         self._inv_speed = tuple(1.0 / j.max_speed for j in self.joints)
-        self._angles = self.sequence.to_angles
+        self._angles = self.sequence.angles_of
         self._proper = self.sequence.proper
 
     @classmethod
@@ -176,26 +175,26 @@ class GimbalModel:
 
         (lo1, hi1), (lo2, hi2), (lo3, hi3) = self._limits
         w1, w2, w3 = self._inv_speed
-        floor, two_pi, inv_two_pi = math.floor, _TWO_PI, _INV_TWO_PI
+        two_pi = _TWO_PI
         best: Joints | None = None
         best_max = best_sum = math.inf
         for b1, b2, b3 in candidates:
             # The 2π copy nearest the current joint; off to the slow path only
             # when that copy is outside the limits.  (Written out per joint: this
             # loop is the solver's hot path, and a call per joint would double it.)
-            j1 = b1 + two_pi * floor((c1 - b1) * inv_two_pi + 0.5)
+            j1 = c1 + ((b1 - c1 + pi) % two_pi - pi)
             if not lo1 <= j1 <= hi1:
                 alt = _nearest_copy(b1, c1, lo1, hi1)
                 if alt is None:
                     continue
                 j1 = alt
-            j2 = b2 + two_pi * floor((c2 - b2) * inv_two_pi + 0.5)
+            j2 = c2 + ((b2 - c2 + pi) % two_pi - pi)
             if not lo2 <= j2 <= hi2:
                 alt = _nearest_copy(b2, c2, lo2, hi2)
                 if alt is None:
                     continue
                 j2 = alt
-            j3 = b3 + two_pi * floor((c3 - b3) * inv_two_pi + 0.5)
+            j3 = c3 + ((b3 - c3 + pi) % two_pi - pi)
             if not lo3 <= j3 <= hi3:
                 alt = _nearest_copy(b3, c3, lo3, hi3)
                 if alt is None:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from types import MappingProxyType, TracebackType
 from typing import Any
 
@@ -538,8 +538,8 @@ class AxisSetup:
     axis: str
     found: Found
     now: Found
-    changed: dict[str, tuple[int, int]] = field(default_factory=dict)  # name: (before, after)
-    settings: dict[str, int] = field(default_factory=dict)  # read back at the new place
+    changed: dict[str, tuple[int, int]]  # register: (before, after)
+    settings: dict[str, int]  # what the registers setup writes read back at the new place
 
     @property
     def left_alone(self) -> bool:

@@ -119,9 +119,16 @@ def test_setup_end_to_end_on_a_pty(tmp_path: Path) -> None:
                 asked += 1
                 os.write(master, b"\n")
         proc.wait(timeout=5)
+        for servo in servos:
+            servo.powered = True
+        scan = subprocess.run([sys.executable, "-m", "gimbalctl", "--config", str(config),
+                               "--port", server.path, "scan", "--ids", "0-9", "--json"],
+                              capture_output=True, text=True, timeout=60, check=True)
     finally:
         os.close(master)
         server.stop()
+    assert [(f["servo_id"], f["model"], f["baudrate"]) for f in json.loads(scan.stdout)] == [
+        (1, models[0], 1_000_000), (2, models[1], 1_000_000), (3, models[2], 1_000_000)]
     text = output.decode(errors="replace")
     assert proc.returncode == 0, text
     assert asked == 3

@@ -364,7 +364,7 @@ def _refuse_taken(bus: ServoBus, servo_id: int, baudrate: int, why: str) -> None
     number = answers_at(bus, servo_id, baudrate)
     if number is not None:
         other = bus.model_name(number) or f"model {number}"
-        raise ValueError(f"{why}: ID {servo_id} is taken at {baudrate} baud (a {other} "
+        raise ValueError(f"{why}: ID {servo_id} is taken at {baudrate} baud ({other} "
                          f"answers there)")
 
 
@@ -569,7 +569,7 @@ def setup_servo(bus: ServoBus, config: GimbalConfig, axis: AxisConfig, found: Fo
                 ) -> AxisSetup:
     """Give the servo ``found`` (the bus at its baud) the axis's ID, baud and settings."""
     if found.model != axis.servo.model:
-        raise ValueError(f"the servo found is a {found.model}, but {axis.name}'s is a "
+        raise ValueError(f"the servo found is model {found.model}, but {axis.name}'s is "
                          f"{axis.servo.model}")
     settings = axis_settings(axis)
     target = {**settings, "ID": axis.servo.id,
@@ -605,7 +605,7 @@ def setup_axes(bus: ServoBus, config: GimbalConfig, ask: Callable[[str], str],
     for axis in config.axes if axes is None else axes:
         model = axis.servo.servo_model
         order = list(bauds or search_bauds(model, config.bus.baudrate))
-        prompt = (f"connect only the {axis.name} servo (a {model.name}) and press Enter "
+        prompt = (f"connect only the {axis.name} servo ({model.name}) and press Enter "
                   f"(s: skip, q: quit)")
         while True:
             answer = ask(prompt).strip().lower()
@@ -617,7 +617,7 @@ def setup_axes(bus: ServoBus, config: GimbalConfig, ask: Callable[[str], str],
                 if found is None:
                     raise ValueError(f"no servo answers at {', '.join(map(str, order))} "
                                      f"baud: check its power and cable")
-                say(f"{axis.name}: found a {found.model} at ID {found.servo_id}, "
+                say(f"{axis.name}: found {found.model} at ID {found.servo_id}, "
                     f"{found.baudrate} baud")
                 result = setup_servo(bus, config, axis, found)
             except (ValueError, BusError) as e:

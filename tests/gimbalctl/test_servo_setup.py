@@ -200,7 +200,7 @@ def test_the_walk_reports_a_missing_or_wrong_servo_and_asks_again() -> None:
     assert done == []
     assert said[0] == "searching every ID at 1000000 baud"
     assert "pan: no servo answers at 1000000 baud: check its power and cable" in said
-    assert "pan: the servo found is a XL430-W250, but pan's is a XM430-W350" in said
+    assert "pan: the servo found is model XL430-W250, but pan's is XM430-W350" in said
     assert [p.split()[0] for p in prompts] == ["connect", "fix", "fix", "connect"]
     assert sims[0].read_item("Return_Delay_Time") == 250  # nothing written
 

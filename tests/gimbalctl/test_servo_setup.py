@@ -435,3 +435,24 @@ def test_unlocked_restores_torque_when_a_write_fails() -> None:
         with pytest.raises(ValueError), Unlocked(bus, 1) as unlocked:
             unlocked.write("Return_Delay_Time", 300)  # the bus refuses it before sending
     assert sims[0].read_item("Torque_Enable") == 1
+
+
+@pytest.mark.parametrize("model", ["XM430-W350", "STS3215"])
+def test_torque_and_lock_come_back_where_the_servo_moved_to(model: str) -> None:
+    protocol = servo_model(model).protocol
+    servo = factory(model, powered=True, baudrate=1_000_000)
+    servo.poke_item("Torque_Enable", 1)
+    if servo.model.has("Lock"):
+        servo.poke_item("Lock", 1)
+    save_rig(port(), [servo])
+    with opened(config_for(protocol, port())) as (bus, sims):
+        identify(bus, 1)
+        set_id(bus, 1, 6)
+        found = set_baud(bus, 6, 115200)
+        assert (found.servo_id, found.baudrate) == (6, 115200)
+    moved = sims[0]
+    assert moved.read_item("Torque_Enable") == 1
+    if moved.model.has("Lock"):
+        assert moved.read_item("Lock") == 1
+    moved.reboot()  # what was written unlocked survives a power cycle
+    assert (moved.servo_id, moved.baudrate) == (6, 115200)

@@ -247,7 +247,7 @@ def read_command(session: Session, servo_id: int, register: str, baud: int | Non
         click.echo(f"{where(found)} @{reading.address}:{reading.size} {reading.text()}")
 
 
-@servo_group.command("write")
+@servo_group.command("write", context_settings={"ignore_unknown_options": True})
 @click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
 @click.argument("register", metavar="REGISTER")
 @click.argument("value", type=int)
@@ -256,7 +256,7 @@ def read_command(session: Session, servo_id: int, register: str, baud: int | Non
 @pass_session
 def write_command(session: Session, servo_id: int, register: str, value: int,
                   baud: int | None, as_json: bool) -> None:
-    """Write VALUE (raw) to REGISTER of servo ID and read it back.
+    """Write VALUE (raw, negative ones too) to REGISTER of servo ID and read it back.
 
     EEPROM registers are written with torque off (restored after).  Writing ID or
     Baud_Rate moves the servo, with the checks of set-id and set-baud.  A

@@ -323,3 +323,10 @@ def test_factory_reset(capsys: pytest.CaptureFixture[str], rig: Path,
     sts = write_config(tmp_path, "feetech-sts")
     refused(capsys, sts, "factory-reset", "1", "--yes",
             words="feetech-sts servos have no factory reset instruction")
+
+
+def test_write_takes_negative_values(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
+    code, out, err = run(capsys, rig, "write", "2", "Homing_Offset", "-100")
+    assert code == 0, err
+    assert out.splitlines()[0] == "servo 2 Homing_Offset = 0 (0 °) -> -100 (-8.78906 °)"
+    assert saved()[1].read_item("Homing_Offset") == -100

@@ -39,11 +39,6 @@ FACTORY_BAUD: Mapping[Protocol, int] = MappingProxyType({
     "feetech-scs": 1_000_000})
 FACTORY_ID = 1
 
-# Protocol 2.0 Factory Reset options (e-Manual protocol2.md "Factory Reset"), by
-# (keep ID, keep baud).
-_DXL2_RESET_OPTIONS: Mapping[tuple[bool, bool], int] = MappingProxyType({
-    (False, False): 0xFF, (True, False): 0x01, (True, True): 0x02})
-
 _POSITIONS = ("Goal_Position", "Present_Position", "Min_Position_Limit", "Max_Position_Limit",
               "Homing_Offset", "Position_Trajectory")
 # Physical units of raw register values: (unit, units per raw step), by protocol.  Positions
@@ -466,7 +461,7 @@ def reset_target(bus: ServoBus, servo_id: int, keep_id: bool, keep_baud: bool,
     """(ID, baud) a factory reset leaves the servo at; ValueError for a reset the protocol
     does not have."""
     protocol = bus.protocol
-    if protocol == "dynamixel2" and (keep_id, keep_baud) not in _DXL2_RESET_OPTIONS:
+    if protocol == "dynamixel2" and (keep_id, keep_baud) not in bus.RESET_OPTIONS:
         raise ValueError("Protocol 2.0 cannot keep the baud without the ID: add --keep-id")
     if protocol == "dynamixel1" and (keep_id or keep_baud):
         raise ValueError("Protocol 1.0 has one factory reset, which also sets the ID to 1 and "
@@ -489,25 +484,9 @@ def factory_reset(bus: ServoBus, servo_id: int, *, keep_id: bool = False,
     new_id, new_baud = reset_target(bus, servo_id, keep_id, keep_baud)
     if (new_id, new_baud) != (servo_id, bus.baudrate):
         _refuse_taken(bus, new_id, new_baud, f"cannot reset servo {servo_id}")
-    if bus.protocol == "dynamixel2" and not (keep_id and keep_baud):
-        _dxl2_reset(bus, servo_id, _DXL2_RESET_OPTIONS[keep_id, keep_baud])
-    else:
-        bus.factory_reset(servo_id)  # Protocol 2.0 keeping both, or Protocol 1.0's only reset
+    bus.factory_reset(servo_id, keep_id=keep_id, keep_baud=keep_baud)
     bus.baudrate = new_baud
     return _await(bus, new_id)
-
-
-def _dxl2_reset(bus: ServoBus, servo_id: int, option: int) -> None:
-    """Protocol 2.0 Factory Reset with ``option`` (ServoBus.factory_reset keeps ID and baud)."""
-    import dynamixel_sdk as dxl
-
-    handler = dxl.PacketHandler(2.0)
-    result, error = handler.factoryReset(bus.sdk_port, servo_id, option)
-    if result != dxl.COMM_SUCCESS:
-        raise BusError(f"servo {servo_id}: factory reset: {handler.getTxRxResult(result)}")
-    if error & 0x7F:
-        raise BusError(f"servo {servo_id} refused the factory reset: "
-                       f"{handler.getRxPacketError(error)}")
 
 
 # ---- the setup walk ------------------------------------------------------------------------

@@ -112,9 +112,14 @@ class ServoBus:
         """The SDK packet handler."""
         raise NotImplementedError
 
+    #: The backend's SDK module (dynamixel_sdk or scservo_sdk): its COMM_* result codes.
+    SDK: ClassVar[Any]
+
     def _result_kind(self, result: int) -> str:
         """``"ok"``, ``"timeouts"``, ``"corrupt"`` or ``"other"`` for an SDK result code."""
-        raise NotImplementedError
+        sdk = self.SDK
+        return {sdk.COMM_SUCCESS: "ok", sdk.COMM_RX_TIMEOUT: "timeouts",
+                sdk.COMM_RX_CORRUPT: "corrupt"}.get(result, "other")
 
     def _status_errors(self, error: int) -> tuple[str, ...]:
         """The instruction errors (not hardware faults) a status byte reports."""
@@ -158,9 +163,25 @@ class ServoBus:
         """Restart a servo's firmware (clears a latched hardware fault)."""
         raise BusError(f"{self.protocol} has no reboot instruction")
 
-    def factory_reset(self, servo_id: int) -> None:
-        """Restore a servo's factory settings."""
-        raise BusError(f"{self.protocol} has no factory reset instruction")
+    #: The factory resets the protocol has: (keep ID, keep baud) -> the instruction's option.
+    RESET_OPTIONS: ClassVar[Mapping[tuple[bool, bool], int]] = {}
+
+    def factory_reset(self, servo_id: int, *, keep_id: bool, keep_baud: bool) -> None:
+        """Restore a servo's factory settings, but for its ID and/or baud if asked.
+
+        BusError when the protocol has no such reset (see RESET_OPTIONS).
+        """
+        option = self.RESET_OPTIONS.get((keep_id, keep_baud))
+        if option is None:
+            kept = " and ".join(k for k, on in (("ID", keep_id), ("baud", keep_baud)) if on)
+            raise BusError(f"{self.protocol} has no factory reset instruction"
+                           + (f" that keeps the {kept}" if self.RESET_OPTIONS and kept else ""))
+        self._command(servo_id, "factory reset",
+                      lambda: self._reset_servo(servo_id, option))
+
+    def _reset_servo(self, servo_id: int, option: int) -> tuple[int, int]:
+        """Send the Factory Reset instruction; (result, error) as the SDK gives them."""
+        raise NotImplementedError
 
     # ---- opening and closing ---------------------------------------------------------------
 
@@ -336,6 +357,8 @@ class ServoBus:
         """``size`` bytes at ``address``, and the status byte."""
         def attempt() -> Outcome[tuple[bytes, int]]:
             data, result, error = self._handler.readTxRx(self._port, servo_id, address, size)
+            if result == self.SDK.COMM_SUCCESS and len(data) != size:
+                result = self.SDK.COMM_RX_CORRUPT  # a short answer is no answer
             return (bytes(data), error), result, {servo_id: error}
         return self._run((servo_id,), attempt, f"a read of {size} bytes at {address}",
                          alerts=alerts)

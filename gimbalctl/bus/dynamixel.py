@@ -33,6 +33,7 @@ _RPM_DPS = 6.0  # °/s per rpm
 class _DynamixelBus(ServoBus):
     """What both Dynamixel protocols share: the SDK and its result codes."""
 
+    SDK: ClassVar[Any] = dxl
     PROTOCOL_VERSION: ClassVar[float]
 
     def _new_port(self) -> Any:
@@ -41,9 +42,6 @@ class _DynamixelBus(ServoBus):
     def _new_handler(self) -> Any:
         return dxl.PacketHandler(self.PROTOCOL_VERSION)
 
-    def _result_kind(self, result: int) -> str:
-        return {dxl.COMM_SUCCESS: "ok", dxl.COMM_RX_TIMEOUT: "timeouts",
-                dxl.COMM_RX_CORRUPT: "corrupt"}.get(result, "other")
 
 
 class Protocol2Bus(_DynamixelBus):
@@ -127,10 +125,12 @@ class Protocol2Bus(_DynamixelBus):
     def reboot(self, servo_id: int) -> None:
         self._command(servo_id, "reboot", lambda: self._handler.reboot(self._port, servo_id))
 
-    def factory_reset(self, servo_id: int) -> None:
-        """Factory settings except ID and baud (option 0x02), so the servo stays reachable."""
-        self._command(servo_id, "factory reset",
-                      lambda: self._handler.factoryReset(self._port, servo_id, 0x02))
+    # e-Manual protocol2.md "Factory Reset": 0xFF all, 0x01 all but ID, 0x02 all but ID and baud.
+    RESET_OPTIONS: ClassVar[Mapping[tuple[bool, bool], int]] = {
+        (False, False): 0xFF, (True, False): 0x01, (True, True): 0x02}
+
+    def _reset_servo(self, servo_id: int, option: int) -> tuple[int, int]:
+        return self._handler.factoryReset(self._port, servo_id, option)  # type: ignore[no-any-return]
 
 
 class Protocol1Bus(_DynamixelBus):
@@ -157,8 +157,8 @@ class Protocol1Bus(_DynamixelBus):
         # Moving_Speed 0.111 rpm; the AX-12A has no acceleration register.
         return ("Moving_Speed", 0.111 * _RPM_DPS), None
 
-    def factory_reset(self, servo_id: int) -> None:
-        """Every factory setting, ID (to 1) and baud (to 1 Mbps) included: Protocol 1.0's
-        only reset."""
-        self._command(servo_id, "factory reset",
-                      lambda: self._handler.factoryReset(self._port, servo_id))
+    # Protocol 1.0's only reset restores every setting, ID (to 1) and baud (to 1 Mbps) too.
+    RESET_OPTIONS: ClassVar[Mapping[tuple[bool, bool], int]] = {(False, False): 0}
+
+    def _reset_servo(self, servo_id: int, option: int) -> tuple[int, int]:
+        return self._handler.factoryReset(self._port, servo_id)  # type: ignore[no-any-return]

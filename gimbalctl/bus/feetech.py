@@ -29,6 +29,7 @@ class FeetechPort(UrlPortMixin, scs.PortHandler):  # type: ignore[misc]
 class _FeetechBus(ServoBus):
     """What STS and SCS share; ``END`` is the SDK's byte-order switch."""
 
+    SDK: ClassVar[Any] = scs
     END: ClassVar[int]
     FIRMWARE_ADDRESS = 0
     # Status byte bits (scservo_sdk protocol_packet_handler.py ERRBIT_*).
@@ -58,9 +59,6 @@ class _FeetechBus(ServoBus):
     def _new_handler(self) -> Any:
         return scs.PacketHandler(self.END)
 
-    def _result_kind(self, result: int) -> str:
-        return {scs.COMM_SUCCESS: "ok", scs.COMM_RX_TIMEOUT: "timeouts",
-                scs.COMM_RX_CORRUPT: "corrupt"}.get(result, "other")
 
     def _status_errors(self, error: int) -> tuple[str, ...]:
         return ()  # every bit is a hardware fault

@@ -168,9 +168,11 @@ def test_reboot_and_factory_reset_protocol2() -> None:
         bus.reboot(1)
         assert bus.read(1, "LED") == 0
         bus.write(1, "Return_Delay_Time", 100)
-        bus.factory_reset(1)
+        bus.factory_reset(1, keep_id=True, keep_baud=True)
         assert bus.read(1, "Return_Delay_Time") == 250  # the factory default
         assert bus.ping(1) == 1020  # ID and baud kept
+        with pytest.raises(BusError, match="no factory reset instruction that keeps the baud"):
+            bus.factory_reset(1, keep_id=False, keep_baud=True)
 
 
 @pytest.mark.parametrize("protocol", ["dynamixel1", "feetech-sts"])
@@ -184,11 +186,22 @@ def test_factory_reset_protocol1() -> None:
     with open_bus(rig_config("dynamixel1", sim_url("dynamixel1")).bus) as bus:
         bus.attach(1, "AX-12A")
         bus.write(1, "Return_Delay_Time", 9)
-        bus.factory_reset(1)  # ID 1 and 1 Mbps are the factory settings: still reachable
+        # ID 1 and 1 Mbps are the factory settings: still reachable
+        bus.factory_reset(1, keep_id=False, keep_baud=False)
         assert bus.read(1, "Return_Delay_Time") == 250
 
 
 def test_factory_reset_unavailable_on_feetech() -> None:
     with (open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus) as bus,
           pytest.raises(BusError, match="feetech-sts has no factory reset")):
-        bus.factory_reset(1)
+        bus.factory_reset(1, keep_id=True, keep_baud=True)
+
+
+def test_a_short_reply_is_corrupt_not_zeros() -> None:
+    """The simulated STS3215 has no factory block (80-86) and answers a read there short."""
+    with open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus) as bus:
+        bus.attach(1, "STS3215")
+        assert bus.read(1, "Present_Position") >= 0  # a full answer reads fine
+        with pytest.raises(BusError, match="corrupt reply"):
+            bus.read_registers(1, ("Moving_Velocity_Threshold", "Acceleration_Multiplier"))
+        assert bus.stats.servo(1).corrupt == 1 + bus.config.retries

@@ -148,10 +148,12 @@ def _calibrated(axis: AxisConfig, zero_deg: float, low_deg: float, high_deg: flo
 def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
     """Jog one joint with the keys until Enter; its angle in degrees then."""
     from gimbalctl.cli.interactive import STEPS
+    from gimbalctl.errors import ServoFaultError
     from gimbalctl.targets import JointAngles
 
     click.echo(f"{prompt}: left/right move, 1-4 step, Enter marks, q aborts", err=True)
     step = 1.0
+    note = ""
     while True:
         key = keys.next(0.05)
         if key in ("\r", "\n"):
@@ -166,9 +168,16 @@ def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
             joint = gimbal.model.joints[index]
             goal[index] = max(math.degrees(joint.min_rad), min(
                 math.degrees(joint.max_rad), goal[index] + (step if key == "right" else -step)))
-            gimbal.goto(JointAngles((goal[0], goal[1], goal[2]), degrees=True))
+            try:
+                gimbal.goto(JointAngles((goal[0], goal[1], goal[2]), degrees=True))
+                note = ""
+            except ServoFaultError as exc:
+                if not any("limit" in bit for bit in exc.bits):
+                    raise
+                # The servo's own position limits stop it: stay, and say so.
+                note = "at the servo's own limit (widen Min/Max_Position_Limit to go on)"
         click.echo(f"\r{gimbal.model.names[index]} {math.degrees(gimbal.joints[index]):8.2f}°"
-                   f"  step {step:g}°   ", err=True, nl=False)
+                   f"  step {step:g}°  {note}   ", err=True, nl=False)
 
 
 @click.command()

@@ -56,7 +56,7 @@ def bad_input(*args: str, words: str, code: int = 2) -> None:
 def test_help_lists_the_commands() -> None:
     out = gimbalctl("--help").stdout
     for command in ("goto", "jog", "status", "scan", "home", "stop", "torque", "calibrate",
-                    "run", "sim", "doctor", "config", "analyze"):
+                    "run", "sim", "doctor", "config", "analyze", "servo"):
         assert f"  {command} " in out
 
 

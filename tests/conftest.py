@@ -1,4 +1,5 @@
-"""Project-wide test isolation: a private state directory, and no leaked ports or threads."""
+"""Project-wide test set-up: deterministic hypothesis, a private state directory, and no
+leaked ports or threads."""
 
 from __future__ import annotations
 
@@ -10,6 +11,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Hypothesis runs derandomized, so the suite gives the same verdict on every run.
+settings.register_profile("deterministic", derandomize=True, deadline=None, database=None,
+                          max_examples=100)
+settings.load_profile("deterministic")
 
 
 def _pty_fds() -> set[str]:

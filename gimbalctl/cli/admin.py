@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
-import urllib.parse
 from dataclasses import replace
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -15,6 +12,8 @@ import click
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
+    import subprocess
+
     from gimbalctl.cli.interactive import Keys
     from gimbalctl.config import AxisConfig, GimbalConfig
     from gimbalctl.gimbal import Gimbal
@@ -89,6 +88,8 @@ def config_check(file: str, as_json: bool) -> None:
 
 
 def _sim_name(session: Session) -> str:
+    import urllib.parse
+
     port = session.config().bus.port
     parts = urllib.parse.urlsplit(port)
     if parts.scheme != "sim":
@@ -97,6 +98,8 @@ def _sim_name(session: Session) -> str:
 
 
 def _firmware_sim(*args: str) -> subprocess.CompletedProcess[str]:
+    import subprocess
+
     return subprocess.run([sys.executable, "-m", "firmware_sim", *args], capture_output=True,
                           text=True, check=False)
 
@@ -221,7 +224,8 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
                 high = _mark(gimbal, keys, n, f"{axis.name}: jog to its upper limit")
                 axes[n] = _calibrated(axis, zero, low, high)
     result = replace(config, axes=tuple(axes))
-    Path(output).write_text(config_to_toml(result), encoding="utf-8")
+    with open(output, "w", encoding="utf-8") as file:
+        file.write(config_to_toml(result))
     for a in axes:
         click.echo(f"{a.name}: zero at {a.zero_ticks} ticks, limits {a.min_deg:g}..{a.max_deg:g}°")
     click.echo(f"written to {output}")

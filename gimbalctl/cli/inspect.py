@@ -7,7 +7,6 @@ import os
 import re
 import time
 from dataclasses import asdict
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -121,6 +120,8 @@ def scan(session: Session, bauds: tuple[int, ...], ids: str, as_json: bool) -> N
 
 def _latency_timer(port: str) -> tuple[str, str] | None:
     """(state, fix) of the USB-serial latency timer behind a Linux tty, if it has one."""
+    from pathlib import Path
+
     name = Path(os.path.realpath(port)).name
     timer = Path("/sys/bus/usb-serial/devices") / name / "latency_timer"
     if not timer.exists():

@@ -26,6 +26,10 @@ if TYPE_CHECKING:
 json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
 speed_option = click.option("--speed", type=float, metavar="DEG/S",
                             help="Cap the camera's turning speed.")
+record_option = click.option(
+    "--record", metavar="FILE", type=click.Path(dir_okay=False),
+    help="Write telemetry, a row per control cycle (.csv, else JSON lines): time, target "
+         "orientation, commanded and measured joints, orientation error.")
 
 
 def planned(gimbal: Gimbal, plan: Trajectory) -> dict[str, Any]:
@@ -37,7 +41,7 @@ def planned(gimbal: Gimbal, plan: Trajectory) -> dict[str, Any]:
 
 
 def run_move(session: Session, as_json: bool, wait: bool,
-             make: Callable[[Gimbal], Trajectory]) -> None:
+             make: Callable[[Gimbal], Trajectory], record: str | None = None) -> None:
     """Open the gimbal, plan with ``make``, say the plan, carry it out, report.
 
     The plan (how long, how fast each joint turns) is printed before anything
@@ -45,6 +49,8 @@ def run_move(session: Session, as_json: bool, wait: bool,
     """
     with session.open_gimbal() as gimbal:
         plan = make(gimbal)
+        if record:
+            gimbal.record(record)
         info = planned(gimbal, plan)
         if not as_json:
             rates = ", ".join(f"{n} {v:.0f}" for n, v in info["peak_rates_dps"].items())
@@ -89,11 +95,13 @@ def run_move(session: Session, as_json: bool, wait: bool,
                    "(joint), or whichever is faster (auto, the default).")
 @click.option("--no-wait", is_flag=True,
               help="Hand the move to the servos and return at once.")
+@record_option
 @json_option
 @pass_session
 def goto(session: Session, quat: str | None, euler: str | None, order: str | None,
          joints: str | None, look_at: str | None, speed: float | None,
-         duration: float | None, path: str | None, no_wait: bool, as_json: bool) -> None:
+         duration: float | None, path: str | None, no_wait: bool, record: str | None,
+         as_json: bool) -> None:
     """Move the camera to an orientation, joint angles or a point to look at."""
     from gimbalctl.euler import EulerSequence
     from gimbalctl.quaternion import Quaternion
@@ -142,7 +150,7 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
             aim = look_at_orientation(point, gimbal.orientation)
         return gimbal.plan(aim, speed=rad_speed, duration=duration, path=path)
 
-    run_move(session, as_json, not no_wait, make)
+    run_move(session, as_json, not no_wait, make, record)
 
 
 @click.command(context_settings={"ignore_unknown_options": True})
@@ -151,10 +159,11 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
 @click.option("--frame", type=click.Choice(["camera", "base"]), default="camera",
               show_default=True, help="Whose axes: the camera's own, or the base's.")
 @speed_option
+@record_option
 @json_option
 @pass_session
 def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str,
-        speed: float | None, as_json: bool) -> None:
+        speed: float | None, record: str | None, as_json: bool) -> None:
     """Turn the camera by DEGREES about pan, tilt or roll (or --axis X,Y,Z).
 
     \b
@@ -189,7 +198,7 @@ def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str
     rad_speed = None if speed is None else math.radians(speed)
     run_move(session, as_json, True,
              lambda g: g.plan(g.turned(math.radians(degrees), axis, frame=frame),
-                              speed=rad_speed))
+                              speed=rad_speed), record)
 
 
 @click.command()
@@ -229,9 +238,11 @@ def torque(session: Session, state: str) -> None:
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--loops", type=click.IntRange(min=1), help="Play this many times "
               "(default: the file's loops, else once).")
+@record_option
 @json_option
 @pass_session
-def run(session: Session, file: str, loops: int | None, as_json: bool) -> None:
+def run(session: Session, file: str, loops: int | None, record: str | None,
+        as_json: bool) -> None:
     """Play a keyframe move from a TOML file (see README: keyframe files)."""
     from gimbalctl.keyframe_file import load_keyframes
     from gimbalctl.kinematics import GimbalModel
@@ -239,6 +250,8 @@ def run(session: Session, file: str, loops: int | None, as_json: bool) -> None:
     model = GimbalModel.from_config(session.config())
     script = load_keyframes(file, model)  # checked before any servo is touched
     with session.open_gimbal() as gimbal:
+        if record:
+            gimbal.record(record)
         plan = gimbal.play(script.keyframes, loops=loops or script.loops)
         info = planned(gimbal, plan)
         if as_json:

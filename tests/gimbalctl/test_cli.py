@@ -331,3 +331,14 @@ def test_analyze_plot_is_a_png(tmp_path: Path) -> None:
     image = tmp_path / "map.png"
     gimbalctl("analyze", "--plot", str(image))
     assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_record_writes_telemetry(tmp_path: Path) -> None:
+    log = tmp_path / "move.csv"
+    gimbalctl("goto", "--joints", "30,0,0", "--record", str(log))
+    rows = log.read_text().splitlines()
+    assert rows[0].startswith("t,target_w,target_x,target_y,target_z,goal_1")
+    last = rows[-1].split(",")
+    assert float(last[5]) == pytest.approx(30, abs=1e-6)  # the last goal is the target
+    assert float(last[8]) == pytest.approx(30, abs=0.5)  # and the servo got there
+    assert len(rows) > 10

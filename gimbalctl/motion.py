@@ -28,6 +28,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from gimbalctl import spline
 from gimbalctl.errors import MotionError, UnreachableError
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.quaternion import Quaternion
@@ -43,16 +44,19 @@ _MIN_DT = 1e-4  # s: no segment shorter than this (a standstill still takes time
 
 @dataclass(frozen=True, slots=True)
 class Trajectory:
-    """A timed joint path: ``joints[i]`` at ``times[i]``, straight lines in between.
+    """A timed joint path: ``joints[i]`` at ``times[i]``, a cubic spline in between.
 
-    ``quats[i]`` is the camera orientation the path means at sample i (for
-    telemetry: the orientation error of what the servos do).
+    ``accels[i]`` holds segment i's joint accelerations at its start and end
+    (the spline's second derivatives, rad/s²); ``quats[i]`` is the camera
+    orientation the path means at sample i (for telemetry: the orientation
+    error of what the servos do).
     """
 
     mode: str
     times: tuple[float, ...]
     joints: tuple[Joints, ...]
     quats: tuple[Quaternion, ...]
+    accels: tuple[tuple[Joints, Joints], ...]
 
     @property
     def duration(self) -> float:
@@ -68,25 +72,49 @@ class Trajectory:
     def peak_rates(self) -> Joints:
         """The fastest each joint turns along the path, rad/s."""
         peak = [0.0, 0.0, 0.0]
-        for i in range(len(self.times) - 1):
-            dt = self.times[i + 1] - self.times[i]
+        for i, (start, end) in enumerate(self.accels):
+            h = self.times[i + 1] - self.times[i]
+            a, b = self.joints[i], self.joints[i + 1]
             for j in range(3):
-                peak[j] = max(peak[j], abs(self.joints[i + 1][j] - self.joints[i][j]) / dt)
+                peak[j] = max(peak[j], spline.peak_speed(a[j], b[j], start[j], end[j], h))
+        return peak[0], peak[1], peak[2]
+
+    @property
+    def peak_accels(self) -> Joints:
+        """The largest acceleration of each joint along the path, rad/s² (at a sample)."""
+        peak = [0.0, 0.0, 0.0]
+        for start, end in self.accels:
+            for j in range(3):
+                peak[j] = max(peak[j], abs(start[j]), abs(end[j]))
         return peak[0], peak[1], peak[2]
 
     def sample(self, t: float) -> Joints:
         """The joint goals at time ``t`` (clamped to the ends)."""
         i, f = self._locate(t)
-        a, b = self.joints[i], self.joints[min(i + 1, len(self.joints) - 1)]
-        return a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])
+        if i == len(self.accels) or f == 0.0:
+            return self.joints[i]  # a sample exactly, not its rounding
+        h = self.times[i + 1] - self.times[i]
+        (a1, a2, a3), (b1, b2, b3) = self.accels[i]
+        p, q = self.joints[i], self.joints[i + 1]
+        tau = f * h
+        return (spline.position(p[0], q[0], a1, b1, h, tau),
+                spline.position(p[1], q[1], a2, b2, h, tau),
+                spline.position(p[2], q[2], a3, b3, h, tau))
 
     def orientation(self, t: float) -> Quaternion:
         """The camera orientation the path means at time ``t``."""
         i, f = self._locate(t)
-        return self.quats[i].slerp(self.quats[min(i + 1, len(self.quats) - 1)], f)
+        if i == len(self.accels):
+            return self.quats[-1]
+        # How far along the segment the joints are (the spline is not linear in time).
+        p, q = self.joints[i], self.joints[i + 1]
+        j = max(range(3), key=lambda k: abs(q[k] - p[k]))
+        if q[j] != p[j]:
+            f = min(1.0, max(0.0, (self.sample(t)[j] - p[j]) / (q[j] - p[j])))
+        return self.quats[i].slerp(self.quats[i + 1], f)
 
     def _locate(self, t: float) -> tuple[int, float]:
-        """The segment at time ``t`` and how far along it (the ends clamp)."""
+        """The segment at time ``t`` and how far along it in time (past the end: the end)."""
         times = self.times
         if t <= 0.0:
             return 0, 0.0
@@ -243,7 +271,52 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     times = [0.0]
     for dt in dts:
         times.append(times[-1] + dt)
-    return Trajectory(mode, tuple(times), tuple(joints), tuple(quats))
+    plan = Trajectory(mode, tuple(times), tuple(joints), tuple(quats),
+                      _spline_accels(times, joints, deltas))
+    # The spline may overshoot the per-segment bounds a little: slow it uniformly
+    # (speeds scale with 1/k, accelerations with 1/k²) until every joint is within.
+    slower = 1.0
+    for j, (v, a) in enumerate(zip(plan.peak_rates, plan.peak_accels, strict=True)):
+        slower = max(slower, v / vmax[j], math.sqrt(a / amax[j]))
+    return _scaled(plan, slower) if slower > 1.0 + 1e-12 else plan
+
+
+def _spline_accels(times: Sequence[float], joints: Sequence[Joints],
+                   deltas: Sequence[tuple[float, ...]]) -> tuple[tuple[Joints, Joints], ...]:
+    """Each segment's spline accelerations at its ends.
+
+    The path is cut at standstills (segments where no joint moves, as in a
+    dwell): each moving stretch gets its own spline, at rest at both ends.
+    """
+    n = len(deltas)
+    accels: list[tuple[Joints, Joints]] = [((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))] * n
+    i = 0
+    while i < n:
+        if not any(deltas[i]):
+            i += 1
+            continue
+        end = i
+        while end < n and any(deltas[end]):
+            end += 1
+        span = times[i:end + 1]
+        per_joint = [spline.rest_accelerations(span, [p[j] for p in joints[i:end + 1]])
+                     for j in range(3)]
+        for k in range(end - i):
+            accels[i + k] = ((per_joint[0][k], per_joint[1][k], per_joint[2][k]),
+                             (per_joint[0][k + 1], per_joint[1][k + 1], per_joint[2][k + 1]))
+        i = end
+    return tuple(accels)
+
+
+def _scaled(plan: Trajectory, k: float) -> Trajectory:
+    """The same path taking ``k`` times as long."""
+    slow = 1.0 / (k * k)
+
+    def scale(a: Joints) -> Joints:
+        return a[0] * slow, a[1] * slow, a[2] * slow
+
+    return Trajectory(plan.mode, tuple(t * k for t in plan.times), plan.joints, plan.quats,
+                      tuple((scale(start), scale(end)) for start, end in plan.accels))
 
 
 def stretch(plan: Trajectory, duration: float) -> Trajectory:
@@ -253,6 +326,5 @@ def stretch(plan: Trajectory, duration: float) -> Trajectory:
     if duration < plan.duration * (1 - 1e-9):
         raise MotionError(f"cannot finish in {duration:g} s: the joint limits need at least "
                           f"{plan.duration:.2f} s")
-    k = duration / plan.duration if plan.duration > 0 else 1.0
-    return Trajectory(plan.mode, tuple(t * k for t in plan.times), plan.joints, plan.quats)
+    return _scaled(plan, duration / plan.duration) if plan.duration > 0 else plan
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -23,27 +24,24 @@ def ptr(pan: float = 180, tilt: float = 120, roll: float = 90) -> GimbalModel:
                         Joint("roll", "x", -R(roll), R(roll), SPEED, ACCEL)])
 
 
-def segment_rates(plan: Trajectory) -> list[tuple[float, float, float]]:
-    rates = []
-    for i in range(len(plan.times) - 1):
-        dt = plan.times[i + 1] - plan.times[i]
-        a, b = plan.joints[i], plan.joints[i + 1]
-        rates.append(((b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt))
-    return rates
-
-
 def assert_within_limits(model: GimbalModel, plan: Trajectory) -> None:
-    """Every sample inside the limits, every rate and rate change within bounds."""
+    """Every sample inside the limits; speed and acceleration within bounds everywhere.
+
+    Measured independently of the spline's own formulas: finite differences of
+    the goals the control loop would stream, 1 ms apart.
+    """
     for joints in plan.joints:
         assert model.within_limits(joints)
-    rates = [(0.0, 0.0, 0.0), *segment_rates(plan), (0.0, 0.0, 0.0)]
-    dts = [0.0, *(b - a for a, b in zip(plan.times, plan.times[1:], strict=False)), 0.0]
-    for k, joint in enumerate(model.joints):
-        for i in range(1, len(rates) - 1):
-            assert abs(rates[i][k]) <= joint.max_speed * (1 + 1e-9)
-        for i in range(1, len(rates)):
-            window = 0.5 * (dts[i - 1] + dts[i])
-            assert abs(rates[i][k] - rates[i - 1][k]) <= joint.max_accel * window * (1 + 1e-6)
+    dt = 1e-3
+    goals = [plan.sample(k * dt) for k in range(round(plan.duration / dt) + 2)]
+    for j, joint in enumerate(model.joints):
+        path = [g[j] for g in goals]
+        assert min(path) >= joint.min_rad - 1e-9 and max(path) <= joint.max_rad + 1e-9
+        rates = [(b - a) / dt for a, b in itertools.pairwise(path)]
+        accels = [(b - a) / dt for a, b in itertools.pairwise(rates)]
+        assert all(abs(r) <= joint.max_speed * 1.01 for r in rates)
+        assert all(abs(a) <= joint.max_accel * 1.02 for a in accels)
+    assert plan.sample(plan.duration) == plan.final
 
 
 targets = st.tuples(st.floats(-170, 170), st.floats(-115, 115), st.floats(-85, 85))
@@ -82,12 +80,13 @@ def test_auto_is_the_faster_of_the_two() -> None:
     assert auto.mode == min(durations, key=lambda k: durations[k])
 
 
-def test_a_pure_pan_takes_the_trapezoid_time() -> None:
-    """90° at 180°/s and 720°/s²: 0.25 s up, 0.25 s cruise, 0.25 s down."""
+def test_a_pure_pan_takes_about_the_trapezoid_time() -> None:
+    """90° at 180°/s and 720°/s²: a trapezoid takes 0.75 s; the smooth spline a little more."""
     m = ptr()
     plan = plan_joint_move(m, (0.0, 0.0, 0.0), (R(90), 0.0, 0.0))
-    assert plan.duration == pytest.approx(0.75, rel=0.03)
-    assert plan.peak_rates[0] == pytest.approx(SPEED, rel=1e-6)
+    assert 0.75 <= plan.duration <= 0.75 * 1.1
+    assert plan.peak_accels[0] == pytest.approx(ACCEL, rel=0.05)  # it uses the limit
+    assert_within_limits(m, plan)
 
 
 def test_path_through_the_lock_is_continuous_and_exact() -> None:

@@ -27,7 +27,7 @@ from typing import Protocol
 from gimbalctl.bus.joints import JointBus, ServoStatus
 from gimbalctl.bus.stats import BusStats
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
-from gimbalctl.errors import BusError, MoveTimeoutError, ServoFaultError
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, ServoFaultError
 from gimbalctl.keyframes import Keyframe, plan_keyframes
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.motion import Trajectory, plan_joint_move, plan_move
@@ -282,6 +282,9 @@ class Gimbal:
         self._engage()
         now = self.clock.monotonic()
         self._rate = None
+        # A plan starts at rest where the joints were measured, whatever was last sent.
+        self._goal = plan.joints[0]
+        self._velocity = (0.0, 0.0, 0.0)
         self._move = _Move(plan, now, now + plan.duration + self.config.control.move_timeout_s)
 
     @property
@@ -461,9 +464,14 @@ class Gimbal:
         try:
             yield
         except KeyboardInterrupt:
-            self.stop()
+            self.bus.recover()  # the interrupt may have cut a transaction short
+            try:
+                self.stop()
+            except GimbalError:
+                self._emergency_stop()
             raise
         except (BusError, MoveTimeoutError):
+            self.bus.recover()
             self._emergency_stop()
             raise
 

@@ -195,6 +195,11 @@ class ServoBus:
             self._port, self._handler = port, self._new_handler()
         return self
 
+    def recover(self) -> None:
+        """Make the bus usable again after a transaction was interrupted (Ctrl-C)."""
+        if self._port is not None:
+            self._port.recover()
+
     def close(self) -> None:
         """Close the port; closing a closed bus does nothing."""
         if self._port is not None:

@@ -182,6 +182,10 @@ class JointBus:
         """Transactions, retries, timeouts and corrupt replies, total and per servo."""
         return self.bus.stats
 
+    def recover(self) -> None:
+        """Make the bus usable again after a transaction was interrupted (Ctrl-C)."""
+        self.bus.recover()
+
     def close(self) -> None:
         """Close the bus; idempotent."""
         self.bus.close()

@@ -9,14 +9,17 @@ SDK's packet code runs unchanged while the port underneath:
 - waits ``timeout_ms`` plus the packet's byte time for a reply, instead of the SDKs' fixed
   2 * 16 + 2 ms USB-latency allowance;
 - drops unread input before every transaction (``clearPort``): the Feetech SDK only flushes
-  output there, so a late reply would otherwise be taken as the answer to the next request.
+  output there, so a late reply would otherwise be taken as the answer to the next request;
+- turns a port that fails mid-transaction (an unplugged adapter, a dropped socket) into a
+  BusError naming it, and can be ``recover``ed after an interrupted transaction.
 """
 
 from __future__ import annotations
 
+import contextlib
 from typing import TYPE_CHECKING, Any
 
-from gimbalctl.errors import PortError
+from gimbalctl.errors import BusError, PortError
 
 SIM_HANDLER_PACKAGE = "firmware_sim.urlhandler"
 
@@ -41,6 +44,7 @@ class UrlPortMixin:
     port_name: str
     baudrate: int
     is_open: bool
+    is_using: bool
     ser: Any
     tx_time_per_byte: float
     timeout_ms: float = 50.0
@@ -65,6 +69,35 @@ class UrlPortMixin:
     def clearPort(self) -> None:  # noqa: N802 (the SDK's name)
         """Drop unread input, so no stale reply survives into the next transaction."""
         self.ser.reset_input_buffer()
+
+    def readPort(self, length: int) -> bytes:  # noqa: N802 (the SDK's name)
+        """Up to ``length`` waiting bytes; BusError naming the port if it is gone."""
+        try:
+            return bytes(self.ser.read(length))
+        except OSError as e:  # pyserial's SerialException is an OSError
+            raise self._lost(e) from None
+
+    def writePort(self, packet: list[int]) -> int:  # noqa: N802 (the SDK's name)
+        """Send ``packet``; BusError naming the port if it is gone."""
+        try:
+            return int(self.ser.write(packet))
+        except OSError as e:
+            raise self._lost(e) from None
+
+    def _lost(self, error: OSError) -> BusError:
+        """The error for a port that failed mid-transaction; the port is left unmarked."""
+        self.is_using = False  # the SDK never gets to clear it
+        return BusError(f"lost port {self.port_name}: {' '.join(str(error).split())}")
+
+    def recover(self) -> None:
+        """Make the port usable after a transaction was cut short (say, by Ctrl-C).
+
+        The SDKs mark the port busy while a packet is out and clear the mark only
+        when the reply is handled; an interrupt in between would leave it marked.
+        """
+        self.is_using = False
+        with contextlib.suppress(OSError):
+            self.ser.reset_input_buffer()
 
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (the SDK's name)
         """Wait ``timeout_ms`` beyond the time ``packet_length`` bytes take on the line."""

@@ -218,11 +218,15 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
         fd = sys.stdin.fileno()
         keys = Keys(fd)
         with Gimbal.open(wide) as gimbal, keyboard(fd):
-            for n, axis in enumerate(axes):
-                zero = _mark(gimbal, keys, n, f"{axis.name}: jog to its mechanical zero")
-                low = _mark(gimbal, keys, n, f"{axis.name}: jog to its lower limit")
-                high = _mark(gimbal, keys, n, f"{axis.name}: jog to its upper limit")
-                axes[n] = _calibrated(axis, zero, low, high)
+            try:
+                for n, axis in enumerate(axes):
+                    zero = _mark(gimbal, keys, n, f"{axis.name}: jog to its mechanical zero")
+                    low = _mark(gimbal, keys, n, f"{axis.name}: jog to its lower limit")
+                    high = _mark(gimbal, keys, n, f"{axis.name}: jog to its upper limit")
+                    axes[n] = _calibrated(axis, zero, low, high)
+            except KeyboardInterrupt:
+                gimbal.stop()  # Ctrl-C while waiting for a key: brake here
+                raise
     result = replace(config, axes=tuple(axes))
     with open(output, "w", encoding="utf-8") as file:
         file.write(config_to_toml(result))

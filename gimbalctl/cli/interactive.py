@@ -114,6 +114,9 @@ def interactive_jog(gimbal: Gimbal) -> None:
                     gimbal.start(gimbal.plan(target))
                 gimbal.run_for(0.02)
                 _status_line(gimbal, step, note)
+        except KeyboardInterrupt:
+            gimbal.stop()  # Ctrl-C between two loop runs: brake here
+            raise
         finally:
             click.echo("", err=True)
 

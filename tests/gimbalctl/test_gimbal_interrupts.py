@@ -64,14 +64,16 @@ def test_stop_right_after_a_servo_run_move_brakes_from_where_it_is() -> None:
     gimbal, name = open_sim()
     try:
         gimbal.goto(JointAngles((90, 0, 0), degrees=True), wait=False)  # the servos run it
-        state.open_link(name).clock.advance(2.0)
+        state.open_link(name).clock.advance(0.05)  # ... and have barely started
         gimbal.clock = InterruptingClock(gimbal.clock, after=1)  # type: ignore[arg-type]
         with pytest.raises(KeyboardInterrupt):
-            gimbal.goto(JointAngles((0, 0, 0), degrees=True))
+            gimbal.goto(JointAngles((-30, 0, 0), degrees=True))
         pan = state.open_link(name).bus.servo(1)
         assert pan is not None
-        # The brake started from rest at 90°: no goal was thrown past either end.
-        assert pan.read_item("Goal_Position") == pytest.approx(2048 + 1024, abs=12)
+        # The move back started from rest where pan was (a degree or so from 0), so the
+        # brake stays there: no goal extrapolated from the 90° that was last sent.
+        goal_deg = (pan.read_item("Goal_Position") - 2048) * 360 / 4096
+        assert -3 < goal_deg < 3
     finally:
         gimbal.close()
 

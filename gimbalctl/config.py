@@ -75,9 +75,13 @@ class AxisConfig:
 
     @property
     def needs_multi_turn(self) -> bool:
-        """True when the joint range leaves the servo's single-turn tick range."""
+        """True when the joint range leaves the servo's single-turn tick range.
+
+        A range of exactly one turn (±180° about mid-range) ends one tick past the
+        last, where the servo already is at the first: that still fits one turn.
+        """
         model = self.servo.servo_model
-        return not all(model.tick_min <= self.ticks(limit) <= model.tick_max
+        return not all(model.tick_min - 1 <= round(self.ticks(limit)) <= model.tick_max + 1
                        for limit in (self.min_deg, self.max_deg))
 
 

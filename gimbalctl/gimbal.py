@@ -224,7 +224,14 @@ class Gimbal:
 
     def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
                frame: str = "camera") -> Quaternion:
-        """The orientation ``angle`` (rad) about ``axis`` from where the camera is (see jog)."""
+        """The orientation ``angle`` (rad) about ``axis`` from where the camera is (see jog).
+
+        At most half a turn: an orientation cannot tell a turn of 190° from one of
+        -170°, so a bigger jog would silently go the other way round.
+        """
+        if not abs(angle) <= math.pi:
+            raise ValueError(f"a jog turns at most 180° at a time, not "
+                             f"{math.degrees(angle):g}°: jog in steps, or goto --joints")
         vector = _AXES[axis] if isinstance(axis, str) and axis in _AXES else axis
         if isinstance(vector, str):
             raise ValueError(f"unknown jog axis {axis!r}: use pan, tilt, roll or a vector")

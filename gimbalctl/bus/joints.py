@@ -90,8 +90,9 @@ class JointBus:
         for axis in self.config.axes:
             self._check_servo(axis)
         positions = self.bus.sync_read("Present_Position", self._ids)
+        # Only a multi-turn axis can be a whole turn away from its reading.
         self._offsets = [_turn_offset(axis, positions[axis.servo.id])
-                         for axis in self.config.axes]
+                         if axis.needs_multi_turn else 0 for axis in self.config.axes]
 
     def _check_servo(self, axis: AxisConfig) -> None:
         servo_id, model = axis.servo.id, axis.servo.servo_model
@@ -105,12 +106,15 @@ class JointBus:
         if not axis.needs_multi_turn:  # the config allows it only on multi-turn models
             return
         if self.bus.read(servo_id, "Operating_Mode") != EXTENDED_POSITION_MODE:
-            torque_on = bool(self.bus.read(servo_id, "Torque_Enable"))
-            if torque_on:
-                self.bus.torque(False, (servo_id,))
+            if self.bus.read(servo_id, "Torque_Enable"):
+                # The switch is an EEPROM write, which needs the torque off: that would
+                # let the joint drop, so it is the user's call, not a side effect of opening.
+                raise ConfigError(
+                    f"axis {axis.name}: servo {servo_id} is in single-turn position mode, "
+                    f"but {axis.min_deg:g}..{axis.max_deg:g}° needs extended position mode; "
+                    f"switching needs its torque off first (gimbalctl servo write {servo_id} "
+                    "Torque_Enable 0, which lets the joint go limp)")
             self.bus.write(servo_id, "Operating_Mode", EXTENDED_POSITION_MODE)
-            if torque_on:
-                self.bus.torque(True, (servo_id,))
 
     # ---- joints ----------------------------------------------------------------------------
 
@@ -134,7 +138,12 @@ class JointBus:
                 raise UnreachableError(f"axis {axis.name}: {deg:.3f}° is outside its limits "
                                        f"{axis.min_deg}..{axis.max_deg}°",
                                        axis=axis.name, angle_deg=deg, limit_deg=limit)
-            goals[axis.servo.id] = round(axis.ticks(deg)) - offset
+            ticks = round(axis.ticks(deg)) - offset
+            if not axis.needs_multi_turn:
+                # A range of a whole turn ends one tick past the servo's last: the same pose.
+                model = axis.servo.servo_model
+                ticks = min(max(ticks, model.tick_min), model.tick_max)
+            goals[axis.servo.id] = ticks
         self.bus.sync_write("Goal_Position", goals)
 
     def cycle(self, joints: Sequence[float]) -> tuple[float, float, float]:

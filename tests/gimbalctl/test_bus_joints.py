@@ -9,6 +9,7 @@ import pytest
 
 from firmware_sim import rig, state
 from firmware_sim.bus import SimBus
+from gimbalctl import ConfigError
 from gimbalctl.bus import JointBus
 from gimbalctl.bus.joints import _turn_offset
 
@@ -28,10 +29,9 @@ def saved_rig(name: str, *, torque_on: bool = False) -> str:
     return f"sim://{name}?timing=none"
 
 
-@pytest.mark.parametrize("torque_on", [False, True])
-def test_multi_turn_axis_unwraps_into_its_range(torque_on: bool, tmp_path: Path) -> None:
+def test_multi_turn_axis_unwraps_into_its_range(tmp_path: Path) -> None:
     log = tmp_path / "bus.jsonl"
-    port = saved_rig("unwrap", torque_on=torque_on) + f"&log={log}"
+    port = saved_rig("unwrap") + f"&log={log}"
     config = rig_config("dynamixel2", port, models=("XM430-W350",) * 3, zero_ticks=0)
     assert [a.needs_multi_turn for a in config.axes] == [True, True, True]
     with JointBus.open(config) as joints:
@@ -42,12 +42,22 @@ def test_multi_turn_axis_unwraps_into_its_range(torque_on: bool, tmp_path: Path)
         servo = link.bus.servo(1)
         assert servo is not None
         assert servo.read_item("Operating_Mode") == 4
-        assert servo.read_item("Torque_Enable") == int(torque_on)
+        assert servo.read_item("Torque_Enable") == 0
         joints.write_joints((pan, 0.0, 0.0))
         assert servo.read_item("Goal_Position") == MINUS_30_DEG  # stays where it rests
     writes = [f for f in logged_frames(log) if f[7] == 0x03]
     addresses = {int.from_bytes(f[8:10], "little") for f in writes}
-    assert addresses == ({64, 11} if torque_on else {11})  # Torque_Enable, Operating_Mode
+    assert addresses == {11}  # Operating_Mode, nothing else
+
+
+def test_mode_switch_with_torque_on_is_refused_not_done(tmp_path: Path) -> None:
+    """Switching to extended mode would need the torque off: the joint would drop."""
+    log = tmp_path / "bus.jsonl"
+    port = saved_rig("holding", torque_on=True) + f"&log={log}"
+    config = rig_config("dynamixel2", port, models=("XM430-W350",) * 3, zero_ticks=0)
+    with pytest.raises(ConfigError, match="needs extended position mode"):
+        JointBus.open(config)
+    assert [f for f in logged_frames(log) if f[7] == 0x03] == []  # nothing written
 
 
 def test_single_turn_axis_is_left_in_position_mode(tmp_path: Path) -> None:
@@ -66,3 +76,17 @@ def test_turn_offset_picks_the_copy_in_range(reading: int, turns: int) -> None:
     axis = rig_config("dynamixel2", "unused", models=("XM430-W350",) * 3, zero_ticks=0,
                       limits=(-90.0, 90.0)).axes[0]
     assert _turn_offset(axis, reading) == turns * 4096
+
+
+def test_single_turn_axis_outside_its_limits_reads_where_it_is() -> None:
+    """No turn is added on a single-turn axis: 171° outside -90..30 reads 171°, not -189°."""
+    port = saved_rig("outside")
+    config = rig_config("dynamixel2", port, models=("XM430-W350",) * 3, limits=(-90.0, 30.0))
+    assert not config.axes[0].needs_multi_turn
+    with JointBus.open(config) as joints:
+        servo = state.open_link("outside").bus.servo(1)
+        assert servo is not None
+        servo.poke_item("Present_Position", 3994)
+        servo.poke_item("Goal_Position", 3994)
+        assert math.degrees(joints.read_joints()[0]) == pytest.approx(
+            (3994 - 2048) * 360 / 4096)

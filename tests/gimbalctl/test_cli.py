@@ -141,6 +141,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_moves(tmp_path: Path) -> None:
     bad_input("--port", port, "goto", "--euler", "0,150,0", words="tilt")
     bad_input("--port", port, "goto", "--euler", "0,0,0", "--speed", "-3", words="positive")
     bad_input("--port", port, "jog", "yaw", "10", words="AXIS")
+    bad_input("--port", port, "jog", "pan", "190", words="at most 180°")
     bad_input("--port", port, "frobnicate", words="No such command")
     frames = [json.loads(line) for line in log.read_text().splitlines()[sent:]]
     # Opening reads the servos; no instruction that writes (Write, Sync Write) was sent.

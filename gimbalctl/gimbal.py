@@ -98,7 +98,7 @@ class Gimbal:
         self._timer = LoopTimer(config.control.rate_hz)
         self._recorder: Recorder | None = None
         self._record_t0 = 0.0
-        self._joints = bus.read_joints()
+        self._joints = bus.read_joints(alerts=False)  # a faulted gimbal can still report
         self._goal: Joints = self._joints
         self._velocity: Joints = (0.0, 0.0, 0.0)
         self._rate: tuple[tuple[float, float, float], str, float] | None = None
@@ -152,8 +152,8 @@ class Gimbal:
         return self.model.forward(self._joints)
 
     def status(self) -> GimbalStatus:
-        """Read the servos and report where everything is."""
-        self._joints = self.bus.read_joints()
+        """Read the servos and report where everything is (faults included, not raised)."""
+        self._joints = self.bus.read_joints(alerts=False)
         q = self.model.forward(self._joints)
         return GimbalStatus(
             orientation=q, euler=q.as_euler(self.model.sequence.text),
@@ -537,8 +537,19 @@ class Gimbal:
                               strict=True):
             rate = max(-j.max_speed, min(j.max_speed, (w - g) / dt))
             rate = max(v - j.max_accel * dt, min(v + j.max_accel * dt, rate))
+            # No faster than the joint can still brake, a cycle at a time, before its limit.
+            rate = min(rate, _braking_rate(j.max_rad - g, j.max_accel, dt))
+            rate = max(rate, -_braking_rate(g - j.min_rad, j.max_accel, dt))
             goal.append(_clamp(g + rate * dt, j.min_rad, j.max_rad))
         return goal[0], goal[1], goal[2]
+
+
+def _braking_rate(distance: float, accel: float, dt: float) -> float:
+    """The fastest rate from which steps of ``dt``, each ``accel * dt`` slower, stop
+    within ``distance`` (v²/2a + v dt/2 <= distance)."""
+    if distance <= 0.0:
+        return 0.0
+    return accel * (math.sqrt(0.25 * dt * dt + 2.0 * distance / accel) - 0.5 * dt)
 
 
 def _braked(position: float, velocity: float, accel: float, t: float) -> float:

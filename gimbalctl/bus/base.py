@@ -424,23 +424,24 @@ class ServoBus:
             raise ValueError(f"{name} is not at one address on servos {sorted(ids)}")
         return next(iter(regs))
 
-    def sync_read(self, name: str, ids: Sequence[int]) -> dict[int, int]:
+    def sync_read(self, name: str, ids: Sequence[int], *, alerts: bool = True,
+                  ) -> dict[int, int]:
         """Register ``name`` of every servo in ``ids``, in one Sync Read where there is one.
 
         If the group read keeps failing, each servo is read alone, so the error names the
-        servo that does not answer.
+        servo that does not answer.  ``alerts=False`` reads a servo in hardware alert too.
         """
         ids = tuple(ids)
         if not self.HAS_SYNC_READ:
-            return {i: self.read(i, name) for i in ids}
+            return {i: self.read(i, name, alerts=alerts) for i in ids}
         reg = self._shared_register(ids, name)
         try:
             data = self._run(ids, lambda: self._group_read(reg.address, reg.size, ids),
-                             f"a sync read of {name}")
+                             f"a sync read of {name}", alerts=alerts)
         except BusError as e:
             if isinstance(e, ServoFaultError):
                 raise
-            return {i: self.read(i, name) for i in ids}
+            return {i: self.read(i, name, alerts=alerts) for i in ids}
         return {i: self._decode(self.model_of(i), reg, data[i]) for i in ids}
 
     def sync_write(self, name: str, values: Mapping[int, int]) -> None:

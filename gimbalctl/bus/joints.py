@@ -89,7 +89,7 @@ class JointBus:
     def _start(self) -> None:
         for axis in self.config.axes:
             self._check_servo(axis)
-        positions = self.bus.sync_read("Present_Position", self._ids)
+        positions = self.bus.sync_read("Present_Position", self._ids, alerts=False)
         # Only a multi-turn axis can be a whole turn away from its reading.
         self._offsets = [_turn_offset(axis, positions[axis.servo.id])
                          if axis.needs_multi_turn else 0 for axis in self.config.axes]
@@ -105,8 +105,8 @@ class JointBus:
         self.bus.attach(servo_id, model.name, axis.name, self.bus.firmware(servo_id))
         if not axis.needs_multi_turn:  # the config allows it only on multi-turn models
             return
-        if self.bus.read(servo_id, "Operating_Mode") != EXTENDED_POSITION_MODE:
-            if self.bus.read(servo_id, "Torque_Enable"):
+        if self.bus.read(servo_id, "Operating_Mode", alerts=False) != EXTENDED_POSITION_MODE:
+            if self.bus.read(servo_id, "Torque_Enable", alerts=False):
                 # The switch is an EEPROM write, which needs the torque off: that would
                 # let the joint drop, so it is the user's call, not a side effect of opening.
                 raise ConfigError(
@@ -118,9 +118,13 @@ class JointBus:
 
     # ---- joints ----------------------------------------------------------------------------
 
-    def read_joints(self) -> tuple[float, float, float]:
-        """The joint angles in radians, axis order (one sync read)."""
-        ticks = self.bus.sync_read("Present_Position", self._ids)
+    def read_joints(self, *, alerts: bool = True) -> tuple[float, float, float]:
+        """The joint angles in radians, axis order (one sync read).
+
+        A servo in hardware alert raises ServoFaultError, unless ``alerts`` is False
+        (to report where a faulted gimbal stands).
+        """
+        ticks = self.bus.sync_read("Present_Position", self._ids, alerts=alerts)
         a, b, c = (math.radians(axis.angle_deg(ticks[axis.servo.id] + offset))
                    for axis, offset in zip(self.config.axes, self._offsets, strict=True))
         return a, b, c

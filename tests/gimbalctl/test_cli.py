@@ -343,3 +343,11 @@ def test_record_writes_telemetry(tmp_path: Path) -> None:
     assert float(last[5]) == pytest.approx(30, abs=1e-6)  # the last goal is the target
     assert float(last[8]) == pytest.approx(30, abs=0.5)  # and the servo got there
     assert len(rows) > 10
+
+
+def test_status_reports_a_faulted_servo_and_moves_refuse() -> None:
+    port = "sim://faulted?fault=2:overload@0"
+    servos = as_json("--port", port, "status")["servos"]
+    assert [s["hardware_errors"] for s in servos] == [[], ["overload"], []]
+    done = gimbalctl("--port", port, "goto", "--euler=10,0,0", check=False)
+    assert done.returncode == 3 and "servo 2 (tilt) hardware error: overload" in done.stderr

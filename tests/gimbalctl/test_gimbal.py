@@ -265,3 +265,25 @@ def test_status_reports_everything(gimbal: Gimbal) -> None:
     assert [s.servo_id for s in status.servos] == [1, 2, 3]
     assert all(s.torque_on for s in status.servos)
     assert status.bus.total.transactions > 0
+
+
+def test_rate_jog_brakes_before_a_limit(tmp_path: Path) -> None:
+    """Rolling at full speed towards the 90° roll limit: slow down in time, stop at it."""
+    g, _ = open_sim()
+    try:
+        log = tmp_path / "roll.jsonl"
+        g.record(log)
+        g.jog_rate((R(180), 0.0, 0.0), timeout=5.0)
+        g.run_for(2.0)
+        g.stop_recording()
+    finally:
+        g.close()
+    rolls = [json.loads(line)["goal_3"] for line in log.read_text().splitlines()]
+    rates = [(b - a) / 0.01 for a, b in itertools.pairwise(rolls)]
+    accels = [(b - a) / 0.01 for a, b in itertools.pairwise(rates)]
+    assert max(rolls) <= 90.0 + 1e-9 and rolls[-1] == pytest.approx(90.0, abs=0.5)
+    assert max(rates) > 150  # it did get going
+    # It braked within the limit; the last cycle, landing exactly on 90°, may be a
+    # fraction of a cycle's braking over.
+    over = sorted(abs(a) for a in accels)
+    assert over[-2] <= 720 * 1.01 and over[-1] <= 720 * 1.15

@@ -202,11 +202,12 @@ class Gimbal:
     def send(self, plan: Trajectory) -> None:
         """Hand ``plan``'s final goal to the servos and return at once.
 
-        The servos' own motion profiles, set to each joint's speed and
-        acceleration limit, carry the move out; it survives this process.
+        The servos' own motion profiles, set to the plan's peak speed and
+        acceleration of each joint, carry the move out; it survives this process.
+        The path is the servos' own (each joint on its own trapezoid).
         """
         self._engage()
-        self._use_profile("servo")
+        self._use_profile("servo", plan)
         self.bus.write_joints(plan.final)
         self._goal = plan.final
 
@@ -446,20 +447,27 @@ class Gimbal:
             self.torque(True)
         self._use_profile("stream")
 
-    def _use_profile(self, kind: str) -> None:
+    def _use_profile(self, kind: str, plan: Trajectory | None = None) -> None:
         """Set the servos' own motion profile for how the next move is carried out.
 
         Streaming: a velocity cap a little above the joint limit as a safety net,
         no servo-side acceleration ramp (the planner already shapes it, and a
-        second ramp would lag).  Servo-run moves: exactly the joint limits.
+        second ramp would lag).  A servo-run move: each joint's peak speed and
+        acceleration in ``plan`` (so a slower plan stays slow), never above its limits.
         """
-        if self._profile == kind:
+        if kind == "stream" and self._profile == kind:
             return
         speeds = [j.max_speed for j in self.model.joints]
         if kind == "stream":
             self.bus.set_profile([1.25 * v for v in speeds], None)
         else:
-            self.bus.set_profile(speeds, [j.max_accel for j in self.model.joints])
+            assert plan is not None
+            # A joint that does not move keeps its limits (0 would mean "unlimited").
+            self.bus.set_profile(
+                [min(v, j.max_speed) if v > 0 else j.max_speed
+                 for v, j in zip(plan.peak_rates, self.model.joints, strict=True)],
+                [min(a, j.max_accel) if a > 0 else j.max_accel
+                 for a, j in zip(plan.peak_accels, self.model.joints, strict=True)])
         self._profile = kind
 
     def _sleep_until(self, t: float) -> None:

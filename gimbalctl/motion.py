@@ -40,6 +40,7 @@ _MAX_JOINT_STEP = math.radians(1.0)  # refine until no joint steps further betwe
 _MIN_SPLIT = 1e-7  # fraction of the path below which a segment is not split again
 _JUMP = math.radians(20.0)  # a step this large after refining is a discontinuity
 _MIN_DT = 1e-4  # s: no segment shorter than this (a standstill still takes time)
+_LONGEST = 86400.0  # s: a move longer than a day is an input mistake
 
 
 @dataclass(frozen=True, slots=True)
@@ -278,7 +279,15 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     slower = 1.0
     for j, (v, a) in enumerate(zip(plan.peak_rates, plan.peak_accels, strict=True)):
         slower = max(slower, v / vmax[j], math.sqrt(a / amax[j]))
-    return _scaled(plan, slower) if slower > 1.0 + 1e-12 else plan
+    return _checked(_scaled(plan, slower) if slower > 1.0 + 1e-12 else plan)
+
+
+def _checked(plan: Trajectory) -> Trajectory:
+    """``plan`` if it ends within a day; MotionError (a speed or duration too extreme)."""
+    if not plan.duration <= _LONGEST:
+        raise MotionError(f"the move would take {plan.duration:.3g} s: more than a day "
+                          "(is --speed or --duration what you meant?)")
+    return plan
 
 
 def _spline_accels(times: Sequence[float], joints: Sequence[Joints],
@@ -326,5 +335,5 @@ def stretch(plan: Trajectory, duration: float) -> Trajectory:
     if duration < plan.duration * (1 - 1e-9):
         raise MotionError(f"cannot finish in {duration:g} s: the joint limits need at least "
                           f"{plan.duration:.2f} s")
-    return _scaled(plan, duration / plan.duration) if plan.duration > 0 else plan
+    return _checked(_scaled(plan, duration / plan.duration)) if plan.duration > 0 else plan
 

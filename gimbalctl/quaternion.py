@@ -180,8 +180,8 @@ class Quaternion:
         return Quaternion(self.w, -self.x, -self.y, -self.z)
 
     def norm(self) -> float:
-        """The Euclidean length |q|."""
-        return math.sqrt(self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z)
+        """The Euclidean length |q| (without overflow for huge components)."""
+        return math.hypot(self.w, self.x, self.y, self.z)
 
     def inverse(self) -> Quaternion:
         """conjugate / |q|², so that q * q.inverse() is the identity."""
@@ -214,8 +214,10 @@ class Quaternion:
         _finite(vector, "vector components")
         s, vx, vy, vz = self.w, self.x, self.y, self.z
         n2 = s * s + vx * vx + vy * vy + vz * vz
-        if n2 == 0.0:
-            raise ValueError("the zero quaternion is not an orientation")
+        if n2 == 0.0 or not math.isfinite(n2):  # zero, or so large its square overflows
+            q = self.normalized()
+            s, vx, vy, vz = q.w, q.x, q.y, q.z
+            n2 = 1.0
         px, py, pz = vector
         pv = px * vx + py * vy + pz * vz
         cx, cy, cz = vy * pz - vz * py, vz * px - vx * pz, vx * py - vy * px  # v x p

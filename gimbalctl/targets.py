@@ -66,7 +66,7 @@ def look_at_orientation(point: Sequence[float], current: Quaternion) -> Quaterni
     kept instead.
     """
     dx, dy, dz = _three(point, "a look-at point")
-    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    n = math.hypot(dx, dy, dz)
     if n == 0.0:
         raise ValueError("the look-at point is the camera's own position")
     dx, dy, dz = dx / n, dy / n, dz / n

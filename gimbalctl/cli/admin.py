@@ -141,10 +141,15 @@ def _full_range(axis: AxisConfig) -> AxisConfig:
 
 def _calibrated(axis: AxisConfig, zero_deg: float, low_deg: float, high_deg: float,
                 ) -> AxisConfig:
-    """The axis with its zero moved to ``zero_deg`` and limits at the marked angles."""
+    """The axis with its zero moved to ``zero_deg`` and limits at the marked angles
+    (within one servo turn, if the axis was single-turn)."""
     zero_ticks = round(axis.ticks(zero_deg))
     moved = replace(axis, zero_ticks=zero_ticks)
     low, high = sorted(moved.angle_deg(axis.ticks(d)) for d in (low_deg, high_deg))
+    if not axis.needs_multi_turn:
+        # Keep a single-turn joint inside what its servo reaches in one turn.
+        turn = _full_range(moved)
+        low, high = max(low, turn.min_deg), min(high, turn.max_deg)
     return replace(moved, min_deg=round(low, 2), max_deg=round(high, 2))
 
 

@@ -38,6 +38,9 @@ degrees; see README.md for the frames and signs."""
 @click.pass_context
 def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: bool) -> None:
     """Control a pan-tilt-roll camera gimbal built from serial-bus servos."""
+    for option, value in (("--config", config_path), ("--port", port)):
+        if value is not None and not value.strip():
+            raise click.BadParameter("must not be empty", param_hint=option)
     ctx.obj = Session(config_path, port, verbose)
 
 

@@ -85,8 +85,11 @@ def _id_range(text: str) -> range:
                                  param_hint="--ids")
     lo = int(match.group(1))
     hi = int(match.group(2) or lo)
-    if not 0 <= lo <= hi <= 252:
+    if hi > 252:
         raise click.BadParameter(f"{text!r}: IDs run from 0 to 252", param_hint="--ids")
+    if lo > hi:
+        raise click.BadParameter(f"{text!r}: the range runs backwards (write {hi}-{lo})",
+                                 param_hint="--ids")
     return range(lo, hi + 1)
 
 

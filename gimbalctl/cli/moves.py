@@ -133,6 +133,9 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
         a, b, c = numbers(euler, 3, "--euler")
         target = Euler((a, b, c), order, degrees=True)
     elif joints:
+        if path is not None:
+            raise click.UsageError("--path is for orientation targets: --joints moves the "
+                                   "joints straight there")
         a, b, c = numbers(joints, 3, "--joints")
         target = JointAngles((a, b, c), degrees=True)
     else:

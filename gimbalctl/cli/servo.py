@@ -142,7 +142,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
 
 
 @servo_group.command("set-id")
-@click.argument("old", type=click.IntRange(0, 253))
+@click.argument("old", type=click.IntRange(0, 252))
 @click.argument("new", type=int)
 @baud_option
 @json_option
@@ -159,7 +159,7 @@ def set_id_command(session: Session, old: int, new: int, baud: int | None,
 
 
 @servo_group.command("set-baud")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
 @click.argument("new_baud", metavar="BAUD", type=click.IntRange(min=1))
 @baud_option
 @json_option
@@ -176,7 +176,7 @@ def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int |
 
 
 @servo_group.command("reboot")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
 @baud_option
 @json_option
 @pass_session
@@ -192,7 +192,7 @@ def reboot_command(session: Session, servo_id: int, baud: int | None, as_json: b
 
 
 @servo_group.command("factory-reset")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
 @click.option("--keep-id", is_flag=True, help="Keep the servo's ID (Protocol 2.0).")
 @click.option("--keep-baud", is_flag=True,
               help="Keep its baud too (Protocol 2.0, with --keep-id).")
@@ -229,7 +229,7 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
 
 
 @servo_group.command("read")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
 @click.argument("register", metavar="REGISTER")
 @baud_option
 @json_option
@@ -248,7 +248,7 @@ def read_command(session: Session, servo_id: int, register: str, baud: int | Non
 
 
 @servo_group.command("write", context_settings={"ignore_unknown_options": True})
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
 @click.argument("register", metavar="REGISTER")
 @click.argument("value", type=int)
 @baud_option
@@ -273,7 +273,7 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
 
 
 @servo_group.command("dump")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 253))
+@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
 @baud_option
 @json_option
 @pass_session

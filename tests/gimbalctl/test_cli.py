@@ -117,6 +117,10 @@ def test_no_wait_returns_and_the_servos_finish_on_their_own() -> None:
     assert out["waited"] is False
     time.sleep(0.6)  # the simulated servos move on between commands
     assert joints_deg()["pan"] == pytest.approx(40, abs=0.5)
+    # A slow plan stays slow when the servos run it: 20° over 4 s.
+    gimbalctl("goto", "--joints", "20,0,0", "--no-wait", "--duration", "4")
+    time.sleep(1.0)
+    assert 26 < joints_deg()["pan"] < 38
 
 
 def test_torque_off_and_on() -> None:
@@ -142,6 +146,12 @@ def test_bad_input_is_one_line_exit_2_and_nothing_moves(tmp_path: Path) -> None:
     bad_input("--port", port, "goto", "--euler", "0,0,0", "--speed", "-3", words="positive")
     bad_input("--port", port, "jog", "yaw", "10", words="AXIS")
     bad_input("--port", port, "jog", "pan", "190", words="at most 180°")
+    bad_input("--port", port, "goto", "--joints", "1,2,3", "--path", "orientation",
+              words="--path is for orientation targets")
+    bad_input("--port", port, "goto", "--joints", "10,0,0", "--speed", "1e-300",
+              words="more than a day")
+    bad_input("--port", port, "scan", "--ids", "3-1", words="runs backwards")
+    bad_input("--port", "", "status", words="must not be empty")
     bad_input("--port", port, "frobnicate", words="No such command")
     frames = [json.loads(line) for line in log.read_text().splitlines()[sent:]]
     # Opening reads the servos; no instruction that writes (Write, Sync Write) was sent.
@@ -215,11 +225,16 @@ def test_calibrate_zero_here_writes_the_config(tmp_path: Path) -> None:
     assert joints_deg()["pan"] == pytest.approx(10, abs=0.5)
     calibrated = as_json("--config", str(out), "status")
     assert calibrated["joints_deg"]["pan"] == pytest.approx(0, abs=0.1)
+    pan = as_json("config", "check", str(out))["axes"][0]
+    # -180..180 moved by 10°, kept within the servo's one turn: -180..170.
+    assert (pan["min_deg"], pan["max_deg"], pan["multi_turn"]) == (
+        pytest.approx(-180, abs=0.6), pytest.approx(170, abs=0.6), False)
 
 
 def test_analyze_shows_the_trap_and_the_fix() -> None:
     report = as_json("analyze", "--region", "pan=any, tilt=-30..90, roll=-20..20")
-    assert json.dumps(report)  # plain JSON
+    ranking = [entry["sequence"] for entry in report["ranking"]]
+    assert ranking[0] == "ZXY" and "ZYX" in ranking[1:]
     text = gimbalctl("analyze", "--region", "pan=any, tilt=-30..90, roll=-20..20").stdout
     assert "ZXY" in text and "straight down" in text
 

@@ -173,6 +173,8 @@ def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str
     pan   turns about the up axis (z): positive turns left
     tilt  turns about the left axis (y): positive looks down
     roll  turns about the optical axis (x): positive rolls right side down
+    The axes are the camera's own (--frame camera, the default) or the base's
+    (--frame base: pan then keeps the horizon level even with the camera tilted).
     With no arguments, jog is interactive: arrow keys pan and tilt, [ and ] roll,
     1-4 pick the step (0.5, 1, 5, 15°), space stops, h homes, q quits.
     """

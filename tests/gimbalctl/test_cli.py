@@ -366,3 +366,13 @@ def test_status_reports_a_faulted_servo_and_moves_refuse() -> None:
     assert [s["hardware_errors"] for s in servos] == [[], ["overload"], []]
     done = gimbalctl("--port", port, "goto", "--euler=10,0,0", check=False)
     assert done.returncode == 3 and "servo 2 (tilt) hardware error: overload" in done.stderr
+
+
+def test_status_watch_refreshes_until_ctrl_c() -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "status", "--watch", "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    assert out.count('"quaternion"') >= 2  # it refreshed

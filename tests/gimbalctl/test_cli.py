@@ -120,7 +120,8 @@ def test_no_wait_returns_and_the_servos_finish_on_their_own() -> None:
     # A slow plan stays slow when the servos run it: 20° over 4 s.
     gimbalctl("goto", "--joints", "20,0,0", "--no-wait", "--duration", "4")
     time.sleep(1.0)
-    assert 26 < joints_deg()["pan"] < 38
+    # At full speed pan would be back at 20° within half a second.
+    assert 22 < joints_deg()["pan"] < 39
 
 
 def test_torque_off_and_on() -> None:

@@ -166,11 +166,15 @@ def test_overload_mid_move_stops_and_names_the_servo() -> None:
 
 
 def test_lost_servo_mid_move_names_servo_and_axis() -> None:
-    g, _ = open_sim("vanish=3@0.2-9")
+    g, name = open_sim("vanish=3@0.2-9")
     try:
         with pytest.raises(BusTimeoutError) as info:
             g.goto(JointAngles((60, 0, 40), degrees=True))
         assert info.value.servo_id == 3 and info.value.axis == "roll"
+        pan = state.open_link(name).bus.servo(1)
+        assert pan is not None
+        # The servos still there were stopped on the way, not sent on to 60°.
+        assert pan.read_item("Goal_Position") < 2048 + round(50 / (360 / 4096))
     finally:
         g.close()
 

@@ -174,6 +174,11 @@ class ModelSpec:
         """One past the last address of the control table."""
         return max(i.address + i.size for i in self.items.values())
 
+    @property
+    def eeprom_end(self) -> int:
+        """The first address past the EEPROM area."""
+        return min(i.address for i in self.items.values() if not i.eeprom)
+
     def item(self, name: str) -> Item:
         """The item called ``name``; KeyError naming the model otherwise."""
         try:

@@ -30,6 +30,11 @@ class Reply:
 # What each unicast instruction counts as for Status Return Level.
 _DXL2_REQUEST: dict[int, Request] = {dxl2.PING: "ping", dxl2.READ: "read"}
 _P1_REQUEST: dict[int, Request] = {dxl1.PING: "ping", dxl1.READ: "read"}
+_READS: dict[str, frozenset[int]] = {
+    "dxl2": frozenset({dxl2.PING, dxl2.READ, dxl2.SYNC_READ, dxl2.FAST_SYNC_READ, dxl2.BULK_READ,
+                       dxl2.FAST_BULK_READ}),
+    "p1": frozenset({dxl1.PING, dxl1.READ, feetech.SYNC_READ, dxl1.BULK_READ}),
+}
 
 
 def family_of(servo: SimServo) -> Family:
@@ -43,6 +48,7 @@ class SimBus:
     def __init__(self, servos: Iterable[SimServo] = (), baudrate: int = 1_000_000) -> None:
         self.servos: list[SimServo] = list(servos)
         self.baudrate = baudrate
+        self.changes = 0  # instructions heard that may change a servo (not ping or read)
         self._framers: dict[Family, Framer] = {"dxl2": Framer(dxl2.parse),
                                                 "p1": Framer(dxl1.parse)}
 
@@ -58,6 +64,8 @@ class SimBus:
         frames.sort(key=lambda frame: frame[0])
         replies: list[Reply] = []
         for _, family, packet in frames:
+            if packet.instruction not in _READS[family]:
+                self.changes += 1
             replies += (self._dispatch_dxl2 if family == "dxl2" else self._dispatch_p1)(packet)
         return replies
 
@@ -184,9 +192,13 @@ class SimBus:
                           s.return_delay_s) for s, f, data in answers]
         if not answers:
             return []
-        parts = [(s.status_error(f), s.servo_id, data.ljust(length, b"\0"))
+        # A servo that cannot read what is asked sends its error with no data.
+        parts = [(s.status_error(f), s.servo_id, data.ljust(length, b"\0") if data else b"")
                  for (s, f, data), (_, _, length) in zip(answers, requests, strict=False)]
-        parts += [(0, servo_id, bytes(length)) for servo_id, _, length in requests[len(answers):]]
+        parts += [(0, servo_id, bytes(length if length <= dxl2.MAX_LENGTH else 0))
+                  for servo_id, _, length in requests[len(answers):]]
+        if sum(len(data) + 4 for _, _, data in parts) >= 0xFFFF:
+            return []  # no Length field can announce it: the servos stay silent
         frame = dxl2.fast_status_packet(parts)
         # Each servo sends its own part (header + instruction come with the first); the
         # first silent one leaves the packet unfinished.

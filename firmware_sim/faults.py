@@ -4,6 +4,8 @@ Wire faults are decided per reply frame by one seeded random generator (a frame 
 byte flipped); ``delay_ms`` makes every answer late by a fixed time. Timed faults fire once the
 simulated time since the port opened reaches them (a servo that vanishes from the bus and
 comes back, a hardware error raised in a servo). The same options and seed give the same faults.
+A vanished servo carries the wall-clock time its power returns, so a window that outlasts the
+process still ends: the next process to load the bus powers it up then.
 
 URL options (see ``parse_faults``)::
 
@@ -17,6 +19,7 @@ URL options (see ``parse_faults``)::
 from __future__ import annotations
 
 import random
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, TypeVar
@@ -37,18 +40,19 @@ class TimedFault:
     at: float
     servo_id: int
     what: str  # a HARDWARE_FAULTS kind, "vanish" or "return"
+    until: float = 0.0  # for "vanish": when the power returns (simulated time)
 
     @property
     def option(self) -> str:
         """The URL option that asks for this fault."""
         return "fault" if self.what in HARDWARE_FAULTS else "vanish"
 
-    def fire(self, servo: SimServo) -> None:
+    def fire(self, servo: SimServo, wall: float) -> None:
+        """Apply the fault to ``servo``; ``wall`` is the wall-clock time it happens."""
         if self.what == "vanish":
-            servo.powered = False
+            servo.power_off(until=wall + self.until - self.at)
         elif self.what == "return":
-            servo.powered = True
-            servo.reboot()  # power coming back starts the firmware afresh
+            servo.power_on()
         else:
             servo.raise_hardware_error(self.what)
 
@@ -92,12 +96,17 @@ class FaultInjector:
     """Applies a ``FaultPlan``: the random decisions come from one generator seeded once."""
 
     plan: FaultPlan
+    bus: SimBus | None = None  # servos whose power returns later (left by another process)
     _rng: random.Random = field(init=False)
     _pending: list[TimedFault] = field(init=False)
 
     def __post_init__(self) -> None:
         self._rng = random.Random(self.plan.seed)
-        self._pending = sorted(self.plan.timed, key=lambda f: f.at)
+        now = time.time()
+        returns = [TimedFault(max(0.0, s.returns_at - now), s.servo_id, "return")
+                   for s in (self.bus.servos if self.bus else ())
+                   if not s.powered and s.returns_at is not None]
+        self._pending = sorted([*self.plan.timed, *returns], key=lambda f: f.at)
 
     def due(self, elapsed: float) -> list[TimedFault]:
         """Timed faults at or before ``elapsed``, in time order; each is returned once."""
@@ -149,7 +158,7 @@ def _parse_vanish(item: str) -> list[TimedFault]:
     t0, t1 = _number("vanish", start, float), _number("vanish", end, float)
     if not 0.0 <= t0 < t1:
         raise ValueError(f"option vanish={item}: need 0 <= T0 < T1")
-    return [TimedFault(t0, servo_id, "vanish"), TimedFault(t1, servo_id, "return")]
+    return [TimedFault(t0, servo_id, "vanish", until=t1), TimedFault(t1, servo_id, "return")]
 
 
 def _parse_fault(item: str) -> TimedFault:

@@ -4,7 +4,9 @@ Host bytes go to ``SimBus.feed``; the replies are put on a simulated wire and be
 when their last bit would have arrived: 10 bits per byte at the line baud, after the
 instruction itself, plus each reply's Return Delay Time, the replies of one chain back to back
 (``timing=False`` delivers them at once). Fault injection acts on the replies, physics is
-advanced to the clock's time before every instruction, and every frame goes to the bus log.
+advanced to the clock's time before every instruction (in closed form, so this costs the same
+after a second or a month of motion), and every frame goes to the bus log stamped with the
+wall-clock time it is on the wire: tx when the host's bytes came in, rx when the reply starts.
 A host that stops sending for longer than the inter-byte timeout leaves the servos waiting
 for a new header, so a truncated frame does not swallow the next one.
 
@@ -68,7 +70,7 @@ class Link:
         self.timing = timing
         self.log = log
         faults.check(bus)
-        self._faults = FaultInjector(faults)
+        self._faults = FaultInjector(faults, bus)
         self._opened = clock.now()
         self._physics_t = self._opened
         self._host_done = self._opened  # when the host's last byte was on the wire
@@ -88,7 +90,7 @@ class Link:
                 self._advance_physics(self._opened + fault.at)
                 servo = self.bus.servo(fault.servo_id)
                 if servo is not None:
-                    fault.fire(servo)
+                    fault.fire(servo, time.time() + self._opened + fault.at - now)
             self._advance_physics(now)
 
     def _advance_physics(self, t: float) -> None:
@@ -102,13 +104,14 @@ class Link:
         The line is half-duplex: what is left of replies still on the wire is garbled by the
         host talking over it and never arrives.
         """
+        wall = time.time()
         with self._lock:
+            now = self.clock.now()
             self.settle()
             self._collect()
             self._wire.clear()
             if self.log:
-                self.log.frame("tx", data)
-            now = self.clock.now()
+                self.log.frame("tx", data, at=wall)
             if now - self._host_done > INTER_BYTE_TIMEOUT_S:
                 self.bus.line_idle()
             replies = self.bus.feed(bytes(data))
@@ -117,14 +120,13 @@ class Link:
             t = self._host_done + self._faults.plan.delay_s
             for reply in replies:
                 fate = self._faults.on_reply(reply.frame)
-                if fate.frame is None:
-                    if self.log:
-                        self.log.frame("rx", reply.frame, fault="drop", at=time.time())
-                    continue
-                frame = _OnWire(t + (reply.delay_s if self.timing else 0.0), fate.frame, byte_time)
+                start = t + (reply.delay_s if self.timing else 0.0)
                 if self.log:
-                    self.log.frame("rx", fate.frame, fault=fate.note,
-                                   at=time.time() + frame.start - now)
+                    self.log.frame("rx", fate.frame or reply.frame, fault=fate.note,
+                                   at=wall + start - now)
+                if fate.frame is None:
+                    continue
+                frame = _OnWire(start, fate.frame, byte_time)
                 self._wire.append(frame)
                 t = frame.end
 
@@ -176,6 +178,12 @@ class Link:
             if not self._wire:
                 return None
             return self._wire[0].end
+
+    def snapshot(self) -> tuple[int, dict[str, object]]:
+        """The bus's change count and state, physics brought up to date (for saving)."""
+        with self._lock:
+            self.settle()
+            return self.bus.changes, self.bus.to_state()
 
     def close(self) -> None:
         """Bring physics up to date and close the log."""

@@ -10,6 +10,7 @@ deterministic. Protocol framing lives in ``firmware_sim.protocols`` and dispatch
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from firmware_sim.memory import Memory
@@ -46,6 +47,7 @@ class SimServo:
     def __init__(self, model: str, servo_id: int = 1, baudrate: int | None = None) -> None:
         self.model: ModelSpec = model_by_name(model)
         self.powered = True
+        self.returns_at: float | None = None  # wall-clock time an unpowered servo powers up
         self.external_torque = 0.0  # N·m on the horn
         self.input_voltage = self.model.rated_voltage
         self.mem = Memory(self.model)
@@ -167,6 +169,15 @@ class SimServo:
 
     # ---- simulation hooks ----------------------------------------------------------------
 
+    def power_off(self, until: float | None = None) -> None:
+        """Cut the servo's power (it falls silent), until the wall-clock time ``until``."""
+        self.powered, self.returns_at = False, until
+
+    def power_on(self) -> None:
+        """Power returns: the firmware starts afresh."""
+        self.powered, self.returns_at = True, None
+        self.reboot()
+
     def raise_hardware_error(self, kind: str) -> None:
         """Latch a hardware error as the firmware would (torque drops if in the shutdown mask)."""
         bits = self.model.rules.hardware_bits
@@ -219,6 +230,7 @@ class SimServo:
         return {
             "model": self.model.name, "memory": self.mem.data.hex(),
             "eeprom_saved": self.mem.eeprom_saved.hex(), "powered": self.powered,
+            "returns_at": self.returns_at,
             "external_torque": self.external_torque, "input_voltage": self.input_voltage,
             "actual": self.motor.position, "velocity": self.motor.velocity,
             "temperature": self.motor.temperature, "load": self.motor.load,
@@ -239,6 +251,8 @@ class SimServo:
                              f"the model's is {len(servo.mem.data)} bytes")
         servo.mem.data, servo.mem.eeprom_saved = memory, eeprom
         servo.powered = bool(d["powered"])
+        returns_at = d.get("returns_at")
+        servo.returns_at = None if returns_at is None else _num(returns_at)
         servo.external_torque = _num(d["external_torque"])
         servo.input_voltage = _num(d["input_voltage"])
         motor = servo.motor
@@ -467,6 +481,7 @@ class SimServo:
 
 
 def _num(value: object) -> float:
-    if not isinstance(value, int | float):
-        raise ValueError(f"expected a number in servo state, got {value!r}")
+    """A finite number from a saved state; ValueError naming what was there instead."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"expected a finite number in servo state, got {value!r}")
     return float(value)

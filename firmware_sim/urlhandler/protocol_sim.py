@@ -7,10 +7,12 @@ both a ``SerialException`` and a ``ValueError``, naming it):
 - ``timing=wire|none``: pace replies at the baud plus Return Delay Time (default), or not.
 - ``drop=P``, ``corrupt=P``, ``delay_ms=D``, ``seed=N``, ``vanish=ID@T0-T1``,
   ``fault=ID:KIND@T``: fault injection (``firmware_sim.faults``).
-- ``servos=ID:MODEL[@BAUD],...``: the servos of a new bus (default: three XM430-W350 at
-  IDs 1-3, 1 Mbps).
+- ``servos=ID:MODEL[@BAUD],...``: the servos of a new bus, BAUD defaulting to 1 Mbps
+  (default: three XM430-W350 at IDs 1-3, 1 Mbps). A saved bus whose models
+  differ from these is refused, naming both and the fix.
 - ``state=none``: no persistence (a fresh bus each open); by default the bus is loaded from
-  and saved to the state file of ``firmware_sim.state``, and held exclusively while open.
+  and saved to the state file of ``firmware_sim.state`` (in the background as the host
+  changes the servos, and on close), and held exclusively while open.
 - ``clock=manual``: stepped simulated time (``firmware_sim.clock.ManualClock``), reachable as
   ``firmware_sim.state.open_link(NAME).clock``; default ``clock=real``.
 
@@ -65,7 +67,7 @@ def parse_url(url: str) -> SimUrl:
     parts = urllib.parse.urlsplit(url)
     if parts.scheme != "sim":
         raise ValueError(f"expected a sim://NAME URL, got {url!r}")
-    name = state.check_name(parts.netloc + parts.path.rstrip("/"))
+    name = state.check_name(parts.netloc + parts.path)
     try:
         options = urllib.parse.parse_qs(parts.query, keep_blank_values=True, strict_parsing=True)
     except ValueError:
@@ -83,12 +85,23 @@ def parse_url(url: str) -> SimUrl:
     return SimUrl(name, log or None, timing, faults, servos, persist, manual)
 
 
+def _check_saved(url: SimUrl, saved: SimBus) -> None:
+    """ValueError if the saved bus holds other models than ``servos=`` asks for."""
+    assert url.servos is not None
+    asked = rig.parse_servos(url.servos)
+    if sorted(s.model.name for s in asked) != sorted(s.model.name for s in saved.servos):
+        raise ValueError(f"the saved bus holds {state.describe(saved.servos)}, not the "
+                         f"{state.describe(asked)} asked for; `gimbalctl sim reset {url.name}` "
+                         "starts it anew")
+
+
 class Serial(SerialBase):
     """A pyserial port onto an in-process SimBus (``serial.serial_for_url("sim://...")``)."""
 
     _link: Link | None = None
     _url: SimUrl | None = None
     _lock: state.PortLock | None = None
+    _writer: state.StateWriter | None = None
 
     def open(self) -> None:
         if self.is_open:
@@ -101,11 +114,15 @@ class Serial(SerialBase):
             raise SimUrlError(str(e)) from None
         try:
             self._lock = state.PortLock(url.name) if url.persist else None
-            bus = (state.load(url.name) if url.persist else None) or self._new_bus(url)
+            saved = state.load(url.name) if url.persist else None
+            if saved is not None and url.servos:
+                _check_saved(url, saved)
+            bus = saved or self._new_bus(url)
             clock: Clock = ManualClock() if url.manual_clock else RealClock()
             log = BusLog(url.log) if url.log else None
             self._link = Link(bus, clock, timing=url.timing, faults=url.faults, log=log)
             state.register(url.name, self._link)
+            self._writer = state.StateWriter(url.name, self._link) if url.persist else None
         except ValueError as e:  # an option that does not fit the bus
             self._release()
             raise SimUrlError(f"could not open sim://{url.name}: {e}") from e
@@ -133,9 +150,9 @@ class Serial(SerialBase):
         """Stop the bus; with persistence, save it and free the port for others."""
         if self.is_open and self._link is not None and self._url is not None:
             try:
-                if self._url.persist:
-                    self._link.settle()
-                    state.save(self._url.name, self._link.bus)
+                if self._writer is not None:
+                    self._writer.close()
+                    self._writer = None
             finally:
                 state.unregister(self._url.name)
                 self._release()
@@ -168,6 +185,8 @@ class Serial(SerialBase):
     def write(self, b: bytes | bytearray | memoryview) -> int:  # type: ignore[override]
         data = bytes(b)
         self._open_link().write(data)
+        if self._writer is not None:
+            self._writer.poke()
         return len(data)
 
     def reset_input_buffer(self) -> None:

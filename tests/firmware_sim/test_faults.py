@@ -47,7 +47,7 @@ def test_parse_all_options() -> None:
     assert options == {"log": ["x"]}  # only its own keys are taken
     assert (plan.drop, plan.corrupt, plan.delay_s, plan.seed) == (0.1, 0.05, 0.04, 9)
     assert sorted(plan.timed, key=lambda f: f.at) == [
-        TimedFault(0.5, 3, "voltage"), TimedFault(1.5, 2, "vanish"),
+        TimedFault(0.5, 3, "voltage"), TimedFault(1.5, 2, "vanish", until=3.0),
         TimedFault(2.0, 1, "overload"), TimedFault(3.0, 2, "return")]
 
 

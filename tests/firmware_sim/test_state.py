@@ -88,11 +88,16 @@ def test_a_goal_written_by_another_process_is_reached_here() -> None:
         assert servo is not None and servo.read_item("Present_Position") == 0x0410
 
 
-def test_servos_option_applies_only_to_a_new_state() -> None:
+def test_a_saved_bus_of_other_models_is_refused_with_the_fix() -> None:
     with sim("rigged", "servos=5:XL430-W250"):
         assert [s.servo_id for s in state.open_link("rigged").bus.servos] == [5]
-    with sim("rigged", "servos=1:XM430-W350,2:XM430-W350"):
-        assert [s.model.name for s in state.open_link("rigged").bus.servos] == ["XL430-W250"]
+    with sim("rigged", "servos=5:XL430-W250"):  # the same models: the saved bus, kept
+        assert [s.servo_id for s in state.open_link("rigged").bus.servos] == [5]
+    message = (r"sim://rigged: the saved bus holds 5:XL430-W250, not the "
+               r"1:XM430-W350,2:XM430-W350 asked for; `gimbalctl sim reset rigged` starts it anew")
+    other = "servos=1:XM430-W350,2:XM430-W350"
+    with pytest.raises(ValueError, match=message), sim("rigged", other):
+        pass
     with sim("rigged", "state=none"):
         assert len(state.open_link("rigged").bus.servos) == 3
 

@@ -2,18 +2,23 @@
 
 The slave end is made raw at once (a fresh pty is in cooked mode until a client configures
 it) and kept open for the server's whole life: with no slave descriptor open, reads of the
-master fail with EIO. The baud a host sets on its end is read back from the pty's termios and
-becomes the bus's line baud, so servos at other bauds stay silent, as on a real line.
+master fail with EIO. A dedicated thread reads the master as soon as the host's bytes are
+there, so a host that flushes its output right after writing (``tcflush(TCOFLUSH)``, as on a
+USB adapter where the bytes are already on the wire) loses as little as a pty allows. The
+baud a host sets on its end is read back from the pty's termios and becomes the bus's line
+baud, every termios speed included: servos at other bauds stay silent, as on a real line.
 """
 
 from __future__ import annotations
 
 import array
-import contextlib
 import errno
 import fcntl
 import os
+import re
+import select
 import termios
+import threading
 import time
 import tty
 
@@ -24,25 +29,20 @@ from firmware_sim.server import StreamServer
 _TCGETS2 = 0x802C542A
 _BOTHER = 0o010000
 _TERMIOS2_ISPEED = 9
-_SPEEDS = {
-    getattr(termios, f"B{n}"): n
-    for n in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
-              1000000, 1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000)
-    if hasattr(termios, f"B{n}")
-}
+_SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
+           if re.fullmatch(r"B\d+", name)}
 _NO_CLIENT_PAUSE_S = 0.01
+_STOP_POLL_S = 0.05  # how often the reader thread looks whether the server is stopping
 
 
-def pty_baudrate(fd: int) -> int | None:
-    """The input baud set on a tty, or None if it is not one the simulator knows."""
+def pty_baudrate(fd: int) -> int:
+    """The input baud set on a tty (0 for B0, the hang-up speed)."""
     speed = termios.tcgetattr(fd)[4]
-    if speed in _SPEEDS:
-        return _SPEEDS[speed]
     if speed == _BOTHER:
         buf = array.array("i", [0] * 64)
         fcntl.ioctl(fd, _TCGETS2, buf)
         return buf[_TERMIOS2_ISPEED]
-    return None
+    return _SPEEDS.get(speed, 0)
 
 
 class PtyServer(StreamServer):
@@ -54,27 +54,42 @@ class PtyServer(StreamServer):
         tty.setraw(self._slave)
         os.set_blocking(self._master, False)
         self.path = os.ttyname(self._slave)
+        self._reader: threading.Thread | None = None
 
     def _inputs(self) -> list[int]:
-        return [self._master]
+        return []  # the reader thread takes the host's bytes
 
-    def _on_readable(self, fd: int) -> None:
-        try:
-            data = os.read(fd, 1 << 16)
-        except OSError as e:
-            if e.errno != errno.EIO:
-                raise
-            time.sleep(_NO_CLIENT_PAUSE_S)  # no client: nothing to read until one opens
-            return
-        baud = pty_baudrate(self._slave)
-        if baud is not None:
-            self.link.bus.baudrate = baud
-        self.link.write(data)
+    def _output(self) -> int | None:
+        return self._master
 
-    def _send(self, data: bytes) -> None:
-        with contextlib.suppress(BlockingIOError):  # nobody reads the line: bytes are lost
-            os.write(self._master, data)
+    def serve_forever(self) -> None:
+        self._reader = threading.Thread(target=self._read_host, name="PtyReader", daemon=True)
+        self._reader.start()
+        super().serve_forever()
+
+    def _read_host(self) -> None:
+        """Hand the host's bytes to the link the moment they arrive."""
+        while not self._stopping:
+            ready, _, _ = select.select([self._master], [], [], _STOP_POLL_S)
+            if not ready:
+                continue
+            try:
+                data = os.read(self._master, 1 << 16)
+            except BlockingIOError:
+                continue
+            except OSError as e:
+                if e.errno != errno.EIO:
+                    raise
+                time.sleep(_NO_CLIENT_PAUSE_S)  # no client: nothing to read until one opens
+                continue
+            self.link.bus.baudrate = pty_baudrate(self._slave)
+            self.link.write(data)
+            self.wake()
 
     def _close(self) -> None:
+        self._stopping = True
+        if self._reader is not None:
+            self._reader.join()
+            self._reader = None
         os.close(self._master)
         os.close(self._slave)

@@ -2,7 +2,10 @@
 
 One thread (or the caller's) waits with ``select`` on the host's descriptors, hands what the
 host sends to the ``Link``, and writes the replies back as they arrive on the simulated wire.
-A pipe wakes the loop to stop it, so ``request_stop`` is safe from a signal handler.
+Replies go out without blocking: what the host has not taken yet waits in a buffer, and a
+host that lets more than ``MAX_PENDING`` bytes pile up is dropped (a real line does not wait
+for a reader either). A pipe wakes the loop, so ``request_stop`` is safe from a signal
+handler and a reader thread can say new bytes are on the wire.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from types import TracebackType
 
 from firmware_sim.link import Link
 
+MAX_PENDING = 1 << 16  # reply bytes a host may leave unread before it is dropped
+
 
 class StreamServer:
     """Serve a Link to a host over file descriptors; subclasses say which and how."""
@@ -22,8 +27,10 @@ class StreamServer:
     def __init__(self, link: Link) -> None:
         self.link = link
         self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
         self._stopping = False
         self._thread: threading.Thread | None = None
+        self._pending = bytearray()  # reply bytes the host has not taken yet
 
     def _inputs(self) -> list[int]:
         """Descriptors to watch for the host's bytes or connections."""
@@ -33,9 +40,13 @@ class StreamServer:
         """Handle a readable descriptor (typically: read it, ``self.link.write`` the bytes)."""
         raise NotImplementedError
 
-    def _send(self, data: bytes) -> None:
-        """Deliver reply bytes to the host (drop them if no host is there)."""
+    def _output(self) -> int | None:
+        """The descriptor replies go to, or None if no host is there."""
         raise NotImplementedError
+
+    def _drop_host(self) -> None:
+        """The host stopped taking replies: let it go (the next one starts afresh)."""
+        self._pending.clear()
 
     def _close(self) -> None:
         """Release the transport's own descriptors."""
@@ -47,14 +58,44 @@ class StreamServer:
             while not self._stopping:
                 due = self.link.next_arrival()
                 timeout = None if due is None else max(0.0, due - self.link.clock.now())
-                ready, _, _ = select.select([*self._inputs(), self._wake_r], [], [], timeout)
+                out = self._output()
+                writers = [out] if out is not None and self._pending else []
+                ready, _, _ = select.select([*self._inputs(), self._wake_r], writers, [],
+                                            timeout)
                 for fd in ready:
-                    if fd != self._wake_r:
+                    if fd == self._wake_r:
+                        with contextlib.suppress(BlockingIOError):
+                            os.read(self._wake_r, 512)
+                    else:
                         self._on_readable(fd)
                 if data := self.link.read(1 << 16):
-                    self._send(data)
+                    self._pending += data
+                if self._pending:
+                    self._flush()
         finally:
             self._release()
+
+    def _flush(self) -> None:
+        """Hand the host what it will take now; drop a host that lets replies pile up."""
+        out = self._output()
+        if out is None:
+            self._pending.clear()
+            return
+        try:
+            sent = os.write(out, self._pending)
+        except BlockingIOError:
+            sent = 0
+        except OSError:
+            self._drop_host()
+            return
+        del self._pending[:sent]
+        if len(self._pending) > MAX_PENDING:
+            self._drop_host()
+
+    def wake(self) -> None:
+        """Make the loop look at the wire again (async-signal-safe)."""
+        with contextlib.suppress(OSError):
+            os.write(self._wake_w, b"x")
 
     def _release(self) -> None:
         if self._wake_r < 0:
@@ -68,8 +109,7 @@ class StreamServer:
     def request_stop(self) -> None:
         """Ask the loop to end (async-signal-safe)."""
         self._stopping = True
-        with contextlib.suppress(OSError):
-            os.write(self._wake_w, b"x")
+        self.wake()
 
     def start(self) -> None:
         """Serve in a background thread."""

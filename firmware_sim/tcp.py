@@ -1,8 +1,9 @@
 """Serve a simulated bus on a TCP port, for pyserial's ``socket://host:port``.
 
 One host at a time, as on a serial line: a second connection is closed at once. The host's
-baud is not carried over TCP, so the line stays at the bus's baud. Binds to 127.0.0.1 unless
-told otherwise.
+baud is not carried over TCP, so the line stays at the bus's baud. A host that stops reading
+is dropped once its unread replies pass ``server.MAX_PENDING``, so it cannot stall the
+server. Binds to 127.0.0.1 unless told otherwise.
 """
 
 from __future__ import annotations
@@ -28,38 +29,39 @@ class TcpServer(StreamServer):
         fds = [self._listener.fileno()]
         return fds if self._client is None else [*fds, self._client.fileno()]
 
+    def _output(self) -> int | None:
+        return None if self._client is None else self._client.fileno()
+
     def _on_readable(self, fd: int) -> None:
         if fd == self._listener.fileno():
             conn, _ = self._listener.accept()
             if self._client is None:
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                conn.setblocking(False)
                 self._client = conn
             else:
                 conn.close()  # the line is taken
             return
-        assert self._client is not None
+        if self._client is None:
+            return
         try:
             data = self._client.recv(1 << 16)
+        except BlockingIOError:
+            return
         except OSError:
             data = b""
         if data:
             self.link.write(data)
         else:
-            self._drop_client()
+            self._drop_host()
 
-    def _drop_client(self) -> None:
+    def _drop_host(self) -> None:
+        super()._drop_host()
         if self._client is not None:
             self._client.close()
             self._client = None
 
-    def _send(self, data: bytes) -> None:
-        if self._client is not None:
-            try:
-                self._client.sendall(data)
-            except OSError:
-                self._drop_client()
-
     def _close(self) -> None:
-        self._drop_client()
+        self._drop_host()
         with contextlib.suppress(OSError):
             self._listener.close()

@@ -2,11 +2,13 @@
 
     python -m firmware_sim --config FILE (--pty | --listen 127.0.0.1:PORT) [--log FILE]
                            [--timing wire|none]
-    python -m firmware_sim reset NAME [--forget]
-    python -m firmware_sim status NAME [--json]
+    python -m firmware_sim reset [--forget] NAME
+    python -m firmware_sim status [--json] NAME
 
 Serving prints the port alone as its first stdout line (the pty path, or a socket:// URL) and
 runs until SIGINT or SIGTERM, then exits 0. The servos are the config's axes at its baud.
+Errors are one line on stderr: exit 2 for bad input (a bad name, a corrupt state), 3 when
+the bus is held by another process.
 """
 
 from __future__ import annotations
@@ -101,8 +103,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "reset":
             found = state.reset(args.name, forget=args.forget)
-            done = "state deleted" if args.forget else "servos power-cycled"
-            print(f"sim://{args.name}: {done if found else 'no saved state'}")
+            if args.forget:
+                done = ("saved state deleted; the next open builds its servos anew" if found
+                        else "no saved state (the next open builds its servos anew)")
+            else:
+                done = "servos power-cycled" if found else "no saved state"
+            print(f"sim://{args.name}: {done}")
             return 0
         if args.command == "status":
             _print_status(state.status(args.name), args.json)
@@ -110,9 +116,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.config or not (args.pty or args.listen):
             parser.error("serving needs --config FILE and one of --pty, --listen HOST:PORT")
         return serve(args)
-    except (OSError, ValueError) as e:
+    except ValueError as e:
         print(f"firmware_sim: {e}", file=sys.stderr)
         return 2
+    except OSError as e:
+        print(f"firmware_sim: {e}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

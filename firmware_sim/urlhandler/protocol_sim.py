@@ -8,8 +8,8 @@ both a ``SerialException`` and a ``ValueError``, naming it):
 - ``drop=P``, ``corrupt=P``, ``delay_ms=D``, ``seed=N``, ``vanish=ID@T0-T1``,
   ``fault=ID:KIND@T``: fault injection (``firmware_sim.faults``).
 - ``servos=ID:MODEL[@BAUD],...``: the servos of a new bus, BAUD defaulting to 1 Mbps
-  (default: three XM430-W350 at IDs 1-3, 1 Mbps). A saved bus whose models
-  differ from these is refused, naming both and the fix.
+  (default: three XM430-W350 at IDs 1-3, 1 Mbps). A saved bus holding a model not among
+  these is refused, naming both and the fix.
 - ``state=none``: no persistence (a fresh bus each open); by default the bus is loaded from
   and saved to the state file of ``firmware_sim.state`` (in the background as the host
   changes the servos, and on close), and held exclusively while open.
@@ -86,10 +86,11 @@ def parse_url(url: str) -> SimUrl:
 
 
 def _check_saved(url: SimUrl, saved: SimBus) -> None:
-    """ValueError if the saved bus holds other models than ``servos=`` asks for."""
+    """ValueError if the saved bus holds a model ``servos=`` does not ask for. (Other IDs,
+    bauds or fewer servos are what setting servos up leaves, and a real bus keeps them.)"""
     assert url.servos is not None
     asked = rig.parse_servos(url.servos)
-    if sorted(s.model.name for s in asked) != sorted(s.model.name for s in saved.servos):
+    if {s.model.name for s in saved.servos} - {s.model.name for s in asked}:
         raise ValueError(f"the saved bus holds {state.describe(saved.servos)}, not the "
                          f"{state.describe(asked)} asked for; `gimbalctl sim reset {url.name}` "
                          "starts it anew")

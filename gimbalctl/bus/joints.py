@@ -17,6 +17,7 @@ from gimbalctl.config import AxisConfig, GimbalConfig
 from gimbalctl.errors import ConfigError, ServoFaultError, UnreachableError
 
 from .base import ServoBus, open_bus
+from .port import sim_bus_config
 from .stats import BusStats
 
 EXTENDED_POSITION_MODE = 4  # X-series Operating_Mode (e-Manual control_table_mx_opmode_2.md)
@@ -77,7 +78,7 @@ class JointBus:
         Nothing that moves a servo is written; torque is touched only to put a multi-turn
         axis into extended position mode, and restored after.
         """
-        bus = open_bus(config.bus)
+        bus = open_bus(sim_bus_config(config))
         try:
             joints = cls(config, bus)
             joints._start()

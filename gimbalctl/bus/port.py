@@ -12,16 +12,38 @@ SDK's packet code runs unchanged while the port underneath:
   output there, so a late reply would otherwise be taken as the answer to the next request;
 - turns a port that fails mid-transaction (an unplugged adapter, a dropped socket) into a
   BusError naming it, and can be ``recover``ed after an interrupted transaction.
+
+``sim_bus_config`` makes a ``sim://`` port the config's own gimbal: it names the config's
+servos (IDs, models, baud) in the URL's ``servos=`` option, which the simulator reads, so
+gimbalctl passes what the simulator needs through the URL and imports none of it.
 """
 
 from __future__ import annotations
 
 import contextlib
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from gimbalctl.errors import BusError, PortError
 
+if TYPE_CHECKING:
+    from gimbalctl.config import BusConfig, GimbalConfig
+
 SIM_HANDLER_PACKAGE = "firmware_sim.urlhandler"
+
+
+def sim_bus_config(config: GimbalConfig, baudrate: int | None = None) -> BusConfig:
+    """The config's bus, at ``baudrate`` if given; on a ``sim://`` port whose URL names no
+    ``servos=``, with the config's servos named there (at the config's baud), so a new
+    simulated bus holds this gimbal's servos and a saved one of other models is refused."""
+    import urllib.parse
+
+    bus = config.bus if baudrate is None else replace(config.bus, baudrate=baudrate)
+    head, _, query = bus.port.partition("?")
+    if not head.startswith("sim://") or "servos" in urllib.parse.parse_qs(query):
+        return bus
+    spec = ",".join(f"{a.servo.id}:{a.servo.model}@{config.bus.baudrate}" for a in config.axes)
+    return replace(bus, port=f"{head}?{query}{'&' if query else ''}servos={spec}")
 
 
 def open_serial(port: str, baudrate: int) -> Any:

@@ -12,8 +12,6 @@ import click
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
-    import subprocess
-
     from gimbalctl.cli.interactive import Keys
     from gimbalctl.config import AxisConfig, GimbalConfig
     from gimbalctl.gimbal import Gimbal
@@ -87,49 +85,57 @@ def config_check(file: str, as_json: bool) -> None:
                    f"{a['max_accel_dps2']:g}°/s²")
 
 
-def _sim_name(session: Session) -> str:
-    import urllib.parse
-
+def _sim_name(session: Session, name: str | None) -> str:
+    """NAME as given, else the name of the config's sim:// port (the simulator checks it)."""
+    if name is not None:
+        return name
     port = session.config().bus.port
-    parts = urllib.parse.urlsplit(port)
-    if parts.scheme != "sim":
+    scheme, sep, rest = port.partition("://")
+    if not sep or scheme != "sim":
         fail(f"the port {port} is not the simulator (sim://NAME)")
-    return parts.netloc or "default"
+    return rest.partition("?")[0]
 
 
-def _firmware_sim(*args: str) -> subprocess.CompletedProcess[str]:
+def _firmware_sim(*args: str) -> str:
+    """Run ``python -m firmware_sim ARGS`` isolated (``-I``: no module from the working
+    directory or PYTHONPATH can stand in for it); its output, or its error as ours."""
     import subprocess
 
-    return subprocess.run([sys.executable, "-m", "firmware_sim", *args], capture_output=True,
-                          text=True, check=False)
+    done = subprocess.run([sys.executable, "-I", "-m", "firmware_sim", *args],
+                          capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        message = done.stderr.strip().splitlines()[-1:] or ["the simulator failed"]
+        fail(message[0].removeprefix("firmware_sim: "), code=done.returncode)
+    return done.stdout.rstrip("\n")
+
+
+sim_name_argument = click.argument("name", required=False)
 
 
 @click.group("sim")
 def sim_group() -> None:
-    """The built-in simulator's saved state (servos keep it between commands)."""
+    """The built-in simulator's saved state (servos keep it between commands).
+
+    NAME is the bus of sim://NAME; without it, the config's port (--port) names it.
+    """
 
 
 @sim_group.command("reset")
+@sim_name_argument
 @pass_session
-def sim_reset(session: Session) -> None:
-    """Power-cycle the simulated servos: back to where a fresh simulator starts."""
-    name = _sim_name(session)
-    done = _firmware_sim("reset", name, "--forget")
-    if done.returncode != 0:
-        fail(done.stderr.strip() or f"could not reset sim://{name}", code=3)
-    click.echo(f"sim://{name} reset")
+def sim_reset(session: Session, name: str | None) -> None:
+    """Delete the simulated bus's saved state: the next command builds its servos anew."""
+    click.echo(_firmware_sim("reset", "--forget", "--", _sim_name(session, name)))
 
 
 @sim_group.command("status")
+@sim_name_argument
 @json_option
 @pass_session
-def sim_status(session: Session, as_json: bool) -> None:
+def sim_status(session: Session, name: str | None, as_json: bool) -> None:
     """What the simulator has saved: its servos, their positions."""
-    name = _sim_name(session)
-    done = _firmware_sim("status", name, *(["--json"] if as_json else []))
-    if done.returncode != 0:
-        fail(done.stderr.strip() or f"no state for sim://{name}", code=3)
-    click.echo(done.stdout.rstrip("\n"))
+    click.echo(_firmware_sim("status", *(["--json"] if as_json else []), "--",
+                             _sim_name(session, name)))
 
 
 def _full_range(axis: AxisConfig) -> AxisConfig:

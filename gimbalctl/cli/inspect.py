@@ -103,13 +103,14 @@ def _id_range(text: str) -> range:
 def scan(session: Session, bauds: tuple[int, ...], ids: str, as_json: bool) -> None:
     """Find the servos on the bus: ID, model, firmware and baud rate."""
     from gimbalctl.bus import open_bus
+    from gimbalctl.bus.port import sim_bus_config
 
     wanted = _id_range(ids)
     config = session.config()
     for baud in bauds:
         if baud <= 0:
             raise click.BadParameter(f"{baud} is not a baud rate", param_hint="--baud")
-    with open_bus(config.bus) as bus:
+    with open_bus(sim_bus_config(config)) as bus:
         found = bus.scan(wanted, list(bauds) or None)
     if as_json:
         emit_json([asdict(f) for f in found])
@@ -187,6 +188,7 @@ def _check_servos(bus: ServoBus, config: GimbalConfig) -> list[tuple[str, str]]:
 def doctor(session: Session, as_json: bool) -> None:
     """Check the port, the baud rate, the USB latency timer and the servos' reply delay."""
     from gimbalctl.bus import open_bus
+    from gimbalctl.bus.port import sim_bus_config
     from gimbalctl.errors import GimbalError
 
     config = session.config()
@@ -195,7 +197,7 @@ def doctor(session: Session, as_json: bool) -> None:
         checks.append(timer)
     if checks[0][0] != "fail":
         try:
-            with open_bus(config.bus) as bus:
+            with open_bus(sim_bus_config(config)) as bus:
                 checks += _check_servos(bus, config)
         except GimbalError as exc:
             checks.append(("fail", str(exc)))

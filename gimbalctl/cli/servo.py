@@ -38,10 +38,10 @@ def open_servo(session: Session, baud: int | None, servo_id: int,
                ) -> Iterator[tuple[ServoBus, Found]]:
     """The bus at ``baud`` (default the config's) and the servo answering at ``servo_id``."""
     from gimbalctl.bus import open_bus
-    from gimbalctl.servo_setup import identify, replace_baud
+    from gimbalctl.bus.port import sim_bus_config
+    from gimbalctl.servo_setup import identify
 
-    config = replace_baud(session.config(), baud)
-    with open_bus(config.bus) as bus:
+    with open_bus(sim_bus_config(session.config(), baud)) as bus:
         yield bus, identify(bus, servo_id)
 
 
@@ -112,6 +112,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
     already set up alone.
     """
     from gimbalctl.bus import open_bus
+    from gimbalctl.bus.port import sim_bus_config
     from gimbalctl.servo_setup import setup_axes
 
     config = session.config()
@@ -126,7 +127,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
             if baud not in axis.servo.servo_model.bauds:
                 raise click.BadParameter(f"{axis.servo.model} ({axis.name}) does not support "
                                          f"{baud} baud", param_hint="--search-baud")
-    with open_bus(config.bus) as bus:
+    with open_bus(sim_bus_config(config)) as bus:
         done = setup_axes(bus, config, _ask, _say, axes=axes, bauds=bauds)
     if as_json:
         emit_json({"axes": [result.as_dict() for result in done]})

@@ -116,12 +116,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.config or not (args.pty or args.listen):
             parser.error("serving needs --config FILE and one of --pty, --listen HOST:PORT")
         return serve(args)
-    except ValueError as e:
-        print(f"firmware_sim: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
+    except state.PortBusyError as e:
         print(f"firmware_sim: {e}", file=sys.stderr)
         return 3
+    except (OSError, ValueError) as e:
+        print(f"firmware_sim: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -235,31 +235,41 @@ _POS = 1_048_575  # extended-position goal range (e-Manual "Goal Position (116)"
 _I32 = 2**31 - 1
 
 
-def _x_series(*, max_volt: int, min_volt: int, temp: int, vel_limit: int, shutdown: int,
-              gains: tuple[int, int, int, int, int], current: tuple[str, int] | None,
-              load_name: str, extra: tuple[tuple[object, ...], ...] = ()) -> dict[str, Item]:
-    """The X-series layout shared by XL430-W250, XM430-W350 and XL330-M288 (addr 0..146)."""
+def _x_series(*, volts: tuple[int, int, int], temp: int, vel_limit: tuple[int, int],
+              shutdown: int, gains: tuple[int, int, int, int, int],
+              current: tuple[str, int] | None, load_name: str, baud_max: int,
+              protocol_type: tuple[int, int], extra: tuple[tuple[object, ...], ...] = (),
+              ) -> dict[str, Item]:
+    """The X-series layout shared by XL430-W250, XM430-W350 and XL330-M288 (addr 0..147).
+
+    ``volts`` is (range minimum, Min Voltage Limit default, Max Voltage Limit = range
+    maximum), ``vel_limit`` (Velocity Limit default, range maximum). Indirect addressing
+    (168 on) is not simulated.
+    """
     vel_i, vel_p, pos_d, pos_i, pos_p = gains
+    volt_lo, min_volt, max_volt = volts
+    vel_default, vel_max = vel_limit
     rows: list[tuple[object, ...]] = [
         (0, 2, "Model_Number", "R", 0, 0, 65535),
         (2, 4, "Model_Information", "R", 0, 0, _I32),
         (6, 1, "Firmware_Version", "R", 0, 0, 255),
         (7, 1, "ID", "RW", 1, 0, 252),
-        (8, 1, "Baud_Rate", "RW", 1, 0, 7),
+        (8, 1, "Baud_Rate", "RW", 1, 0, baud_max),
         (9, 1, "Return_Delay_Time", "RW", 250, 0, 254),
         (10, 1, "Drive_Mode", "RW", 0, 0, 13),
         (11, 1, "Operating_Mode", "RW", 3, 0, 16),
         (12, 1, "Secondary_ID", "RW", 255, 0, 255),
-        (13, 1, "Protocol_Type", "RW", 2, 1, 2),
+        (13, 1, "Protocol_Type", "RW", 2, *protocol_type),
         (20, 4, "Homing_Offset", "RW", 0, -1_044_479, 1_044_479, "twos"),
         (24, 4, "Moving_Threshold", "RW", 10, 0, 1023),
         (31, 1, "Temperature_Limit", "RW", temp, 0, 100),
-        (32, 2, "Max_Voltage_Limit", "RW", max_volt, min_volt, max_volt),
-        (34, 2, "Min_Voltage_Limit", "RW", min_volt, min_volt, max_volt),
+        (32, 2, "Max_Voltage_Limit", "RW", max_volt, volt_lo, max_volt),
+        (34, 2, "Min_Voltage_Limit", "RW", min_volt, volt_lo, max_volt),
         (36, 2, "PWM_Limit", "RW", 885, 0, 885),
-        (44, 4, "Velocity_Limit", "RW", vel_limit, 0, 1023),
+        (44, 4, "Velocity_Limit", "RW", vel_default, 0, vel_max),
         (48, 4, "Max_Position_Limit", "RW", 4095, 0, 4095),
         (52, 4, "Min_Position_Limit", "RW", 0, 0, 4095),
+        (60, 1, "Startup_Configuration", "RW", 0, 0, 3),
         (63, 1, "Shutdown", "RW", shutdown, 0, 255),
         (64, 1, "Torque_Enable", "RW", 0, 0, 1),
         (65, 1, "LED", "RW", 0, 0, 1),
@@ -275,7 +285,7 @@ def _x_series(*, max_volt: int, min_volt: int, temp: int, vel_limit: int, shutdo
         (90, 2, "Feedforward_1st_Gain", "RW", 0, 0, 16383),
         (98, 1, "Bus_Watchdog", "RW", 0, 0, 127),
         (100, 2, "Goal_PWM", "RW", 885, -885, 885, "twos"),
-        (104, 4, "Goal_Velocity", "RW", 0, -1023, 1023, "twos"),
+        (104, 4, "Goal_Velocity", "RW", 0, -vel_max, vel_max, "twos"),
         (108, 4, "Profile_Acceleration", "RW", 0, 0, 32767),
         (112, 4, "Profile_Velocity", "RW", 0, 0, 32767),
         (116, 4, "Goal_Position", "RW", 0, -_POS, _POS, "twos"),
@@ -290,6 +300,7 @@ def _x_series(*, max_volt: int, min_volt: int, temp: int, vel_limit: int, shutdo
         (140, 4, "Position_Trajectory", "R", 0, -_I32, _I32, "twos"),
         (144, 2, "Present_Input_Voltage", "R", 0, 0, 65535),
         (146, 1, "Present_Temperature", "R", 0, 0, 255),
+        (147, 1, "Backup_Ready", "R", 0, 0, 1),
     ]
     if current is not None:
         limit_name, limit = current
@@ -313,8 +324,9 @@ _X_CURRENT_MODES = frozenset({0, 1, 3, 4, 5, 16})
 XL430_W250 = ModelSpec(
     name="XL430-W250", model_number=1060, firmware_version=52, protocol="dxl2",
     source="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
-    items=_x_series(max_volt=140, min_volt=60, temp=72, vel_limit=415, shutdown=52,
-                    gains=(1000, 100, 4000, 0, 640), current=None, load_name="Present_Load"),
+    items=_x_series(volts=(60, 60, 140), temp=72, vel_limit=(415, 1023), shutdown=52,
+                    gains=(1000, 100, 4000, 0, 640), current=None, load_name="Present_Load",
+                    baud_max=7, protocol_type=(1, 2)),
     choices={"Operating_Mode": frozenset({1, 3, 4, 16})},  # no current control on XL430
     baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=11.1, no_load_rpm=57.0,
     stall_torque=1.4, stall_current=1.3, velocity_unit_rpm=_RPM_X,
@@ -323,9 +335,9 @@ XL430_W250 = ModelSpec(
 XM430_W350 = ModelSpec(
     name="XM430-W350", model_number=1020, firmware_version=52, protocol="dxl2",
     source="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
-    items=_x_series(max_volt=160, min_volt=95, temp=80, vel_limit=350, shutdown=52,
+    items=_x_series(volts=(95, 95, 160), temp=80, vel_limit=(350, 1023), shutdown=52,
                     gains=(1920, 100, 0, 0, 800), current=("Current_Limit", 1193),
-                    load_name="Present_Current"),
+                    load_name="Present_Current", baud_max=7, protocol_type=(1, 2)),
     choices={"Operating_Mode": _X_CURRENT_MODES},
     baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=12.0, no_load_rpm=46.0,
     stall_torque=4.1, stall_current=2.3, velocity_unit_rpm=_RPM_X, current_unit_a=0.00269,
@@ -334,12 +346,13 @@ XM430_W350 = ModelSpec(
 XL330_M288 = ModelSpec(
     name="XL330-M288", model_number=1200, firmware_version=52, protocol="dxl2",
     source="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
-    items=_x_series(max_volt=70, min_volt=35, temp=70, vel_limit=445, shutdown=53,
+    # Protocol Type: 2 (Protocol 2.0), 20 S.BUS, 21 iBUS, 22 RC-PWM; no Protocol 1.0.
+    items=_x_series(volts=(31, 35, 70), temp=70, vel_limit=(445, 2047), shutdown=53,
                     gains=(1600, 180, 0, 0, 400), current=("Current_Limit", 1750),
-                    load_name="Present_Current",
-                    extra=((60, 1, "Startup_Configuration", "RW", 0, 0, 3),
-                           (62, 1, "PWM_Slope", "RW", 140, 1, 255))),
-    choices={"Operating_Mode": _X_CURRENT_MODES},
+                    load_name="Present_Current", baud_max=6, protocol_type=(2, 22),
+                    extra=((62, 1, "PWM_Slope", "RW", 140, 1, 255),)),
+    choices={"Operating_Mode": _X_CURRENT_MODES,
+             "Protocol_Type": frozenset({2, 20, 21, 22})},
     baud_rates=_X330_BAUD, ticks_per_rev=4096, rated_voltage=5.0, no_load_rpm=103.0,
     stall_torque=0.52, stall_current=1.47, velocity_unit_rpm=_RPM_X, current_unit_a=0.001,
 )
@@ -369,7 +382,7 @@ AX_12A = ModelSpec(
         (28, 1, "CW_Compliance_Slope", "RW", 32, 0, 254),
         (29, 1, "CCW_Compliance_Slope", "RW", 32, 0, 254),
         (30, 2, "Goal_Position", "RW", 0, 0, 1023),
-        (32, 2, "Moving_Speed", "RW", 0, 0, 1023),
+        (32, 2, "Moving_Speed", "RW", 0, 0, 2047),  # bit 10: direction in wheel mode
         (34, 2, "Torque_Limit", "RW", 1023, 0, 1023),
         (36, 2, "Present_Position", "R", 0, 0, 1023),
         (38, 2, "Present_Speed", "R", 0, -1023, 1023, "sign_magnitude", 10),
@@ -379,7 +392,7 @@ AX_12A = ModelSpec(
         (44, 1, "Registered", "R", 0, 0, 1),
         (46, 1, "Moving", "R", 0, 0, 1),
         (47, 1, "Lock", "RW", 0, 0, 1),
-        (48, 2, "Punch", "RW", 32, 0, 1023),
+        (48, 2, "Punch", "RW", 32, 32, 1023),
     ], eeprom_end=24),
     baud_rates=_AX_BAUD, ticks_per_rev=1024 * 360 / 300, rated_voltage=12.0, no_load_rpm=59.0,
     stall_torque=1.5, stall_current=1.5, velocity_unit_rpm=0.111,
@@ -387,27 +400,33 @@ AX_12A = ModelSpec(
 
 
 def _feetech(*, scs: bool, max_volt: int, min_volt: int) -> dict[str, Item]:
-    """Feetech STS/SCS memory table (LeRobot ``feetech/tables.py``, FTServo ``sms_sts.py``).
+    """Feetech STS/SCS memory table (reference/feetech-sts-memory-table.md: Feetech's wiki
+    ``memory-sts.md``/``memory-scscl.md``, FTServo ``sms_sts.py``/``scscl.py``, LeRobot
+    ``feetech/tables.py``).
 
-    Addresses and sizes agree across those sources.  Defaults of ID, Baud_Rate,
-    Response_Status_Level, the position limits and Max_Temperature_Limit come from the
-    Feetech STS memory-table translation
-    (https://wiki.aifitlab.com/feetech-servo-motor-docs/feetech-sts-servo-memory-table-analysis);
+    Addresses and sizes agree across those sources where both name an item; where one
+    source leaves an address undefined and a client library uses it (LeRobot's Acceleration
+    at 41 on SCS, its writes to the factory block 80..86), the item is here so the write
+    lands. Defaults of ID, Baud_Rate, Response_Status_Level, the position limits,
+    Max_Temperature_Limit and the protection items come from the memory tables;
     Return_Delay_Time 250 follows servo-protocols.md §3.6, Unloading_Condition 44 a
-    third-party table; every other default and range, and the firmware version, are
-    *unconfirmed*.
+    third-party table; the factory block's defaults, the firmware version and the other
+    defaults are *unconfirmed*. Reads of undefined addresses inside the table return 0.
     """
-    pos_max, pos_bit = (1023, 15) if scs else (4095, 15)
+    pos_max = 1023 if scs else 4095
+    # STS positions are sign-magnitude (bit 15); SCS positions are unsigned 0..1023.
+    position: tuple[object, ...] = () if scs else ("sign_magnitude", 15)
     rows: list[tuple[object, ...]] = [
         (0, 1, "Firmware_Major_Version", "R", 3, 0, 255),
         (1, 1, "Firmware_Minor_Version", "R", 10, 0, 255),
+        (2, 1, "END", "R", int(scs), 0, 1),  # word order: 0 little-endian, 1 big-endian
         (3, 2, "Model_Number", "R", 0, 0, 65535),
         (5, 1, "ID", "RW", 1, 0, 253),
         (6, 1, "Baud_Rate", "RW", 0, 0, 7),
         (7, 1, "Return_Delay_Time", "RW", 250, 0, 254),
         (8, 1, "Response_Status_Level", "RW", 1, 0, 1),
-        (9, 2, "Min_Position_Limit", "RW", 0, 0, pos_max),
-        (11, 2, "Max_Position_Limit", "RW", pos_max, 0, pos_max),
+        (9, 2, "Min_Position_Limit", "RW", 20 if scs else 0, 0, pos_max),
+        (11, 2, "Max_Position_Limit", "RW", 1003 if scs else pos_max, 0, pos_max),
         (13, 1, "Max_Temperature_Limit", "RW", 70, 0, 100),
         (14, 1, "Max_Voltage_Limit", "RW", max_volt, 0, 254),
         (15, 1, "Min_Voltage_Limit", "RW", min_volt, 0, 254),
@@ -415,18 +434,20 @@ def _feetech(*, scs: bool, max_volt: int, min_volt: int) -> dict[str, Item]:
         (18, 1, "Phase", "RW", 12, 0, 255),
         (19, 1, "Unloading_Condition", "RW", 44, 0, 255),
         (20, 1, "LED_Alarm_Condition", "RW", 47, 0, 255),
-        (21, 1, "P_Coefficient", "RW", 32, 0, 255),
-        (22, 1, "D_Coefficient", "RW", 32, 0, 255),
-        (23, 1, "I_Coefficient", "RW", 0, 0, 255),
+        (21, 1, "P_Coefficient", "RW", 32, 0, 254),
+        (22, 1, "D_Coefficient", "RW", 32, 0, 254),
+        (23, 1, "I_Coefficient", "RW", 0, 0, 254),
         (24, 2, "Minimum_Startup_Force", "RW", 16, 0, 1000),
-        (26, 1, "CW_Dead_Zone", "RW", 1, 0, 32),
-        (27, 1, "CCW_Dead_Zone", "RW", 1, 0, 32),
-        (40, 1, "Torque_Enable", "RW", 0, 0, 1),
+        (26, 1, "CW_Dead_Zone", "RW", 1, 0, 16),
+        (27, 1, "CCW_Dead_Zone", "RW", 1, 0, 16),
+        (40, 1, "Torque_Enable", "RW", 0, 0, 2 if scs else 128),  # 2 damping, 128 midpoint
         (41, 1, "Acceleration", "RW", 0, 0, 254),
-        (42, 2, "Goal_Position", "RW", 0, -32767, 32767, "sign_magnitude", pos_bit),
+        (42, 2, "Goal_Position", "RW", 0, *((0, pos_max) if scs else (-32767, 32767)),
+         *position),
         (44, 2, "Goal_Time", "RW", 0, 0, 65535),
         (46, 2, "Goal_Speed", "RW", 0, -32767, 32767, "sign_magnitude", 15),
-        (56, 2, "Present_Position", "R", 0, -32767, 32767, "sign_magnitude", pos_bit),
+        (56, 2, "Present_Position", "R", 0, *((0, 65535) if scs else (-32767, 32767)),
+         *position),
         (58, 2, "Present_Speed", "R", 0, -32767, 32767, "sign_magnitude", 15),
         (60, 2, "Present_Load", "R", 0, -1000, 1000, "sign_magnitude", 10),
         (62, 1, "Present_Voltage", "R", 0, 0, 255),
@@ -434,22 +455,43 @@ def _feetech(*, scs: bool, max_volt: int, min_volt: int) -> dict[str, Item]:
         (64, 1, "Registered", "R", 0, 0, 1),
         (65, 1, "Status", "R", 0, 0, 255),
         (66, 1, "Moving", "R", 0, 0, 1),
+        (69, 2, "Present_Current", "R", 0, 0, 65535),
     ]
     if scs:
         rows += [(37, 1, "Protective_Torque", "RW", 20, 0, 100),
                  (38, 1, "Protection_Time", "RW", 200, 0, 254),
-                 (48, 1, "Lock", "RW", 0, 0, 1)]
+                 (39, 1, "Overload_Torque", "RW", 80, 0, 100),
+                 (48, 1, "Lock", "RW", 0, 0, 1),
+                 # Factory block (memory-scscl.md, 78..83).
+                 (78, 1, "PWM_Max_Step", "RW", 20, 0, 255),
+                 (79, 1, "Moving_Velocity_Threshold", "RW", 1, 0, 255),
+                 (80, 1, "DTs", "RW", 20, 0, 255),
+                 (81, 1, "Minimum_Velocity_Limit", "RW", 1, 0, 255),
+                 (82, 1, "Maximum_Velocity_Limit", "RW", 20, 0, 255),
+                 (83, 1, "Maximum_Acceleration", "RW", 20, 0, 255)]
     else:
-        rows += [(28, 2, "Protection_Current", "RW", 500, 0, 511),
-                 (30, 1, "Angular_Resolution", "RW", 1, 1, 3),
+        rows += [(28, 2, "Protection_Current", "RW", 500, 0, 2047),
+                 (30, 1, "Angular_Resolution", "RW", 1, 1, 128),
                  (31, 2, "Homing_Offset", "RW", 0, -2047, 2047, "sign_magnitude", 11),
                  (33, 1, "Operating_Mode", "RW", 0, 0, 3),
                  (34, 1, "Protective_Torque", "RW", 20, 0, 100),
                  (35, 1, "Protection_Time", "RW", 200, 0, 254),
                  (36, 1, "Overload_Torque", "RW", 80, 0, 100),
+                 (37, 1, "Speed_P_Coefficient", "RW", 10, 0, 254),
+                 (38, 1, "Over_Current_Protection_Time", "RW", 200, 0, 254),
+                 (39, 1, "Speed_I_Coefficient", "RW", 10, 0, 254),
                  (48, 2, "Torque_Limit", "RW", 1000, 0, 1000),
                  (55, 1, "Lock", "RW", 0, 0, 1),
-                 (69, 2, "Present_Current", "R", 0, 0, 65535)]
+                 (67, 2, "Target_Position", "R", 0, -32767, 32767, "sign_magnitude", 15),
+                 (71, 2, "Goal_Position_2", "R", 0, 0, 65535),  # undefined in the wiki
+                 # Factory block (memory-sts.md 80..86; LeRobot names, writes 85 = 254).
+                 (80, 1, "Moving_Velocity_Threshold", "RW", 1, 0, 255),
+                 (81, 1, "DTs", "RW", 20, 0, 255),
+                 (82, 1, "Velocity_Unit_Factor", "RW", 1, 0, 255),
+                 (83, 1, "Hts", "RW", 0, 0, 255),
+                 (84, 1, "Maximum_Velocity_Limit", "RW", 254, 0, 255),
+                 (85, 1, "Maximum_Acceleration", "RW", 254, 0, 255),
+                 (86, 1, "Acceleration_Multiplier", "RW", 0, 0, 255)]
     return _table(rows, eeprom_end=40)
 
 
@@ -458,6 +500,7 @@ STS3215 = ModelSpec(
     source="https://wiki.juxitech.com/en/tutorials/accessories/feetech/"
            "Feetech-Magnetic_Encoder_STS_Servo-Memory_Table_Analysis.html",
     items=_feetech(scs=False, max_volt=140, min_volt=40),
+    choices={"Torque_Enable": frozenset({0, 1, 2, 128})},
     baud_rates=_FEETECH_BAUD, ticks_per_rev=4096, rated_voltage=7.4, no_load_rpm=50.0,
     stall_torque=1.86, stall_current=2.7, velocity_unit_rpm=60.0 / 4096,  # 1 step/s per unit
     current_unit_a=0.0065,

@@ -30,6 +30,8 @@ __all__ = ["ACCEL_TIME_S", "BACKDRIVE_FRICTION", "COOL_TAU_S", "HEAT_C_PER_S",
            "OVERLOAD_TIME_S", "Request", "SimServo"]
 
 CLEAR_MULTI_TURN = bytes([0x01, 0x44, 0x58, 0x4C, 0x22])  # e-Manual "Clear (0x10)"
+CALIBRATE_MIDPOINT = 128  # Feetech STS Torque_Enable command (memory table, address 40)
+_FEETECH = ("feetech-sts", "feetech-scs")
 
 Request = Literal["ping", "read", "other"]
 Mode = Literal["position", "extended", "velocity", "none"]
@@ -117,7 +119,12 @@ class SimServo:
             fault = self._check(item, values[item.name])
             if fault is not Fault.OK:
                 return fault
+        torque_before = self.mem.get("Torque_Enable")
         self.mem.data[address : address + len(data)] = data
+        if values.get("Torque_Enable") == CALIBRATE_MIDPOINT:
+            self.mem.set("Torque_Enable", torque_before)  # a command, not a torque state
+            del values["Torque_Enable"]
+            values["Homing_Offset"] = self._calibrate_midpoint()
         self._after_write(values)
         return Fault.OK
 
@@ -246,10 +253,12 @@ class SimServo:
         """Rebuild a servo from ``to_state`` output."""
         servo = cls(str(d["model"]))
         memory, eeprom = bytearray.fromhex(str(d["memory"])), bytes.fromhex(str(d["eeprom_saved"]))
-        if (len(memory), len(eeprom)) != (len(servo.mem.data), len(servo.mem.eeprom_saved)):
+        if len(memory) > len(servo.mem.data) or len(eeprom) > len(servo.mem.eeprom_saved):
             raise ValueError(f"{servo.model.name} state has a {len(memory)}-byte control table; "
                              f"the model's is {len(servo.mem.data)} bytes")
-        servo.mem.data, servo.mem.eeprom_saved = memory, eeprom
+        # A state saved before the table grew: the new items start at their defaults.
+        servo.mem.data[: len(memory)] = memory
+        servo.mem.eeprom_saved = eeprom + servo.mem.eeprom_saved[len(eeprom) :]
         servo.powered = bool(d["powered"])
         returns_at = d.get("returns_at")
         servo.returns_at = None if returns_at is None else _num(returns_at)
@@ -291,7 +300,7 @@ class SimServo:
             return Fault.DATA_RANGE
         if value not in self.model.choices.get(item.name, (value,)):
             return Fault.DATA_RANGE
-        if item.name == "Torque_Enable" and value and self._shutdown_latched():
+        if item.name == "Torque_Enable" and value in (1, 2) and self._shutdown_latched():
             return Fault.RESULT_FAIL
         if item.name == "Goal_Position":
             limits = self._position_limits()
@@ -309,7 +318,10 @@ class SimServo:
             self.mem.set("Profile_Acceleration", 0)
         if any(self.model.item(n).eeprom for n in values):
             self._save_eeprom()
-        positioning = self.mem.get("Torque_Enable") and self._mode() in ("position", "extended")
+        if ("Goal_Position" in values and self.model.protocol in _FEETECH
+                and not self.mem.get("Torque_Enable") and not self._shutdown_latched()):
+            self.mem.set("Torque_Enable", 1)  # Feetech: a goal turns torque on by itself
+        positioning = self._torque_on() and self._mode() in ("position", "extended")
         if "Torque_Enable" in values or "Operating_Mode" in values:
             self._target = None
             if positioning:
@@ -323,6 +335,19 @@ class SimServo:
         lock = self.model.rules.lock_item
         if self.model.rules.eeprom_lock != "unsaved" or lock is None or not self.mem.get(lock):
             self.mem.save_eeprom()
+
+    def _torque_on(self) -> bool:
+        """Whether the motor drives the horn (Feetech 2, damping, lets it turn)."""
+        return self.mem.get("Torque_Enable") == 1
+
+    def _calibrate_midpoint(self) -> int:
+        """Feetech Torque_Enable = 128: the Homing Offset that makes the present position
+        2048, the middle of the turn (the SDK's CalibrationOfs); returns it."""
+        turn = round(self.model.ticks_per_rev)
+        offset = (round(self._mirror(self.motor.position)) - turn // 2) % turn
+        offset = offset - turn if offset > turn // 2 else offset
+        self.mem.set("Homing_Offset", offset)
+        return self.mem.get("Homing_Offset")
 
     def _shutdown_latched(self) -> bool:
         return bool(self._hw_errors & self.mem.get(self.model.rules.shutdown_item))
@@ -357,11 +382,18 @@ class SimServo:
             return self.model.ticks_per_rev - 1 - ticks
         return ticks
 
-    def _present(self) -> float:
-        return self._mirror(self.motor.position) + self._offset()
+    def _single_turn_wrap(self) -> bool:
+        """Feetech STS with Phase bit 4 clear reports positions within one turn, 0..4095."""
+        return self.model.has("Homing_Offset") and self.model.has("Phase") and not (
+            self.mem.get("Phase") & 0x10)
+
+    def _present(self) -> int:
+        present = round(self._mirror(self.motor.position) + self._offset())
+        return present % round(self.model.ticks_per_rev) if self._single_turn_wrap() else present
 
     def _actual_from_present(self, present: float) -> float:
-        return self._mirror(present - self._offset())
+        actual = self._mirror(present - self._offset())
+        return actual % self.model.ticks_per_rev if self._single_turn_wrap() else actual
 
     # ---- motion --------------------------------------------------------------------------
 
@@ -393,7 +425,7 @@ class SimServo:
                 vmax = min(vmax, pv * unit) if pv else vmax
                 amax = min(amax, pa * self._accel_unit()) if pa else amax
         elif self.model.has("Moving_Speed"):
-            speed = self.mem.get("Moving_Speed")
+            speed = self.mem.get("Moving_Speed") & 0x3FF  # bit 10 is wheel-mode direction
             vmax = min(vmax, speed * unit) if speed else vmax
         else:  # Feetech: Goal_Speed (steps/s), Acceleration (100 steps/s²), Goal_Time (ms)
             speed, acc, time_ms = (self.mem.get("Goal_Speed"), self.mem.get("Acceleration"),
@@ -418,7 +450,7 @@ class SimServo:
     def _drive(self) -> Drive:
         """What the firmware asks of the motor now."""
         mode = self._mode()
-        torque = bool(self.mem.get("Torque_Enable"))
+        torque = self._torque_on()
         common = {"accel_cap": self._accel_cap(), "free_speed": self.model.no_load_speed,
                   "external": self.external_torque / self.model.stall_torque}
         if mode == "velocity":
@@ -452,7 +484,7 @@ class SimServo:
 
     def _publish(self) -> None:
         """Refresh the read-only registers from the physical state."""
-        self.mem.set("Present_Position", round(self._present()))
+        self.mem.set("Present_Position", self._present())
         sign = -1.0 if self.model.has("Drive_Mode") and self.mem.get("Drive_Mode") & 1 else 1.0
         self.mem.set(self.mem.first("Present_Velocity", "Present_Speed"),
                   round(sign * self.motor.velocity / self.model.velocity_unit))

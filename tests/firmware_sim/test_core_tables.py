@@ -13,7 +13,7 @@ _SPEC = find_spec("dynamixel_easy_sdk")  # shipped in the dynamixel-sdk 4.1.0 wh
 assert _SPEC is not None and _SPEC.origin is not None
 TABLES = Path(_SPEC.origin).parent / "control_table"
 INDIRECT_START = 168  # indirect addressing is not simulated
-NOT_IN_SDK_FILES = {"Startup_Configuration"}  # e-Manual XL330, firmware 52 and later
+NOT_IN_SDK_FILES = {"Startup_Configuration", "Backup_Ready"}  # e-Manual, firmware 46 and later
 
 
 def sdk_items(file_name: str) -> dict[str, tuple[int, int]]:

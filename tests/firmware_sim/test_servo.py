@@ -314,11 +314,20 @@ def test_overload_outside_the_shutdown_mask_keeps_torque_while_back_driven() -> 
     assert servo.read_item("Present_Velocity") == round(expected_speed)
 
 
-def test_state_of_another_table_size_is_refused() -> None:
+def test_state_of_a_larger_table_is_refused() -> None:
     state = SimServo("XL330-M288").to_state()
-    state["memory"] = str(state["memory"])[:-2]
+    state["memory"] = str(state["memory"]) + "00"
     with pytest.raises(ValueError, match="control table"):
         SimServo.from_state(state)
+
+
+def test_state_saved_before_the_table_grew_loads_with_defaults_for_the_new_items() -> None:
+    servo = SimServo("STS3215", 7)
+    state = servo.to_state()
+    state["memory"] = str(state["memory"])[: 2 * 71]  # the table as it ended at 70
+    loaded = SimServo.from_state(state)
+    assert loaded.servo_id == 7
+    assert loaded.read_item("Maximum_Acceleration") == 254  # default of a new item
 
 
 def test_moving_status_and_trajectory_registers_follow_the_profile() -> None:

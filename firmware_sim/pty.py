@@ -3,8 +3,10 @@
 The slave end is made raw at once (a fresh pty is in cooked mode until a client configures
 it) and kept open for the server's whole life: with no slave descriptor open, reads of the
 master fail with EIO. A dedicated thread reads the master as soon as the host's bytes are
-there, so a host that flushes its output right after writing (``tcflush(TCOFLUSH)``, as on a
-USB adapter where the bytes are already on the wire) loses as little as a pty allows. The
+there and only queues them (the serving loop hands them to the bus), so it is never held up
+by the bus: a host that flushes its output right after writing (``tcflush(TCOFLUSH)``, fine
+on a USB adapter where the bytes are already on the wire) loses only what the kernel had not
+yet handed to the master, as little as a pty allows. The
 baud a host sets on its end is read back from the pty's termios and becomes the bus's line
 baud, every termios speed included: servos at other bauds stay silent, as on a real line.
 """
@@ -21,6 +23,7 @@ import termios
 import threading
 import time
 import tty
+from collections import deque
 
 from firmware_sim.link import Link
 from firmware_sim.server import StreamServer
@@ -55,6 +58,7 @@ class PtyServer(StreamServer):
         os.set_blocking(self._master, False)
         self.path = os.ttyname(self._slave)
         self._reader: threading.Thread | None = None
+        self._incoming: deque[tuple[int, bytes]] = deque()  # (line baud, bytes) from the host
 
     def _inputs(self) -> list[int]:
         return []  # the reader thread takes the host's bytes
@@ -82,9 +86,14 @@ class PtyServer(StreamServer):
                     raise
                 time.sleep(_NO_CLIENT_PAUSE_S)  # no client: nothing to read until one opens
                 continue
-            self.link.bus.baudrate = pty_baudrate(self._slave)
-            self.link.write(data)
+            self._incoming.append((pty_baudrate(self._slave), data))
             self.wake()
+
+    def _pump(self) -> None:
+        while self._incoming:
+            baud, data = self._incoming.popleft()
+            self.link.bus.baudrate = baud
+            self.link.write(data)
 
     def _close(self) -> None:
         self._stopping = True

@@ -112,3 +112,67 @@ def test_scs_is_big_endian() -> None:
         reader.addParam(2)
         assert reader.txRxPacket() == scs.COMM_SUCCESS
         assert reader.getData(1, GOAL_POSITION, 2) == 0x0203
+
+
+# ---- what the vendor's examples rely on (reference/feetech-sts-memory-table.md §4, §5) ----
+
+ACCELERATION, OFFSET, LOCK, LIMITS_END = 41, 31, 55, 87
+
+
+def write_pos_ex(packets: scs.PacketHandler, port: scs.PortHandler, servo_id: int,
+                 position: int, speed: int, acc: int) -> None:
+    """FTServo's ``WritePosEx``: acc, position, time 0, speed, from address 41."""
+    block = [acc, position & 0xFF, position >> 8, 0, 0, speed & 0xFF, speed >> 8]
+    ok(packets.writeTxRx(port, servo_id, ACCELERATION, len(block), block))
+
+
+def test_a_goal_moves_the_servo_without_torque_being_enabled(sts_port: Rig) -> None:
+    port, bus = sts_port
+    packets = scs.PacketHandler(0)
+    assert ok(packets.read1ByteTxRx(port, 1, TORQUE_ENABLE)) == 0
+    write_pos_ex(packets, port, 1, 3000, 2400, 50)
+    assert ok(packets.read1ByteTxRx(port, 1, TORQUE_ENABLE)) == 1
+    servo = bus.servo(1)
+    assert servo is not None
+    servo.advance(2.0)
+    assert ok(packets.read2ByteTxRx(port, 1, PRESENT_POSITION)) == 3000
+
+
+def test_torque_enable_128_makes_the_present_position_the_midpoint(sts_port: Rig) -> None:
+    port, bus = sts_port
+    packets = scs.PacketHandler(0)
+    servo = bus.servo(3)
+    assert servo is not None
+    servo.poke_item("Present_Position", 628)
+    ok(packets.write1ByteTxRx(port, 3, LOCK, 0))  # CalibrationOfs: unlock, 128, lock
+    ok(packets.write1ByteTxRx(port, 3, TORQUE_ENABLE, 128))
+    ok(packets.write1ByteTxRx(port, 3, LOCK, 1))
+    assert ok(packets.read2ByteTxRx(port, 3, PRESENT_POSITION)) == 2048
+    assert ok(packets.read1ByteTxRx(port, 3, TORQUE_ENABLE)) == 0  # 128 is a command
+    servo.reboot()  # the offset was written unlocked: it survives a power cycle
+    assert servo.read_item("Homing_Offset") == 628 - 2048
+    assert ok(packets.read2ByteTxRx(port, 3, PRESENT_POSITION)) == 2048
+
+
+def test_single_turn_positions_wrap_with_the_homing_offset(sts_port: Rig) -> None:
+    port, bus = sts_port
+    packets = scs.PacketHandler(0)
+    servo = bus.servo(2)
+    assert servo is not None
+    servo.poke_item("Present_Position", 628)  # raw 628 with offset 904 reads 3820 (measured)
+    ok(packets.write2ByteTxRx(port, 2, OFFSET, 904))
+    assert ok(packets.read2ByteTxRx(port, 2, PRESENT_POSITION)) == 3820
+    write_pos_ex(packets, port, 2, 100, 0, 0)  # across the wrap, within one turn
+    servo.advance(2.0)
+    assert ok(packets.read2ByteTxRx(port, 2, PRESENT_POSITION)) == 100
+
+
+def test_every_documented_address_reads_at_its_size(sts_port: Rig) -> None:
+    port, _ = sts_port
+    packets = scs.PacketHandler(0)
+    data = ok(packets.readTxRx(port, 1, 0, LIMITS_END))
+    assert isinstance(data, list) and len(data) == LIMITS_END
+    for address in (37, 38, 39, 71, 80, 86):
+        assert len(ok(packets.readTxRx(port, 1, address, 1))) == 1  # type: ignore[arg-type]
+    ok(packets.write1ByteTxRx(port, 1, 85, 254))  # LeRobot's Maximum_Acceleration
+    assert ok(packets.read1ByteTxRx(port, 1, 85)) == 254

@@ -198,9 +198,13 @@ def test_factory_reset_unavailable_on_feetech() -> None:
 
 
 def test_a_short_reply_is_corrupt_not_zeros() -> None:
-    """The simulated STS3215 has no factory block (80-86) and answers a read there short."""
+    """An STS3215 whose table ends at 70 (older firmware) answers a read of 80-86 short."""
     with open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus) as bus:
         bus.attach(1, "STS3215")
+        servo = state.open_link(bus.config.port.removeprefix("sim://").partition("?")[0]
+                                ).bus.servo(1)
+        assert servo is not None
+        del servo.mem.data[71:]
         assert bus.read(1, "Present_Position") >= 0  # a full answer reads fine
         with pytest.raises(BusError, match="corrupt reply"):
             bus.read_registers(1, ("Moving_Velocity_Threshold", "Acceleration_Multiplier"))

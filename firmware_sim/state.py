@@ -157,9 +157,10 @@ def _catch_up(bus: SimBus, saved_at: float, now: float) -> None:
     """Run the physics from ``saved_at`` to ``now``, powering up servos whose power
     returned in between (an unpowered servo stands still until then)."""
     for servo in bus.servos:
-        if not servo.powered and servo.returns_at is not None and servo.returns_at <= now:
+        returns_at = servo.returns_at
+        if not servo.powered and returns_at is not None and returns_at <= now:
             servo.power_on()
-            servo.advance(now - max(servo.returns_at, saved_at))
+            servo.advance(now - max(returns_at, saved_at))
         elif servo.powered and now > saved_at:
             servo.advance(now - saved_at)
 

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
+import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -41,6 +44,9 @@ def age_state(name: str, seconds: float) -> None:
     path = state.state_path(name)
     document = json.loads(path.read_text())
     document["saved_at"] -= seconds
+    for servo in document["bus"]["servos"]:  # every wall-clock time in it moves back
+        if servo["returns_at"] is not None:
+            servo["returns_at"] -= seconds
     path.write_text(json.dumps(document))
 
 
@@ -157,3 +163,112 @@ def test_reset_power_cycles_and_forget_deletes() -> None:
     assert not state.state_path("cycle").exists()
     assert state.status("cycle")["saved"] is False
     assert state.reset("cycle") is False
+
+
+# ---- the holder dies, windows end, a state is corrupt ---------------------------------
+
+KILLED_WRITER = (
+    "import os, signal, time, serial, firmware_sim.urlhandler as u\n"
+    "from firmware_sim.protocols import dxl2\n"
+    "u.register()\n"
+    "port = serial.serial_for_url('sim://killed?timing=none', baudrate=1000000)\n"
+    "port.write(dxl2.instruction_packet(2, dxl2.WRITE, bytes([64, 0, 1])))\n"
+    "port.write(dxl2.instruction_packet(2, dxl2.WRITE, bytes([116, 0, 0xB8, 0x0B, 0, 0])))\n"
+    "print('sent', flush=True)\n"
+    "time.sleep(60)\n"
+)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM, signal.SIGHUP])
+def test_goals_survive_any_death_of_the_process_that_sent_them(signum: int) -> None:
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline() == "sent\n"
+        path = state.state_path("killed")
+        deadline = time.monotonic() + 30  # the writer saves in the background, soon
+        while time.monotonic() < deadline and not (path.exists() and '"target": 3000' in
+                                                   path.read_text()):
+            time.sleep(0.01)
+    finally:
+        proc.send_signal(signum)
+        proc.wait(timeout=30)
+    age_state("killed", 5.0)
+    with sim("killed"):
+        servo = state.open_link("killed").bus.servo(2)
+        assert servo is not None
+        assert (servo.read_item("Goal_Position"), servo.read_item("Present_Position")) == (
+            3000, 3000)
+
+
+def test_a_vanish_window_ends_even_after_the_process_has_gone() -> None:
+    with sim("gone", "timing=none&vanish=1@0-2"):
+        time.sleep(0.05)  # the window opens at once
+        servo = state.open_link("gone").bus.servo(1)
+        state.open_link("gone").settle()
+        assert servo is not None and not servo.powered
+    with sim("gone", "timing=none"):  # a second later: still in the window
+        assert not state.open_link("gone").bus.servos[0].powered
+    age_state("gone", 3.0)  # after the window's end
+    with sim("gone", "timing=none"):
+        servo = state.open_link("gone").bus.servos[0]
+        assert servo.powered and servo.returns_at is None
+
+
+def test_a_window_that_ends_while_the_next_process_runs_ends_there() -> None:
+    with sim("later", "timing=none&vanish=1@0-600"):
+        state.open_link("later").settle()
+    age_state("later", 600 - 0.2)  # the power returns 0.2 s after the next open
+    with sim("later", "timing=none") as port:
+        link = state.open_link("later")
+        assert not link.bus.servos[0].powered
+        time.sleep(0.3)
+        port.write(dxl2.instruction_packet(1, dxl2.PING))
+        assert link.bus.servos[0].powered
+
+
+CORRUPT = {
+    "a list": "[]",
+    "an empty object": "{}",
+    "no bus": '{"saved_at": 1.0}',
+    "null saved_at": '{"saved_at": null, "bus": {"baudrate": 1000000, "servos": []}}',
+    "string saved_at": '{"saved_at": "now", "bus": {"baudrate": 1000000, "servos": []}}',
+    "not JSON": "{",
+}
+
+
+@pytest.mark.parametrize("text", CORRUPT.values(), ids=CORRUPT.keys())
+def test_a_corrupt_state_names_the_file_and_the_fix(text: str) -> None:
+    path = state.state_path("broken")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    with pytest.raises(state.StateError) as caught:
+        state.load("broken")
+    message = str(caught.value)
+    assert message.startswith(f"{path}: ") and "\n" not in message
+    assert message.endswith("`gimbalctl sim reset broken` starts it anew")
+
+
+@pytest.mark.parametrize("key", ["actual", "temperature", "velocity"])
+def test_infinite_or_missing_physics_is_corrupt(key: str) -> None:
+    with sim("inf"):
+        pass
+    path = state.state_path("inf")
+    document = json.loads(path.read_text())
+    document["bus"]["servos"][0][key] = math.inf
+    path.write_text(json.dumps(document))  # writes Infinity, which json.loads accepts
+    with pytest.raises(state.StateError, match=r"finite number.*inf"):
+        state.load("inf")
+    del document["bus"]["servos"][1][key]
+    document["bus"]["servos"][0][key] = 1.0
+    path.write_text(json.dumps(document))
+    with pytest.raises(state.StateError, match=f"no '{key}'"):
+        state.load("inf")
+
+
+@pytest.mark.parametrize("name", ["", "/", "a/b", "..", "../x", "-h", "-", ".hidden", "a b"])
+def test_names_are_plain(name: str) -> None:
+    with pytest.raises(ValueError, match="bad sim bus name"):
+        state.state_path(name)
+    with pytest.raises(serial.SerialException, match="bad sim bus name"):
+        serial.serial_for_url(f"sim://{name}", baudrate=1_000_000)

@@ -1,0 +1,93 @@
+"""``gimbalctl sim status|reset`` and sim:// as the config's gimbal, through the console
+command in a subprocess (each test has its own state directory)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.gimbalctl.test_cli import bad_input, gimbalctl
+
+CONFIGS = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.toml"))
+
+
+def state_file(name: str) -> Path:
+    return Path(os.environ["XDG_STATE_HOME"]) / "gimbalctl" / f"sim-{name}.json"
+
+
+def test_sim_status_and_reset_take_a_name() -> None:
+    gimbalctl("--port", "sim://named", "goto", "--joints", "20,0,0")
+    status = json.loads(gimbalctl("sim", "status", "named", "--json").stdout)
+    assert status["name"] == "named" and len(status["servos"]) == 3
+    out = gimbalctl("sim", "reset", "named").stdout
+    assert out.strip() == "sim://named: saved state deleted; the next open builds its servos anew"
+    assert not state_file("named").exists()
+    assert "no saved state" in gimbalctl("sim", "status", "named").stdout
+
+
+@pytest.mark.parametrize("port", ["sim://", "sim://default/x", "sim://-h", "sim://..",
+                                  "sim://-"])
+def test_a_name_that_is_not_plain_is_refused_and_nothing_is_deleted(port: str) -> None:
+    gimbalctl("status")  # sim://default now has a saved state
+    bad_input("--port", port, "sim", "reset", words="bad sim bus name")
+    bad_input("sim", "reset", "--", port.removeprefix("sim://"), words="bad sim bus name")
+    assert state_file("default").exists()
+
+
+def test_sim_commands_never_run_a_firmware_sim_from_the_working_directory(
+        tmp_path: Path) -> None:
+    (tmp_path / "firmware_sim.py").write_text("print('not the simulator')\n")
+    (tmp_path / "firmware_sim").mkdir()
+    (tmp_path / "firmware_sim" / "__main__.py").write_text("print('not the simulator')\n")
+    done = subprocess.run([sys.executable, "-m", "gimbalctl", "sim", "status"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60, check=False,
+                          env={**os.environ, "PYTHONPATH": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    assert "not the simulator" not in done.stdout + done.stderr
+    assert done.stdout.startswith("sim://default")
+
+
+@pytest.mark.parametrize("text", [
+    "[]", "{}", '{"bus": {}}', '{"saved_at": null, "bus": {}}', '{"saved_at": "x", "bus": {}}',
+])
+def test_a_corrupt_state_is_one_line_naming_the_file_and_the_fix(text: str) -> None:
+    path = state_file("default")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    for command in (["status"], ["sim", "status"]):
+        bad_input(*command, words=f"{path}: corrupt sim state")
+        bad_input(*command, words="`gimbalctl sim reset default` starts it anew")
+    gimbalctl("sim", "reset")
+    gimbalctl("status")
+
+
+def test_infinite_positions_are_corrupt_too() -> None:
+    gimbalctl("status")
+    path = state_file("default")
+    path.write_text(path.read_text().replace('"actual": 2048.0', '"actual": Infinity', 1))
+    bad_input("status", words="expected a finite number in servo state, got inf")
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=[c.stem for c in CONFIGS])
+def test_every_shipped_config_runs_on_sim(config: Path) -> None:
+    out = json.loads(gimbalctl("--config", str(config), "--port", f"sim://{config.stem}",
+                               "status", "--json").stdout)
+    assert len(out["servos"]) == 3
+    models = {s["model"] for s in json.loads(gimbalctl(
+        "--port", f"sim://{config.stem}", "sim", "status", "--json").stdout)["servos"]}
+    assert models == {line.split('model = "')[1].split('"')[0]
+                      for line in config.read_text().splitlines() if 'model = "' in line}
+
+
+def test_a_saved_bus_of_other_models_is_reported_with_the_fix() -> None:
+    configs = {c.stem: c for c in CONFIGS}
+    gimbalctl("--port", "sim://mixed", "status")  # the built-in XM430 gimbal
+    bad_input("--config", str(configs["sts3215-so100"]), "--port", "sim://mixed", "status",
+              words="the saved bus holds 1:XM430-W350,2:XM430-W350,3:XM430-W350, not the "
+                    "1:STS3215,2:STS3215,3:STS3215 asked for; `gimbalctl sim reset mixed` "
+                    "starts it anew")

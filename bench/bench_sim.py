@@ -1,9 +1,15 @@
-"""Round trips through the unmodified dynamixel_sdk to ``python -m firmware_sim --pty``.
+"""Round trips through the unmodified dynamixel_sdk to ``python -m firmware_sim --pty``,
+what a reply costs after long motion, and how long an old saved state takes to load.
 
-Measures ping(1) and a 3-servo GroupSyncRead of Present Position, with wire timing off and
-on, and prints medians and p99 next to the wire time computed from the packet sizes (10 bits
-a byte at the line baud; the rig's Return Delay Time is 0). Protocol 2.0 sizes: an
-instruction is 10 bytes plus its parameters, a status 11 bytes plus its data.
+1. ping(1) and a 3-servo GroupSyncRead of Present Position over the pty, with wire timing
+   off and on: medians and p99 next to the wire time computed from the packet sizes (10 bits
+   a byte at the line baud; the rig's Return Delay Time is 0). Protocol 2.0 sizes: an
+   instruction is 10 bytes plus its parameters, a status 11 bytes plus its data.
+2. The simulator's own work before a reply can start, after 0, 1, 10 and 100 s of the three
+   servos turning (velocity mode) since the last instruction: a Link on a stepped clock is
+   moved on by that time, then a ping is fed to it. The reply may start at wire time plus
+   Return Delay Time; the work must stay within 0.2 ms of that whatever the time elapsed.
+3. Loading a saved ``sim://`` state 30 days old, beside loading one just saved.
 
     .venv/bin/python bench/bench_sim.py [--n 500]
 """
@@ -11,15 +17,24 @@ instruction is 10 bytes plus its parameters, a status 11 bytes plus its data.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import dynamixel_sdk as dxl
+
+from firmware_sim import rig, state
+from firmware_sim.bus import SimBus
+from firmware_sim.clock import ManualClock
+from firmware_sim.link import Link
+from firmware_sim.protocols import dxl2
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "sim-xm430-w350.toml"
 BAUD = 1_000_000
@@ -84,12 +99,72 @@ def run(timing: str, n: int) -> None:
         port.closePort()
 
 
+def turning_link() -> tuple[Link, ManualClock]:
+    """Three XM430-W350 turning at 100 units (23 rpm) in velocity mode, on a stepped clock."""
+    servos = rig.default_rig()
+    for servo in servos:
+        servo.poke_item("Operating_Mode", 1)
+        servo.poke_item("Torque_Enable", 1)
+        servo.poke_item("Goal_Velocity", 100)
+    clock = ManualClock()
+    return Link(SimBus(servos), clock), clock
+
+
+def reply_work_after_motion(n: int) -> None:
+    """Wall time from a ping reaching the simulator to its reply being on the wire, after
+    ``gap`` seconds of motion since the instruction before."""
+    ping = dxl2.instruction_packet(1, dxl2.PING)
+    wire = wire_ms(0, [3])
+    for gap in (0.0, 1.0, 10.0, 100.0):
+        link, clock = turning_link()
+        times = []
+        for _ in range(n):
+            clock.advance(gap)
+            start = time.perf_counter()
+            link.write(ping)
+            times.append((time.perf_counter() - start) * 1000.0)
+            clock.advance(wire / 1000.0)
+            if len(link.read(64)) != 14:
+                raise RuntimeError("the ping was not answered")
+        median = statistics.median(times)
+        print(f"after {gap:5.0f} s of motion  reply work median {median:6.3f} ms  "
+              f"p99 {statistics.quantiles(times, n=100)[98]:6.3f} ms  wire {wire:6.3f} ms  "
+              f"(work + wire)/wire {(median + wire) / wire:5.2f}")
+
+
+def state_load_times(n: int) -> None:
+    """state.load of a state saved just now, and of one saved 30 days ago."""
+    with tempfile.TemporaryDirectory() as home:
+        os.environ["XDG_STATE_HOME"] = home
+        link, _ = turning_link()
+        state.save("bench", link.bus)
+        path = state.state_path("bench")
+        fresh = path.read_text()
+        document = json.loads(fresh)
+        document["saved_at"] -= 30 * 86400.0
+        old = json.dumps(document)
+        figures = {}
+        for label, text in (("just saved", fresh), ("30 days old", old)):
+            times = []
+            for _ in range(n):
+                path.write_text(text)
+                start = time.perf_counter()
+                state.load("bench")
+                times.append((time.perf_counter() - start) * 1000.0)
+            figures[label] = statistics.median(times)
+        print(f"state load  just saved median {figures['just saved']:6.3f} ms  30 days old "
+              f"median {figures['30 days old']:6.3f} ms  ratio "
+              f"{figures['30 days old'] / figures['just saved']:5.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--n", type=int, default=500, help="round trips per figure")
     args = parser.parse_args()
     for timing in ("none", "wire"):
         run(timing, args.n)
+    reply_work_after_motion(args.n)
+    state_load_times(min(args.n, 200))
 
 
 if __name__ == "__main__":

@@ -14,6 +14,8 @@ import socket
 from firmware_sim.link import Link
 from firmware_sim.server import StreamServer
 
+_DRAIN_READS = 16  # reads of the host's last bytes on close (a flooding host gets a reset)
+
 
 class TcpServer(StreamServer):
     """A Link served on a listening socket; ``url`` is what a host passes to pyserial."""
@@ -62,6 +64,11 @@ class TcpServer(StreamServer):
             self._client = None
 
     def _close(self) -> None:
+        if self._client is not None:  # read what the host sent last (closing with unread
+            with contextlib.suppress(OSError):  # bytes resets the connection), within bounds
+                for _ in range(_DRAIN_READS):
+                    if not self._client.recv(1 << 16):
+                        break
         self._drop_host()
         with contextlib.suppress(OSError):
             self._listener.close()

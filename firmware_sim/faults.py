@@ -18,6 +18,7 @@ URL options (see ``parse_faults``)::
 
 from __future__ import annotations
 
+import math
 import random
 import time
 from collections.abc import Callable
@@ -136,10 +137,14 @@ def _probability(option: str, text: str) -> float:
 
 
 def _number(option: str, text: str, kind: Callable[[str], T]) -> T:
+    """``text`` as a finite number of ``kind``; ValueError naming the option."""
     try:
-        return kind(text)
+        value = kind(text)
     except ValueError:
         raise ValueError(f"option {option}={text}: not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"option {option}={text}: not a finite number")
+    return value
 
 
 def _servo_id(option: str, text: str) -> int:

@@ -18,6 +18,7 @@ from firmware_sim.bus import SimBus
 from firmware_sim.clock import RealClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer
+from firmware_sim.servo import SimServo
 from tests.firmware_sim.sdk_ports import ScsPort, ScsUrlPort, opened
 
 STS3215, SCS0009 = 777, 1284
@@ -119,6 +120,15 @@ def test_scs_is_big_endian() -> None:
 ACCELERATION, OFFSET, LOCK, LIMITS_END = 41, 31, 55, 87
 
 
+def servo_at(bus: SimBus, servo_id: int, position: int | None = None) -> SimServo:
+    """The simulated servo ``servo_id``, its horn first turned to ``position`` if given."""
+    servo = bus.servo(servo_id)
+    assert servo is not None
+    if position is not None:
+        servo.poke_item("Present_Position", position)
+    return servo
+
+
 def write_pos_ex(packets: scs.PacketHandler, port: scs.PortHandler, servo_id: int,
                  position: int, speed: int, acc: int) -> None:
     """FTServo's ``WritePosEx``: acc, position, time 0, speed, from address 41."""
@@ -132,18 +142,14 @@ def test_a_goal_moves_the_servo_without_torque_being_enabled(sts_port: Rig) -> N
     assert ok(packets.read1ByteTxRx(port, 1, TORQUE_ENABLE)) == 0
     write_pos_ex(packets, port, 1, 3000, 2400, 50)
     assert ok(packets.read1ByteTxRx(port, 1, TORQUE_ENABLE)) == 1
-    servo = bus.servo(1)
-    assert servo is not None
-    servo.advance(2.0)
+    servo_at(bus, 1).advance(2.0)
     assert ok(packets.read2ByteTxRx(port, 1, PRESENT_POSITION)) == 3000
 
 
 def test_torque_enable_128_makes_the_present_position_the_midpoint(sts_port: Rig) -> None:
     port, bus = sts_port
     packets = scs.PacketHandler(0)
-    servo = bus.servo(3)
-    assert servo is not None
-    servo.poke_item("Present_Position", 628)
+    servo = servo_at(bus, 3, 628)
     ok(packets.write1ByteTxRx(port, 3, LOCK, 0))  # CalibrationOfs: unlock, 128, lock
     ok(packets.write1ByteTxRx(port, 3, TORQUE_ENABLE, 128))
     ok(packets.write1ByteTxRx(port, 3, LOCK, 1))
@@ -157,9 +163,7 @@ def test_torque_enable_128_makes_the_present_position_the_midpoint(sts_port: Rig
 def test_single_turn_positions_wrap_with_the_homing_offset(sts_port: Rig) -> None:
     port, bus = sts_port
     packets = scs.PacketHandler(0)
-    servo = bus.servo(2)
-    assert servo is not None
-    servo.poke_item("Present_Position", 628)  # raw 628 with offset 904 reads 3820 (measured)
+    servo = servo_at(bus, 2, 628)  # raw 628 with offset 904 reads 3820 (measured)
     ok(packets.write2ByteTxRx(port, 2, OFFSET, 904))
     assert ok(packets.read2ByteTxRx(port, 2, PRESENT_POSITION)) == 3820
     write_pos_ex(packets, port, 2, 100, 0, 0)  # across the wrap, within one turn

@@ -33,6 +33,8 @@ def open_url(url: str, timeout: float | None = 0) -> Serial:
     ("clock=slow", "clock"), ("drop=2", "drop"), ("servos=1:XM999", "XM999"),
     ("servos=1:XM430-W350,1:XM430-W350", "duplicate"), ("servos=x:XM430-W350", "servos"),
     ("fault=4:overload@1", "no servo 4"), ("drop", "key=value"),
+    ("delay_ms=inf", "delay_ms=inf: not a finite number"),
+    ("delay_ms=nan", "delay_ms=nan: not a finite number"), ("vanish=1@0-inf", "finite"),
 ])
 def test_bad_options_are_named(query: str, named: str) -> None:
     with pytest.raises(serial.SerialException, match=named) as caught:
@@ -124,6 +126,27 @@ def test_bus_log_option(tmp_path: Path) -> None:
     lines = [json.loads(line) for line in log.read_text().splitlines()]
     assert [line["dir"] for line in lines] == ["tx", "rx", "tx", "rx"]
     assert lines[0]["hex"] == PING_1.hex(" ")
+
+
+def test_the_log_stamps_when_frames_are_on_the_wire(tmp_path: Path) -> None:
+    """tx when the host's bytes came in, rx when the reply starts: after long motion too,
+    the gap is the instruction's wire time (10 bits a byte), not the simulator's work."""
+    log = tmp_path / "bus.jsonl"
+    port = open_url(f"sim://stamped?state=none&clock=manual&log={log}")
+    try:
+        link = state.open_link("stamped")
+        for servo in link.bus.servos:  # turning for the 100 s before the ping
+            servo.poke_item("Operating_Mode", 1)
+            servo.poke_item("Torque_Enable", 1)
+            servo.poke_item("Goal_Velocity", 100)
+        assert isinstance(link.clock, ManualClock)
+        link.clock.advance(100.0)
+        port.write(PING_1)
+        assert len(port.read(14)) == 14
+    finally:
+        port.close()
+    tx, rx = (json.loads(line) for line in log.read_text().splitlines())
+    assert rx["t"] - tx["t"] == pytest.approx(len(PING_1) * 10 / 1_000_000, abs=1e-6)
 
 
 def test_manual_clock_moves_the_servos() -> None:

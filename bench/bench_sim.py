@@ -57,14 +57,17 @@ def simulator(timing: str) -> Iterator[str]:
         proc.wait(timeout=10)
 
 
-def measure(call: Callable[[], bool], n: int) -> list[float]:
-    times = []
+def measure(call: Callable[[], bool], n: int) -> tuple[list[float], int]:
+    """Times (ms) of the round trips that succeeded, and how many timed out (on a loaded
+    machine a reply can miss the SDK's fixed timeout)."""
+    times, failed = [], 0
     for _ in range(n):
         start = time.perf_counter()
-        if not call():
-            raise RuntimeError("a round trip failed")
-        times.append((time.perf_counter() - start) * 1000.0)
-    return times
+        if call():
+            times.append((time.perf_counter() - start) * 1000.0)
+        else:
+            failed += 1
+    return times, failed
 
 
 def wire_ms(instruction_params: int, status_data: list[int]) -> float:
@@ -91,11 +94,12 @@ def run(timing: str, n: int) -> None:
         cases = (("ping", ping, wire_ms(0, [3])),  # status: model number, firmware version
                  ("sync_read x3", sync_read, wire_ms(4 + len(IDS), [4] * len(IDS))))
         for name, call, wire in cases:
-            times = measure(call, n)
+            times, failed = measure(call, n)
             median = statistics.median(times)
             p99 = statistics.quantiles(times, n=100)[98]
             print(f"timing={timing:<4}  {name:<13} median {median:6.3f} ms  p99 {p99:6.3f} ms"
-                  f"  wire {wire:6.3f} ms  median/wire {median / wire:5.2f}")
+                  f"  wire {wire:6.3f} ms  median/wire {median / wire:5.2f}  "
+                  f"timed out {failed}/{n}")
         port.closePort()
 
 

@@ -46,7 +46,8 @@ class _OnWire:
         """How many of its bytes have fully arrived by ``now``."""
         if self.byte_time == 0.0:
             return len(self.data) if now >= self.start else 0
-        return min(len(self.data), max(0, math.floor((now - self.start) / self.byte_time + 1e-9)))
+        # A millionth of a byte of slack: clock times far from zero carry rounding errors.
+        return min(len(self.data), max(0, math.floor((now - self.start) / self.byte_time + 1e-6)))
 
     @property
     def end(self) -> float:

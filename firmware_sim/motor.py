@@ -138,6 +138,8 @@ class Motor:
             steps = [] if abs(v) < _EPS else [(abs(v) / drive.accel_cap,
                                                -math.copysign(drive.accel_cap, v))]
             final_v, snap = 0.0, None
+        if snap is not None and not steps:  # already there, but for rounding
+            steps = [(0.0, 0.0)]
         phases = []
         for n, (duration, accel) in enumerate(steps):
             phases.append(_Phase(duration, accel, v, accel / drive.accel_cap - ext,

@@ -220,7 +220,8 @@ class SimServo:
 
     def advance(self, dt: float) -> None:
         """Run the physics for ``dt`` seconds, in closed form: the cost is a few phases of
-        motion and the faults that fall in them, however long ``dt`` is."""
+        motion and the faults that fall in them, however long ``dt`` is. The present-value
+        registers are brought up to date when they are read, not here."""
         remaining = dt
         while remaining > 0.0:
             self._check_voltage()
@@ -230,10 +231,10 @@ class SimServo:
             if event is None:
                 break
             self.raise_hardware_error(event)
-        self._publish()
 
     def to_state(self) -> dict[str, object]:
         """A JSON-able snapshot from which ``from_state`` rebuilds this servo."""
+        self._publish()
         return {
             "model": self.model.name, "memory": self.mem.data.hex(),
             "eeprom_saved": self.mem.eeprom_saved.hex(), "powered": self.powered,

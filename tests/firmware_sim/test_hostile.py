@@ -33,6 +33,9 @@ MIXED = "1:XM430-W350,2:AX-12A,3:STS3215,4:SCS0009"
 # The frame of the finding: a valid Fast Sync Read of 32768 bytes from IDs 1-3.
 FAST_SYNC_READ_32K = bytes.fromhex("ff ff fd 00 fe 0a 00 8a 84 00 00 80 01 02 03 c6 ed")
 PING_1 = dxl2.instruction_packet(1, dxl2.PING)
+# A pause well past the 1.5 ms inter-byte timeout, so that even on a loaded machine the
+# server reads what came before it apart from what follows.
+PAUSE_S = 0.05
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim-xm430-w350.toml"
 
 
@@ -118,7 +121,7 @@ def pty_server() -> Iterator[PtyServer]:
 
 def ping_reply(link: Link, send: object, receive: object) -> bytes:
     """Send a ping to servo 1 after a pause, and what comes back within 5 s."""
-    time.sleep(0.003)  # past the inter-byte timeout: the servos wait for a new header
+    time.sleep(PAUSE_S)  # past the inter-byte timeout: the servos wait for a new header
     power_cycle(link.bus)
     send(PING_1)  # type: ignore[operator]
     return receive(14)  # type: ignore[operator, no-any-return]
@@ -137,7 +140,7 @@ def test_a_running_tcp_server_keeps_answering(tcp_server: TcpServer, tcp_host: s
                                               frames: list[bytes]) -> None:
     for frame in frames:
         tcp_host.sendall(frame)
-    time.sleep(0.003)
+    time.sleep(PAUSE_S)
     while select.select([tcp_host], [], [], 0.01)[0]:
         assert tcp_host.recv(1 << 16), "the server dropped the host"
 
@@ -158,7 +161,7 @@ def test_a_running_pty_server_keeps_answering(pty_server: PtyServer, frames: lis
     with serial.Serial(pty_server.path, 1_000_000, timeout=5) as host:
         for frame in frames:
             host.write(frame)
-        time.sleep(0.003)
+        time.sleep(PAUSE_S)
         host.reset_input_buffer()
         reply = ping_reply(pty_server.link, host.write, host.read)
     assert reply[:9] == bytes.fromhex("ff ff fd 00 01 07 00 55 00")
@@ -194,7 +197,7 @@ def test_a_line_at_a_baud_no_servo_runs_at_is_silent(pty_server: PtyServer) -> N
         assert host.read(14) == b""  # a servo at 1 Mbps does not understand 4800 baud
         assert pty_server.link.bus.baudrate == 4800
         host.baudrate = 1_000_000
-        time.sleep(0.003)
+        time.sleep(PAUSE_S)
         host.write(PING_1)
         assert host.read(14)[:5] == bytes.fromhex("ff ff fd 00 01")
 

@@ -6,9 +6,10 @@ what a reply costs after long motion, and how long an old saved state takes to l
    a byte at the line baud; the rig's Return Delay Time is 0). Protocol 2.0 sizes: an
    instruction is 10 bytes plus its parameters, a status 11 bytes plus its data.
 2. The simulator's own work before a reply can start, after 0, 1, 10 and 100 s of the three
-   servos turning (velocity mode) since the last instruction: a Link on a stepped clock is
-   moved on by that time, then a ping is fed to it. The reply may start at wire time plus
-   Return Delay Time; the work must stay within 0.2 ms of that whatever the time elapsed.
+   servos moving (long position moves, reversed each time) since the last instruction: a Link
+   on a stepped clock is moved on by that time, then a ping is fed to it. The reply may
+   start at wire time plus Return Delay Time; the work must stay within 0.2 ms of that,
+   whatever the time elapsed.
 3. Loading a saved ``sim://`` state 30 days old, beside loading one just saved.
 
     .venv/bin/python bench/bench_sim.py [--n 500]
@@ -103,15 +104,27 @@ def run(timing: str, n: int) -> None:
         port.closePort()
 
 
-def turning_link() -> tuple[Link, ManualClock]:
-    """Three XM430-W350 turning at 100 units (23 rpm) in velocity mode, on a stepped clock."""
+SWEEP = 1_000_000  # ticks: a goal far enough away that a move lasts minutes
+
+
+def moving_link() -> tuple[Link, ManualClock]:
+    """Three XM430-W350 in extended position mode on a slow profile (10 units, 37 rpm;
+    1 unit of acceleration), on a stepped clock."""
     servos = rig.default_rig()
     for servo in servos:
-        servo.poke_item("Operating_Mode", 1)
+        servo.poke_item("Operating_Mode", 4)
+        servo.poke_item("Profile_Velocity", 10)
+        servo.poke_item("Profile_Acceleration", 1)
         servo.poke_item("Torque_Enable", 1)
-        servo.poke_item("Goal_Velocity", 100)
     clock = ManualClock()
     return Link(SimBus(servos), clock), clock
+
+
+def sweep(link: Link, n: int) -> None:
+    """Send every servo toward the other end of the sweep: the motion goes on, through
+    accelerations, cruises and reversals."""
+    for servo in link.bus.servos:
+        servo.poke_item("Goal_Position", SWEEP if n % 2 == 0 else -SWEEP)
 
 
 def reply_work_after_motion(n: int) -> None:
@@ -120,9 +133,10 @@ def reply_work_after_motion(n: int) -> None:
     ping = dxl2.instruction_packet(1, dxl2.PING)
     wire = wire_ms(0, [3])
     for gap in (0.0, 1.0, 10.0, 100.0):
-        link, clock = turning_link()
+        link, clock = moving_link()
         times = []
-        for _ in range(n):
+        for rep in range(n):
+            sweep(link, rep)
             clock.advance(gap)
             start = time.perf_counter()
             link.write(ping)
@@ -140,7 +154,8 @@ def state_load_times(n: int) -> None:
     """state.load of a state saved just now, and of one saved 30 days ago."""
     with tempfile.TemporaryDirectory() as home:
         os.environ["XDG_STATE_HOME"] = home
-        link, _ = turning_link()
+        link, _ = moving_link()
+        sweep(link, 0)
         state.save("bench", link.bus)
         path = state.state_path("bench")
         fresh = path.read_text()

@@ -124,6 +124,9 @@ class Serial(SerialBase):
             self._link = Link(bus, clock, timing=url.timing, faults=url.faults, log=log)
             state.register(url.name, self._link)
             self._writer = state.StateWriter(url.name, self._link) if url.persist else None
+        except state.StateError as e:  # the message names the file and the fix
+            self._release()
+            raise SimUrlError(str(e)) from e
         except ValueError as e:  # an option that does not fit the bus
             self._release()
             raise SimUrlError(f"could not open sim://{url.name}: {e}") from e

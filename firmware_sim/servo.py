@@ -488,15 +488,15 @@ class SimServo:
         self.mem.set("Present_Position", self._present())
         sign = -1.0 if self.model.has("Drive_Mode") and self.mem.get("Drive_Mode") & 1 else 1.0
         self.mem.set(self.mem.first("Present_Velocity", "Present_Speed"),
-                  round(sign * self.motor.velocity / self.model.velocity_unit))
+                     round(sign * self.motor.velocity / self.model.velocity_unit))
         load = max(-1.0, min(1.0, self.motor.load)) * sign
         if self.model.has("Present_Load"):
             self.mem.set("Present_Load", round(load * 1000))
         if self.model.has("Present_Current") and self.model.current_unit_a:
             self.mem.set("Present_Current",
-                      round(load * self.model.stall_current / self.model.current_unit_a))
+                         round(load * self.model.stall_current / self.model.current_unit_a))
         self.mem.set(self.mem.first("Present_Input_Voltage", "Present_Voltage"),
-                  round(self.input_voltage * 10))
+                     round(self.input_voltage * 10))
         self.mem.set("Present_Temperature", round(self.motor.temperature))
         self.mem.set("Moving", int(self._moving()))
         if self.model.has("Moving_Status"):  # bit 0 in position, bit 1 profile ongoing

@@ -15,10 +15,9 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
-from typing import cast
 
 from .errors import ConfigError
-from .models import PROTOCOLS, Protocol, ServoModel, servo_model
+from .models import ServoModel, WireProtocol, servo_model, wire_protocols
 
 AXIS_LETTERS = ("x", "y", "z")
 PATHS = ("auto", "orientation", "joint")
@@ -31,7 +30,7 @@ BUILTIN_SOURCE = "<built-in>"
 class BusConfig:
     """The serial bus: protocol, port (path, pyserial URL or sim://NAME) and timing."""
 
-    protocol: Protocol
+    protocol: WireProtocol
     port: str
     baudrate: int
     timeout_ms: int = 50
@@ -127,6 +126,11 @@ class GimbalConfig:
     def with_port(self, port: str) -> GimbalConfig:
         """This config on another port."""
         return replace(self, bus=replace(self.bus, port=port))
+
+    def with_baud(self, baudrate: int | None) -> GimbalConfig:
+        """This config with its bus at another baud (unchanged for None)."""
+        return self if baudrate is None else replace(self, bus=replace(self.bus,
+                                                                       baudrate=baudrate))
 
 
 def _keys(cls: type, *, leave_out: str = "") -> tuple[str, ...]:
@@ -229,7 +233,7 @@ class _Table:
 
 def _parse_bus(table: _Table) -> BusConfig:
     """The [bus] table."""
-    protocol = cast(Protocol, table.choice("protocol", PROTOCOLS))
+    protocol = table.choice("protocol", wire_protocols(table.text("protocol")))
     baudrate = table.integer("baudrate")
     if baudrate <= 0:
         raise table.error("baudrate", f"must be greater than 0, not {baudrate}")

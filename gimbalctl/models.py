@@ -18,14 +18,23 @@ counterpart keep their own names (Feetech ``Goal_Speed``, ``Goal_Time``, ``Accel
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Literal
 
-Protocol = Literal["dynamixel2", "dynamixel1", "feetech-sts", "feetech-scs"]
-PROTOCOLS: tuple[Protocol, ...] = ("dynamixel2", "dynamixel1", "feetech-sts", "feetech-scs")
+from gimbalctl import plugins
+
+#: The wire protocol of a bus, one per servo family (and byte order, for Feetech): one of
+#: ``PROTOCOLS``, or one a package adds through the ``gimbalctl.backends`` entry points.
+WireProtocol = str
+PROTOCOLS: tuple[WireProtocol, ...] = ("dynamixel2", "dynamixel1", "feetech-sts",
+                                       "feetech-scs")
 
 Access = Literal["R", "RW"]
+
+# Units the bus layer converts to: (from, to) -> factor.
+_CONVERSIONS: Mapping[tuple[str, str], float] = {("rpm", "°/s"): 6.0,
+                                                 ("rev/min²", "°/s²"): 360.0 / 3600.0}
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +53,15 @@ class Register:
     encoding: str
     min: int
     max: int
+    unit: str = ""  # the physical unit of one raw step ("" where it has none)
+    step: float = 0.0  # how many ``unit`` one raw step is
+
+    def per(self, unit: str) -> float:
+        """How many ``unit`` one raw step is (``"°/s"`` from rpm, too); ValueError if none."""
+        factor = 1.0 if unit == self.unit else _CONVERSIONS.get((self.unit, unit))
+        if factor is None or not self.step:
+            raise ValueError(f"a step of this register is no quantity in {unit}")
+        return self.step * factor
 
     @property
     def sign_bit(self) -> int | None:
@@ -82,7 +100,7 @@ class ServoModel:
     """
 
     name: str
-    protocol: Protocol
+    protocol: WireProtocol
     model_number: int
     deg_per_tick: float
     tick_min: int
@@ -105,6 +123,12 @@ class ServoModel:
             goal = self.registers["Goal_Position"]
             return goal.min, goal.max
         return self.tick_min, self.tick_max
+
+    @property
+    def ids(self) -> range:
+        """The IDs a servo of this model can have (its ID register's range)."""
+        reg = self.registers["ID"]
+        return range(reg.min, reg.max + 1)
 
     def register(self, name: str) -> Register:
         """The register called ``name``; ValueError naming the model and the known names."""
@@ -379,14 +403,57 @@ def _scs0009_table() -> dict[str, Register]:
     return dict(sorted(table.items(), key=lambda item: item[1].address))
 
 
-def _model(name: str, protocol: Protocol, model_number: int, deg_per_tick: float,
+Unit = tuple[str, float]  # (unit, how many of it one raw step is)
+
+# Physical units of raw register values, by family.  Positions are in the model's degrees
+# per tick and currents in its mA per unit (``_model``).  Sources: the e-Manual X-series and
+# AX-12A pages; FTServo_Python sms_sts.py (Feetech speeds in steps/s, acceleration in
+# 100 steps/s²); the Return Delay Time is 2 µs per unit on all of them.
+_COMMON_UNITS: Mapping[str, Unit] = {
+    "Return_Delay_Time": ("µs", 2.0), "Temperature_Limit": ("°C", 1.0),
+    "Present_Temperature": ("°C", 1.0), "Max_Voltage_Limit": ("V", 0.1),
+    "Min_Voltage_Limit": ("V", 0.1), "Present_Input_Voltage": ("V", 0.1),
+    "Present_Load": ("%", 0.1)}
+_DXL2_UNITS: Mapping[str, Unit] = {
+    **_COMMON_UNITS,
+    **dict.fromkeys(("Velocity_Limit", "Goal_Velocity", "Present_Velocity",
+                     "Velocity_Trajectory", "Moving_Threshold", "Profile_Velocity"),
+                    ("rpm", 0.229)),
+    "Profile_Acceleration": ("rev/min²", 214.577),
+    **dict.fromkeys(("PWM_Limit", "Goal_PWM", "Present_PWM"), ("%", 0.113)),
+    "Bus_Watchdog": ("ms", 20.0), "Realtime_Tick": ("ms", 1.0)}
+_DXL1_UNITS: Mapping[str, Unit] = {
+    **_COMMON_UNITS, "Moving_Speed": ("rpm", 0.111), "Present_Velocity": ("rpm", 0.111),
+    "Max_Torque": ("%", 0.1), "Torque_Limit": ("%", 0.1)}
+_FEETECH_UNITS: Mapping[str, Unit] = {
+    **_COMMON_UNITS, "Max_Torque_Limit": ("%", 0.1), "Torque_Limit": ("%", 0.1),
+    "Goal_Time": ("ms", 1.0)}
+_POSITIONS = ("Goal_Position", "Present_Position", "Min_Position_Limit", "Max_Position_Limit",
+              "Homing_Offset", "Position_Trajectory")
+_CURRENTS = ("Current_Limit", "Goal_Current", "Present_Current")
+
+
+def _feetech_units(deg_per_tick: float) -> dict[str, Unit]:
+    """Feetech units: speeds count position steps per second, acceleration 100 steps/s²."""
+    return {**_FEETECH_UNITS, "Present_Velocity": ("°/s", deg_per_tick),
+            "Goal_Speed": ("°/s", deg_per_tick), "Acceleration": ("°/s²", 100.0 * deg_per_tick)}
+
+
+def _model(name: str, protocol: WireProtocol, model_number: int, deg_per_tick: float,
            tick_max: int, multi_turn: bool, bauds: Mapping[int, int], max_speed_dps: float,
-           registers: Mapping[str, Register], byteorder: Literal["little", "big"] = "little",
+           registers: Mapping[str, Register], units: Mapping[str, Unit],
+           byteorder: Literal["little", "big"] = "little", ma_per_unit: float | None = None,
            ) -> ServoModel:
-    """A ServoModel with read-only mappings (the table is shared by every caller)."""
+    """A ServoModel with its registers' units and read-only mappings (the table is shared
+    by every caller)."""
+    units = {**units, **dict.fromkeys(_POSITIONS, ("°", deg_per_tick))}
+    if ma_per_unit is not None:
+        units.update(dict.fromkeys(_CURRENTS, ("mA", ma_per_unit)))
+    table = {n: replace(r, unit=units[n][0], step=units[n][1]) if n in units else r
+             for n, r in registers.items()}
     return ServoModel(name, protocol, model_number, deg_per_tick, 0, tick_max, multi_turn,
                       MappingProxyType(dict(bauds)), max_speed_dps, byteorder,
-                      MappingProxyType(dict(registers)))
+                      MappingProxyType(table))
 
 
 _X_TICK = 360.0 / 4096  # 0.0879°: 4096 pulses per revolution (e-Manual "Present Position")
@@ -398,13 +465,15 @@ SERVO_MODELS: Mapping[str, ServoModel] = MappingProxyType({
         _model("XL430-W250", "dynamixel2", 1060, _X_TICK, 4095, True, _X430_BAUDS, 57 * _RPM,
                _x_series(voltage=(60, 140), current_limit=None, velocity_limit=1023,
                          bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
-                         indirect=28, second_indirect_bank=True, pwm_slope=False)),
+                         indirect=28, second_indirect_bank=True, pwm_slope=False),
+               _DXL2_UNITS),
         # e-Manual docs/en/dxl/x/xm430-w350.md: model 1020, no load 46 rpm @ 12 V,
         # Current Limit 0..1193 (2.69 mA).
         _model("XM430-W350", "dynamixel2", 1020, _X_TICK, 4095, True, _X430_BAUDS, 46 * _RPM,
                _x_series(voltage=(95, 160), current_limit=1193, velocity_limit=1023,
                          bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
-                         indirect=28, second_indirect_bank=True, pwm_slope=False)),
+                         indirect=28, second_indirect_bank=True, pwm_slope=False),
+               _DXL2_UNITS, ma_per_unit=2.69),
         # e-Manual docs/en/dxl/x/xl330-m288.md: model 1200, no load 103 rpm @ 5 V,
         # Current Limit 0..1750 (1 mA), Velocity Limit 0..2047, Protocol Type 2..22 (2.0,
         # S.BUS, iBUS, RC-PWM), 20 indirect items with data at 208 (firmware v52 on; the
@@ -412,29 +481,49 @@ SERVO_MODELS: Mapping[str, ServoModel] = MappingProxyType({
         _model("XL330-M288", "dynamixel2", 1200, _X_TICK, 4095, True, _X330_BAUDS, 103 * _RPM,
                _x_series(voltage=(31, 70), current_limit=1750, velocity_limit=2047,
                          bauds=_X330_BAUDS, drive_mode_max=5, protocol_type=(2, 22),
-                         indirect=20, second_indirect_bank=False, pwm_slope=True)),
+                         indirect=20, second_indirect_bank=False, pwm_slope=True),
+               _DXL2_UNITS, ma_per_unit=1.0),
         # e-Manual docs/en/dxl/ax/ax-12a.md: model 12, 0..1023 over 300°, no load 59 rpm
         # @ 12 V; no multi-turn mode (wheel mode only).
         _model("AX-12A", "dynamixel1", 12, 300.0 / 1024, 1023, False, _AX_BAUDS, 59 * _RPM,
-               _ax12a_table()),
+               _ax12a_table(), _DXL1_UNITS),
         # Feetech STS3215 (servo-protocols.md §3.6; LeRobot MODEL_NUMBER_TABLE 777,
         # MODEL_RESOLUTION 4096): about 50 rpm @ 7 V (gimbal-controllers.md [STS]).
         # Step mode counts relative steps, so no absolute multi-turn range.
         _model("STS3215", "feetech-sts", 777, _X_TICK, 4095, False, _FEETECH_BAUDS,
-               50 * _RPM, _sts3215_table()),
+               50 * _RPM, _sts3215_table(), _feetech_units(_X_TICK)),
         # Feetech SCS0009 (LeRobot MODEL_NUMBER_TABLE 1284, MODEL_RESOLUTION 1024;
         # big-endian words, servo-protocols.md §3.5): 0..1023 over 300°, 0.1 s/60° @ 6 V
         # per the vendor's product sheet (600 °/s; not confirmed against a datasheet).
         _model("SCS0009", "feetech-scs", 1284, 300.0 / 1024, 1023, False, _FEETECH_BAUDS,
-               600.0, _scs0009_table(), byteorder="big"),
+               600.0, _scs0009_table(), _feetech_units(300.0 / 1024), byteorder="big"),
     )
 })
 
 
+#: The highest servo ID of any built-in family (each family's own range: ``ServoModel.ids``).
+MAX_SERVO_ID = max(model.ids.stop - 1 for model in SERVO_MODELS.values())
+
+
 def servo_model(name: str) -> ServoModel:
-    """The model called ``name``; ValueError naming it and listing the known models."""
-    try:
-        return SERVO_MODELS[name]
-    except KeyError:
-        known = ", ".join(SERVO_MODELS)
-        raise ValueError(f"unknown servo model {name!r}; known models: {known}") from None
+    """The model called ``name``, built in or of a family another package adds; ValueError
+    naming it and listing the known models."""
+    model = SERVO_MODELS.get(name) or _added_models().get(name)
+    if model is None:
+        known = ", ".join([*SERVO_MODELS, *_added_models()])
+        raise ValueError(f"unknown servo model {name!r}; known models: {known}")
+    return model
+
+
+def wire_protocols(wanted: str = "") -> tuple[WireProtocol, ...]:
+    """The protocols gimbalctl can speak: the built-in ones, and, when ``wanted`` is not one
+    of them, those other packages add (looked up only then, to keep start-up fast)."""
+    if wanted in PROTOCOLS:
+        return PROTOCOLS
+    return PROTOCOLS + tuple(name for name in plugins.backend_targets() if name not in PROTOCOLS)
+
+
+def _added_models() -> dict[str, ServoModel]:
+    """The models of the servo families other packages add (their backends' ``MODELS``)."""
+    return {model.name: model for target in plugins.backend_targets().values()
+            for model in getattr(plugins.load(target), "MODELS", ())}

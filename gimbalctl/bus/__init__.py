@@ -7,9 +7,9 @@ bus of their protocol is opened.
 
 from __future__ import annotations
 
-from .base import BACKENDS, Found, ServoBus, Telemetry, open_bus
+from .base import BACKENDS, Found, ServoBus, Telemetry, backend_class, open_bus
 from .joints import JointBus, ServoStatus
 from .stats import BusStats, Counts
 
 __all__ = ["BACKENDS", "BusStats", "Counts", "Found", "JointBus", "ServoBus", "ServoStatus",
-           "Telemetry", "open_bus"]
+           "Telemetry", "backend_class", "open_bus"]

@@ -1,34 +1,39 @@
 """ServoBus: the public bus operations, written once; each protocol backend supplies hooks.
 
 As in python-can, the methods a user calls live here and a backend (``dynamixel``,
-``feetech``) only fills in what differs: the SDK objects, result codes, status-byte
-decoding, unit scales and the few instructions one protocol lacks.  Registers are addressed
-by name through the model table of the servo (``attach``), values range-checked before any
-byte is sent.  Every SDK result goes through ``_run``, the one place that retries transient
-faults, counts them and turns the rest into the gimbalctl error tree.
+``feetech``, or one another package adds through the ``gimbalctl.backends`` entry points)
+only fills in what differs: the SDK objects (``@abstractmethod`` hooks), status-byte
+decoding, and the protocol's facts as class attributes (factory baud, reset and reboot,
+the EEPROM lock, the motion-profile registers).  Units are the registers' own
+(``models.Register``).  Registers are addressed by name through the model table of the servo
+(``attach``), values range-checked before any byte is sent.  Every SDK result goes through
+``_run``, the one place that retries transient faults, counts them and turns the rest into
+the gimbalctl error tree.
 """
 
 from __future__ import annotations
 
 import contextlib
-import importlib
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any, ClassVar, TypeVar
+from typing import ClassVar, TypeVar
 
+from gimbalctl import plugins
 from gimbalctl.config import BusConfig
-from gimbalctl.errors import BusError, BusTimeoutError, ServoFaultError
-from gimbalctl.models import SERVO_MODELS, Protocol, Register, ServoModel, servo_model
+from gimbalctl.errors import BusError, BusTimeoutError, ConfigError, ServoFaultError
+from gimbalctl.models import SERVO_MODELS, Register, ServoModel, WireProtocol, servo_model
 
+from .sdk import PacketHandler, PortHandler, SdkResults
 from .stats import BusStats
 
 T = TypeVar("T")
 # What one SDK call returns, normalised: (value, SDK result code, {servo id: status byte}).
 Outcome = tuple[T, int, dict[int, int]]
-Unit = tuple[str, float]  # a register and the physical value of one of its units
 
-BACKENDS: Mapping[Protocol, str] = {
+#: The built-in backends by protocol; ``plugins.GROUP`` entry points add more.
+BACKENDS: Mapping[WireProtocol, str] = {
     "dynamixel2": "gimbalctl.bus.dynamixel:Protocol2Bus",
     "dynamixel1": "gimbalctl.bus.dynamixel:Protocol1Bus",
     "feetech-sts": "gimbalctl.bus.feetech:StsBus",
@@ -67,11 +72,22 @@ class Telemetry:
     hardware_errors: tuple[str, ...]
 
 
+def backend_class(protocol: WireProtocol) -> type[ServoBus]:
+    """The ServoBus class of ``protocol``, its module imported only now; ConfigError naming
+    the known protocols if no backend has it."""
+    target = BACKENDS.get(protocol) or plugins.backend_targets().get(protocol)
+    if target is None:
+        known = ", ".join([*BACKENDS, *plugins.backend_targets()])
+        raise ConfigError(f"no backend speaks {protocol!r}; known protocols: {known}")
+    cls = plugins.load(target)
+    if not (isinstance(cls, type) and issubclass(cls, ServoBus)):
+        raise ConfigError(f"backend {target} of {protocol!r} is not a ServoBus")
+    return cls
+
+
 def open_bus(config: BusConfig) -> ServoBus:
-    """The ServoBus of ``config.protocol``, open; its backend module is imported only now."""
-    module, _, name = BACKENDS[config.protocol].partition(":")
-    cls: type[ServoBus] = getattr(importlib.import_module(module), name)
-    return cls(config).open()
+    """The ServoBus of ``config.protocol``, open."""
+    return backend_class(config.protocol)(config).open()
 
 
 def bits_of(error: int, names: Mapping[int, str]) -> tuple[str, ...]:
@@ -79,10 +95,14 @@ def bits_of(error: int, names: Mapping[int, str]) -> tuple[str, ...]:
     return tuple(name for bit, name in sorted(names.items()) if error & (1 << bit))
 
 
-class ServoBus:
+class ServoBus(ABC):
     """One serial bus of servos of one protocol; a context manager, ``close`` idempotent."""
 
-    protocol: ClassVar[Protocol]
+    protocol: ClassVar[WireProtocol]
+    #: The family's models besides the built-in ones of ``protocol`` (a plugin's own).
+    MODELS: ClassVar[tuple[ServoModel, ...]] = ()
+    #: The SDK module's result codes.
+    SDK: ClassVar[SdkResults]
     #: Address of the firmware version byte, the same on every model of the protocol.
     FIRMWARE_ADDRESS: ClassVar[int]
     #: Hardware-fault bits of the status byte (Protocol 1.0, Feetech) or the hardware error
@@ -92,6 +112,20 @@ class ServoBus:
     LOAD_FULL_SCALE: ClassVar[float] = 1000.0
     #: Whether the protocol has a Sync Read instruction.
     HAS_SYNC_READ: ClassVar[bool] = True
+    #: Where a new servo answers: its ID and baud as shipped.
+    FACTORY_ID: ClassVar[int] = 1
+    FACTORY_BAUD: ClassVar[int]
+    #: The register that guards the EEPROM (cleared before EEPROM writes), if any.
+    LOCK_REGISTER: ClassVar[str | None] = None
+    #: The servo's own motion profile: its speed register and acceleration register (None
+    #: where the family has none; a model without it is skipped).  0 in either is unlimited.
+    PROFILE_REGISTERS: ClassVar[tuple[str, str | None]]
+    #: Whether the protocol has a Reboot instruction.
+    HAS_REBOOT: ClassVar[bool] = False
+    #: The factory resets the protocol has: (keep ID, keep baud) -> the instruction's option.
+    RESET_OPTIONS: ClassVar[Mapping[tuple[bool, bool], int]] = {}
+    #: Why a reset RESET_OPTIONS lacks is refused, and what to do instead.
+    RESET_REFUSAL: ClassVar[str] = "{protocol} has no factory reset instruction"
 
     def __init__(self, config: BusConfig) -> None:
         self.config = config
@@ -99,21 +133,46 @@ class ServoBus:
         self.axes: dict[int, str] = {}
         self.models: dict[int, ServoModel] = {}
         self.firmwares: dict[int, int] = {}
-        self._port: Any = None
-        self._handler: Any = None
+        self._port: PortHandler | None = None
+        self._handler: PacketHandler | None = None
+
+    # ---- the protocol's facts ----------------------------------------------------------
+
+    @classmethod
+    def family(cls) -> tuple[ServoModel, ...]:
+        """The servo models that speak this protocol."""
+        return tuple(m for m in SERVO_MODELS.values() if m.protocol == cls.protocol) + \
+            cls.MODELS
+
+    @classmethod
+    def ids(cls) -> range:
+        """The IDs a servo of this protocol can have."""
+        ranges = [model.ids for model in cls.family()]
+        return range(min(r.start for r in ranges), max(r.stop for r in ranges))
+
+    @classmethod
+    def reboot_refusal(cls) -> str:
+        """Why a reboot is refused where the protocol has none."""
+        return f"{cls.protocol} has no reboot instruction: power the servo off and on instead"
+
+    @classmethod
+    def reset_refusal(cls) -> str:
+        """Why a factory reset RESET_OPTIONS lacks is refused."""
+        return cls.RESET_REFUSAL.format(protocol=cls.protocol)
 
     # ---- backend hooks ---------------------------------------------------------------------
 
-    def _new_port(self) -> Any:
+    @abstractmethod
+    def _new_port(self) -> PortHandler:
         """An unopened SDK PortHandler (with ``UrlPortMixin``) on ``config.port``."""
-        raise NotImplementedError
 
-    def _new_handler(self) -> Any:
+    @abstractmethod
+    def _new_handler(self) -> PacketHandler:
         """The SDK packet handler."""
-        raise NotImplementedError
 
-    #: The backend's SDK module (dynamixel_sdk or scservo_sdk): its COMM_* result codes.
-    SDK: ClassVar[Any]
+    @abstractmethod
+    def _status_errors(self, error: int) -> tuple[str, ...]:
+        """The instruction errors (not hardware faults) a status byte reports."""
 
     def _result_kind(self, result: int) -> str:
         """``"ok"``, ``"timeouts"``, ``"corrupt"`` or ``"other"`` for an SDK result code."""
@@ -121,38 +180,26 @@ class ServoBus:
         return {sdk.COMM_SUCCESS: "ok", sdk.COMM_RX_TIMEOUT: "timeouts",
                 sdk.COMM_RX_CORRUPT: "corrupt"}.get(result, "other")
 
-    def _status_errors(self, error: int) -> tuple[str, ...]:
-        """The instruction errors (not hardware faults) a status byte reports."""
-        raise NotImplementedError
-
     def _has_alert(self, error: int) -> bool:
         """Whether a status byte reports a hardware fault."""
         return bool(bits_of(error, self.HARDWARE_BITS))
 
     def _group_read(self, address: int, size: int,
                     ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
-        """One Sync Read of ``size`` bytes at ``address`` from ``ids``."""
-        raise NotImplementedError
+        """One Sync Read of ``size`` bytes at ``address`` from ``ids`` (where HAS_SYNC_READ)."""
+        raise BusError(f"{self.protocol} has no Sync Read instruction")
 
     def _read_replies(self, size: int, ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
         """The status packets of a Sync Read just sent, one per servo in ``ids`` order."""
+        port, handler = self._sdk()
         data: dict[int, bytes] = {}
         errors: dict[int, int] = {}
         for servo_id in ids:
-            raw, result, errors[servo_id] = self._handler.readRx(self._port, servo_id, size)
+            raw, result, errors[servo_id] = handler.readRx(port, servo_id, size)
             if result != SDK_SUCCESS:
                 return {}, result, {}
             data[servo_id] = bytes(raw)
         return data, SDK_SUCCESS, errors
-
-    def _velocity_unit_dps(self, model: ServoModel) -> float:
-        """°/s per unit of Present_Velocity."""
-        raise NotImplementedError
-
-    def _profile_units(self, model: ServoModel) -> tuple[Unit, Unit | None]:
-        """(register, °/s per unit) of the speed profile and (register, °/s² per unit) of the
-        acceleration profile, None where the model has none; 0 in either means unlimited."""
-        raise NotImplementedError
 
     def hardware_errors(self, servo_id: int) -> tuple[str, ...]:
         """The hardware faults a servo reports now (empty when healthy)."""
@@ -161,10 +208,7 @@ class ServoBus:
 
     def reboot(self, servo_id: int) -> None:
         """Restart a servo's firmware (clears a latched hardware fault)."""
-        raise BusError(f"{self.protocol} has no reboot instruction")
-
-    #: The factory resets the protocol has: (keep ID, keep baud) -> the instruction's option.
-    RESET_OPTIONS: ClassVar[Mapping[tuple[bool, bool], int]] = {}
+        raise BusError(self.reboot_refusal())
 
     def factory_reset(self, servo_id: int, *, keep_id: bool, keep_baud: bool) -> None:
         """Restore a servo's factory settings, but for its ID and/or baud if asked.
@@ -173,15 +217,13 @@ class ServoBus:
         """
         option = self.RESET_OPTIONS.get((keep_id, keep_baud))
         if option is None:
-            kept = " and ".join(k for k, on in (("ID", keep_id), ("baud", keep_baud)) if on)
-            raise BusError(f"{self.protocol} has no factory reset instruction"
-                           + (f" that keeps the {kept}" if self.RESET_OPTIONS and kept else ""))
+            raise BusError(self.reset_refusal())
         self._command(servo_id, "factory reset",
                       lambda: self._reset_servo(servo_id, option))
 
     def _reset_servo(self, servo_id: int, option: int) -> tuple[int, int]:
         """Send the Factory Reset instruction; (result, error) as the SDK gives them."""
-        raise NotImplementedError
+        raise BusError(self.reset_refusal())
 
     # ---- opening and closing ---------------------------------------------------------------
 
@@ -235,14 +277,18 @@ class ServoBus:
         self._open_port().timeout_ms = float(timeout_ms)
 
     @property
-    def sdk_port(self) -> Any:
+    def sdk_port(self) -> PortHandler:
         """The SDK PortHandler underneath, for SDK code this class does not wrap."""
         return self._open_port()
 
-    def _open_port(self) -> Any:
-        if self._port is None:
+    def _open_port(self) -> PortHandler:
+        return self._sdk()[0]
+
+    def _sdk(self) -> tuple[PortHandler, PacketHandler]:
+        """The open port and its packet handler; BusError if the bus is closed."""
+        if self._port is None or self._handler is None:
             raise BusError(f"bus on {self.config.port} is closed")
-        return self._port
+        return self._port, self._handler
 
     # ---- servos ----------------------------------------------------------------------------
 
@@ -257,8 +303,7 @@ class ServoBus:
 
     def model_name(self, model_number: int) -> str | None:
         """The name of the model of this protocol with ``model_number``; None if unknown."""
-        return next((m.name for m in SERVO_MODELS.values()
-                     if m.protocol == self.protocol and m.model_number == model_number), None)
+        return next((m.name for m in self.family() if m.model_number == model_number), None)
 
     def model_of(self, servo_id: int) -> ServoModel:
         try:
@@ -280,7 +325,7 @@ class ServoBus:
         A status byte with instruction errors raises ServoFaultError naming them; one with a
         hardware fault raises ServoFaultError naming its bits unless ``alerts`` is False.
         """
-        port = self._open_port()
+        port, handler = self._sdk()
         tries = self.config.retries if retries is None else retries
         kind = "timeouts"
         for n in range(tries + 1):
@@ -294,7 +339,7 @@ class ServoBus:
                     self._check_status(servo_id, error, what, alerts)
                 return value
             if kind == "other":
-                text = self._handler.getTxRxResult(result)
+                text = handler.getTxRxResult(result)
                 raise BusError(f"{what} on {self.config.port}: {text}")
             self.stats.count(ids, kind)
             port.clearPort()  # a late reply must not answer the next request
@@ -322,7 +367,8 @@ class ServoBus:
     def ping(self, servo_id: int, *, retries: int | None = None) -> int:
         """The model number of the servo at ``servo_id``; BusTimeoutError if none answers."""
         def attempt() -> Outcome[int]:
-            model, result, error = self._handler.ping(self._port, servo_id)
+            port, handler = self._sdk()
+            model, result, error = handler.ping(port, servo_id)
             return int(model), result, {servo_id: error}
         return self._run((servo_id,), attempt, "ping", alerts=False, retries=retries)
 
@@ -331,13 +377,14 @@ class ServoBus:
         data, _ = self._read_raw(servo_id, self.FIRMWARE_ADDRESS, 1, alerts=False)
         return data[0]
 
-    def scan(self, ids: Iterable[int] = range(253), bauds: Sequence[int] | None = None,
+    def scan(self, ids: Iterable[int] | None = None, bauds: Sequence[int] | None = None,
              ) -> list[Found]:
-        """The servos answering among ``ids`` at each baud (default: the configured one).
+        """The servos answering among ``ids`` (default: every ID of the protocol) at each
+        baud (default: the configured one).
 
         The bus is left at the configured baud.
         """
-        wanted = set(ids)
+        wanted = set(self.ids() if ids is None else ids)
         found: list[Found] = []
         try:
             for baud in bauds or (self.config.baudrate,):
@@ -361,7 +408,8 @@ class ServoBus:
                   alerts: bool = True) -> tuple[bytes, int]:
         """``size`` bytes at ``address``, and the status byte."""
         def attempt() -> Outcome[tuple[bytes, int]]:
-            data, result, error = self._handler.readTxRx(self._port, servo_id, address, size)
+            port, handler = self._sdk()
+            data, result, error = handler.readTxRx(port, servo_id, address, size)
             if result == self.SDK.COMM_SUCCESS and len(data) != size:
                 result = self.SDK.COMM_RX_CORRUPT  # a short answer is no answer
             return (bytes(data), error), result, {servo_id: error}
@@ -389,8 +437,9 @@ class ServoBus:
         data = self._encode(model, name, value, servo_id)
         reg = model.register(name)
         self._command(servo_id, f"the write of {name} = {value}",
-                      lambda: self._handler.writeTxRx(self._port, servo_id, reg.address,
-                                                      reg.size, list(data)), alerts=alerts)
+                      lambda: self._sdk()[1].writeTxRx(self._open_port(), servo_id,
+                                                       reg.address, reg.size, list(data)),
+                      alerts=alerts)
 
     def _command(self, servo_id: int, what: str, call: Callable[[], tuple[int, int]], *,
                  alerts: bool = False) -> None:
@@ -455,8 +504,8 @@ class ServoBus:
             param += [servo_id, *self._encode(self.model_of(servo_id), name, value, servo_id)]
 
         def attempt() -> Outcome[None]:
-            result = self._handler.syncWriteTxOnly(self._port, reg.address, reg.size, param,
-                                                   len(param))
+            port, handler = self._sdk()
+            result = handler.syncWriteTxOnly(port, reg.address, reg.size, param, len(param))
             return None, result, {}
         self._run((), attempt, f"a sync write of {name}")
 
@@ -475,14 +524,13 @@ class ServoBus:
         most the register's maximum.
         """
         model = self.model_of(servo_id)
-        for units, limit in zip(self._profile_units(model), (speed_dps, accel_dps2),
-                                strict=True):
-            if units is None:
+        for name, unit, limit in zip(self.PROFILE_REGISTERS, ("°/s", "°/s²"),
+                                     (speed_dps, accel_dps2), strict=True):
+            if name is None or name not in model.registers:
                 continue
-            name, unit = units
-            raw = 0 if limit is None else round(abs(limit) / unit)
-            if limit is not None:
-                raw = min(max(raw, 1), model.register(name).max)
+            reg = model.register(name)
+            raw = 0 if limit is None else min(max(round(abs(limit) / reg.per(unit)), 1),
+                                              reg.max)
             self.write(servo_id, name, raw)
 
     def telemetry(self, servo_id: int) -> Telemetry:
@@ -497,7 +545,7 @@ class ServoBus:
             load_pct = 100.0 * values[load] / self.LOAD_FULL_SCALE
         return Telemetry(
             position_ticks=values["Present_Position"],
-            velocity_dps=values["Present_Velocity"] * self._velocity_unit_dps(model),
+            velocity_dps=values["Present_Velocity"] * model.register("Present_Velocity").per("°/s"),
             temperature_c=float(values["Present_Temperature"]),
             voltage_v=values["Present_Input_Voltage"] / 10.0,
             load_pct=load_pct,

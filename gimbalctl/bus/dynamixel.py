@@ -9,14 +9,15 @@ is a bitfield mixing instruction errors and hardware faults, and it has no Sync 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import dynamixel_sdk as dxl
 
-from gimbalctl.models import Protocol, ServoModel
+from gimbalctl.models import WireProtocol
 
-from .base import Outcome, ServoBus, Unit, bits_of
+from .base import Outcome, ServoBus, bits_of
 from .port import UrlPortMixin
+from .sdk import PacketHandler, PortHandler, SdkResults
 
 
 class DynamixelPort(UrlPortMixin, dxl.PortHandler):  # type: ignore[misc]
@@ -27,29 +28,31 @@ class DynamixelPort(UrlPortMixin, dxl.PortHandler):  # type: ignore[misc]
 FAST_SYNC_READ_FIRMWARE: Mapping[str, int] = {"XL430-W250": 45, "XM430-W350": 45,
                                               "XL330-M288": 46}
 
-_RPM_DPS = 6.0  # °/s per rpm
-
 
 class _DynamixelBus(ServoBus):
     """What both Dynamixel protocols share: the SDK and its result codes."""
 
-    SDK: ClassVar[Any] = dxl
+    SDK: ClassVar[SdkResults] = dxl
     PROTOCOL_VERSION: ClassVar[float]
 
-    def _new_port(self) -> Any:
+    def _new_port(self) -> PortHandler:
         return DynamixelPort(self.config.port)
 
-    def _new_handler(self) -> Any:
-        return dxl.PacketHandler(self.PROTOCOL_VERSION)
-
+    def _new_handler(self) -> PacketHandler:
+        return dxl.PacketHandler(self.PROTOCOL_VERSION)  # type: ignore[no-any-return]
 
 
 class Protocol2Bus(_DynamixelBus):
     """Dynamixel Protocol 2.0: broadcast ping, (fast) sync read, reboot, factory reset."""
 
-    protocol: ClassVar[Protocol] = "dynamixel2"
+    protocol: ClassVar[WireProtocol] = "dynamixel2"
     PROTOCOL_VERSION = 2.0
     FIRMWARE_ADDRESS = 6
+    # X series Baud Rate (8) = 1 as shipped (e-Manual control_table_baudrate_2.md).
+    FACTORY_BAUD = 57600
+    # Profile_Velocity 0.229 rpm, Profile_Acceleration 214.577 rev/min² (velocity-based).
+    PROFILE_REGISTERS = ("Profile_Velocity", "Profile_Acceleration")
+    HAS_REBOOT = True
     # Hardware Error Status (70), e-Manual control_table_shutdown.md.
     HARDWARE_BITS: ClassVar[Mapping[int, str]] = {
         0: "input voltage", 2: "overheating", 3: "encoder", 4: "electrical shock",
@@ -84,15 +87,16 @@ class Protocol2Bus(_DynamixelBus):
     def _group_read(self, address: int, size: int,
                     ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
         fast = self.fast_sync_read
-        result = self._handler.syncReadTx(self._port, address, size, list(ids), len(ids), fast)
+        port, handler = self._sdk()
+        result = handler.syncReadTx(port, address, size, list(ids), len(ids), fast)
         if result != dxl.COMM_SUCCESS:
             return {}, result, {}
         return self._fast_replies(size, ids) if fast else self._read_replies(size, ids)
 
     def _fast_replies(self, size: int, ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
         """Split the one combined Fast Sync Read status: ERR ID DATA CRC per servo."""
-        raw, result, _ = self._handler.fastSyncReadRx(self._port, dxl.BROADCAST_ID,
-                                                      (size + 4) * len(ids))
+        port, handler = self._sdk()
+        raw, result, _ = handler.fastSyncReadRx(port, dxl.BROADCAST_ID, (size + 4) * len(ids))
         if result != dxl.COMM_SUCCESS:
             return {}, result, {}
         data: dict[int, bytes] = {}
@@ -107,39 +111,37 @@ class Protocol2Bus(_DynamixelBus):
     def _find(self, ids: set[int]) -> dict[int, int]:
         """One broadcast ping: every servo answers in its own slot of a fixed window."""
         def attempt() -> Outcome[dict[int, int]]:
-            found, result = self._handler.broadcastPing(self._port)
+            found, result = self._sdk()[1].broadcastPing(self._open_port())
             return {i: int(v[0]) for i, v in found.items() if i in ids}, result, {}
         try:
             return self._run((), attempt, "a broadcast ping", retries=0)
         except TimeoutError:
             return {}
 
-    def _velocity_unit_dps(self, model: ServoModel) -> float:
-        return 0.229 * _RPM_DPS
-
-    def _profile_units(self, model: ServoModel) -> tuple[Unit, Unit | None]:
-        # Profile_Velocity 0.229 rpm, Profile_Acceleration 214.577 rev/min² (velocity-based).
-        return ("Profile_Velocity", 0.229 * _RPM_DPS), ("Profile_Acceleration",
-                                                         214.577 * 360.0 / 3600.0)
-
     def reboot(self, servo_id: int) -> None:
-        self._command(servo_id, "reboot", lambda: self._handler.reboot(self._port, servo_id))
+        self._command(servo_id, "reboot",
+                      lambda: self._sdk()[1].reboot(self._open_port(), servo_id))
 
     # e-Manual protocol2.md "Factory Reset": 0xFF all, 0x01 all but ID, 0x02 all but ID and baud.
     RESET_OPTIONS: ClassVar[Mapping[tuple[bool, bool], int]] = {
         (False, False): 0xFF, (True, False): 0x01, (True, True): 0x02}
+    RESET_REFUSAL = "Protocol 2.0 cannot keep the baud without the ID: add --keep-id"
 
     def _reset_servo(self, servo_id: int, option: int) -> tuple[int, int]:
-        return self._handler.factoryReset(self._port, servo_id, option)  # type: ignore[no-any-return]
+        return self._sdk()[1].factoryReset(self._open_port(), servo_id, option)
 
 
 class Protocol1Bus(_DynamixelBus):
     """Dynamixel Protocol 1.0: no sync read (servos are read one by one), no reboot."""
 
-    protocol: ClassVar[Protocol] = "dynamixel1"
+    protocol: ClassVar[WireProtocol] = "dynamixel1"
     PROTOCOL_VERSION = 1.0
     FIRMWARE_ADDRESS = 2
     HAS_SYNC_READ = False
+    # AX-12A Baud Rate (4) = 1, 1 Mbps as shipped (e-Manual ax-12a.md).
+    FACTORY_BAUD = 1_000_000
+    # Moving_Speed 0.111 rpm; the AX-12A has no acceleration register.
+    PROFILE_REGISTERS = ("Moving_Speed", None)
     LOAD_FULL_SCALE = 1023.0  # AX-12A Present Load: 0..1023 is 0..100 %
     # Status byte bits (e-Manual protocol1.md "Status Packet").
     HARDWARE_BITS: ClassVar[Mapping[int, str]] = {0: "input voltage", 2: "overheating",
@@ -150,15 +152,10 @@ class Protocol1Bus(_DynamixelBus):
     def _status_errors(self, error: int) -> tuple[str, ...]:
         return bits_of(error, self.INSTRUCTION_BITS)
 
-    def _velocity_unit_dps(self, model: ServoModel) -> float:
-        return 0.111 * _RPM_DPS  # AX-12A Present Speed: 0.111 rpm
-
-    def _profile_units(self, model: ServoModel) -> tuple[Unit, Unit | None]:
-        # Moving_Speed 0.111 rpm; the AX-12A has no acceleration register.
-        return ("Moving_Speed", 0.111 * _RPM_DPS), None
-
     # Protocol 1.0's only reset restores every setting, ID (to 1) and baud (to 1 Mbps) too.
     RESET_OPTIONS: ClassVar[Mapping[tuple[bool, bool], int]] = {(False, False): 0}
+    RESET_REFUSAL = ("Protocol 1.0 has one factory reset, which also sets the ID to 1 and "
+                     "the baud to 1000000: run it without --keep-id/--keep-baud")
 
     def _reset_servo(self, servo_id: int, option: int) -> tuple[int, int]:
-        return self._handler.factoryReset(self._port, servo_id)  # type: ignore[no-any-return]
+        return self._sdk()[1].factoryReset(self._open_port(), servo_id)

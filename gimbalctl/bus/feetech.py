@@ -1,7 +1,8 @@
 """Feetech STS (little-endian) and SCS (big-endian) backends over ``scservo_sdk`` 1.0.0.
 
 Facts from servo-protocols.md §3 and the SDK sources: the status byte is a bitfield of
-hardware faults; there is no broadcast ping, reboot, reset or fast read.  The SDK's
+hardware faults; there is no broadcast ping, reboot, reset or fast read, and a Lock
+register guards the EEPROM.  The SDK's
 ``PacketHandler(end)`` sets the byte order in a module global, so STS and SCS buses cannot
 both be open in one process: opening one family while the other is open is refused.
 """
@@ -9,15 +10,16 @@ both be open in one process: opening one family while the other is open is refus
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import scservo_sdk as scs
 
 from gimbalctl.errors import BusError
-from gimbalctl.models import Protocol, ServoModel
+from gimbalctl.models import WireProtocol
 
-from .base import Outcome, ServoBus, Unit
+from .base import Outcome, ServoBus
 from .port import UrlPortMixin
+from .sdk import PacketHandler, PortHandler, SdkResults
 
 _open_buses: dict[str, int] = {}  # open buses per family in this process
 
@@ -29,9 +31,18 @@ class FeetechPort(UrlPortMixin, scs.PortHandler):  # type: ignore[misc]
 class _FeetechBus(ServoBus):
     """What STS and SCS share; ``END`` is the SDK's byte-order switch."""
 
-    SDK: ClassVar[Any] = scs
+    SDK: ClassVar[SdkResults] = scs
     END: ClassVar[int]
     FIRMWARE_ADDRESS = 0
+    # Baud Rate (6) = 0, 1 Mbps as shipped (servo-protocols.md §3.1).
+    FACTORY_BAUD = 1_000_000
+    # EEPROM writes need Lock (55 on STS, 48 on SCS) cleared first.
+    LOCK_REGISTER = "Lock"
+    # Goal Speed in steps/s; Acceleration in 100 steps/s² (FTServo_Python sms_sts.py),
+    # where the model has it (not the SCS0009).
+    PROFILE_REGISTERS = ("Goal_Speed", "Acceleration")
+    RESET_REFUSAL = ("{protocol} servos have no factory reset instruction: write the "
+                     "registers back with gimbalctl servo write")
     # Status byte bits (scservo_sdk protocol_packet_handler.py ERRBIT_*).
     HARDWARE_BITS: ClassVar[Mapping[int, str]] = {
         0: "input voltage", 1: "encoder", 2: "overheating", 3: "overcurrent", 5: "overload"}
@@ -53,43 +64,33 @@ class _FeetechBus(ServoBus):
             _open_buses[self.protocol] -= 1
         super().close()
 
-    def _new_port(self) -> Any:
+    def _new_port(self) -> PortHandler:
         return FeetechPort(self.config.port)
 
-    def _new_handler(self) -> Any:
-        return scs.PacketHandler(self.END)
-
+    def _new_handler(self) -> PacketHandler:
+        return scs.PacketHandler(self.END)  # type: ignore[no-any-return]
 
     def _status_errors(self, error: int) -> tuple[str, ...]:
         return ()  # every bit is a hardware fault
 
     def _group_read(self, address: int, size: int,
                     ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
-        result = self._handler.syncReadTx(self._port, address, size, list(ids), len(ids))
+        port, handler = self._sdk()
+        result = handler.syncReadTx(port, address, size, list(ids), len(ids))
         if result != scs.COMM_SUCCESS:
             return {}, result, {}
         return self._read_replies(size, ids)
-
-    def _velocity_unit_dps(self, model: ServoModel) -> float:
-        return model.deg_per_tick  # Present Speed counts steps per second
-
-    def _profile_units(self, model: ServoModel) -> tuple[Unit, Unit | None]:
-        # Goal Speed in steps/s; Acceleration in 100 steps/s² (FTServo_Python sms_sts.py),
-        # where the model has it (not the SCS0009).
-        accel = (("Acceleration", 100.0 * model.deg_per_tick)
-                 if "Acceleration" in model.registers else None)
-        return ("Goal_Speed", model.deg_per_tick), accel
 
 
 class StsBus(_FeetechBus):
     """Feetech STS/SMS (STS3215): little-endian words."""
 
-    protocol: ClassVar[Protocol] = "feetech-sts"
+    protocol: ClassVar[WireProtocol] = "feetech-sts"
     END = 0
 
 
 class ScsBus(_FeetechBus):
     """Feetech SCS (SCS0009): big-endian words."""
 
-    protocol: ClassVar[Protocol] = "feetech-scs"
+    protocol: ClassVar[WireProtocol] = "feetech-scs"
     END = 1

@@ -13,14 +13,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
+from gimbalctl import limits
 from gimbalctl.config import AxisConfig, GimbalConfig
-from gimbalctl.errors import ConfigError, ServoFaultError, UnreachableError
+from gimbalctl.errors import ConfigError, ServoFaultError
 
 from .base import ServoBus, open_bus
 from .stats import BusStats
 
 EXTENDED_POSITION_MODE = 4  # X-series Operating_Mode (e-Manual control_table_mx_opmode_2.md)
-_LIMIT_SLACK_DEG = 1e-9  # float noise allowed at a limit
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,13 +136,8 @@ class JointBus:
             raise ValueError(f"expected 3 joint angles, got {len(joints)}")
         goals = {}
         for axis, offset, angle in zip(self.config.axes, self._offsets, joints, strict=True):
-            deg = math.degrees(angle)
-            if not axis.min_deg - _LIMIT_SLACK_DEG <= deg <= axis.max_deg + _LIMIT_SLACK_DEG:
-                limit = axis.min_deg if deg < axis.min_deg else axis.max_deg
-                raise UnreachableError(f"axis {axis.name}: {deg:.3f}° is outside its limits "
-                                       f"{axis.min_deg}..{axis.max_deg}°",
-                                       axis=axis.name, angle_deg=deg, limit_deg=limit)
-            ticks = round(axis.ticks(deg)) - offset
+            limits.check(axis.name, angle, *limits.axis_limits(axis))
+            ticks = round(axis.ticks(math.degrees(angle))) - offset
             if not axis.needs_multi_turn:
                 # A range of a whole turn ends one tick past the servo's last: the same pose.
                 model = axis.servo.servo_model

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     import subprocess
 
     from gimbalctl.cli.interactive import Keys
-    from gimbalctl.config import AxisConfig, GimbalConfig
+    from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import Gimbal
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
@@ -132,29 +132,9 @@ def sim_status(session: Session, as_json: bool) -> None:
     click.echo(done.stdout.rstrip("\n"))
 
 
-def _full_range(axis: AxisConfig) -> AxisConfig:
-    """The axis with its limits opened to the servo's whole single-turn range."""
-    model = axis.servo.servo_model
-    ends = sorted((axis.angle_deg(model.tick_min), axis.angle_deg(model.tick_max)))
-    return replace(axis, min_deg=ends[0], max_deg=ends[1])
-
-
-def _calibrated(axis: AxisConfig, zero_deg: float, low_deg: float, high_deg: float,
-                ) -> AxisConfig:
-    """The axis with its zero moved to ``zero_deg`` and limits at the marked angles
-    (within one servo turn, if the axis was single-turn)."""
-    zero_ticks = round(axis.ticks(zero_deg))
-    moved = replace(axis, zero_ticks=zero_ticks)
-    low, high = sorted(moved.angle_deg(axis.ticks(d)) for d in (low_deg, high_deg))
-    if not axis.needs_multi_turn:
-        # Keep a single-turn joint inside what its servo reaches in one turn.
-        turn = _full_range(moved)
-        low, high = max(low, turn.min_deg), min(high, turn.max_deg)
-    return replace(moved, min_deg=round(low, 2), max_deg=round(high, 2))
-
-
 def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
     """Jog one joint with the keys until Enter; its angle in degrees then."""
+    from gimbalctl.calibration import nudged
     from gimbalctl.cli.interactive import STEPS
     from gimbalctl.errors import ServoFaultError
     from gimbalctl.targets import JointAngles
@@ -172,12 +152,10 @@ def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
         if key in STEPS:
             step = STEPS[key]
         elif key in ("left", "right"):
-            goal = [math.degrees(v) for v in gimbal.joints]
-            joint = gimbal.model.joints[index]
-            goal[index] = max(math.degrees(joint.min_rad), min(
-                math.degrees(joint.max_rad), goal[index] + (step if key == "right" else -step)))
+            goal = nudged(gimbal.joints, gimbal.model.joints[index], index,
+                          step if key == "right" else -step)
             try:
-                gimbal.goto(JointAngles((goal[0], goal[1], goal[2]), degrees=True))
+                gimbal.goto(JointAngles(goal, degrees=True))
                 note = ""
             except ServoFaultError as exc:
                 if not any("limit" in bit for bit in exc.bits):
@@ -202,6 +180,7 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
     limit, pressing Enter at each.  While calibrating, an axis may move over
     its servo's whole range, slowly: watch the mechanism.
     """
+    from gimbalctl.calibration import calibrated, full_range
     from gimbalctl.config import config_to_toml
     from gimbalctl.gimbal import Gimbal
 
@@ -213,10 +192,10 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
     if zero_here:
         with session.open_gimbal() as gimbal:
             here = [math.degrees(v) for v in gimbal.joints]
-        axes = [_calibrated(a, z, a.min_deg + z, a.max_deg + z) for a, z in zip(axes, here,
+        axes = [calibrated(a, z, a.min_deg + z, a.max_deg + z) for a, z in zip(axes, here,
                                                                                  strict=True)]
     else:
-        wide = replace(config, axes=tuple(replace(_full_range(a), max_speed_dps=min(
+        wide = replace(config, axes=tuple(replace(full_range(a), max_speed_dps=min(
             a.max_speed_dps, 30.0)) for a in axes))
         from gimbalctl.cli.interactive import Keys, keyboard
 
@@ -228,7 +207,7 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
                     zero = _mark(gimbal, keys, n, f"{axis.name}: jog to its mechanical zero")
                     low = _mark(gimbal, keys, n, f"{axis.name}: jog to its lower limit")
                     high = _mark(gimbal, keys, n, f"{axis.name}: jog to its upper limit")
-                    axes[n] = _calibrated(axis, zero, low, high)
+                    axes[n] = calibrated(axis, zero, low, high)
             except KeyboardInterrupt:
                 gimbal.stop()  # Ctrl-C while waiting for a key: brake here
                 raise

@@ -78,15 +78,19 @@ def status(session: Session, watch: bool, as_json: bool) -> None:
             time.sleep(0.5)
 
 
-def _id_range(text: str) -> range:
+def _id_range(text: str | None, every: range) -> range:
+    """The IDs ``--ids`` names, within ``every`` ID the protocol has (all of them for None)."""
+    if text is None:
+        return every
     match = re.fullmatch(r"(\d+)(?:-(\d+))?", text.strip())
     if not match:
         raise click.BadParameter(f"{text!r} is not an ID or a range like 1-20",
                                  param_hint="--ids")
     lo = int(match.group(1))
     hi = int(match.group(2) or lo)
-    if hi > 252:
-        raise click.BadParameter(f"{text!r}: IDs run from 0 to 252", param_hint="--ids")
+    if hi >= every.stop:
+        raise click.BadParameter(f"{text!r}: IDs run from {every.start} to {every.stop - 1}",
+                                 param_hint="--ids")
     if lo > hi:
         raise click.BadParameter(f"{text!r}: the range runs backwards (write {hi}-{lo})",
                                  param_hint="--ids")
@@ -96,16 +100,16 @@ def _id_range(text: str) -> range:
 @click.command()
 @click.option("--baud", "bauds", type=int, multiple=True, metavar="BAUD",
               help="Baud rate to try (repeat for several). Default: the config's.")
-@click.option("--ids", default="0-252", show_default=True, metavar="A-B",
-              help="IDs to look for.")
+@click.option("--ids", metavar="A-B",
+              help="IDs to look for. Default: every ID the bus protocol has.")
 @json_option
 @pass_session
-def scan(session: Session, bauds: tuple[int, ...], ids: str, as_json: bool) -> None:
+def scan(session: Session, bauds: tuple[int, ...], ids: str | None, as_json: bool) -> None:
     """Find the servos on the bus: ID, model, firmware and baud rate."""
-    from gimbalctl.bus import open_bus
+    from gimbalctl.bus import backend_class, open_bus
 
-    wanted = _id_range(ids)
     config = session.config()
+    wanted = _id_range(ids, backend_class(config.bus.protocol).ids())
     for baud in bauds:
         if baud <= 0:
             raise click.BadParameter(f"{baud} is not a baud rate", param_hint="--baud")

@@ -2,8 +2,9 @@
 
 The servo commands talk to whatever servo answers at an ID (its model comes from its model
 number), at the config's bus protocol and baud unless ``--baud`` says otherwise; the logic is
-in ``gimbalctl.servo_setup``.  ``setup`` asks its questions on stderr and reads the answers
-from stdin line by line, so it runs in a terminal, a pty or a pipe alike.
+in ``gimbalctl.servo_registers``, ``servo_identity`` and ``servo_setup``.  ``setup`` asks its
+questions on stderr and reads the answers from stdin line by line, so it runs in a terminal,
+a pty or a pipe alike.
 """
 
 from __future__ import annotations
@@ -16,14 +17,18 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import click
 
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+from gimbalctl.models import MAX_SERVO_ID
 
 if TYPE_CHECKING:
     from gimbalctl.bus import Found, ServoBus
-    from gimbalctl.servo_setup import Reading
+    from gimbalctl.servo_registers import Reading
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
+#: A servo ID of any family; the bus protocol's own range is checked when the servo is
+#: identified.
+SERVO_ID = click.IntRange(0, MAX_SERVO_ID)
 
 
 def baud_option(command: F) -> F:
@@ -38,9 +43,9 @@ def open_servo(session: Session, baud: int | None, servo_id: int,
                ) -> Iterator[tuple[ServoBus, Found]]:
     """The bus at ``baud`` (default the config's) and the servo answering at ``servo_id``."""
     from gimbalctl.bus import open_bus
-    from gimbalctl.servo_setup import identify, replace_baud
+    from gimbalctl.servo_identity import identify
 
-    config = replace_baud(session.config(), baud)
+    config = session.config().with_baud(baud)
     with open_bus(config.bus) as bus:
         yield bus, identify(bus, servo_id)
 
@@ -54,7 +59,7 @@ def where(found: Found) -> str:
 def report(as_json: bool, message: str, before: Found, now: Found,
            readings: Sequence[Reading]) -> None:
     """What a change did: where the servo was, where it answers now, what it reads back."""
-    from gimbalctl.servo_setup import found_dict
+    from gimbalctl.servo_identity import found_dict
 
     if as_json:
         emit_json({"before": found_dict(before), "now": found_dict(now),
@@ -142,7 +147,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
 
 
 @servo_group.command("set-id")
-@click.argument("old", type=click.IntRange(0, 252))
+@click.argument("old", type=SERVO_ID)
 @click.argument("new", type=int)
 @baud_option
 @json_option
@@ -150,7 +155,8 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
 def set_id_command(session: Session, old: int, new: int, baud: int | None,
                    as_json: bool) -> None:
     """Give servo OLD the ID NEW (refused if NEW already answers)."""
-    from gimbalctl.servo_setup import read_register, set_id
+    from gimbalctl.servo_identity import set_id
+    from gimbalctl.servo_registers import read_register
 
     with open_servo(session, baud, old) as (bus, before):
         now = set_id(bus, old, new)
@@ -159,7 +165,7 @@ def set_id_command(session: Session, old: int, new: int, baud: int | None,
 
 
 @servo_group.command("set-baud")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
+@click.argument("servo_id", metavar="ID", type=SERVO_ID)
 @click.argument("new_baud", metavar="BAUD", type=click.IntRange(min=1))
 @baud_option
 @json_option
@@ -167,7 +173,8 @@ def set_id_command(session: Session, old: int, new: int, baud: int | None,
 def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int | None,
                      as_json: bool) -> None:
     """Switch servo ID to BAUD and check that it answers there."""
-    from gimbalctl.servo_setup import read_register, set_baud
+    from gimbalctl.servo_identity import set_baud
+    from gimbalctl.servo_registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         now = set_baud(bus, servo_id, new_baud)
@@ -176,13 +183,14 @@ def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int |
 
 
 @servo_group.command("reboot")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
+@click.argument("servo_id", metavar="ID", type=SERVO_ID)
 @baud_option
 @json_option
 @pass_session
 def reboot_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
     """Restart servo ID's firmware (Protocol 2.0), which clears a latched hardware error."""
-    from gimbalctl.servo_setup import read_register, reboot
+    from gimbalctl.servo_identity import reboot
+    from gimbalctl.servo_registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         now = reboot(bus, servo_id)
@@ -192,7 +200,7 @@ def reboot_command(session: Session, servo_id: int, baud: int | None, as_json: b
 
 
 @servo_group.command("factory-reset")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
+@click.argument("servo_id", metavar="ID", type=SERVO_ID)
 @click.option("--keep-id", is_flag=True, help="Keep the servo's ID (Protocol 2.0).")
 @click.option("--keep-baud", is_flag=True,
               help="Keep its baud too (Protocol 2.0, with --keep-id).")
@@ -208,7 +216,8 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
     the ID and baud (--keep-id --keep-baud).  Protocol 1.0 always resets the ID to 1 and
     the baud to 1000000.  Feetech servos have no factory reset.
     """
-    from gimbalctl.servo_setup import factory_reset, read_register, reset_target
+    from gimbalctl.servo_identity import factory_reset, reset_target
+    from gimbalctl.servo_registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         new_id, new_baud = reset_target(bus, servo_id, keep_id, keep_baud)
@@ -229,7 +238,7 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
 
 
 @servo_group.command("read")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
+@click.argument("servo_id", metavar="ID", type=SERVO_ID)
 @click.argument("register", metavar="REGISTER")
 @baud_option
 @json_option
@@ -237,7 +246,8 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
 def read_command(session: Session, servo_id: int, register: str, baud: int | None,
                  as_json: bool) -> None:
     """Read REGISTER of servo ID: a control-table name (Present_Position) or @ADDRESS:SIZE."""
-    from gimbalctl.servo_setup import found_dict, read_register
+    from gimbalctl.servo_identity import found_dict
+    from gimbalctl.servo_registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, found):
         reading = read_register(bus, servo_id, register)
@@ -248,7 +258,7 @@ def read_command(session: Session, servo_id: int, register: str, baud: int | Non
 
 
 @servo_group.command("write", context_settings={"ignore_unknown_options": True})
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
+@click.argument("servo_id", metavar="ID", type=SERVO_ID)
 @click.argument("register", metavar="REGISTER")
 @click.argument("value", type=int)
 @baud_option
@@ -262,7 +272,7 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
     Baud_Rate moves the servo, with the checks of set-id and set-baud.  A
     Goal_Position for the servo of a configured axis must be within its joint limits.
     """
-    from gimbalctl.servo_setup import write_register
+    from gimbalctl.servo_identity import write_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         axis = next((a for a in session.config().axes
@@ -273,13 +283,14 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
 
 
 @servo_group.command("dump")
-@click.argument("servo_id", metavar="ID", type=click.IntRange(0, 252))
+@click.argument("servo_id", metavar="ID", type=SERVO_ID)
 @baud_option
 @json_option
 @pass_session
 def dump_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
     """Print servo ID's whole control table, raw and in units (E: EEPROM)."""
-    from gimbalctl.servo_setup import dump, found_dict
+    from gimbalctl.servo_identity import found_dict
+    from gimbalctl.servo_registers import dump
 
     with open_servo(session, baud, servo_id) as (bus, found):
         readings, refused = dump(bus, servo_id)

@@ -8,9 +8,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from gimbalctl.config import GimbalConfig, parse_config
-from gimbalctl.models import Protocol, servo_model
+from gimbalctl.models import WireProtocol, servo_model
 
-RIGS: dict[Protocol, tuple[str, str, str]] = {
+RIGS: dict[WireProtocol, tuple[str, str, str]] = {
     "dynamixel2": ("XM430-W350", "XL430-W250", "XL330-M288"),
     "dynamixel1": ("AX-12A", "AX-12A", "AX-12A"),
     "feetech-sts": ("STS3215", "STS3215", "STS3215"),
@@ -22,14 +22,14 @@ DIRECTIONS = (1, -1, 1)
 _names = itertools.count()
 
 
-def sim_url(protocol: Protocol, *options: str, models: Sequence[str] | None = None) -> str:
+def sim_url(protocol: WireProtocol, *options: str, models: Sequence[str] | None = None) -> str:
     """A fresh in-process bus (no state file, no wire timing) with the rig's servos 1-3."""
     servos = ",".join(f"{i}:{m}" for i, m in enumerate(models or RIGS[protocol], start=1))
     query = "&".join(("state=none", "timing=none", f"servos={servos}", *options))
     return f"sim://bus{next(_names)}?{query}"
 
 
-def rig_config(protocol: Protocol, port: str, *, models: Sequence[str] | None = None,
+def rig_config(protocol: WireProtocol, port: str, *, models: Sequence[str] | None = None,
                limits: tuple[float, float] = (-90.0, 90.0), zero_ticks: int | None = None,
                timeout_ms: int = 20, retries: int = 2) -> GimbalConfig:
     """A three-axis gimbal of the rig's models on ``port``, zero at mid-range."""

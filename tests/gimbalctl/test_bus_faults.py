@@ -19,7 +19,7 @@ from gimbalctl.errors import (
     ServoFaultError,
     UnreachableError,
 )
-from gimbalctl.models import Protocol
+from gimbalctl.models import WireProtocol
 
 from .bus_rigs import PROTOCOLS, logged_frames, rig_config, sim_url
 
@@ -43,13 +43,13 @@ def sim_servo(link: Link, servo_id: int) -> SimServo:
     return servo
 
 
-def instruction(frame: bytes, protocol: Protocol) -> int:
+def instruction(frame: bytes, protocol: WireProtocol) -> int:
     """The instruction byte of a host frame (Protocol 2.0 header is 7 bytes, others 4)."""
     return frame[7] if protocol == "dynamixel2" else frame[4]
 
 
 @pytest.mark.parametrize("protocol", PROTOCOLS)
-def test_dropped_replies_are_retried_and_counted(protocol: Protocol) -> None:
+def test_dropped_replies_are_retried_and_counted(protocol: WireProtocol) -> None:
     url = sim_url(protocol, "drop=0.2", "seed=7")
     with JointBus.open(rig_config(protocol, url, retries=4)) as joints:
         servos = [sim_servo(link_of(joints), i) for i in (1, 2, 3)]
@@ -66,7 +66,7 @@ def test_dropped_replies_are_retried_and_counted(protocol: Protocol) -> None:
 
 
 @pytest.mark.parametrize("protocol", ["dynamixel2", "feetech-sts"])
-def test_corrupt_replies_are_retried_and_counted(protocol: Protocol) -> None:
+def test_corrupt_replies_are_retried_and_counted(protocol: WireProtocol) -> None:
     url = sim_url(protocol, "corrupt=0.3", "seed=3")
     with JointBus.open(rig_config(protocol, url, retries=5)) as joints:
         sim_servo(link_of(joints), 2).poke_item("Present_Position", 1234)
@@ -78,7 +78,7 @@ def test_corrupt_replies_are_retried_and_counted(protocol: Protocol) -> None:
 
 
 @pytest.mark.parametrize("protocol", ["dynamixel2", "dynamixel1", "feetech-scs"])
-def test_vanished_servo_names_servo_and_axis(protocol: Protocol) -> None:
+def test_vanished_servo_names_servo_and_axis(protocol: WireProtocol) -> None:
     url = sim_url(protocol, "clock=manual", "vanish=2@5-100")
     with JointBus.open(rig_config(protocol, url)) as joints:
         joints.read_joints()
@@ -99,7 +99,7 @@ def test_missing_servo_at_open_names_it() -> None:
 
 
 @pytest.mark.parametrize("protocol", PROTOCOLS)
-def test_overload_alert_raises_with_bits(protocol: Protocol) -> None:
+def test_overload_alert_raises_with_bits(protocol: WireProtocol) -> None:
     url = sim_url(protocol, "clock=manual", "fault=3:overload@1")
     with JointBus.open(rig_config(protocol, url)) as joints:
         joints.check_faults()
@@ -124,7 +124,7 @@ def test_reboot_clears_the_alert() -> None:
 
 
 @pytest.mark.parametrize("protocol", ["dynamixel2", "dynamixel1"])
-def test_eeprom_write_refused(protocol: Protocol) -> None:
+def test_eeprom_write_refused(protocol: WireProtocol) -> None:
     """X series lock the EEPROM while torque is on, the AX-12A by its Lock register."""
     with JointBus.open(rig_config(protocol, sim_url(protocol))) as joints:
         if protocol == "dynamixel1":
@@ -145,11 +145,12 @@ def test_wrong_model_on_an_axis() -> None:
 
 
 @pytest.mark.parametrize("protocol", PROTOCOLS)
-def test_goal_outside_limits_is_refused_before_sending(protocol: Protocol,
+def test_goal_outside_limits_is_refused_before_sending(protocol: WireProtocol,
                                                        tmp_path: Path) -> None:
     log = tmp_path / "bus.jsonl"
     with JointBus.open(rig_config(protocol, sim_url(protocol, f"log={log}"))) as joints:
-        with pytest.raises(UnreachableError, match="axis roll") as caught:
+        beyond = r"roll 90\.5° is beyond its limit of 90\.0°"
+        with pytest.raises(UnreachableError, match=beyond) as caught:
             joints.cycle((0.0, 0.1, math.radians(90.5)))
         assert caught.value.axis == "roll"
         assert caught.value.limit_deg == 90.0

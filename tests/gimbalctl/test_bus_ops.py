@@ -12,14 +12,14 @@ from firmware_sim.servo import SimServo
 from gimbalctl.bus import JointBus, open_bus
 from gimbalctl.bus.dynamixel import Protocol2Bus
 from gimbalctl.errors import BusError
-from gimbalctl.models import Protocol, servo_model
+from gimbalctl.models import WireProtocol, servo_model
 
 from .bus_rigs import PROTOCOLS, RIGS, rig_config, sim_url
 
 
 @pytest.fixture(params=PROTOCOLS)
 def joints(request: pytest.FixtureRequest) -> Iterator[JointBus]:
-    protocol: Protocol = request.param
+    protocol: WireProtocol = request.param
     with JointBus.open(rig_config(protocol, sim_url(protocol))) as bus:
         yield bus
 
@@ -171,12 +171,12 @@ def test_reboot_and_factory_reset_protocol2() -> None:
         bus.factory_reset(1, keep_id=True, keep_baud=True)
         assert bus.read(1, "Return_Delay_Time") == 250  # the factory default
         assert bus.ping(1) == 1020  # ID and baud kept
-        with pytest.raises(BusError, match="no factory reset instruction that keeps the baud"):
+        with pytest.raises(BusError, match="cannot keep the baud without the ID"):
             bus.factory_reset(1, keep_id=False, keep_baud=True)
 
 
 @pytest.mark.parametrize("protocol", ["dynamixel1", "feetech-sts"])
-def test_reboot_unavailable_says_so(protocol: Protocol) -> None:
+def test_reboot_unavailable_says_so(protocol: WireProtocol) -> None:
     with (open_bus(rig_config(protocol, sim_url(protocol)).bus) as bus,
           pytest.raises(BusError, match="no reboot")):
         bus.reboot(1)
@@ -193,7 +193,7 @@ def test_factory_reset_protocol1() -> None:
 
 def test_factory_reset_unavailable_on_feetech() -> None:
     with (open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus) as bus,
-          pytest.raises(BusError, match="feetech-sts has no factory reset")):
+          pytest.raises(BusError, match="feetech-sts servos have no factory reset")):
         bus.factory_reset(1, keep_id=True, keep_baud=True)
 
 

@@ -17,7 +17,7 @@ from firmware_sim import state
 from gimbalctl.bus import JointBus, open_bus
 from gimbalctl.config import config_to_toml
 from gimbalctl.errors import BusError, PortError
-from gimbalctl.models import Protocol
+from gimbalctl.models import WireProtocol
 
 from .bus_rigs import rig_config, sim_url
 
@@ -88,7 +88,7 @@ def served(config_file: Path, *where: str) -> Iterator[str]:
 @pytest.mark.parametrize(("protocol", "where"), [
     ("dynamixel2", ("--pty",)), ("feetech-sts", ("--pty",)), ("dynamixel1", ("--pty",)),
     ("feetech-scs", ("--listen", "127.0.0.1:0"))])
-def test_joint_bus_through_a_served_port(protocol: Protocol, where: tuple[str, ...],
+def test_joint_bus_through_a_served_port(protocol: WireProtocol, where: tuple[str, ...],
                                          tmp_path: Path) -> None:
     config_file = tmp_path / "gimbal.toml"
     config_file.write_text(config_to_toml(rig_config(protocol, "unused")))

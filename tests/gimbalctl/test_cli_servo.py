@@ -25,7 +25,7 @@ from firmware_sim.pty import PtyServer
 from firmware_sim.servo import SimServo
 from gimbalctl.cli.app import main
 from gimbalctl.config import config_to_toml
-from gimbalctl.models import Protocol
+from gimbalctl.models import WireProtocol
 
 from .bus_rigs import rig_config
 from .test_servo_setup import (
@@ -41,7 +41,7 @@ from .test_servo_setup import (
 PORT = "sim://rig?timing=none"
 
 
-def write_config(tmp_path: Path, protocol: Protocol = "dynamixel2", port: str = PORT,
+def write_config(tmp_path: Path, protocol: WireProtocol = "dynamixel2", port: str = PORT,
                  models: Sequence[str] | None = None) -> Path:
     path = tmp_path / "gimbal.toml"
     path.write_text(config_to_toml(config_for(protocol, port, models)), encoding="utf-8")
@@ -257,8 +257,11 @@ def test_write(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
 def test_write_keeps_goals_within_the_joint_limits(capsys: pytest.CaptureFixture[str],
                                                    rig: Path) -> None:
     # Servo 1 drives pan (an XM430-W350, -60..90° about 2048 ticks, 4096 per turn).
+    # 1365 ticks is -60.029°, just past the lower limit; 3073 is 90.088°, past the upper.
     refused(capsys, rig, "write", "1", "Goal_Position", "1365",
-            words="Goal_Position 1365 is outside pan's joint limits (1366..3072 ticks)")
+            words="Goal_Position 1365: pan -60.029° is beyond its limit of -60.0°")
+    refused(capsys, rig, "write", "1", "Goal_Position", "3073",
+            words="Goal_Position 3073: pan 90.1° is beyond its limit of 90.0°")
     code, _, err = run(capsys, rig, "write", "1", "Goal_Position", "3072")
     assert code == 0, err
     assert saved()[0].read_item("Goal_Position") == 3072

@@ -16,23 +16,18 @@ from firmware_sim.bus import SimBus
 from firmware_sim.servo import SimServo
 from gimbalctl.bus import ServoBus, open_bus
 from gimbalctl.config import GimbalConfig
-from gimbalctl.models import Protocol, servo_model
-from gimbalctl.servo_setup import (
-    AxisSetup,
-    Reading,
-    Unlocked,
-    dump,
+from gimbalctl.models import WireProtocol, servo_model
+from gimbalctl.servo_identity import (
     factory_reset,
     find_servo,
     identify,
-    read_register,
     reboot,
-    resolve_register,
     set_baud,
     set_id,
-    setup_axes,
     write_register,
 )
+from gimbalctl.servo_registers import Reading, Unlocked, dump, read_register, resolve_register
+from gimbalctl.servo_setup import AxisSetup, setup_axes
 
 from .bus_rigs import RIGS, logged_frames, rig_config
 
@@ -67,7 +62,7 @@ def port(name: str = "rig", log: Path | None = None) -> str:
     return f"sim://{name}?timing=none" + (f"&log={log}" if log else "")
 
 
-def config_for(protocol: Protocol, sim_port: str, models: Sequence[str] | None = None,
+def config_for(protocol: WireProtocol, sim_port: str, models: Sequence[str] | None = None,
                ) -> GimbalConfig:
     return rig_config(protocol, sim_port, models=models, limits=LIMITS, timeout_ms=10,
                       retries=0)
@@ -128,7 +123,7 @@ def walk(bus: ServoBus, config: GimbalConfig, sims: Sequence[SimServo],
 
 @pytest.mark.parametrize("protocol", ["dynamixel2", "dynamixel1", "feetech-sts",
                                       "feetech-scs"])
-def test_the_walk_sets_up_factory_servos_as_the_config_describes(protocol: Protocol) -> None:
+def test_the_walk_sets_up_factory_servos_as_the_config_describes(protocol: WireProtocol) -> None:
     sims = [factory(model) for model in RIGS[protocol]]
     save_rig(port(), sims)
     config = config_for(protocol, port())

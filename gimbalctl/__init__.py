@@ -9,8 +9,6 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
-
 _HOMES = {
     "gimbalctl.config": ("GimbalConfig", "default_config", "load_config", "resolve_config"),
     "gimbalctl.errors": ("BusError", "BusTimeoutError", "ConfigError", "GimbalError",
@@ -51,7 +49,12 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    """Import a public name's module the first time the name is used."""
+    """Import a public name's module the first time the name is used; ``__version__`` is the
+    installed package's (read only when asked: importlib.metadata is slow to import)."""
+    if name == "__version__":
+        from importlib.metadata import version
+
+        return version("gimbalctl")
     try:
         module = _WHERE[name]
     except KeyError:

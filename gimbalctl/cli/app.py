@@ -14,7 +14,6 @@ from collections.abc import Sequence
 
 import click
 
-from gimbalctl import __version__
 from gimbalctl.cli import admin, inspect, moves, servo
 from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.session import Session
@@ -34,7 +33,7 @@ degrees; see README.md for the frames and signs."""
               help="Serial port: a device path, socket://HOST:PORT, rfc2217://..., or "
                    "sim://NAME. Overrides the config's bus.port.")
 @click.option("-v", "--verbose", is_flag=True, help="Show tracebacks with errors.")
-@click.version_option(__version__, prog_name="gimbalctl")
+@click.version_option(package_name="gimbalctl", prog_name="gimbalctl")
 @click.pass_context
 def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: bool) -> None:
     """Control a pan-tilt-roll camera gimbal built from serial-bus servos."""

@@ -14,7 +14,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
-from gimbalctl.analysis import AMPLIFICATION_CAP, Analysis, order_label, pointing_map
+from gimbalctl.analysis import Analysis
+from gimbalctl.gimbal_lock import AMPLIFICATION_CAP, order_label, pointing_map
 
 QUANTITIES = ("distance", "amplification")
 

@@ -18,6 +18,7 @@ from importlib import resources
 
 from .errors import ConfigError
 from .models import ServoModel, WireProtocol, servo_model, wire_protocols
+from .region import Region
 
 AXIS_LETTERS = ("x", "y", "z")
 PATHS = ("auto", "orientation", "joint")
@@ -338,8 +339,6 @@ def _parse_analysis(table: _Table) -> AnalysisConfig:
     """The optional [analysis] table; the region is checked here, where its key is known."""
     region = table.text("region") if "region" in table.data else ""
     if region:
-        from gimbalctl.analysis import Region
-
         try:
             Region.parse(region)
         except ValueError as exc:

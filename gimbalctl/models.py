@@ -60,7 +60,8 @@ class Register:
         """How many ``unit`` one raw step is (``"°/s"`` from rpm, too); ValueError if none."""
         factor = 1.0 if unit == self.unit else _CONVERSIONS.get((self.unit, unit))
         if factor is None or not self.step:
-            raise ValueError(f"a step of this register is no quantity in {unit}")
+            raise ValueError(f"a raw step of this register has no value in {unit} (its unit: "
+                             f"{self.unit or 'none'})")
         return self.step * factor
 
     @property

@@ -21,8 +21,9 @@ from gimbalctl.cli.session import Session, emit_json, pass_session
 def analyze(session: Session, region: str | None, step_deg: float, plot: str | None,
             as_json: bool) -> None:
     """Show where the mechanism's gimbal lock lies and rank the axis orders for a region."""
-    from gimbalctl.analysis import Region
     from gimbalctl.analysis import analyze as run_analysis
+    from gimbalctl.cli.lock_report import report_lines
+    from gimbalctl.region import Region
 
     config = session.config()
     try:
@@ -42,7 +43,7 @@ def analyze(session: Session, region: str | None, step_deg: float, plot: str | N
     if as_json:
         emit_json(result.to_dict())
     else:
-        for line in result.report():
+        for line in report_lines(result):
             click.echo(line)
         if plot:
             click.echo(f"map written to {plot}")

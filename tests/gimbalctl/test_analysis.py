@@ -19,20 +19,19 @@ from pathlib import Path
 import pytest
 
 from gimbalctl import GimbalModel, Joint, Quaternion, default_config, load_config
-from gimbalctl.analysis import (
+from gimbalctl.analysis import analyze
+from gimbalctl.cli.lock_report import lock_lines, report_lines
+from gimbalctl.euler import EulerSequence
+from gimbalctl.gimbal_lock import (
     AMPLIFICATION_CAP,
-    ORDERS,
-    Region,
-    analyze,
     attitude_quaternion,
-    compare_orders,
     lock_set,
     pointing_map,
     rate_amplification,
-    score_order,
     sphere_near_lock,
 )
-from gimbalctl.euler import EulerSequence
+from gimbalctl.ranking import ORDERS, compare_orders, score_order
+from gimbalctl.region import Region
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 UNIT = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -75,7 +74,7 @@ def test_yaw_tilt_yaw_locks_at_tilt_0_and_180() -> None:
     assert (lock.camera_axis, lock.base_axis) == ("z", "z")
     assert lock.attitude == "roll 0° or 180° at tilt 0°"
     assert "top-bottom axis pointing straight up or straight down" in lock.text
-    assert "0° or 180°" in lock.describe()[0]
+    assert "0° or 180°" in lock_lines(lock)[0]
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -190,7 +189,7 @@ def test_a_tilt_limit_leaves_the_steep_attitudes_out_of_reach() -> None:
     assert analysis.unreachable_fraction == pytest.approx(1 - math.sin(math.pi / 4), abs=0.03)
     assert [name for name, _ in analysis.blocked_by] == ["tilt"]
     assert analysis.unreachable_tilts_deg == ((-90.0, -50.0), (50.0, 90.0))
-    assert any("out of reach" in line for line in analysis.report())
+    assert any("out of reach" in line for line in report_lines(analysis))
 
 
 def test_region_reachability_under_per_position_limits() -> None:
@@ -237,7 +236,7 @@ def test_analysis_of_pan_tilt_roll_shows_the_trap_and_the_fix() -> None:
     assert text.startswith("recommended: yaw-roll-pitch (ZXY) keeps the lock at roll ±90°")
     assert "70° outside your region" in text
     assert "your pan-tilt-roll (ZYX) reaches lock when looking straight down" in text
-    assert text in analysis.report()
+    assert text in report_lines(analysis)
 
 
 def test_analysis_keeps_a_mechanism_that_is_already_best() -> None:
@@ -306,6 +305,15 @@ def test_core_analysis_imports_no_plotting_or_numerics() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert not set(json.loads(out)) & {"matplotlib", "numpy", "scipy"}
+
+
+def test_region_stands_alone_and_the_config_needs_no_analysis() -> None:
+    code = ("import sys, json, gimbalctl.region; a = sorted(m for m in sys.modules "
+            "if m.startswith('gimbalctl')); import gimbalctl.config; "
+            "print(json.dumps([a, 'gimbalctl.analysis' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert json.loads(out) == [["gimbalctl", "gimbalctl.region"], False]
 
 
 def test_plot_map_writes_a_png(tmp_path: Path) -> None:

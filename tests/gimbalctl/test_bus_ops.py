@@ -9,7 +9,7 @@ import pytest
 
 from firmware_sim import state
 from firmware_sim.servo import SimServo
-from gimbalctl.bus import JointBus, open_bus
+from gimbalctl.bus import JointBus, backend_class, open_bus
 from gimbalctl.bus.dynamixel import Protocol2Bus
 from gimbalctl.errors import BusError
 from gimbalctl.models import WireProtocol, servo_model
@@ -205,3 +205,31 @@ def test_a_short_reply_is_corrupt_not_zeros() -> None:
         with pytest.raises(BusError, match="corrupt reply"):
             bus.read_registers(1, ("Moving_Velocity_Threshold", "Acceleration_Multiplier"))
         assert bus.stats.servo(1).corrupt == 1 + bus.config.retries
+
+
+# Each family's facts from its datasheets: (factory baud, EEPROM lock register, reboot,
+# factory resets as (keep ID, keep baud)).  e-Manual X series: 57600 baud as shipped, Reboot
+# and three resets; AX-12A: 1 Mbps, one reset; Feetech: 1 Mbps, Lock, no reboot or reset.
+FACTS = {
+    "dynamixel2": (57600, None, True, {(False, False), (True, False), (True, True)}),
+    "dynamixel1": (1_000_000, None, False, {(False, False)}),
+    "feetech-sts": (1_000_000, "Lock", False, set()),
+    "feetech-scs": (1_000_000, "Lock", False, set()),
+}
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_each_backend_states_its_protocols_facts(protocol: WireProtocol) -> None:
+    cls = backend_class(protocol)
+    factory_baud, lock, reboot, resets = FACTS[protocol]
+    assert (cls.FACTORY_BAUD, cls.LOCK_REGISTER, cls.HAS_REBOOT, set(cls.RESET_OPTIONS)) == (
+        factory_baud, lock, reboot, resets)
+    family = cls.family()
+    assert {m.name for m in family} == set(RIGS[protocol])
+    for model in family:
+        assert factory_baud in model.bauds and model.ids == cls.ids()
+        assert lock is None or model.register(lock).address > 0
+        speed, accel = cls.PROFILE_REGISTERS
+        assert model.register(speed).per("°/s") > 0
+        if accel is not None and accel in model.registers:
+            assert model.register(accel).per("°/s²") > 0

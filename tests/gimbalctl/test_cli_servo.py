@@ -200,6 +200,10 @@ def test_setup_refuses_an_unknown_axis_or_baud(capsys: pytest.CaptureFixture[str
 def test_set_id(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
     refused(capsys, rig, "set-id", "1", "2", words="ID 2 is taken at 1000000 baud")
     refused(capsys, rig, "set-id", "1", "253", words="ID: 253 is outside 0..252")
+    # 253 is a Feetech or AX-12A ID, not a Protocol 2.0 one; 254 is no servo's.
+    refused(capsys, rig, "set-id", "253", "3", words="servo ID 253 is outside 0..252 on "
+                                                     "dynamixel2")
+    refused(capsys, rig, "read", "254", "ID", words="254 is not in the range 0<=x<=253")
     refused(capsys, rig, "set-id", "7", "3", words="servo 7 does not answer at 1000000 baud",
             code=3)
     code, out, err = run(capsys, rig, "set-id", "1", "5", "--json")

@@ -10,7 +10,14 @@ import scservo_sdk
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gimbalctl.models import PROTOCOLS, SERVO_MODELS, Register, ServoModel, servo_model
+from gimbalctl.models import (
+    MAX_SERVO_ID,
+    PROTOCOLS,
+    SERVO_MODELS,
+    Register,
+    ServoModel,
+    servo_model,
+)
 
 X_SERIES_FILES = {"XL430-W250": "xl430_w250", "XM430-W350": "xm430_w350",
                   "XL330-M288": "xl330_m288_fw52"}
@@ -193,3 +200,45 @@ def test_encode_refuses_values_outside_the_register_range() -> None:
     assert reg.encode(-1) == 0xFFFFFFFF
     with pytest.raises(ValueError, match="outside"):
         reg.encode(1_048_576)
+
+
+# Units from the e-Manual X-series and AX-12A pages and FTServo_Python sms_sts.py:
+# (model, register, unit asked, one raw step in that unit).
+UNITS = [
+    ("XM430-W350", "Present_Velocity", "°/s", 0.229 * 6),  # 0.229 rpm
+    ("XM430-W350", "Present_Velocity", "rpm", 0.229),
+    ("XM430-W350", "Profile_Acceleration", "°/s²", 214.577 * 360 / 3600),  # 214.577 rev/min²
+    ("XM430-W350", "Present_Current", "mA", 2.69),
+    ("XL330-M288", "Goal_Current", "mA", 1.0),
+    ("XL430-W250", "Goal_Position", "°", 360 / 4096),
+    ("AX-12A", "Moving_Speed", "°/s", 0.111 * 6),  # 0.111 rpm
+    ("AX-12A", "Goal_Position", "°", 300 / 1024),
+    ("STS3215", "Goal_Speed", "°/s", 360 / 4096),  # steps per second
+    ("STS3215", "Acceleration", "°/s²", 100 * 360 / 4096),  # 100 steps/s²
+    ("SCS0009", "Present_Velocity", "°/s", 300 / 1024),
+    ("SCS0009", "Return_Delay_Time", "µs", 2.0),
+]
+
+
+@pytest.mark.parametrize(("name", "register", "unit", "step"), UNITS)
+def test_registers_carry_their_units(name: str, register: str, unit: str, step: float) -> None:
+    assert servo_model(name).register(register).per(unit) == pytest.approx(step, rel=1e-12)
+
+
+def test_a_register_without_the_unit_says_so() -> None:
+    xm430 = servo_model("XM430-W350")
+    with pytest.raises(ValueError, match=r"has no value in mA \(its unit: rpm\)"):
+        xm430.register("Present_Velocity").per("mA")
+    with pytest.raises(ValueError, match=r"has no value in ° \(its unit: none\)"):
+        xm430.register("Torque_Enable").per("°")
+    assert "Present_Current" not in servo_model("XL430-W250").registers
+
+
+@pytest.mark.parametrize(("name", "top"), [("XM430-W350", 252), ("XL330-M288", 252),
+                                           ("AX-12A", 253), ("STS3215", 253),
+                                           ("SCS0009", 253)])
+def test_servo_ids_per_family(name: str, top: int) -> None:
+    # e-Manual: Protocol 2.0 IDs 0..252 (253 is reserved, 254 broadcast); AX-12A and
+    # Feetech 0..253 (254 broadcast).
+    assert servo_model(name).ids == range(top + 1)
+    assert MAX_SERVO_ID == 253

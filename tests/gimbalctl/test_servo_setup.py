@@ -228,6 +228,15 @@ def test_find_servo_searches_every_id_and_wants_the_servo_alone() -> None:
             find_servo(bus, model, [1], [1_000_000])
 
 
+def test_find_servo_searches_the_whole_id_range_of_the_family() -> None:
+    # Feetech IDs run to 253 (254 is the broadcast ID), one more than Protocol 2.0's.
+    save_rig(port(), [factory("STS3215", powered=True, servo_id=253, baudrate=1_000_000)])
+    with opened(config_for("feetech-sts", port())) as (bus, _):
+        found = find_servo(bus, servo_model("STS3215"), [1], [1_000_000])
+        assert found is not None and found.servo_id == 253
+        assert [f.servo_id for f in bus.scan()] == [253]
+
+
 @pytest.fixture
 def two_servos() -> Iterator[tuple[ServoBus, list[SimServo]]]:
     """XM430-W350s at IDs 1 and 2, 1 Mbps, as set up."""

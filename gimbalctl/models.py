@@ -425,7 +425,8 @@ _DXL2_UNITS: Mapping[str, Unit] = {
     "Bus_Watchdog": ("ms", 20.0), "Realtime_Tick": ("ms", 1.0)}
 _DXL1_UNITS: Mapping[str, Unit] = {
     **_COMMON_UNITS, "Moving_Speed": ("rpm", 0.111), "Present_Velocity": ("rpm", 0.111),
-    "Max_Torque": ("%", 0.1), "Torque_Limit": ("%", 0.1)}
+    "Max_Torque": ("%", 0.1), "Torque_Limit": ("%", 0.1),
+    "Present_Load": ("%", 100.0 / 1023)}  # 0..1023 is 0..100 % ("about 0.1 %")
 _FEETECH_UNITS: Mapping[str, Unit] = {
     **_COMMON_UNITS, "Max_Torque_Limit": ("%", 0.1), "Torque_Limit": ("%", 0.1),
     "Goal_Time": ("ms", 1.0)}

@@ -108,8 +108,6 @@ class ServoBus(ABC):
     #: Hardware-fault bits of the status byte (Protocol 1.0, Feetech) or the hardware error
     #: register (Protocol 2.0), by bit number.
     HARDWARE_BITS: ClassVar[Mapping[int, str]]
-    #: Raw Present_Load at 100 %.
-    LOAD_FULL_SCALE: ClassVar[float] = 1000.0
     #: Whether the protocol has a Sync Read instruction.
     HAS_SYNC_READ: ClassVar[bool] = True
     #: Where a new servo answers: its ID and baud as shipped.
@@ -542,7 +540,7 @@ class ServoBus(ABC):
         if current:
             load_pct = 100.0 * values[load] / model.register("Current_Limit").max
         else:
-            load_pct = 100.0 * values[load] / self.LOAD_FULL_SCALE
+            load_pct = values[load] * model.register(load).per("%")
         return Telemetry(
             position_ticks=values["Present_Position"],
             velocity_dps=values["Present_Velocity"] * model.register("Present_Velocity").per("°/s"),

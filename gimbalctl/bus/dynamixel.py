@@ -142,7 +142,6 @@ class Protocol1Bus(_DynamixelBus):
     FACTORY_BAUD = 1_000_000
     # Moving_Speed 0.111 rpm; the AX-12A has no acceleration register.
     PROFILE_REGISTERS = ("Moving_Speed", None)
-    LOAD_FULL_SCALE = 1023.0  # AX-12A Present Load: 0..1023 is 0..100 %
     # Status byte bits (e-Manual protocol1.md "Status Packet").
     HARDWARE_BITS: ClassVar[Mapping[int, str]] = {0: "input voltage", 2: "overheating",
                                                   5: "overload"}

@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import click
 
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
-from gimbalctl.models import MAX_SERVO_ID
 
 if TYPE_CHECKING:
     from gimbalctl.bus import Found, ServoBus
@@ -26,9 +25,19 @@ if TYPE_CHECKING:
 F = TypeVar("F", bound=Callable[..., Any])
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
-#: A servo ID of any family; the bus protocol's own range is checked when the servo is
-#: identified.
-SERVO_ID = click.IntRange(0, MAX_SERVO_ID)
+
+
+def _servo_id(ctx: click.Context, param: click.Parameter, value: int) -> int:
+    """A servo ID of any family; the bus protocol's own range is checked when the servo is
+    identified.  The model tables are loaded only when an ID is given, not for ``--help``."""
+    from gimbalctl.models import MAX_SERVO_ID
+
+    return int(click.IntRange(0, MAX_SERVO_ID).convert(value, param, ctx))
+
+
+def servo_id_argument(name: str, metavar: str = "ID") -> Callable[[F], F]:
+    """A servo ID argument."""
+    return click.argument(name, metavar=metavar, type=int, callback=_servo_id)
 
 
 def baud_option(command: F) -> F:
@@ -147,7 +156,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
 
 
 @servo_group.command("set-id")
-@click.argument("old", type=SERVO_ID)
+@servo_id_argument("old", metavar="OLD")
 @click.argument("new", type=int)
 @baud_option
 @json_option
@@ -165,7 +174,7 @@ def set_id_command(session: Session, old: int, new: int, baud: int | None,
 
 
 @servo_group.command("set-baud")
-@click.argument("servo_id", metavar="ID", type=SERVO_ID)
+@servo_id_argument("servo_id")
 @click.argument("new_baud", metavar="BAUD", type=click.IntRange(min=1))
 @baud_option
 @json_option
@@ -183,7 +192,7 @@ def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int |
 
 
 @servo_group.command("reboot")
-@click.argument("servo_id", metavar="ID", type=SERVO_ID)
+@servo_id_argument("servo_id")
 @baud_option
 @json_option
 @pass_session
@@ -200,7 +209,7 @@ def reboot_command(session: Session, servo_id: int, baud: int | None, as_json: b
 
 
 @servo_group.command("factory-reset")
-@click.argument("servo_id", metavar="ID", type=SERVO_ID)
+@servo_id_argument("servo_id")
 @click.option("--keep-id", is_flag=True, help="Keep the servo's ID (Protocol 2.0).")
 @click.option("--keep-baud", is_flag=True,
               help="Keep its baud too (Protocol 2.0, with --keep-id).")
@@ -238,7 +247,7 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
 
 
 @servo_group.command("read")
-@click.argument("servo_id", metavar="ID", type=SERVO_ID)
+@servo_id_argument("servo_id")
 @click.argument("register", metavar="REGISTER")
 @baud_option
 @json_option
@@ -258,7 +267,7 @@ def read_command(session: Session, servo_id: int, register: str, baud: int | Non
 
 
 @servo_group.command("write", context_settings={"ignore_unknown_options": True})
-@click.argument("servo_id", metavar="ID", type=SERVO_ID)
+@servo_id_argument("servo_id")
 @click.argument("register", metavar="REGISTER")
 @click.argument("value", type=int)
 @baud_option
@@ -283,7 +292,7 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
 
 
 @servo_group.command("dump")
-@click.argument("servo_id", metavar="ID", type=SERVO_ID)
+@servo_id_argument("servo_id")
 @baud_option
 @json_option
 @pass_session

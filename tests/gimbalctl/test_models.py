@@ -213,6 +213,8 @@ UNITS = [
     ("XL430-W250", "Goal_Position", "°", 360 / 4096),
     ("AX-12A", "Moving_Speed", "°/s", 0.111 * 6),  # 0.111 rpm
     ("AX-12A", "Goal_Position", "°", 300 / 1024),
+    ("AX-12A", "Present_Load", "%", 100 / 1023),  # 0..1023 is 0..100 %
+    ("XL430-W250", "Present_Load", "%", 0.1),
     ("STS3215", "Goal_Speed", "°/s", 360 / 4096),  # steps per second
     ("STS3215", "Acceleration", "°/s²", 100 * 360 / 4096),  # 100 steps/s²
     ("SCS0009", "Present_Velocity", "°/s", 300 / 1024),

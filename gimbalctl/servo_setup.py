@@ -42,8 +42,8 @@ def position_limits(axis: AxisConfig) -> tuple[int, int] | None:
 def axis_settings(axis: AxisConfig) -> dict[str, int]:
     """The registers setup writes for an axis, besides its ID and baud."""
     settings = {"Return_Delay_Time": 0}
-    if (limits := position_limits(axis)) is not None:
-        settings["Min_Position_Limit"], settings["Max_Position_Limit"] = limits
+    if (ends := position_limits(axis)) is not None:
+        settings["Min_Position_Limit"], settings["Max_Position_Limit"] = ends
     return settings
 
 

@@ -17,3 +17,18 @@ def test_import_gimbalctl_loads_no_heavy_modules() -> None:
     assert not loaded & {"numpy", "scipy", "dynamixel_sdk", "scservo_sdk", "serial",
                          "firmware_sim", "click"}
 
+
+
+def test_the_version_is_the_installed_packages_and_read_only_when_asked() -> None:
+    code = ("import sys, json, gimbalctl, gimbalctl.cli.app, gimbalctl.config; "
+            "gimbalctl.config.default_config(); before = 'importlib.metadata' in sys.modules; "
+            "from importlib.metadata import version; "
+            "print(json.dumps([before, gimbalctl.__version__, version('gimbalctl')]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    before, ours, installed = json.loads(out)
+    assert before is False  # start-up does not pay for importlib.metadata
+    assert ours == installed
+    shown = subprocess.run([sys.executable, "-m", "gimbalctl", "--version"],
+                           capture_output=True, text=True, check=True).stdout
+    assert shown.strip() == f"gimbalctl, version {installed}"

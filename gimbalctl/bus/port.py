@@ -38,7 +38,7 @@ def sim_bus_config(config: GimbalConfig, baudrate: int | None = None) -> BusConf
     simulated bus holds this gimbal's servos and a saved one of other models is refused."""
     import urllib.parse
 
-    bus = config.bus if baudrate is None else replace(config.bus, baudrate=baudrate)
+    bus = config.with_baud(baudrate).bus
     head, _, query = bus.port.partition("?")
     if not head.startswith("sim://") or "servos" in urllib.parse.parse_qs(query):
         return bus

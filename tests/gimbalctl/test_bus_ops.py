@@ -9,17 +9,17 @@ import pytest
 
 from firmware_sim import state
 from firmware_sim.servo import SimServo
-from gimbalctl.bus import JointBus, open_bus
+from gimbalctl.bus import JointBus, backend_class, open_bus
 from gimbalctl.bus.dynamixel import Protocol2Bus
 from gimbalctl.errors import BusError
-from gimbalctl.models import Protocol, servo_model
+from gimbalctl.models import WireProtocol, servo_model
 
 from .bus_rigs import PROTOCOLS, RIGS, rig_config, sim_url
 
 
 @pytest.fixture(params=PROTOCOLS)
 def joints(request: pytest.FixtureRequest) -> Iterator[JointBus]:
-    protocol: Protocol = request.param
+    protocol: WireProtocol = request.param
     with JointBus.open(rig_config(protocol, sim_url(protocol))) as bus:
         yield bus
 
@@ -171,12 +171,12 @@ def test_reboot_and_factory_reset_protocol2() -> None:
         bus.factory_reset(1, keep_id=True, keep_baud=True)
         assert bus.read(1, "Return_Delay_Time") == 250  # the factory default
         assert bus.ping(1) == 1020  # ID and baud kept
-        with pytest.raises(BusError, match="no factory reset instruction that keeps the baud"):
+        with pytest.raises(BusError, match="cannot keep the baud without the ID"):
             bus.factory_reset(1, keep_id=False, keep_baud=True)
 
 
 @pytest.mark.parametrize("protocol", ["dynamixel1", "feetech-sts"])
-def test_reboot_unavailable_says_so(protocol: Protocol) -> None:
+def test_reboot_unavailable_says_so(protocol: WireProtocol) -> None:
     with (open_bus(rig_config(protocol, sim_url(protocol)).bus) as bus,
           pytest.raises(BusError, match="no reboot")):
         bus.reboot(1)
@@ -193,7 +193,7 @@ def test_factory_reset_protocol1() -> None:
 
 def test_factory_reset_unavailable_on_feetech() -> None:
     with (open_bus(rig_config("feetech-sts", sim_url("feetech-sts")).bus) as bus,
-          pytest.raises(BusError, match="feetech-sts has no factory reset")):
+          pytest.raises(BusError, match="feetech-sts servos have no factory reset")):
         bus.factory_reset(1, keep_id=True, keep_baud=True)
 
 
@@ -209,3 +209,31 @@ def test_a_short_reply_is_corrupt_not_zeros() -> None:
         with pytest.raises(BusError, match="corrupt reply"):
             bus.read_registers(1, ("Moving_Velocity_Threshold", "Acceleration_Multiplier"))
         assert bus.stats.servo(1).corrupt == 1 + bus.config.retries
+
+
+# Each family's facts from its datasheets: (factory baud, EEPROM lock register, reboot,
+# factory resets as (keep ID, keep baud)).  e-Manual X series: 57600 baud as shipped, Reboot
+# and three resets; AX-12A: 1 Mbps, one reset; Feetech: 1 Mbps, Lock, no reboot or reset.
+FACTS = {
+    "dynamixel2": (57600, None, True, {(False, False), (True, False), (True, True)}),
+    "dynamixel1": (1_000_000, None, False, {(False, False)}),
+    "feetech-sts": (1_000_000, "Lock", False, set()),
+    "feetech-scs": (1_000_000, "Lock", False, set()),
+}
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_each_backend_states_its_protocols_facts(protocol: WireProtocol) -> None:
+    cls = backend_class(protocol)
+    factory_baud, lock, reboot, resets = FACTS[protocol]
+    assert (cls.FACTORY_BAUD, cls.LOCK_REGISTER, cls.HAS_REBOOT, set(cls.RESET_OPTIONS)) == (
+        factory_baud, lock, reboot, resets)
+    family = cls.family()
+    assert {m.name for m in family} == set(RIGS[protocol])
+    for model in family:
+        assert factory_baud in model.bauds and model.ids == cls.ids()
+        assert lock is None or model.register(lock).address > 0
+        speed, accel = cls.PROFILE_REGISTERS
+        assert model.register(speed).per("°/s") > 0
+        if accel is not None and accel in model.registers:
+            assert model.register(accel).per("°/s²") > 0

@@ -152,6 +152,8 @@ class ModelSpec:
     current_unit_a: float = 0.0  # A per unit of Present_Current (0: the model reports load)
     # Items that take only some values of their range (Baud_Rate: the baud table's keys).
     choices: Mapping[str, frozenset[int]] = field(default_factory=dict)
+    # Indirect addressing banks: (first Indirect Address, first Indirect Data, count).
+    indirect: tuple[tuple[int, int, int], ...] = ()
     _by_address: Mapping[int, Item] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -189,6 +191,15 @@ class ModelSpec:
     def has(self, name: str) -> bool:
         """Whether the model has an item called ``name``."""
         return name in self.items
+
+    def indirect_address_item(self, address: int) -> str | None:
+        """The Indirect Address item that maps Indirect Data byte ``address``, if it is one."""
+        number = 0
+        for _, data, count in self.indirect:
+            if data <= address < data + count:
+                return f"Indirect_Address_{number + address - data + 1}"
+            number += count
+        return None
 
     def item_at(self, address: int) -> Item | None:
         """The item that starts at ``address``, if any."""
@@ -238,13 +249,14 @@ _I32 = 2**31 - 1
 def _x_series(*, volts: tuple[int, int, int], temp: int, vel_limit: tuple[int, int],
               shutdown: int, gains: tuple[int, int, int, int, int],
               current: tuple[str, int] | None, load_name: str, baud_max: int,
-              protocol_type: tuple[int, int], extra: tuple[tuple[object, ...], ...] = (),
-              ) -> dict[str, Item]:
+              protocol_type: tuple[int, int], indirect: tuple[tuple[int, int, int], ...],
+              extra: tuple[tuple[object, ...], ...] = ()) -> dict[str, Item]:
     """The X-series layout shared by XL430-W250, XM430-W350 and XL330-M288 (addr 0..147).
 
     ``volts`` is (range minimum, Min Voltage Limit default, Max Voltage Limit = range
-    maximum), ``vel_limit`` (Velocity Limit default, range maximum). Indirect addressing
-    (168 on) is not simulated.
+    maximum), ``vel_limit`` (Velocity Limit default, range maximum), ``indirect`` the
+    indirect-addressing banks (e-Manual "Indirect Address", "Indirect Data"): each Indirect
+    Address item (default: its own data byte) names the byte its Indirect Data stands for.
     """
     vel_i, vel_p, pos_d, pos_i, pos_p = gains
     volt_lo, min_volt, max_volt = volts
@@ -302,6 +314,13 @@ def _x_series(*, volts: tuple[int, int, int], temp: int, vel_limit: tuple[int, i
         (146, 1, "Present_Temperature", "R", 0, 0, 255),
         (147, 1, "Backup_Ready", "R", 0, 0, 1),
     ]
+    number = 0
+    last = max(data + count for _, data, count in indirect) - 1
+    for address, data, count in indirect:
+        for i in range(count):
+            number += 1
+            rows += [(address + 2 * i, 2, f"Indirect_Address_{number}", "RW", data + i, 64, last),
+                     (data + i, 1, f"Indirect_Data_{number}", "RW", 0, 0, 255)]
     if current is not None:
         limit_name, limit = current
         rows += [(38, 2, limit_name, "RW", limit, 0, limit),
@@ -317,6 +336,10 @@ _AX_BAUD = {v: round(2_000_000 / (v + 1)) for v in range(255)}  # e-Manual AX: 2
 _FEETECH_BAUD = {0: 1_000_000, 1: 500_000, 2: 250_000, 3: 128_000, 4: 115_200, 5: 76_800,
                  6: 57_600, 7: 38_400}
 
+# Indirect banks (e-Manual): X430 28 at 168/224 and 28 at 578/634; XL330 (firmware 52) 20
+# at 168/208.
+_X430_INDIRECT = ((168, 224, 28), (578, 634, 28))
+_X330_INDIRECT = ((168, 208, 20),)
 _RPM_X = 0.229  # X-series velocity unit (e-Manual "Velocity Limit (44)")
 # Operating Mode values of models with current sensing (e-Manual "Operating Mode (11)").
 _X_CURRENT_MODES = frozenset({0, 1, 3, 4, 5, 16})
@@ -326,8 +349,9 @@ XL430_W250 = ModelSpec(
     source="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
     items=_x_series(volts=(60, 60, 140), temp=72, vel_limit=(415, 1023), shutdown=52,
                     gains=(1000, 100, 4000, 0, 640), current=None, load_name="Present_Load",
-                    baud_max=7, protocol_type=(1, 2)),
+                    baud_max=7, protocol_type=(1, 2), indirect=_X430_INDIRECT),
     choices={"Operating_Mode": frozenset({1, 3, 4, 16})},  # no current control on XL430
+    indirect=_X430_INDIRECT,
     baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=11.1, no_load_rpm=57.0,
     stall_torque=1.4, stall_current=1.3, velocity_unit_rpm=_RPM_X,
 )
@@ -337,8 +361,10 @@ XM430_W350 = ModelSpec(
     source="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
     items=_x_series(volts=(95, 95, 160), temp=80, vel_limit=(350, 1023), shutdown=52,
                     gains=(1920, 100, 0, 0, 800), current=("Current_Limit", 1193),
-                    load_name="Present_Current", baud_max=7, protocol_type=(1, 2)),
+                    load_name="Present_Current", baud_max=7, protocol_type=(1, 2),
+                    indirect=_X430_INDIRECT),
     choices={"Operating_Mode": _X_CURRENT_MODES},
+    indirect=_X430_INDIRECT,
     baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=12.0, no_load_rpm=46.0,
     stall_torque=4.1, stall_current=2.3, velocity_unit_rpm=_RPM_X, current_unit_a=0.00269,
 )
@@ -350,9 +376,11 @@ XL330_M288 = ModelSpec(
     items=_x_series(volts=(31, 35, 70), temp=70, vel_limit=(445, 2047), shutdown=53,
                     gains=(1600, 180, 0, 0, 400), current=("Current_Limit", 1750),
                     load_name="Present_Current", baud_max=6, protocol_type=(2, 22),
+                    indirect=_X330_INDIRECT,
                     extra=((62, 1, "PWM_Slope", "RW", 140, 1, 255),)),
     choices={"Operating_Mode": _X_CURRENT_MODES,
              "Protocol_Type": frozenset({2, 20, 21, 22})},
+    indirect=_X330_INDIRECT,
     baud_rates=_X330_BAUD, ticks_per_rev=4096, rated_voltage=5.0, no_load_rpm=103.0,
     stall_torque=0.52, stall_current=1.47, velocity_unit_rpm=_RPM_X, current_unit_a=0.001,
 )

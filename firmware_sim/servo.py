@@ -102,14 +102,49 @@ class SimServo:
     # ---- instructions --------------------------------------------------------------------
 
     def read(self, address: int, length: int) -> tuple[Fault, bytes]:
-        """Read ``length`` bytes; addresses past the table are an Access fault."""
+        """Read ``length`` bytes; addresses past the table are an Access fault. An
+        Indirect Data byte reads the byte its Indirect Address names."""
         self._publish()
         if length < 1 or address + length > len(self.mem.data):
             return Fault.ACCESS, b""
-        return Fault.OK, bytes(self.mem.data[address : address + length])
+        targets = self._targets(address, length)
+        if targets is None:
+            return Fault.OK, bytes(self.mem.data[address : address + length])
+        return Fault.OK, bytes(self.mem.data[a] for a in targets)
+
+    def _targets(self, address: int, length: int) -> list[int] | None:
+        """The addresses ``length`` bytes from ``address`` stand for, if any of them is an
+        Indirect Data byte; None if they all stand for themselves."""
+        end = address + length
+        if not any(address < data + count and data < end
+                   for _, data, count in self.model.indirect):
+            return None
+        targets = list(range(address, end))
+        for n, a in enumerate(targets):
+            name = self.model.indirect_address_item(a)
+            targets[n] = a if name is None else self.mem.get(name)
+        return targets
 
     def write(self, address: int, data: bytes) -> Fault:
-        """Write ``data`` at ``address`` under the firmware's rules; all or nothing."""
+        """Write ``data`` at ``address`` under the firmware's rules, all or nothing; bytes
+        written to Indirect Data go to the addresses their Indirect Address items name."""
+        targets = self._targets(address, len(data))
+        if targets is None:
+            return self._write_direct(address, data)
+        runs: list[tuple[int, bytearray]] = []
+        for target, byte in zip(targets, data, strict=True):
+            if runs and runs[-1][0] + len(runs[-1][1]) == target:
+                runs[-1][1].append(byte)
+            else:
+                runs.append((target, bytearray([byte])))
+        for start, run in runs:
+            fault = self._write_direct(start, bytes(run))
+            if fault is not Fault.OK:
+                return fault
+        return Fault.OK
+
+    def _write_direct(self, address: int, data: bytes) -> Fault:
+        """Write ``data`` at ``address`` itself under the firmware's rules."""
         items, fault = self.mem.covered_items(address, data)
         if fault is not Fault.OK:
             return fault

@@ -142,7 +142,7 @@ def test_eeprom_write_with_torque_on_is_an_access_error() -> None:
 
 
 @pytest.mark.parametrize(("wire", "error"), [
-    (inst(1, dxl2.READ, "91 00 04 00"), 0x07),  # 145..148 runs past the table
+    (inst(1, dxl2.READ, "94 02 04 00"), 0x07),  # 660..663 runs past the table
     (write(1, 132, 0, 4), 0x07),  # Present Position is read-only
     (write(1, 14, 0, 1), 0x07),  # no item at 14
     (write(1, 116, 100, 2), 0x05),  # half of Goal Position

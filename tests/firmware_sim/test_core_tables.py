@@ -12,7 +12,7 @@ from firmware_sim.models import MODELS, ModelSpec, model_by_name
 _SPEC = find_spec("dynamixel_easy_sdk")  # shipped in the dynamixel-sdk 4.1.0 wheel
 assert _SPEC is not None and _SPEC.origin is not None
 TABLES = Path(_SPEC.origin).parent / "control_table"
-INDIRECT_START = 168  # indirect addressing is not simulated
+INDIRECT_START = 168  # the SDK files list only each indirect bank's first items
 NOT_IN_SDK_FILES = {"Startup_Configuration", "Backup_Ready"}  # e-Manual, firmware 46 and later
 
 
@@ -36,7 +36,8 @@ def sdk_model_files() -> dict[int, str]:
 def test_x_series_table_matches_the_sdk_model_file(name: str) -> None:
     spec = model_by_name(name)
     expected = sdk_items(sdk_model_files()[spec.model_number])
-    ours = {i.name: (i.address, i.size) for i in spec.items.values()}
+    ours = {i.name: (i.address, i.size) for i in spec.items.values()
+            if i.address < INDIRECT_START}
     assert {n: ours.get(n) for n in expected} == expected
     assert set(ours) - set(expected) <= NOT_IN_SDK_FILES
 

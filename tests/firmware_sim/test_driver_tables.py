@@ -15,8 +15,6 @@ import pytest
 from firmware_sim.models import MODELS
 from gimbalctl.models import SERVO_MODELS
 
-INDIRECT_START = 168  # indirect addressing (X series) is not simulated
-
 _UNBOUNDED = "the driver bounds only the byte (0..255); the memory table gives the firmware's range"
 _FEETECH_BYTES = (14, 15, 21, 22, 23, 38)  # voltage limits, PID, protection time: 0..254
 _SIM_ONLY_FEETECH = "read by vendor or third-party libraries; the driver never uses it"
@@ -45,14 +43,16 @@ INTENDED: dict[tuple[str, int, str], str] = {
     **{("SCS0009", a, "only sim"): "factory block (memory-scscl.md); " + _SIM_ONLY_FEETECH
        for a in range(78, 84)},
     **{("STS3215", a, "shape"): _FACTORY_RAM for a in range(80, 87)},
+    **{(m, a, "range"): "e-Manual: any address 64..661 for both banks; the driver bounds "
+                        "bank 1 by its own data bytes (..251)"
+       for m in ("XL430-W250", "XM430-W350") for a in range(168, 224, 2)},
 }
 
 
 def differences(name: str) -> dict[tuple[str, int, str], str]:
     """Every way the two tables of model ``name`` differ, keyed like INTENDED."""
     sim = {item.address: item for item in MODELS[name].items.values()}
-    driver = {r.address: (n, r) for n, r in SERVO_MODELS[name].registers.items()
-              if r.address < INDIRECT_START}
+    driver = {r.address: (n, r) for n, r in SERVO_MODELS[name].registers.items()}
     found: dict[tuple[str, int, str], str] = {}
     for address in sorted(set(sim) | set(driver)):
         item, entry = sim.get(address), driver.get(address)

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from firmware_sim import servo as servo_module
-from firmware_sim.models import MODELS, model_by_name
+from firmware_sim.models import MODELS, Fault, model_by_name
 from firmware_sim.servo import SimServo
 
 STEP = 0.001
@@ -340,3 +340,18 @@ def test_moving_status_and_trajectory_registers_follow_the_profile() -> None:
     assert servo.read_item("Velocity_Trajectory") == servo.read_item("Present_Velocity") > 0
     servo.advance(2.0)
     assert servo.read_item("Moving_Status") == 0x01
+
+
+def test_indirect_data_reads_and_writes_the_addresses_it_names() -> None:
+    servo = SimServo("XM430-W350")
+    present, torque = 132, 64  # e-Manual X series addresses
+    for n, address in enumerate([present, present + 1, present + 2, present + 3, torque]):
+        assert servo.write(168 + 2 * n, address.to_bytes(2, "little")) is Fault.OK
+    servo.poke_item("Present_Position", 3000)
+    assert servo.read(224, 5) == (Fault.OK, (3000).to_bytes(4, "little") + b"\x00")
+    assert servo.write(228, b"\x01") is Fault.OK  # Indirect Data 5: Torque Enable
+    assert servo.read_item("Torque_Enable") == 1
+    assert servo.write(224, bytes(4)) is Fault.ACCESS  # Present Position is read-only
+    assert servo.write(224, bytes(1)) is Fault.DATA_LENGTH  # a part of an item
+    bank_2 = servo.model.item("Indirect_Address_29")
+    assert (bank_2.address, bank_2.default) == (578, 634)  # its own data byte by default

@@ -2,11 +2,12 @@
 
 The slave end is made raw at once (a fresh pty is in cooked mode until a client configures
 it) and kept open for the server's whole life: with no slave descriptor open, reads of the
-master fail with EIO. A dedicated thread reads the master as soon as the host's bytes are
-there and only queues them (the serving loop hands them to the bus), so it is never held up
-by the bus: a host that flushes its output right after writing (``tcflush(TCOFLUSH)``, fine
-on a USB adapter where the bytes are already on the wire) loses only what the kernel had not
-yet handed to the master, as little as a pty allows. The
+master fail with EIO. A dedicated thread serves the pty: it waits on the master and reads
+the host's bytes the moment they are there, and answers in the same thread, so a reply
+costs no hand-over between threads. A host that flushes its output right after writing
+(``tcflush(TCOFLUSH)``, fine on a USB adapter where the bytes are already on the wire)
+loses only what the kernel had not yet handed to the master, as little as a pty allows:
+bytes the master holds survive the flush, read or not. The
 baud a host sets on its end is read back from the pty's termios and becomes the bus's line
 baud, every termios speed included: servos at other bauds stay silent, as on a real line.
 """
@@ -18,12 +19,10 @@ import errno
 import fcntl
 import os
 import re
-import select
 import termios
 import threading
 import time
 import tty
-from collections import deque
 
 from firmware_sim.link import Link
 from firmware_sim.server import StreamServer
@@ -35,7 +34,7 @@ _TERMIOS2_ISPEED = 9
 _SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
            if re.fullmatch(r"B\d+", name)}
 _NO_CLIENT_PAUSE_S = 0.01
-_STOP_POLL_S = 0.05  # how often the reader thread looks whether the server is stopping
+_STOP_POLL_S = 0.05  # how often the waiting thread looks whether the reader has ended
 
 
 def pty_baudrate(fd: int) -> int:
@@ -57,48 +56,34 @@ class PtyServer(StreamServer):
         tty.setraw(self._slave)
         os.set_blocking(self._master, False)
         self.path = os.ttyname(self._slave)
-        self._reader: threading.Thread | None = None
-        self._incoming: deque[tuple[int, bytes]] = deque()  # (line baud, bytes) from the host
 
     def _inputs(self) -> list[int]:
-        return []  # the reader thread takes the host's bytes
+        return [self._master]
 
     def _output(self) -> int | None:
         return self._master
 
     def serve_forever(self) -> None:
-        self._reader = threading.Thread(target=self._read_host, name="PtyReader", daemon=True)
-        self._reader.start()
-        super().serve_forever()
+        """Serve from a thread of its own, which reads the pty the moment the host's bytes
+        are there (the caller's thread only waits, and takes signals)."""
+        reader = threading.Thread(target=super().serve_forever, name="PtyReader", daemon=True)
+        reader.start()
+        while reader.is_alive():
+            reader.join(_STOP_POLL_S)
 
-    def _read_host(self) -> None:
-        """Hand the host's bytes to the link the moment they arrive."""
-        while not self._stopping:
-            ready, _, _ = select.select([self._master], [], [], _STOP_POLL_S)
-            if not ready:
-                continue
-            try:
-                data = os.read(self._master, 1 << 16)
-            except BlockingIOError:
-                continue
-            except OSError as e:
-                if e.errno != errno.EIO:
-                    raise
-                time.sleep(_NO_CLIENT_PAUSE_S)  # no client: nothing to read until one opens
-                continue
-            self._incoming.append((pty_baudrate(self._slave), data))
-            self.wake()
-
-    def _pump(self) -> None:
-        while self._incoming:
-            baud, data = self._incoming.popleft()
-            self.link.bus.baudrate = baud
-            self.link.write(data)
+    def _on_readable(self, fd: int) -> None:
+        try:
+            data = os.read(fd, 1 << 16)
+        except BlockingIOError:
+            return
+        except OSError as e:
+            if e.errno != errno.EIO:
+                raise
+            time.sleep(_NO_CLIENT_PAUSE_S)  # no client: nothing to read until one opens
+            return
+        self.link.bus.baudrate = pty_baudrate(self._slave)
+        self.link.write(data)
 
     def _close(self) -> None:
-        self._stopping = True
-        if self._reader is not None:
-            self._reader.join()
-            self._reader = None
         os.close(self._master)
         os.close(self._slave)

@@ -44,9 +44,6 @@ class StreamServer:
         """The descriptor replies go to, or None if no host is there."""
         raise NotImplementedError
 
-    def _pump(self) -> None:
-        """Work for every turn of the loop, before it looks at the wire (none by default)."""
-
     def _drop_host(self) -> None:
         """The host stopped taking replies: let it go (the next one starts afresh)."""
         self._pending.clear()
@@ -71,7 +68,6 @@ class StreamServer:
                             os.read(self._wake_r, 512)
                     else:
                         self._on_readable(fd)
-                self._pump()
                 if data := self.link.read(1 << 16):
                     self._pending += data
                 if self._pending:

@@ -64,6 +64,7 @@ class AxisConfig:
     direction: int
     max_speed_dps: float
     max_accel_dps2: float
+    max_jerk_dps3: float | None = None  # None: acceleration-limited moves
 
     def ticks(self, angle_deg: float) -> float:
         """The servo position (unrounded ticks) at joint angle ``angle_deg``."""
@@ -95,6 +96,11 @@ class ControlConfig:
     move_timeout_s: float = 10.0
     following_error_deg: float = 15.0
     singular_tolerance_deg: float = 0.05
+    follow_timeout_s: float = 1.0  # a streamed setpoint older than this lapses: hold
+
+# The loop rate a serial bus can carry: one sync write and one sync read a cycle take
+# a millisecond or more even at 1 Mbaud, and a loop slower than 1 Hz cannot brake in time.
+RATE_HZ_RANGE = (1.0, 1000.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -221,6 +227,15 @@ class _Table:
             raise self.error(name, f"must be greater than 0, not {value:g}")
         return value
 
+    def within(self, name: str, bounds: tuple[float, float],
+               default: float | None = None) -> float:
+        """A finite number inside ``bounds`` (inclusive)."""
+        value = self.number(name, default)
+        lo, hi = bounds
+        if not lo <= value <= hi:
+            raise self.error(name, f"must be {lo:g} to {hi:g}, not {value:g}")
+        return value
+
     def table(self, name: str, known: Iterable[str], *, optional: bool = False) -> _Table:
         """The sub-table ``name``; empty when optional and absent."""
         return _Table(self.get(name, {} if optional else None), self.key(name), self.source,
@@ -280,8 +295,9 @@ def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
     direction = table.integer("direction")
     if direction not in (1, -1):
         raise table.error("direction", f"must be 1 or -1, not {direction}")
+    jerk = table.positive("max_jerk_dps3") if "max_jerk_dps3" in table.data else None
     axis = AxisConfig(name, letter, servo, min_deg, max_deg, zero_ticks, direction,
-                      table.positive("max_speed_dps"), table.positive("max_accel_dps2"))
+                      table.positive("max_speed_dps"), table.positive("max_accel_dps2"), jerk)
     low, high = model.position_range
     mode = "extended-position" if model.multi_turn else "single-turn"
     for key, limit in (("min_deg", min_deg), ("max_deg", max_deg)):
@@ -320,13 +336,14 @@ def _parse_control(table: _Table) -> ControlConfig:
     """The optional [control] table."""
     default = ControlConfig()
     return ControlConfig(
-        rate_hz=table.positive("rate_hz", default.rate_hz),
+        rate_hz=table.within("rate_hz", RATE_HZ_RANGE, default.rate_hz),
         tolerance_deg=table.positive("tolerance_deg", default.tolerance_deg),
         path=table.choice("path", PATHS, default.path),
         move_timeout_s=table.positive("move_timeout_s", default.move_timeout_s),
         following_error_deg=table.positive("following_error_deg", default.following_error_deg),
         singular_tolerance_deg=table.positive("singular_tolerance_deg",
                                               default.singular_tolerance_deg),
+        follow_timeout_s=table.positive("follow_timeout_s", default.follow_timeout_s),
     )
 
 
@@ -404,7 +421,7 @@ def _toml_value(value: object) -> str:
 def _toml_table(header: str, value: object) -> list[str]:
     """A ``[header]`` line and one ``key = value`` line per field of ``value``."""
     return [header, *(f"{name} = {_toml_value(getattr(value, name))}"
-                      for name in _keys(type(value)))]
+                      for name in _keys(type(value)) if getattr(value, name) is not None)]
 
 
 def config_to_toml(config: GimbalConfig) -> str:

@@ -1,72 +1,48 @@
-"""The Gimbal: open a configured gimbal and move its camera, safely.
+"""The Gimbal: open a configured gimbal and move its camera, safely (the Python API).
 
 ``Gimbal.open(config)`` opens the bus, checks every servo and reads where the
 joints are; nothing moves until told.  Moves are planned first (the plan says
-how long it takes and how fast each joint turns), then streamed by a
-fixed-rate control loop: one sync write of the goals and one sync read of the
-positions per cycle, on a monotonic clock.  The last goal of every move is the
-target's exact solution, and the move is done when the servos are within the
-tolerance of it.
+how long it takes and how fast each joint turns) from the joints' current
+state, moving or not, then carried out by the control loop
+(gimbalctl.control): one sync write of the goals and one sync read of the
+positions per cycle, every goal taken at the measured time.  A streamed
+setpoint (``follow``) or a rate command (``jog_rate``) is tracked by the same
+loop, run for a while (``run_for``) or in the background (``start_loop``).
 
-Safety: no goal outside a joint's limits is written (the planner never makes
-one and the bus refuses one); a servo fault, a lost servo, too large a
-following error or Ctrl-C stops every axis with a controlled deceleration and
-then raises.
+Safety: no goal outside a joint's limits is written (the loop keeps every goal
+inside them and the bus refuses one); a servo fault, a lost servo, too large a
+following error or Ctrl-C stops every axis from its actual motion within its
+acceleration limit, and then raises.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
 
 from gimbalctl.bus.joints import JointBus, ServoStatus
 from gimbalctl.bus.stats import BusStats
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
-from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, ServoFaultError
+from gimbalctl.control import Clock, Controller, SystemClock
 from gimbalctl.keyframes import Keyframe, plan_keyframes
 from gimbalctl.kinematics import GimbalModel, Joints
-from gimbalctl.motion import Trajectory, plan_joint_move, plan_move
+from gimbalctl.motion import PATH_MODES, plan_move
 from gimbalctl.quaternion import Quaternion
-from gimbalctl.targets import Euler, JointAngles, look_at_orientation
-from gimbalctl.telemetry import LoopStats, LoopTimer, Recorder
+from gimbalctl.targets import Euler, JointAngles, LookAt
+from gimbalctl.telemetry import LoopStats, Recorder
+from gimbalctl.tracking import Setpoint, check_frame
+from gimbalctl.trajectory import JointState, Plan, capped_joint_move
 
 Target = Quaternion | Euler | JointAngles
+Setpointable = Quaternion | Euler | JointAngles | LookAt
+
+__all__ = ["Clock", "Gimbal", "GimbalStatus", "Plan", "SystemClock", "Target"]
 
 _AXES = {"roll": (1.0, 0.0, 0.0), "tilt": (0.0, 1.0, 0.0), "pan": (0.0, 0.0, 1.0),
          "x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-
-
-@dataclass(frozen=True, slots=True)
-class _Move:
-    """A move being streamed: its plan, when it started, when it must have settled."""
-
-    plan: Trajectory
-    t0: float
-    deadline: float
-
-
-class Clock(Protocol):
-    """What the control loop needs of a clock (the simulator's clocks fit)."""
-
-    def monotonic(self) -> float: ...
-
-    def sleep(self, dt: float) -> None: ...
-
-
-class SystemClock:
-    """Real time."""
-
-    def monotonic(self) -> float:
-        return time.monotonic()
-
-    def sleep(self, dt: float) -> None:
-        if dt > 0:
-            time.sleep(dt)
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,21 +66,17 @@ class Gimbal:
         self.config = config
         self.bus = bus
         self.model = GimbalModel.from_config(config)
-        self.clock: Clock = clock or SystemClock()
-        self._period = 1.0 / config.control.rate_hz
         self._hold_tolerance = math.radians(config.control.singular_tolerance_deg)
-        self._tolerance = math.radians(config.control.tolerance_deg)
-        self._following = math.radians(config.control.following_error_deg)
-        self._timer = LoopTimer(config.control.rate_hz)
         self._recorder: Recorder | None = None
         self._record_t0 = 0.0
-        self._joints = bus.read_joints(alerts=False)  # a faulted gimbal can still report
-        self._goal: Joints = self._joints
-        self._velocity: Joints = (0.0, 0.0, 0.0)
-        self._rate: tuple[tuple[float, float, float], str, float] | None = None
-        self._move: _Move | None = None
-        self._torque_on = all(servo.torque_on for servo in bus.telemetry())
+        servos = bus.telemetry()  # a faulted gimbal can still report
+        self._torque_on = all(servo.torque_on for servo in servos)
+        self._servo_run = any(servo.velocity_rad_s != 0.0 for servo in servos)
+        joints = bus.read_joints(alerts=False)
+        self._control = Controller(self.model, bus, config.control, clock or SystemClock(),
+                                   JointState(joints))
         self._profile: str | None = None
+        self._planned: tuple[Plan, float] | None = None
 
     @classmethod
     def open(cls, config: GimbalConfig | str | Path | None = None, *, port: str | None = None,
@@ -135,71 +107,130 @@ class Gimbal:
         self.close()
 
     def close(self) -> None:
-        """Stop recording and close the bus (idempotent).  Torque is left as it is."""
+        """End a background loop (braking first), stop recording, close the bus.
+
+        Idempotent.  Torque is left as it is.
+        """
+        self._control.stop_background()
         self.stop_recording()
         self.bus.close()
+
+    @property
+    def clock(self) -> Clock:
+        """The clock the control loop runs on (real time, or a simulator's)."""
+        return self._control.clock
+
+    @clock.setter
+    def clock(self, clock: Clock) -> None:
+        self._control.clock = clock
 
     # -- where it is -------------------------------------------------------------
 
     @property
     def joints(self) -> Joints:
         """The joints as last measured, radians."""
-        return self._joints
+        return self._control.measured
 
     @property
     def orientation(self) -> Quaternion:
         """The camera orientation of the measured joints."""
-        return self.model.forward(self._joints)
+        return self.model.forward(self._control.measured)
+
+    @property
+    def commanded(self) -> JointState:
+        """The joints' commanded position, velocity and acceleration now."""
+        return self._control.current()
 
     def status(self) -> GimbalStatus:
         """Read the servos and report where everything is (faults included, not raised)."""
-        self._joints = self.bus.read_joints(alerts=False)
-        q = self.model.forward(self._joints)
+        with self._control.bus_lock:
+            joints = self.bus.read_joints(alerts=False)
+            servos = self.bus.telemetry()
+        self._control.measured = joints
+        q = self.model.forward(joints)
         return GimbalStatus(
             orientation=q, euler=q.as_euler(self.model.sequence.text),
             sequence=self.model.sequence.text,
-            joints=dict(zip(self.model.names, self._joints, strict=True)),
-            lock_distance=self.model.lock_distance(self._joints),
-            servos=self.bus.telemetry(), loop=self._timer.stats(), bus=self.bus.stats)
+            joints=dict(zip(self.model.names, joints, strict=True)),
+            lock_distance=self.model.lock_distance(joints),
+            servos=servos, loop=self._control.timer.stats(), bus=self.bus.stats)
 
     # -- planning ------------------------------------------------------------------
 
     def plan(self, target: Target, *, speed: float | None = None,
-             duration: float | None = None, path: str | None = None) -> Trajectory:
-        """Plan a move to ``target`` from where the joints are now; nothing moves.
+             duration: float | None = None, path: str | None = None) -> Plan:
+        """Plan a move to ``target`` from the joints' state now; nothing moves.
 
         The plan gives the duration and peak joint rates.  ``speed`` caps the
         camera's angular speed (rad/s), ``duration`` stretches the move,
-        ``path`` is auto, orientation or joint (default: the config's).
+        ``path`` is auto, orientation or joint (default: the config's).  A
+        move planned while the joints move starts from their motion and
+        blends (on the joint path: the geodesic starts from rest).
         """
-        start = self.bus.read_joints()
-        self._joints = start
+        now = self.clock.monotonic()
+        start = self._start_state(now)
+        mode = path or self.config.control.path
+        plan: Plan
         if isinstance(target, JointAngles):
-            return plan_joint_move(self.model, start, target.radians, speed=speed,
-                                   duration=duration)
-        q = target.quaternion(self.model.sequence.text) if isinstance(target, Euler) else target
-        return plan_move(self.model, start, q, mode=path or self.config.control.path,
-                         speed=speed, duration=duration, hold_tolerance=self._hold_tolerance)
+            self.model.check_limits(target.radians)
+            plan = capped_joint_move(self.model, start, target.radians, speed=speed,
+                                     duration=duration)
+        else:
+            q = target.quaternion(self.model.sequence.text) if isinstance(target, Euler) \
+                else target
+            if mode == "orientation" and start.at_rest:
+                plan = plan_move(self.model, start.position, q, mode=mode, speed=speed,
+                                 duration=duration, hold_tolerance=self._hold_tolerance)
+            else:
+                if mode not in PATH_MODES:
+                    raise ValueError(f"path mode {mode!r}: expected one of "
+                                     f"{', '.join(PATH_MODES)}")
+                # auto: the time-optimal joint move is never slower than the geodesic
+                # between the same end joints.
+                final = self.model.solve(q, start.position)
+                plan = capped_joint_move(self.model, start, final, speed=speed,
+                                         duration=duration)
+        self._planned = (plan, now)
+        return plan
+
+    def _start_state(self, now: float) -> JointState:
+        """Where a move starts: the commanded motion, or the servos as measured."""
+        control = self._control
+        if control.busy or not control.state.at_rest:
+            return control.current(now)
+        with control.bus_lock:
+            if self._servo_run:  # the servos run a move of their own: take their motion
+                servos = self.bus.telemetry()
+                position = (servos[0].position_rad, servos[1].position_rad,
+                            servos[2].position_rad)
+                velocity = (servos[0].velocity_rad_s, servos[1].velocity_rad_s,
+                            servos[2].velocity_rad_s)
+            else:
+                position, velocity = self.bus.read_joints(), (0.0, 0.0, 0.0)
+        control.reset(position, velocity)
+        return control.state
 
     # -- moving ------------------------------------------------------------------------
 
     def goto(self, target: Target, *, speed: float | None = None, duration: float | None = None,
              path: str | None = None, wait: bool = True,
-             progress: Callable[[float], None] | None = None) -> Trajectory:
+             progress: Callable[[float], None] | None = None) -> Plan:
         """Move the camera to ``target`` and (by default) wait until it is there.
 
-        With ``wait=False`` the final goal is handed to the servos, whose own
-        motion profiles (each joint at its speed and acceleration limit) carry
-        out the move while this returns at once.
+        With ``wait=False`` the move is handed over and this returns at once:
+        to the background loop when it runs (``start_loop``), else to the
+        servos, whose own motion profiles carry it out.
         """
         plan = self.plan(target, speed=speed, duration=duration, path=path)
         if wait:
             self.execute(plan, progress)
+        elif self._control.in_background:
+            self.start(plan)
         else:
             self.send(plan)
         return plan
 
-    def send(self, plan: Trajectory) -> None:
+    def send(self, plan: Plan) -> None:
         """Hand ``plan``'s final goal to the servos and return at once.
 
         The servos' own motion profiles, set to the plan's peak speed and
@@ -208,12 +239,14 @@ class Gimbal:
         """
         self._engage()
         self._use_profile("servo", plan)
-        self.bus.write_joints(plan.final)
-        self._goal = plan.final
+        with self._control.bus_lock:
+            self.bus.write_joints(plan.final)
+        self._servo_run = True
+        self._control.reset(plan.final)
 
     def jog(self, angle: float, axis: str | Sequence[float] = "pan", *,
             frame: str = "camera", speed: float | None = None, wait: bool = True,
-            progress: Callable[[float], None] | None = None) -> Trajectory:
+            progress: Callable[[float], None] | None = None) -> Plan:
         """Turn the camera by ``angle`` (rad) about an axis, relative to where it is.
 
         ``axis`` is pan (up, z), tilt (left, y), roll (forward, x) or any
@@ -237,26 +270,25 @@ class Gimbal:
         if isinstance(vector, str):
             raise ValueError(f"unknown jog axis {axis!r}: use pan, tilt, roll or a vector")
         turn = Quaternion.from_axis_angle(vector, angle)
-        now = self.model.forward(self.bus.read_joints())
-        if frame == "camera":
+        now = self.model.forward(self._start_state(self.clock.monotonic()).position)
+        if check_frame(frame) == "camera":
             return now * turn
-        if frame == "base":
-            return turn * now
-        raise ValueError(f"unknown frame {frame!r}: use camera or base")
+        return turn * now
 
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
-                duration: float | None = None, wait: bool = True) -> Trajectory:
+                duration: float | None = None, wait: bool = True) -> Plan:
         """Point the optical axis at ``point`` (base frame, any unit), horizon level."""
-        target = look_at_orientation(point, self.model.forward(self.bus.read_joints()))
-        return self.goto(target, speed=speed, duration=duration, wait=wait)
+        now = self.model.forward(self._start_state(self.clock.monotonic()).position)
+        return self.goto(LookAt((point[0], point[1], point[2])).quaternion(now), speed=speed,
+                         duration=duration, wait=wait)
 
     def home(self, *, speed: float | None = None, wait: bool = True,
-             progress: Callable[[float], None] | None = None) -> Trajectory:
+             progress: Callable[[float], None] | None = None) -> Plan:
         """All joints to zero: the camera looks along the base's x axis."""
         return self.goto(JointAngles((0.0, 0.0, 0.0)), speed=speed, wait=wait,
                          progress=progress)
 
-    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Trajectory:
+    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Plan:
         """Fly through keyframes smoothly (continuous angular velocity), ``loops`` times.
 
         The camera first moves to the first keyframe; each pass then runs the
@@ -266,7 +298,8 @@ class Gimbal:
         if not keyframes:
             raise ValueError("no keyframes to play")
         self.goto(keyframes[0].orientation)
-        plan = plan_keyframes(self.model, self._joints, keyframes, self._hold_tolerance)
+        plan = plan_keyframes(self.model, self._control.state.position, keyframes,
+                              self._hold_tolerance)
         for _ in range(loops):
             self.execute(plan)
             if len(keyframes) > 1 and loops > 1:
@@ -275,34 +308,94 @@ class Gimbal:
 
     def torque(self, on: bool) -> None:
         """Switch every servo's torque on or off (on: holding where each joint is)."""
-        self._joints = self.bus.read_joints()
-        if on:
-            self.bus.write_joints(self._joints)  # no jump to a stale goal
-        self.bus.torque(on)
+        with self._control.bus_lock:
+            joints = self.bus.read_joints()
+            if on:
+                self.bus.write_joints(joints)  # no jump to a stale goal
+            self.bus.torque(on)
         self._torque_on = on
-        self._goal = self._joints
-        self._velocity = (0.0, 0.0, 0.0)
+        self._servo_run = False
+        self._control.reset(joints)
+
+    # -- streaming ---------------------------------------------------------------------
+
+    def follow(self, target: Setpointable, angular_velocity: Sequence[float] | None = None,
+               frame: str = "base", *, timeout: float | None = None) -> None:
+        """Set the latest setpoint to track and return at once.
+
+        ``target`` is a Quaternion, Euler angles, JointAngles or a LookAt point;
+        ``angular_velocity`` (rad/s, about the ``frame``'s axes: base or camera)
+        is how the target turns, so the loop can lead instead of lag.  The loop
+        (``run_for``, or the background loop) tracks the latest setpoint with
+        the joints inside their limits and their velocity continuous; after
+        ``timeout`` s (default: the config's follow_timeout_s) without a new
+        one the gimbal slows to a stop and holds.
+        """
+        now = self.clock.monotonic()
+        if isinstance(target, LookAt):
+            q = target.quaternion(self.model.forward(self._control.current(now).position))
+        elif isinstance(target, Euler):
+            q = target.quaternion(self.model.sequence.text)
+        elif isinstance(target, JointAngles):
+            q = self.model.forward(target.radians)
+        else:
+            q = target
+        setpoint = Setpoint.make(q, angular_velocity, frame, now,
+                                 self._timeout(timeout))
+        self._start_streaming()
+        self._control.follow(setpoint)
+
+    def jog_rate(self, rate: Sequence[float], *, frame: str = "camera",
+                 timeout: float = 0.3) -> None:
+        """Turn the camera at ``rate`` (rad/s about x, y, z) while the loop runs.
+
+        The reference orientation turns exactly at the commanded rate and the
+        joints track it, so the camera does not drift.  A repeated command
+        carries on from the same reference.  It lapses ``timeout`` s after it
+        was given (the joints then slow to a stop), so a lost client cannot
+        leave the gimbal turning; a joint limit stops the turn without winding up.
+        """
+        check_frame(frame)
+        now = self.clock.monotonic()
+        running = self._control.rate_reference()
+        if running is not None and running.frame == frame:
+            start = running.at(now)
+        else:
+            start = self.model.forward(self._control.current(now).position)
+        setpoint = Setpoint.make(start, rate, frame, now, self._timeout(timeout))
+        self._start_streaming()
+        self._control.follow(setpoint, integrate=True)
+
+    def _timeout(self, timeout: float | None) -> float:
+        value = self.config.control.follow_timeout_s if timeout is None else timeout
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"a setpoint timeout must be a positive number of seconds, "
+                             f"not {value}")
+        return value
+
+    def _start_streaming(self) -> None:
+        """Before tracking: the servos' own move (if any) taken over, servos set to stream."""
+        if not self._control.busy:
+            self._start_state(self.clock.monotonic())
+        self._engage()
 
     # -- the control loop ------------------------------------------------------------
 
-    def start(self, plan: Trajectory) -> None:
-        """Begin streaming ``plan``; the loop (``run_for``, ``wait``) carries it out."""
+    def start(self, plan: Plan) -> None:
+        """Begin carrying out ``plan``; the loop (``run_for``, ``wait``) does it."""
         self._engage()
-        now = self.clock.monotonic()
-        self._rate = None
-        # A plan starts at rest where the joints were measured, whatever was last sent.
-        self._goal = plan.joints[0]
-        self._velocity = (0.0, 0.0, 0.0)
-        self._move = _Move(plan, now, now + plan.duration + self.config.control.move_timeout_s)
+        planned = self._planned
+        t0 = planned[1] if planned is not None and planned[0] is plan \
+            else self.clock.monotonic()
+        self._control.begin(plan, t0)
 
     @property
     def moving(self) -> bool:
-        """True while a started move has not yet settled on its goal."""
-        return self._move is not None
+        """True while a started move (or a stop) has not yet settled."""
+        return self._control.moving
 
-    def execute(self, plan: Trajectory,
-                progress: Callable[[float], None] | None = None) -> None:
-        """Stream a planned move and wait until the servos settle on its goal.
+    def execute(self, plan: Plan, progress: Callable[[float], None] | None = None) -> None:
+        """Carry out a planned move and wait until the servos settle on its goal.
 
         ``progress`` is called every cycle with the fraction of the planned
         time gone.  Raises MoveTimeoutError when the servos do not settle
@@ -313,258 +406,126 @@ class Gimbal:
         self.wait(progress)
 
     def wait(self, progress: Callable[[float], None] | None = None) -> None:
-        """Run the loop until the started move has settled."""
-        self._loop(lambda: self._move is not None, progress)
-
-    def jog_rate(self, rate: Sequence[float], *, frame: str = "camera",
-                 timeout: float = 0.3) -> None:
-        """Turn the camera at ``rate`` (rad/s about x, y, z) while the loop runs.
-
-        The command lapses on its own ``timeout`` seconds after it was given,
-        and the joints then slow to a stop, so a lost client cannot leave the
-        gimbal turning.  A joint limit stops the turn without winding up.
-        """
-        if frame not in ("camera", "base"):
-            raise ValueError(f"unknown frame {frame!r}: use camera or base")
-        wx, wy, wz = (float(v) for v in rate)
-        self._move = None
-        self._rate = ((wx, wy, wz), frame, self.clock.monotonic() + timeout)
+        """Run the loop (or, with a background loop, wait) until the move has settled."""
+        control = self._control
+        if control.in_background:
+            while control.moving and control.in_background:
+                time.sleep(control.period)
+            self._raise_loop_error()
+            return
+        self._engage()
+        control.run(lambda: control.moving, progress)
 
     def run_for(self, seconds: float) -> None:
-        """Run the control loop for ``seconds``: a started move, a rate jog, or holding."""
+        """Run the control loop for ``seconds``: a move, a setpoint, a rate command, or holding.
+
+        Call it repeatedly from one thread to drive the gimbal; commands
+        (``follow``, ``jog_rate``, ``stop``...) may come from other threads.
+        """
+        if self._control.in_background:
+            raise RuntimeError("the control loop runs in the background (start_loop)")
+        self._engage()
         end = self.clock.monotonic() + seconds
-        self._loop(lambda: self.clock.monotonic() < end)
+        self._control.run(lambda: self.clock.monotonic() < end)
+
+    def start_loop(self) -> None:
+        """Run the control loop in a background thread until ``stop_loop`` or ``close``.
+
+        Moves (``goto(wait=False)``), setpoints and rate commands are then
+        carried out as they come, from any thread.  A fault stops the loop
+        after a controlled stop; the next command or ``stop_loop`` raises it.
+        """
+        self._engage()
+        self._control.start_background()
+
+    def stop_loop(self) -> None:
+        """Brake, end the background loop, and raise the fault that ended it, if any."""
+        self._control.stop_background()
+        self._raise_loop_error()
+
+    @property
+    def loop_error(self) -> BaseException | None:
+        """The fault that ended the background loop, if one did."""
+        return self._control.error
+
+    def _raise_loop_error(self) -> None:
+        error = self._control.error
+        if error is not None:
+            self._control.error = None
+            raise error
 
     def stop(self) -> None:
         """Decelerate every joint to a standstill within its acceleration limit.
 
-        A move the servos carry out themselves (``wait=False``) is braked too:
-        each joint's goal becomes the point where it can stop.
+        From the commanded motion of a streamed move or setpoint; a move the
+        servos carry out themselves (``wait=False``) is braked from their
+        measured motion.
         """
-        self._move = None
-        self._rate = None
-        if self._velocity == (0.0, 0.0, 0.0):
-            self._brake_servos()
+        control = self._control
+        if control.in_background:
+            control.brake()
+            while control.moving and control.in_background:
+                time.sleep(control.period)
+            self._raise_loop_error()
             return
-        for goal in self._stopping_goals():
-            self._cycle(goal, self.model.forward(goal))
-            self._sleep_until(self.clock.monotonic() + self._period)
-        self._velocity = (0.0, 0.0, 0.0)
+        if self._servo_run and not control.busy:
+            self._start_state(self.clock.monotonic())
+        if control.current().at_rest and not control.busy:
+            return
+        self._engage()
+        control.stop()
 
     # -- telemetry ---------------------------------------------------------------------
 
     def record(self, path: str | Path) -> None:
         """Write one row per control cycle to ``path`` (.csv, or JSON lines)."""
         self.stop_recording()
-        self._recorder = Recorder(path)
-        self._record_t0 = self.clock.monotonic()
+        recorder = self._recorder = Recorder(path)
+        t0 = self._record_t0 = self.clock.monotonic()
+        model = self.model
+
+        def write(now: float, meant: Quaternion, goal: Joints, measured: Joints) -> None:
+            recorder.write(now - t0, meant, goal, measured,
+                           model.forward(measured).angle_to(meant))
+
+        self._control.record = write
 
     def stop_recording(self) -> None:
         """Close the telemetry file, if any."""
+        self._control.record = None
         if self._recorder is not None:
             self._recorder.close()
             self._recorder = None
 
     # -- internals ---------------------------------------------------------------------
 
-    def _cycle(self, goal: Joints, meant: Quaternion) -> Joints:
-        """One control cycle: write the goals, read the positions, check, record."""
-        now = self.clock.monotonic()
-        self._timer.tick(now)
-        measured = self.bus.cycle(goal)
-        self._velocity = ((goal[0] - self._goal[0]) / self._period,
-                          (goal[1] - self._goal[1]) / self._period,
-                          (goal[2] - self._goal[2]) / self._period)
-        self._goal = goal
-        self._joints = measured
-        for name, g, m in zip(self.model.names, goal, measured, strict=True):
-            if abs(g - m) > self._following:
-                axis = self.config.axes[self.model.names.index(name)]
-                raise ServoFaultError(
-                    f"{name} (servo {axis.servo.id}) lags its goal by "
-                    f"{math.degrees(abs(g - m)):.1f}° (more than the "
-                    f"{self.config.control.following_error_deg:g}° allowed)",
-                    servo_id=axis.servo.id, axis=name, bits=("following error",))
-        if self._recorder is not None:
-            error = self.model.forward(measured).angle_to(meant)
-            self._recorder.write(now - self._record_t0, meant, goal, measured, error)
-        return measured
-
-    def _loop(self, running: Callable[[], bool],
-              progress: Callable[[float], None] | None = None) -> None:
-        """Cycle at the loop rate while ``running()``; guarded by the controlled stop."""
-        self._engage()
-        self._timer.restart()
-        start = self.clock.monotonic()
-        with self._guarded():
-            k = 0
-            while running():
-                self._step()
-                if progress is not None and self._move is not None:
-                    move = self._move
-                    progress(min(1.0, (self.clock.monotonic() - move.t0) / max(
-                        move.plan.duration, 1e-9)))
-                k += 1
-                self._sleep_until(start + k * self._period)
-
-    def _step(self) -> None:
-        """One cycle of whatever drives the joints: a move, a rate jog, or holding."""
-        move = self._move
-        if move is None:
-            goal = self._rate_goal()
-            self._cycle(goal, self.model.forward(goal))
-            return
-        t = self.clock.monotonic() - move.t0
-        measured = self._cycle(move.plan.sample(t), move.plan.orientation(t))
-        if t < move.plan.duration:
-            return
-        final = move.plan.final
-        off = max(abs(a - b) for a, b in zip(measured, final, strict=True))
-        if off <= self._tolerance:
-            self._move = None
-            self._velocity = (0.0, 0.0, 0.0)
-        elif self.clock.monotonic() >= move.deadline:
-            self._move = None
-            worst = max(range(3), key=lambda i: abs(measured[i] - final[i]))
-            raise MoveTimeoutError(
-                f"{self.model.names[worst]} did not reach its goal within "
-                f"{self.config.control.move_timeout_s:g} s after the move "
-                f"(off by {math.degrees(off):.2f}°)")
-
-    def _brake_servos(self) -> None:
-        """Goals where each joint, moving on its own profile, can come to rest."""
-        goals = []
-        for servo, joint in zip(self.bus.telemetry(), self.model.joints, strict=True):
-            v = servo.velocity_rad_s
-            goals.append(_clamp(servo.position_rad + v * abs(v) / (2 * joint.max_accel),
-                                joint.min_rad, joint.max_rad))
-        self.bus.write_joints(goals)
-        self._goal = (goals[0], goals[1], goals[2])
-
     def _engage(self) -> None:
         """Torque on before a move, if it is off, and the servos set for streaming."""
         if not self._torque_on:
             self.torque(True)
         self._use_profile("stream")
+        self._servo_run = False
 
-    def _use_profile(self, kind: str, plan: Trajectory | None = None) -> None:
+    def _use_profile(self, kind: str, plan: Plan | None = None) -> None:
         """Set the servos' own motion profile for how the next move is carried out.
 
         Streaming: a velocity cap a little above the joint limit as a safety net,
-        no servo-side acceleration ramp (the planner already shapes it, and a
+        no servo-side acceleration ramp (the loop already shapes it, and a
         second ramp would lag).  A servo-run move: each joint's peak speed and
         acceleration in ``plan`` (so a slower plan stays slow), never above its limits.
         """
         if kind == "stream" and self._profile == kind:
             return
         speeds = [j.max_speed for j in self.model.joints]
-        if kind == "stream":
-            self.bus.set_profile([1.25 * v for v in speeds], None)
-        else:
-            assert plan is not None
-            # A joint that does not move keeps its limits (0 would mean "unlimited").
-            self.bus.set_profile(
-                [min(v, j.max_speed) if v > 0 else j.max_speed
-                 for v, j in zip(plan.peak_rates, self.model.joints, strict=True)],
-                [min(a, j.max_accel) if a > 0 else j.max_accel
-                 for a, j in zip(plan.peak_accels, self.model.joints, strict=True)])
+        with self._control.bus_lock:
+            if kind == "stream":
+                self.bus.set_profile([1.25 * v for v in speeds], None)
+            else:
+                assert plan is not None
+                # A joint that does not move keeps its limits (0 would mean "unlimited").
+                self.bus.set_profile(
+                    [min(v, j.max_speed) if v > 0 else j.max_speed
+                     for v, j in zip(plan.peak_rates, self.model.joints, strict=True)],
+                    [min(a, j.max_accel) if a > 0 else j.max_accel
+                     for a, j in zip(plan.peak_accels, self.model.joints, strict=True)])
         self._profile = kind
-
-    def _sleep_until(self, t: float) -> None:
-        self.clock.sleep(t - self.clock.monotonic())
-
-    @contextmanager
-    def _guarded(self) -> Iterator[None]:
-        """Run a loop; on Ctrl-C or a bus fault, stop every axis first, then re-raise."""
-        try:
-            yield
-        except KeyboardInterrupt:
-            self.bus.recover()  # the interrupt may have cut a transaction short
-            try:
-                self.stop()
-            except GimbalError:
-                self._emergency_stop()
-            raise
-        except (BusError, MoveTimeoutError):
-            self.bus.recover()
-            self._emergency_stop()
-            raise
-
-    def _emergency_stop(self) -> None:
-        """Decelerate what still answers, writing goals only (a servo may be gone)."""
-        self._move = None
-        for goal in self._stopping_goals():
-            try:
-                self.bus.write_joints(goal)
-            except BusError:
-                break
-            self._goal = goal
-            self._sleep_until(self.clock.monotonic() + self._period)
-        self._velocity = (0.0, 0.0, 0.0)
-        self._rate = None
-
-    def _stopping_goals(self) -> list[Joints]:
-        """Goals, a cycle apart, that bring the commanded joints from their velocity to rest."""
-        pos, vel = self._goal, self._velocity
-        accel = [j.max_accel for j in self.model.joints]
-        stop_time = max(abs(v) / a for v, a in zip(vel, accel, strict=True))
-        goals: list[Joints] = []
-        t = self._period
-        while True:
-            p = [_clamp(_braked(p0, v, a, t), j.min_rad, j.max_rad)
-                 for p0, v, a, j in zip(pos, vel, accel, self.model.joints, strict=True)]
-            goals.append((p[0], p[1], p[2]))
-            if t >= stop_time:
-                return goals
-            t += self._period
-
-    def _rate_goal(self) -> Joints:
-        """The next goal of a rate jog: the commanded turn, slowed to the joint limits."""
-        if self._rate is None:
-            return self._goal
-        (wx, wy, wz), frame, lapse = self._rate
-        if self.clock.monotonic() > lapse:
-            # Lapsed: slow to a stop within the acceleration limits.
-            goals = self._stopping_goals()
-            if len(goals) <= 1:
-                self._rate = None
-            return goals[0]
-        dt = self._period
-        spin = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if spin == 0.0:
-            return self._goal
-        turn = Quaternion.from_axis_angle((wx, wy, wz), spin * dt)
-        now = self.model.forward(self._goal)
-        target = now * turn if frame == "camera" else turn * now
-        try:
-            wanted = self.model.solve(target, self._goal, tolerance=self._hold_tolerance)
-        except ValueError:
-            wanted = self._goal  # at a limit: stop there instead of winding up
-        goal = []
-        for g, w, v, j in zip(self._goal, wanted, self._velocity, self.model.joints,
-                              strict=True):
-            rate = max(-j.max_speed, min(j.max_speed, (w - g) / dt))
-            rate = max(v - j.max_accel * dt, min(v + j.max_accel * dt, rate))
-            # No faster than the joint can still brake, a cycle at a time, before its limit.
-            rate = min(rate, _braking_rate(j.max_rad - g, j.max_accel, dt))
-            rate = max(rate, -_braking_rate(g - j.min_rad, j.max_accel, dt))
-            goal.append(_clamp(g + rate * dt, j.min_rad, j.max_rad))
-        return goal[0], goal[1], goal[2]
-
-
-def _braking_rate(distance: float, accel: float, dt: float) -> float:
-    """The fastest rate from which steps of ``dt``, each ``accel * dt`` slower, stop
-    within ``distance`` (v²/2a + v dt/2 <= distance)."""
-    if distance <= 0.0:
-        return 0.0
-    return accel * (math.sqrt(0.25 * dt * dt + 2.0 * distance / accel) - 0.5 * dt)
-
-
-def _braked(position: float, velocity: float, accel: float, t: float) -> float:
-    """Where a joint is ``t`` s into braking at ``accel`` from ``velocity`` (then at rest)."""
-    t = min(t, abs(velocity) / accel)
-    return position + velocity * t - 0.5 * math.copysign(accel, velocity) * t * t
-
-
-def _clamp(value: float, lo: float, hi: float) -> float:
-    return lo if value < lo else hi if value > hi else value

@@ -47,6 +47,7 @@ class Joint:
     max_rad: float
     max_speed: float = math.pi  # rad/s
     max_accel: float = 4.0 * math.pi  # rad/s²
+    max_jerk: float = math.inf  # rad/s³; infinite: acceleration-limited
 
 
 def _wrap(angle: float) -> float:
@@ -107,7 +108,8 @@ class GimbalModel:
         """The model of a loaded config's ``[[axes]]``, base to camera."""
         return cls([
             Joint(a.name, a.axis, math.radians(a.min_deg), math.radians(a.max_deg),
-                  math.radians(a.max_speed_dps), math.radians(a.max_accel_dps2))
+                  math.radians(a.max_speed_dps), math.radians(a.max_accel_dps2),
+                  math.inf if a.max_jerk_dps3 is None else math.radians(a.max_jerk_dps3))
             for a in config.axes
         ])
 

@@ -32,6 +32,7 @@ from gimbalctl import spline
 from gimbalctl.errors import MotionError, UnreachableError
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.quaternion import Quaternion
+from gimbalctl.trajectory import JointState
 
 PATH_MODES = ("auto", "orientation", "joint")
 
@@ -101,6 +102,20 @@ class Trajectory:
         return (spline.position(p[0], q[0], a1, b1, h, tau),
                 spline.position(p[1], q[1], a2, b2, h, tau),
                 spline.position(p[2], q[2], a3, b3, h, tau))
+
+    def state(self, t: float) -> JointState:
+        """Position, velocity and acceleration at ``t`` (at rest at the ends)."""
+        i, f = self._locate(t)
+        if i == len(self.accels) or (f == 0.0 and t <= 0.0):
+            return JointState(self.joints[i])
+        h = self.times[i + 1] - self.times[i]
+        tau = f * h
+        p, q = self.joints[i], self.joints[i + 1]
+        start, end = self.accels[i]
+        pos = self.sample(t)
+        vel = tuple(spline.velocity(p[k], q[k], start[k], end[k], h, tau) for k in range(3))
+        acc = tuple(start[k] + (end[k] - start[k]) * f for k in range(3))
+        return JointState(pos, (vel[0], vel[1], vel[2]), (acc[0], acc[1], acc[2]))
 
     def orientation(self, t: float) -> Quaternion:
         """The camera orientation the path means at time ``t``."""

@@ -83,3 +83,17 @@ def look_at_orientation(point: Sequence[float], current: Quaternion) -> Quaterni
     # Up completes the right-handed frame: up = forward x left.
     ux, uy, uz = dy * lz - dz * ly, dz * lx - dx * lz, dx * ly - dy * lx
     return Quaternion.from_matrix(((dx, lx, ux), (dy, ly, uy), (dz, lz, uz)))
+
+
+@dataclass(frozen=True, slots=True)
+class LookAt:
+    """A point for the optical axis to point at (base frame, any unit), horizon level."""
+
+    point: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "point", _three(self.point, "a look-at point"))
+
+    def quaternion(self, current: Quaternion) -> Quaternion:
+        """The orientation that looks at the point (``current`` settles straight up/down)."""
+        return look_at_orientation(self.point, current)

@@ -21,7 +21,7 @@ from gimbalctl.cli.session import (
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal
-    from gimbalctl.motion import Trajectory
+    from gimbalctl.trajectory import Plan
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
 speed_option = click.option("--speed", type=float, metavar="DEG/S",
@@ -32,7 +32,7 @@ record_option = click.option(
          "orientation, commanded and measured joints, orientation error.")
 
 
-def planned(gimbal: Gimbal, plan: Trajectory) -> dict[str, Any]:
+def planned(gimbal: Gimbal, plan: Plan) -> dict[str, Any]:
     """The plan as data: path, duration, peak joint rates, final goal."""
     names = gimbal.model.names
     return {"path": plan.mode, "duration_s": round(plan.duration, 4),
@@ -41,7 +41,7 @@ def planned(gimbal: Gimbal, plan: Trajectory) -> dict[str, Any]:
 
 
 def run_move(session: Session, as_json: bool, wait: bool,
-             make: Callable[[Gimbal], Trajectory], record: str | None = None) -> None:
+             make: Callable[[Gimbal], Plan], record: str | None = None) -> None:
     """Open the gimbal, plan with ``make``, say the plan, carry it out, report.
 
     The plan (how long, how fast each joint turns) is printed before anything
@@ -145,7 +145,7 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
             raise click.BadParameter("the point is where the camera is", param_hint="--look-at")
     rad_speed = None if speed is None else math.radians(speed)
 
-    def make(gimbal: Gimbal) -> Trajectory:
+    def make(gimbal: Gimbal) -> Plan:
         aim = target
         if point is not None:
             from gimbalctl.targets import look_at_orientation

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -115,7 +116,13 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("axes[0].max_deg", 1e6, "axes[0].max_deg: 1e+06° is servo position 11379825.8, outside "
                              "XM430-W350's extended-position range -1048575..1048575"),
     ("control.path", "curvy", "control.path: 'curvy' is not one of auto, orientation, joint"),
-    ("control.rate_hz", 0, "control.rate_hz: must be greater than 0"),
+    ("control.rate_hz", 0, "control.rate_hz: must be 1 to 1000, not 0"),
+    ("control.rate_hz", 0.001, "control.rate_hz: must be 1 to 1000, not 0.001"),
+    ("control.rate_hz", 1e-300, "control.rate_hz: must be 1 to 1000, not 1e-300"),
+    ("control.rate_hz", 1e6, "control.rate_hz: must be 1 to 1000, not 1e+06"),
+    ("control.follow_timeout_s", 0, "control.follow_timeout_s: must be greater than 0"),
+    ("axes[1].max_jerk_dps3", -1.0, "axes[1].max_jerk_dps3: must be greater than 0, not -1"),
+    ("axes[1].max_jerk_dps3", math.inf, "axes[1].max_jerk_dps3: must be finite, not inf"),
     ("control.rate", 50.0, "control.rate: unknown key (did you mean 'rate_hz'?)"),
     ("control", [], "control: must be a table, not an array"),
 ])
@@ -294,13 +301,13 @@ def gimbal_configs(draw: st.DrawFn) -> GimbalConfig:
         AxisConfig(axis_names[i], sequence[i], ServoRef(ids[i], "XM430-W350"),
                    draw(st.floats(-90_000, -1e-3)), draw(st.floats(1e-3, 90_000)),
                    draw(st.integers(0, 4095)), draw(st.sampled_from([1, -1])),
-                   draw(positive), draw(positive))
+                   draw(positive), draw(positive), draw(st.none() | positive))
         for i in range(3))
     bus = BusConfig("dynamixel2", draw(names), draw(st.sampled_from([57600, 1_000_000])),
                     draw(st.integers(1, 10_000)), draw(st.integers(0, 10)))
-    control = ControlConfig(draw(positive), draw(positive),
+    control = ControlConfig(draw(st.floats(1.0, 1000.0)), draw(positive),
                             draw(st.sampled_from(["auto", "orientation", "joint"])),
-                            draw(positive), draw(positive), draw(positive))
+                            draw(positive), draw(positive), draw(positive), draw(positive))
     return GimbalConfig(draw(names), bus, axes, control)
 
 
@@ -313,10 +320,10 @@ def test_round_trip(config: GimbalConfig) -> None:
 @given(finite)
 def test_numbers_round_trip_exactly(value: float) -> None:
     config = default_config()
-    control = dataclasses.replace(config.control, rate_hz=abs(value) or 1.0)
+    control = dataclasses.replace(config.control, move_timeout_s=abs(value) or 1.0)
     config = dataclasses.replace(config, control=control)
-    assert parse_config(tomllib.loads(config_to_toml(config))).control.rate_hz == \
-        control.rate_hz
+    assert parse_config(tomllib.loads(config_to_toml(config))).control.move_timeout_s == \
+        control.move_timeout_s
 
 
 def test_analysis_region_is_optional_and_checked() -> None:

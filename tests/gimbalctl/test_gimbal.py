@@ -207,15 +207,22 @@ def test_ctrl_c_decelerates_to_a_stop_then_raises(tmp_path: Path) -> None:
         g.stop_recording()
     finally:
         g.close()
-    pans = [json.loads(line)["goal_1"] for line in log.read_text().splitlines()]
-    steps = [b - a for a, b in itertools.pairwise(pans)]
+    rows = [json.loads(line) for line in log.read_text().splitlines()]
+    pans = [r["goal_1"] for r in rows]
+    # Goal rates over the measured time between writes (cycles need not be evenly spaced).
+    rates = [(b["goal_1"] - a["goal_1"]) / (b["t"] - a["t"])
+             for a, b in itertools.pairwise(rows) if b["t"] > a["t"]]
     assert pans[-1] < 150  # stopped well short of the goal
-    assert steps[-1] == pytest.approx(0.0, abs=0.5)  # came to rest
-    peak = max(steps)
-    after_peak = steps[steps.index(peak):]
-    assert all(b <= a + 1e-9 for a, b in itertools.pairwise(after_peak))  # braking, no jump
-    # Deceleration within 720°/s² at 100 Hz: at most 0.072° less per cycle each cycle.
-    assert all(a - b <= 720 * 0.01 * 0.01 * 1.01 for a, b in itertools.pairwise(after_peak))
+    assert abs(rates[-1]) <= 720 * 0.01 * 1.05  # came to rest: the last cycle's braking
+    peak = max(rates)
+    after_peak = rates[rates.index(peak):]
+    assert all(b <= a + 1e-6 for a, b in itertools.pairwise(after_peak))  # braking, no jump
+    assert max(rates) <= 180 * 1.001
+    # Deceleration within 720°/s² (rates are averages over a cycle: a cycle's margin).
+    times = [b["t"] for a, b in itertools.pairwise(rows) if b["t"] > a["t"]]
+    decel = [(a - b) / max(tb - ta, 0.01) for (a, b), (ta, tb)
+             in zip(itertools.pairwise(rates), itertools.pairwise(times), strict=True)]
+    assert max(decel) <= 720 * 1.05
 
 
 def test_rate_jog_lapses_on_its_own(gimbal: Gimbal) -> None:

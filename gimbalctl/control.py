@@ -1,0 +1,406 @@
+"""The control loop on measured time: moves, streamed setpoints, rate commands, braking.
+
+Each cycle writes one set of goals and reads the positions back.  Every goal
+is the state of what drives the joints at the *measured* time of the write
+(a plan sampled at its elapsed time, or a tracking step over the real time
+since the previous write), so a late cycle, a retried reply or a stall never
+makes a goal jump faster than the joints may move, and the commanded velocity
+is always the real one.  A stop brakes from that commanded motion in real
+time, so it ends within v²/2a (plus a cycle) at any link latency.
+
+The loop runs in the caller's thread (``run``) or in a background thread
+(``start_background``).  Commands (``begin``, ``follow``, ``brake``) may come
+from any thread: they only swap what drives the joints, under a lock.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+from gimbalctl import braking, trajectory
+from gimbalctl.bus.joints import JointBus
+from gimbalctl.config import ControlConfig
+from gimbalctl.errors import (
+    BusError,
+    GimbalError,
+    MoveTimeoutError,
+    ServoFaultError,
+    UnreachableError,
+)
+from gimbalctl.kinematics import GimbalModel, Joints
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.telemetry import LoopTimer
+from gimbalctl.tracking import Setpoint, joint_target
+from gimbalctl.trajectory import JointState, Plan
+
+
+class Clock(Protocol):
+    """What the control loop needs of a clock (the simulator's clocks fit)."""
+
+    def monotonic(self) -> float: ...
+
+    def sleep(self, dt: float) -> None: ...
+
+
+class SystemClock:
+    """Real time."""
+
+    def monotonic(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, dt: float) -> None:
+        if dt > 0:
+            time.sleep(dt)
+
+
+@dataclass(frozen=True, slots=True)
+class _Moving:
+    """A planned move: started at ``t0``, must have settled by ``deadline``."""
+
+    plan: Plan
+    t0: float
+    deadline: float
+
+
+@dataclass(frozen=True, slots=True)
+class _Braking:
+    """A stop in progress; no joint goes past ``target`` (the braked move's goal)."""
+
+    plan: Plan
+    t0: float
+    start: Joints
+    target: Joints | None
+
+
+@dataclass(frozen=True, slots=True)
+class _Following:
+    """A streamed setpoint; ``integrate``: a rate command whose reference moves on."""
+
+    setpoint: Setpoint
+    integrate: bool
+    last: Joints | None = None  # the last reachable joint target
+
+
+Drive = _Moving | _Braking | _Following
+Recorder = Callable[[float, Quaternion, Joints, Joints], None]
+
+
+def _between(value: float, a: float, b: float) -> float:
+    """How far ``value`` lies outside the interval from ``a`` to ``b``."""
+    lo, hi = (a, b) if a <= b else (b, a)
+    return lo - value if value < lo else value - hi if value > hi else 0.0
+
+
+class Controller:
+    """Drives the joints of ``bus`` cycle by cycle; thread-safe commands."""
+
+    def __init__(self, model: GimbalModel, bus: JointBus, control: ControlConfig,
+                 clock: Clock, start: JointState) -> None:
+        self.model = model
+        self.bus = bus
+        self.clock = clock
+        self.period = 1.0 / control.rate_hz
+        self.timer = LoopTimer(control.rate_hz)
+        self.lock = threading.RLock()  # commands and the state they read
+        self.bus_lock = threading.RLock()  # one transaction at a time on the port
+        self.record: Recorder | None = None
+        self._control = control
+        self._hold = math.radians(control.singular_tolerance_deg)
+        self._tolerance = math.radians(control.tolerance_deg)
+        self._following = math.radians(control.following_error_deg)
+        self.state = start
+        self.measured: Joints = start.position
+        self._given: tuple[Joints, Joints] = (start.position, start.position)
+        self._drive: Drive | None = None
+        self._last_write: float | None = None
+        self._thread: threading.Thread | None = None
+        self._halt = threading.Event()
+        self.error: BaseException | None = None
+
+    # -- commands (any thread) --------------------------------------------------------
+
+    @property
+    def busy(self) -> bool:
+        """True while a move, a stop or a streamed setpoint drives the joints."""
+        return self._drive is not None
+
+    @property
+    def moving(self) -> bool:
+        """True while a planned move or a stop has not yet settled."""
+        return isinstance(self._drive, _Moving | _Braking)
+
+    @property
+    def progress(self) -> float:
+        """The fraction of the planned move's time gone (1 when none)."""
+        drive = self._drive
+        if not isinstance(drive, _Moving):
+            return 1.0
+        return min(1.0, (self.clock.monotonic() - drive.t0) / max(drive.plan.duration, 1e-9))
+
+    def current(self, now: float | None = None) -> JointState:
+        """The commanded state at ``now``: where a new move must start from."""
+        with self.lock:
+            drive = self._drive
+            t = self.clock.monotonic() if now is None else now
+            if isinstance(drive, _Moving | _Braking):
+                return drive.plan.state(t - drive.t0)
+            return self.state
+
+    def reset(self, position: Joints, velocity: Joints = trajectory.ZERO) -> None:
+        """Forget what drove the joints: they are at ``position`` (measured), moving so."""
+        with self.lock:
+            self._drive = None
+            self.state = JointState(position, velocity)
+            self.measured = position
+            self._given = (position, position)
+
+    def begin(self, plan: Plan, t0: float) -> None:
+        """Carry out ``plan``, which starts from the state at time ``t0``."""
+        with self.lock:
+            self._drive = _Moving(plan, t0, t0 + plan.duration + self._control.move_timeout_s)
+
+    def follow(self, setpoint: Setpoint, *, integrate: bool = False) -> None:
+        """Track ``setpoint`` (replacing whatever drives the joints)."""
+        with self.lock:
+            drive = self._drive
+            last = drive.last if isinstance(drive, _Following) else None
+            self._drive = _Following(setpoint, integrate, last)
+
+    def rate_reference(self) -> Setpoint | None:
+        """The running rate command, if one drives the joints."""
+        drive = self._drive
+        return drive.setpoint if isinstance(drive, _Following) and drive.integrate else None
+
+    def brake(self) -> None:
+        """Stop every joint from its commanded motion, as fast as its limits allow."""
+        with self.lock:
+            drive = self._drive
+            if isinstance(drive, _Braking):
+                return
+            t0 = self._last_write if self._last_write is not None else self.clock.monotonic()
+            state = self.current(t0) if isinstance(drive, _Moving) else self.state
+            target = drive.plan.final if isinstance(drive, _Moving) else None
+            if state.at_rest:
+                self._drive = None
+                return
+            self._drive = _Braking(trajectory.braking(self.model, state), t0,
+                                   state.position, target)
+
+    # -- the loop ----------------------------------------------------------------------
+
+    def cycle(self) -> Joints:
+        """One control cycle: the goals at the measured time, written; positions read."""
+        with self.bus_lock:
+            now = self.clock.monotonic()
+            self.timer.tick(now)
+            with self.lock:
+                want, meant = self._next(now)
+            want = braking.within_limits(want, self.model.joints, self.period)
+            measured = self.bus.cycle(want.position)
+            with self.lock:
+                self._check_following(measured)
+                self._given = (self._given[1], want.position)
+                self.state = want
+                self._last_write = now
+                self.measured = measured
+                self._settle(measured, now)
+            if self.record is not None:
+                self.record(now, meant, want.position, measured)
+            return measured
+
+    def run(self, running: Callable[[], bool],
+            progress: Callable[[float], None] | None = None) -> None:
+        """Cycle at the loop rate while ``running()``; a controlled stop on any fault."""
+        self.timer.restart()
+        with self.lock:
+            self._last_write = None
+        next_t = self.clock.monotonic()
+        try:
+            while running():
+                self.cycle()
+                if progress is not None and isinstance(self._drive, _Moving):
+                    progress(self.progress)
+                next_t += self.period
+                now = self.clock.monotonic()
+                if next_t < now - self.period:
+                    next_t = now  # late (a stall): carry on from now, no burst
+                self.clock.sleep(next_t - now)
+        except KeyboardInterrupt:
+            self.bus.recover()  # the interrupt may have cut a transaction short
+            try:
+                self.stop()
+            except GimbalError:
+                self.emergency_stop()
+            raise
+        except (BusError, MoveTimeoutError):
+            self.bus.recover()
+            self.emergency_stop()
+            raise
+
+    def stop(self) -> None:
+        """Brake to a standstill, cycling (writes and reads) until every joint is at rest."""
+        self.brake()
+        next_t = self.clock.monotonic()
+        while self.moving:
+            self.cycle()
+            next_t += self.period
+            self.clock.sleep(next_t - self.clock.monotonic())
+
+    def emergency_stop(self) -> None:
+        """Brake what still answers, writing goals only (a servo may be gone)."""
+        self.brake()
+        while True:
+            with self.lock:
+                drive = self._drive
+                if not isinstance(drive, _Braking):
+                    break
+                now = self.clock.monotonic()
+                want, _ = self._next(now)
+            try:
+                with self.bus_lock:
+                    self.bus.write_joints(want.position)
+            except BusError:
+                break
+            with self.lock:
+                self.state = want
+                self._last_write = now
+                if now - drive.t0 >= drive.plan.duration:
+                    self._drive = None
+            self.clock.sleep(self.period)
+        with self.lock:
+            self._drive = None
+            self.state = braking.at_rest(self.state.position)
+
+    # -- a background loop -------------------------------------------------------------
+
+    def start_background(self) -> None:
+        """Run the loop in a daemon thread until ``stop_background``; a fault stops it
+        (after a controlled stop) and is kept in ``error``."""
+        if self._thread is not None and self._thread.is_alive():
+            return
+        self._halt.clear()
+        self.error = None
+
+        def loop() -> None:
+            try:
+                self.run(lambda: not self._halt.is_set())
+            except BaseException as exc:  # kept for the caller: the thread has no one else
+                self.error = exc
+
+        self._thread = threading.Thread(target=loop, name="gimbalctl-loop", daemon=True)
+        self._thread.start()
+
+    def stop_background(self) -> None:
+        """Brake, then end the background loop (idempotent)."""
+        thread = self._thread
+        if thread is None:
+            return
+        self.brake()
+        deadline = time.monotonic() + 10.0
+        while self.moving and thread.is_alive() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        self._halt.set()
+        thread.join()
+        self._thread = None
+
+    @property
+    def in_background(self) -> bool:
+        """True while the background loop runs."""
+        return self._thread is not None and self._thread.is_alive()
+
+    # -- internals ---------------------------------------------------------------------
+
+    def _dt(self, now: float) -> float:
+        return self.period if self._last_write is None else max(now - self._last_write, 0.0)
+
+    def _next(self, now: float) -> tuple[JointState, Quaternion]:
+        """What the joints should be doing at ``now``, and the orientation that means."""
+        drive = self._drive
+        if isinstance(drive, _Moving):
+            t = now - drive.t0
+            return drive.plan.state(t), drive.plan.orientation(t)
+        if isinstance(drive, _Braking):
+            state = drive.plan.state(now - drive.t0)
+            if drive.target is not None:
+                state = braking.short_of(state, drive.start, drive.target)
+            return state, self.model.forward(state.position)
+        if isinstance(drive, _Following):
+            return self._tracking(drive, now)
+        state = braking.at_rest(self.state.position)
+        return state, self.model.forward(state.position)
+
+    def _tracking(self, drive: _Following, now: float) -> tuple[JointState, Quaternion]:
+        """One step onto a streamed setpoint or a rate command's reference."""
+        if now > drive.setpoint.lapses:
+            self.brake()  # lapsed: hold, after slowing to a stop
+            return self._next(now)
+        setpoint = drive.setpoint.advanced(now) if drive.integrate else drive.setpoint
+        try:
+            goal, rate = joint_target(self.model, setpoint, now, self.state.position, self._hold)
+            self._drive = _Following(setpoint, drive.integrate, goal)
+        except UnreachableError:
+            # Beyond a limit: stay at the last reachable target; a rate command stops
+            # turning where its reference meets the limit, instead of winding up.
+            goal, rate = drive.last or self.state.position, trajectory.ZERO
+            if drive.integrate:
+                goal = self._last_reachable(drive.setpoint, now, goal)
+                frozen = Setpoint(self.model.forward(goal), setpoint.rate, setpoint.frame, now,
+                                  setpoint.lapses)
+                self._drive = _Following(frozen, True, goal)
+        goal = tuple(min(max(g, j.min_rad), j.max_rad)  # type: ignore[assignment]
+                     for g, j in zip(goal, self.model.joints, strict=True))
+        state = trajectory.track(self.model, self.state, goal, rate, self._dt(now))
+        return state, setpoint.at(now)
+
+    def _last_reachable(self, reference: Setpoint, now: float, known: Joints) -> Joints:
+        """The joints where ``reference``, turning on from its start to ``now``, meets a
+        limit (to a fiftieth of the cycle's turn); ``known`` is reachable at its start."""
+        lo, hi = reference.since, now
+        for _ in range(6):
+            mid = 0.5 * (lo + hi)
+            try:
+                known = self.model.solve(reference.at(mid), known, tolerance=self._hold)
+                lo = mid
+            except UnreachableError:
+                hi = mid
+        return known
+
+    def _check_following(self, measured: Joints) -> None:
+        """A fault when a joint lags the goals the servo was actually given (the last two:
+        the servo spent the cycle going from one to the other)."""
+        before, last = self._given
+        for k, (name, m) in enumerate(zip(self.model.names, measured, strict=True)):
+            lag = _between(m, before[k], last[k])
+            if lag > self._following:
+                self._drive = None
+                servo_id = self.bus.config.axes[k].servo.id
+                raise ServoFaultError(
+                    f"{name} (servo {servo_id}) lags its goal by {math.degrees(lag):.1f}° "
+                    f"(more than the {self._control.following_error_deg:g}° allowed)",
+                    servo_id=servo_id, axis=name, bits=("following error",))
+
+    def _settle(self, measured: Joints, now: float) -> None:
+        """End a move once the servos are on its goal; a timeout if they never get there."""
+        drive = self._drive
+        if isinstance(drive, _Braking) and now - drive.t0 >= drive.plan.duration:
+            self._drive = None
+            self.state = braking.at_rest(self.state.position)
+        if not isinstance(drive, _Moving) or now - drive.t0 < drive.plan.duration:
+            return
+        final = drive.plan.final
+        off = max(abs(a - b) for a, b in zip(measured, final, strict=True))
+        if off <= self._tolerance:
+            self._drive = None
+            self.state = braking.at_rest(final)
+        elif now >= drive.deadline:
+            self._drive = None
+            worst = max(range(3), key=lambda i: abs(measured[i] - final[i]))
+            raise MoveTimeoutError(
+                f"{self.model.names[worst]} did not reach its goal within "
+                f"{self._control.move_timeout_s:g} s after the move "
+                f"(off by {math.degrees(off):.2f}°)")

@@ -142,6 +142,12 @@ class Controller:
             return 1.0
         return min(1.0, (self.clock.monotonic() - drive.t0) / max(drive.plan.duration, 1e-9))
 
+    @property
+    def setpoint(self) -> Setpoint | None:
+        """The setpoint (or rate command's reference) being tracked, if any."""
+        drive = self._drive
+        return drive.setpoint if isinstance(drive, _Following) else None
+
     def current(self, now: float | None = None) -> JointState:
         """The commanded state at ``now``: where a new move must start from."""
         with self.lock:

@@ -68,3 +68,13 @@ class ServoFaultError(BusError):
         self.axis = axis
         self.bits = bits
         self.code = code
+
+
+class Terminated(KeyboardInterrupt):
+    """A termination signal (SIGTERM, SIGHUP): handled like Ctrl-C, a controlled stop
+    first; the command then exits with 128 + the signal's number."""
+
+    def __init__(self, signum: int, name: str) -> None:
+        super().__init__(name)
+        self.signum = signum
+        self.name = name

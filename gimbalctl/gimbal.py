@@ -366,6 +366,19 @@ class Gimbal:
         self._start_streaming()
         self._control.follow(setpoint, integrate=True)
 
+    @property
+    def following(self) -> bool:
+        """True while a setpoint or a rate command is tracked (not yet lapsed)."""
+        return self._control.setpoint is not None
+
+    @property
+    def tracking_error(self) -> float | None:
+        """Radians between the tracked setpoint now and the measured orientation."""
+        setpoint = self._control.setpoint
+        if setpoint is None:
+            return None
+        return setpoint.at(self.clock.monotonic()).angle_to(self.orientation)
+
     def _timeout(self, timeout: float | None) -> float:
         value = self.config.control.follow_timeout_s if timeout is None else timeout
         if not (math.isfinite(value) and value > 0):

@@ -11,7 +11,8 @@ current joints, weighted by joint speed (the fastest move).  At and next to the
 singularity only the sum or difference of the outer angles is defined, a whole
 family of solutions: there the solver also considers holding one outer joint
 still, or sharing the coupled turn between both in proportion to their speeds,
-whenever that leaves the orientation within ``tolerance``.  So a path straight
+whenever that leaves the orientation within ``tolerance``, inside the band
+of ``HOLD_BAND`` (5°) from the lock.  So a path straight
 through the lock moves the joints smoothly, and the orientation stays exact.
 """
 
@@ -35,6 +36,7 @@ _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
 _LIMIT_SLACK = 1e-9  # rad: rounding noise at a limit is not a violation
+HOLD_BAND = math.radians(5.0)  # rad from the lock inside which an outer joint may be held
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,9 +172,11 @@ class GimbalModel:
         else:
             candidates = ((a1, a2, a3), (a1 + pi, pi - a2, a3 + pi))
             delta = _HALF_PI - abs(a2)
+        # Hold solutions only inside the band next to the lock (elsewhere the exact
+        # solutions are as smooth, and holding would leave the camera off target).
         # The usable stretch is about tolerance/δ wide: worth a look while that is
         # more than rounding, so a solution leaving it does not step.
-        if tolerance > _NEGLIGIBLE * delta:
+        if delta < HOLD_BAND and tolerance > _NEGLIGIBLE * delta:
             candidates += self._on_the_lock(a1, a2, a3, c1, c3, delta, tolerance)
 
         (lo1, hi1), (lo2, hi2), (lo3, hi3) = self._limits

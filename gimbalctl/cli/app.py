@@ -2,7 +2,8 @@
 
 Exit codes: 0 done; 2 bad input (usage, config, unreachable target, missing
 port: nothing was sent to a servo); 3 bus or servo fault; 130 interrupted
-after a controlled stop.  Errors are one line on stderr; ``-v`` adds the
+(Ctrl-C) and 128 + the signal's number (SIGTERM 143, SIGHUP 129), each after a
+controlled stop.  Errors are one line on stderr; ``-v`` adds the
 traceback.
 """
 
@@ -15,10 +16,10 @@ from collections.abc import Sequence
 import click
 
 from gimbalctl import __version__
-from gimbalctl.cli import admin, inspect, moves, servo
+from gimbalctl.cli import admin, follow, inspect, moves, servo
 from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.session import Session
-from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError, Terminated
 
 EPILOG = """\b
 With no config, gimbalctl drives its built-in simulated gimbal on
@@ -44,7 +45,8 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
     ctx.obj = Session(config_path, port, verbose)
 
 
-for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, *admin.COMMANDS, *servo.COMMANDS):
+for command in (*moves.COMMANDS, *follow.COMMANDS, *inspect.COMMANDS, analyze,
+                *admin.COMMANDS, *servo.COMMANDS):
     cli.add_command(command)
 
 
@@ -59,15 +61,31 @@ def exit_code(exc: BaseException) -> int:
     return 1
 
 
+def _terminate_like_ctrl_c() -> None:
+    """SIGTERM and SIGHUP raise Terminated, so a move brakes as on Ctrl-C before exiting."""
+    import signal
+
+    def handler(signum: int, frame: object) -> None:
+        raise Terminated(signum, signal.Signals(signum).name)
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), handler)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line (the ``gimbalctl`` console script)."""
     verbose = "-v" in (argv if argv is not None else sys.argv[1:]) or \
         "--verbose" in (argv if argv is not None else sys.argv[1:])
+    _terminate_like_ctrl_c()
     try:
         cli.main(args=list(argv) if argv is not None else None, prog_name="gimbalctl",
                  standalone_mode=False)
     except click.exceptions.Exit as done:
         sys.exit(done.exit_code)
+    except Terminated as signal_:
+        click.echo(f"gimbalctl: {signal_.name}; the gimbal was stopped", err=True)
+        sys.exit(128 + signal_.signum)
     except (KeyboardInterrupt, click.exceptions.Abort):
         click.echo("gimbalctl: interrupted; the gimbal was stopped", err=True)
         sys.exit(130)

@@ -1,0 +1,185 @@
+"""``gimbalctl follow``: track setpoints streamed as JSON lines on stdin.
+
+Any tracker, joystick bridge or autopilot script can pipe into it, one line
+per setpoint::
+
+    {"quat": [w, x, y, z]}
+    {"euler": [pan, tilt, roll], "order": "ZYX"}     (degrees; order optional)
+    {"look_at": [x, y, z]}
+    ... with an optional "rate": [x, y, z] (deg/s, how the target turns)
+
+The control loop tracks the latest setpoint; one that is not renewed within
+the timeout lapses and the gimbal slows to a stop and holds.  At the end of
+input the last setpoint is followed until it lapses.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import threading
+from dataclasses import dataclass, field
+from typing import IO, TYPE_CHECKING, Any
+
+import click
+
+from gimbalctl.cli.session import Session, degrees_by_name, fail, pass_session, positive
+
+if TYPE_CHECKING:
+    from gimbalctl.gimbal import Gimbal, Setpointable
+
+_KINDS = ("quat", "euler", "look_at")
+
+
+def _numbers(record: dict[str, Any], key: str, count: int) -> tuple[float, ...]:
+    value = record[key]
+    if not (isinstance(value, list) and len(value) == count
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
+        raise ValueError(f'"{key}" must be a list of {count} numbers, not {json.dumps(value)}')
+    numbers = tuple(float(v) for v in value)
+    if not all(math.isfinite(v) for v in numbers):
+        raise ValueError(f'"{key}" has a value that is not finite')
+    return numbers
+
+
+def parse_setpoint(line: str) -> tuple[Setpointable, tuple[float, float, float] | None,
+                                       str | None]:
+    """One JSON line as (target, rate in rad/s or None, frame or None); ValueError naming
+    what is wrong."""
+    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.targets import Euler, LookAt
+
+    try:
+        record = json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"not JSON ({exc.msg})") from None
+    if not isinstance(record, dict):
+        raise ValueError("a setpoint is a JSON object, e.g. {\"euler\": [30, 0, 0]}")
+    unknown = sorted(set(record) - {*_KINDS, "order", "rate", "frame"})
+    if unknown:
+        raise ValueError(f"unknown key {unknown[0]!r}: use quat, euler (with order), "
+                         "look_at, rate, frame")
+    kinds = [k for k in _KINDS if k in record]
+    if len(kinds) != 1:
+        raise ValueError("give exactly one of quat, euler, look_at")
+    target: Setpointable
+    if kinds[0] == "quat":
+        w, x, y, z = _numbers(record, "quat", 4)
+        if w == x == y == z == 0:
+            raise ValueError("the zero quaternion is not an orientation")
+        target = Quaternion(w, x, y, z).normalized()
+    elif kinds[0] == "euler":
+        order = record.get("order")
+        if order is not None and not isinstance(order, str):
+            raise ValueError('"order" must be a sequence such as "ZYX"')
+        a, b, c = _numbers(record, "euler", 3)
+        target = Euler((a, b, c), order, degrees=True)
+        target.quaternion("ZYX")  # a bad order is an error here, not in the loop
+    else:
+        point = _numbers(record, "look_at", 3)
+        if not any(point):
+            raise ValueError("the look-at point is where the camera is")
+        target = LookAt((point[0], point[1], point[2]))
+    rate = None
+    if "rate" in record:
+        rx, ry, rz = _numbers(record, "rate", 3)
+        rate = (math.radians(rx), math.radians(ry), math.radians(rz))
+    frame = record.get("frame")
+    if frame is not None and frame not in ("base", "camera"):
+        raise ValueError(f'"frame" must be "base" or "camera", not {json.dumps(frame)}')
+    return target, rate, frame
+
+
+@dataclass
+class _Reader:
+    """Reads setpoints from a stream in a thread and hands each to the gimbal."""
+
+    gimbal: Gimbal
+    stream: IO[str]
+    frame: str
+    timeout: float
+    error: str | None = None
+    count: int = 0
+    done: threading.Event = field(default_factory=threading.Event)
+
+    def run(self) -> None:
+        try:
+            for number, line in enumerate(self.stream, start=1):
+                if not line.strip():
+                    continue
+                try:
+                    target, rate, frame = parse_setpoint(line)
+                    self.gimbal.follow(target, rate, frame or self.frame, timeout=self.timeout)
+                except ValueError as exc:
+                    self.error = f"stdin line {number}: {exc}"
+                    return
+                self.count += 1
+        finally:
+            self.done.set()
+
+
+@click.command()
+@click.option("--frame", type=click.Choice(["base", "camera"]), default="base",
+              show_default=True, help="Whose axes a setpoint's \"rate\" turns about.")
+@click.option("--timeout", type=float, metavar="S",
+              help="A setpoint not renewed within S seconds lapses and the gimbal holds "
+                   "(default: the config's control.follow_timeout_s, 1 s).")
+@click.option("--json", "as_json", is_flag=True,
+              help="Write a status line (JSON) to stdout every --status-every seconds.")
+@click.option("--status-every", type=float, default=0.1, show_default=True, metavar="S",
+              help="Seconds between status lines with --json.")
+@pass_session
+def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
+           status_every: float) -> None:
+    """Track setpoints streamed as JSON lines on stdin.
+
+    \b
+    One setpoint per line:
+      {"quat": [w, x, y, z]}
+      {"euler": [pan, tilt, roll]}          degrees, the mechanism's order
+      {"euler": [...], "order": "zyx"}      or any sequence (as goto --order)
+      {"look_at": [x, y, z]}                a point, base frame
+    Optional: "rate": [x, y, z] in deg/s, how the target turns (the loop leads
+    instead of lagging), about the --frame axes ("frame" per line overrides).
+    The latest setpoint is tracked with every joint inside its limits; one not
+    renewed within --timeout lapses and the gimbal slows to a stop. At the end
+    of input the last setpoint is followed until it lapses. A bad line stops
+    the gimbal and exits 2 naming the line.
+    """
+    positive(timeout, "--timeout")
+    positive(status_every, "--status-every")
+    with session.open_gimbal() as gimbal:
+        lapse = gimbal.config.control.follow_timeout_s if timeout is None else timeout
+        reader = _Reader(gimbal, sys.stdin, frame, lapse)
+        threading.Thread(target=reader.run, name="setpoints", daemon=True).start()
+        gimbal.run_for(0.0)  # engage: torque on, servos set for streaming
+        while not (reader.done.is_set() and not gimbal.following):
+            if reader.error is not None:
+                gimbal.stop()
+                fail(reader.error)
+            gimbal.run_for(status_every)
+            if as_json:
+                _status_line(gimbal)
+        if reader.error is not None:
+            gimbal.stop()
+            fail(reader.error)
+        gimbal.stop()
+    if not as_json:
+        click.echo(f"followed {reader.count} setpoints")
+
+
+def _status_line(gimbal: Gimbal) -> None:
+    """One JSON line: the joints, the camera orientation, the error to the setpoint."""
+    q = gimbal.orientation
+    error = gimbal.tracking_error
+    click.echo(json.dumps({
+        "following": gimbal.following,
+        "quaternion": [round(v, 9) for v in q.as_wxyz()],
+        "joints_deg": degrees_by_name(gimbal.model.names, gimbal.joints),
+        "error_deg": None if error is None else round(math.degrees(error), 4),
+    }))
+    sys.stdout.flush()
+
+
+COMMANDS = (follow,)

@@ -29,12 +29,12 @@ from gimbalctl.config import GimbalConfig, load_config, resolve_config
 from gimbalctl.control import Clock, Controller, SystemClock
 from gimbalctl.keyframes import Keyframe, plan_keyframes
 from gimbalctl.kinematics import GimbalModel, Joints
-from gimbalctl.motion import PATH_MODES, plan_move
+from gimbalctl.motion import plan_joint_move, plan_move
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.targets import Euler, JointAngles, LookAt
 from gimbalctl.telemetry import LoopStats, Recorder
 from gimbalctl.tracking import Setpoint, check_frame
-from gimbalctl.trajectory import JointState, Plan, capped_joint_move
+from gimbalctl.trajectory import JointState, Plan
 
 Target = Quaternion | Euler | JointAngles
 Setpointable = Quaternion | Euler | JointAngles | LookAt
@@ -169,27 +169,16 @@ class Gimbal:
         """
         now = self.clock.monotonic()
         start = self._start_state(now)
-        mode = path or self.config.control.path
         plan: Plan
         if isinstance(target, JointAngles):
-            self.model.check_limits(target.radians)
-            plan = capped_joint_move(self.model, start, target.radians, speed=speed,
-                                     duration=duration)
+            plan = plan_joint_move(self.model, start, target.radians, speed=speed,
+                                   duration=duration)
         else:
             q = target.quaternion(self.model.sequence.text) if isinstance(target, Euler) \
                 else target
-            if mode == "orientation" and start.at_rest:
-                plan = plan_move(self.model, start.position, q, mode=mode, speed=speed,
-                                 duration=duration, hold_tolerance=self._hold_tolerance)
-            else:
-                if mode not in PATH_MODES:
-                    raise ValueError(f"path mode {mode!r}: expected one of "
-                                     f"{', '.join(PATH_MODES)}")
-                # auto: the time-optimal joint move is never slower than the geodesic
-                # between the same end joints.
-                final = self.model.solve(q, start.position)
-                plan = capped_joint_move(self.model, start, final, speed=speed,
-                                         duration=duration)
+            plan = plan_move(self.model, start, q, mode=path or self.config.control.path,
+                             speed=speed, duration=duration,
+                             hold_tolerance=self._hold_tolerance)
         self._planned = (plan, now)
         return plan
 

@@ -6,7 +6,8 @@ kink at each keyframe: the camera's angular velocity is continuous through
 them.  Each keyframe says when to arrive (``time`` after the previous one, or
 the camera ``speed`` to get there) and how long to ``dwell``.  The curve is
 sampled, solved near the previous joints like any orientation path, and timed
-to the joint limits with the keyframe timing as the fastest allowed.
+to the joint limits with the keyframe timing as the fastest allowed; a dwell
+is a pause at its keyframe.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from gimbalctl.kinematics import GimbalModel, Joints
-from gimbalctl.motion import Trajectory, time_path
+from gimbalctl.motion import PathMove, time_path
 from gimbalctl.quaternion import Quaternion
 
 _STEP = math.radians(1.0)  # a sample per degree of camera turn (at least 8 a segment)
@@ -83,7 +84,7 @@ def squad(q0: Quaternion, q1: Quaternion, s0: Quaternion, s1: Quaternion,
 
 
 def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyframe],
-                   hold_tolerance: float) -> Trajectory:
+                   hold_tolerance: float) -> PathMove:
     """Plan one pass through ``keyframes`` from joints ``start`` (at the first one)."""
     quats = [keyframes[0].orientation.normalized()]
     for k in keyframes[1:]:
@@ -93,15 +94,8 @@ def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyfra
     default_speed = 0.5 * min(j.max_speed for j in model.joints)
     joints = [start]
     samples = [quats[0]]
-    min_dts: list[float] = []
-
-    def dwell(seconds: float) -> None:
-        if seconds > 0:
-            joints.append(joints[-1])
-            samples.append(samples[-1])
-            min_dts.append(seconds)
-
-    dwell(keyframes[0].dwell)
+    caps: list[float | None] = []  # the camera's speed on each segment: the keyframe timing
+    pauses = [keyframes[0].dwell]
     for i in range(len(quats) - 1):
         frame = keyframes[i + 1]
         angle = quats[i].angle_to(quats[i + 1])
@@ -114,7 +108,7 @@ def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyfra
             # The keyframes themselves are met exactly; the curve between may hold.
             joints.append(model.solve(q, joints[-1]) if step == n else
                           model.solve(q, joints[-1], tolerance=hold_tolerance))
+            caps.append(samples[-1].angle_to(q) * n / seconds)
             samples.append(q)
-            min_dts.append(seconds / n)
-        dwell(frame.dwell)
-    return time_path(model, "keyframes", joints, samples, None, min_dts)
+            pauses.append(frame.dwell if step == n else 0.0)
+    return time_path(model, "keyframes", joints, samples, speeds=caps, pauses=pauses)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 
 import pytest
 from hypothesis import given, settings
@@ -11,7 +12,8 @@ from hypothesis import strategies as st
 
 from gimbalctl import GimbalModel, Joint, MotionError, Quaternion, UnreachableError
 from gimbalctl.keyframes import Keyframe, plan_keyframes, squad, squad_controls
-from gimbalctl.motion import Trajectory, plan_joint_move, plan_move
+from gimbalctl.motion import PathMove, plan_joint_move, plan_move
+from gimbalctl.trajectory import JointState, Plan, camera_speed, rest_to_rest_time
 
 R = math.radians
 SPEED, ACCEL = R(180), R(720)
@@ -24,24 +26,31 @@ def ptr(pan: float = 180, tilt: float = 120, roll: float = 90) -> GimbalModel:
                         Joint("roll", "x", -R(roll), R(roll), SPEED, ACCEL)])
 
 
-def assert_within_limits(model: GimbalModel, plan: Trajectory) -> None:
-    """Every sample inside the limits; speed and acceleration within bounds everywhere.
+def assert_within_limits(model: GimbalModel, plan: Plan, start: JointState | None = None,
+                         margin: float = 1.02) -> None:
+    """Every goal inside the limits; speed and acceleration within bounds everywhere.
 
-    Measured independently of the spline's own formulas: finite differences of
-    the goals the control loop would stream, 1 ms apart.
+    Measured independently of the plan's own formulas: finite differences of
+    the goals the control loop would stream, 1 ms apart (from ``start``'s motion).
     """
-    for joints in plan.joints:
-        assert model.within_limits(joints)
     dt = 1e-3
     goals = [plan.sample(k * dt) for k in range(round(plan.duration / dt) + 2)]
     for j, joint in enumerate(model.joints):
         path = [g[j] for g in goals]
         assert min(path) >= joint.min_rad - 1e-9 and max(path) <= joint.max_rad + 1e-9
         rates = [(b - a) / dt for a, b in itertools.pairwise(path)]
+        if start is not None:
+            rates.insert(0, start.velocity[j])
         accels = [(b - a) / dt for a, b in itertools.pairwise(rates)]
         assert all(abs(r) <= joint.max_speed * 1.01 for r in rates)
-        assert all(abs(a) <= joint.max_accel * 1.02 for a in accels)
+        assert all(abs(a) <= joint.max_accel * margin for a in accels)
     assert plan.sample(plan.duration) == plan.final
+
+
+def bound(model: GimbalModel, start: Sequence[float], end: Sequence[float]) -> float:
+    """The time-optimal bound: per joint the rest-to-rest profile, the slowest joint's."""
+    return max(rest_to_rest_time(b - a, j) for a, b, j in zip(start, end, model.joints,
+                                                              strict=True))
 
 
 targets = st.tuples(st.floats(-170, 170), st.floats(-115, 115), st.floats(-85, 85))
@@ -60,33 +69,91 @@ def test_plans_end_exactly_and_obey_every_limit(start: tuple[float, float, float
     except UnreachableError:
         assert mode == "orientation"  # only a geodesic can leave the limits here
         return
-    assert plan.joints[0] == pytest.approx(s)
+    assert plan.sample(0.0) == pytest.approx(s, abs=1e-12)
     assert m.forward(plan.final).angle_to(q) <= 1e-9
-    assert plan.sample(plan.duration) == plan.final and plan.sample(0.0) == plan.joints[0]
     assert_within_limits(m, plan)
-    if plan.mode == "orientation":
+    if isinstance(plan, PathMove):
         for joints, meant in zip(plan.joints, plan.quats, strict=True):
             assert m.forward(joints).angle_to(meant) <= HOLD + 1e-9
+    else:  # the joint move is time-optimal: exactly the bound
+        assert plan.duration == pytest.approx(bound(m, s, plan.final), rel=1e-6, abs=1e-9)
 
 
-def test_auto_is_the_faster_of_the_two() -> None:
+def test_auto_is_the_time_optimal_joint_move() -> None:
     m = ptr()
     start = (0.0, R(80), 0.0)
     q = m.forward((R(120), R(85), R(10)))
-    durations = {mode: plan_move(m, start, q, mode=mode, hold_tolerance=HOLD).duration
-                 for mode in ("orientation", "joint")}
+    geodesic = plan_move(m, start, q, mode="orientation", hold_tolerance=HOLD)
     auto = plan_move(m, start, q, mode="auto", hold_tolerance=HOLD)
-    assert auto.duration == min(durations.values())
-    assert auto.mode == min(durations, key=lambda k: durations[k])
+    assert auto.mode == "joint" and auto.duration <= geodesic.duration
+    assert auto.duration == pytest.approx(bound(m, start, auto.final), rel=1e-6)
 
 
-def test_a_pure_pan_takes_about_the_trapezoid_time() -> None:
-    """90° at 180°/s and 720°/s²: a trapezoid takes 0.75 s; the smooth spline a little more."""
+def test_a_pure_pan_takes_the_trapezoid_time() -> None:
+    """90° at 180°/s and 720°/s²: the trapezoid takes 0.75 s."""
     m = ptr()
     plan = plan_joint_move(m, (0.0, 0.0, 0.0), (R(90), 0.0, 0.0))
-    assert 0.75 <= plan.duration <= 0.75 * 1.1
-    assert plan.peak_accels[0] == pytest.approx(ACCEL, rel=0.05)  # it uses the limit
+    assert plan.duration == pytest.approx(0.75, rel=1e-6)
+    assert plan.peak_accels[0] == pytest.approx(ACCEL, rel=1e-3)  # it uses the limit
     assert_within_limits(m, plan)
+
+
+@pytest.mark.parametrize("tilt", [0.0, 30.0, -60.0, 80.0])
+@pytest.mark.parametrize("pan", [5.0, 12.0, 25.0, 29.0, 90.0])
+def test_pure_pans_on_the_orientation_path_take_the_bound(pan: float, tilt: float) -> None:
+    """A base-frame pan is a pure pan of the joints: the geodesic is timed at the bound
+    (no zero-length end segment, no uniform slow-down)."""
+    m = ptr()
+    start = (R(10), R(tilt), 0.0)
+    q = Quaternion.from_axis_angle((0, 0, 1), R(pan)) * m.forward(start)
+    plan = plan_move(m, start, q, mode="orientation", hold_tolerance=HOLD)
+    assert plan.mode == "orientation"
+    assert plan.duration <= 1.02 * bound(m, start, plan.final)
+    assert_within_limits(m, plan)
+    # The camera stays on the geodesic: the roll never moves, nor does the tilt.
+    for k in range(50):
+        joints = plan.sample(plan.duration * k / 49)
+        assert joints[1] == pytest.approx(R(tilt), abs=1e-9)
+        assert joints[2] == pytest.approx(0.0, abs=1e-9)
+
+
+@settings(max_examples=30)
+@given(start=targets, velocity=st.tuples(*[st.floats(-170, 170)] * 3), goal=targets)
+def test_a_move_from_a_moving_start_blends_within_the_limits(
+        start: tuple[float, float, float], velocity: tuple[float, float, float],
+        goal: tuple[float, float, float]) -> None:
+    m = ptr(pan=360, tilt=360, roll=360)  # room to brake whatever the start
+    state = JointState(tuple(R(v) for v in start), tuple(R(v) for v in velocity))  # type: ignore[arg-type]
+    plan = plan_joint_move(m, state, tuple(R(v) for v in goal))
+    begin = plan.state(0.0)
+    assert begin.position == pytest.approx(state.position, abs=1e-9)
+    assert begin.velocity == pytest.approx(state.velocity, abs=1e-9)  # no reversal jump
+    assert_within_limits(m, plan, start=state, margin=1.03)
+    assert plan.final == pytest.approx(tuple(R(v) for v in goal), abs=1e-9)
+
+
+def test_the_reversal_of_the_issue_stays_within_the_acceleration_limit() -> None:
+    """Moving at full speed towards 170°, a new goal of -100°: slow down, then go back."""
+    m = ptr()
+    state = JointState((R(60), 0.0, 0.0), (SPEED, 0.0, 0.0))
+    plan = plan_joint_move(m, state, (R(-100), 0.0, 0.0))
+    assert_within_limits(m, plan, start=state)
+    peak = max(plan.sample(k * 1e-3)[0] for k in range(round(plan.duration * 1000)))
+    assert peak == pytest.approx(R(60) + SPEED ** 2 / (2 * ACCEL), abs=R(0.2))  # v²/2a
+
+
+def test_a_jerk_limit_smooths_the_start_and_is_respected() -> None:
+    jerk = R(7200)
+    m = GimbalModel([Joint("pan", "z", -math.pi, math.pi, SPEED, ACCEL, jerk),
+                     Joint("tilt", "y", -R(120), R(120), SPEED, ACCEL, jerk),
+                     Joint("roll", "x", -R(90), R(90), SPEED, ACCEL, jerk)])
+    plan = plan_joint_move(m, (0.0, 0.0, 0.0), (R(90), R(30), 0.0))
+    dt = 1e-3
+    accels = [plan.state(k * dt).acceleration[0] for k in range(round(plan.duration / dt))]
+    jerks = [(b - a) / dt for a, b in itertools.pairwise(accels)]
+    assert max(abs(j) for j in jerks) <= jerk * 1.01
+    assert plan.duration == pytest.approx(bound(m, (0, 0, 0), plan.final), rel=1e-6)
+    assert plan.duration > plan_joint_move(ptr(), (0.0, 0.0, 0.0), (R(90), R(30), 0.0)).duration
 
 
 def test_path_through_the_lock_is_continuous_and_exact() -> None:
@@ -95,9 +162,10 @@ def test_path_through_the_lock_is_continuous_and_exact() -> None:
     start = (0.3, R(60), 0.1)
     q = m.forward((0.3, R(119), 0.1))
     plan = plan_move(m, start, q, mode="orientation", hold_tolerance=HOLD)
+    assert isinstance(plan, PathMove)
     assert_within_limits(m, plan)
     steps = [max(abs(a - b) for a, b in zip(p, n, strict=True))
-             for p, n in zip(plan.joints, plan.joints[1:], strict=False)]
+             for p, n in itertools.pairwise(plan.joints)]
     assert max(steps) <= R(1.0) + 1e-12  # no branch flip, no snapping roll
     assert plan.final == pytest.approx((0.3, R(119), 0.1), abs=1e-9)
 
@@ -107,7 +175,7 @@ def test_passing_near_the_lock_slows_instead_of_jumping() -> None:
     m = ptr(roll=180)
     near = (0.0, R(87), 0.0)
     far = (0.0, R(20), 0.0)
-    turn = Quaternion.from_axis_angle((0, 0, 1), R(40))  # base-frame pan of the camera
+    turn = Quaternion.from_axis_angle((1, 0, 0), R(40))  # a base-frame roll of the camera
     slow = plan_move(m, near, turn * m.forward(near), mode="orientation", hold_tolerance=HOLD)
     quick = plan_move(m, far, turn * m.forward(far), mode="orientation", hold_tolerance=HOLD)
     assert_within_limits(m, slow)
@@ -127,14 +195,14 @@ def test_orientation_mode_refuses_a_geodesic_outside_the_limits() -> None:
 def test_speed_caps_the_camera_and_duration_stretches() -> None:
     m = ptr()
     q = m.forward((R(60), R(-30), 0.0))
-    capped = plan_move(m, (0.0, 0.0, 0.0), q, mode="orientation", speed=R(20))
-    for a, b, t0, t1 in zip(capped.quats, capped.quats[1:], capped.times, capped.times[1:],
-                            strict=False):
-        assert a.angle_to(b) / (t1 - t0) <= R(20) * (1 + 1e-9)
-    long = plan_move(m, (0.0, 0.0, 0.0), q, duration=capped.duration * 2)
-    assert long.duration == pytest.approx(capped.duration * 2)
-    with pytest.raises(MotionError, match="at least"):
-        plan_move(m, (0.0, 0.0, 0.0), q, duration=0.01)
+    for mode in ("orientation", "joint"):
+        capped = plan_move(m, (0.0, 0.0, 0.0), q, mode=mode, speed=R(20))
+        assert camera_speed(m, capped) <= R(20) * 1.01
+        assert capped.duration > plan_move(m, (0.0, 0.0, 0.0), q, mode=mode).duration
+        long = plan_move(m, (0.0, 0.0, 0.0), q, mode=mode, duration=capped.duration * 2)
+        assert long.duration == pytest.approx(capped.duration * 2, rel=1e-6)
+        with pytest.raises(MotionError, match="at least"):
+            plan_move(m, (0.0, 0.0, 0.0), q, mode=mode, duration=0.01)
 
 
 def test_unreachable_targets_and_goals_raise_before_planning() -> None:
@@ -185,6 +253,21 @@ def test_keyframe_plan_keeps_the_timing_and_the_limits() -> None:
     for frame in frames:
         assert min(m.forward(j).angle_to(frame.orientation) for j in plan.joints) <= 1e-9
     assert plan.final == pytest.approx((R(30), R(30), 0.0), abs=1e-9)
+
+
+def test_dwells_add_their_time_and_do_not_slow_the_moves() -> None:
+    """A dwell is a pause at its keyframe: the plan takes the dwells longer than without
+    them, plus only the stop and start at the dwelt keyframe."""
+    m = ptr()
+    frames = [Keyframe(m.forward((0.0, 0.0, 0.0)), dwell=0.5),
+              Keyframe(m.forward((R(60), R(10), 0.0)), time=2.0),
+              Keyframe(m.forward((R(20), R(-30), 0.0)), time=2.0, dwell=1.0),
+              Keyframe(m.forward((0.0, 0.0, 0.0)), speed=R(40))]
+    with_dwells = plan_keyframes(m, (0.0, 0.0, 0.0), frames, HOLD).duration
+    without = plan_keyframes(m, (0.0, 0.0, 0.0),
+                             [Keyframe(f.orientation, f.time, f.speed) for f in frames],
+                             HOLD).duration
+    assert 1.5 + without <= with_dwells <= 1.5 + without * 1.1
 
 
 def test_keyframe_values_are_checked() -> None:

@@ -387,8 +387,10 @@ class Gimbal:
         """Begin carrying out ``plan``; the loop (``run_for``, ``wait``) does it."""
         self._engage()
         planned = self._planned
-        t0 = planned[1] if planned is not None and planned[0] is plan \
-            else self.clock.monotonic()
+        # A plan from a moving start is timed from when that motion was measured (it went
+        # on meanwhile); one from rest starts now, whatever setting the servos took.
+        moving = planned is not None and planned[0] is plan and not plan.state(0.0).at_rest
+        t0 = planned[1] if moving and planned is not None else self.clock.monotonic()
         self._control.begin(plan, t0)
 
     @property

@@ -28,7 +28,8 @@ class Recorder:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._file: IO[str] = self.path.open("w", newline="", encoding="utf-8")
+        # Line-buffered: each cycle's row is in the file at once (for ``tail -f``).
+        self._file: IO[str] = self.path.open("w", newline="", encoding="utf-8", buffering=1)
         self._csv = csv.writer(self._file) if self.path.suffix.lower() == ".csv" else None
         if self._csv is not None:
             self._csv.writerow(FIELDS)

@@ -40,8 +40,8 @@ class JointState:
 
     @property
     def at_rest(self) -> bool:
-        """True when no joint moves."""
-        return self.velocity == ZERO and self.acceleration == ZERO
+        """True when no joint moves (it may be about to: the acceleration is not looked at)."""
+        return self.velocity == ZERO
 
 
 class Plan(Protocol):

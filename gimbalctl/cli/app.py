@@ -83,10 +83,11 @@ def main(argv: Sequence[str] | None = None) -> None:
                  standalone_mode=False)
     except click.exceptions.Exit as done:
         sys.exit(done.exit_code)
-    except Terminated as signal_:
-        click.echo(f"gimbalctl: {signal_.name}; the gimbal was stopped", err=True)
-        sys.exit(128 + signal_.signum)
-    except (KeyboardInterrupt, click.exceptions.Abort):
+    except (KeyboardInterrupt, click.exceptions.Abort) as stop:
+        signal_ = stop if isinstance(stop, Terminated) else stop.__cause__  # (click wraps it)
+        if isinstance(signal_, Terminated):
+            click.echo(f"gimbalctl: {signal_.name}; the gimbal was stopped", err=True)
+            sys.exit(128 + signal_.signum)
         click.echo("gimbalctl: interrupted; the gimbal was stopped", err=True)
         sys.exit(130)
     except click.UsageError as exc:

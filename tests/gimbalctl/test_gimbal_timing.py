@@ -1,0 +1,173 @@
+"""Motion under real timing: lossy and slow links, signals at chosen moments, moving starts.
+
+These run on the wall clock (the simulator paces the wire and delays replies as
+asked), so a retried reply really stalls the loop.  They assert physics with
+margins — goal rates over the measured time, stopping distances, limits —
+never elapsed times.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from firmware_sim import state
+from gimbalctl import Quaternion, default_config
+from gimbalctl.gimbal import Gimbal
+from gimbalctl.targets import Euler, JointAngles
+from tests.gimbalctl.test_gimbal import open_sim
+
+R = math.radians
+SPEED, ACCEL = 180.0, 720.0  # the built-in rig's limits, °/s and °/s²
+TARGET = (120.0, 50.0, 30.0)
+
+
+def rows_of(log: Path) -> list[dict[str, float]]:
+    return [json.loads(line) for line in log.read_text().splitlines()]
+
+
+def goal_rates(rows: list[dict[str, float]], k: int) -> list[float]:
+    """Joint k's goal rate over the measured time between writes, °/s."""
+    return [(b[f"goal_{k}"] - a[f"goal_{k}"]) / (b["t"] - a["t"])
+            for a, b in itertools.pairwise(rows) if b["t"] > a["t"]]
+
+
+@pytest.mark.parametrize("options", ["drop=0.05&seed=12", "drop=0.05&seed=13",
+                                     "corrupt=0.05&seed=5", "delay_ms=16"])
+def test_stalls_never_make_a_goal_jump(options: str, tmp_path: Path) -> None:
+    """Retried replies stall the loop for ~100 ms; the goals stay within the joints'
+    speed over the real time, no false following fault, and the move ends on target."""
+    name = f"stall{abs(hash(options)) % 10_000}"
+    gimbal = Gimbal.open(default_config().with_port(f"sim://{name}?state=none&{options}"))
+    log = tmp_path / "move.jsonl"
+    try:
+        gimbal.record(log)
+        gimbal.goto(Euler(TARGET, degrees=True))
+        gimbal.stop_recording()
+        joints = [math.degrees(v) for v in gimbal.joints]
+    finally:
+        gimbal.close()
+    rows = rows_of(log)
+    for k, target in enumerate(TARGET, start=1):
+        assert max(abs(r) for r in goal_rates(rows, k)) <= SPEED * 1.001
+        assert max(r[f"goal_{k}"] for r in rows) <= target + 1e-6  # never past the target
+    assert joints == pytest.approx(TARGET, abs=0.5)
+
+
+def test_a_move_started_while_moving_blends_within_the_acceleration_limit(
+        tmp_path: Path) -> None:
+    """goto 170° handed to the servos, 0.3 s later goto -100°: the new move starts from
+    the servo's measured motion and slows down before turning back."""
+    gimbal, name = open_sim()
+    log = tmp_path / "reverse.jsonl"
+    try:
+        gimbal.goto(JointAngles((170, 0, 0), degrees=True), wait=False)
+        state.open_link(name).clock.advance(0.3)
+        moving = gimbal.bus.telemetry()[0]
+        assert math.degrees(moving.velocity_rad_s) > 100  # it is well under way
+        gimbal.record(log)
+        gimbal.goto(JointAngles((-100, 0, 0), degrees=True))
+        gimbal.stop_recording()
+        pan = math.degrees(gimbal.joints[0])
+    finally:
+        gimbal.close()
+    rows = rows_of(log)
+    rates = [math.degrees(moving.velocity_rad_s), *goal_rates(rows, 1)]
+    times = [0.0, *(b["t"] for a, b in itertools.pairwise(rows) if b["t"] > a["t"])]
+    accels = [(b - a) / max(tb - ta, 0.01) for (a, b), (ta, tb)
+              in zip(itertools.pairwise(rates), itertools.pairwise(times), strict=True)]
+    assert max(abs(a) for a in accels[1:]) <= ACCEL * 1.05
+    assert max(r["goal_1"] for r in rows) < 170  # slowed and turned back, not at 170
+    assert pan == pytest.approx(-100, abs=0.5)
+
+
+def _signalled(signum: int, options: str, tmp_path: Path,
+               after: float = 0.4) -> tuple[int, str, list[dict[str, float]], float]:
+    """Run ``goto --euler=120,50,30`` on a slow simulated link; send ``signum`` ``after``
+    seconds into the move; return the exit code, stderr, the telemetry and where pan
+    came to rest."""
+    log = tmp_path / "move.jsonl"
+    port = f"sim://slow?{options}"
+    proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--port", port, "goto",
+                             "--euler=120,50,30", "--record", str(log)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while not (log.exists() and log.read_text().count("\n") >= 1):  # the loop has begun
+        assert time.monotonic() < deadline and proc.poll() is None, proc.stderr
+        time.sleep(0.01)
+    time.sleep(after)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    status = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", port, "status",
+                             "--json"], capture_output=True, text=True, check=True, timeout=60)
+    return proc.returncode, err, rows_of(log), json.loads(status.stdout)["joints_deg"]["pan"]
+
+
+def _assert_braked_within_v2_over_2a(rows: list[dict[str, float]], pan: float) -> None:
+    """From the fastest pan moved (when the signal came), it stopped within v²/2a plus a
+    cycle of travel, short of the target, and stayed there."""
+    rates = goal_rates(rows, 1)
+    # Where the slowing down to the end began: the last cycle at full speed.
+    brake = max(i for i, r in enumerate(rates) if r >= 0.99 * max(rates))
+    v = rates[brake]
+    assert v > 0.9 * SPEED  # the signal came at full speed
+    cycle = max(b["t"] - a["t"] for a, b in itertools.pairwise(rows))
+    start = rows[brake]["goal_1"]
+    assert rows[-1]["goal_1"] - start <= v * v / (2 * ACCEL) + v * cycle + 1e-6
+    assert rows[-1]["goal_1"] < TARGET[0] - 1.0  # stopped on the way
+    assert pan == pytest.approx(rows[-1]["goal_1"], abs=1.0)  # and the servo stayed there
+
+
+@pytest.mark.parametrize("delay", [45, 16])
+def test_ctrl_c_on_a_slow_link_brakes_and_exits_130(delay: int, tmp_path: Path) -> None:
+    code, err, rows, pan = _signalled(signal.SIGINT, f"delay_ms={delay}", tmp_path)
+    assert code == 130, err
+    assert "stopped" in err
+    _assert_braked_within_v2_over_2a(rows, pan)
+
+
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_sigterm_and_sighup_brake_and_exit_128_plus_the_signal(signum: int, code: int,
+                                                               tmp_path: Path) -> None:
+    got, err, rows, pan = _signalled(signum, "delay_ms=16", tmp_path)
+    assert got == code, err
+    assert signal.Signals(signum).name in err
+    _assert_braked_within_v2_over_2a(rows, pan)
+
+
+def test_a_background_loop_takes_setpoints_from_another_thread() -> None:
+    """The way a long-running server drives it: the loop in its own thread, commands
+    (follow, jog_rate, goto without waiting, stop) from this one, on the wall clock."""
+    gimbal = Gimbal.open(default_config().with_port("sim://bg?state=none"))
+    try:
+        gimbal.start_loop()
+        target = Quaternion.from_euler("ZYX", (40, 20, 0), degrees=True)
+        for _ in range(30):
+            gimbal.follow(target)
+            time.sleep(0.05)
+        assert gimbal.orientation.angle_to(target) < R(1.0)
+        gimbal.goto(JointAngles((-20, 0, 0), degrees=True), wait=False)
+        assert gimbal.moving
+        gimbal.wait()
+        assert math.degrees(gimbal.joints[0]) == pytest.approx(-20, abs=0.5)
+        gimbal.jog_rate((0.0, 0.0, R(30)), frame="base", timeout=0.2)
+        time.sleep(1.0)  # lapsed after 0.2 s: braked and holding
+        assert not gimbal.following and not gimbal.moving
+        held = gimbal.joints
+        time.sleep(0.2)
+        assert gimbal.joints == pytest.approx(held, abs=R(0.1))
+        assert -20 < math.degrees(held[0]) < 0  # turned a little, then stopped
+        gimbal.stop()
+        status = gimbal.status()
+        assert status.loop.cycles > 50
+        gimbal.stop_loop()
+    finally:
+        gimbal.close()

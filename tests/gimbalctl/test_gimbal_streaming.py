@@ -1,0 +1,208 @@
+"""Streamed setpoints and rate commands on the simulator, in stepped simulated time."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+
+import pytest
+
+from gimbalctl import Quaternion
+from gimbalctl.gimbal import Gimbal
+from gimbalctl.targets import Euler, JointAngles, LookAt
+from tests.gimbalctl.test_gimbal import open_sim
+
+R = math.radians
+Path_ = Callable[[float], Quaternion]
+
+
+@pytest.fixture
+def rig() -> Iterator[Gimbal]:
+    g, _ = open_sim()
+    yield g
+    g.close()
+
+
+def stream(gimbal: Gimbal, path: Path_, omega: tuple[float, float, float] | None,
+           seconds: float, hz: float = 20.0, settle: float = 1.0) -> tuple[float, float, float]:
+    """Stream ``path(t)`` at ``hz`` (with ``omega`` as feed-forward) for ``seconds``; the
+    worst commanded and measured orientation errors after ``settle`` s, and the last."""
+    t0 = gimbal.clock.monotonic()
+    worst_commanded = worst_measured = 0.0
+    last = -math.inf
+    error = math.inf
+    while (t := gimbal.clock.monotonic() - t0) < seconds:
+        if t >= last + 1 / hz - 1e-9:
+            gimbal.follow(path(t), omega, "base")
+            last = t
+        gimbal.run_for(0.01)
+        t = gimbal.clock.monotonic() - t0
+        target = path(t)
+        commanded = gimbal.model.forward(gimbal.commanded.position)
+        error = gimbal.orientation.angle_to(target)
+        if t > settle:
+            worst_commanded = max(worst_commanded, commanded.angle_to(target))
+            worst_measured = max(worst_measured, error)
+    return math.degrees(worst_commanded), math.degrees(worst_measured), math.degrees(error)
+
+
+def pan_path(start: Quaternion, rate: float) -> Path_:
+    return lambda t: Quaternion.from_axis_angle((0, 0, 1), rate * t) * start
+
+
+def test_a_target_turning_30_dps_far_from_the_lock_is_tracked_closely() -> None:
+    gimbal, _ = open_sim()
+    try:
+        start = Quaternion.from_euler("ZYX", (0, 30, 0), degrees=True)
+        gimbal.goto(start)
+        commanded, measured, _ = stream(gimbal, pan_path(start, R(30)), (0, 0, R(30)), 4.0)
+    finally:
+        gimbal.close()
+    assert commanded <= 0.05
+    assert measured <= 0.5
+
+
+def test_without_feed_forward_it_still_follows_a_streamed_target() -> None:
+    gimbal, _ = open_sim()
+    try:
+        start = Quaternion.from_euler("ZYX", (0, 30, 0), degrees=True)
+        gimbal.goto(start)
+        _, measured, last = stream(gimbal, pan_path(start, R(30)), None, 3.0)
+    finally:
+        gimbal.close()
+    assert measured <= 2.5  # a lag of about one setpoint period (50 ms at 30°/s: 1.5°)
+    assert last <= 2.5
+
+
+@pytest.mark.parametrize("distance", [1.0, 0.1])
+def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(distance: float) -> None:
+    """A 30°/s target whose optical axis passes ``distance`` from straight down: the
+    outer joints cannot keep up there, but the joints never flip or stick, and the camera
+    is back on the target once it has moved on."""
+    gimbal, _ = open_sim()
+    d = R(distance)
+    axis = (math.sin(d), math.cos(d), 0.0)
+    start = Quaternion.from_euler("ZYX", (0, 15, 0), degrees=True)
+    path: Path_ = lambda t: Quaternion.from_axis_angle(axis, R(30) * t) * start  # noqa: E731
+    try:
+        gimbal.goto(start)
+        _, worst, last = stream(gimbal, path, tuple(R(30) * a for a in axis),  # type: ignore[arg-type]
+                                3.4)
+        joints = gimbal.joints
+    finally:
+        gimbal.close()
+    assert worst < 10.0
+    assert last < 0.5
+    assert gimbal.model.within_limits(joints)
+
+
+def test_a_setpoint_lapses_and_the_gimbal_holds() -> None:
+    gimbal, _ = open_sim()
+    try:
+        gimbal.follow(Euler((0, 0, 0), degrees=True), (0.0, 0.0, R(40)), timeout=0.5)
+        gimbal.run_for(0.4)
+        assert gimbal.following
+        gimbal.run_for(1.0)  # lapsed at 0.5 s: slowed to a stop
+        assert not gimbal.following and not gimbal.moving
+        held = gimbal.joints
+        gimbal.run_for(0.5)
+        assert gimbal.joints == pytest.approx(held, abs=R(0.05))
+        assert 10 < math.degrees(held[0]) < 40  # it turned with the target, then stopped
+    finally:
+        gimbal.close()
+
+
+def test_every_kind_of_setpoint(rig: Gimbal) -> None:
+    for target, wanted in [
+            (Euler((30, 10, 0), degrees=True), Quaternion.from_euler("ZYX", (30, 10, 0),
+                                                                      degrees=True)),
+            (JointAngles((-20, 5, 5), degrees=True), rig.model.forward(
+                (R(-20), R(5), R(5)))),
+            (Quaternion.from_axis_angle((0, 0, 1), R(15)), Quaternion.from_axis_angle(
+                (0, 0, 1), R(15)))]:
+        rig.follow(target)
+        rig.run_for(1.0)
+        assert rig.orientation.angle_to(wanted) < R(0.5)
+    rig.follow(LookAt((1.0, 1.0, 0.0)))
+    rig.run_for(1.0)
+    forward = rig.orientation.rotate((1, 0, 0))
+    assert forward == pytest.approx((math.sqrt(0.5), math.sqrt(0.5), 0.0), abs=0.01)
+    with pytest.raises(ValueError, match="frame"):
+        rig.follow(Quaternion.identity(), (0, 0, 1), frame="world")
+
+
+def test_an_unreachable_setpoint_holds_at_the_limit_and_comes_back(rig: Gimbal) -> None:
+    rig.follow(JointAngles((0, 0, 85), degrees=True))
+    rig.run_for(1.0)
+    rig.follow(rig.model.forward((0.0, 0.0, R(85))) *
+                  Quaternion.from_axis_angle((1, 0, 0), R(20)))  # roll 105°: beyond 90°
+    rig.run_for(1.0)
+    roll = math.degrees(rig.joints[2])
+    assert 84 < roll <= 90.0 + 1e-6  # held at the last reachable target, within the limit
+    rig.follow(Euler((10, 0, 40), degrees=True))  # reachable again
+    rig.run_for(1.0)
+    assert [math.degrees(v) for v in rig.joints] == pytest.approx([10, 0, 40], abs=0.5)
+
+
+@pytest.mark.parametrize("tilt", [30.0, 10.0])
+def test_rate_jog_turns_at_the_rate_without_drift(tilt: float) -> None:
+    """20°/s about base z for 5 s at a tilt: the camera turns 100° about the vertical,
+    joints 100/tilt/0, horizon level."""
+    gimbal, _ = open_sim()
+    try:
+        gimbal.goto(JointAngles((0, tilt, 0), degrees=True))
+        start = gimbal.orientation
+        t0 = gimbal.clock.monotonic()
+        while gimbal.clock.monotonic() - t0 < 5.0:
+            gimbal.jog_rate((0.0, 0.0, R(20)), frame="base", timeout=0.3)  # renewed
+            gimbal.run_for(0.1)
+        turned = gimbal.clock.monotonic() - t0
+        ideal = Quaternion.from_axis_angle((0, 0, 1), R(20) * turned) * start
+        error = math.degrees(gimbal.orientation.angle_to(ideal))
+        left = gimbal.orientation.rotate((0, 1, 0))
+        joints = [math.degrees(v) for v in gimbal.joints]
+    finally:
+        gimbal.close()
+    assert error <= 0.5
+    assert abs(math.degrees(math.asin(left[2]))) <= 0.2  # the horizon stays level
+    assert joints[1] == pytest.approx(tilt, abs=0.2) and joints[2] == pytest.approx(0, abs=0.2)
+    assert joints[0] == pytest.approx(20 * turned, abs=0.6)
+
+
+def test_rate_jog_stops_at_a_limit_and_turns_back_at_once(rig: Gimbal) -> None:
+    rig.jog_rate((R(90), 0.0, 0.0), timeout=5.0)  # roll towards its 90° limit
+    rig.run_for(2.0)
+    assert math.degrees(rig.joints[2]) == pytest.approx(90, abs=0.5)
+    rig.jog_rate((-R(90), 0.0, 0.0), timeout=5.0)  # no wound-up reference to unwind
+    rig.run_for(0.5)
+    assert math.degrees(rig.joints[2]) < 80
+
+
+def follow_cli(lines: list[str], *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gimbalctl", "follow", *args],
+                          input="".join(line + "\n" for line in lines), capture_output=True,
+                          text=True, timeout=60, check=False)
+
+
+def test_follow_reads_json_lines_and_reports_with_json() -> None:
+    done = follow_cli(['{"euler": [20, 10, 0]}', '{"quat": [1, 0, 0, 0.2]}',
+                       '{"look_at": [1, 0.2, 0], "rate": [0, 0, 5]}'],
+                      "--json", "--timeout", "1.5")
+    assert done.returncode == 0, done.stderr
+    status = [json.loads(line) for line in done.stdout.splitlines()]
+    assert status and {"following", "quaternion", "joints_deg", "error_deg"} <= set(status[0])
+    assert not status[-1]["following"]  # lapsed at the end
+    pan = status[-1]["joints_deg"]["pan"]
+    assert math.degrees(math.atan2(0.2, 1.0)) < pan < 25  # went on turning at 5°/s
+
+
+def test_follow_refuses_a_bad_line_naming_it() -> None:
+    done = follow_cli(['{"euler": [20, 10]}'])
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "stdin line 1" in lines[0] and '"euler"' in lines[0]
+    done = follow_cli(['{"euler": [0, 0, 0]}', "not json"])
+    assert done.returncode == 2 and "stdin line 2: not JSON" in done.stderr

@@ -177,7 +177,8 @@ class GimbalModel:
         # The usable stretch is about tolerance/δ wide: worth a look while that is
         # more than rounding, so a solution leaving it does not step.
         if delta < HOLD_BAND and tolerance > _NEGLIGIBLE * delta:
-            candidates += self._on_the_lock(a1, a2, a3, c1, c3, delta, tolerance)
+            for b1, b2, b3 in candidates[:2]:  # the family next to each branch
+                candidates += self._on_the_lock(b1, b2, b3, c1, c3, delta, tolerance)
 
         (lo1, hi1), (lo2, hi2), (lo3, hi3) = self._limits
         w1, w2, w3 = self._inv_speed

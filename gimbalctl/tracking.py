@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from gimbalctl.errors import UnreachableError
-from gimbalctl.kinematics import GimbalModel, Joints
+from gimbalctl.kinematics import HOLD_BAND, GimbalModel, Joints
 from gimbalctl.quaternion import Quaternion
 
 FRAMES = ("base", "camera")
@@ -79,6 +79,23 @@ class Setpoint:
         return Setpoint(self.at(now), self.rate, self.frame, now, self.lapses)
 
 
+def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints) -> float:
+    """The orientation error (rad) a streamed target passing next to the lock may be missed by.
+
+    A target passing a distance δ from the lock needs the outer joints to swing
+    half a turn at about ω/sin δ, faster than they can; holding one of them
+    instead costs at most 4 sin(δ/2) ≈ 2δ.  Allowed up to half the hold band,
+    tapering to nothing at its edge, so the joints meet the exact solution
+    without a step as the target moves away.
+    """
+    delta = model.lock_distance(model.solve(target, near))
+    edge = 0.5 * HOLD_BAND
+    if delta >= HOLD_BAND:
+        return 0.0
+    taper = 1.0 if delta <= edge else (HOLD_BAND - delta) / edge
+    return 4.0 * math.sin(0.5 * delta) * taper
+
+
 def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
                  hold_tolerance: float) -> tuple[Joints, Joints]:
     """The joints that put the camera on ``setpoint`` at ``t``, and their velocity.
@@ -87,11 +104,13 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
     velocity is the solver's change over a short look-ahead, the joints' share
     of the setpoint's own turning.  UnreachableError when outside the limits.
     """
-    position = model.solve(setpoint.at(t), near, tolerance=hold_tolerance)
+    target = setpoint.at(t)
+    tolerance = max(hold_tolerance, _passing_allowance(model, target, near))
+    position = model.solve(target, near, tolerance=tolerance)
     if setpoint.rate == (0.0, 0.0, 0.0):
         return position, (0.0, 0.0, 0.0)
     try:
-        ahead = model.solve(setpoint.at(t + _LOOKAHEAD), position, tolerance=hold_tolerance)
+        ahead = model.solve(setpoint.at(t + _LOOKAHEAD), position, tolerance=tolerance)
     except UnreachableError:
         return position, (0.0, 0.0, 0.0)  # about to meet a limit: arrive there at rest
     return position, ((ahead[0] - position[0]) / _LOOKAHEAD,

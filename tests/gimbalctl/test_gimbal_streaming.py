@@ -94,7 +94,9 @@ def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(distance: f
         joints = gimbal.joints
     finally:
         gimbal.close()
-    assert worst < 10.0
+    # About 4.4× the least error any controller could keep (bench/bench_track.py): it
+    # passes through the lock holding pan, instead of lagging behind a half-turn swing.
+    assert worst < {1.0: 5.0, 0.1: 1.0}[distance]
     assert last < 0.5
     assert gimbal.model.within_limits(joints)
 

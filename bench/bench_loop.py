@@ -8,7 +8,12 @@ three XM430-W350 per cycle, wire timing on, Return Delay Time 0):
   cycle (91 bytes at 1 Mbps = 0.91 ms, measured from the bus log);
 - along a move straight through gimbal lock (tilt 60° -> 119°): the
   orientation error between the planned path and what the servos did
-  (median and max), and of the goals themselves (the solver's allowance).
+  (median and max), and of the goals themselves (the solver's allowance);
+- a rate jog, 20°/s about the base's z for 5 s at tilt 30°, renewed every
+  0.1 s as a client would: how far the camera ends from the ideal turn and
+  how far its horizon tilts;
+- the cost of one online trajectory update (a tracking step with ruckig),
+  median over many, against the wire time of a cycle.
 
 Run: ``python bench/bench_loop.py [--seconds 3]``.
 """
@@ -20,10 +25,12 @@ import json
 import math
 import statistics
 import tempfile
+import time
 from dataclasses import replace
 from pathlib import Path
 
-from gimbalctl import Gimbal, JointAngles, Quaternion, default_config
+from gimbalctl import Gimbal, GimbalModel, JointAngles, Quaternion, default_config
+from gimbalctl.trajectory import JointState, track
 
 
 def cycle_wire_time(log: Path, baud: int) -> float:
@@ -72,6 +79,36 @@ def move_through_lock() -> tuple[float, float, float, float]:
             max(goal_errors))
 
 
+def rate_jog() -> tuple[float, float, float]:
+    """(end error vs the ideal turn, horizon tilt, seconds turned) of the rate jog."""
+    with Gimbal.open(default_config().with_port("sim://bench-jog?state=none")) as g:
+        g.goto(JointAngles((0, 30, 0), degrees=True))
+        start = g.orientation
+        t0 = g.clock.monotonic()
+        while g.clock.monotonic() - t0 < 5.0:
+            g.jog_rate((0.0, 0.0, math.radians(20)), frame="base", timeout=0.3)
+            g.run_for(0.1)
+        turned = g.clock.monotonic() - t0
+        ideal = Quaternion.from_axis_angle((0, 0, 1), math.radians(20) * turned) * start
+        error = math.degrees(g.orientation.angle_to(ideal))
+        horizon = math.degrees(math.asin(g.orientation.rotate((0, 1, 0))[2]))
+    return error, horizon, turned
+
+
+def tracking_step_us(n: int = 20000) -> float:
+    """Median µs of one ruckig tracking step towards a moving target."""
+    model = GimbalModel.from_config(default_config())
+    state = JointState((0.0, 0.0, 0.0))
+    samples = []
+    for k in range(n):
+        t = k * 0.01
+        start = time.perf_counter_ns()
+        state = track(model, state, (0.5 * math.sin(t), 0.3 * t % 1.0, 0.0),
+                      (0.5 * math.cos(t), 0.3, 0.0), 0.01)
+        samples.append(time.perf_counter_ns() - start)
+    return statistics.median(samples) / 1000.0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="per loop-rate figure")
@@ -86,7 +123,7 @@ def main() -> None:
           f"(limit {1 / wire:.0f} Hz)")
     print(f"{'asked Hz':>9} {'got Hz':>8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} "
           f"{'cycles':>7} {'wire/p50':>9}")
-    for rate in (100.0, 250.0, 500.0, 1000.0, 2000.0):
+    for rate in (100.0, 250.0, 500.0, 1000.0):
         got, p50, p99, worst, cycles = loop_at(rate, args.seconds)
         print(f"{rate:9.0f} {got:8.1f} {p50 * 1e3:8.3f} {p99 * 1e3:8.3f} {worst * 1e3:8.3f} "
               f"{cycles:7d} {wire / p50:9.2f}")
@@ -94,6 +131,12 @@ def main() -> None:
     print("move through gimbal lock (tilt 60° -> 119°, orientation path):")
     print(f"  measured vs path: median {med:.3f}°, max {worst:.3f}°")
     print(f"  goals vs path:    median {goal_med:.5f}°, max {goal_worst:.5f}°")
+    error, horizon, turned = rate_jog()
+    print(f"rate jog 20°/s about base z at tilt 30° for {turned:.2f} s: {error:.3f}° from the "
+          f"ideal turn, horizon tilted {horizon:.3f}°")
+    step = tracking_step_us()
+    print(f"one tracking step (ruckig, 3 joints): median {step:.2f} µs = "
+          f"{step * 1e-6 / wire:.4f} of a cycle's wire time")
 
 
 if __name__ == "__main__":

@@ -98,9 +98,10 @@ class ControlConfig:
     singular_tolerance_deg: float = 0.05
     follow_timeout_s: float = 1.0  # a streamed setpoint older than this lapses: hold
 
-# The loop rate a serial bus can carry: one sync write and one sync read a cycle take
-# a millisecond or more even at 1 Mbaud, and a loop slower than 1 Hz cannot brake in time.
+# The loop rates a serial bus can carry: a loop slower than 1 Hz cannot brake in time,
+# and one sync write and one sync read a cycle take most of a millisecond even at 1 Mbaud.
 RATE_HZ_RANGE = (1.0, 1000.0)
+CYCLE_BYTES = 50  # fewer bytes than any protocol's cycle for three servos
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,15 +228,6 @@ class _Table:
             raise self.error(name, f"must be greater than 0, not {value:g}")
         return value
 
-    def within(self, name: str, bounds: tuple[float, float],
-               default: float | None = None) -> float:
-        """A finite number inside ``bounds`` (inclusive)."""
-        value = self.number(name, default)
-        lo, hi = bounds
-        if not lo <= value <= hi:
-            raise self.error(name, f"must be {lo:g} to {hi:g}, not {value:g}")
-        return value
-
     def table(self, name: str, known: Iterable[str], *, optional: bool = False) -> _Table:
         """The sub-table ``name``; empty when optional and absent."""
         return _Table(self.get(name, {} if optional else None), self.key(name), self.source,
@@ -332,11 +324,22 @@ def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisCon
     return axes
 
 
-def _parse_control(table: _Table) -> ControlConfig:
-    """The optional [control] table."""
+def max_rate_hz(baudrate: int) -> float:
+    """The fastest loop ``baudrate`` can carry: a cycle (a sync write of three goals, a
+    sync read and three replies) is at least ``CYCLE_BYTES`` on the wire, 10 bits a byte."""
+    return min(RATE_HZ_RANGE[1], baudrate / (10 * CYCLE_BYTES))
+
+
+def _parse_control(table: _Table, bus: BusConfig) -> ControlConfig:
+    """The optional [control] table; the loop rate within what the bus can carry."""
     default = ControlConfig()
+    top = max_rate_hz(bus.baudrate)
+    rate = table.number("rate_hz", min(default.rate_hz, top))
+    if not RATE_HZ_RANGE[0] <= rate <= top:
+        raise table.error("rate_hz", f"must be {RATE_HZ_RANGE[0]:g} to {top:.0f} at "
+                                     f"{bus.baudrate} baud, not {rate:g}")
     return ControlConfig(
-        rate_hz=table.within("rate_hz", RATE_HZ_RANGE, default.rate_hz),
+        rate_hz=rate,
         tolerance_deg=table.positive("tolerance_deg", default.tolerance_deg),
         path=table.choice("path", PATHS, default.path),
         move_timeout_s=table.positive("move_timeout_s", default.move_timeout_s),
@@ -367,7 +370,7 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     bus_table = top.table("bus", _keys(BusConfig))
     bus = _parse_bus(bus_table)
     axes = _parse_axes(top, bus, bus_table)
-    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True))
+    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True), bus)
     analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True))
     return GimbalConfig(name, bus, axes, control, source, analysis)
 

@@ -116,10 +116,10 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("axes[0].max_deg", 1e6, "axes[0].max_deg: 1e+06° is servo position 11379825.8, outside "
                              "XM430-W350's extended-position range -1048575..1048575"),
     ("control.path", "curvy", "control.path: 'curvy' is not one of auto, orientation, joint"),
-    ("control.rate_hz", 0, "control.rate_hz: must be 1 to 1000, not 0"),
-    ("control.rate_hz", 0.001, "control.rate_hz: must be 1 to 1000, not 0.001"),
-    ("control.rate_hz", 1e-300, "control.rate_hz: must be 1 to 1000, not 1e-300"),
-    ("control.rate_hz", 1e6, "control.rate_hz: must be 1 to 1000, not 1e+06"),
+    ("control.rate_hz", 0, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 0"),
+    ("control.rate_hz", 0.001, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 0.001"),
+    ("control.rate_hz", 1e-300, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 1e-300"),
+    ("control.rate_hz", 1e6, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 1e+06"),
     ("control.follow_timeout_s", 0, "control.follow_timeout_s: must be greater than 0"),
     ("axes[1].max_jerk_dps3", -1.0, "axes[1].max_jerk_dps3: must be greater than 0, not -1"),
     ("axes[1].max_jerk_dps3", math.inf, "axes[1].max_jerk_dps3: must be finite, not inf"),
@@ -305,7 +305,7 @@ def gimbal_configs(draw: st.DrawFn) -> GimbalConfig:
         for i in range(3))
     bus = BusConfig("dynamixel2", draw(names), draw(st.sampled_from([57600, 1_000_000])),
                     draw(st.integers(1, 10_000)), draw(st.integers(0, 10)))
-    control = ControlConfig(draw(st.floats(1.0, 1000.0)), draw(positive),
+    control = ControlConfig(draw(st.floats(1.0, 100.0)), draw(positive),
                             draw(st.sampled_from(["auto", "orientation", "joint"])),
                             draw(positive), draw(positive), draw(positive), draw(positive))
     return GimbalConfig(draw(names), bus, axes, control)
@@ -324,6 +324,13 @@ def test_numbers_round_trip_exactly(value: float) -> None:
     config = dataclasses.replace(config, control=control)
     assert parse_config(tomllib.loads(config_to_toml(config))).control.move_timeout_s == \
         control.move_timeout_s
+
+
+def test_the_loop_rate_is_bounded_by_what_the_bus_carries() -> None:
+    slow = _edit(_edit(_data(), "bus.baudrate", 57600), "control.rate_hz", 200.0)
+    assert "control.rate_hz: must be 1 to 115 at 57600 baud, not 200" in _error(slow)
+    unset = _edit(_edit(_data(), "bus.baudrate", 57600), "control", DELETE)
+    assert parse_config(unset).control.rate_hz == 100.0
 
 
 def test_analysis_region_is_optional_and_checked() -> None:

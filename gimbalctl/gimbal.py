@@ -377,6 +377,7 @@ class Gimbal:
 
     def _start_streaming(self) -> None:
         """Before tracking: the servos' own move (if any) taken over, servos set to stream."""
+        self._raise_loop_error()
         if not self._control.busy:
             self._start_state(self.clock.monotonic())
         self._engage()
@@ -385,6 +386,7 @@ class Gimbal:
 
     def start(self, plan: Plan) -> None:
         """Begin carrying out ``plan``; the loop (``run_for``, ``wait``) does it."""
+        self._raise_loop_error()
         self._engage()
         planned = self._planned
         # A plan from a moving start is timed from when that motion was measured (it went

@@ -96,8 +96,11 @@ class GimbalModel:
             if not (math.isfinite(j.min_rad) and math.isfinite(j.max_rad)) or j.min_rad > j.max_rad:
                 raise ValueError(
                     f"joint {j.name!r}: limits {j.min_rad}..{j.max_rad} are not a range")
-            if not j.max_speed > 0:
-                raise ValueError(f"joint {j.name!r}: max_speed must be positive")
+            for what, value in (("max_speed", j.max_speed), ("max_accel", j.max_accel)):
+                if not (math.isfinite(value) and value > 0):
+                    raise ValueError(f"joint {j.name!r}: {what} must be positive and finite")
+            if not j.max_jerk > 0:
+                raise ValueError(f"joint {j.name!r}: max_jerk must be positive (or infinite)")
         self.joints: tuple[Joint, Joint, Joint] = (joints[0], joints[1], joints[2])
         self.sequence = EulerSequence.parse("".join(j.axis for j in joints).upper())
         self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)

@@ -20,7 +20,12 @@ from pathlib import Path
 import pytest
 
 from firmware_sim import state
-from gimbalctl import Quaternion, default_config
+from firmware_sim.bus import SimBus
+from firmware_sim.clock import RealClock
+from firmware_sim.link import Link
+from firmware_sim.rig import default_rig
+from firmware_sim.tcp import TcpServer
+from gimbalctl import BusError, Quaternion, default_config
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.targets import Euler, JointAngles
 from tests.gimbalctl.test_gimbal import open_sim
@@ -171,3 +176,25 @@ def test_a_background_loop_takes_setpoints_from_another_thread() -> None:
         gimbal.stop_loop()
     finally:
         gimbal.close()
+
+
+def test_a_fault_in_the_background_loop_stops_it_and_is_raised() -> None:
+    server = TcpServer(Link(SimBus(default_rig()), RealClock(), timing=False))
+    server.start()
+    try:
+        gimbal = Gimbal.open(default_config().with_port(server.url))
+        try:
+            gimbal.start_loop()
+            gimbal.follow(Euler((60, 0, 0), degrees=True))
+            time.sleep(0.2)
+            server.stop()  # the adapter is unplugged
+            deadline = time.monotonic() + 10
+            while gimbal.loop_error is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert isinstance(gimbal.loop_error, BusError)
+            with pytest.raises(BusError, match="lost port"):
+                gimbal.follow(Euler((0, 0, 0), degrees=True))
+        finally:
+            gimbal.close()
+    finally:
+        server.stop()

@@ -400,7 +400,7 @@ class Controller:
             return
         final = drive.plan.final
         off = max(abs(a - b) for a, b in zip(measured, final, strict=True))
-        if off <= self._tolerance:
+        if off <= self._tolerance and self._given[0] == final:  # had a cycle to get there
             self._drive = None
             self.state = braking.at_rest(final)
         elif now >= drive.deadline:

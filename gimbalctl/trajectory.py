@@ -121,15 +121,26 @@ def _input(joints: Sequence[Joint], start: JointState,
 
 
 def _calculate(inp: ruckig.InputParameter) -> ruckig.Trajectory:
+    """ruckig's trajectory for ``inp``; MotionError when it finds none.
+
+    ruckig can fail on a tiny displacement through a floating-point comparison
+    (its issues 19 and 141); nudging the start by 1e-10 rad gets round it, so
+    that is tried once before giving up.
+    """
     trajectory = ruckig.Trajectory(3)
-    try:
-        result = ruckig.Ruckig(3).calculate(inp, trajectory)
-    except ruckig.RuckigError as exc:  # input it cannot plan
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else "no reason given"
-        raise MotionError(f"no trajectory for this move ({reason})") from None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        raise MotionError(f"no trajectory for this move (ruckig: {result})")
-    return trajectory
+    reason = ""
+    for nudge in (0.0, 1e-10):
+        if nudge:
+            inp.current_position = [p + nudge for p in inp.current_position]
+        try:
+            result = ruckig.Ruckig(3).calculate(inp, trajectory)
+        except ruckig.RuckigError as exc:  # input it cannot plan
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else "no reason"
+            continue
+        if result in (ruckig.Result.Working, ruckig.Result.Finished):
+            return trajectory
+        reason = f"ruckig: {result}"
+    raise MotionError(f"no trajectory for this move ({reason})")
 
 
 def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float], *,
@@ -194,13 +205,32 @@ def track(model: GimbalModel, start: JointState, position: Sequence[float],
     inp.min_velocity = [-j.max_speed - w for j, w in zip(model.joints, target_v, strict=True)]
     inp.target_position = [0.0, 0.0, 0.0]
     inp.synchronization = ruckig.Synchronization.No
-    trajectory = _calculate(inp)
+    try:
+        trajectory = _calculate(inp)
+    except MotionError:
+        return _step_towards(model, start, position, target_v, dt)
     p, v, a = trajectory.at_time(min(dt, trajectory.duration))
     if dt >= trajectory.duration:
         p, v, a = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
     return JointState(
         _triple([e + q + w * dt for e, q, w in zip(p, position, target_v, strict=True)]),
         _triple([e + w for e, w in zip(v, target_v, strict=True)]), _triple(a))
+
+
+def _step_towards(model: GimbalModel, start: JointState, position: Sequence[float],
+                  velocity: Sequence[float], dt: float) -> JointState:
+    """A plain rate-limited step onto the target, for the rare input ruckig cannot plan:
+    the target's velocity plus its offset closed over a few cycles, within the limits."""
+    pos, vel, acc = [], [], []
+    for p, v, q, w, j in zip(start.position, start.velocity, position, velocity,
+                             model.joints, strict=True):
+        wanted = w + (q - p) / max(dt, 0.05)
+        new = max(v - j.max_accel * dt, min(v + j.max_accel * dt, wanted))
+        new = max(-j.max_speed, min(j.max_speed, new))
+        pos.append(p + 0.5 * (v + new) * dt)
+        vel.append(new)
+        acc.append((new - v) / dt if dt > 0 else 0.0)
+    return JointState(_triple(pos), _triple(vel), _triple(acc))
 
 
 def rest_to_rest_time(distance: float, joint: Joint) -> float:

@@ -91,3 +91,14 @@ def test_tracking_intercepts_a_moving_target_and_rides_along() -> None:
         state = new
     assert state.position[0] == pytest.approx(R(10) + v * 2.0 + v * dt, abs=1e-6)
     assert state.velocity[0] == pytest.approx(v, abs=1e-9)
+
+
+def test_a_step_ruckig_cannot_plan_is_still_a_bounded_step_onto_the_target() -> None:
+    from gimbalctl.trajectory import _step_towards
+
+    model = rig()
+    state = JointState((0.0, 0.0, 0.0), (SPEED, 0.0, 0.0))
+    for _ in range(300):
+        state = _step_towards(model, state, (R(30), 0.0, 0.0), (0.0, 0.0, 0.0), 0.01)
+        assert abs(state.velocity[0]) <= SPEED and abs(state.acceleration[0]) <= ACCEL + 1e-9
+    assert state.position[0] == pytest.approx(R(30), abs=R(0.5))

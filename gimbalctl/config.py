@@ -15,10 +15,10 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
-from typing import cast
 
 from .errors import ConfigError
-from .models import PROTOCOLS, Protocol, ServoModel, servo_model
+from .models import ServoModel, WireProtocol, servo_model, wire_protocols
+from .region import Region
 
 AXIS_LETTERS = ("x", "y", "z")
 PATHS = ("auto", "orientation", "joint")
@@ -31,7 +31,7 @@ BUILTIN_SOURCE = "<built-in>"
 class BusConfig:
     """The serial bus: protocol, port (path, pyserial URL or sim://NAME) and timing."""
 
-    protocol: Protocol
+    protocol: WireProtocol
     port: str
     baudrate: int
     timeout_ms: int = 50
@@ -135,6 +135,11 @@ class GimbalConfig:
         """This config on another port."""
         return replace(self, bus=replace(self.bus, port=port))
 
+    def with_baud(self, baudrate: int | None) -> GimbalConfig:
+        """This config with its bus at another baud (unchanged for None)."""
+        return self if baudrate is None else replace(self, bus=replace(self.bus,
+                                                                       baudrate=baudrate))
+
 
 def _keys(cls: type, *, leave_out: str = "") -> tuple[str, ...]:
     """The TOML keys of a config dataclass: its field names."""
@@ -236,7 +241,7 @@ class _Table:
 
 def _parse_bus(table: _Table) -> BusConfig:
     """The [bus] table."""
-    protocol = cast(Protocol, table.choice("protocol", PROTOCOLS))
+    protocol = table.choice("protocol", wire_protocols(table.text("protocol")))
     baudrate = table.integer("baudrate")
     if baudrate <= 0:
         raise table.error("baudrate", f"must be greater than 0, not {baudrate}")
@@ -354,8 +359,6 @@ def _parse_analysis(table: _Table) -> AnalysisConfig:
     """The optional [analysis] table; the region is checked here, where its key is known."""
     region = table.text("region") if "region" in table.data else ""
     if region:
-        from gimbalctl.analysis import Region
-
         try:
             Region.parse(region)
         except ValueError as exc:

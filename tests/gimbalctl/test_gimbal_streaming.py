@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import subprocess
@@ -208,3 +209,20 @@ def test_follow_refuses_a_bad_line_naming_it() -> None:
     assert len(lines) == 1 and "stdin line 1" in lines[0] and '"euler"' in lines[0]
     done = follow_cli(['{"euler": [0, 0, 0]}', "not json"])
     assert done.returncode == 2 and "stdin line 2: not JSON" in done.stderr
+
+
+def test_replanning_every_cycle_moves_on_smoothly(rig: Gimbal) -> None:
+    """A new plan every cycle starts from the joints' motion, not from rest: the camera
+    gets there, with no joint over its acceleration limit on the way."""
+    target = JointAngles((90, 20, 0), degrees=True)
+    single = rig.plan(target).duration
+    velocities = []
+    t0 = rig.clock.monotonic()
+    while rig.clock.monotonic() - t0 < single + 1.0:
+        rig.start(rig.plan(target))
+        rig.run_for(0.01)
+        velocities.append((rig.clock.monotonic(), rig.commanded.velocity[0]))
+    assert [math.degrees(v) for v in rig.joints] == pytest.approx([90, 20, 0], abs=0.5)
+    accels = [abs(b - a) / (tb - ta) for (ta, a), (tb, b) in itertools.pairwise(velocities)
+              if tb > ta]
+    assert max(accels) <= R(720) * 1.05

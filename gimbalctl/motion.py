@@ -160,9 +160,6 @@ class PathMove:
                         tuple(r / k for r in self.rates), self.slopes)
 
 
-Trajectory = PathMove  # the timed-path plan (keyframe moves and the orientation path)
-
-
 def _unit(v: Sequence[float]) -> Joints:
     """``v`` scaled to length 1 (a path direction; zero stays zero)."""
     n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])

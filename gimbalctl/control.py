@@ -115,7 +115,9 @@ class Controller:
         self._following = math.radians(control.following_error_deg)
         self.state = start
         self.measured: Joints = start.position
-        self._given: tuple[Joints, Joints] = (start.position, start.position)
+        # The last goals written, oldest first: a sync write has no reply, so a lost one
+        # leaves the servo on the goal before it.
+        self._given: tuple[Joints, ...] = (start.position,) * 3
         self._drive: Drive | None = None
         self._last_write: float | None = None
         self._thread: threading.Thread | None = None
@@ -163,7 +165,7 @@ class Controller:
             self._drive = None
             self.state = JointState(position, velocity)
             self.measured = position
-            self._given = (position, position)
+            self._given = (position,) * 3
 
     def begin(self, plan: Plan, t0: float) -> None:
         """Carry out ``plan``, which starts from the state at time ``t0``."""
@@ -210,7 +212,7 @@ class Controller:
             measured = self.bus.cycle(want.position)
             with self.lock:
                 self._check_following(measured)
-                self._given = (self._given[1], want.position)
+                self._given = (*self._given[1:], want.position)
                 self.state = want
                 self._last_write = now
                 self.measured = measured
@@ -377,11 +379,11 @@ class Controller:
         return known
 
     def _check_following(self, measured: Joints) -> None:
-        """A fault when a joint lags the goals the servo was actually given (the last two:
-        the servo spent the cycle going from one to the other)."""
-        before, last = self._given
+        """A fault when a joint lags the goals the servo was actually given: outside the
+        span of the last goals written (it spent the last cycles going from one to the next,
+        and one of them may have been lost on the wire)."""
         for k, (name, m) in enumerate(zip(self.model.names, measured, strict=True)):
-            lag = _between(m, before[k], last[k])
+            lag = _between(m, min(g[k] for g in self._given), max(g[k] for g in self._given))
             if lag > self._following:
                 self._drive = None
                 servo_id = self.bus.config.axes[k].servo.id
@@ -400,7 +402,7 @@ class Controller:
             return
         final = drive.plan.final
         off = max(abs(a - b) for a, b in zip(measured, final, strict=True))
-        if off <= self._tolerance and self._given[0] == final:  # had a cycle to get there
+        if off <= self._tolerance and self._given[-2] == final:  # had a cycle to get there
             self._drive = None
             self.state = braking.at_rest(final)
         elif now >= drive.deadline:

@@ -64,6 +64,7 @@ class AxisConfig:
     direction: int
     max_speed_dps: float
     max_accel_dps2: float
+    max_jerk_dps3: float | None = None  # None: acceleration-limited moves
 
     def ticks(self, angle_deg: float) -> float:
         """The servo position (unrounded ticks) at joint angle ``angle_deg``."""
@@ -95,6 +96,12 @@ class ControlConfig:
     move_timeout_s: float = 10.0
     following_error_deg: float = 15.0
     singular_tolerance_deg: float = 0.05
+    follow_timeout_s: float = 1.0  # a streamed setpoint older than this lapses: hold
+
+# The loop rates a serial bus can carry: a loop slower than 1 Hz cannot brake in time,
+# and one sync write and one sync read a cycle take most of a millisecond even at 1 Mbaud.
+RATE_HZ_RANGE = (1.0, 1000.0)
+CYCLE_BYTES = 50  # fewer bytes than any protocol's cycle for three servos
 
 
 @dataclass(frozen=True, slots=True)
@@ -285,8 +292,9 @@ def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
     direction = table.integer("direction")
     if direction not in (1, -1):
         raise table.error("direction", f"must be 1 or -1, not {direction}")
+    jerk = table.positive("max_jerk_dps3") if "max_jerk_dps3" in table.data else None
     axis = AxisConfig(name, letter, servo, min_deg, max_deg, zero_ticks, direction,
-                      table.positive("max_speed_dps"), table.positive("max_accel_dps2"))
+                      table.positive("max_speed_dps"), table.positive("max_accel_dps2"), jerk)
     low, high = model.position_range
     mode = "extended-position" if model.multi_turn else "single-turn"
     for key, limit in (("min_deg", min_deg), ("max_deg", max_deg)):
@@ -321,17 +329,29 @@ def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisCon
     return axes
 
 
-def _parse_control(table: _Table) -> ControlConfig:
-    """The optional [control] table."""
+def max_rate_hz(baudrate: int) -> float:
+    """The fastest loop ``baudrate`` can carry: a cycle (a sync write of three goals, a
+    sync read and three replies) is at least ``CYCLE_BYTES`` on the wire, 10 bits a byte."""
+    return min(RATE_HZ_RANGE[1], baudrate / (10 * CYCLE_BYTES))
+
+
+def _parse_control(table: _Table, bus: BusConfig) -> ControlConfig:
+    """The optional [control] table; the loop rate within what the bus can carry."""
     default = ControlConfig()
+    top = max_rate_hz(bus.baudrate)
+    rate = table.number("rate_hz", min(default.rate_hz, top))
+    if not RATE_HZ_RANGE[0] <= rate <= top:
+        raise table.error("rate_hz", f"must be {RATE_HZ_RANGE[0]:g} to {top:.0f} at "
+                                     f"{bus.baudrate} baud, not {rate:g}")
     return ControlConfig(
-        rate_hz=table.positive("rate_hz", default.rate_hz),
+        rate_hz=rate,
         tolerance_deg=table.positive("tolerance_deg", default.tolerance_deg),
         path=table.choice("path", PATHS, default.path),
         move_timeout_s=table.positive("move_timeout_s", default.move_timeout_s),
         following_error_deg=table.positive("following_error_deg", default.following_error_deg),
         singular_tolerance_deg=table.positive("singular_tolerance_deg",
                                               default.singular_tolerance_deg),
+        follow_timeout_s=table.positive("follow_timeout_s", default.follow_timeout_s),
     )
 
 
@@ -353,7 +373,7 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     bus_table = top.table("bus", _keys(BusConfig))
     bus = _parse_bus(bus_table)
     axes = _parse_axes(top, bus, bus_table)
-    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True))
+    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True), bus)
     analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True))
     return GimbalConfig(name, bus, axes, control, source, analysis)
 
@@ -407,7 +427,7 @@ def _toml_value(value: object) -> str:
 def _toml_table(header: str, value: object) -> list[str]:
     """A ``[header]`` line and one ``key = value`` line per field of ``value``."""
     return [header, *(f"{name} = {_toml_value(getattr(value, name))}"
-                      for name in _keys(type(value)))]
+                      for name in _keys(type(value)) if getattr(value, name) is not None)]
 
 
 def config_to_toml(config: GimbalConfig) -> str:

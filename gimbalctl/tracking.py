@@ -1,0 +1,118 @@
+"""Streamed setpoints: the latest target orientation, where it is now, and what the joints need.
+
+A setpoint is an orientation given at a moment, optionally turning at an
+angular velocity (feed-forward).  Between updates it is predicted ahead at
+that velocity; older than the lapse timeout it is no longer followed.  A rate
+command is a setpoint whose reference orientation is integrated exactly from
+the commanded rate over measured time, so it cannot drift.
+
+Pure functions: a model and a time in, joint targets out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from gimbalctl.errors import UnreachableError
+from gimbalctl.kinematics import HOLD_BAND, GimbalModel, Joints
+from gimbalctl.quaternion import Quaternion
+
+FRAMES = ("base", "camera")
+_LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from the solver
+
+
+Vector = tuple[float, float, float]
+
+
+def _vector(values: Sequence[float], what: str) -> Vector:
+    if len(values) != 3:
+        raise ValueError(f"{what} takes 3 values, got {len(values)}")
+    x, y, z = (float(v) for v in values)
+    if not math.isfinite(x + y + z):
+        raise ValueError(f"{what} must be finite, got {tuple(values)}")
+    return x, y, z
+
+
+def check_frame(frame: str) -> str:
+    """``frame`` if it is base or camera, else ValueError."""
+    if frame not in FRAMES:
+        raise ValueError(f"unknown frame {frame!r}: use camera or base")
+    return frame
+
+
+def turned(q: Quaternion, rate: Vector, frame: str, dt: float) -> Quaternion:
+    """``q`` turned at ``rate`` (rad/s, about the base's or the camera's axes) for ``dt`` s."""
+    spin = math.sqrt(rate[0] ** 2 + rate[1] ** 2 + rate[2] ** 2)
+    if spin == 0.0 or dt == 0.0:
+        return q
+    turn = Quaternion.from_axis_angle(rate, spin * dt)
+    return (turn * q if frame == "base" else q * turn).normalized()
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """The latest target: ``orientation`` at time ``since``, turning at ``rate`` (rad/s)."""
+
+    orientation: Quaternion
+    rate: Vector
+    frame: str
+    since: float
+    lapses: float
+
+    @classmethod
+    def make(cls, orientation: Quaternion, rate: Sequence[float] | None, frame: str,
+             now: float, timeout: float) -> Setpoint:
+        """A checked setpoint given at ``now`` that lapses ``timeout`` s later."""
+        if orientation.norm() == 0.0 or not math.isfinite(orientation.norm()):
+            raise ValueError("the setpoint is not an orientation (zero or not finite)")
+        vector = (0.0, 0.0, 0.0) if rate is None else _vector(rate, "angular velocity")
+        return cls(orientation.normalized(), vector, check_frame(frame), now, now + timeout)
+
+    def at(self, t: float) -> Quaternion:
+        """The target orientation at time ``t``, predicted at its rate."""
+        return turned(self.orientation, self.rate, self.frame, t - self.since)
+
+    def advanced(self, now: float) -> Setpoint:
+        """The same motion, its reference moved on to ``now`` (for rate commands)."""
+        return Setpoint(self.at(now), self.rate, self.frame, now, self.lapses)
+
+
+def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints) -> float:
+    """The orientation error (rad) a streamed target passing next to the lock may be missed by.
+
+    A target passing a distance δ from the lock needs the outer joints to swing
+    half a turn at about ω/sin δ, faster than they can; holding one of them
+    instead costs at most 4 sin(δ/2) ≈ 2δ.  Allowed up to half the hold band,
+    tapering to nothing at its edge, so the joints meet the exact solution
+    without a step as the target moves away.
+    """
+    delta = model.lock_distance(model.solve(target, near))
+    edge = 0.5 * HOLD_BAND
+    if delta >= HOLD_BAND:
+        return 0.0
+    taper = 1.0 if delta <= edge else (HOLD_BAND - delta) / edge
+    return 4.0 * math.sin(0.5 * delta) * taper
+
+
+def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
+                 hold_tolerance: float) -> tuple[Joints, Joints]:
+    """The joints that put the camera on ``setpoint`` at ``t``, and their velocity.
+
+    Solved near ``near`` (the commanded joints), so the joints never flip; the
+    velocity is the solver's change over a short look-ahead, the joints' share
+    of the setpoint's own turning.  UnreachableError when outside the limits.
+    """
+    target = setpoint.at(t)
+    tolerance = max(hold_tolerance, _passing_allowance(model, target, near))
+    position = model.solve(target, near, tolerance=tolerance)
+    if setpoint.rate == (0.0, 0.0, 0.0):
+        return position, (0.0, 0.0, 0.0)
+    try:
+        ahead = model.solve(setpoint.at(t + _LOOKAHEAD), position, tolerance=tolerance)
+    except UnreachableError:
+        return position, (0.0, 0.0, 0.0)  # about to meet a limit: arrive there at rest
+    return position, ((ahead[0] - position[0]) / _LOOKAHEAD,
+                      (ahead[1] - position[1]) / _LOOKAHEAD,
+                      (ahead[2] - position[2]) / _LOOKAHEAD)

@@ -109,6 +109,22 @@ class AnalysisConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class MavlinkConfig:
+    """The optional [mavlink] table: how ``gimbalctl serve`` speaks Gimbal Protocol v2.
+
+    ``connection`` is a pymavlink connection string (None: no MAVLink unless
+    ``serve --mavlink`` gives one); ``home`` is where the gimbal stands (latitude
+    and longitude in degrees, altitude in metres), for regions of interest.
+    """
+
+    connection: str | None = None
+    system_id: int = 1
+    component_id: int = 154
+    status_hz: float = 10.0
+    home: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class GimbalConfig:
     """A whole gimbal.  ``source`` says where it came from and takes no part in equality."""
 
@@ -118,6 +134,7 @@ class GimbalConfig:
     control: ControlConfig
     source: str = field(default="<config>", compare=False)
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    mavlink: MavlinkConfig = field(default_factory=MavlinkConfig)
 
     @property
     def sequence(self) -> str:
@@ -343,6 +360,26 @@ def _parse_analysis(table: _Table) -> AnalysisConfig:
     return AnalysisConfig(region)
 
 
+def _parse_mavlink(table: _Table) -> MavlinkConfig:
+    """The optional [mavlink] table."""
+    home = None
+    if "home" in table.data:
+        raw = table.data["home"]
+        if not (isinstance(raw, list) and len(raw) == 3 and all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in raw)):
+            raise table.error("home", "must be [latitude_deg, longitude_deg, altitude_m]")
+        home = (float(raw[0]), float(raw[1]), float(raw[2]))
+    ids = {}
+    for key in ("system_id", "component_id"):
+        ids[key] = table.integer(key, _default(MavlinkConfig, key))
+        if not 1 <= ids[key] <= 255:
+            raise table.error(key, f"must be 1 to 255, not {ids[key]}")
+    return MavlinkConfig(
+        connection=table.text("connection") if "connection" in table.data else None,
+        status_hz=table.positive("status_hz", MavlinkConfig().status_hz), home=home, **ids)
+
+
 def parse_config(data: Mapping[str, object], source: str = "<config>") -> GimbalConfig:
     """Validate parsed TOML ``data`` into a GimbalConfig; ``source`` names it in errors."""
     top = _Table(dict(data), "", source, _keys(GimbalConfig, leave_out="source"))
@@ -352,7 +389,8 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     axes = _parse_axes(top, bus, bus_table)
     control = _parse_control(top.table("control", _keys(ControlConfig), optional=True))
     analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True))
-    return GimbalConfig(name, bus, axes, control, source, analysis)
+    mavlink = _parse_mavlink(top.table("mavlink", _keys(MavlinkConfig), optional=True))
+    return GimbalConfig(name, bus, axes, control, source, analysis, mavlink)
 
 
 def load_config(path: str | os.PathLike[str]) -> GimbalConfig:
@@ -397,14 +435,16 @@ def _toml_value(value: object) -> str:
         return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, int | float):
         return repr(value)
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     items = (f"{name} = {_toml_value(getattr(value, name))}" for name in _keys(type(value)))
     return "{ " + ", ".join(items) + " }"
 
 
 def _toml_table(header: str, value: object) -> list[str]:
-    """A ``[header]`` line and one ``key = value`` line per field of ``value``."""
+    """A ``[header]`` line and one ``key = value`` line per field of ``value`` (None: left out)."""
     return [header, *(f"{name} = {_toml_value(getattr(value, name))}"
-                      for name in _keys(type(value)))]
+                      for name in _keys(type(value)) if getattr(value, name) is not None)]
 
 
 def config_to_toml(config: GimbalConfig) -> str:
@@ -415,4 +455,6 @@ def config_to_toml(config: GimbalConfig) -> str:
     lines += ["", *_toml_table("[control]", config.control)]
     if config.analysis != AnalysisConfig():
         lines += ["", *_toml_table("[analysis]", config.analysis)]
+    if config.mavlink != MavlinkConfig():
+        lines += ["", *_toml_table("[mavlink]", config.mavlink)]
     return "\n".join(lines) + "\n"

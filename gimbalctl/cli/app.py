@@ -16,6 +16,7 @@ import click
 
 from gimbalctl import __version__
 from gimbalctl.cli import admin, inspect, moves, servo
+from gimbalctl.cli import serve as serve_command
 from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.session import Session
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError
@@ -24,6 +25,9 @@ EPILOG = """\b
 With no config, gimbalctl drives its built-in simulated gimbal on
 sim://default, so every command works on a fresh install.  Angles are in
 degrees; see README.md for the frames and signs."""
+
+# Commands that talk to servos one by one: refused while a serve holds the port.
+NEEDS_THE_BUS = ("scan", "doctor", "servo", "calibrate")
 
 
 @click.group(epilog=EPILOG, context_settings={"help_option_names": ["-h", "--help"]})
@@ -42,9 +46,14 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
         if value is not None and not value.strip():
             raise click.BadParameter("must not be empty", param_hint=option)
     ctx.obj = Session(config_path, port, verbose)
+    if ctx.invoked_subcommand in NEEDS_THE_BUS:
+        from gimbalctl.cli.remote import refuse_if_served
+
+        refuse_if_served(ctx.invoked_subcommand, ctx.obj.config())
 
 
-for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, *admin.COMMANDS, *servo.COMMANDS):
+for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, *admin.COMMANDS, *servo.COMMANDS,
+                *serve_command.COMMANDS):
     cli.add_command(command)
 
 

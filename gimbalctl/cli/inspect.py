@@ -7,11 +7,12 @@ import os
 import re
 import time
 from dataclasses import asdict
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import click
 
-from gimbalctl.cli.session import Session, degrees_by_name, emit_json, fail, pass_session
+from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+from gimbalctl.records import status_record
 
 if TYPE_CHECKING:
     from gimbalctl.bus import ServoBus
@@ -19,25 +20,6 @@ if TYPE_CHECKING:
     from gimbalctl.gimbal import GimbalStatus
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
-
-
-def status_dict(status: GimbalStatus) -> dict[str, Any]:
-    """The JSON form of a status (degrees, plain types)."""
-    names = tuple(status.joints)
-    return {
-        "quaternion": [round(v, 9) for v in status.orientation.as_wxyz()],
-        "euler_deg": [round(math.degrees(v), 4) for v in status.euler],
-        "sequence": status.sequence,
-        "joints_deg": degrees_by_name(names, tuple(status.joints.values())),
-        "lock_distance_deg": round(math.degrees(status.lock_distance), 4),
-        "servos": [{**asdict(s), "position_deg": round(math.degrees(s.position_rad), 4),
-                    "velocity_dps": round(math.degrees(s.velocity_rad_s), 4),
-                    "hardware_errors": list(s.hardware_errors)}
-                   for s in status.servos],
-        "loop": asdict(status.loop),
-        "bus": {"total": asdict(status.bus.total),
-                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()}},
-    }
 
 
 def print_status(status: GimbalStatus) -> None:
@@ -68,7 +50,7 @@ def status(session: Session, watch: bool, as_json: bool) -> None:
         while True:
             current = gimbal.status()
             if as_json:
-                emit_json(status_dict(current))
+                emit_json(status_record(current))
             else:
                 if watch:
                     click.clear()

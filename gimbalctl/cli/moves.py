@@ -11,13 +11,13 @@ import click
 
 from gimbalctl.cli.session import (
     Session,
-    degrees_by_name,
     emit_json,
     numbers,
     pass_session,
     positive,
     progress_bar,
 )
+from gimbalctl.records import degrees_by_name, plan_record
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal
@@ -34,10 +34,7 @@ record_option = click.option(
 
 def planned(gimbal: Gimbal, plan: Trajectory) -> dict[str, Any]:
     """The plan as data: path, duration, peak joint rates, final goal."""
-    names = gimbal.model.names
-    return {"path": plan.mode, "duration_s": round(plan.duration, 4),
-            "peak_rates_dps": degrees_by_name(names, plan.peak_rates),
-            "goal_deg": degrees_by_name(names, plan.final)}
+    return plan_record(gimbal.model.names, plan)
 
 
 def run_move(session: Session, as_json: bool, wait: bool,

@@ -39,10 +39,20 @@ class Session:
         return self._config
 
     def open_gimbal(self) -> Gimbal:
-        """Open the gimbal: every servo must answer before anything can move."""
+        """Open the gimbal: every servo must answer before anything can move.
+
+        While a serve holds the port, the gimbal is the serve's, reached over its socket.
+        """
+        from gimbalctl.serve.locate import find_serve
+
+        config = self.config()
+        if running := find_serve(config.bus.port):
+            from gimbalctl.cli.remote import RemoteGimbal
+
+            return RemoteGimbal(config, running)
         from gimbalctl.gimbal import Gimbal
 
-        return Gimbal.open(self.config())
+        return Gimbal.open(config)
 
 
 pass_session = click.make_pass_decorator(Session, ensure=True)
@@ -79,11 +89,6 @@ def fail(message: str, code: int = 2) -> NoReturn:
     """One line on stderr, then exit with ``code``."""
     click.echo(f"gimbalctl: error: {message}", err=True)
     sys.exit(code)
-
-
-def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
-    """{axis name: degrees}, rounded for people and scripts alike."""
-    return {n: round(math.degrees(r), 4) for n, r in zip(names, radians, strict=True)}
 
 
 def progress_bar(enabled: bool) -> tuple[Callable[[float], None] | None, Callable[[], None]]:

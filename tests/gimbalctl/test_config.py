@@ -78,7 +78,7 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("bus.retries", -1, "bus.retries: must be 0 or more"),
     ("bus.prot", "dynamixel2", "bus.prot: unknown key (did you mean 'port'?)"),
     ("buss", {}, "buss: unknown key (did you mean 'bus'?)"),
-    ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis)"),
+    ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis, mavlink)"),
     ("axes", {}, "axes: must be an array of tables ([[axes]]), not a table"),
     ("axes[1]", 3, "axes[1]: must be a table, not an integer"),
     ("axes[1].max_deg", DELETE, "axes[1].max_deg: missing"),

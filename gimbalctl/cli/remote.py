@@ -1,0 +1,220 @@
+"""The CLI through a running serve: the commands' Gimbal, carried out over its socket.
+
+When a serve holds the port, ``Session.open_gimbal`` gives a ``RemoteGimbal``:
+the same surface the commands use (plan, execute, send, start, stop, torque,
+status, the joints), each a request to the serve's API over its Unix socket
+(standard library http.client only), so every command prints what it prints
+without a serve and exits with the same codes.  Commands that need the bus
+itself are refused (see ``refuse_bus_commands``).
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import math
+import socket
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from gimbalctl.config import GimbalConfig
+from gimbalctl.errors import BusError, GimbalError
+from gimbalctl.gimbal import Gimbal, GimbalStatus, Target
+from gimbalctl.keyframes import Keyframe
+from gimbalctl.kinematics import GimbalModel, Joints
+from gimbalctl.motion import Trajectory
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.records import status_from_record
+from gimbalctl.serve.locate import RunningServe
+from gimbalctl.targets import Euler
+
+
+class RefusedError(GimbalError, ValueError):
+    """The serve refused the request as bad input (its 400): nothing moved."""
+
+
+class ServeFaultError(BusError):
+    """The serve reported a fault (its 409), or went away mid-request."""
+
+
+class _UnixConnection(http.client.HTTPConnection):
+    """HTTP over a Unix socket."""
+
+    def __init__(self, path: str, timeout: float | None) -> None:
+        super().__init__("localhost", timeout=timeout)
+        self._path = path
+
+    def connect(self) -> None:
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self.sock.settimeout(self.timeout)
+        self.sock.connect(self._path)
+
+
+class ServeClient:
+    """JSON requests to one running serve."""
+
+    def __init__(self, serve: RunningServe) -> None:
+        self.serve = serve
+
+    def request(self, method: str, route: str, body: dict[str, Any] | None = None,
+                timeout: float | None = 30.0) -> Any:
+        """The answer's JSON; a 400 raises RefusedError, a 409 ServeFaultError."""
+        conn = _UnixConnection(str(self.serve.path), timeout)
+        try:
+            conn.request(method, route, body=None if body is None else json.dumps(body),
+                         headers={"Content-Type": "application/json"})
+            response = conn.getresponse()
+            data = json.loads(response.read() or b"null")
+        except (OSError, http.client.HTTPException, json.JSONDecodeError) as exc:
+            raise ServeFaultError(f"lost the serve (pid {self.serve.pid}) on "
+                                  f"{self.serve.path}: {exc}") from None
+        finally:
+            conn.close()
+        if response.status == 400:
+            raise RefusedError(data["error"])
+        if response.status == 409:
+            raise ServeFaultError(data["error"])
+        if response.status != 200:
+            raise GimbalError(f"the serve (pid {self.serve.pid}) answered {route} with "
+                              f"HTTP {response.status}")
+        return data
+
+
+def target_body(target: Target) -> dict[str, Any]:
+    """A target as the API's goto fields."""
+    if isinstance(target, Quaternion):
+        return {"quat": list(target.as_wxyz())}
+    if isinstance(target, Euler):
+        angles = target.angles if target.degrees else tuple(map(math.degrees, target.angles))
+        return {"euler": list(angles), **({"order": target.seq} if target.seq else {})}
+    return {"joints": [math.degrees(v) for v in target.radians]}
+
+
+@dataclass(frozen=True, slots=True)
+class RemotePlan(Trajectory):
+    """A plan the serve made (a dry run), and the request that carries it out."""
+
+    peak: Joints = (0.0, 0.0, 0.0)
+    body: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def peak_rates(self) -> Joints:
+        return self.peak
+
+    @classmethod
+    def from_record(cls, model: GimbalModel, record: dict[str, Any],
+                    body: dict[str, Any]) -> RemotePlan:
+        """The plan of a goto answer's ``planned`` record."""
+        def radians(by_name: dict[str, float]) -> Joints:
+            a, b, c = (math.radians(by_name[n]) for n in model.names)
+            return a, b, c
+        final = radians(record["goal_deg"])
+        return cls(record["path"], (0.0, record["duration_s"]), (final, final), (), (),
+                   radians(record["peak_rates_dps"]), body)
+
+
+class _RemoteBus:
+    """The one bus call the Gimbal's own helpers make (``turned``, ``look_at``): where
+    the joints are, from the serve."""
+
+    def __init__(self, gimbal: RemoteGimbal) -> None:
+        self._gimbal = gimbal
+
+    def read_joints(self, alerts: bool = True) -> Joints:
+        return self._gimbal.refresh()
+
+    def close(self) -> None:
+        """Nothing to close: the serve keeps the bus."""
+
+
+class RemoteGimbal(Gimbal):
+    """The Gimbal the CLI commands use, carried out by a running serve."""
+
+    def __init__(self, config: GimbalConfig, serve: RunningServe) -> None:
+        # The serve owns the bus, the loop and their state: none of Gimbal's own.
+        self.config = config
+        self.model = GimbalModel.from_config(config)
+        self.client = ServeClient(serve)
+        self.bus = _RemoteBus(self)  # type: ignore[assignment]
+        self._status = self.status()
+
+    def close(self) -> None:
+        """Nothing to close: the serve keeps the bus and the gimbal held."""
+
+    def status(self) -> GimbalStatus:
+        self._status = status_from_record(self.client.request("GET", "/api/status"))
+        self._joints = self._joint_tuple(self._status.joints)
+        return self._status
+
+    def refresh(self) -> Joints:
+        """Where the joints are now."""
+        return self._joint_tuple(self.status().joints)
+
+    @property
+    def moving(self) -> bool:
+        return any(s.moving for s in self._status.servos)
+
+    def plan(self, target: Target, *, speed: float | None = None,
+             duration: float | None = None, path: str | None = None) -> Trajectory:
+        body = target_body(target)
+        options = {"speed": None if speed is None else math.degrees(speed),
+                   "duration": duration, "path": path}
+        body.update({k: v for k, v in options.items() if v is not None})
+        answer = self.client.request("POST", "/api/goto", {**body, "dry_run": True})
+        return RemotePlan.from_record(self.model, answer["planned"], body)
+
+    def execute(self, plan: Trajectory, progress: Callable[[float], None] | None = None) -> None:
+        try:
+            answer = self.client.request("POST", "/api/goto", {**_body(plan), "wait": True},
+                                         timeout=None)
+        except KeyboardInterrupt:
+            self.stop()
+            raise
+        self._joints = self._joint_tuple(
+            {k: math.radians(v) for k, v in answer["joints_deg"].items()})
+
+    def send(self, plan: Trajectory) -> None:
+        self.client.request("POST", "/api/goto", _body(plan))
+
+    def start(self, plan: Trajectory) -> None:
+        self.send(plan)
+
+    def run_for(self, seconds: float) -> None:
+        time.sleep(seconds)
+        self.refresh()
+
+    def stop(self) -> None:
+        self.client.request("POST", "/api/stop", {})
+
+    def torque(self, on: bool) -> None:
+        self.client.request("POST", "/api/torque", {"on": on})
+
+    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Trajectory:
+        raise RefusedError(f"run needs the bus itself: stop gimbalctl serve (pid "
+                           f"{self.client.serve.pid}) first")
+
+    def record(self, path: object) -> None:
+        raise RefusedError(f"--record needs the control loop itself: stop gimbalctl serve "
+                           f"(pid {self.client.serve.pid}) first")
+
+    def _joint_tuple(self, by_name: dict[str, float]) -> Joints:
+        a, b, c = (by_name[n] for n in self.model.names)
+        return a, b, c
+
+
+def _body(plan: Trajectory) -> dict[str, Any]:
+    assert isinstance(plan, RemotePlan)
+    return plan.body
+
+
+def refuse_if_served(command: str, config: GimbalConfig) -> None:
+    """Refuse ``command``, which needs the bus itself, while a serve holds the port."""
+    from gimbalctl.errors import PortError
+    from gimbalctl.serve.locate import find_serve
+
+    port = config.bus.port
+    if running := find_serve(port):
+        raise PortError(f"{port} is held by gimbalctl serve (pid {running.pid}): {command} "
+                        f"needs the bus itself; stop the serve first")

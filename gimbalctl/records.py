@@ -1,0 +1,69 @@
+"""The JSON records that the CLI's ``--json`` and serve's API share, and their reading back.
+
+Degrees and plain types throughout, rounded for people and scripts alike.  Kept
+light (no bus, no SDK): the CLI imports it at start-up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from gimbalctl.gimbal import GimbalStatus
+    from gimbalctl.motion import Trajectory
+
+
+def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
+    """{axis name: degrees}, rounded."""
+    return {n: round(math.degrees(r), 4) for n, r in zip(names, radians, strict=True)}
+
+
+def plan_record(names: tuple[str, ...], plan: Trajectory) -> dict[str, Any]:
+    """A plan as data: path, duration, peak joint rates, final goal."""
+    return {"path": plan.mode, "duration_s": round(plan.duration, 4),
+            "peak_rates_dps": degrees_by_name(names, plan.peak_rates),
+            "goal_deg": degrees_by_name(names, plan.final)}
+
+
+def status_record(status: GimbalStatus) -> dict[str, Any]:
+    """A status as data (what ``status --json`` prints and ``GET /api/status`` answers)."""
+    names = tuple(status.joints)
+    return {
+        "quaternion": [round(v, 9) for v in status.orientation.as_wxyz()],
+        "euler_deg": [round(math.degrees(v), 4) for v in status.euler],
+        "sequence": status.sequence,
+        "joints_deg": degrees_by_name(names, tuple(status.joints.values())),
+        "lock_distance_deg": round(math.degrees(status.lock_distance), 4),
+        "servos": [{**asdict(s), "position_deg": round(math.degrees(s.position_rad), 4),
+                    "velocity_dps": round(math.degrees(s.velocity_rad_s), 4),
+                    "hardware_errors": list(s.hardware_errors)}
+                   for s in status.servos],
+        "loop": asdict(status.loop),
+        "bus": {"total": asdict(status.bus.total),
+                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()}},
+    }
+
+
+def status_from_record(record: dict[str, Any]) -> GimbalStatus:
+    """The status a record describes (for printing a status that came over the API)."""
+    from gimbalctl.bus.joints import ServoStatus
+    from gimbalctl.bus.stats import BusStats, Counts
+    from gimbalctl.gimbal import GimbalStatus
+    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.telemetry import LoopStats
+
+    servo_fields = set(ServoStatus.__dataclass_fields__)
+    servos = [ServoStatus(**{**{k: v for k, v in s.items() if k in servo_fields},
+                             "hardware_errors": tuple(s["hardware_errors"])})
+              for s in record["servos"]]
+    bus = BusStats(Counts(**record["bus"]["total"]),
+                   {int(k): Counts(**v) for k, v in record["bus"]["per_servo"].items()})
+    euler = tuple(math.radians(v) for v in record["euler_deg"])
+    return GimbalStatus(
+        orientation=Quaternion(*record["quaternion"]).normalized(),
+        euler=(euler[0], euler[1], euler[2]), sequence=record["sequence"],
+        joints={k: math.radians(v) for k, v in record["joints_deg"].items()},
+        lock_distance=math.radians(record["lock_distance_deg"]), servos=servos,
+        loop=LoopStats(**record["loop"]), bus=bus)

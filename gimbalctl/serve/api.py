@@ -1,0 +1,252 @@
+"""The local API: HTTP + JSON and a WebSocket stream, served by aiohttp.
+
+Routes (degrees and the CLI's conventions; see README: serve):
+
+    GET  /api/status        the record of ``status --json``
+    POST /api/goto          quat | euler (+order) | joints | look_at; speed, duration,
+                            path, wait, dry_run -> the plan (the record of ``goto --json``)
+    POST /api/jog           axis, degrees, frame, speed, wait, dry_run -> the plan
+    POST /api/home          speed, wait, dry_run -> the plan
+    POST /api/follow        a target as for goto: the new setpoint to follow
+    POST /api/rate          rate_dps [x, y, z], frame, timeout (the command lapses)
+    POST /api/stop          brake to a standstill
+    POST /api/torque        on: true | false
+    WS   /api/stream        ?rate_hz=N: status records out; follow/rate/stop in
+
+Bad input is 400 with ``{"error": ...}`` in the CLI's words and nothing moves;
+a bus or servo fault is 409.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+from collections.abc import Awaitable, Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from aiohttp import WSMsgType, web
+
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
+from gimbalctl.gimbal import Gimbal
+from gimbalctl.motion import Trajectory
+from gimbalctl.records import degrees_by_name, plan_record, status_record
+from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.requests import (
+    TARGETS,
+    Aim,
+    MoveOptions,
+    RequestError,
+    Target,
+    body_of,
+    check_keys,
+    parse_aim,
+    parse_jog,
+    parse_move,
+    parse_rate,
+    parse_torque,
+)
+from gimbalctl.targets import JointAngles, look_at_orientation
+
+STATIC = Path(__file__).resolve().parent / "static"
+MAX_STREAM_HZ = 50.0
+_MOVE_KEYS = ("speed", "duration", "path", "wait", "dry_run")
+
+
+def error_status(exc: BaseException) -> int | None:
+    """409 for a fault, 400 for bad input, None for anything else (a bug: 500)."""
+    if isinstance(exc, BusError | MoveTimeoutError):
+        return 409
+    if isinstance(exc, GimbalError | ValueError):
+        return 400
+    return None
+
+
+@web.middleware
+async def _errors(request: web.Request,
+                  handler: Callable[[web.Request], Awaitable[web.StreamResponse]],
+                  ) -> web.StreamResponse:
+    try:
+        return await handler(request)
+    except Exception as exc:
+        status = error_status(exc)
+        if status is None:
+            raise
+        return web.json_response({"error": str(exc) or type(exc).__name__}, status=status)
+
+
+async def _body(request: web.Request, known: tuple[str, ...]) -> Mapping[str, Any]:
+    if not request.can_read_body:
+        body: Mapping[str, Any] = {}
+    else:
+        try:
+            body = body_of(await request.json())
+        except json.JSONDecodeError:
+            raise RequestError("the request body is not JSON") from None
+    check_keys(body, known)
+    return body
+
+
+def aim_at(aim: Aim, gimbal: Gimbal) -> Target:
+    """The target of ``aim`` from where the camera is now."""
+    if aim.look_at is not None:
+        return look_at_orientation(aim.look_at, gimbal.orientation)
+    assert aim.target is not None
+    return aim.target
+
+
+class Api:
+    """The route handlers over one controller."""
+
+    def __init__(self, controller: Controller) -> None:
+        self.controller = controller
+        self.names = controller.gimbal.model.names
+
+    async def _run_move(self, plan_of: Callable[[Gimbal], Trajectory],
+                        options: MoveOptions) -> web.Response:
+        ctl = self.controller
+        plan, number = await asyncio.wrap_future(ctl.move(plan_of, dry_run=options.dry_run))
+        record: dict[str, Any] = {"planned": plan_record(self.names, plan),
+                                  "waited": options.wait and not options.dry_run}
+        if record["waited"]:
+            await asyncio.get_running_loop().run_in_executor(None, ctl.wait_move, number)
+            joints = ctl.pose.joints
+            q = ctl.gimbal.model.forward(joints)
+            record["quaternion"] = [round(v, 9) for v in q.as_wxyz()]
+            record["joints_deg"] = degrees_by_name(self.names, joints)
+        return web.json_response(record)
+
+    async def status(self, request: web.Request) -> web.Response:
+        status = await asyncio.wrap_future(self.controller.submit(lambda g: g.status()))
+        return web.json_response(status_record(status))
+
+    async def goto(self, request: web.Request) -> web.Response:
+        body = await _body(request, (*TARGETS, "order", *_MOVE_KEYS))
+        aim, options = parse_aim(body), parse_move(body)
+        return await self._run_move(
+            lambda g: g.plan(aim_at(aim, g), speed=options.speed, duration=options.duration,
+                             path=options.path), options)
+
+    async def jog(self, request: web.Request) -> web.Response:
+        body = await _body(request, ("axis", "degrees", "frame", "speed", "wait", "dry_run"))
+        angle, axis, frame = parse_jog(body)
+        options = parse_move(body)
+        return await self._run_move(
+            lambda g: g.plan(g.turned(angle, axis, frame=frame), speed=options.speed), options)
+
+    async def home(self, request: web.Request) -> web.Response:
+        body = await _body(request, ("speed", "wait", "dry_run"))
+        options = parse_move(body)
+        return await self._run_move(
+            lambda g: g.plan(JointAngles((0.0, 0.0, 0.0)), speed=options.speed), options)
+
+    async def follow(self, request: web.Request) -> web.Response:
+        return web.json_response(await self._follow(await _body(request, (*TARGETS, "order"))))
+
+    async def _follow(self, body: Mapping[str, Any]) -> dict[str, Any]:
+        check_keys(body, (*TARGETS, "order"))
+        aim = parse_aim(body)
+        plan = await asyncio.wrap_future(self.controller.follow(lambda g: aim_at(aim, g)))
+        return {"following": True, "goal_deg": degrees_by_name(self.names, plan.final)}
+
+    async def rate(self, request: web.Request) -> web.Response:
+        return web.json_response(await self._rate(await _body(request, ())))
+
+    async def _rate(self, body: Mapping[str, Any]) -> dict[str, Any]:
+        check_keys(body, ("rate_dps", "frame", "timeout"))
+        rates, frame, timeout = parse_rate(body)
+        await asyncio.wrap_future(self.controller.command(
+            lambda g: g.jog_rate(rates, frame=frame, timeout=timeout)))
+        return {"rate_dps": [round(math.degrees(v), 4) for v in rates], "frame": frame,
+                "lapses_in_s": timeout}
+
+    async def stop(self, request: web.Request) -> web.Response:
+        await _body(request, ())
+        return web.json_response(await self._stop())
+
+    async def _stop(self) -> dict[str, Any]:
+        await asyncio.wrap_future(self.controller.command(lambda g: g.stop()))
+        return {"stopped": True}
+
+    async def torque(self, request: web.Request) -> web.Response:
+        on = parse_torque(await _body(request, ("on",)))
+        await asyncio.wrap_future(self.controller.command(lambda g: g.torque(on), holds=on))
+        return web.json_response({"torque": "on" if on else "off"})
+
+    async def stream(self, request: web.Request) -> web.WebSocketResponse:
+        try:
+            rate = float(request.query.get("rate_hz", "10"))
+        except ValueError:
+            rate = math.nan
+        if not 0 < rate <= MAX_STREAM_HZ:
+            raise RequestError(f"rate_hz: must be above 0 and at most {MAX_STREAM_HZ:g}, "
+                             f"got {request.query.get('rate_hz')!r}")
+        ws = web.WebSocketResponse(heartbeat=10.0)
+        await ws.prepare(request)
+        sender = asyncio.create_task(self._send_status(ws, 1.0 / rate))
+        try:
+            async for message in ws:
+                if message.type == WSMsgType.TEXT:
+                    await ws.send_json(await self._stream_command(message.data))
+        finally:
+            sender.cancel()
+        return ws
+
+    async def _send_status(self, ws: web.WebSocketResponse, period: float) -> None:
+        ctl = self.controller
+        while not ws.closed:
+            try:
+                await ws.send_json({"type": "status", "status": status_record(ctl.snapshot),
+                                    "moving": ctl.pose.moving, "fault": ctl.fault})
+            except ConnectionError:  # the client went away mid-stream
+                return
+            await asyncio.sleep(period)
+
+    async def _stream_command(self, text: str) -> dict[str, Any]:
+        """One setpoint from the stream; the answer (or the error) goes back on it."""
+        try:
+            body = dict(body_of(json.loads(text)))
+            kind = body.pop("type", None)
+            if kind == "follow":
+                return {"type": "follow", **await self._follow(body)}
+            if kind == "rate":
+                return {"type": "rate", **await self._rate(body)}
+            if kind == "stop":
+                check_keys(body, ())
+                return {"type": "stop", **await self._stop()}
+            raise RequestError(f"type: {kind!r} is not follow, rate or stop")
+        except json.JSONDecodeError:
+            return {"type": "error", "error": "the message is not JSON"}
+        except Exception as exc:
+            if error_status(exc) is None:
+                raise
+            return {"type": "error", "error": str(exc)}
+
+
+async def _index(request: web.Request) -> web.StreamResponse:
+    index = STATIC / "index.html"
+    if not index.is_file():
+        raise web.HTTPNotFound(text="the browser panel is not installed\n")
+    return web.FileResponse(index)
+
+
+def make_app(controller: Controller) -> web.Application:
+    """The aiohttp application for ``controller``: the API, and the panel's files at /."""
+    api = Api(controller)
+    app = web.Application(middlewares=[_errors])
+    app.add_routes([
+        web.get("/api/status", api.status),
+        web.post("/api/goto", api.goto),
+        web.post("/api/jog", api.jog),
+        web.post("/api/home", api.home),
+        web.post("/api/follow", api.follow),
+        web.post("/api/rate", api.rate),
+        web.post("/api/stop", api.stop),
+        web.post("/api/torque", api.torque),
+        web.get("/api/stream", api.stream),
+        web.get("/", _index),
+    ])
+    if STATIC.is_dir():
+        app.router.add_static("/", STATIC)
+    return app

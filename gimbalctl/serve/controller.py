@@ -1,0 +1,214 @@
+"""The controller: owns the Gimbal and the one thread that runs its control loop.
+
+The Gimbal is not thread-safe, so nothing but the loop thread touches it: the
+API and the MAVLink endpoint hand it jobs (functions of the Gimbal) that run
+between two control cycles, and wait for their results as futures.  Between
+jobs the loop streams whatever drives the joints (a move, a setpoint, a rate
+command whose lapse brakes it) or holds where they are, and keeps a status
+snapshot for the streams.  A fault brakes (the Gimbal does that), is kept for
+the reports, and stops the cycling until the next command.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass
+from typing import TypeVar
+
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
+from gimbalctl.gimbal import Gimbal, GimbalStatus, Target
+from gimbalctl.kinematics import Joints
+from gimbalctl.motion import Trajectory
+
+T = TypeVar("T")
+log = logging.getLogger(__name__)
+
+_CHUNK_S = 0.02  # loop time between two looks at the job queue
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Where the joints were at the last cycle (cheap to read from any thread)."""
+
+    joints: Joints
+    t: float  # monotonic seconds
+    moving: bool
+
+
+class Controller:
+    """A Gimbal driven by a background loop; every public method is thread-safe."""
+
+    def __init__(self, gimbal: Gimbal, *, status_hz: float = 10.0) -> None:
+        self.gimbal = gimbal
+        self._jobs: queue.SimpleQueue[tuple[Callable[[Gimbal], object], Future[object]]] = \
+            queue.SimpleQueue()
+        self._status_period = 1.0 / status_hz
+        self._snapshot = gimbal.status()
+        self._pose = Pose(gimbal.joints, time.monotonic(), False)
+        self._holding = all(s.torque_on for s in self._snapshot.servos)
+        self._fault: str | None = None
+        self._moves = 0  # moves started
+        self._settled = 0  # moves that ended (settled, superseded or failed)
+        self._failed: dict[int, GimbalError] = {}
+        self._changed = threading.Condition()
+        self._closing = threading.Event()
+        self._work = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="gimbalctl-serve-loop",
+                                        daemon=True)
+
+    # -- lifecycle ------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start the loop thread."""
+        self._thread.start()
+
+    def close(self) -> None:
+        """Brake every joint to a standstill, then end the loop thread (idempotent)."""
+        if self._thread.is_alive() and not self._closing.is_set():
+            try:
+                self.call(lambda g: g.stop())
+            except GimbalError as exc:
+                log.warning("braking on close: %s", exc)
+        self._closing.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    # -- reading --------------------------------------------------------------------
+
+    @property
+    def snapshot(self) -> GimbalStatus:
+        """The last full status (refreshed at the status rate)."""
+        return self._snapshot
+
+    @property
+    def pose(self) -> Pose:
+        """The joints at the last control cycle."""
+        return self._pose
+
+    @property
+    def fault(self) -> str | None:
+        """The last fault, until a command succeeds after it."""
+        return self._fault
+
+    def status(self) -> GimbalStatus:
+        """A fresh status, read from the servos."""
+        return self.call(lambda g: g.status())
+
+    # -- commanding -----------------------------------------------------------------
+
+    def submit(self, job: Callable[[Gimbal], T]) -> Future[T]:
+        """Run ``job(gimbal)`` in the loop thread between two cycles."""
+        future: Future[T] = Future()
+        if self._closing.is_set():
+            future.set_exception(GimbalError("the serve is shutting down"))
+        else:
+            self._jobs.put((job, future))  # type: ignore[arg-type]
+            self._work.set()
+        return future
+
+    def call(self, job: Callable[[Gimbal], T]) -> T:
+        """Run ``job(gimbal)`` in the loop thread and return its result (or raise its error)."""
+        return self.submit(job).result()
+
+    def command(self, job: Callable[[Gimbal], T], *, holds: bool = True) -> Future[T]:
+        """Run ``job`` as a command: it clears the last fault and leaves the loop
+        holding (``holds``) or idle, as with torque off (``holds=False``)."""
+        def run(gimbal: Gimbal) -> T:
+            result = job(gimbal)
+            self._holding = holds
+            self._fault = None
+            return result
+        return self.submit(run)
+
+    def move(self, plan_of: Callable[[Gimbal], Trajectory], *,
+             dry_run: bool = False) -> Future[tuple[Trajectory, int]]:
+        """Plan with ``plan_of`` and start the move (unless ``dry_run``): the plan and
+        the move's number, for ``wait_move`` (0 for a dry run)."""
+        def run(gimbal: Gimbal) -> tuple[Trajectory, int]:
+            plan = plan_of(gimbal)
+            if dry_run:
+                return plan, 0
+            gimbal.start(plan)
+            self._holding = True
+            self._fault = None
+            self._moves += 1
+            return plan, self._moves
+        return self.submit(run)
+
+    def follow(self, target_of: Callable[[Gimbal], Target]) -> Future[Trajectory]:
+        """Head for a new setpoint, ``target_of(gimbal)``, from wherever the joints are."""
+        def job(gimbal: Gimbal) -> Trajectory:
+            plan = gimbal.plan(target_of(gimbal))
+            gimbal.start(plan)
+            return plan
+        return self.command(job)
+
+    def wait_move(self, move: int, timeout: float | None = None) -> None:
+        """Wait until move number ``move`` has ended; raise the fault that ended it."""
+        with self._changed:
+            if not self._changed.wait_for(lambda: self._settled >= move or
+                                          self._closing.is_set(), timeout):
+                raise TimeoutError(f"the move did not end within {timeout} s")
+        if move in self._failed:
+            raise self._failed[move]
+
+    # -- the loop ---------------------------------------------------------------------
+
+    def _run(self) -> None:
+        next_status = time.monotonic()
+        while not self._closing.is_set():
+            self._run_jobs()
+            try:
+                if self._holding:
+                    self.gimbal.run_for(_CHUNK_S)
+                else:
+                    self._wait_for_job(_CHUNK_S)
+                self._moved()
+                if time.monotonic() >= next_status:
+                    self._snapshot = self.gimbal.status()
+                    next_status = time.monotonic() + self._status_period
+            except (BusError, MoveTimeoutError) as exc:  # the gimbal has braked
+                self._failed_with(exc)
+        self._run_jobs()
+
+    def _run_jobs(self) -> None:
+        self._work.clear()
+        while True:
+            try:
+                job, future = self._jobs.get_nowait()
+            except queue.Empty:
+                return
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(job(self.gimbal))
+            except BaseException as exc:  # handed to the caller, whatever it is
+                future.set_exception(exc)
+            self._moved()
+
+    def _wait_for_job(self, timeout: float) -> None:
+        self._work.wait(timeout)
+
+    def _moved(self) -> None:
+        """Publish the pose; note moves that have ended."""
+        moving = self.gimbal.moving
+        self._pose = Pose(self.gimbal.joints, time.monotonic(), moving)
+        if not moving and self._settled < self._moves:
+            with self._changed:
+                self._settled = self._moves
+                self._changed.notify_all()
+
+    def _failed_with(self, exc: GimbalError) -> None:
+        log.warning("fault: %s", exc)
+        self._fault = str(exc)
+        self._holding = False
+        with self._changed:
+            if self._settled < self._moves:
+                self._failed = {self._moves: exc}  # only a move still waited for needs it
+                self._settled = self._moves
+            self._changed.notify_all()

@@ -1,0 +1,112 @@
+"""MAVLink's frames and gimbalctl's, converted once, here at the MAVLink edge.
+
+MAVLink speaks the vehicle frame FRD (x forward, y right, z down) and the
+earth frame NED, with pitch up and yaw right positive; gimbalctl speaks the
+base frame FLU of ROS REP-103 (x forward, y left, z up).  Relabelling FRD as
+FLU is the half turn about x, C = diag(1, -1, -1), so a rotation R becomes
+C R C: the quaternion (w, x, y, z) becomes (w, x, -y, -z), and an angular
+velocity (x, y, z) becomes (x, -y, -z).  MAVLink pitch -30° (looking down) is
+tilt +30°; yaw +20° (right) is pan -20°.
+
+The gimbal's base is the vehicle.  The vehicle frame of MAVLink is the base;
+earth-frame yaw (YAW_IN_EARTH_FRAME, or the legacy YAW_LOCK without
+YAW_IN_VEHICLE_FRAME) is turned into the vehicle frame with the heading the
+autopilot last reported (AUTOPILOT_STATE_FOR_GIMBAL_DEVICE; north until then).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from gimbalctl.config import AxisConfig
+from gimbalctl.quaternion import Quaternion
+
+RETRACT, NEUTRAL, ROLL_LOCK, PITCH_LOCK, YAW_LOCK = 1, 2, 4, 8, 16
+YAW_IN_VEHICLE_FRAME, YAW_IN_EARTH_FRAME = 32, 64
+EARTH_RADIUS_M = 6_371_000.0
+_DOWN = (0.0, 0.0, 1.0)
+
+
+def relabel(q: Quaternion) -> Quaternion:
+    """FRD <-> FLU: the same rotation written in the other frame (its own inverse)."""
+    return Quaternion(q.w, q.x, -q.y, -q.z)
+
+
+def rates_to_base(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """A MAVLink angular velocity (roll right, pitch up, yaw right) about the base's axes."""
+    return x, -y, -z
+
+
+def yaw_in_earth_frame(flags: int) -> bool:
+    """Whether a setpoint's yaw is relative to north (else to the vehicle's heading)."""
+    if flags & YAW_IN_EARTH_FRAME:
+        return True
+    return bool(flags & YAW_LOCK) and not flags & YAW_IN_VEHICLE_FRAME
+
+
+def heading_of(vehicle: Quaternion) -> float:
+    """The vehicle's heading (rad, clockwise from north) from its attitude (NED <- FRD)."""
+    return vehicle.as_euler("ZYX")[0]
+
+
+def setpoint(values: Sequence[float]) -> Quaternion | None:
+    """A MAVLink quaternion field as an orientation; None when it means nothing (any NaN,
+    or zero)."""
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        return None
+    if math.fsum(v * v for v in values) < 1e-12:
+        return None
+    return Quaternion(*values).normalized()
+
+
+def to_base(q: Quaternion, *, earth: bool, heading: float) -> Quaternion:
+    """A MAVLink attitude setpoint (vehicle frame, or earth frame with ``earth``) as a
+    camera orientation in the base frame."""
+    if earth:
+        q = Quaternion.from_axis_angle(_DOWN, -heading) * q
+    return relabel(q)
+
+
+def to_mavlink(q: Quaternion) -> Quaternion:
+    """A camera orientation in the base frame as MAVLink's vehicle-frame attitude."""
+    return relabel(q)
+
+
+def pitch_yaw(pitch: float, yaw: float) -> Quaternion:
+    """The vehicle-frame attitude of ``pitch`` (up) then ``yaw`` (right), roll level (rad)."""
+    return Quaternion.from_euler("ZYX", (yaw, pitch, 0.0))
+
+
+def pitch_yaw_of(q: Quaternion) -> tuple[float, float]:
+    """(pitch, yaw) of a vehicle-frame attitude (rad)."""
+    yaw, pitch, _ = q.as_euler("ZYX")
+    return pitch, yaw
+
+
+def limits(axes: Sequence[AxisConfig]) -> dict[str, float]:
+    """Each MAVLink axis's range (rad; NaN where the mechanism has no such joint).
+
+    A joint about the base's y or z axis turns against MAVLink's pitch or yaw, so
+    its range is mirrored."""
+    out = {f"{name}_{end}": math.nan for name in ("roll", "pitch", "yaw")
+           for end in ("min", "max")}
+    for axis in axes:
+        name, sign = {"x": ("roll", 1), "y": ("pitch", -1), "z": ("yaw", -1)}[axis.axis]
+        lo, hi = sorted((sign * math.radians(axis.min_deg), sign * math.radians(axis.max_deg)))
+        out[f"{name}_min"], out[f"{name}_max"] = lo, hi
+    return out
+
+
+def roi_direction(home: tuple[float, float, float], target: tuple[float, float, float],
+                  heading: float) -> tuple[float, float, float]:
+    """The base-frame direction from ``home`` to ``target`` (latitude °, longitude °,
+    altitude m), flat earth (good to a few kilometres)."""
+    lat0, lon0, alt0 = home
+    lat, lon, alt = target
+    north = math.radians(lat - lat0) * EARTH_RADIUS_M
+    east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
+    down = alt0 - alt
+    c, s = math.cos(heading), math.sin(heading)
+    forward, right = c * north + s * east, -s * north + c * east
+    return forward, -right, -down

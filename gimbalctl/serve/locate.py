@@ -1,0 +1,62 @@
+"""Where a serve listens: one Unix socket per port under ``$XDG_RUNTIME_DIR/gimbalctl/``.
+
+Standard library only, so every CLI command can look for a running serve
+cheaply.  The socket's name comes from the port (a ``sim://`` port without its
+options, which change how the simulator behaves but not which bus it is); the
+serve's pid comes from the kernel (``SO_PEERCRED``), never from a file that
+could be stale.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import socket
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+
+def runtime_dir() -> Path:
+    """``$XDG_RUNTIME_DIR/gimbalctl``, else a per-user directory under /tmp."""
+    base = os.environ.get("XDG_RUNTIME_DIR")
+    if base:
+        return Path(base) / "gimbalctl"
+    return Path("/tmp") / f"gimbalctl-{os.getuid()}"
+
+
+def bus_name(port: str) -> str:
+    """The bus a port string names: a ``sim://`` URL without its options, else the port."""
+    return port.split("?", 1)[0] if port.startswith("sim://") else port
+
+
+def socket_path(port: str) -> Path:
+    """The serve socket for ``port``: readable, and short enough for AF_UNIX."""
+    name = bus_name(port)
+    readable = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_")[:40]
+    digest = hashlib.sha1(name.encode()).hexdigest()[:8]
+    return runtime_dir() / f"{readable}-{digest}.sock"
+
+
+@dataclass(frozen=True, slots=True)
+class RunningServe:
+    """A serve that answers on its socket."""
+
+    path: Path
+    pid: int
+
+
+def find_serve(port: str) -> RunningServe | None:
+    """The serve holding ``port``, if one is running (a socket nobody answers is stale)."""
+    path = socket_path(port)
+    if not path.exists():
+        return None
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+        try:
+            sock.connect(str(path))
+        except OSError:
+            return None
+        creds = sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))
+    pid, _, _ = struct.unpack("3i", creds)
+    return RunningServe(path, pid)

@@ -1,0 +1,415 @@
+"""MAVLink Gimbal Protocol v2 with pymavlink: the serve as gimbal device and gimbal manager.
+
+Always MAVLink 2 (the gimbal messages have ids above 255), whatever the
+environment says.  One thread reads messages and sends the streams:
+HEARTBEAT at 1 Hz (MAV_TYPE_GIMBAL), GIMBAL_DEVICE_ATTITUDE_STATUS and
+GIMBAL_MANAGER_STATUS at the status rate (MAV_CMD_SET_MESSAGE_INTERVAL changes
+it); the informations on MAV_CMD_REQUEST_MESSAGE; a COMMAND_ACK for every
+command addressed to it.  Any controller is obeyed until one takes primary
+control with MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE; then only the primary and
+secondary ones.  Setpoints that are NaN throughout, zero quaternions and
+messages for another component move nothing.  Frames: see
+:mod:`gimbalctl.serve.frames`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from typing import Any, ClassVar
+
+from gimbalctl import __version__
+from gimbalctl.config import MavlinkConfig
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
+from gimbalctl.gimbal import Gimbal, Target
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.serve import frames
+from gimbalctl.serve.controller import Controller
+from gimbalctl.targets import JointAngles, look_at_orientation
+
+os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: its v1 dialect has no gimbals
+from pymavlink import mavutil
+
+log = logging.getLogger(__name__)
+mavutil.set_dialect("common")
+ML: Any = mavutil.mavlink
+
+HEARTBEAT, MANAGER_INFORMATION, MANAGER_STATUS = 0, 280, 281
+DEVICE_INFORMATION, ATTITUDE_STATUS = 283, 285
+STREAMS = (HEARTBEAT, MANAGER_STATUS, ATTITUDE_STATUS)
+MAX_STREAM_HZ = 50.0
+RATE_LAPSE_S = 1.0  # ground stations re-send rate commands every 0.5 s
+
+# Capabilities: retract, neutral, every axis following the vehicle, earth-frame yaw
+# (with the autopilot's heading), pointing at a location.
+CAP_FLAGS = (1 | 2 | 4 | 8 | 32 | 64 | 256 | 512 | 1024 | 4096 | 131072)
+INFINITE_YAW = 2048
+# Failure flags from the servos' hardware errors.
+_FAILURES = {"overheating": 16 | 32, "input voltage": 16, "overload": 32,
+             "electrical shock": 32, "motor encoder": 8}
+_AT_LIMIT = {"x": 1, "y": 2, "z": 4}
+_COMMS, _SOFTWARE = 128, 64
+_LIMIT_MARGIN = math.radians(0.5)
+
+
+def _version(text: str) -> int:
+    """``1.2.3`` packed as MAVLink wants firmware versions: Dev<<24|Patch<<16|Minor<<8|Major."""
+    parts = [int(p) if p.isdigit() else 0 for p in text.split(".")[:3]] + [0, 0, 0]
+    return parts[2] << 16 | parts[1] << 8 | parts[0]
+
+
+def _valid(value: float) -> bool:
+    return math.isfinite(value)
+
+
+class MavlinkEndpoint:
+    """Gimbal Protocol v2 on one pymavlink connection, for one controller."""
+
+    def __init__(self, controller: Controller, settings: MavlinkConfig) -> None:
+        assert settings.connection is not None
+        self.controller = controller
+        self.settings = settings
+        self.system_id = settings.system_id
+        self.component_id = settings.component_id
+        self.link = mavutil.mavlink_connection(
+            settings.connection, source_system=settings.system_id,
+            source_component=settings.component_id, autoreconnect=True)
+        self.mav: Any = self.link.mav
+        self._t0 = time.monotonic()
+        default = 1.0 / settings.status_hz
+        self._default = {HEARTBEAT: 1.0, MANAGER_STATUS: default, ATTITUDE_STATUS: default}
+        self._interval: dict[int, float | None] = dict(self._default)
+        self._due = dict.fromkeys(STREAMS, 0.0)
+        self.primary = (0, 0)
+        self.secondary = (0, 0)
+        self.heading = 0.0
+        self._heading_known = False
+        self._flags = frames.YAW_IN_VEHICLE_FRAME
+        self._closing = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="gimbalctl-serve-mavlink",
+                                        daemon=True)
+        model = controller.gimbal.model
+        self._limits = frames.limits(controller.gimbal.config.axes)
+        yaw_axes = [j for j, a in zip(model.joints, controller.gimbal.config.axes, strict=True)
+                    if a.axis == "z"]
+        self._caps = CAP_FLAGS | (INFINITE_YAW if yaw_axes and
+                                  yaw_axes[0].max_rad - yaw_axes[0].min_rad >= 2 * math.pi
+                                  else 0)
+
+    def describe(self) -> str:
+        """Where and as whom it speaks, for the serve's ready line."""
+        return (f"mavlink {self.settings.connection} as system {self.system_id} "
+                f"component {self.component_id}")
+
+    def start(self) -> None:
+        """Start the thread that reads and streams."""
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop the thread and close the connection (idempotent)."""
+        self._closing.set()
+        if self._thread.is_alive():
+            self._thread.join()
+        self.link.close()
+
+    # -- the loop -------------------------------------------------------------------
+
+    def _run(self) -> None:
+        while not self._closing.is_set():
+            now = time.monotonic()
+            for message_id in STREAMS:
+                interval = self._interval[message_id]
+                if interval is not None and now >= self._due[message_id]:
+                    self._send(message_id)
+                    self._due[message_id] = max(self._due[message_id] + interval, now)
+            wait = min((self._due[m] for m in STREAMS if self._interval[m] is not None),
+                       default=now + 0.05) - time.monotonic()
+            try:
+                message = self.link.recv_match(blocking=True,
+                                               timeout=min(max(wait, 0.001), 0.05))
+            except OSError as exc:  # a peer that went away: keep listening
+                log.debug("mavlink receive: %s", exc)
+                continue
+            if message is not None:
+                self.handle(message)
+
+    def handle(self, message: Any) -> None:
+        """Act on one received message (what is not for this gimbal is ignored)."""
+        kind = message.get_type()
+        source = (message.get_srcSystem(), message.get_srcComponent())
+        if source == (self.system_id, self.component_id) or kind == "BAD_DATA":
+            return
+        handler = self._HANDLERS.get(kind)
+        if handler is not None and self._for_me(message):
+            try:
+                handler(self, message, source)
+            except OSError as exc:
+                log.debug("mavlink send: %s", exc)
+
+    def _for_me(self, message: Any) -> bool:
+        target_system = getattr(message, "target_system", 0)
+        target_component = getattr(message, "target_component", 0)
+        device = getattr(message, "gimbal_device_id", 0)
+        return (target_system in (0, self.system_id) and
+                target_component in (0, self.component_id) and
+                device in (0, self.component_id))
+
+    def _in_control(self, source: tuple[int, int]) -> bool:
+        return self.primary == (0, 0) or source in (self.primary, self.secondary)
+
+    # -- sending ----------------------------------------------------------------------
+
+    def _ms(self) -> int:
+        return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
+
+    def _send(self, message_id: int) -> None:
+        try:
+            self._SENDERS[message_id](self)
+        except OSError as exc:  # nobody listening yet (udpout, tcp): try again next time
+            log.debug("mavlink send: %s", exc)
+
+    def _heartbeat(self) -> None:
+        state = ML.MAV_STATE_CRITICAL if self.controller.fault else ML.MAV_STATE_ACTIVE
+        self.mav.heartbeat_send(ML.MAV_TYPE_GIMBAL, ML.MAV_AUTOPILOT_INVALID, 0, 0, state)
+
+    def attitude(self) -> Quaternion:
+        """The camera's attitude in MAVLink's vehicle frame, from the last control cycle."""
+        ctl = self.controller
+        return frames.to_mavlink(ctl.gimbal.model.forward(ctl.pose.joints))
+
+    def _failure_flags(self) -> int:
+        ctl = self.controller
+        flags = _COMMS if ctl.fault else 0
+        for servo in ctl.snapshot.servos:
+            for error in servo.hardware_errors:
+                flags |= _FAILURES.get(error, _SOFTWARE)
+        for axis, joint, angle in zip(ctl.gimbal.config.axes, ctl.gimbal.model.joints,
+                                      ctl.pose.joints, strict=True):
+            if angle <= joint.min_rad + _LIMIT_MARGIN or angle >= joint.max_rad - _LIMIT_MARGIN:
+                flags |= _AT_LIMIT[axis.axis]
+        return flags
+
+    def _attitude_status(self) -> None:
+        q = self.attitude()
+        delta_yaw = self.heading if self._heading_known else math.nan
+        self.mav.gimbal_device_attitude_status_send(
+            0, 0, self._ms(), self._flags, list(q.as_wxyz()), math.nan, math.nan, math.nan,
+            self._failure_flags(), delta_yaw=delta_yaw, delta_yaw_velocity=math.nan,
+            gimbal_device_id=0)
+
+    def _manager_status(self) -> None:
+        self.mav.gimbal_manager_status_send(self._ms(), self._flags, self.component_id,
+                                            *self.primary, *self.secondary)
+
+    def _device_information(self) -> None:
+        lim = self._limits
+        self.mav.gimbal_device_information_send(
+            self._ms(), b"gimbalctl", self.controller.gimbal.config.name.encode()[:32], b"",
+            _version(__version__), 0, 0, self._caps & 0xFFFF, 0,
+            lim["roll_min"], lim["roll_max"], lim["pitch_min"], lim["pitch_max"],
+            lim["yaw_min"], lim["yaw_max"], gimbal_device_id=0, cap_flags2=self._caps)
+
+    def _manager_information(self) -> None:
+        lim = self._limits
+        self.mav.gimbal_manager_information_send(
+            self._ms(), self._caps, self.component_id, lim["roll_min"], lim["roll_max"],
+            lim["pitch_min"], lim["pitch_max"], lim["yaw_min"], lim["yaw_max"])
+
+    _SENDERS: ClassVar[dict[int, Callable[[MavlinkEndpoint], None]]] = {
+        HEARTBEAT: _heartbeat, ATTITUDE_STATUS: _attitude_status,
+        MANAGER_STATUS: _manager_status, DEVICE_INFORMATION: _device_information,
+        MANAGER_INFORMATION: _manager_information}
+
+    # -- acting -------------------------------------------------------------------------
+
+    def _wait(self, future: Future[Any]) -> bool:
+        """Whether the controller carried out a command (failures are logged, not raised)."""
+        try:
+            future.result()
+        except (BusError, MoveTimeoutError) as exc:
+            log.warning("mavlink setpoint: %s", exc)
+            return False
+        except (GimbalError, ValueError) as exc:  # out of reach: nothing moved
+            log.info("mavlink setpoint refused: %s", exc)
+            return False
+        return True
+
+    def _aim(self, target_of: Callable[[Gimbal], Target], flags: int) -> bool:
+        self._flags = frames.YAW_IN_VEHICLE_FRAME | (flags & (frames.ROLL_LOCK |
+                                                              frames.PITCH_LOCK |
+                                                              frames.YAW_LOCK))
+        return self._wait(self.controller.follow(target_of))
+
+    def _attitude_setpoint(self, flags: int, q: list[float],
+                           rates: tuple[float, float, float]) -> bool:
+        """An attitude and/or angular velocity setpoint (284, 282); False: nothing moved."""
+        if flags & frames.RETRACT:
+            self._flags = frames.RETRACT
+            return self._wait(self.controller.command(_retract, holds=False))
+        if flags & frames.NEUTRAL:
+            self._flags = frames.NEUTRAL
+            return self._wait(self.controller.follow(lambda g: JointAngles((0.0, 0.0, 0.0))))
+        target = frames.setpoint(q)
+        if target is not None:
+            base = frames.to_base(target, earth=frames.yaw_in_earth_frame(flags),
+                                  heading=self.heading)
+            return self._aim(lambda g: base, flags)
+        if any(_valid(r) for r in rates):
+            return self._rate(*(r if _valid(r) else 0.0 for r in rates))
+        return False
+
+    def _rate(self, x: float, y: float, z: float) -> bool:
+        base = frames.rates_to_base(x, y, z)
+        return self._wait(self.controller.command(
+            lambda g: g.jog_rate(base, frame="base", timeout=RATE_LAPSE_S)))
+
+    def _pitch_yaw(self, flags: int, pitch: float, yaw: float, pitch_rate: float,
+                   yaw_rate: float) -> bool:
+        """Pitch and/or yaw (rad) or their rates (rad/s); a NaN angle keeps where it is."""
+        if _valid(pitch) or _valid(yaw):
+            earth = frames.yaw_in_earth_frame(flags)
+            heading = self.heading
+
+            def target_of(g: Gimbal) -> Target:
+                now_pitch, now_yaw = frames.pitch_yaw_of(frames.to_mavlink(g.orientation))
+                yaw_wanted = yaw - heading if earth and _valid(yaw) else yaw
+                return frames.to_base(frames.pitch_yaw(
+                    pitch if _valid(pitch) else now_pitch,
+                    yaw_wanted if _valid(yaw_wanted) else now_yaw), earth=False, heading=0.0)
+            return self._aim(target_of, flags)
+        if _valid(pitch_rate) or _valid(yaw_rate):
+            return self._rate(0.0, pitch_rate if _valid(pitch_rate) else 0.0,
+                              yaw_rate if _valid(yaw_rate) else 0.0)
+        return False
+
+    def _on_device_set_attitude(self, m: Any, source: tuple[int, int]) -> None:
+        if self._in_control(source):
+            self._attitude_setpoint(m.flags, list(m.q), (m.angular_velocity_x,
+                                                         m.angular_velocity_y,
+                                                         m.angular_velocity_z))
+
+    def _on_manager_set_attitude(self, m: Any, source: tuple[int, int]) -> None:
+        self._on_device_set_attitude(m, source)
+
+    def _on_set_pitchyaw(self, m: Any, source: tuple[int, int]) -> None:
+        if self._in_control(source):
+            self._pitch_yaw(m.flags, m.pitch, m.yaw, m.pitch_rate, m.yaw_rate)
+
+    def _on_autopilot_state(self, m: Any, source: tuple[int, int]) -> None:
+        vehicle = frames.setpoint(list(m.q))
+        if vehicle is not None:
+            self.heading = frames.heading_of(vehicle)
+            self._heading_known = True
+
+    def _on_command_long(self, m: Any, source: tuple[int, int]) -> None:
+        params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+        self._command(m.command, params, source)
+
+    def _on_command_int(self, m: Any, source: tuple[int, int]) -> None:
+        params = (m.param1, m.param2, m.param3, m.param4, m.x / 1e7, m.y / 1e7, m.z)
+        self._command(m.command, params, source)
+
+    def _command(self, command: int, p: tuple[float, ...], source: tuple[int, int]) -> None:
+        handler = self._COMMANDS.get(command)
+        result = ML.MAV_RESULT_UNSUPPORTED if handler is None else handler(self, p, source)
+        self.mav.command_ack_send(command, result, 0, 0, *source)
+        if command == ML.MAV_CMD_REQUEST_MESSAGE and result == ML.MAV_RESULT_ACCEPTED:
+            self._send(int(p[0]))
+
+    def _request_message(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
+        if int(p[0]) in self._SENDERS:
+            return int(ML.MAV_RESULT_ACCEPTED)
+        return int(ML.MAV_RESULT_UNSUPPORTED)
+
+    def _set_interval(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
+        message_id, micros = int(p[0]), p[1]
+        if message_id not in STREAMS or not _valid(micros):
+            return int(ML.MAV_RESULT_UNSUPPORTED if message_id not in STREAMS
+                       else ML.MAV_RESULT_DENIED)
+        if micros < 0:
+            self._interval[message_id] = None
+        else:
+            self._interval[message_id] = (self._default[message_id] if micros == 0 else
+                                          max(micros / 1e6, 1.0 / MAX_STREAM_HZ))
+            self._due[message_id] = time.monotonic()
+        return int(ML.MAV_RESULT_ACCEPTED)
+
+    def _manager_pitchyaw(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
+        if not self._device(p[6]):
+            return int(ML.MAV_RESULT_DENIED)
+        if not self._in_control(source):
+            return int(ML.MAV_RESULT_DENIED)
+        moved = self._pitch_yaw(int(p[4]) if _valid(p[4]) else 0,
+                                *(math.radians(v) for v in p[:4]))
+        return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_DENIED)
+
+    def _configure(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
+        if not self._device(p[6]):
+            return int(ML.MAV_RESULT_DENIED)
+        self.primary = _control(self.primary, p[0], p[1], source)
+        self.secondary = _control(self.secondary, p[2], p[3], source)
+        self._send(MANAGER_STATUS)
+        return int(ML.MAV_RESULT_ACCEPTED)
+
+    def _roi_location(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
+        home = self.settings.home
+        if home is None or not self._device(p[0]) or not self._in_control(source) or not all(
+                _valid(v) for v in p[4:7]):
+            return int(ML.MAV_RESULT_DENIED)
+        direction = frames.roi_direction(home, (p[4], p[5], p[6]), self.heading)
+        if not any(direction):
+            return int(ML.MAV_RESULT_DENIED)
+        moved = self._aim(lambda g: look_at_orientation(direction, g.orientation), 0)
+        return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
+
+    def _roi_none(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
+        if not self._device(p[0]) or not self._in_control(source):
+            return int(ML.MAV_RESULT_DENIED)
+        moved = self._attitude_setpoint(frames.NEUTRAL, [math.nan] * 4, (math.nan,) * 3)
+        return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
+
+    def _device(self, value: float) -> bool:
+        """Whether a command's gimbal device id (0: all) means this gimbal."""
+        return not _valid(value) or int(value) in (0, self.component_id)
+
+    _HANDLERS: ClassVar[dict[str, Callable[[MavlinkEndpoint, Any, tuple[int, int]], None]]] = {
+        "GIMBAL_DEVICE_SET_ATTITUDE": _on_device_set_attitude,
+        "GIMBAL_MANAGER_SET_ATTITUDE": _on_manager_set_attitude,
+        "GIMBAL_MANAGER_SET_PITCHYAW": _on_set_pitchyaw,
+        "AUTOPILOT_STATE_FOR_GIMBAL_DEVICE": _on_autopilot_state,
+        "COMMAND_LONG": _on_command_long,
+        "COMMAND_INT": _on_command_int,
+    }
+    _COMMANDS: ClassVar[dict[int, Callable[
+        [MavlinkEndpoint, tuple[float, ...], tuple[int, int]], int]]] = {
+        512: _request_message,  # MAV_CMD_REQUEST_MESSAGE
+        511: _set_interval,  # MAV_CMD_SET_MESSAGE_INTERVAL
+        1000: _manager_pitchyaw,  # MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
+        1001: _configure,  # MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE
+        195: _roi_location,  # MAV_CMD_DO_SET_ROI_LOCATION
+        197: _roi_none,  # MAV_CMD_DO_SET_ROI_NONE
+    }
+
+
+def _retract(gimbal: Gimbal) -> None:
+    """RETRACT: a controlled stop, then torque off (no stabilisation) until the next setpoint."""
+    gimbal.stop()
+    gimbal.torque(False)
+
+
+def _control(now: tuple[int, int], sysid: float, compid: float,
+             sender: tuple[int, int]) -> tuple[int, int]:
+    """Who is in control after a CONFIGURE: -1 unchanged, -2 the sender, -3 release if it
+    is the sender, else the ids given (0: nobody)."""
+    if not (_valid(sysid) and _valid(compid)) or sysid == -1:
+        return now
+    if sysid == -2:
+        return sender
+    if sysid == -3:
+        return (0, 0) if now == sender else now
+    return int(sysid), int(compid)

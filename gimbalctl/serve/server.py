@@ -1,0 +1,112 @@
+"""The serve's life: open the gimbal, listen, say so in one line, run until a signal, brake.
+
+Ctrl-C (SIGINT) and SIGTERM both brake every joint to a standstill before the
+process ends, with exit code 130 and 0.  The Unix socket is created with mode
+0600 (the user only) in a directory of mode 0700, and removed on the way out.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import signal
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from aiohttp import web
+
+from gimbalctl.config import GimbalConfig, MavlinkConfig
+from gimbalctl.errors import PortError
+from gimbalctl.gimbal import Gimbal
+from gimbalctl.serve.api import make_app
+from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.locate import find_serve, socket_path
+
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 0}
+
+
+@dataclass(frozen=True, slots=True)
+class ServeOptions:
+    """What to serve on besides the Unix socket."""
+
+    http: tuple[str, int] | None = None
+    mavlink: MavlinkConfig | None = None
+
+
+@contextlib.contextmanager
+def _umask(mask: int) -> Iterator[None]:
+    old = os.umask(mask)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
+def claim_socket(port: str) -> Path:
+    """The socket path for ``port``, free to bind: a stale one is removed, a live one refused."""
+    path = socket_path(port)
+    if running := find_serve(port):
+        raise PortError(f"{port} is already served by gimbalctl serve (pid {running.pid})")
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    path.parent.chmod(0o700)
+    with contextlib.suppress(FileNotFoundError):
+        path.unlink()
+    return path
+
+
+def serve(config: GimbalConfig, options: ServeOptions) -> int:
+    """Serve the gimbal of ``config`` until SIGINT or SIGTERM; the exit code."""
+    path = claim_socket(config.bus.port)
+    with Gimbal.open(config) as gimbal:
+        controller = Controller(gimbal, status_hz=20.0)
+        controller.start()
+        try:
+            code = asyncio.run(_serve(controller, path, options))
+        finally:
+            controller.close()
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+    how = "interrupted" if code == 130 else "terminated"
+    print(f"gimbalctl: serve {how}; the gimbal was stopped", file=sys.stderr, flush=True)
+    return code
+
+
+async def _serve(controller: Controller, path: Path, options: ServeOptions) -> int:
+    loop = asyncio.get_running_loop()
+    stopped: asyncio.Future[int] = loop.create_future()
+
+    def stop(code: int) -> None:
+        if not stopped.done():
+            stopped.set_result(code)
+
+    for signum, code in EXIT_CODES.items():
+        loop.add_signal_handler(signum, stop, code)
+    runner = web.AppRunner(make_app(controller), handle_signals=False, shutdown_timeout=1.0)
+    await runner.setup()
+    endpoint = None
+    try:
+        with _umask(0o177):
+            await web.UnixSite(runner, str(path)).start()
+        where = [str(path)]
+        if options.http is not None:
+            site = web.TCPSite(runner, *options.http)
+            await site.start()
+            host, port = runner.addresses[-1][:2]
+            where.append(f"http://{host}:{port}" if ":" not in host else f"http://[{host}]:{port}")
+        if options.mavlink is not None:
+            from gimbalctl.serve.mavlink import MavlinkEndpoint
+
+            endpoint = MavlinkEndpoint(controller, options.mavlink)
+            endpoint.start()
+            where.append(endpoint.describe())
+        port_name = controller.gimbal.config.bus.port
+        print(f"serving {port_name} on {', '.join(where)} (pid {os.getpid()})", flush=True)
+        code = await stopped
+    finally:
+        if endpoint is not None:
+            endpoint.close()
+        await runner.cleanup()
+    return code

@@ -5,7 +5,6 @@ from __future__ import annotations
 import ipaddress
 import sys
 from dataclasses import replace
-from importlib.util import find_spec
 
 import click
 
@@ -44,9 +43,11 @@ def serve(session: Session, connection: str | None, http: str | None) -> None:
     (the user only); while it runs, status, goto, jog, home, stop, torque and
     run go through it.  When ready it prints one line: what it serves, where.
     """
-    missing = [name for name in ("aiohttp", "pymavlink") if find_spec(name) is None]
-    if missing:
-        fail(f"serve needs {', '.join(missing)}: pip install 'gimbalctl[serve]'")
+    try:
+        import aiohttp  # noqa: F401
+        import pymavlink  # noqa: F401
+    except ImportError as exc:
+        fail(f"serve needs {exc.name}: install the serve extra, pip install 'gimbalctl[serve]'")
     address = loopback_address(http) if http is not None else None
     if connection is not None and not connection.strip():
         raise click.BadParameter("must not be empty", param_hint="--mavlink")

@@ -52,6 +52,8 @@ from gimbalctl.targets import JointAngles, look_at_orientation
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_STREAM_HZ = 50.0
 _MOVE_KEYS = ("speed", "duration", "path", "wait", "dry_run")
+_FOLLOW_KEYS = (*TARGETS, "order")
+_RATE_KEYS = ("rate_dps", "frame", "timeout")
 
 
 def error_status(exc: BaseException) -> int | None:
@@ -118,8 +120,7 @@ class Api:
         return web.json_response(record)
 
     async def status(self, request: web.Request) -> web.Response:
-        status = await asyncio.wrap_future(self.controller.submit(lambda g: g.status()))
-        return web.json_response(status_record(status))
+        return web.json_response(status_record(self.controller.status()))
 
     async def goto(self, request: web.Request) -> web.Response:
         body = await _body(request, (*TARGETS, "order", *_MOVE_KEYS))
@@ -142,19 +143,19 @@ class Api:
             lambda g: g.plan(JointAngles((0.0, 0.0, 0.0)), speed=options.speed), options)
 
     async def follow(self, request: web.Request) -> web.Response:
-        return web.json_response(await self._follow(await _body(request, (*TARGETS, "order"))))
+        return web.json_response(await self._follow(await _body(request, _FOLLOW_KEYS)))
 
     async def _follow(self, body: Mapping[str, Any]) -> dict[str, Any]:
-        check_keys(body, (*TARGETS, "order"))
+        check_keys(body, _FOLLOW_KEYS)
         aim = parse_aim(body)
         plan = await asyncio.wrap_future(self.controller.follow(lambda g: aim_at(aim, g)))
         return {"following": True, "goal_deg": degrees_by_name(self.names, plan.final)}
 
     async def rate(self, request: web.Request) -> web.Response:
-        return web.json_response(await self._rate(await _body(request, ())))
+        return web.json_response(await self._rate(await _body(request, _RATE_KEYS)))
 
     async def _rate(self, body: Mapping[str, Any]) -> dict[str, Any]:
-        check_keys(body, ("rate_dps", "frame", "timeout"))
+        check_keys(body, _RATE_KEYS)
         rates, frame, timeout = parse_rate(body)
         await asyncio.wrap_future(self.controller.command(
             lambda g: g.jog_rate(rates, frame=frame, timeout=timeout)))
@@ -197,7 +198,7 @@ class Api:
         ctl = self.controller
         while not ws.closed:
             try:
-                await ws.send_json({"type": "status", "status": status_record(ctl.snapshot),
+                await ws.send_json({"type": "status", "status": status_record(ctl.status()),
                                     "moving": ctl.pose.moving, "fault": ctl.fault})
             except ConnectionError:  # the client went away mid-stream
                 return

@@ -17,7 +17,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TypeVar
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
@@ -29,6 +29,7 @@ T = TypeVar("T")
 log = logging.getLogger(__name__)
 
 _CHUNK_S = 0.02  # loop time between two looks at the job queue
+_MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,11 +82,6 @@ class Controller:
     # -- reading --------------------------------------------------------------------
 
     @property
-    def snapshot(self) -> GimbalStatus:
-        """The last full status (refreshed at the status rate)."""
-        return self._snapshot
-
-    @property
     def pose(self) -> Pose:
         """The joints at the last control cycle."""
         return self._pose
@@ -96,8 +92,14 @@ class Controller:
         return self._fault
 
     def status(self) -> GimbalStatus:
-        """A fresh status, read from the servos."""
-        return self.call(lambda g: g.status())
+        """The status at the last control cycle: the servos' health as last read (at the
+        status rate when still, once a second while moving: reading it pauses the loop)."""
+        snapshot, joints = self._snapshot, self._pose.joints
+        model = self.gimbal.model
+        q = model.forward(joints)
+        return replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
+                       joints=dict(zip(model.names, joints, strict=True)),
+                       lock_distance=model.lock_distance(joints))
 
     # -- commanding -----------------------------------------------------------------
 
@@ -122,6 +124,8 @@ class Controller:
             result = job(gimbal)
             self._holding = holds
             self._fault = None
+            if not gimbal.moving:  # what it changed shows in the next status at once
+                self._snapshot = gimbal.status()
             return result
         return self.submit(run)
 
@@ -160,7 +164,7 @@ class Controller:
     # -- the loop ---------------------------------------------------------------------
 
     def _run(self) -> None:
-        next_status = time.monotonic()
+        last_status = time.monotonic()
         while not self._closing.is_set():
             self._run_jobs()
             try:
@@ -169,9 +173,10 @@ class Controller:
                 else:
                     self._wait_for_job(_CHUNK_S)
                 self._moved()
-                if time.monotonic() >= next_status:
+                period = _MOVING_STATUS_S if self.gimbal.moving else self._status_period
+                if time.monotonic() >= last_status + period:
                     self._snapshot = self.gimbal.status()
-                    next_status = time.monotonic() + self._status_period
+                    last_status = time.monotonic()
             except (BusError, MoveTimeoutError) as exc:  # the gimbal has braked
                 self._failed_with(exc)
         self._run_jobs()

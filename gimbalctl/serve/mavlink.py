@@ -185,7 +185,7 @@ class MavlinkEndpoint:
     def _failure_flags(self) -> int:
         ctl = self.controller
         flags = _COMMS if ctl.fault else 0
-        for servo in ctl.snapshot.servos:
+        for servo in ctl.status().servos:
             for error in servo.hardware_errors:
                 flags |= _FAILURES.get(error, _SOFTWARE)
         for axis, joint, angle in zip(ctl.gimbal.config.axes, ctl.gimbal.model.joints,

@@ -1,0 +1,268 @@
+"""The serve's API on a real aiohttp server, over a controller on the simulated bus.
+
+Requests go through aiohttp's own client to a real listening server, and the
+answers are checked against what the servos then do.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
+from typing import Any
+
+import pytest
+from aiohttp import WSMsgType
+from aiohttp.test_utils import TestClient, TestServer
+
+from gimbalctl.serve.api import make_app
+from gimbalctl.serve.controller import Controller
+
+from .serve_rigs import joints_deg, running_controller, still
+
+Client = TestClient[Any, Any]
+
+
+@asynccontextmanager
+async def api(controller: Controller) -> AsyncIterator[Client]:
+    async with TestClient(TestServer(make_app(controller))) as client:
+        yield client
+
+
+def run(test: Callable[[Controller, Client], Awaitable[None]]) -> None:
+    """Run an async test against a fresh controller and API."""
+    with running_controller() as controller:
+        async def main() -> None:
+            async with api(controller) as client:
+                await test(controller, client)
+        asyncio.run(main())
+
+
+async def post(client: Client, route: str, body: dict[str, Any] | None = None,
+               status: int = 200) -> Any:
+    response = await client.post(route, json=body if body is not None else {})
+    data = await response.json()
+    assert response.status == status, data
+    return data
+
+
+def test_status_is_the_cli_record() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        response = await client.get("/api/status")
+        assert response.status == 200
+        record = await response.json()
+        assert set(record) == {"quaternion", "euler_deg", "sequence", "joints_deg",
+                               "lock_distance_deg", "servos", "loop", "bus"}
+        assert [s["servo_id"] for s in record["servos"]] == [1, 2, 3]
+        assert math.isclose(math.fsum(v * v for v in record["quaternion"]), 1.0, rel_tol=1e-6)
+    run(test)
+
+
+def test_goto_waits_and_reports_where_it_went() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        out = await post(client, "/api/goto", {"euler": [30, 20, -10], "wait": True})
+        assert out["waited"] is True
+        assert out["planned"]["goal_deg"] == pytest.approx(
+            {"pan": 30.0, "tilt": 20.0, "roll": -10.0}, abs=1e-3)
+        for name, want in (("pan", 30.0), ("tilt", 20.0), ("roll", -10.0)):
+            assert out["joints_deg"][name] == pytest.approx(want, abs=0.6)
+        assert joints_deg(ctl) == pytest.approx((30.0, 20.0, -10.0), abs=0.6)
+    run(test)
+
+
+def test_dry_run_plans_and_moves_nothing() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        out = await post(client, "/api/goto", {"joints": [90, 0, 0], "dry_run": True})
+        assert out["planned"]["duration_s"] > 0.3
+        assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+    run(test)
+
+
+@pytest.mark.parametrize(("body", "words"), [
+    ({"euler": [10, 20]}, "euler: needs 3 numbers"),
+    ({"quat": [0, 0, 0, 0]}, "zero quaternion"),
+    ({"euler": [1, 2, 3], "joints": [1, 2, 3]}, "give exactly one of quat, euler, joints, "
+                                                 "look_at (got euler, joints)"),
+    ({}, "give exactly one of"),
+    ({"joints": [400, 0, 0]}, "pan 400.0° is beyond its limit of 180.0°"),
+    ({"euler": [1, 2, 3], "speed": -5}, "speed: must be a positive number"),
+    ({"euler": [1, 2, 3], "order": "ABC"}, "order:"),
+    ({"joints": [1, 2, 3], "path": "orientation"}, "path is for orientation targets"),
+    ({"look_at": [0, 0, 0]}, "the point is where the camera is"),
+    ({"euler": [1, 2, 3], "sped": 4}, "unknown field 'sped'"),
+    ({"euler": ["a", 2, 3]}, "is not 3 numbers"),
+])
+def test_bad_goto_is_400_in_the_cli_words_and_nothing_moves(body: dict[str, Any],
+                                                             words: str) -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        out = await post(client, "/api/goto", body, status=400)
+        assert words in out["error"]
+        assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+    run(test)
+
+
+def test_body_that_is_not_json_is_400() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        response = await client.post("/api/goto", data=b"{nope",
+                                     headers={"Content-Type": "application/json"})
+        assert response.status == 400
+        assert (await response.json())["error"] == "the request body is not JSON"
+    run(test)
+
+
+def test_jog_home_stop_and_torque() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        await post(client, "/api/jog", {"axis": "pan", "degrees": 25, "frame": "base",
+                                        "wait": True})
+        assert joints_deg(ctl)[0] == pytest.approx(25.0, abs=0.6)
+        await post(client, "/api/jog", {"axis": "sideways", "degrees": 5}, status=400)
+        await post(client, "/api/home", {"wait": True})
+        assert joints_deg(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.6)
+        assert await post(client, "/api/torque", {"on": False}) == {"torque": "off"}
+        record = await (await client.get("/api/status")).json()
+        assert [s["torque_on"] for s in record["servos"]] == [False, False, False]
+        await post(client, "/api/torque", {"on": "yes"}, status=400)
+        await post(client, "/api/torque", {"on": True})
+        record = await (await client.get("/api/status")).json()
+        assert [s["torque_on"] for s in record["servos"]] == [True, True, True]
+        # A long move braked halfway stops short of its goal, within the joint limits.
+        await post(client, "/api/goto", {"joints": [170, 0, 0], "speed": 20})  # 8.5 s
+        await asyncio.sleep(0.5)
+        assert await post(client, "/api/stop") == {"stopped": True}
+        stopped = await asyncio.to_thread(still, ctl)
+        assert 2.0 < stopped[0] < 120.0
+    run(test)
+
+
+def test_rate_command_turns_then_lapses() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        out = await post(client, "/api/rate", {"rate_dps": [0, 0, 30], "frame": "base",
+                                               "timeout": 0.5})
+        assert out["lapses_in_s"] == 0.5
+        stopped = await asyncio.to_thread(still, ctl)
+        # 30°/s for half a second, then braking: it turned left, and not on and on.
+        assert 5.0 < stopped[0] < 30.0
+        await post(client, "/api/rate", {"rate_dps": [0, 0, 30], "timeout": 60}, status=400)
+    run(test)
+
+
+def test_follow_heads_for_each_new_setpoint() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        out = await post(client, "/api/follow", {"euler": [40, 0, 0]})
+        assert out["goal_deg"]["pan"] == pytest.approx(40.0, abs=1e-3)
+        await asyncio.sleep(0.2)
+        await post(client, "/api/follow", {"euler": [-20, 10, 0]})
+        assert await asyncio.to_thread(still, ctl) == pytest.approx((-20.0, 10.0, 0.0),
+                                                                    abs=0.6)
+        await post(client, "/api/follow", {"euler": [1, 2]}, status=400)
+    run(test)
+
+
+def test_stream_sends_status_and_takes_setpoints() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        async with client.ws_connect("/api/stream?rate_hz=20") as ws:
+            first = await ws.receive_json(timeout=10)
+            assert first["type"] == "status" and first["fault"] is None
+            assert set(first["status"]["joints_deg"]) == {"pan", "tilt", "roll"}
+            await ws.send_str(json.dumps({"type": "follow", "joints": [15, -10, 5]}))
+            reply = await _next(ws, "follow")
+            assert reply["goal_deg"] == pytest.approx({"pan": 15, "tilt": -10, "roll": 5},
+                                                      abs=1e-3)
+            await ws.send_str(json.dumps({"type": "follow", "joints": [500, 0, 0]}))
+            assert "beyond its limit" in (await _next(ws, "error"))["error"]
+            await ws.send_str("not json")
+            assert (await _next(ws, "error"))["error"] == "the message is not JSON"
+            await ws.send_str(json.dumps({"type": "spin"}))
+            assert "not follow, rate or stop" in (await _next(ws, "error"))["error"]
+            # The stream's status catches up with the move.
+            for _ in range(200):
+                message = await _next(ws, "status")
+                if message["status"]["joints_deg"]["pan"] > 14.5 and not message["moving"]:
+                    break
+            else:
+                pytest.fail("the stream never showed the move done")
+        await post(client, "/api/stop")
+        response = await client.get("/api/stream?rate_hz=500")
+        assert response.status == 400
+    run(test)
+
+
+async def _next(ws: Any, kind: str) -> dict[str, Any]:
+    """The next message of type ``kind`` (status messages interleave)."""
+    while True:
+        message = await ws.receive(timeout=10)
+        assert message.type == WSMsgType.TEXT, message
+        data: dict[str, Any] = json.loads(message.data)
+        if data["type"] == kind:
+            return data
+
+
+def test_a_client_dropping_mid_stream_leaves_the_others_served() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        dropped = await client.ws_connect("/api/stream?rate_hz=50")
+        await dropped.receive_json(timeout=10)
+        await dropped.send_str(json.dumps({"type": "rate", "rate_dps": [0, 0, 40],
+                                           "frame": "base", "timeout": 0.3}))
+        # Gone without a close handshake, while a rate command runs.
+        assert dropped._response.connection is not None
+        dropped._response.connection.transport.abort()  # type: ignore[union-attr]
+        async with client.ws_connect("/api/stream?rate_hz=20") as other:
+            assert (await other.receive_json(timeout=10))["type"] == "status"
+            out = await post(client, "/api/goto", {"joints": [0, 20, 0], "wait": True})
+            assert out["joints_deg"]["tilt"] == pytest.approx(20.0, abs=0.6)
+            assert (await other.receive_json(timeout=10))["type"] == "status"
+        # The rate command lapsed: the pan stopped, it did not turn on.
+        pan = (await asyncio.to_thread(still, ctl))[0]
+        assert abs(pan) < 30.0
+    run(test)
+
+
+def test_concurrent_clients_watch_goto_and_follow() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        seen: list[float] = []
+
+        async def watch() -> None:
+            async with client.ws_connect("/api/stream?rate_hz=20") as ws:
+                while len(seen) < 30:
+                    message = await _next(ws, "status")
+                    seen.append(message["status"]["joints_deg"]["pan"])
+
+        async def mover() -> None:
+            await post(client, "/api/goto", {"joints": [60, 0, 0], "wait": True})
+            await post(client, "/api/follow", {"joints": [-30, 0, 0]})
+
+        async def poller() -> None:
+            for _ in range(20):
+                assert (await client.get("/api/status")).status == 200
+
+        await asyncio.gather(watch(), mover(), poller())
+        assert max(seen) > 30.0  # the watcher saw the goto while it ran
+        assert await asyncio.to_thread(still, ctl) == pytest.approx((-30.0, 0.0, 0.0), abs=0.6)
+    run(test)
+
+
+def test_a_fault_is_409() -> None:
+    # The tilt servo stops answering mid-move: the move fails with a bus fault.
+    with running_controller(options="timing=none") as ctl:
+        async def main() -> None:
+            async with api(ctl) as client:
+                from firmware_sim import state
+
+                name = ctl.gimbal.config.bus.port.split("://")[1].split("?")[0]
+                bus = state.open_link(name).bus
+                task = asyncio.create_task(post(client, "/api/goto",
+                                                {"joints": [150, 0, 0], "wait": True},
+                                                status=409))
+                await asyncio.sleep(0.3)
+                servo = bus.servo(2)
+                assert servo is not None
+                servo.powered = False
+                out = await task
+                assert "servo 2" in out["error"] or "tilt" in out["error"]
+                assert ctl.fault is not None
+                # A bus fault again on the next command: still 409, not 400.
+                await post(client, "/api/goto", {"joints": [0, 0, 0], "wait": True},
+                           status=409)
+        asyncio.run(main())

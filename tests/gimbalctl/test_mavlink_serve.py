@@ -1,0 +1,372 @@
+"""MAVLink Gimbal Protocol v2 against a serve's controller on the simulator.
+
+A pymavlink peer on loopback UDP plays ground station and autopilot: every
+message and command the serve handles, checked through the frame conversion
+against where the joints went; bad and foreign messages move nothing.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import socket
+import statistics
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+from typing import Any
+
+import pytest
+from pymavlink import mavutil
+
+from gimbalctl import default_config
+from gimbalctl.config import MavlinkConfig
+from gimbalctl.serve import frames
+from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.mavlink import ML, MavlinkEndpoint
+
+from .serve_rigs import joints_deg, running_controller, still
+
+NAN = math.nan
+GIMBAL = 154
+R = math.radians
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+class Peer:
+    """A ground station / autopilot: pymavlink on udpin, as ground stations listen."""
+
+    def __init__(self, port: int, system: int = 255, component: int = 190) -> None:
+        self.conn: Any = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}",
+                                                    source_system=system,
+                                                    source_component=component)
+        self.mav: Any = self.conn.mav
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def drain(self) -> None:
+        """Forget what has arrived so far (streams queue up between two looks)."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+
+    def receive(self, kind: str, timeout: float = 10.0, component: int = GIMBAL) -> Any:
+        """The next ``kind`` message from ``component``; None after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            message = self.conn.recv_match(type=kind, blocking=True, timeout=left)
+            if message is not None and message.get_srcComponent() == component:
+                return message
+        return None
+
+    def command(self, command: int, *params: float, component: int = GIMBAL,
+                source: int | None = None) -> int | None:
+        """Send COMMAND_LONG; the result of its ACK (None: no ACK within 2 s)."""
+        if source is not None:
+            self.mav.srcComponent = source
+        p = [*params, *([0.0] * (7 - len(params)))]
+        self.mav.command_long_send(1, component, command, 0, *p)
+        deadline = time.monotonic() + 2.0
+        while (left := deadline - time.monotonic()) > 0:
+            ack = self.receive("COMMAND_ACK", left, component)
+            if ack is not None and ack.command == command:
+                assert (ack.target_system, ack.target_component) == (255, self.mav.srcComponent)
+                return int(ack.result)
+        return None
+
+
+@dataclass
+class Rig:
+    controller: Controller
+    endpoint: MavlinkEndpoint
+    peer: Peer
+    port: int
+
+
+@contextmanager
+def mavlink_rig(home: tuple[float, float, float] | None = None,
+                component: int = GIMBAL) -> Iterator[Rig]:
+    port = free_udp_port()
+    settings = MavlinkConfig(f"udpout:127.0.0.1:{port}", component_id=component, home=home)
+    with running_controller(replace(default_config(), mavlink=settings)) as controller:
+        peer = Peer(port)
+        endpoint = MavlinkEndpoint(controller, settings)
+        endpoint.start()
+        try:
+            assert peer.receive("HEARTBEAT", component=component) is not None
+            yield Rig(controller, endpoint, peer, port)
+        finally:
+            endpoint.close()
+            peer.close()
+
+
+@pytest.fixture
+def rig() -> Iterator[Rig]:
+    with mavlink_rig(home=(47.0, 8.0, 500.0)) as r:
+        yield r
+
+
+def test_heartbeat_says_gimbal_in_mavlink_2(rig: Rig) -> None:
+    beat = rig.peer.receive("HEARTBEAT")
+    assert (beat.type, beat.autopilot) == (ML.MAV_TYPE_GIMBAL, ML.MAV_AUTOPILOT_INVALID)
+    assert beat.system_status == ML.MAV_STATE_ACTIVE
+    assert beat.get_srcSystem() == 1
+    assert rig.peer.conn.WIRE_PROTOCOL_VERSION == "2.0"
+
+
+def test_informations_on_request_carry_the_limits(rig: Rig) -> None:
+    assert rig.peer.command(ML.MAV_CMD_REQUEST_MESSAGE, 283) == ML.MAV_RESULT_ACCEPTED
+    info = rig.peer.receive("GIMBAL_DEVICE_INFORMATION")
+    assert info.vendor_name == "gimbalctl"
+    assert info.model_name == default_config().name[:32]
+    # pan ±180° is yaw ±180°; tilt -120..120 mirrored; roll -90..90.
+    assert (info.yaw_min, info.yaw_max) == pytest.approx((-math.pi, math.pi))
+    assert (info.pitch_min, info.pitch_max) == pytest.approx((R(-120), R(120)))
+    assert (info.roll_min, info.roll_max) == pytest.approx((R(-90), R(90)))
+    for cap in (ML.GIMBAL_DEVICE_CAP_FLAGS_HAS_NEUTRAL, ML.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS,
+                ML.GIMBAL_DEVICE_CAP_FLAGS_SUPPORTS_INFINITE_YAW):
+        assert info.cap_flags & cap
+    assert info.cap_flags2 & 0xFFFF == info.cap_flags
+    assert info.gimbal_device_id == 0
+    assert rig.peer.command(ML.MAV_CMD_REQUEST_MESSAGE, 280) == ML.MAV_RESULT_ACCEPTED
+    manager = rig.peer.receive("GIMBAL_MANAGER_INFORMATION")
+    assert manager.gimbal_device_id == GIMBAL
+    assert manager.pitch_min == pytest.approx(R(-120))
+    assert rig.peer.command(ML.MAV_CMD_REQUEST_MESSAGE, 33) == ML.MAV_RESULT_UNSUPPORTED
+    assert rig.peer.command(ML.MAV_CMD_DO_SET_SERVO, 1, 1500) == ML.MAV_RESULT_UNSUPPORTED
+
+
+def settle(rig: Rig) -> tuple[float, float, float]:
+    return still(rig.controller)
+
+
+def assert_attitude_matches_joints(rig: Rig) -> None:
+    """The streamed attitude is the joints' orientation, in MAVLink's frame."""
+    rig.peer.drain()
+    status = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS")
+    sent = frames.setpoint(list(status.q))
+    assert sent is not None
+    base = rig.controller.gimbal.model.forward(rig.controller.pose.joints)
+    assert sent.angle_to(frames.to_mavlink(base)) < R(1.0)
+    assert status.flags & frames.YAW_IN_VEHICLE_FRAME
+
+
+def test_pitchyaw_command_goes_through_the_frame_table(rig: Rig) -> None:
+    # MAVLink pitch -30° (down) is tilt +30°; yaw +20° (right) is pan -20°.
+    result = rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, -30, 20, NAN, NAN, 0, 0,
+                              GIMBAL)
+    assert result == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((-20.0, 30.0, 0.0), abs=0.6)
+    assert_attitude_matches_joints(rig)
+    # A NaN yaw keeps the yaw where it is.
+    assert rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 10, NAN, NAN, NAN
+                            ) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((-20.0, -10.0, 0.0), abs=0.6)
+
+
+def test_set_attitude_messages_move_the_camera(rig: Rig) -> None:
+    q = frames.pitch_yaw(R(10), R(-40))
+    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, list(q.as_wxyz()),
+                                                 NAN, NAN, NAN)
+    assert settle(rig) == pytest.approx((40.0, -10.0, 0.0), abs=0.6)
+    q = frames.pitch_yaw(R(-45), R(0))
+    rig.peer.mav.gimbal_manager_set_attitude_send(1, GIMBAL, 0, GIMBAL, list(q.as_wxyz()),
+                                                  NAN, NAN, NAN)
+    assert settle(rig) == pytest.approx((0.0, 45.0, 0.0), abs=0.6)
+    rig.peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, R(5), R(60), NAN, NAN)
+    assert settle(rig) == pytest.approx((-60.0, -5.0, 0.0), abs=0.6)
+    assert_attitude_matches_joints(rig)
+
+
+def test_nothing_moves_for_nan_zero_or_foreign_setpoints(rig: Rig) -> None:
+    peer = rig.peer
+    peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, [NAN] * 4, NAN, NAN, NAN)
+    peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, [0.0] * 4, NAN, NAN, NAN)
+    peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, [1.0, NAN, 0.0, 0.0], NAN, NAN, NAN)
+    q = list(frames.pitch_yaw(R(-30), R(30)).as_wxyz())
+    peer.mav.gimbal_device_set_attitude_send(1, 171, 0, q, NAN, NAN, NAN)  # another gimbal
+    peer.mav.gimbal_device_set_attitude_send(7, GIMBAL, 0, q, NAN, NAN, NAN)  # another system
+    peer.mav.gimbal_manager_set_attitude_send(1, GIMBAL, 0, 171, q, NAN, NAN, NAN)
+    peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, NAN, NAN, NAN, NAN)
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, NAN, NAN, NAN, NAN
+                        ) == ML.MAV_RESULT_DENIED
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 10, 10, NAN, NAN, 0, 0, 171
+                        ) == ML.MAV_RESULT_DENIED
+    # A joint limit: pitch 150° up is out of the tilt range; the command fails, nothing moves.
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 150, 0, NAN, NAN
+                        ) == ML.MAV_RESULT_DENIED
+    # A command for another component gets no answer from this one.
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 10, 10, component=171) is None
+    assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+
+
+def test_rate_setpoints_turn_then_lapse(rig: Rig) -> None:
+    # Yaw right at 0.5 rad/s: pan turns negative, then the command lapses and it brakes.
+    rig.peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, NAN, NAN, NAN, 0.5)
+    time.sleep(0.3)
+    assert joints_deg(rig.controller)[0] < -1.0
+    pan = settle(rig)[0]
+    assert -60.0 < pan < -10.0
+    # Angular velocity in GIMBAL_DEVICE_SET_ATTITUDE: pitch up, so tilt goes negative.
+    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, [NAN] * 4, NAN, 0.4, NAN)
+    assert -50.0 < settle(rig)[1] < -5.0
+
+
+def test_primary_control_locks_out_the_others(rig: Rig) -> None:
+    peer = rig.peer
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -2, -2, -1, -1, 0, 0, 0,
+                        source=190) == ML.MAV_RESULT_ACCEPTED
+    status = peer.receive("GIMBAL_MANAGER_STATUS")
+    assert (status.primary_control_sysid, status.primary_control_compid) == (255, 190)
+    assert status.gimbal_device_id == GIMBAL
+    # Another component is denied, and its messages are ignored.
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, -20, 0, NAN, NAN,
+                        source=191) == ML.MAV_RESULT_DENIED
+    peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, R(-20), 0.0, NAN, NAN)
+    assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+    # The primary is obeyed; after it releases, anyone is again.
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, -20, 0, NAN, NAN,
+                        source=190) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig)[1] == pytest.approx(20.0, abs=0.6)
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -3, -3, -1, -1,
+                        source=190) == ML.MAV_RESULT_ACCEPTED
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 0, NAN, NAN,
+                        source=191) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig)[1] == pytest.approx(0.0, abs=0.6)
+
+
+def intervals_ms(peer: Peer, count: int) -> list[int]:
+    stamps = [peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").time_boot_ms for _ in range(count)]
+    return [b - a for a, b in itertools.pairwise(stamps)]
+
+
+def test_message_intervals_are_honoured(rig: Rig) -> None:
+    peer = rig.peer
+    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 285, 500_000) == ML.MAV_RESULT_ACCEPTED
+    peer.drain()
+    peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS")
+    assert statistics.median(intervals_ms(peer, 4)) >= 450  # never faster than asked
+    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 285, 50_000) == ML.MAV_RESULT_ACCEPTED
+    peer.drain()
+    peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS")
+    fast = intervals_ms(peer, 21)
+    assert min(fast) >= 0 and statistics.median(fast) < 300
+    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 285, -1) == ML.MAV_RESULT_ACCEPTED
+    time.sleep(0.2)
+    peer.drain()  # what was already on its way
+    assert peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS", timeout=1.5) is None
+    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 285, 0) == ML.MAV_RESULT_ACCEPTED
+    assert peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS", timeout=3) is not None
+    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 100_000
+                        ) == ML.MAV_RESULT_UNSUPPORTED
+
+
+def test_region_of_interest_then_neutral_then_retract(rig: Rig) -> None:
+    lat0, lon0, alt0 = 47.0, 8.0, 500.0
+    east = math.degrees(200.0 / (frames.EARTH_RADIUS_M * math.cos(R(lat0))))
+    # 200 m east at the gimbal's altitude: look level to the right (pan -90°).
+    assert rig.peer.command(ML.MAV_CMD_DO_SET_ROI_LOCATION, 0, 0, 0, 0, lat0, lon0 + east,
+                            alt0) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((-90.0, 0.0, 0.0), abs=0.6)
+    assert rig.peer.command(ML.MAV_CMD_DO_SET_ROI_NONE) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.6)
+    q = list(frames.pitch_yaw(R(-30), 0.0).as_wxyz())
+    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, frames.RETRACT, q, NAN, NAN, NAN)
+    time.sleep(0.5)
+    assert not any(s.torque_on for s in rig.controller.status().servos)
+    rig.peer.drain()
+    status = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS")
+    assert status.flags & frames.RETRACT
+    # The next setpoint takes hold again.
+    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, q, NAN, NAN, NAN)
+    assert settle(rig) == pytest.approx((0.0, 30.0, 0.0), abs=0.6)
+
+
+def test_roi_needs_a_home_position() -> None:
+    with mavlink_rig(home=None) as rig:
+        assert rig.peer.command(ML.MAV_CMD_DO_SET_ROI_LOCATION, 0, 0, 0, 0, 47.0, 8.0, 500.0
+                                ) == ML.MAV_RESULT_DENIED
+        assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+
+
+def test_earth_frame_yaw_uses_the_autopilot_heading(rig: Rig) -> None:
+    vehicle = frames.pitch_yaw(0.0, R(30))  # heading 30° east of north
+    rig.peer.mav.autopilot_state_for_gimbal_device_send(
+        1, GIMBAL, 0, list(vehicle.as_wxyz()), 0, NAN, NAN, NAN, 0, NAN, 0, 0)
+    time.sleep(0.3)
+    q = list(frames.pitch_yaw(0.0, R(50)).as_wxyz())  # 50° east of north
+    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, frames.YAW_IN_EARTH_FRAME, q,
+                                                 NAN, NAN, NAN)
+    assert settle(rig) == pytest.approx((-20.0, 0.0, 0.0), abs=0.6)
+    rig.peer.drain()
+    status = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS")
+    assert status.delta_yaw == pytest.approx(R(30), abs=1e-4)
+    # The legacy rule: YAW_LOCK without YAW_IN_VEHICLE_FRAME is earth frame too.
+    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, frames.YAW_LOCK, q, NAN, NAN, NAN)
+    assert settle(rig) == pytest.approx((-20.0, 0.0, 0.0), abs=0.6)
+    rig.peer.mav.gimbal_device_set_attitude_send(
+        1, GIMBAL, frames.YAW_LOCK | frames.YAW_IN_VEHICLE_FRAME, q, NAN, NAN, NAN)
+    assert settle(rig) == pytest.approx((-50.0, 0.0, 0.0), abs=0.6)
+
+
+def test_a_restarted_peer_is_served_again(rig: Rig) -> None:
+    rig.peer.close()
+    time.sleep(0.5)  # the serve keeps sending into the void meanwhile
+    rig.peer = Peer(rig.port)
+    assert rig.peer.receive("HEARTBEAT") is not None
+    assert rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, -45, NAN, NAN
+                            ) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((45.0, 0.0, 0.0), abs=0.6)
+
+
+def test_two_gimbals_on_one_port_steered_by_component() -> None:
+    """Two serves send to one UDP port; a router-like peer forwards to both."""
+    port = free_udp_port()
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(("127.0.0.1", port))
+    peer.settimeout(0.5)
+    encoder: Any = ML.MAVLink(None, srcSystem=255, srcComponent=190)
+    decoder: Any = ML.MAVLink(None)
+    decoder.robust_parsing = True
+    with running_controller() as first, running_controller() as second:
+        endpoints = [MavlinkEndpoint(ctl, MavlinkConfig(f"udpout:127.0.0.1:{port}",
+                                                        component_id=component))
+                     for ctl, component in ((first, 154), (second, 171))]
+        for endpoint in endpoints:
+            endpoint.start()
+        try:
+            senders: dict[int, tuple[str, int]] = {}
+            acks: list[int] = []
+
+            def pump(seconds: float) -> None:
+                end = time.monotonic() + seconds
+                while time.monotonic() < end:
+                    try:
+                        data, address = peer.recvfrom(4096)
+                    except TimeoutError:
+                        continue
+                    for message in decoder.parse_buffer(data) or []:
+                        senders[message.get_srcComponent()] = address
+                        if message.get_type() == "COMMAND_ACK":
+                            acks.append(message.get_srcComponent())
+
+            pump(1.5)
+            assert set(senders) == {154, 171}
+            command = encoder.command_long_encode(1, 171, 1000, 0, -30, 0, NAN, NAN, 0, 0, 0)
+            for address in senders.values():  # as a router forwards to every endpoint
+                peer.sendto(command.pack(encoder), address)
+            pump(0.5)
+            assert acks == [171]
+            assert still(second) == pytest.approx((0.0, 30.0, 0.0), abs=0.6)
+            assert still(first) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+        finally:
+            for endpoint in endpoints:
+                endpoint.close()
+            peer.close()

@@ -1,0 +1,220 @@
+"""``gimbalctl serve`` end to end: real subprocesses, the CLI going through a running serve.
+
+Each test runs a serve on its own simulated bus (in the test's own state and
+runtime directories), then the CLI as a user would, and checks output, exit
+codes, signals and what the servos did.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import select
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from .test_cli import bad_input, gimbalctl
+
+_names = itertools.count()
+
+
+@pytest.fixture(autouse=True)
+def runtime_dir(monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
+    """A short private XDG_RUNTIME_DIR (Unix socket paths have a length limit)."""
+    path = Path(tempfile.mkdtemp(prefix="rt", dir="/tmp"))
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(path))
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
+
+
+@dataclass
+class Serve:
+    process: subprocess.Popen[str]
+    port: str
+    ready: str
+
+    def stop(self, signum: int = signal.SIGTERM) -> tuple[int, str]:
+        """Send ``signum``; the exit code and what it said on stderr."""
+        if self.process.poll() is None:
+            self.process.send_signal(signum)
+        _, err = self.process.communicate(timeout=60)
+        return self.process.returncode, err
+
+
+def start_serve(port: str, *args: str) -> Serve:
+    process = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--port", port, "serve",
+                                *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    assert process.stdout is not None
+    ready, _, _ = select.select([process.stdout], [], [], 60)
+    if not ready:
+        process.kill()
+        pytest.fail("serve printed no ready line within 60 s")
+    line = process.stdout.readline()
+    if not line:
+        _, err = process.communicate(timeout=30)
+        pytest.fail(f"serve exited {process.returncode}: {err}")
+    return Serve(process, port, line)
+
+
+@pytest.fixture
+def serve() -> Iterator[Serve]:
+    running = start_serve(f"sim://cli{next(_names)}?timing=none")
+    yield running
+    running.stop()
+
+
+def on(serve: Serve, *args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+    return gimbalctl("--port", serve.port, *args, check=check)
+
+
+def status(serve: Serve) -> Any:
+    return json.loads(on(serve, "status", "--json").stdout)
+
+
+def test_ready_line_and_a_private_socket(serve: Serve, runtime_dir: Path) -> None:
+    assert serve.ready.startswith(f"serving {serve.port} on {runtime_dir}/gimbalctl/")
+    assert f"(pid {serve.process.pid})" in serve.ready
+    (sock,) = (runtime_dir / "gimbalctl").iterdir()
+    assert stat.S_ISSOCK(sock.stat().st_mode)
+    assert stat.S_IMODE(sock.stat().st_mode) == 0o600
+    assert stat.S_IMODE(sock.parent.stat().st_mode) == 0o700
+    assert str(sock) in serve.ready
+    code, err = serve.stop()
+    assert code == 0 and "the gimbal was stopped" in err
+    assert not sock.exists()
+
+
+def test_the_cli_goes_through_the_serve(serve: Serve) -> None:
+    out = json.loads(on(serve, "goto", "--euler", "30,15,0", "--json").stdout)
+    assert out["waited"] is True
+    assert out["joints_deg"]["pan"] == pytest.approx(30.0, abs=0.6)
+    record = status(serve)
+    assert record["joints_deg"]["pan"] == pytest.approx(30.0, abs=0.6)
+    assert [s["servo_id"] for s in record["servos"]] == [1, 2, 3]
+    text = on(serve, "jog", "pan", "-10", "--frame", "base").stdout
+    assert text.startswith("planned: ") and "\ndone: pan " in text
+    assert status(serve)["joints_deg"]["pan"] == pytest.approx(20.0, abs=0.6)
+    assert on(serve, "home").stdout.splitlines()[-1].startswith("done: pan 0.0")
+    assert on(serve, "torque", "off").stdout == "torque off\n"
+    assert [s["torque_on"] for s in status(serve)["servos"]] == [False] * 3
+    assert on(serve, "torque", "on").stdout == "torque on\n"
+    sent = on(serve, "goto", "--joints", "40,0,0", "--no-wait").stdout
+    assert "sent:" in sent
+    assert on(serve, "stop").stdout == "stopped\n"
+    assert "orientation  q = [" in on(serve, "status").stdout
+
+
+def test_bad_input_through_the_serve_reads_as_without_it(serve: Serve) -> None:
+    bad_input("--port", serve.port, "goto", "--joints", "400,0,0",
+              words="pan 400.0° is beyond its limit of 180.0°")
+    bad_input("--port", serve.port, "goto", "--quat", "0,0,0,0", words="zero quaternion")
+    bad_input("--port", serve.port, "jog", "pan", "500", words="at most 180°")
+    assert status(serve)["joints_deg"] == {"pan": 0.0, "tilt": 0.0, "roll": 0.0}
+    # The same sentence without a serve, on another simulated bus.
+    direct = gimbalctl("--port", "sim://direct?timing=none", "goto", "--joints", "400,0,0",
+                       check=False)
+    assert direct.stderr == on(serve, "goto", "--joints", "400,0,0", check=False).stderr
+
+
+@pytest.mark.parametrize("command", [("scan",), ("doctor",), ("servo", "dump", "1"),
+                                     ("calibrate", "--output", "x.toml")])
+def test_bus_commands_are_refused_naming_the_serve(serve: Serve, command: tuple[str, ...]
+                                                   ) -> None:
+    bad_input("--port", serve.port, *command,
+              words=f"held by gimbalctl serve (pid {serve.process.pid})")
+
+
+def test_a_second_serve_on_the_same_port_is_refused(serve: Serve) -> None:
+    bad_input("--port", serve.port, "serve",
+              words=f"already served by gimbalctl serve (pid {serve.process.pid})")
+
+
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGTERM, 0), (signal.SIGINT, 130)])
+def test_a_signal_brakes_then_exits(signum: int, code: int) -> None:
+    running = start_serve(f"sim://sig{next(_names)}?timing=none")
+    on(running, "goto", "--joints", "170,0,0", "--speed", "20", "--no-wait")  # 8.5 s
+    time.sleep(1.0)
+    exit_code, err = running.stop(signum)
+    assert exit_code == code
+    assert err.strip().endswith("the gimbal was stopped")
+    # Braked where it was: short of the goal, and still.
+    first = json.loads(on(running, "status", "--json").stdout)["joints_deg"]["pan"]
+    time.sleep(0.3)
+    second = json.loads(on(running, "status", "--json").stdout)["joints_deg"]["pan"]
+    assert 2.0 < first < 120.0
+    assert second == pytest.approx(first, abs=0.1)
+
+
+def test_serve_killed_mid_move_the_next_command_recovers(runtime_dir: Path) -> None:
+    port = f"sim://kill{next(_names)}?timing=none"
+    running = start_serve(port)
+    on(running, "goto", "--joints", "170,0,0", "--speed", "20", "--no-wait")
+    time.sleep(0.5)
+    running.process.kill()
+    running.process.communicate(timeout=30)
+    assert list((runtime_dir / "gimbalctl").iterdir())  # the socket is left behind
+    # Commands now go to the bus directly; the stale socket is no serve.
+    out = json.loads(gimbalctl("--port", port, "goto", "--joints", "-20,10,0",
+                               "--json").stdout)
+    assert out["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)
+    # And a new serve takes the port over.
+    again = start_serve(port)
+    try:
+        assert status(again)["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)
+    finally:
+        again.stop()
+
+
+def test_watch_and_moves_share_the_serve(serve: Serve) -> None:
+    watch = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--port", serve.port,
+                              "status", "--watch", "--json"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(1.0)
+        out = json.loads(on(serve, "goto", "--joints", "0,25,0", "--json").stdout)
+        assert out["joints_deg"]["tilt"] == pytest.approx(25.0, abs=0.6)
+        time.sleep(1.0)
+    finally:
+        watch.send_signal(signal.SIGINT)
+        stdout, _ = watch.communicate(timeout=30)
+    assert watch.returncode == 130
+    records = [json.loads(chunk) for chunk in stdout.replace("}\n{", "}\x00{").split("\x00")
+               if chunk.strip()]
+    tilts = [r["joints_deg"]["tilt"] for r in records]
+    assert len(tilts) >= 3 and tilts[0] < 1.0 and tilts[-1] > 24.0
+
+
+def test_http_on_loopback_only(tmp_path: Path) -> None:
+    bad_input("serve", "--http", "10.1.2.3:8080", words="serves loopback only")
+    bad_input("serve", "--http", "localhost", words="is not HOST:PORT")
+    running = start_serve(f"sim://http{next(_names)}?timing=none", "--http", "127.0.0.1:0")
+    try:
+        url = running.ready.split("http://", 1)[1].split(" ")[0].rstrip(",")
+        with urllib.request.urlopen(f"http://{url}/api/status", timeout=30) as response:
+            assert json.loads(response.read())["sequence"] == "ZYX"
+    finally:
+        running.stop()
+
+
+def test_serve_without_its_extra_names_it() -> None:
+    code = ("import sys; sys.modules['aiohttp'] = None; from gimbalctl.cli import main; "
+            "main(['serve'])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60, check=False, env={**os.environ})
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("gimbalctl: error: serve needs aiohttp: install the serve "
+                                   "extra, pip install 'gimbalctl[serve]'")

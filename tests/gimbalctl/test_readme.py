@@ -15,7 +15,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 BLOCKS = re.findall(r"```(sh|python)\n(.*?)```", README, flags=re.DOTALL)
-SERVERS = ("--pty", "--listen")
+SERVERS = ("--pty", "--listen", "serve")
 
 
 def commands() -> list[str]:
@@ -58,9 +58,9 @@ def serve(argv: list[str], cwd: Path) -> None:
     try:
         assert proc.stdout is not None
         first = proc.stdout.readline().strip()
-        assert first.startswith(("/dev/", "socket://")), first
+        assert first.startswith(("/dev/", "socket://", "serving ")), first
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=20) == 0
+        assert proc.wait(timeout=20) == (130 if "serve" in argv else 0)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -76,8 +76,9 @@ def test_the_readme_has_the_two_setup_commands_first() -> None:
     assert "pip install" in second and "pytest" in second
 
 
-def test_every_readme_command_runs(tmp_path: Path) -> None:
+def test_every_readme_command_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     os.symlink(ROOT / "configs", tmp_path / "configs")
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "run"))  # a serve's socket
     steps = commands()
     assert len(steps) > 20
     for step in steps:

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import GimbalStatus
-    from gimbalctl.motion import Trajectory
+    from gimbalctl.trajectory import Plan
 
 
 def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
@@ -20,7 +20,7 @@ def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[
     return {n: round(math.degrees(r), 4) for n, r in zip(names, radians, strict=True)}
 
 
-def plan_record(names: tuple[str, ...], plan: Trajectory) -> dict[str, Any]:
+def plan_record(names: tuple[str, ...], plan: Plan) -> dict[str, Any]:
     """A plan as data: path, duration, peak joint rates, final goal."""
     return {"path": plan.mode, "duration_s": round(plan.duration, 4),
             "peak_rates_dps": degrees_by_name(names, plan.peak_rates),

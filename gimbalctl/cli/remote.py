@@ -24,11 +24,11 @@ from gimbalctl.errors import BusError, GimbalError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, Target
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel, Joints
-from gimbalctl.motion import Trajectory
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.records import status_from_record
 from gimbalctl.serve.locate import RunningServe
 from gimbalctl.targets import Euler
+from gimbalctl.trajectory import JointState, Plan
 
 
 class RefusedError(GimbalError, ValueError):
@@ -93,15 +93,19 @@ def target_body(target: Target) -> dict[str, Any]:
 
 
 @dataclass(frozen=True, slots=True)
-class RemotePlan(Trajectory):
-    """A plan the serve made (a dry run), and the request that carries it out."""
+class RemotePlan:
+    """A plan the serve made (a dry run), and the request that carries it out there.
 
-    peak: Joints = (0.0, 0.0, 0.0)
+    It is a Plan as the CLI reports plans; the serve streams the move itself, so
+    its state here is the goal.
+    """
+
+    mode: str
+    duration: float
+    final: Joints
+    peak_rates: Joints
     body: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def peak_rates(self) -> Joints:
-        return self.peak
+    peak_accels: Joints = (0.0, 0.0, 0.0)
 
     @classmethod
     def from_record(cls, model: GimbalModel, record: dict[str, Any],
@@ -110,23 +114,17 @@ class RemotePlan(Trajectory):
         def radians(by_name: dict[str, float]) -> Joints:
             a, b, c = (math.radians(by_name[n]) for n in model.names)
             return a, b, c
-        final = radians(record["goal_deg"])
-        return cls(record["path"], (0.0, record["duration_s"]), (final, final), (), (),
+        return cls(record["path"], record["duration_s"], radians(record["goal_deg"]),
                    radians(record["peak_rates_dps"]), body)
 
+    def state(self, t: float) -> JointState:
+        return JointState(self.final)
 
-class _RemoteBus:
-    """The one bus call the Gimbal's own helpers make (``turned``, ``look_at``): where
-    the joints are, from the serve."""
+    def sample(self, t: float) -> Joints:
+        return self.final
 
-    def __init__(self, gimbal: RemoteGimbal) -> None:
-        self._gimbal = gimbal
-
-    def read_joints(self, alerts: bool = True) -> Joints:
-        return self._gimbal.refresh()
-
-    def close(self) -> None:
-        """Nothing to close: the serve keeps the bus."""
+    def orientation(self, t: float) -> Quaternion:
+        raise NotImplementedError("the serve carries the move out")
 
 
 class RemoteGimbal(Gimbal):
@@ -137,7 +135,7 @@ class RemoteGimbal(Gimbal):
         self.config = config
         self.model = GimbalModel.from_config(config)
         self.client = ServeClient(serve)
-        self.bus = _RemoteBus(self)  # type: ignore[assignment]
+        self._joints: Joints = (0.0, 0.0, 0.0)
         self._status = self.status()
 
     def close(self) -> None:
@@ -153,11 +151,27 @@ class RemoteGimbal(Gimbal):
         return self._joint_tuple(self.status().joints)
 
     @property
+    def joints(self) -> Joints:
+        return self._joints
+
+    @property
+    def orientation(self) -> Quaternion:
+        return self.model.forward(self._joints)
+
+    def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
+               frame: str = "camera") -> Quaternion:
+        body = {"degrees": math.degrees(angle), "frame": frame, "dry_run": True,
+                "axis": axis if isinstance(axis, str) else list(axis)}
+        answer = self.client.request("POST", "/api/jog", body)
+        return self.model.forward(RemotePlan.from_record(self.model, answer["planned"],
+                                                         {}).final)
+
+    @property
     def moving(self) -> bool:
         return any(s.moving for s in self._status.servos)
 
     def plan(self, target: Target, *, speed: float | None = None,
-             duration: float | None = None, path: str | None = None) -> Trajectory:
+             duration: float | None = None, path: str | None = None) -> Plan:
         body = target_body(target)
         options = {"speed": None if speed is None else math.degrees(speed),
                    "duration": duration, "path": path}
@@ -165,7 +179,7 @@ class RemoteGimbal(Gimbal):
         answer = self.client.request("POST", "/api/goto", {**body, "dry_run": True})
         return RemotePlan.from_record(self.model, answer["planned"], body)
 
-    def execute(self, plan: Trajectory, progress: Callable[[float], None] | None = None) -> None:
+    def execute(self, plan: Plan, progress: Callable[[float], None] | None = None) -> None:
         try:
             answer = self.client.request("POST", "/api/goto", {**_body(plan), "wait": True},
                                          timeout=None)
@@ -175,10 +189,10 @@ class RemoteGimbal(Gimbal):
         self._joints = self._joint_tuple(
             {k: math.radians(v) for k, v in answer["joints_deg"].items()})
 
-    def send(self, plan: Trajectory) -> None:
+    def send(self, plan: Plan) -> None:
         self.client.request("POST", "/api/goto", _body(plan))
 
-    def start(self, plan: Trajectory) -> None:
+    def start(self, plan: Plan) -> None:
         self.send(plan)
 
     def run_for(self, seconds: float) -> None:
@@ -191,7 +205,7 @@ class RemoteGimbal(Gimbal):
     def torque(self, on: bool) -> None:
         self.client.request("POST", "/api/torque", {"on": on})
 
-    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Trajectory:
+    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Plan:
         raise RefusedError(f"run needs the bus itself: stop gimbalctl serve (pid "
                            f"{self.client.serve.pid}) first")
 
@@ -204,7 +218,7 @@ class RemoteGimbal(Gimbal):
         return a, b, c
 
 
-def _body(plan: Trajectory) -> dict[str, Any]:
+def _body(plan: Plan) -> dict[str, Any]:
     assert isinstance(plan, RemotePlan)
     return plan.body
 

@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 from gimbalctl import __version__
 from gimbalctl.config import MavlinkConfig
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
-from gimbalctl.gimbal import Gimbal, Target
+from gimbalctl.gimbal import Gimbal
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import Controller
@@ -239,52 +239,54 @@ class MavlinkEndpoint:
             return False
         return True
 
-    def _aim(self, target_of: Callable[[Gimbal], Target], flags: int) -> bool:
+    def _aim(self, target: Quaternion | JointAngles, flags: int, *, once: bool,
+             angular_velocity: tuple[float, float, float] | None = None) -> bool:
+        """Head for ``target``: a move for a one-off command (``once``), else a setpoint
+        to track (streamed setpoints lapse unless renewed)."""
         self._flags = frames.YAW_IN_VEHICLE_FRAME | (flags & (frames.ROLL_LOCK |
                                                               frames.PITCH_LOCK |
                                                               frames.YAW_LOCK))
-        return self._wait(self.controller.follow(target_of))
+        if once:
+            return self._wait(self.controller.move(lambda g: g.plan(target)))
+        return self._wait(self.controller.follow(target, angular_velocity))
 
     def _attitude_setpoint(self, flags: int, q: list[float],
-                           rates: tuple[float, float, float]) -> bool:
+                           rates: tuple[float, float, float], *, once: bool = False) -> bool:
         """An attitude and/or angular velocity setpoint (284, 282); False: nothing moved."""
         if flags & frames.RETRACT:
             self._flags = frames.RETRACT
             return self._wait(self.controller.command(_retract, holds=False))
         if flags & frames.NEUTRAL:
+            moved = self._aim(JointAngles((0.0, 0.0, 0.0)), 0, once=once)
             self._flags = frames.NEUTRAL
-            return self._wait(self.controller.follow(lambda g: JointAngles((0.0, 0.0, 0.0))))
+            return moved
         target = frames.setpoint(q)
+        spin = frames.rates_to_base(*(r if _valid(r) else 0.0 for r in rates)) \
+            if any(_valid(r) for r in rates) else None
         if target is not None:
             base = frames.to_base(target, earth=frames.yaw_in_earth_frame(flags),
                                   heading=self.heading)
-            return self._aim(lambda g: base, flags)
-        if any(_valid(r) for r in rates):
-            return self._rate(*(r if _valid(r) else 0.0 for r in rates))
+            return self._aim(base, flags, once=once, angular_velocity=spin)
+        if spin is not None:
+            return self._wait(self.controller.command(
+                lambda g: g.jog_rate(spin, frame="base", timeout=RATE_LAPSE_S)))
         return False
 
-    def _rate(self, x: float, y: float, z: float) -> bool:
-        base = frames.rates_to_base(x, y, z)
-        return self._wait(self.controller.command(
-            lambda g: g.jog_rate(base, frame="base", timeout=RATE_LAPSE_S)))
-
     def _pitch_yaw(self, flags: int, pitch: float, yaw: float, pitch_rate: float,
-                   yaw_rate: float) -> bool:
+                   yaw_rate: float, *, once: bool) -> bool:
         """Pitch and/or yaw (rad) or their rates (rad/s); a NaN angle keeps where it is."""
         if _valid(pitch) or _valid(yaw):
-            earth = frames.yaw_in_earth_frame(flags)
-            heading = self.heading
-
-            def target_of(g: Gimbal) -> Target:
-                now_pitch, now_yaw = frames.pitch_yaw_of(frames.to_mavlink(g.orientation))
-                yaw_wanted = yaw - heading if earth and _valid(yaw) else yaw
-                return frames.to_base(frames.pitch_yaw(
-                    pitch if _valid(pitch) else now_pitch,
-                    yaw_wanted if _valid(yaw_wanted) else now_yaw), earth=False, heading=0.0)
-            return self._aim(target_of, flags)
+            now_pitch, now_yaw = frames.pitch_yaw_of(self.attitude())
+            if _valid(yaw) and frames.yaw_in_earth_frame(flags):
+                yaw -= self.heading
+            target = frames.pitch_yaw(pitch if _valid(pitch) else now_pitch,
+                                      yaw if _valid(yaw) else now_yaw)
+            return self._aim(frames.to_base(target, earth=False, heading=0.0), flags,
+                             once=once)
         if _valid(pitch_rate) or _valid(yaw_rate):
-            return self._rate(0.0, pitch_rate if _valid(pitch_rate) else 0.0,
-                              yaw_rate if _valid(yaw_rate) else 0.0)
+            return self._attitude_setpoint(0, [math.nan] * 4, (
+                0.0, pitch_rate if _valid(pitch_rate) else 0.0,
+                yaw_rate if _valid(yaw_rate) else 0.0))
         return False
 
     def _on_device_set_attitude(self, m: Any, source: tuple[int, int]) -> None:
@@ -298,7 +300,7 @@ class MavlinkEndpoint:
 
     def _on_set_pitchyaw(self, m: Any, source: tuple[int, int]) -> None:
         if self._in_control(source):
-            self._pitch_yaw(m.flags, m.pitch, m.yaw, m.pitch_rate, m.yaw_rate)
+            self._pitch_yaw(m.flags, m.pitch, m.yaw, m.pitch_rate, m.yaw_rate, once=False)
 
     def _on_autopilot_state(self, m: Any, source: tuple[int, int]) -> None:
         vehicle = frames.setpoint(list(m.q))
@@ -344,8 +346,9 @@ class MavlinkEndpoint:
             return int(ML.MAV_RESULT_DENIED)
         if not self._in_control(source):
             return int(ML.MAV_RESULT_DENIED)
-        moved = self._pitch_yaw(int(p[4]) if _valid(p[4]) else 0,
-                                *(math.radians(v) for v in p[:4]))
+        pitch, yaw, pitch_rate, yaw_rate = (math.radians(v) for v in p[:4])
+        moved = self._pitch_yaw(int(p[4]) if _valid(p[4]) else 0, pitch, yaw, pitch_rate,
+                                yaw_rate, once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_DENIED)
 
     def _configure(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
@@ -364,13 +367,15 @@ class MavlinkEndpoint:
         direction = frames.roi_direction(home, (p[4], p[5], p[6]), self.heading)
         if not any(direction):
             return int(ML.MAV_RESULT_DENIED)
-        moved = self._aim(lambda g: look_at_orientation(direction, g.orientation), 0)
+        current = self.controller.gimbal.model.forward(self.controller.pose.joints)
+        moved = self._aim(look_at_orientation(direction, current), 0, once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
 
     def _roi_none(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
         if not self._device(p[0]) or not self._in_control(source):
             return int(ML.MAV_RESULT_DENIED)
-        moved = self._attitude_setpoint(frames.NEUTRAL, [math.nan] * 4, (math.nan,) * 3)
+        moved = self._attitude_setpoint(frames.NEUTRAL, [math.nan] * 4, (math.nan,) * 3,
+                                        once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
 
     def _device(self, value: float) -> bool:

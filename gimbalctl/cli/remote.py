@@ -21,13 +21,13 @@ from typing import Any
 
 from gimbalctl.config import GimbalConfig
 from gimbalctl.errors import BusError, GimbalError
-from gimbalctl.gimbal import Gimbal, GimbalStatus, Target
+from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable, Target
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.records import status_from_record
 from gimbalctl.serve.locate import RunningServe
-from gimbalctl.targets import Euler
+from gimbalctl.targets import Euler, LookAt
 from gimbalctl.trajectory import JointState, Plan
 
 
@@ -82,13 +82,15 @@ class ServeClient:
         return data
 
 
-def target_body(target: Target) -> dict[str, Any]:
+def target_body(target: Setpointable) -> dict[str, Any]:
     """A target as the API's goto fields."""
     if isinstance(target, Quaternion):
         return {"quat": list(target.as_wxyz())}
     if isinstance(target, Euler):
         angles = target.angles if target.degrees else tuple(map(math.degrees, target.angles))
         return {"euler": list(angles), **({"order": target.seq} if target.seq else {})}
+    if isinstance(target, LookAt):
+        return {"look_at": list(target.point)}
     return {"joints": [math.degrees(v) for v in target.radians]}
 
 
@@ -136,6 +138,8 @@ class RemoteGimbal(Gimbal):
         self.model = GimbalModel.from_config(config)
         self.client = ServeClient(serve)
         self._joints: Joints = (0.0, 0.0, 0.0)
+        self._lapses = 0.0  # when the last setpoint sent lapses (monotonic s)
+        self._setpoint: Quaternion | None = None
         self._status = self.status()
 
     def close(self) -> None:
@@ -201,6 +205,29 @@ class RemoteGimbal(Gimbal):
 
     def stop(self) -> None:
         self.client.request("POST", "/api/stop", {})
+        self._lapses = 0.0
+
+    def follow(self, target: Setpointable, angular_velocity: Sequence[float] | None = None,
+               frame: str = "base", *, timeout: float | None = None) -> None:
+        lapse = self.config.control.follow_timeout_s if timeout is None else timeout
+        body = {**target_body(target), "frame": frame, "timeout": lapse}
+        if angular_velocity is not None:
+            body["rate_dps"] = [math.degrees(v) for v in angular_velocity]
+        self.client.request("POST", "/api/follow", body)
+        self._setpoint = (target.quaternion(self.model.sequence.text)
+                          if isinstance(target, Euler) else
+                          target if isinstance(target, Quaternion) else None)
+        self._lapses = time.monotonic() + lapse
+
+    @property
+    def following(self) -> bool:
+        return time.monotonic() < self._lapses
+
+    @property
+    def tracking_error(self) -> float | None:
+        if not self.following or self._setpoint is None:
+            return None
+        return self._setpoint.angle_to(self.orientation)
 
     def torque(self, on: bool) -> None:
         self.client.request("POST", "/api/torque", {"on": on})

@@ -45,6 +45,7 @@ from gimbalctl.serve.requests import (
     parse_move,
     parse_rate,
     parse_torque,
+    parse_turning,
 )
 from gimbalctl.targets import JointAngles, LookAt, look_at_orientation
 from gimbalctl.trajectory import Plan
@@ -52,7 +53,7 @@ from gimbalctl.trajectory import Plan
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_STREAM_HZ = 50.0
 _MOVE_KEYS = ("speed", "duration", "path", "wait", "dry_run")
-_FOLLOW_KEYS = (*TARGETS, "order")
+_FOLLOW_KEYS = (*TARGETS, "order", "rate_dps", "frame", "timeout")
 _RATE_KEYS = ("rate_dps", "frame", "timeout")
 
 
@@ -150,7 +151,8 @@ class Api:
         aim = parse_aim(body)
         target = aim.target if aim.look_at is None else LookAt(aim.look_at)
         assert target is not None
-        await asyncio.wrap_future(self.controller.follow(target))
+        spin, frame, timeout = parse_turning(body)
+        await asyncio.wrap_future(self.controller.follow(target, spin, frame, timeout))
         return {"following": True}
 
     async def rate(self, request: web.Request) -> web.Response:

@@ -146,13 +146,15 @@ class Controller:
         return self.submit(run)
 
     def follow(self, target: Setpointable,
-               angular_velocity: tuple[float, float, float] | None = None) -> Future[None]:
-        """Track a new setpoint (turning at ``angular_velocity``, rad/s about the base's
-        axes, if given); it lapses unless renewed (the config's follow_timeout_s).
-        One out of reach is refused (UnreachableError) before anything moves."""
+               angular_velocity: tuple[float, float, float] | None = None,
+               frame: str = "base", timeout: float | None = None) -> Future[None]:
+        """Track a new setpoint (turning at ``angular_velocity``, rad/s about the
+        ``frame``'s axes, if given); it lapses unless renewed within ``timeout`` s
+        (default: the config's follow_timeout_s).  One out of reach is refused
+        (UnreachableError) before anything moves."""
         def job(gimbal: Gimbal) -> None:
             _check_reachable(gimbal, target)
-            gimbal.follow(target, angular_velocity, "base")
+            gimbal.follow(target, angular_velocity, frame, timeout=timeout)
         return self.command(job)
 
     def wait_move(self, move: int, timeout: float | None = None) -> None:

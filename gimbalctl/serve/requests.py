@@ -183,6 +183,18 @@ def parse_rate(body: Mapping[str, Any]) -> tuple[tuple[float, float, float], str
     return (math.radians(x), math.radians(y), math.radians(z)), frame, timeout or 0.5
 
 
+def parse_turning(body: Mapping[str, Any]) -> tuple[tuple[float, float, float] | None, str,
+                                                   float | None]:
+    """(how a followed target turns, rad/s or None; about which frame; its lapse, s or None)."""
+    spin = None
+    if "rate_dps" in body:
+        x, y, z = numbers(body, "rate_dps", 3)
+        spin = (math.radians(x), math.radians(y), math.radians(z))
+    frame = choice(body, "frame", FRAMES, "base")
+    assert frame is not None
+    return spin, frame, number(body, "timeout", positive=True)
+
+
 def parse_torque(body: Mapping[str, Any]) -> bool:
     """on: true or false."""
     value = body.get("on")

@@ -26,7 +26,7 @@ from typing import Any
 
 import pytest
 
-from .test_cli import bad_input, gimbalctl
+from .test_cli import Terminal, bad_input, gimbalctl
 
 _names = itertools.count()
 
@@ -218,3 +218,30 @@ def test_serve_without_its_extra_names_it() -> None:
     assert done.returncode == 2
     assert done.stderr.strip() == ("gimbalctl: error: serve needs aiohttp: install the serve "
                                    "extra, pip install 'gimbalctl[serve]'")
+
+
+def test_follow_through_the_serve(serve: Serve) -> None:
+    lines = "".join(json.dumps({"euler": [pan, 10, 0]}) + "\n" for pan in range(0, 31, 3))
+    done = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", serve.port, "follow",
+                           "--timeout", "2"], input=lines, capture_output=True, text=True,
+                          timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "followed 11 setpoints\n"
+    assert status(serve)["joints_deg"]["pan"] == pytest.approx(30.0, abs=0.6)
+    bad = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", serve.port, "follow"],
+                         input='{"euler": [1, 2]}\n', capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert bad.returncode == 2 and "stdin line 1" in bad.stderr
+
+
+def test_interactive_jog_through_the_serve(serve: Serve) -> None:
+    term = Terminal("--port", serve.port, "jog")
+    try:
+        term.read_until(b"q quit")
+        term.type(b"3\x1b[D\x1b[D")  # step 5°, pan left twice
+        term.read_until(b"pan   10.")
+        term.type(b"q")
+    finally:
+        code = term.exit_code()
+    assert code == 0, term.output.decode(errors="replace")
+    assert status(serve)["joints_deg"]["pan"] == pytest.approx(10, abs=0.6)

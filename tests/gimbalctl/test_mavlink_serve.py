@@ -11,6 +11,7 @@ import itertools
 import math
 import socket
 import statistics
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -370,3 +371,83 @@ def test_two_gimbals_on_one_port_steered_by_component() -> None:
             for endpoint in endpoints:
                 endpoint.close()
             peer.close()
+
+
+class GatedClock:
+    """The simulator's manual clock, let run only as far as the test allows: the loop and
+    the test's setpoints then keep in step however busy the machine is."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.allowed = inner.monotonic()
+        self.changed = threading.Condition()
+
+    def monotonic(self) -> float:
+        return float(self.inner.monotonic())
+
+    def sleep(self, dt: float) -> None:
+        with self.changed:
+            self.changed.wait_for(lambda: self.inner.monotonic() + dt <= self.allowed)
+            self.inner.sleep(dt)
+            self.changed.notify_all()
+
+    def run_to(self, t: float, period: float) -> None:
+        """Let simulated time run to ``t``; return once the loop is within a cycle of it."""
+        with self.changed:
+            self.allowed = t
+            self.changed.notify_all()
+            self.changed.wait_for(lambda: self.inner.monotonic() >= t - period)
+
+    def release(self) -> None:
+        with self.changed:
+            self.allowed = math.inf
+            self.changed.notify_all()
+
+
+def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
+    """A ground station re-sends a slow yaw rate every 0.5 s for an hour of simulated time
+    (the loop at 4 Hz): the pan ends where the rate says, to within the tolerance."""
+    from firmware_sim import state
+    from gimbalctl.gimbal import Gimbal
+    from gimbalctl.targets import JointAngles
+
+    base = default_config()
+    name = f"soak{free_udp_port()}"
+    config = replace(base, control=replace(base.control, rate_hz=4.0)).with_port(
+        f"sim://{name}?state=none&clock=manual&timing=none")
+    with Gimbal.open(config) as gimbal:
+        clock = GatedClock(state.open_link(name).clock)
+        gimbal.clock = clock
+        controller = Controller(gimbal)
+        controller.start()
+        endpoint = MavlinkEndpoint(controller, MavlinkConfig(
+            f"udpout:127.0.0.1:{free_udp_port()}"))  # messages are handed in directly
+        encoder: Any = ML.MAVLink(None, srcSystem=255, srcComponent=190)
+        decoder: Any = ML.MAVLink(None)
+        try:
+            moved = controller.move(lambda g: g.plan(JointAngles((-90.0, 0.0, 0.0),
+                                                                 degrees=True)))
+            t0 = clock.monotonic()
+            clock.run_to(t0 + 10.0, 0.25)
+            moved.result()
+            assert joints_deg(controller)[0] == pytest.approx(-90.0, abs=0.6)
+            yaw_rate = R(-0.05)  # yaw left at 0.05°/s: pan turns +180° in the hour
+            start = clock.monotonic()
+            for k in range(7200):
+                message = encoder.gimbal_manager_set_pitchyaw_encode(
+                    1, GIMBAL, 0, 0, NAN, NAN, NAN, yaw_rate)
+                sender = threading.Thread(target=endpoint.handle, args=(
+                    decoder.decode(bytearray(message.pack(encoder))),))
+                sender.start()
+                clock.run_to(start + 0.5 * (k + 1), 0.25)
+                sender.join()
+            turned = clock.monotonic() - start
+            clock.run_to(clock.monotonic() + 10.0, 0.25)  # the last command lapses, brakes
+            pan = joints_deg(controller)[0]
+            # Where the rate says (the lapse adds at most a second at the end).
+            assert -90.0 + 0.05 * turned - 0.5 < pan < -90.0 + 0.05 * (turned + 1.0) + 0.5
+            assert controller.fault is None
+        finally:
+            clock.release()
+            endpoint.close()
+            controller.close()

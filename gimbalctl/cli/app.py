@@ -48,9 +48,13 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
             raise click.BadParameter("must not be empty", param_hint=option)
     ctx.obj = Session(config_path, port, verbose)
     if ctx.invoked_subcommand in NEEDS_THE_BUS:
-        from gimbalctl.cli.remote import refuse_if_served
+        from gimbalctl.serve.locate import find_serve
 
-        refuse_if_served(ctx.invoked_subcommand, ctx.obj.config())
+        bus_port = ctx.obj.config().bus.port
+        if running := find_serve(bus_port):
+            raise PortError(f"{bus_port} is held by gimbalctl serve (pid {running.pid}): "
+                            f"{ctx.invoked_subcommand} needs the bus itself; stop the serve "
+                            "first")
 
 
 for command in (*moves.COMMANDS, *follow.COMMANDS, *inspect.COMMANDS, analyze,

@@ -248,14 +248,3 @@ class RemoteGimbal(Gimbal):
 def _body(plan: Plan) -> dict[str, Any]:
     assert isinstance(plan, RemotePlan)
     return plan.body
-
-
-def refuse_if_served(command: str, config: GimbalConfig) -> None:
-    """Refuse ``command``, which needs the bus itself, while a serve holds the port."""
-    from gimbalctl.errors import PortError
-    from gimbalctl.serve.locate import find_serve
-
-    port = config.bus.port
-    if running := find_serve(port):
-        raise PortError(f"{port} is held by gimbalctl serve (pid {running.pid}): {command} "
-                        f"needs the bus itself; stop the serve first")

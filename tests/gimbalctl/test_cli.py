@@ -294,16 +294,21 @@ class Terminal:
         return os.waitstatus_to_exitcode(status)
 
 
-def test_interactive_jog_through_a_pty() -> None:
-    term = Terminal("jog")
+def pan_left_twice_interactively(*options: str) -> None:
+    """The interactive jog through a pty: step 5°, pan left twice, quit (exit 0)."""
+    term = Terminal(*options, "jog")
     try:
         term.read_until(b"q quit")
-        term.type(b"3\x1b[D\x1b[D")  # step 5°, pan left twice
+        term.type(b"3\x1b[D\x1b[D")
         term.read_until(b"pan   10.")
         term.type(b"q")
     finally:
         code = term.exit_code()
     assert code == 0, term.output.decode(errors="replace")
+
+
+def test_interactive_jog_through_a_pty() -> None:
+    pan_left_twice_interactively()
     assert joints_deg()["pan"] == pytest.approx(10, abs=0.6)
 
 

@@ -26,7 +26,7 @@ from typing import Any
 
 import pytest
 
-from .test_cli import Terminal, bad_input, gimbalctl
+from .test_cli import bad_input, gimbalctl, pan_left_twice_interactively
 
 _names = itertools.count()
 
@@ -235,13 +235,5 @@ def test_follow_through_the_serve(serve: Serve) -> None:
 
 
 def test_interactive_jog_through_the_serve(serve: Serve) -> None:
-    term = Terminal("--port", serve.port, "jog")
-    try:
-        term.read_until(b"q quit")
-        term.type(b"3\x1b[D\x1b[D")  # step 5°, pan left twice
-        term.read_until(b"pan   10.")
-        term.type(b"q")
-    finally:
-        code = term.exit_code()
-    assert code == 0, term.output.decode(errors="replace")
+    pan_left_twice_interactively("--port", serve.port)
     assert status(serve)["joints_deg"]["pan"] == pytest.approx(10, abs=0.6)

@@ -237,3 +237,42 @@ def test_follow_through_the_serve(serve: Serve) -> None:
 def test_interactive_jog_through_the_serve(serve: Serve) -> None:
     pan_left_twice_interactively("--port", serve.port)
     assert status(serve)["joints_deg"]["pan"] == pytest.approx(10, abs=0.6)
+
+
+def test_mavlink_from_the_config_table_in_mavlink_2(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    import socket
+
+    from gimbalctl import default_config
+    from gimbalctl.config import config_to_toml
+
+    monkeypatch.delenv("MAVLINK20", raising=False)  # MAVLink 2 whatever the environment says
+    monkeypatch.setenv("MAVLINK_DIALECT", "minimal")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as ground:
+        ground.bind(("127.0.0.1", 0))
+        ground.settimeout(20)
+        port = ground.getsockname()[1]
+        config = tmp_path / "rig.toml"
+        config.write_text(config_to_toml(default_config()) + "\n[mavlink]\n"
+                          f'connection = "udpout:127.0.0.1:{port}"\ncomponent_id = 171\n')
+        process = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--config", str(config),
+                                    "--port", f"sim://mav{next(_names)}?timing=none", "serve"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert process.stdout is not None
+            ready = process.stdout.readline()
+            assert f"mavlink udpout:127.0.0.1:{port} as system 1 component 171" in ready
+            data, _ = ground.recvfrom(512)
+            # The MAVLink 2 header: magic 0xFD, length, flags, sequence, system, component,
+            # a 24-bit message id (HEARTBEAT is 0, its payload MAV_TYPE_GIMBAL = 26).
+            assert data[0] == 0xFD
+            assert (data[5], data[6]) == (1, 171)
+            msgid = int.from_bytes(data[7:10], "little")
+            while msgid != 0:
+                data, _ = ground.recvfrom(512)
+                msgid = int.from_bytes(data[7:10], "little")
+            assert data[10 + 4] == 26
+        finally:
+            process.send_signal(signal.SIGTERM)
+            process.communicate(timeout=60)
+        assert process.returncode == 0

@@ -233,8 +233,18 @@ class RemoteGimbal(Gimbal):
         self.client.request("POST", "/api/torque", {"on": on})
 
     def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Plan:
-        raise RefusedError(f"run needs the bus itself: stop gimbalctl serve (pid "
-                           f"{self.client.serve.pid}) first")
+        body = {"loops": loops, "keyframes": [
+            {"quat": list(k.orientation.as_wxyz()), "time": k.time, "dwell": k.dwell,
+             "speed_dps": None if k.speed is None else math.degrees(k.speed)}
+            for k in keyframes]}
+        try:
+            answer = self.client.request("POST", "/api/run", body, timeout=None)
+        except KeyboardInterrupt:
+            self.stop()
+            raise
+        self._joints = self._joint_tuple(
+            {k: math.radians(v) for k, v in answer["joints_deg"].items()})
+        return RemotePlan.from_record(self.model, answer["planned"], {})
 
     def record(self, path: object) -> None:
         raise RefusedError(f"--record needs the control loop itself: stop gimbalctl serve "

@@ -40,8 +40,8 @@ def serve(session: Session, connection: str | None, http: str | None) -> None:
 
     \b
     The local API listens on a Unix socket under $XDG_RUNTIME_DIR/gimbalctl/
-    (the user only); while it runs, status, goto, jog, home, stop, torque and
-    follow go through it.  When ready it prints one line: what it serves, where.
+    (the user only); while it runs, status, goto, jog, home, stop, torque,
+    run and follow go through it.  When ready it prints one line: what it serves, where.
     """
     try:
         import aiohttp  # noqa: F401

@@ -11,6 +11,7 @@ Routes (degrees and the CLI's conventions; see README: serve):
     POST /api/rate          rate_dps [x, y, z], frame, timeout (the command lapses)
     POST /api/stop          brake to a standstill
     POST /api/torque        on: true | false
+    POST /api/run           keyframes [{quat, time, speed_dps, dwell}], loops -> the plan
     WS   /api/stream        ?rate_hz=N: status records out; follow/rate/stop in
 
 Bad input is 400 with ``{"error": ...}`` in the CLI's words and nothing moves;
@@ -30,6 +31,7 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
+from gimbalctl.keyframes import plan_keyframes
 from gimbalctl.records import degrees_by_name, plan_record, status_record
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.requests import (
@@ -42,6 +44,7 @@ from gimbalctl.serve.requests import (
     check_keys,
     parse_aim,
     parse_jog,
+    parse_keyframes,
     parse_move,
     parse_rate,
     parse_torque,
@@ -57,9 +60,13 @@ _FOLLOW_KEYS = (*TARGETS, "order", "rate_dps", "frame", "timeout")
 _RATE_KEYS = ("rate_dps", "frame", "timeout")
 
 
+class InterruptedRunError(GimbalError):
+    """A keyframe run was cut short by another command (answered 409)."""
+
+
 def error_status(exc: BaseException) -> int | None:
     """409 for a fault, 400 for bad input, None for anything else (a bug: 500)."""
-    if isinstance(exc, BusError | MoveTimeoutError):
+    if isinstance(exc, BusError | MoveTimeoutError | InterruptedRunError):
         return 409
     if isinstance(exc, GimbalError | ValueError):
         return 400
@@ -174,6 +181,32 @@ class Api:
         await asyncio.wrap_future(self.controller.command(lambda g: g.stop()))
         return {"stopped": True}
 
+    async def run(self, request: web.Request) -> web.Response:
+        """Play keyframes: to the first, then the spline through them, ``loops`` times.
+
+        Each leg is a move of its own; a command from another client in between
+        (a stop, say) ends the run there, answered 409."""
+        keyframes, loops = parse_keyframes(await _body(request, ("keyframes", "loops")))
+        ctl = self.controller
+        tolerance = math.radians(ctl.gimbal.config.control.singular_tolerance_deg)
+        legs: list[Callable[[Gimbal], Plan]] = [lambda g: g.plan(keyframes[0].orientation),
+                                                 lambda g: plan_keyframes(
+                                                     g.model, g.commanded.position, keyframes,
+                                                     tolerance)]
+        spline: Plan | None = None
+        loop = asyncio.get_running_loop()
+        for _ in range(loops):
+            for leg in legs:
+                plan, number = await asyncio.wrap_future(ctl.move(leg))
+                mine = ctl.commands
+                await loop.run_in_executor(None, ctl.wait_move, number)
+                if ctl.commands != mine:
+                    raise InterruptedRunError("the run was interrupted by another command")
+                spline = plan
+        assert spline is not None
+        return web.json_response({"planned": plan_record(self.names, spline), "waited": True,
+                                  "joints_deg": degrees_by_name(self.names, ctl.pose.joints)})
+
     async def torque(self, request: web.Request) -> web.Response:
         on = parse_torque(await _body(request, ("on",)))
         await asyncio.wrap_future(self.controller.command(lambda g: g.torque(on), holds=on))
@@ -249,6 +282,7 @@ def make_app(controller: Controller) -> web.Application:
         web.post("/api/rate", api.rate),
         web.post("/api/stop", api.stop),
         web.post("/api/torque", api.torque),
+        web.post("/api/run", api.run),
         web.get("/api/stream", api.stream),
         web.get("/", _index),
     ])

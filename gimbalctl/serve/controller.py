@@ -56,6 +56,7 @@ class Controller:
         self._fault: str | None = None
         self._moves = 0  # moves started
         self._settled = 0  # moves that ended (settled, superseded or failed)
+        self._commands = 0  # commands carried out, moves included
         self._failed: dict[int, GimbalError] = {}
         self._changed = threading.Condition()
         self._closing = threading.Event()
@@ -125,6 +126,7 @@ class Controller:
             result = job(gimbal)
             self._holding = holds
             self._fault = None
+            self._commands += 1
             if not gimbal.moving:  # what it changed shows in the next status at once
                 self._snapshot = gimbal.status()
             return result
@@ -142,6 +144,7 @@ class Controller:
             self._holding = True
             self._fault = None
             self._moves += 1
+            self._commands += 1
             return plan, self._moves
         return self.submit(run)
 
@@ -156,6 +159,12 @@ class Controller:
             _check_reachable(gimbal, target)
             gimbal.follow(target, angular_velocity, frame, timeout=timeout)
         return self.command(job)
+
+    @property
+    def commands(self) -> int:
+        """How many commands were carried out: a sequence of moves (a keyframe run) that
+        sees this change under it was interrupted by another client."""
+        return self._commands
 
     def wait_move(self, move: int, timeout: float | None = None) -> None:
         """Wait until move number ``move`` has ended; raise the fault that ended it."""

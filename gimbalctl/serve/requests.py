@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gimbalctl.euler import EulerSequence
+from gimbalctl.keyframes import Keyframe
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.targets import Euler, JointAngles
 
@@ -193,6 +194,35 @@ def parse_turning(body: Mapping[str, Any]) -> tuple[tuple[float, float, float] |
     frame = choice(body, "frame", FRAMES, "base")
     assert frame is not None
     return spin, frame, number(body, "timeout", positive=True)
+
+
+def parse_keyframes(body: Mapping[str, Any]) -> tuple[list[Keyframe], int]:
+    """(keyframes, loops) of a run: each keyframe ``quat``, and ``time``, ``speed_dps``,
+    ``dwell`` as in a keyframe file."""
+    frames = body.get("keyframes")
+    if not isinstance(frames, list) or not frames:
+        raise RequestError("keyframes: needs a list of at least one keyframe")
+    keyframes = []
+    for i, raw in enumerate(frames, start=1):
+        frame = body_of(raw)
+        check_keys(frame, ("quat", "time", "speed_dps", "dwell"))
+        if "quat" not in frame:
+            raise RequestError(f"keyframe {i}: quat missing")
+        w, x, y, z = numbers(frame, "quat", 4)
+        if w == x == y == z == 0:
+            raise RequestError(f"keyframe {i}: the zero quaternion is not an orientation")
+        speed = number(frame, "speed_dps", positive=True)
+        try:
+            keyframes.append(Keyframe(Quaternion(w, x, y, z).normalized(),
+                                      number(frame, "time", positive=True),
+                                      None if speed is None else math.radians(speed),
+                                      number(frame, "dwell") or 0.0))
+        except ValueError as exc:
+            raise RequestError(f"keyframe {i}: {exc}") from None
+    loops = body.get("loops", 1)
+    if isinstance(loops, bool) or not isinstance(loops, int) or loops < 1:
+        raise RequestError(f"loops: must be a whole number from 1, got {loops!r}")
+    return keyframes, loops
 
 
 def parse_torque(body: Mapping[str, Any]) -> bool:

@@ -263,3 +263,30 @@ def test_a_fault_is_409() -> None:
                 await post(client, "/api/goto", {"joints": [0, 0, 0], "wait": True},
                            status=409)
         asyncio.run(main())
+
+
+def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        from gimbalctl.quaternion import Quaternion
+
+        def quat(pan: float) -> list[float]:
+            return list(Quaternion.from_euler("ZYX", (pan, 0, 0), degrees=True).as_wxyz())
+
+        out = await post(client, "/api/run", {"keyframes": [
+            {"quat": quat(0)}, {"quat": quat(40), "time": 0.5}, {"quat": quat(-10),
+                                                                  "dwell": 0.2}]})
+        assert out["waited"] is True and out["planned"]["duration_s"] > 0.5
+        assert out["joints_deg"]["pan"] == pytest.approx(-10.0, abs=0.6)
+        for body, words in (({"keyframes": []}, "at least one keyframe"),
+                            ({"keyframes": [{"quat": [0, 0, 0, 0]}]}, "zero quaternion"),
+                            ({"keyframes": [{"quat": quat(0), "time": -1}]}, "time: must be"),
+                            ({"keyframes": [{"quat": quat(0)}], "loops": 0}, "loops:")):
+            assert words in (await post(client, "/api/run", body, status=400))["error"]
+        slow = asyncio.create_task(post(client, "/api/run", {"keyframes": [
+            {"quat": quat(-10)}, {"quat": quat(90), "time": 8.0}]}, status=409))
+        await asyncio.sleep(1.0)
+        await post(client, "/api/stop")
+        assert "interrupted" in (await slow)["error"]
+        pan = (await asyncio.to_thread(still, ctl))[0]
+        assert -10.0 < pan < 60.0
+    run(test)

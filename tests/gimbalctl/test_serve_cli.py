@@ -276,3 +276,18 @@ def test_mavlink_from_the_config_table_in_mavlink_2(tmp_path: Path,
             process.send_signal(signal.SIGTERM)
             process.communicate(timeout=60)
         assert process.returncode == 0
+
+
+def test_run_through_the_serve(serve: Serve, tmp_path: Path) -> None:
+    moves = tmp_path / "short.toml"
+    moves.write_text("[[keyframe]]\neuler = [0, 0, 0]\n\n[[keyframe]]\neuler = [30, 10, 0]\n"
+                     "time = 0.5\n\n[[keyframe]]\neuler = [-20, 0, 0]\nspeed_dps = 90\n")
+    direct = gimbalctl("--port", "sim://run-direct?timing=none", "run", str(moves)).stdout
+    assert on(serve, "run", str(moves)).stdout == direct  # "played 3 keyframes: T s a pass"
+    out = json.loads(on(serve, "run", str(moves), "--json").stdout)
+    assert out["waited"] is True
+    assert out["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)
+    assert status(serve)["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)
+    bad_input("--port", serve.port, "run", str(moves), "--record", "x.csv",
+              words=f"--record needs the control loop itself: stop gimbalctl serve "
+                    f"(pid {serve.process.pid}) first")

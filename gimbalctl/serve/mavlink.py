@@ -50,8 +50,8 @@ RATE_LAPSE_S = 1.0  # ground stations re-send rate commands every 0.5 s
 CAP_FLAGS = (1 | 2 | 4 | 8 | 32 | 64 | 256 | 512 | 1024 | 4096 | 131072)
 INFINITE_YAW = 2048
 # Failure flags from the servos' hardware errors.
-_FAILURES = {"overheating": 16 | 32, "input voltage": 16, "overload": 32,
-             "electrical shock": 32, "motor encoder": 8}
+_FAILURES = {"overheating": 32, "input voltage": 16, "overload": 32, "overcurrent": 32,
+             "electrical shock": 16, "encoder": 8}  # MOTOR 32, POWER 16, ENCODER 8
 _AT_LIMIT = {"x": 1, "y": 2, "z": 4}
 _COMMS, _SOFTWARE = 128, 64
 _LIMIT_MARGIN = math.radians(0.5)

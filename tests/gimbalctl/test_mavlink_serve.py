@@ -451,3 +451,22 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
             clock.release()
             endpoint.close()
             controller.close()
+
+
+def test_failure_and_limit_flags_in_the_attitude_status(rig: Rig) -> None:
+    from firmware_sim import state
+
+    assert rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, -179.9, NAN, NAN
+                            ) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig)[0] == pytest.approx(179.9, abs=0.6)
+    rig.peer.drain()
+    flags = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").failure_flags
+    assert flags == ML.GIMBAL_DEVICE_ERROR_FLAGS_AT_YAW_LIMIT
+    name = rig.controller.gimbal.config.bus.port.split("://")[1].split("?")[0]
+    tilt = state.open_link(name).bus.servo(2)
+    assert tilt is not None
+    tilt.raise_hardware_error("overheating")
+    time.sleep(0.5)
+    rig.peer.drain()
+    flags = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").failure_flags
+    assert flags & ML.GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR

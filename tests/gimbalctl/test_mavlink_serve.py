@@ -392,11 +392,13 @@ class GatedClock:
             self.changed.notify_all()
 
     def run_to(self, t: float, period: float) -> None:
-        """Let simulated time run to ``t``; return once the loop is within a cycle of it."""
+        """Let simulated time run to ``t`` (at least); return once the loop is within a
+        cycle of it."""
         with self.changed:
-            self.allowed = t
+            self.allowed = max(self.allowed, t)
             self.changed.notify_all()
-            self.changed.wait_for(lambda: self.inner.monotonic() >= t - period)
+            assert self.changed.wait_for(lambda: self.inner.monotonic() >= t - period, 60), \
+                "the control loop stopped running"
 
     def release(self) -> None:
         with self.changed:
@@ -404,6 +406,7 @@ class GatedClock:
             self.changed.notify_all()
 
 
+@pytest.mark.timeout(600)  # simulated time runs as fast as the machine lets it
 def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
     """A ground station re-sends a slow yaw rate every 0.5 s for an hour of simulated time
     (the loop at 4 Hz): the pan ends where the rate says, to within the tolerance."""
@@ -434,13 +437,15 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
             yaw_rate = R(-0.05)  # yaw left at 0.05°/s: pan turns +180° in the hour
             start = clock.monotonic()
             for k in range(7200):
+                clock.run_to(start + 0.5 * k, 0.25)
                 message = encoder.gimbal_manager_set_pitchyaw_encode(
                     1, GIMBAL, 0, 0, NAN, NAN, NAN, yaw_rate)
                 sender = threading.Thread(target=endpoint.handle, args=(
                     decoder.decode(bytearray(message.pack(encoder))),))
                 sender.start()
-                clock.run_to(start + 0.5 * (k + 1), 0.25)
-                sender.join()
+                while sender.is_alive():  # its job runs between two cycles: let one come
+                    clock.run_to(clock.monotonic() + 0.25, 0.25)
+                    sender.join(0.005)
             turned = clock.monotonic() - start
             clock.run_to(clock.monotonic() + 10.0, 0.25)  # the last command lapses, brakes
             pan = joints_deg(controller)[0]

@@ -5,8 +5,8 @@ control loop at 100 Hz, a setpoint arrives, and the latency is the time from
 sending it to the first sync write of a new goal on the wire (from the bus
 log's wall-clock stamps).  Three ways in, all measured in the same run:
 
-- reference: the Python API in the serve's own loop thread (a job that plans
-  and starts the move: what every way in ends up doing);
+- reference: the controller's own follow (a job in the loop thread that sets
+  the setpoint: what every way in ends up doing);
 - MAVLink: GIMBAL_DEVICE_SET_ATTITUDE from a pymavlink peer over loopback UDP;
 - API: POST /api/follow over the Unix socket (aiohttp's client).
 
@@ -60,12 +60,12 @@ def measure(log: Path, controller: Controller, send: Callable[[float], None],
             samples: int) -> list[float]:
     """Latencies of ``samples`` setpoints, alternating between two pan angles."""
     out = []
-    for i in range(samples):
-        pan = 10.0 if i % 2 == 0 else -10.0
+    for _ in range(samples):
         time.sleep(0.6)  # settled: the loop holds, repeating one goal
+        pan = -10.0 if controller.pose.joints[0] > 0 else 10.0
         sent = time.time()
         send(pan)
-        time.sleep(0.15)
+        time.sleep(0.3)
         out.append(first_new_goal(log, sent))
     controller.call(lambda g: g.stop())
     return out
@@ -79,7 +79,7 @@ def free_udp_port() -> int:
 
 
 def reference(controller: Controller, pan: float) -> None:
-    controller.follow(lambda g: Euler((pan, 0.0, 0.0), degrees=True))
+    controller.follow(Euler((pan, 0.0, 0.0), degrees=True))
 
 
 def via_mavlink(controller: Controller, log: Path, samples: int) -> list[float]:
@@ -146,7 +146,7 @@ def main() -> None:
             controller = Controller(gimbal)
             controller.start()
             try:
-                controller.follow(lambda g: JointAngles((0.0, 0.0, 0.0))).result()  # holding
+                controller.follow(JointAngles((0.0, 0.0, 0.0))).result()  # holding
                 ref = measure(log, controller, lambda pan: reference(controller, pan),
                               args.samples)
                 mav = via_mavlink(controller, log, args.samples)

@@ -5,9 +5,8 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import replace
 
 from gimbalctl import GimbalConfig, default_config
 from gimbalctl.gimbal import Gimbal
@@ -26,9 +25,7 @@ def sim_config(options: str = "timing=none", config: GimbalConfig | None = None)
 def running_controller(config: GimbalConfig | None = None,
                        options: str = "timing=none") -> Iterator[Controller]:
     """A started controller on its own simulated bus; braked and closed afterwards."""
-    cfg = config if config is not None and config.bus.port.startswith("sim://serve") \
-        else sim_config(options, config)
-    with Gimbal.open(cfg) as gimbal:
+    with Gimbal.open(sim_config(options, config)) as gimbal:
         controller = Controller(gimbal)
         controller.start()
         try:
@@ -43,15 +40,6 @@ def joints_deg(controller: Controller) -> tuple[float, float, float]:
     return a, b, c
 
 
-def wait_until(ok: Callable[[], bool], timeout: float = 20.0, what: str = "") -> None:
-    """Poll ``ok`` until it holds; fail after ``timeout`` s (a bound, not a measurement)."""
-    deadline = time.monotonic() + timeout
-    while not ok():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what or ok}")
-        time.sleep(0.01)
-
-
 def still(controller: Controller, seconds: float = 0.3) -> tuple[float, float, float]:
     """The joints once they have stopped changing for ``seconds``."""
     last = joints_deg(controller)
@@ -61,10 +49,3 @@ def still(controller: Controller, seconds: float = 0.3) -> tuple[float, float, f
         if max(abs(a - b) for a, b in zip(now, last, strict=True)) < 0.05:
             return now
         last = now
-
-
-def with_limits(pan: float = 180.0) -> GimbalConfig:
-    """The built-in gimbal with the pan range ±``pan``."""
-    cfg = default_config()
-    axes = (replace(cfg.axes[0], min_deg=-pan, max_deg=pan), *cfg.axes[1:])
-    return replace(cfg, axes=axes)

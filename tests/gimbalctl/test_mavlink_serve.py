@@ -436,16 +436,25 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
             assert joints_deg(controller)[0] == pytest.approx(-90.0, abs=0.6)
             yaw_rate = R(-0.05)  # yaw left at 0.05°/s: pan turns +180° in the hour
             start = clock.monotonic()
+            queued = threading.Event()
+            submit = controller.submit
+
+            def noted(job: Any) -> Any:
+                future = submit(job)
+                queued.set()
+                return future
+
+            controller.submit = noted  # type: ignore[method-assign]
             for k in range(7200):
-                clock.run_to(start + 0.5 * k, 0.25)
                 message = encoder.gimbal_manager_set_pitchyaw_encode(
                     1, GIMBAL, 0, 0, NAN, NAN, NAN, yaw_rate)
+                queued.clear()
                 sender = threading.Thread(target=endpoint.handle, args=(
                     decoder.decode(bytearray(message.pack(encoder))),))
                 sender.start()
-                while sender.is_alive():  # its job runs between two cycles: let one come
-                    clock.run_to(clock.monotonic() + 0.25, 0.25)
-                    sender.join(0.005)
+                assert queued.wait(60)  # the command waits for the loop: now let it run
+                clock.run_to(start + 0.5 * (k + 1), 0.25)
+                sender.join()
             turned = clock.monotonic() - start
             clock.run_to(clock.monotonic() + 10.0, 0.25)  # the last command lapses, brakes
             pan = joints_deg(controller)[0]

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import click
 
 from gimbalctl.cli import admin, follow, inspect, moves, servo
+from gimbalctl.cli import serve as serve_command
 from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.session import Session
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError, Terminated
@@ -24,6 +25,9 @@ EPILOG = """\b
 With no config, gimbalctl drives its built-in simulated gimbal on
 sim://default, so every command works on a fresh install.  Angles are in
 degrees; see README.md for the frames and signs."""
+
+# Commands that talk to servos one by one: refused while a serve holds the port.
+NEEDS_THE_BUS = ("scan", "doctor", "servo", "calibrate")
 
 
 @click.group(epilog=EPILOG, context_settings={"help_option_names": ["-h", "--help"]})
@@ -42,10 +46,18 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
         if value is not None and not value.strip():
             raise click.BadParameter("must not be empty", param_hint=option)
     ctx.obj = Session(config_path, port, verbose)
+    if ctx.invoked_subcommand in NEEDS_THE_BUS:
+        from gimbalctl.serve.locate import find_serve
+
+        bus_port = ctx.obj.config().bus.port
+        if running := find_serve(bus_port):
+            raise PortError(f"{bus_port} is held by gimbalctl serve (pid {running.pid}): "
+                            f"{ctx.invoked_subcommand} needs the bus itself; stop the serve "
+                            "first")
 
 
 for command in (*moves.COMMANDS, *follow.COMMANDS, *inspect.COMMANDS, analyze,
-                *admin.COMMANDS, *servo.COMMANDS):
+                *admin.COMMANDS, *servo.COMMANDS, *serve_command.COMMANDS):
     cli.add_command(command)
 
 

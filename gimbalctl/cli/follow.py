@@ -24,7 +24,8 @@ from typing import IO, TYPE_CHECKING, Any
 
 import click
 
-from gimbalctl.cli.session import Session, degrees_by_name, fail, pass_session, positive
+from gimbalctl.cli.session import Session, fail, pass_session, positive
+from gimbalctl.records import degrees_by_name
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal, Setpointable

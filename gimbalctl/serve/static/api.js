@@ -56,7 +56,7 @@ export class Api {
  */
 class Stream {
   constructor(token, hz, { onStatus, onOpen, onClose, onError }) {
-    const url = new URL(`api/stream?hz=${hz}`, location.href);
+    const url = new URL(`api/stream?rate_hz=${hz}`, location.href);
     url.protocol = location.protocol === "https:" ? "wss:" : "ws:";
     if (token) url.searchParams.set("token", token);
     this.url = url.href;
@@ -76,8 +76,8 @@ class Stream {
     socket.onopen = () => this.handlers.onOpen();
     socket.onmessage = (event) => {
       const message = JSON.parse(event.data);
-      if (message.error) this.handlers.onError(message.error);
-      else this.handlers.onStatus(message.status || message);
+      if (message.type === "status") this.handlers.onStatus(message.status, message.fault);
+      else if (message.type === "error") this.handlers.onError(message.error);
     };
     socket.onclose = () => {
       if (this.socket !== socket) return;
@@ -96,12 +96,12 @@ class Stream {
 
   /** Turn at `dps` (°/s about x, y, z of `frame`); it lapses unless repeated. */
   rate(dps, frame) {
-    return this.send({ rate: dps, frame });
+    return this.send({ type: "rate", rate_dps: dps, frame });
   }
 
   /** Brake every joint; behind any rate sent before it on the same channel. */
   stop() {
-    return this.send({ stop: true });
+    return this.send({ type: "stop" });
   }
 
   close() {

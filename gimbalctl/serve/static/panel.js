@@ -43,8 +43,10 @@ async function act(action) {
 
 const fixed = (values, digits) => values.map((v) => v.toFixed(digits)).join(", ");
 
-function showStatus(status) {
+/** Show a status record; `fault` (serve's words) when the loop stopped on one. */
+function showStatus(status, fault) {
   latest = status;
+  if (fault) showError(fault);
   const names = Object.keys(status.joints_deg);
   const joints = names.map((n) => status.joints_deg[n]);
   if (!history.plot) history.setup(names);
@@ -140,8 +142,8 @@ for (const form of document.querySelectorAll("#goto form")) {
 
 $("home").addEventListener("click", async () => showPlan(await act(() => api.call("home", {}))));
 $("stop").addEventListener("click", stop);
-$("torque-on").addEventListener("click", () => act(() => api.call("torque", { state: "on" })));
-$("torque-off").addEventListener("click", () => act(() => api.call("torque", { state: "off" })));
+$("torque-on").addEventListener("click", () => act(() => api.call("torque", { on: true })));
+$("torque-off").addEventListener("click", () => act(() => api.call("torque", { on: false })));
 
 document.addEventListener("keydown", (event) => {
   if (event.target instanceof HTMLInputElement || event.ctrlKey || event.metaKey || event.altKey) return;

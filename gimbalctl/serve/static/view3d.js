@@ -81,8 +81,8 @@ export class MechanismView {
     // The viewer stands 6 units out along the view's x axis, looking back: its right is +y.
     const [depth, right, up] = apply(view, p);
     const distance = 6 - depth;
-    const f = Math.min(width, height) * 1.6;
-    return [width / 2 + (f * right) / distance, height * 0.62 - (f * up) / distance, distance];
+    const f = Math.min(width, height) * 2.1;
+    return [width / 2 + (f * right) / distance, height * 0.66 - (f * up) / distance, distance];
   }
 
   polyline(points, colour, width = 2, fill = null) {
@@ -131,7 +131,7 @@ export class MechanismView {
   }
 
   drawGround() {
-    const r = 1.2;
+    const r = 0.9;
     this.polyline([[-r, -r, 0], [r, -r, 0], [r, r, 0], [-r, r, 0]], "#868e96", 1, "rgba(134,142,150,0.15)");
     this.polyline([[0, 0, 0], [1.6, 0, 0]], "#c92a2a", 2); // base x: forward
     this.polyline([[0, 0, 0], [0, 1.6, 0]], "#2b8a3e", 2); // base y: left
@@ -143,7 +143,14 @@ export class MechanismView {
     const body = [[-0.35, 0.2, 0.14], [0.25, 0.2, 0.14], [0.25, -0.2, 0.14], [-0.35, -0.2, 0.14]];
     this.polyline(body.map(([x, y, z]) => at(x, y, z)), "#212529", 2, "rgba(33,37,41,0.55)");
     this.polyline(body.map(([x, y, z]) => at(x, y, -z)), "#212529", 2, "rgba(33,37,41,0.35)");
-    const reach = 2.2;
+    body.forEach(([x, y, z]) => this.polyline([at(x, y, z), at(x, y, -z)], "#212529", 2));
+    const lensRing = [];
+    for (let k = 0; k <= 16; k += 1) {
+      const a = (k / 16) * 2 * Math.PI;
+      lensRing.push(at(0.25, 0.1 * Math.cos(a), 0.1 * Math.sin(a)));
+    }
+    this.polyline(lensRing, "#f08c00", 2, "rgba(240,140,0,0.6)");
+    const reach = 1.3;
     const corners = [[1, 1], [1, -1], [-1, -1], [-1, 1]].map(([a, b]) => at(reach, a * h * reach, b * v * reach));
     const lens = at(0.25, 0, 0);
     corners.forEach((c) => this.polyline([lens, c], "#f08c00", 1));

@@ -1,0 +1,254 @@
+"""The browser panel in headless Chromium against serve on the simulator.
+
+Controls are found by their accessible names, as a screen reader finds them; what the
+page shows is checked against serve's own API, and what it does against the simulated
+servos' positions.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.gimbalctl.panel_browser import Link, Serve, browser_missing, chromium, wait_for
+
+pytestmark = pytest.mark.skipif(bool(browser_missing()), reason=browser_missing() or "")
+
+CONTROLS = "button, input, select, textarea, [role=slider], [role=img]"
+
+
+@pytest.fixture(scope="module")
+def serve(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Serve]:
+    server = Serve(tmp_path_factory.mktemp("panel"))
+    yield server
+    server.close()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with chromium() as driver:
+        yield driver
+
+
+def open_panel(driver: Any, url: str) -> Any:
+    """Load the panel and wait until it is connected and showing a status."""
+    driver.get(url + "/")
+    wait_for(lambda: driver.find_element("id", "link").text == "connected", "the stream")
+    wait_for(lambda: driver.find_element("id", "joints").text != "–", "the first status")
+    return driver
+
+
+@pytest.fixture
+def page(serve: Serve, browser: Any) -> Any:
+    serve.move(joints=[0, 0, 0])
+    return open_panel(browser, serve.url)
+
+
+def control(driver: Any, name: str) -> Any:
+    """The control whose accessible name is ``name``."""
+    found = [e for e in driver.find_elements("css selector", CONTROLS)
+             if e.accessible_name == name]
+    assert len(found) == 1, f"{len(found)} controls named {name!r}"
+    return found[0]
+
+
+def shown_numbers(driver: Any, element_id: str) -> list[float]:
+    text = driver.find_element("id", element_id).text
+    return [float(v) for v in text.replace("°", " ").replace(",", " ").split()
+            if v.lstrip("-").replace(".", "").isdigit()]
+
+
+def near(a: list[float], b: list[float], tolerance: float) -> bool:
+    return max(abs(x - y) for x, y in zip(a, b, strict=True)) <= tolerance
+
+
+def test_the_page_loads_clean_and_shows_what_the_api_reports(serve: Serve, page: Any) -> None:
+    serve.move(euler=[35, -25, 10])
+    serve.still()
+
+    def shows_the_record() -> dict[str, Any] | None:
+        record = serve.status()
+        shown = (near(shown_numbers(page, "quaternion"), record["quaternion"], 1e-4)
+                 and near(shown_numbers(page, "euler"), record["euler_deg"], 0.01)
+                 and near(shown_numbers(page, "joints"), list(record["joints_deg"].values()),
+                          0.01))
+        return record if shown else None
+
+    record = wait_for(shows_the_record, "the page to show /api/status")
+    assert near(record["euler_deg"], [35, -25, 10], 0.2)
+    assert page.find_element("id", "sequence").text == record["sequence"]
+    lock = float(page.find_element("id", "lock").get_attribute("value"))
+    assert lock == pytest.approx(record["lock_distance_deg"], abs=0.01)
+    assert page.find_element("id", "lock-warning").is_displayed() is False
+    rows = page.execute_script(  # in one go: the rows are redrawn at every status
+        "return [...document.querySelectorAll('#servo-rows tr')].map(r => r.innerText)")
+    assert [r.split()[:2] for r in rows] == [[str(s["servo_id"]), s["axis"]]
+                                             for s in record["servos"]]
+    for row, servo in zip(rows, record["servos"], strict=True):
+        assert f"{servo['voltage_v']:.1f} V" in row and f"{servo['temperature_c']:.0f} °C" in row
+    assert [e for e in page.get_log("browser") if e["level"] in ("SEVERE", "WARNING")] == []
+
+
+def test_the_lock_gauge_warns_near_the_lock(serve: Serve, page: Any) -> None:
+    serve.move(joints=[0, 84, 0])
+    warning = page.find_element("id", "lock-warning")
+    wait_for(warning.is_displayed, "the lock warning")
+    lock = serve.status()["lock_distance_deg"]
+    assert 5 < lock < 7
+    wait_for(lambda: f"near gimbal lock: {lock:.1f}° away" in warning.text, "the distance")
+    serve.move(joints=[0, 30, 0])
+    wait_for(lambda: not warning.is_displayed(), "the warning to clear")
+
+
+def test_every_control_has_an_accessible_name(page: Any) -> None:
+    controls = page.find_elements("css selector", CONTROLS)
+    assert len(controls) >= 14
+    unnamed = [e.get_attribute("outerHTML")[:80] for e in controls if not e.accessible_name]
+    assert unnamed == []
+
+
+def test_home_and_torque_buttons(serve: Serve, page: Any) -> None:
+    serve.move(joints=[30, -20, 15])
+    control(page, "Home").click()
+    wait_for(lambda: near(serve.joints(), [0, 0, 0], 0.3), "the gimbal to go home")
+    control(page, "Torque off").click()
+    wait_for(lambda: not any(s["torque_on"] for s in serve.status()["servos"]), "torque off")
+    control(page, "Torque on").click()
+    wait_for(lambda: all(s["torque_on"] for s in serve.status()["servos"]), "torque on")
+
+
+def _from_euler_zyx(yaw: float, pitch: float, roll: float) -> list[float]:
+    cy, sy = math.cos(math.radians(yaw) / 2), math.sin(math.radians(yaw) / 2)
+    cp, sp = math.cos(math.radians(pitch) / 2), math.sin(math.radians(pitch) / 2)
+    cr, sr = math.cos(math.radians(roll) / 2), math.sin(math.radians(roll) / 2)
+    return [cy * cp * cr + sy * sp * sr, cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr]
+
+
+@pytest.mark.parametrize(("field", "button", "text", "joints"), [
+    ("Euler (°)", "Go to Euler", "40, -20, 5", [40, -20, 5]),
+    ("quaternion", "Go to quaternion", ", ".join(f"{v:.6f}" for v in _from_euler_zyx(-30, 15, 0)),
+     [-30, 15, 0]),
+    ("look at (x, y, z)", "Look at", "1, 1, 0", [45, 0, 0]),
+])
+def test_a_goto_field_moves_the_gimbal_and_shows_the_plan(
+        serve: Serve, page: Any, field: str, button: str, text: str, joints: list[float]) -> None:
+    box = control(page, field)
+    box.clear()
+    box.send_keys(text)
+    control(page, button).click()
+    plan = page.find_element("id", "plan")
+    wait_for(lambda: plan.text.endswith("path"), "the plan")
+    seconds = float(plan.text.split()[0])
+    assert 0 < seconds < 5
+    assert near(serve.still(), joints, 0.2)
+
+
+def test_bad_input_is_refused_in_the_apis_words_and_nothing_moves(serve: Serve,
+                                                                  page: Any) -> None:
+    box = control(page, "Euler (°)")
+    box.clear()
+    box.send_keys("40, x, 0")
+    control(page, "Go to Euler").click()
+    error = page.find_element("id", "error")
+    wait_for(error.is_displayed, "the error line")
+    code, answer = serve.call("goto", {"euler": [40, "x", 0]})
+    assert code == 400
+    assert error.text == f"gimbalctl: error: {answer['error']}"
+    assert near(serve.still(), [0, 0, 0], 0.05)
+
+
+def test_the_jog_keys_step_the_camera(serve: Serve, page: Any) -> None:
+    body = page.find_element("tag name", "body")
+    body.send_keys("4")  # 15° steps
+    assert page.find_element("id", "step").text == "15"
+    from selenium.webdriver.common.keys import Keys
+
+    body.send_keys(Keys.ARROW_LEFT)
+    assert near(serve.still(), [15, 0, 0], 0.2)
+    body.send_keys("2", Keys.ARROW_DOWN)  # 1° steps; down looks down: tilt +
+    assert near(serve.still(), [15, 1, 0], 0.2)
+
+
+def _hold_stick(page: Any, dx: int, dy: int) -> Any:
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    stick = control(page, "joystick: pan and tilt rate")
+    ActionChains(page).move_to_element(stick).click_and_hold().move_by_offset(dx, dy).perform()
+    return stick
+
+
+def test_the_joystick_pans_while_held_and_stops_on_release(serve: Serve, page: Any) -> None:
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    speed = control(page, "top speed °/s")
+    speed.clear()
+    speed.send_keys("60")
+    stick = _hold_stick(page, 130, 0)  # past full right: pan right at 60 °/s
+    wait_for(lambda: serve.joints()[0] < -10, "the pan to turn right")
+    assert stick.get_attribute("aria-valuetext").startswith("pan 1.00")
+    ActionChains(page).release().perform()
+    released = serve.joints()[0]
+    assert stick.get_attribute("aria-valuetext") == "still"
+    final = serve.still()
+    # a stop brakes in 60²/(2·720) = 2.5°; a rate left to lapse would run on 0.4 s at least
+    assert abs(final[0] - released) < 8
+    assert abs(final[1]) < 1
+
+
+@pytest.mark.xfail(strict=True, reason="the rate jog drifts in roll: Gimbal._rate_goal solves "
+                   "each cycle with the hold tolerance from the last goal, so the errors add up")
+def test_the_joystick_pans_without_rolling(serve: Serve, page: Any) -> None:
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    _hold_stick(page, 130, 0)
+    wait_for(lambda: serve.joints()[0] < -20, "the pan to turn right")
+    ActionChains(page).release().perform()
+    assert abs(serve.still()[2]) < 0.2
+
+
+def _canvas(page: Any) -> Any:
+    import matplotlib.image
+
+    png = page.find_element("id", "scene").screenshot_as_png
+    return matplotlib.image.imread(io.BytesIO(png), format="png")
+
+
+def test_the_3d_view_turns_with_the_gimbal(serve: Serve, page: Any) -> None:
+    before = _canvas(page)
+    serve.move(joints=[60, -30, 20])
+    wait_for(lambda: near(shown_numbers(page, "joints"), [60, -30, 20], 0.2), "the new pose")
+    after = _canvas(page)
+    assert before.shape == after.shape
+    changed = (abs(before - after).sum(axis=-1) > 0.1).mean()
+    assert changed > 0.02  # the drawing moved, not a pixel or two
+
+
+def test_a_dropped_connection_stops_the_joystick(serve: Serve, browser: Any,
+                                                 tmp_path: Path) -> None:
+    serve.move(joints=[0, 0, 0])
+    link = Link(serve.url)
+    try:
+        page = open_panel(browser, link.url)
+        stick = _hold_stick(page, 130, 0)
+        wait_for(lambda: serve.joints()[0] < -5, "the pan to turn right")
+        link.cut()
+        wait_for(lambda: page.find_element("id", "link").text.startswith("connection lost"),
+                 "the page to see the loss")
+        assert stick.get_attribute("aria-valuetext") == "still"
+        stopped = serve.still()
+        assert stopped[0] > -100  # serve let the last rate lapse
+        link.restore()
+        wait_for(lambda: page.find_element("id", "link").text == "connected", "reconnection")
+        # the stick is still held by the mouse, but the page must not resume turning
+        assert near(serve.still(), stopped, 0.1)
+        from selenium.webdriver.common.action_chains import ActionChains
+
+        ActionChains(page).release().perform()
+    finally:
+        link.close()

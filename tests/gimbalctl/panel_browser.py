@@ -102,7 +102,8 @@ class Serve:
             first = self.joints()
             time.sleep(gap)
             second = self.joints()
-            return second if max(abs(a - b) for a, b in zip(first, second, strict=True)) < 0.05 else None
+            moved = max(abs(a - b) for a, b in zip(first, second, strict=True))
+            return second if moved < 0.05 else None
 
         return wait_for(settled, "the gimbal to stand still")
 

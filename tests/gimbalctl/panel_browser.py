@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import json
 import os
 import re
@@ -38,6 +39,8 @@ def browser_missing() -> str | None:
         import aiohttp  # noqa: F401
     except ImportError:
         return "serve's extra is not installed (pip install -e '.[serve]')"
+    if importlib.util.find_spec("gimbalctl.serve.api") is None:
+        return "this build has no gimbalctl serve API to test the panel against"
     for path in (CHROMIUM, CHROMEDRIVER):
         if not os.access(path, os.X_OK):
             return f"no {Path(path).name} here (apt-get install chromium chromium-driver)"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ipaddress
 import sys
 from dataclasses import replace
 
@@ -11,19 +10,12 @@ import click
 from gimbalctl.cli.session import Session, fail, pass_session
 
 
-def loopback_address(text: str) -> tuple[str, int]:
-    """HOST:PORT on the loopback interface (127.0.0.0/8, ::1 or localhost)."""
+def http_address(text: str) -> tuple[str, int]:
+    """HOST:PORT to serve the API and the panel on."""
     host, sep, port = text.rpartition(":")
     host = host.strip("[]")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
         raise click.BadParameter(f"{text!r} is not HOST:PORT", param_hint="--http")
-    try:
-        loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        loopback = False
-    if not loopback:
-        raise click.BadParameter(f"serves loopback only (127.0.0.1, ::1 or localhost), "
-                                 f"not {host}", param_hint="--http")
     return host, int(port)
 
 
@@ -33,9 +25,14 @@ def loopback_address(text: str) -> tuple[str, int]:
                    "(udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, /dev/ttyUSB1,57600). "
                    "Default: the config's [mavlink] connection, if any.")
 @click.option("--http", metavar="HOST:PORT",
-              help="Serve the API and the browser panel on this loopback TCP address too.")
+              help="Serve the API and the browser panel on this TCP address too (127.0.0.1:8080: "
+                   "this machine only; 0.0.0.0:8080: the network, with a token).")
+@click.option("--token-file", type=click.Path(dir_okay=False), metavar="FILE",
+              help="The token every --http API call must carry (a file of mode 0600). Binding "
+                   "beyond loopback without one makes up a token and prints it once.")
 @pass_session
-def serve(session: Session, connection: str | None, http: str | None) -> None:
+def serve(session: Session, connection: str | None, http: str | None,
+          token_file: str | None) -> None:
     """Hold the bus and run the control loop until Ctrl-C or SIGTERM.
 
     \b
@@ -48,17 +45,23 @@ def serve(session: Session, connection: str | None, http: str | None) -> None:
         import pymavlink  # noqa: F401
     except ImportError as exc:
         fail(f"serve needs {exc.name}: install the serve extra, pip install 'gimbalctl[serve]'")
-    address = loopback_address(http) if http is not None else None
+    address = http_address(http) if http is not None else None
+    if token_file is not None and address is None:
+        raise click.UsageError("--token-file goes with --http")
     if connection is not None and not connection.strip():
         raise click.BadParameter("must not be empty", param_hint="--mavlink")
+    from gimbalctl.serve.security import Access
     from gimbalctl.serve.server import ServeOptions
     from gimbalctl.serve.server import serve as run_serve
+
+    access = None if address is None else Access.for_bind(address[0], token_file)
 
     config = session.config()
     mavlink = config.mavlink
     if connection is not None:
         mavlink = replace(mavlink, connection=connection)
-    sys.exit(run_serve(config, ServeOptions(address, mavlink if mavlink.connection else None)))
+    sys.exit(run_serve(config, ServeOptions(address, mavlink if mavlink.connection else None,
+                                            access)))
 
 
 COMMANDS = (serve,)

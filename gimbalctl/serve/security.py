@@ -62,23 +62,22 @@ def read_token(path: str | Path) -> str:
 
 @dataclass(frozen=True)
 class Access:
-    """The rules for one TCP listener: its address, and the token if one is needed."""
+    """The rules for one TCP listener: the address it binds, and the token if one is needed."""
 
     host: str
-    port: int
     token: str | None
     generated: bool = False  # made up at start: say it once, it is written nowhere
 
     @classmethod
-    def for_bind(cls, host: str, port: int, token_file: str | Path | None) -> Access:
+    def for_bind(cls, host: str, token_file: str | Path | None) -> Access:
         """Loopback needs no token; any other address uses the file's, else a fresh one."""
         if token_file is not None:
-            return cls(host, port, read_token(token_file))
+            return cls(host, read_token(token_file))
         if is_loopback(host):
-            return cls(host, port, None)
-        return cls(host, port, secrets.token_urlsafe(24), generated=True)
+            return cls(host, None)
+        return cls(host, secrets.token_urlsafe(24), generated=True)
 
-    def panel_url(self) -> str:
+    def panel_url(self, port: int) -> str:
         """Where a browser finds the panel (the token rides in the fragment, never sent)."""
         host = self.host
         if host in ("0.0.0.0", "::", ""):
@@ -86,13 +85,13 @@ class Access:
         elif ":" in host:
             host = f"[{host}]"
         fragment = f"#token={self.token}" if self.token else ""
-        return f"http://{host}:{self.port}/{fragment}"
+        return f"http://{host}:{port}/{fragment}"
 
-    def host_allowed(self, header: str) -> bool:
+    def host_allowed(self, header: str, port: int) -> bool:
         """Whether a ``Host`` header names this listener (loopback binds: loopback names)."""
         if not is_loopback(self.host):
             return True  # reachable by any name: the token guards it
-        return header in {f"{name}:{self.port}" for name in _LOOPBACK_NAMES}
+        return header in {f"{name}:{port}" for name in _LOOPBACK_NAMES}
 
     def token_given(self, request: web.Request) -> bool:
         """Whether ``request`` carries the token (always true when none is needed)."""
@@ -106,7 +105,7 @@ class Access:
         """The answer that refuses ``request``, or None to let it through."""
         if _over_unix_socket(request):
             return None
-        if not self.host_allowed(request.host):
+        if not self.host_allowed(request.host, _local_port(request)):
             return _refuse(421, f"this server answers to its own address, not {request.host}")
         if _cross_origin(request):
             return _refuse(403, "requests from other web pages are refused")
@@ -133,6 +132,12 @@ def _refuse(status: int, message: str) -> web.Response:
 def _over_unix_socket(request: web.Request) -> bool:
     sock = request.transport.get_extra_info("socket") if request.transport else None
     return sock is not None and sock.family == socket.AF_UNIX
+
+
+def _local_port(request: web.Request) -> int:
+    """The TCP port the request came in on (the listener's real one, even if bound as 0)."""
+    name = request.transport.get_extra_info("sockname") if request.transport else None
+    return int(name[1]) if isinstance(name, tuple) else 0
 
 
 def _cross_origin(request: web.Request) -> bool:

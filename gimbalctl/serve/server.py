@@ -24,6 +24,7 @@ from gimbalctl.gimbal import Gimbal
 from gimbalctl.serve.api import make_app
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.locate import find_serve, socket_path
+from gimbalctl.serve.security import Access, protect
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 0}
 
@@ -34,6 +35,7 @@ class ServeOptions:
 
     http: tuple[str, int] | None = None
     mavlink: MavlinkConfig | None = None
+    access: Access | None = None  # who may use ``http`` (default: loopback, else a new token)
 
 
 @contextlib.contextmanager
@@ -84,7 +86,12 @@ async def _serve(controller: Controller, path: Path, options: ServeOptions) -> i
 
     for signum, code in EXIT_CODES.items():
         loop.add_signal_handler(signum, stop, code)
-    runner = web.AppRunner(make_app(controller), handle_signals=False, shutdown_timeout=1.0)
+    app = make_app(controller)
+    access = options.access
+    if options.http is not None:
+        access = access or Access.for_bind(options.http[0], None)
+        protect(app, access)
+    runner = web.AppRunner(app, handle_signals=False, shutdown_timeout=1.0)
     await runner.setup()
     endpoint = None
     try:
@@ -96,6 +103,8 @@ async def _serve(controller: Controller, path: Path, options: ServeOptions) -> i
             await site.start()
             host, port = runner.addresses[-1][:2]
             where.append(f"http://{host}:{port}" if ":" not in host else f"http://[{host}]:{port}")
+            if access is not None and access.generated:
+                where.append(f"panel {access.panel_url(port)} (a new token, shown once)")
         if options.mavlink is not None:
             from gimbalctl.serve.mavlink import MavlinkEndpoint
 

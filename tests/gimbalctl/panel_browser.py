@@ -62,12 +62,13 @@ def wait_for(check: Callable[[], Any], what: str, timeout: float = 20.0) -> Any:
 class Serve:
     """``gimbalctl serve --http`` on a simulated bus, in a subprocess."""
 
-    def __init__(self, home: Path, port: str = "sim://panel", *extra: str) -> None:
+    def __init__(self, home: Path, *extra: str, port: str = "sim://panel",
+                 http: str = "127.0.0.1:0") -> None:
         env = {**os.environ, "XDG_STATE_HOME": str(home / "state"),
                "XDG_RUNTIME_DIR": str(home / "run"), "PYTHONUNBUFFERED": "1"}
         (home / "run").mkdir(mode=0o700, parents=True, exist_ok=True)
         self.process = subprocess.Popen(
-            [*SERVE_COMMAND, "--port", port, "serve", "--http", "127.0.0.1:0", *extra],
+            [*SERVE_COMMAND, "--port", port, "serve", "--http", http, *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         assert self.process.stdout is not None
         self.ready = self.process.stdout.readline()
@@ -76,7 +77,7 @@ class Serve:
             self.process.kill()
             _, err = self.process.communicate()
             pytest.fail(f"serve did not start: {self.ready!r} {err!r}")
-        self.url = found.group(0).split("/#")[0].rstrip("/")
+        self.url = found.group(0).replace("0.0.0.0", "127.0.0.1")
         self.headers: dict[str, str] = {}
 
     def call(self, route: str, body: dict[str, Any] | None = None) -> tuple[int, Any]:

@@ -35,9 +35,9 @@ def browser() -> Iterator[Any]:
         yield driver
 
 
-def open_panel(driver: Any, url: str) -> Any:
+def open_panel(driver: Any, url: str, fragment: str = "") -> Any:
     """Load the panel and wait until it is connected and showing a status."""
-    driver.get(url + "/")
+    driver.get(f"{url}/{fragment}")
     wait_for(lambda: driver.find_element("id", "link").text == "connected", "the stream")
     wait_for(lambda: driver.find_element("id", "joints").text != "–", "the first status")
     return driver
@@ -252,3 +252,28 @@ def test_a_dropped_connection_stops_the_joystick(serve: Serve, browser: Any,
         ActionChains(page).release().perform()
     finally:
         link.close()
+
+
+def test_a_token_guards_the_api_and_the_panel_carries_it(browser: Any, tmp_path: Path) -> None:
+    token = "panel-test-token-0123456789"
+    file = tmp_path / "token"
+    file.write_text(token + "\n")
+    file.chmod(0o600)
+    server = Serve(tmp_path, "--token-file", str(file), port="sim://guarded")
+    try:
+        assert server.call("status")[0] == 401
+        # opened without the token, the page says what it lacks and does not connect
+        browser.get(server.url + "/")
+        error = browser.find_element("id", "error")
+        wait_for(error.is_displayed, "the error line")
+        assert "needs its access token" in error.text
+        assert browser.find_element("id", "link").text != "connected"
+        # with the address serve's user is given, it connects and steers
+        server.headers["Authorization"] = f"Bearer {token}"
+        server.move(joints=[25, 0, 0])
+        open_panel(browser, server.url, f"#token={token}")
+        assert "token" not in browser.current_url  # out of the address bar and history
+        control(browser, "Home").click()
+        wait_for(lambda: near(server.joints(), [0, 0, 0], 0.3), "the gimbal to go home")
+    finally:
+        server.close()

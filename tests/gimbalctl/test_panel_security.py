@@ -7,7 +7,10 @@ behind the guard are stand-ins, as the guard is what is under test here.
 from __future__ import annotations
 
 import asyncio
+import os
+import re
 import socket
+import subprocess
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
@@ -18,6 +21,7 @@ from aiohttp import web
 
 from gimbalctl.errors import ConfigError
 from gimbalctl.serve.security import Access, is_loopback, protect, read_token
+from tests.gimbalctl.panel_browser import SERVE_COMMAND, Serve
 
 TOKEN = "s3cret-token-for-the-tests"
 
@@ -55,12 +59,10 @@ def _against(access_host: str, token: str | None, probe: Probe) -> Any:
     """Run ``probe(session, base_url)`` against a guarded server on a loopback port."""
 
     async def main() -> Any:
-        with socket.socket() as s:  # a free port, so the Access names the real one
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        runner = web.AppRunner(_app(Access(access_host, port, token)))
+        runner = web.AppRunner(_app(Access(access_host, token)))
         await runner.setup()
-        await web.TCPSite(runner, "127.0.0.1", port).start()
+        await web.TCPSite(runner, "127.0.0.1", 0).start()  # the port is read off the socket
+        port = runner.addresses[0][1]
         try:
             async with aiohttp.ClientSession() as session:
                 return await probe(session, f"http://127.0.0.1:{port}")
@@ -152,7 +154,7 @@ def test_the_websocket_needs_the_token_and_the_same_origin() -> None:
 
 def test_the_unix_socket_is_not_guarded(tmp_path: Path) -> None:
     async def main() -> tuple[int, int]:
-        runner = web.AppRunner(_app(Access("127.0.0.1", 8080, TOKEN)))
+        runner = web.AppRunner(_app(Access("127.0.0.1", TOKEN)))
         await runner.setup()
         path = str(tmp_path / "api.sock")
         await web.UnixSite(runner, path).start()
@@ -172,21 +174,21 @@ def test_the_unix_socket_is_not_guarded(tmp_path: Path) -> None:
 
 
 def test_binding_beyond_loopback_makes_a_token_unless_given(tmp_path: Path) -> None:
-    assert Access.for_bind("127.0.0.1", 8080, None).token is None
-    assert Access.for_bind("localhost", 8080, None).token is None
-    made = Access.for_bind("0.0.0.0", 8080, None)
-    again = Access.for_bind("0.0.0.0", 8080, None)
+    assert Access.for_bind("127.0.0.1", None).token is None
+    assert Access.for_bind("localhost", None).token is None
+    made = Access.for_bind("0.0.0.0", None)
+    again = Access.for_bind("0.0.0.0", None)
     assert made.generated and made.token and len(made.token) >= 16
     assert made.token != again.token
-    assert made.panel_url() == f"http://{socket.gethostname()}:8080/#token={made.token}"
+    assert made.panel_url(8080) == f"http://{socket.gethostname()}:8080/#token={made.token}"
     file = tmp_path / "token"
     file.write_text(TOKEN + "\n")
     file.chmod(0o600)
-    given = Access.for_bind("192.168.1.20", 8080, file)
+    given = Access.for_bind("192.168.1.20", file)
     assert (given.token, given.generated) == (TOKEN, False)
-    assert given.panel_url() == f"http://192.168.1.20:8080/#token={TOKEN}"
-    assert Access.for_bind("::1", 8080, file).panel_url() == f"http://[::1]:8080/#token={TOKEN}"
-    assert Access.for_bind("127.0.0.1", 8080, None).panel_url() == "http://127.0.0.1:8080/"
+    assert given.panel_url(8080) == f"http://192.168.1.20:8080/#token={TOKEN}"
+    assert Access.for_bind("::1", file).panel_url(80) == f"http://[::1]:80/#token={TOKEN}"
+    assert Access.for_bind("127.0.0.1", None).panel_url(8080) == "http://127.0.0.1:8080/"
 
 
 def test_token_files_must_be_private_and_long(tmp_path: Path) -> None:
@@ -215,3 +217,44 @@ def test_what_counts_as_loopback(host: str, loopback: bool) -> None:
     assert is_loopback(host) is loopback
 
 
+
+
+def test_serve_beyond_loopback_makes_a_token_and_says_it_once(tmp_path: Path) -> None:
+    server = Serve(tmp_path, http="0.0.0.0:0", port="sim://open")
+    try:
+        found = re.search(r"panel http://\S+:(\d+)/#token=(\S+) \(a new token, shown once\)",
+                          server.ready)
+        assert found, server.ready
+        port, token = found.groups()
+        assert server.url == f"http://127.0.0.1:{port}"
+        assert server.call("status")[0] == 401
+        server.headers["Authorization"] = f"Bearer {token}"
+        assert server.call("status")[0] == 200
+    finally:
+        server.close()
+    assert server.process.stderr is not None
+    _, err = server.process.communicate()
+    assert token not in err
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--http", "0.0.0.0:0", "--token-file", "{file}"],
+     r"--token-file .*token: others may read it \(chmod 600 .*token\)"),
+    (["--token-file", "{file}"], "--token-file goes with --http"),
+])
+def test_serve_refuses_a_bad_token_file_before_opening_the_bus(
+        tmp_path: Path, args: list[str], message: str) -> None:
+    file = tmp_path / "token"
+    file.write_text(TOKEN)
+    file.chmod(0o644)
+    log = tmp_path / "bus.log"
+    result = subprocess.run(
+        [*SERVE_COMMAND, "--port", f"sim://refused?log={log}", "serve",
+         *(a.format(file=file) for a in args)],
+        capture_output=True, text=True, timeout=60,
+        env={**os.environ, "XDG_RUNTIME_DIR": str(tmp_path)})
+    assert result.returncode == 2
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and re.search(message, lines[0]), result.stderr
+    assert not log.exists()  # the bus was never opened

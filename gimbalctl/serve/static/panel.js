@@ -165,4 +165,6 @@ document.addEventListener("keydown", (event) => {
 });
 
 addEventListener("pagehide", () => stream.close());
+// A token pasted into an open tab changes only the fragment: start again with it.
+addEventListener("hashchange", () => /token=/.test(location.hash) && location.reload());
 act(async () => showStatus(await api.call("status")));

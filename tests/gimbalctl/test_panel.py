@@ -92,6 +92,10 @@ def test_the_page_loads_clean_and_shows_what_the_api_reports(serve: Serve, page:
     for row, servo in zip(rows, record["servos"], strict=True):
         assert f"{servo['voltage_v']:.1f} V" in row and f"{servo['temperature_c']:.0f} °C" in row
     assert [e for e in page.get_log("browser") if e["level"] in ("SEVERE", "WARNING")] == []
+    fetched = page.execute_script(
+        "return performance.getEntriesByType('resource').map(e => e.name)")
+    assert any(name.endswith("uPlot.iife.min.js") for name in fetched)
+    assert [name for name in fetched if not name.startswith(serve.url + "/")] == []
 
 
 def test_the_lock_gauge_warns_near_the_lock(serve: Serve, page: Any) -> None:

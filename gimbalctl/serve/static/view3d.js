@@ -150,7 +150,7 @@ export class MechanismView {
       lensRing.push(at(0.25, 0.1 * Math.cos(a), 0.1 * Math.sin(a)));
     }
     this.polyline(lensRing, "#f08c00", 2, "rgba(240,140,0,0.6)");
-    const reach = 1.3;
+    const reach = 0.9;
     const corners = [[1, 1], [1, -1], [-1, -1], [-1, 1]].map(([a, b]) => at(reach, a * h * reach, b * v * reach));
     const lens = at(0.25, 0, 0);
     corners.forEach((c) => this.polyline([lens, c], "#f08c00", 1));

@@ -205,6 +205,19 @@ def test_the_joystick_pans_while_held_and_stops_on_release(serve: Serve, page: A
     assert abs(final[1]) < 1
 
 
+def test_a_stop_wins_over_the_held_stick(serve: Serve, page: Any) -> None:
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    stick = _hold_stick(page, 130, 0)
+    wait_for(lambda: serve.joints()[0] < -10, "the pan to turn right")
+    ActionChains(page).send_keys(" ").perform()  # space: stop, with the mouse still down
+    assert stick.get_attribute("aria-valuetext") == "still"
+    stopped = serve.still()
+    ActionChains(page).move_by_offset(-20, 0).pause(0.6).perform()  # the stick is let go
+    assert near(serve.joints(), stopped, 0.05)
+    ActionChains(page).release().perform()
+
+
 @pytest.mark.xfail(strict=True, reason="the rate jog drifts in roll: Gimbal._rate_goal solves "
                    "each cycle with the hold tolerance from the last goal, so the errors add up")
 def test_the_joystick_pans_without_rolling(serve: Serve, page: Any) -> None:

@@ -98,9 +98,15 @@ const stream = api.stream(STREAM_HZ, {
   onError: showError,
 });
 
-/** Stop: on the stream, behind any rate already sent; over HTTP when the stream is down. */
-function stop() {
+/** Brake: on the stream, behind any rate already sent; over HTTP when the stream is down. */
+function brake() {
   if (!stream.stop()) act(() => api.call("stop", {}));
+}
+
+/** Stop, whatever is steering: a held stick lets go (and brakes) first. */
+function stop() {
+  if (joystick.held) joystick.release();
+  else brake();
 }
 
 const joystick = new Joystick($("joystick"), $("knob"), {
@@ -114,7 +120,7 @@ const joystick = new Joystick($("joystick"), $("knob"), {
     const rate = left.map((v, i) => -tilt * top * v + (i === 2 ? -pan * top : 0));
     stream.rate(rate, "base");
   },
-  onRelease: stop,
+  onRelease: brake,
 });
 
 function numbersIn(text) {

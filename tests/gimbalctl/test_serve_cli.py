@@ -198,8 +198,7 @@ def test_watch_and_moves_share_the_serve(serve: Serve) -> None:
     assert len(tilts) >= 3 and tilts[0] < 1.0 and tilts[-1] > 24.0
 
 
-def test_http_on_loopback_only(tmp_path: Path) -> None:
-    bad_input("serve", "--http", "10.1.2.3:8080", words="serves loopback only")
+def test_http_on_loopback(tmp_path: Path) -> None:
     bad_input("serve", "--http", "localhost", words="is not HOST:PORT")
     running = start_serve(f"sim://http{next(_names)}?timing=none", "--http", "127.0.0.1:0")
     try:

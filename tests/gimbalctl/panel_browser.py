@@ -63,12 +63,14 @@ class Serve:
     """``gimbalctl serve --http`` on a simulated bus, in a subprocess."""
 
     def __init__(self, home: Path, *extra: str, port: str = "sim://panel",
-                 http: str = "127.0.0.1:0") -> None:
+                 http: str = "127.0.0.1:0", config: str | None = None) -> None:
+        # the socket's path must stay short (AF_UNIX): not under a test's deep tmp_path
+        self.runtime = tempfile.mkdtemp(prefix="gimbalctl-run-")
         env = {**os.environ, "XDG_STATE_HOME": str(home / "state"),
-               "XDG_RUNTIME_DIR": str(home / "run"), "PYTHONUNBUFFERED": "1"}
-        (home / "run").mkdir(mode=0o700, parents=True, exist_ok=True)
+               "XDG_RUNTIME_DIR": self.runtime, "PYTHONUNBUFFERED": "1"}
         self.process = subprocess.Popen(
-            [*SERVE_COMMAND, "--port", port, "serve", "--http", http, *extra],
+            [*SERVE_COMMAND, *(["--config", config] if config else []), "--port", port,
+             "serve", "--http", http, *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         assert self.process.stdout is not None
         self.ready = self.process.stdout.readline()
@@ -79,6 +81,7 @@ class Serve:
             pytest.fail(f"serve did not start: {self.ready!r} {err!r}")
         self.url = found.group(0).replace("0.0.0.0", "127.0.0.1")
         self.headers: dict[str, str] = {}
+        self.stderr = ""  # what serve said on stderr, once closed
 
     def call(self, route: str, body: dict[str, Any] | None = None) -> tuple[int, Any]:
         """An API call straight to serve (not through the page): status and JSON."""
@@ -119,10 +122,11 @@ class Serve:
     def close(self) -> None:
         self.process.terminate()
         try:
-            self.process.communicate(timeout=20)
+            _, self.stderr = self.process.communicate(timeout=20)
         except subprocess.TimeoutExpired:
             self.process.kill()
-            self.process.communicate()
+            _, self.stderr = self.process.communicate()
+        shutil.rmtree(self.runtime, ignore_errors=True)
 
 
 @contextlib.contextmanager

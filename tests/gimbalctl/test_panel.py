@@ -246,6 +246,32 @@ def test_the_3d_view_turns_with_the_gimbal(serve: Serve, page: Any) -> None:
     assert changed > 0.02  # the drawing moved, not a pixel or two
 
 
+def _drawn_camera_frame(page: Any, record: dict[str, Any]) -> Any:
+    """The camera frame the 3-D view draws for ``record``'s sequence and joints."""
+    return page.execute_async_script(
+        "const [sequence, joints, done] = arguments;"
+        "import('./view3d.js').then(m => done(m.linkFrames(sequence, joints)[2]));",
+        record["sequence"], [math.radians(v) for v in record["joints_deg"].values()])
+
+
+@pytest.mark.parametrize("config", ["sim-xm430-w350.toml", "yaw-roll-pitch.toml"])
+def test_the_3d_view_draws_the_orientation_serve_reports(browser: Any, tmp_path: Path,
+                                                         config: str) -> None:
+    from gimbalctl import Quaternion
+
+    server = Serve(tmp_path, port=f"sim://frames-{config.split('.')[0]}",
+                   config=str(Path(__file__).parents[2] / "configs" / config))
+    try:
+        server.move(joints=[30, 20, 25])
+        record = server.status()
+        open_panel(browser, server.url)
+        drawn = _drawn_camera_frame(browser, record)
+        expected = Quaternion(*record["quaternion"]).as_matrix()
+        assert max(abs(drawn[i][j] - expected[i][j]) for i in range(3) for j in range(3)) < 1e-3
+    finally:
+        server.close()
+
+
 def test_a_dropped_connection_stops_the_joystick(serve: Serve, browser: Any,
                                                  tmp_path: Path) -> None:
     serve.move(joints=[0, 0, 0])

@@ -232,9 +232,8 @@ def test_serve_beyond_loopback_makes_a_token_and_says_it_once(tmp_path: Path) ->
         assert server.call("status")[0] == 200
     finally:
         server.close()
-    assert server.process.stderr is not None
-    _, err = server.process.communicate()
-    assert token not in err
+    assert "serve terminated" in server.stderr
+    assert token not in server.stderr
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -3,8 +3,8 @@
 A browser is the risk here, not only the network: any web page the operator has open
 can send requests to ``127.0.0.1``. So, on TCP:
 
-- the ``Host`` header must name the address serve listens on (a loopback bind answers
-  only to loopback names, which defeats DNS rebinding);
+- a loopback bind answers only to loopback names in the ``Host`` header, which defeats
+  DNS rebinding (another site's name pointed at 127.0.0.1);
 - a request from another origin (``Origin`` or ``Sec-Fetch-Site`` says so) is refused,
   WebSocket handshakes included;
 - with a token (required to bind anything but loopback), every ``/api/`` call and the
@@ -31,7 +31,6 @@ from aiohttp.typedefs import Handler, Middleware
 from gimbalctl.errors import ConfigError
 
 MIN_TOKEN_CHARS = 16
-_LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]")
 
 
 def is_loopback(host: str) -> bool:
@@ -87,11 +86,12 @@ class Access:
         fragment = f"#token={self.token}" if self.token else ""
         return f"http://{host}:{port}/{fragment}"
 
-    def host_allowed(self, header: str, port: int) -> bool:
-        """Whether a ``Host`` header names this listener (loopback binds: loopback names)."""
+    def host_allowed(self, header: str) -> bool:
+        """Whether a ``Host`` header may reach this listener: on a loopback bind, only a
+        loopback name (any port: an SSH tunnel or a relay may forward another one)."""
         if not is_loopback(self.host):
             return True  # reachable by any name: the token guards it
-        return header in {f"{name}:{port}" for name in _LOOPBACK_NAMES}
+        return is_loopback(urlsplit(f"//{header}").hostname or "")
 
     def token_given(self, request: web.Request) -> bool:
         """Whether ``request`` carries the token (always true when none is needed)."""
@@ -105,7 +105,7 @@ class Access:
         """The answer that refuses ``request``, or None to let it through."""
         if _over_unix_socket(request):
             return None
-        if not self.host_allowed(request.host, _local_port(request)):
+        if not self.host_allowed(request.host):
             return _refuse(421, f"this server answers to its own address, not {request.host}")
         if _cross_origin(request):
             return _refuse(403, "requests from other web pages are refused")
@@ -132,12 +132,6 @@ def _refuse(status: int, message: str) -> web.Response:
 def _over_unix_socket(request: web.Request) -> bool:
     sock = request.transport.get_extra_info("socket") if request.transport else None
     return sock is not None and sock.family == socket.AF_UNIX
-
-
-def _local_port(request: web.Request) -> int:
-    """The TCP port the request came in on (the listener's real one, even if bound as 0)."""
-    name = request.transport.get_extra_info("sockname") if request.transport else None
-    return int(name[1]) if isinstance(name, tuple) else 0
 
 
 def _cross_origin(request: web.Request) -> bool:

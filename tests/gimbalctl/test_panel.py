@@ -175,8 +175,10 @@ def test_the_jog_keys_step_the_camera(serve: Serve, page: Any) -> None:
 
     body.send_keys(Keys.ARROW_LEFT)
     assert near(serve.still(), [15, 0, 0], 0.2)
+    body.send_keys("3", Keys.ARROW_LEFT, Keys.ARROW_LEFT, Keys.ARROW_LEFT)  # in a burst
+    assert near(serve.still(gap=1.0), [30, 0, 0], 0.2)  # every step counts, as in jog
     body.send_keys("2", Keys.ARROW_DOWN)  # 1° steps; down looks down: tilt +
-    assert near(serve.still(), [15, 1, 0], 0.2)
+    assert near(serve.still(), [30, 1, 0], 0.2)
 
 
 def _hold_stick(page: Any, dx: int, dy: int) -> Any:

@@ -113,6 +113,14 @@ def test_a_loopback_bind_refuses_other_host_names() -> None:
     assert status == 421
     assert "evil.example:80" in body["error"]
     assert _against("127.0.0.1", None, _get("/", Host="evil.example"))[0] == 421
+    assert _against("127.0.0.1", None, _get("/", Host="127.0.0.1.evil.example:80"))[0] == 421
+
+
+@pytest.mark.parametrize("host", ["localhost", "localhost:9090", "127.0.0.1:9090", "[::1]:8080",
+                                  "LOCALHOST:8080"])
+def test_a_loopback_bind_answers_loopback_names_on_any_port(host: str) -> None:
+    # another port: a tunnel (ssh -L 9090:127.0.0.1:8080) or a relay forwards it
+    assert _against("127.0.0.1", None, _get("/api/status", Host=host))[0] == 200
 
 
 @pytest.mark.parametrize("headers", [{}, {"Authorization": "Bearer wrong-token-wrong-token"},

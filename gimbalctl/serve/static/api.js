@@ -44,7 +44,10 @@ export class Api {
     return data;
   }
 
-  /** The stream: status records at `hz` out, setpoints in, in the order they are sent. */
+  /**
+   * The stream: status messages at `hz` out ({status, fault, ...}: `onStatus` gets each
+   * whole), setpoints in, in the order they are sent.
+   */
   stream(hz, handlers) {
     return new Stream(this.token, hz, handlers);
   }
@@ -76,7 +79,7 @@ class Stream {
     socket.onopen = () => this.handlers.onOpen();
     socket.onmessage = (event) => {
       const message = JSON.parse(event.data);
-      if (message.type === "status") this.handlers.onStatus(message.status, message.fault);
+      if (message.type === "status") this.handlers.onStatus(message);
       else if (message.type === "error") this.handlers.onError(message.error);
     };
     socket.onclose = () => {

@@ -18,9 +18,26 @@ const JOGS = {
 const $ = (id) => document.getElementById(id);
 const api = new Api(accessToken());
 const view = new MechanismView($("scene"));
-const history = new History($("plot"));
+const recent = new History($("plot"));
 let latest = null;
 let step = 5;
+
+/**
+ * Jog key presses in turn, each step waited for: like the interactive jog, the camera
+ * heads for the sum of the steps asked for. Stop and home drop the steps not yet begun.
+ */
+const jogs = {
+  chain: Promise.resolve(),
+  epoch: 0,
+  add(body) {
+    const epoch = this.epoch;
+    this.chain = this.chain.then(() => epoch === this.epoch
+      && act(() => api.call("jog", { ...body, wait: true })));
+  },
+  dropQueued() {
+    this.epoch += 1;
+  },
+};
 
 function showError(message) {
   const box = $("error");
@@ -43,13 +60,22 @@ async function act(action) {
 
 const fixed = (values, digits) => values.map((v) => v.toFixed(digits)).join(", ");
 
-/** Show a status record; `fault` (serve's words) when the loop stopped on one. */
-function showStatus(status, fault) {
-  latest = status;
+/**
+ * Show a stream message: its status record; its fault (serve's words) when the loop stopped
+ * on one; goals and orientation error, for the plot, where it carries them.
+ */
+function showMessage({ status, fault, goal_deg: goals, orientation_error_deg: error }) {
   if (fault) showError(fault);
+  showStatus(status);
+  recent.add(Date.now() / 1000, status.joints_deg, goals, error);
+}
+
+/** Show a status record (the one `status --json` prints). */
+function showStatus(status) {
+  latest = status;
   const names = Object.keys(status.joints_deg);
   const joints = names.map((n) => status.joints_deg[n]);
-  if (!history.plot) history.setup(names);
+  if (!recent.plot) recent.setup(names);
   $("quaternion").textContent = fixed(status.quaternion, 4);
   $("sequence").textContent = status.sequence;
   $("euler").textContent = `${fixed(status.euler_deg, 2)} °`;
@@ -62,7 +88,6 @@ function showStatus(status, fault) {
   warning.textContent = `near gimbal lock: ${lock.toFixed(1)}° away, the joints turn fast here`;
   view.show(status.sequence, joints.map((d) => (d * Math.PI) / 180));
   showServos(status.servos);
-  history.add(Date.now() / 1000, status.joints_deg, status.goal_deg, status.orientation_error_deg);
 }
 
 function showServos(servos) {
@@ -89,7 +114,7 @@ function setLink(text, ok) {
 }
 
 const stream = api.stream(STREAM_HZ, {
-  onStatus: showStatus,
+  onStatus: showMessage,
   onOpen: () => setLink("connected", true),
   onClose: () => {
     setLink("connection lost: stopped steering", false);
@@ -103,8 +128,9 @@ function brake() {
   if (!stream.stop()) act(() => api.call("stop", {}));
 }
 
-/** Stop, whatever is steering: a held stick lets go (and brakes) first. */
+/** Stop, whatever is steering: queued jog steps are dropped, a held stick lets go. */
 function stop() {
+  jogs.dropQueued();
   if (joystick.held) joystick.release();
   else brake();
 }
@@ -146,7 +172,12 @@ for (const form of document.querySelectorAll("#goto form")) {
   });
 }
 
-$("home").addEventListener("click", async () => showPlan(await act(() => api.call("home", {}))));
+async function home() {
+  jogs.dropQueued();
+  showPlan(await act(() => api.call("home", {})));
+}
+
+$("home").addEventListener("click", home);
 $("stop").addEventListener("click", stop);
 $("torque-on").addEventListener("click", () => act(() => api.call("torque", { on: true })));
 $("torque-off").addEventListener("click", () => act(() => api.call("torque", { on: false })));
@@ -156,14 +187,14 @@ document.addEventListener("keydown", (event) => {
   const jog = JOGS[event.key];
   if (jog) {
     const [axis, sign, frame] = jog;
-    act(() => api.call("jog", { axis, degrees: sign * step, frame }));
+    jogs.add({ axis, degrees: sign * step, frame });
   } else if (event.key in STEPS) {
     step = STEPS[event.key];
     $("step").textContent = String(step);
   } else if (event.key === " ") {
     stop();
   } else if (event.key === "h") {
-    act(() => api.call("home", {}));
+    home();
   } else {
     return;
   }

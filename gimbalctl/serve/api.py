@@ -30,7 +30,6 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.motion import Trajectory
 from gimbalctl.records import degrees_by_name, plan_record, status_record
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.requests import (
@@ -46,13 +45,15 @@ from gimbalctl.serve.requests import (
     parse_move,
     parse_rate,
     parse_torque,
+    parse_turning,
 )
-from gimbalctl.targets import JointAngles, look_at_orientation
+from gimbalctl.targets import JointAngles, LookAt, look_at_orientation
+from gimbalctl.trajectory import Plan
 
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_STREAM_HZ = 50.0
 _MOVE_KEYS = ("speed", "duration", "path", "wait", "dry_run")
-_FOLLOW_KEYS = (*TARGETS, "order")
+_FOLLOW_KEYS = (*TARGETS, "order", "rate_dps", "frame", "timeout")
 _RATE_KEYS = ("rate_dps", "frame", "timeout")
 
 
@@ -105,7 +106,7 @@ class Api:
         self.controller = controller
         self.names = controller.gimbal.model.names
 
-    async def _run_move(self, plan_of: Callable[[Gimbal], Trajectory],
+    async def _run_move(self, plan_of: Callable[[Gimbal], Plan],
                         options: MoveOptions) -> web.Response:
         ctl = self.controller
         plan, number = await asyncio.wrap_future(ctl.move(plan_of, dry_run=options.dry_run))
@@ -148,8 +149,11 @@ class Api:
     async def _follow(self, body: Mapping[str, Any]) -> dict[str, Any]:
         check_keys(body, _FOLLOW_KEYS)
         aim = parse_aim(body)
-        plan = await asyncio.wrap_future(self.controller.follow(lambda g: aim_at(aim, g)))
-        return {"following": True, "goal_deg": degrees_by_name(self.names, plan.final)}
+        target = aim.target if aim.look_at is None else LookAt(aim.look_at)
+        assert target is not None
+        spin, frame, timeout = parse_turning(body)
+        await asyncio.wrap_future(self.controller.follow(target, spin, frame, timeout))
+        return {"following": True}
 
     async def rate(self, request: web.Request) -> web.Response:
         return web.json_response(await self._rate(await _body(request, _RATE_KEYS)))

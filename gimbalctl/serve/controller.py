@@ -21,9 +21,10 @@ from dataclasses import dataclass, replace
 from typing import TypeVar
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
-from gimbalctl.gimbal import Gimbal, GimbalStatus, Target
+from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable
 from gimbalctl.kinematics import Joints
-from gimbalctl.motion import Trajectory
+from gimbalctl.targets import Euler, JointAngles, LookAt
+from gimbalctl.trajectory import Plan
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -129,11 +130,11 @@ class Controller:
             return result
         return self.submit(run)
 
-    def move(self, plan_of: Callable[[Gimbal], Trajectory], *,
-             dry_run: bool = False) -> Future[tuple[Trajectory, int]]:
+    def move(self, plan_of: Callable[[Gimbal], Plan], *,
+             dry_run: bool = False) -> Future[tuple[Plan, int]]:
         """Plan with ``plan_of`` and start the move (unless ``dry_run``): the plan and
         the move's number, for ``wait_move`` (0 for a dry run)."""
-        def run(gimbal: Gimbal) -> tuple[Trajectory, int]:
+        def run(gimbal: Gimbal) -> tuple[Plan, int]:
             plan = plan_of(gimbal)
             if dry_run:
                 return plan, 0
@@ -144,12 +145,16 @@ class Controller:
             return plan, self._moves
         return self.submit(run)
 
-    def follow(self, target_of: Callable[[Gimbal], Target]) -> Future[Trajectory]:
-        """Head for a new setpoint, ``target_of(gimbal)``, from wherever the joints are."""
-        def job(gimbal: Gimbal) -> Trajectory:
-            plan = gimbal.plan(target_of(gimbal))
-            gimbal.start(plan)
-            return plan
+    def follow(self, target: Setpointable,
+               angular_velocity: tuple[float, float, float] | None = None,
+               frame: str = "base", timeout: float | None = None) -> Future[None]:
+        """Track a new setpoint (turning at ``angular_velocity``, rad/s about the
+        ``frame``'s axes, if given); it lapses unless renewed within ``timeout`` s
+        (default: the config's follow_timeout_s).  One out of reach is refused
+        (UnreachableError) before anything moves."""
+        def job(gimbal: Gimbal) -> None:
+            _check_reachable(gimbal, target)
+            gimbal.follow(target, angular_velocity, frame, timeout=timeout)
         return self.command(job)
 
     def wait_move(self, move: int, timeout: float | None = None) -> None:
@@ -217,3 +222,18 @@ class Controller:
                 self._failed = {self._moves: exc}  # only a move still waited for needs it
                 self._settled = self._moves
             self._changed.notify_all()
+
+
+def _check_reachable(gimbal: Gimbal, target: Setpointable) -> None:
+    """Raise UnreachableError, naming the joint, for a target outside the joint limits."""
+    model = gimbal.model
+    if isinstance(target, JointAngles):
+        model.check_limits(target.radians)
+        return
+    if isinstance(target, LookAt):
+        q = target.quaternion(gimbal.orientation)
+    elif isinstance(target, Euler):
+        q = target.quaternion(model.sequence.text)
+    else:
+        q = target
+    model.solve(q, gimbal.joints)

@@ -150,8 +150,7 @@ def test_rate_command_turns_then_lapses() -> None:
 
 def test_follow_heads_for_each_new_setpoint() -> None:
     async def test(ctl: Controller, client: Client) -> None:
-        out = await post(client, "/api/follow", {"euler": [40, 0, 0]})
-        assert out["goal_deg"]["pan"] == pytest.approx(40.0, abs=1e-3)
+        assert await post(client, "/api/follow", {"euler": [40, 0, 0]}) == {"following": True}
         await asyncio.sleep(0.2)
         await post(client, "/api/follow", {"euler": [-20, 10, 0]})
         assert await asyncio.to_thread(still, ctl) == pytest.approx((-20.0, 10.0, 0.0),
@@ -167,9 +166,7 @@ def test_stream_sends_status_and_takes_setpoints() -> None:
             assert first["type"] == "status" and first["fault"] is None
             assert set(first["status"]["joints_deg"]) == {"pan", "tilt", "roll"}
             await ws.send_str(json.dumps({"type": "follow", "joints": [15, -10, 5]}))
-            reply = await _next(ws, "follow")
-            assert reply["goal_deg"] == pytest.approx({"pan": 15, "tilt": -10, "roll": 5},
-                                                      abs=1e-3)
+            assert await _next(ws, "follow") == {"type": "follow", "following": True}
             await ws.send_str(json.dumps({"type": "follow", "joints": [500, 0, 0]}))
             assert "beyond its limit" in (await _next(ws, "error"))["error"]
             await ws.send_str("not json")

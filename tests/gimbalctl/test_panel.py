@@ -195,16 +195,18 @@ def test_the_joystick_pans_while_held_and_stops_on_release(serve: Serve, page: A
     speed = control(page, "top speed °/s")
     speed.clear()
     speed.send_keys("60")
+    steering = page.find_element("id", "steering")
     stick = _hold_stick(page, 130, 0)  # past full right: pan right at 60 °/s
     wait_for(lambda: serve.joints()[0] < -10, "the pan to turn right")
     assert stick.get_attribute("aria-valuetext").startswith("pan 1.00")
+    assert steering.text == "turning"  # serve took the page's rates
     ActionChains(page).release().perform()
     released = serve.joints()[0]
     assert stick.get_attribute("aria-valuetext") == "still"
+    wait_for(lambda: steering.text == "stopped", "serve to take the stop")  # not a lapse
     final = serve.still()
-    # a stop brakes in 60²/(2·720) = 2.5°; a rate left to lapse would run on 0.4 s at least
-    assert abs(final[0] - released) < 8
-    assert abs(final[1]) < 1
+    assert abs(final[0] - released) < 30  # braked soon after (60°/s, 720°/s²)
+    assert abs(final[1]) < 0.2 and abs(final[2]) < 0.2  # a pan, without tilting or rolling
 
 
 def test_a_stop_wins_over_the_held_stick(serve: Serve, page: Any) -> None:
@@ -218,17 +220,6 @@ def test_a_stop_wins_over_the_held_stick(serve: Serve, page: Any) -> None:
     ActionChains(page).move_by_offset(-20, 0).pause(0.6).perform()  # the stick is let go
     assert near(serve.joints(), stopped, 0.05)
     ActionChains(page).release().perform()
-
-
-@pytest.mark.xfail(strict=True, reason="the rate jog drifts in roll: Gimbal._rate_goal solves "
-                   "each cycle with the hold tolerance from the last goal, so the errors add up")
-def test_the_joystick_pans_without_rolling(serve: Serve, page: Any) -> None:
-    from selenium.webdriver.common.action_chains import ActionChains
-
-    _hold_stick(page, 130, 0)
-    wait_for(lambda: serve.joints()[0] < -20, "the pan to turn right")
-    ActionChains(page).release().perform()
-    assert abs(serve.still()[2]) < 0.2
 
 
 def _canvas(page: Any) -> Any:

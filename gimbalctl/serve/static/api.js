@@ -58,12 +58,12 @@ export class Api {
  * a rate sent into a dead link would turn the gimbal later, unasked.
  */
 class Stream {
-  constructor(token, hz, { onStatus, onOpen, onClose, onError }) {
+  constructor(token, hz, { onStatus, onAnswer, onOpen, onClose, onError }) {
     const url = new URL(`api/stream?rate_hz=${hz}`, location.href);
     url.protocol = location.protocol === "https:" ? "wss:" : "ws:";
     if (token) url.searchParams.set("token", token);
     this.url = url.href;
-    this.handlers = { onStatus, onOpen, onClose, onError };
+    this.handlers = { onStatus, onAnswer, onOpen, onClose, onError };
     this.socket = null;
     this.closed = false;
     this.open();
@@ -81,6 +81,7 @@ class Stream {
       const message = JSON.parse(event.data);
       if (message.type === "status") this.handlers.onStatus(message);
       else if (message.type === "error") this.handlers.onError(message.error);
+      else this.handlers.onAnswer(message); // serve's answer to a setpoint sent here
     };
     socket.onclose = () => {
       if (this.socket !== socket) return;

@@ -115,6 +115,11 @@ function setLink(text, ok) {
 
 const stream = api.stream(STREAM_HZ, {
   onStatus: showMessage,
+  onAnswer: (answer) => {
+    // what serve last took from this page: the operator sees a stop land
+    if (answer.type === "stop") $("steering").textContent = "stopped";
+    else if (answer.type === "rate" && joystick.held) $("steering").textContent = "turning";
+  },
   onOpen: () => setLink("connected", true),
   onClose: () => {
     setLink("connection lost: stopped steering", false);

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import math
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -222,21 +223,41 @@ def test_a_stop_wins_over_the_held_stick(serve: Serve, page: Any) -> None:
     ActionChains(page).release().perform()
 
 
-def _canvas(page: Any) -> Any:
+def _pixels(page: Any, element_id: str) -> Any:
     import matplotlib.image
 
-    png = page.find_element("id", "scene").screenshot_as_png
+    png = page.find_element("id", element_id).screenshot_as_png
     return matplotlib.image.imread(io.BytesIO(png), format="png")
 
 
+def _changed(before: Any, after: Any) -> float:
+    """The share of pixels that differ between two pictures of one element."""
+    assert before.shape == after.shape
+    return float((abs(before - after).sum(axis=-1) > 0.1).mean())
+
+
 def test_the_3d_view_turns_with_the_gimbal(serve: Serve, page: Any) -> None:
-    before = _canvas(page)
+    before = _pixels(page, "scene")
     serve.move(joints=[60, -30, 20])
     wait_for(lambda: near(shown_numbers(page, "joints"), [60, -30, 20], 0.2), "the new pose")
-    after = _canvas(page)
-    assert before.shape == after.shape
-    changed = (abs(before - after).sum(axis=-1) > 0.1).mean()
-    assert changed > 0.02  # the drawing moved, not a pixel or two
+    assert _changed(before, _pixels(page, "scene")) > 0.02  # the drawing moved, not a pixel
+
+
+def _drawn_in(picture: Any, rgb: tuple[int, int, int]) -> int:
+    """How many pixels of ``picture`` are drawn in colour ``rgb``."""
+    return int((abs(picture[..., :3] - [c / 255 for c in rgb]).sum(axis=-1) < 0.08).sum())
+
+
+def test_the_plot_draws_the_measured_joints(serve: Serve, page: Any) -> None:
+    labels = [e.text for e in page.find_elements("css selector", "#plot .u-legend .u-label")]
+    assert {"pan measured", "tilt measured", "roll measured"} <= set(labels)
+    pan, tilt = (217, 72, 15), (47, 158, 68)  # their lines' colours
+    before = _pixels(page, "plot")  # a fresh page at home: roll's line hides the others
+    serve.move(joints=[-50, 30, 0])
+    time.sleep(0.5)  # a redraw or two
+    after = _pixels(page, "plot")
+    assert _drawn_in(after, pan) > _drawn_in(before, pan) + 100
+    assert _drawn_in(after, tilt) > _drawn_in(before, tilt) + 100
 
 
 def _drawn_camera_frame(page: Any, record: dict[str, Any]) -> Any:

@@ -1,4 +1,6 @@
 // The last 30 s of goals, measured joints and orientation error (uPlot, vendored).
+// The lines are those the stream carries: measured joints always; goals and the
+// orientation error where serve sends them.
 
 const WINDOW_S = 30;
 const COLOURS = ["#d9480f", "#2f9e44", "#1971c2"];
@@ -7,52 +9,53 @@ const REDRAW_MS = 200;
 export class History {
   constructor(element) {
     this.element = element;
-    this.names = null;
-    this.columns = null;
     this.plot = null;
+    this.lines = null;
+    this.columns = null;
     this.drawn = 0;
-  }
-
-  /** Start the plot for the axes `names` (base to camera). */
-  setup(names) {
-    this.names = names;
-    this.columns = [[], ...names.flatMap(() => [[], []]), []];
-    const series = [{}];
-    names.forEach((name, i) => {
-      series.push({ label: `${name} goal`, stroke: COLOURS[i], dash: [6, 4], scale: "deg" });
-      series.push({ label: `${name} measured`, stroke: COLOURS[i], width: 2, scale: "deg" });
-    });
-    series.push({ label: "orientation error", stroke: "#7048e8", scale: "err" });
-    const width = Math.max(300, this.element.clientWidth);
-    this.plot = new window.uPlot({
-      width,
-      height: 240,
-      series,
-      scales: { x: { time: true }, deg: {}, err: {} },
-      axes: [{}, { scale: "deg", label: "°" }, { scale: "err", side: 1, label: "error °", grid: { show: false } }],
-      legend: { live: false },
-    }, this.columns, this.element);
   }
 
   /**
    * Add one sample at `t` seconds: `measured` and `goals` in degrees by axis name
-   * (goals may be absent), `error` in degrees (or null).
+   * (goals may be absent), `error` in degrees (or absent).
    */
   add(t, measured, goals, error) {
-    if (!this.plot) return;
-    const [time, ...rest] = this.columns;
-    time.push(t);
-    this.names.forEach((name, i) => {
-      rest[2 * i].push(goals ? goals[name] : null);
-      rest[2 * i + 1].push(measured[name]);
-    });
-    rest[rest.length - 1].push(error ?? null);
-    const old = time.findIndex((v) => v >= t - WINDOW_S);
+    if (!this.plot) this.setup(Object.keys(measured), Boolean(goals), error != null);
+    const row = [t, ...this.lines.map((line) => line.value(measured, goals, error) ?? null)];
+    row.forEach((v, i) => this.columns[i].push(v));
+    const old = this.columns[0].findIndex((v) => v >= t - WINDOW_S);
     if (old > 0) this.columns.forEach((column) => column.splice(0, old));
     const now = performance.now();
     if (now - this.drawn > REDRAW_MS) {
       this.drawn = now;
       this.plot.setData(this.columns);
     }
+  }
+
+  setup(names, withGoals, withError) {
+    this.lines = [];
+    names.forEach((name, i) => {
+      if (withGoals) {
+        this.lines.push({ value: (m, g) => g[name],
+          series: { label: `${name} goal`, stroke: COLOURS[i], dash: [6, 4], scale: "deg" } });
+      }
+      this.lines.push({ value: (m) => m[name],
+        series: { label: `${name} measured`, stroke: COLOURS[i], width: 2, scale: "deg" } });
+    });
+    const axes = [{}, { scale: "deg", label: "°" }];
+    if (withError) {
+      this.lines.push({ value: (m, g, e) => e,
+        series: { label: "orientation error", stroke: "#7048e8", scale: "err" } });
+      axes.push({ scale: "err", side: 1, label: "error °", grid: { show: false } });
+    }
+    this.columns = [[], ...this.lines.map(() => [])];
+    this.plot = new window.uPlot({
+      width: Math.max(300, this.element.clientWidth),
+      height: 240,
+      series: [{}, ...this.lines.map((line) => line.series)],
+      scales: { x: { time: true }, deg: {}, err: {} },
+      axes,
+      legend: { live: false },
+    }, this.columns, this.element);
   }
 }

@@ -44,7 +44,7 @@ def is_loopback(host: str) -> bool:
 
 
 def read_token(path: str | Path) -> str:
-    """The token in ``path``: the user's alone (mode 0600) and long enough to guess at."""
+    """The token in ``path``: the user's alone (mode 0600) and too long to guess."""
     path = Path(path)
     try:
         mode = path.stat().st_mode
@@ -106,12 +106,13 @@ class Access:
         if _over_unix_socket(request):
             return None
         if not self.host_allowed(request.host):
-            return _refuse(421, f"this server answers to its own address, not {request.host}")
+            return _refuse(421, f"this server answers to loopback names only, not {request.host}")
         if _cross_origin(request):
             return _refuse(403, "requests from other web pages are refused")
         if request.path.startswith("/api/") and not self.token_given(request):
-            return _refuse(401, "this server needs its access token: open the address "
-                                "serve printed, or send Authorization: Bearer TOKEN")
+            return _refuse(401, "this server needs its access token: open the panel at "
+                                "http://HOST:PORT/#token=TOKEN, or send Authorization: "
+                                "Bearer TOKEN")
         return None
 
     def middleware(self) -> Middleware:
@@ -122,7 +123,6 @@ class Access:
             return self.refusal(request) or await handler(request)
 
         return guard
-
 
 
 def _refuse(status: int, message: str) -> web.Response:

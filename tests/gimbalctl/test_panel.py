@@ -182,6 +182,24 @@ def test_the_jog_keys_step_the_camera(serve: Serve, page: Any) -> None:
     assert near(serve.still(), [30, 1, 0], 0.2)
 
 
+def test_the_joystick_curve_has_a_deadband_and_expo(page: Any) -> None:
+    curve = page.execute_async_script(
+        "const done = arguments[0];"
+        "import('./joystick.js').then(m => done({deadband: m.DEADBAND,"
+        " points: Array.from({length: 401}, (_, i) => [i / 200 - 1, m.shaped(i / 200 - 1)])}));")
+    deadband, points = curve["deadband"], curve["points"]
+    assert 0 < deadband < 0.2
+    for (x, y), (_, mirrored) in zip(points, reversed(points), strict=True):
+        assert y == pytest.approx(-mirrored)  # left is right mirrored
+        if abs(x) <= deadband:
+            assert y == 0  # the stick's slack near the centre moves nothing
+        else:
+            assert 0 < abs(y) <= abs(x)  # expo: gentler than linear, fine control near centre
+    outer = [y for x, y in points if x > deadband]
+    assert all(b > a for a, b in zip(outer, outer[1:], strict=False))  # smooth and monotonic
+    assert outer[0] < 0.01 and outer[-1] == 1.0  # from rest at the deadband to full rate
+
+
 def _hold_stick(page: Any, dx: int, dy: int) -> Any:
     from selenium.webdriver.common.action_chains import ActionChains
 

@@ -4,7 +4,7 @@
 
 export const DEADBAND = 0.08;
 export const EXPO = 0.5;
-const REPEAT_MS = 100; // serve lets a rate lapse after 0.3 s: repeat well inside that
+const REPEAT_MS = 100; // serve lets a rate lapse after 0.5 s: repeat well inside that
 
 /** Stick deflection (-1..1) to rate fraction: zero inside the deadband, then expo. */
 export function shaped(v) {

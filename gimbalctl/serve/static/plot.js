@@ -2,8 +2,9 @@
 // The lines are those the stream carries: measured joints always; goals and the
 // orientation error where serve sends them.
 
+import { JOINT_COLOURS as COLOURS } from "./view3d.js";
+
 const WINDOW_S = 30;
-const COLOURS = ["#d9480f", "#2f9e44", "#1971c2"];
 const REDRAW_MS = 200;
 
 export class History {

@@ -4,11 +4,11 @@
 // Frames are REP-103 (x forward, y left, z up); a joint turns right-handed about its axis.
 
 const UNIT = { x: [1, 0, 0], y: [0, 1, 0], z: [0, 0, 1] };
-const JOINT_COLOURS = ["#d9480f", "#2f9e44", "#1971c2"];
+export const JOINT_COLOURS = ["#d9480f", "#2f9e44", "#1971c2"]; // base to camera, also in the plot
 const FOV_DEG = [60, 34]; // the drawn field of view: a 16:9 lens of 60° across
 
 /** The rotation matrix of `angle` radians about unit vector `axis` (rows). */
-export function rotation(axis, angle) {
+function rotation(axis, angle) {
   const [x, y, z] = axis;
   const c = Math.cos(angle), s = Math.sin(angle), t = 1 - c;
   return [
@@ -18,7 +18,7 @@ export function rotation(axis, angle) {
   ];
 }
 
-export function multiply(a, b) {
+function multiply(a, b) {
   return a.map((row) => [0, 1, 2].map((j) => row[0] * b[0][j] + row[1] * b[1][j] + row[2] * b[2][j]));
 }
 

@@ -8,6 +8,7 @@ servos' positions.
 from __future__ import annotations
 
 import io
+import itertools
 import math
 import time
 from collections.abc import Iterator
@@ -196,7 +197,7 @@ def test_the_joystick_curve_has_a_deadband_and_expo(page: Any) -> None:
         else:
             assert 0 < abs(y) <= abs(x)  # expo: gentler than linear, fine control near centre
     outer = [y for x, y in points if x > deadband]
-    assert all(b > a for a, b in zip(outer, outer[1:], strict=False))  # smooth and monotonic
+    assert all(b > a for a, b in itertools.pairwise(outer))  # smooth and monotonic
     assert outer[0] < 0.01 and outer[-1] == 1.0  # from rest at the deadband to full rate
 
 

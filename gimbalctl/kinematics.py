@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from gimbalctl import limits
 from gimbalctl.errors import UnreachableError
 from gimbalctl.euler import EulerSequence
 from gimbalctl.quaternion import Quaternion
@@ -35,7 +36,7 @@ Joints = tuple[float, float, float]
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
-_LIMIT_SLACK = 1e-9  # rad: rounding noise at a limit is not a violation
+_LIMIT_SLACK = limits.LIMIT_SLACK_RAD  # the joint-limit rule's tolerance, inlined in the solver
 HOLD_BAND = math.radians(5.0)  # rad from the lock inside which an outer joint may be held
 
 
@@ -140,12 +141,7 @@ class GimbalModel:
     def check_limits(self, joints: Sequence[float]) -> None:
         """Raise UnreachableError naming the first joint outside its limits."""
         for angle, joint in zip(joints, self.joints, strict=True):
-            if not joint.min_rad - _LIMIT_SLACK <= angle <= joint.max_rad + _LIMIT_SLACK:
-                limit = joint.min_rad if angle < joint.min_rad else joint.max_rad
-                raise UnreachableError(
-                    f"{joint.name} {math.degrees(angle):.1f}° is beyond its limit of "
-                    f"{math.degrees(limit):.1f}°", axis=joint.name,
-                    angle_deg=math.degrees(angle), limit_deg=math.degrees(limit))
+            limits.check(joint.name, angle, joint.min_rad, joint.max_rad)
 
     def solve(self, target: Quaternion, current: Sequence[float] | None = None,
               tolerance: float = 1e-9) -> Joints:
@@ -261,8 +257,8 @@ class GimbalModel:
         worst_by_branch = []
         for branch in branches:
             worst = max(
-                ((*_limit_excess(angle, *limits), joint.name)
-                 for angle, limits, joint in zip(branch, self._limits, self.joints, strict=True)),
+                ((*_limit_excess(angle, *bounds), joint.name)
+                 for angle, bounds, joint in zip(branch, self._limits, self.joints, strict=True)),
                 key=lambda item: item[0])
             worst_by_branch.append(worst)
         _, angle, limit, name = min(worst_by_branch, key=lambda item: item[0])

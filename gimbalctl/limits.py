@@ -8,9 +8,12 @@ radian computation), and say it in one sentence when a joint is not.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-from gimbalctl.config import AxisConfig
 from gimbalctl.errors import UnreachableError
+
+if TYPE_CHECKING:
+    from gimbalctl.config import AxisConfig
 
 LIMIT_SLACK_RAD = 1e-9  # rounding noise at a limit is not a violation
 

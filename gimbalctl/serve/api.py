@@ -33,7 +33,7 @@ from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.keyframes import plan_keyframes
 from gimbalctl.records import degrees_by_name, plan_record, status_record
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import Controller, Pose
 from gimbalctl.serve.requests import (
     TARGETS,
     Aim,
@@ -236,10 +236,18 @@ class Api:
         while not ws.closed:
             try:
                 await ws.send_json({"type": "status", "status": status_record(ctl.status()),
-                                    "moving": ctl.pose.moving, "fault": ctl.fault})
+                                    **self._goals(ctl.pose), "moving": ctl.pose.moving,
+                                    "fault": ctl.fault})
             except ConnectionError:  # the client went away mid-stream
                 return
             await asyncio.sleep(period)
+
+    def _goals(self, pose: Pose) -> dict[str, Any]:
+        """The goals last written and how far the camera is from where they point."""
+        model = self.controller.gimbal.model
+        error = model.forward(pose.goals).angle_to(model.forward(pose.joints))
+        return {"goal_deg": degrees_by_name(model.names, pose.goals),
+                "orientation_error_deg": round(math.degrees(error), 4)}
 
     async def _stream_command(self, text: str) -> dict[str, Any]:
         """One setpoint from the stream; the answer (or the error) goes back on it."""

@@ -35,9 +35,11 @@ _MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
 
 @dataclass(frozen=True, slots=True)
 class Pose:
-    """Where the joints were at the last cycle (cheap to read from any thread)."""
+    """Where the joints were at the last cycle and where they were told to be (cheap to
+    read from any thread)."""
 
-    joints: Joints
+    joints: Joints  # measured
+    goals: Joints  # commanded
     t: float  # monotonic seconds
     moving: bool
 
@@ -51,7 +53,7 @@ class Controller:
             queue.SimpleQueue()
         self._status_period = 1.0 / status_hz
         self._snapshot = gimbal.status()
-        self._pose = Pose(gimbal.joints, time.monotonic(), False)
+        self._pose = Pose(gimbal.joints, gimbal.joints, time.monotonic(), False)
         self._holding = all(s.torque_on for s in self._snapshot.servos)
         self._fault: str | None = None
         self._moves = 0  # moves started
@@ -216,7 +218,8 @@ class Controller:
     def _moved(self) -> None:
         """Publish the pose; note moves that have ended."""
         moving = self.gimbal.moving
-        self._pose = Pose(self.gimbal.joints, time.monotonic(), moving)
+        self._pose = Pose(self.gimbal.joints, self.gimbal.commanded.position, time.monotonic(),
+                          moving)
         if not moving and self._settled < self._moves:
             with self._changed:
                 self._settled = self._moves

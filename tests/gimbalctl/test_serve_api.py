@@ -173,13 +173,20 @@ def test_stream_sends_status_and_takes_setpoints() -> None:
             assert (await _next(ws, "error"))["error"] == "the message is not JSON"
             await ws.send_str(json.dumps({"type": "spin"}))
             assert "not follow, rate or stop" in (await _next(ws, "error"))["error"]
-            # The stream's status catches up with the move.
+            # The stream's status catches up with the move; the goals lead the joints on the way.
+            led = False
             for _ in range(200):
                 message = await _next(ws, "status")
-                if message["status"]["joints_deg"]["pan"] > 14.5 and not message["moving"]:
+                goals, joints = message["goal_deg"], message["status"]["joints_deg"]
+                assert set(goals) == set(joints)
+                led = led or goals["pan"] > joints["pan"] + 0.1
+                if joints["pan"] > 14.95 and not message["moving"]:
                     break
             else:
                 pytest.fail("the stream never showed the move done")
+            assert led, "no status showed the goal ahead of the moving pan"
+            assert goals["pan"] == pytest.approx(15, abs=0.05)
+            assert message["orientation_error_deg"] < 0.5
         await post(client, "/api/stop")
         response = await client.get("/api/stream?rate_hz=500")
         assert response.status == 400

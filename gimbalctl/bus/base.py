@@ -131,6 +131,7 @@ class ServoBus(ABC):
         self.axes: dict[int, str] = {}
         self.models: dict[int, ServoModel] = {}
         self.firmwares: dict[int, int] = {}
+        self._shared: dict[tuple[str, tuple[int, ...]], Register] = {}
         self._port: PortHandler | None = None
         self._handler: PacketHandler | None = None
 
@@ -175,8 +176,10 @@ class ServoBus(ABC):
     def _result_kind(self, result: int) -> str:
         """``"ok"``, ``"timeouts"``, ``"corrupt"`` or ``"other"`` for an SDK result code."""
         sdk = self.SDK
-        return {sdk.COMM_SUCCESS: "ok", sdk.COMM_RX_TIMEOUT: "timeouts",
-                sdk.COMM_RX_CORRUPT: "corrupt"}.get(result, "other")
+        if result == sdk.COMM_SUCCESS:  # the common case first: this runs every transaction
+            return "ok"
+        return {sdk.COMM_RX_TIMEOUT: "timeouts", sdk.COMM_RX_CORRUPT: "corrupt"}.get(result,
+                                                                                    "other")
 
     def _has_alert(self, error: int) -> bool:
         """Whether a status byte reports a hardware fault."""
@@ -294,6 +297,7 @@ class ServoBus(ABC):
                ) -> None:
         """Declare the model (and axis name, firmware) of a servo, for addressing by name."""
         self.models[servo_id] = servo_model(model)
+        self._shared.clear()
         if axis:
             self.axes[servo_id] = axis
         if firmware is not None:
@@ -464,12 +468,21 @@ class ServoBus(ABC):
     # ---- several servos at once ----------------------------------------------------------
 
     def _shared_register(self, ids: Iterable[int], name: str) -> Register:
-        """The register ``name``, which must sit at one address and size on every servo."""
+        """The register ``name``, which must sit at one address and size on every servo.
+
+        Looked up once per set of servos (until the next ``attach``): the control loop asks
+        every cycle.
+        """
+        ids = tuple(ids)
+        key = (name, ids)
+        if (found := self._shared.get(key)) is not None:
+            return found
         regs = {self.model_of(i).register(name) for i in ids}
         places = {(r.address, r.size) for r in regs}
         if len(places) != 1:
             raise ValueError(f"{name} is not at one address on servos {sorted(ids)}")
-        return next(iter(regs))
+        self._shared[key] = reg = next(iter(regs))
+        return reg
 
     def sync_read(self, name: str, ids: Sequence[int], *, alerts: bool = True,
                   ) -> dict[int, int]:

@@ -24,6 +24,47 @@ from .stats import BusStats
 EXTENDED_POSITION_MODE = 4  # X-series Operating_Mode (e-Manual control_table_mx_opmode_2.md)
 
 
+_DEG = 180.0 / math.pi  # math.degrees and math.radians as products: the same rounding
+_RAD = math.pi / 180.0
+
+
+@dataclass(frozen=True, slots=True)
+class _Conversion:
+    """One axis's joint-angle <-> tick constants, worked out once for the control loop."""
+
+    name: str
+    servo_id: int
+    low: float  # rad, the joint limits
+    high: float
+    zero: int  # zero_ticks minus the whole turns found at start-up
+    direction: int
+    deg_per_tick: float
+    tick_min: int | None  # the clamp of a single-turn servo; None on a multi-turn axis
+    tick_max: int
+
+    @classmethod
+    def of(cls, axis: AxisConfig, offset: int) -> _Conversion:
+        model = axis.servo.servo_model
+        low, high = limits.axis_limits(axis)
+        return cls(axis.name, axis.servo.id, low, high, axis.zero_ticks - offset,
+                   axis.direction, model.deg_per_tick,
+                   None if axis.needs_multi_turn else model.tick_min, model.tick_max)
+
+    def ticks(self, angle: float) -> int:
+        """The goal in ticks for joint angle ``angle`` (rad); UnreachableError past a limit."""
+        if not self.low - limits.LIMIT_SLACK_RAD <= angle <= self.high + limits.LIMIT_SLACK_RAD:
+            raise limits.limit_error(self.name, angle, self.low, self.high)
+        ticks = round(self.zero + self.direction * (angle * _DEG) / self.deg_per_tick)
+        if self.tick_min is not None:
+            # A range of a whole turn ends one tick past the servo's last: the same pose.
+            ticks = min(max(ticks, self.tick_min), self.tick_max)
+        return ticks
+
+    def angle(self, ticks: int) -> float:
+        """The joint angle (rad) at servo position ``ticks``."""
+        return (ticks - self.zero) * self.direction * self.deg_per_tick * _RAD
+
+
 @dataclass(frozen=True, slots=True)
 class ServoStatus:
     """One axis servo's state, in SI units and joint sign."""
@@ -70,6 +111,13 @@ class JointBus:
         self.names: tuple[str, str, str] = (names[0], names[1], names[2])
         self._ids = tuple(axis.servo.id for axis in config.axes)
         self._offsets = [0, 0, 0]
+        self._convert()
+
+    def _convert(self) -> None:
+        """Work out the per-axis conversions (again after the turn offsets are known)."""
+        a, b, c = (_Conversion.of(axis, offset)
+                   for axis, offset in zip(self.config.axes, self._offsets, strict=True))
+        self._conversions = a, b, c
 
     @classmethod
     def open(cls, config: GimbalConfig) -> JointBus:
@@ -94,6 +142,7 @@ class JointBus:
         # Only a multi-turn axis can be a whole turn away from its reading.
         self._offsets = [_turn_offset(axis, positions[axis.servo.id])
                          if axis.needs_multi_turn else 0 for axis in self.config.axes]
+        self._convert()
 
     def _check_servo(self, axis: AxisConfig) -> None:
         servo_id, model = axis.servo.id, axis.servo.servo_model
@@ -126,25 +175,19 @@ class JointBus:
         (to report where a faulted gimbal stands).
         """
         ticks = self.bus.sync_read("Present_Position", self._ids, alerts=alerts)
-        a, b, c = (math.radians(axis.angle_deg(ticks[axis.servo.id] + offset))
-                   for axis, offset in zip(self.config.axes, self._offsets, strict=True))
-        return a, b, c
+        a, b, c = self._conversions
+        return (a.angle(ticks[a.servo_id]), b.angle(ticks[b.servo_id]),
+                c.angle(ticks[c.servo_id]))
 
     def write_joints(self, joints: Sequence[float]) -> None:
         """Send goal angles (radians); UnreachableError before anything is sent if any joint
         lies outside its limits."""
         if len(joints) != 3:
             raise ValueError(f"expected 3 joint angles, got {len(joints)}")
-        goals = {}
-        for axis, offset, angle in zip(self.config.axes, self._offsets, joints, strict=True):
-            limits.check(axis.name, angle, *limits.axis_limits(axis))
-            ticks = round(axis.ticks(math.degrees(angle))) - offset
-            if not axis.needs_multi_turn:
-                # A range of a whole turn ends one tick past the servo's last: the same pose.
-                model = axis.servo.servo_model
-                ticks = min(max(ticks, model.tick_min), model.tick_max)
-            goals[axis.servo.id] = ticks
-        self.bus.sync_write("Goal_Position", goals)
+        a, b, c = self._conversions
+        # Every goal is checked before the dict is built, so nothing is sent past a limit.
+        ta, tb, tc = a.ticks(joints[0]), b.ticks(joints[1]), c.ticks(joints[2])
+        self.bus.sync_write("Goal_Position", {a.servo_id: ta, b.servo_id: tb, c.servo_id: tc})
 
     def cycle(self, joints: Sequence[float]) -> tuple[float, float, float]:
         """One control-loop step: one sync write of the goals, one sync read of positions."""
@@ -168,11 +211,11 @@ class JointBus:
     def telemetry(self) -> list[ServoStatus]:
         """The state of every axis servo, axis order."""
         statuses = []
-        for axis, offset in zip(self.config.axes, self._offsets, strict=True):
+        for axis, conversion in zip(self.config.axes, self._conversions, strict=True):
             t = self.bus.telemetry(axis.servo.id)
             statuses.append(ServoStatus(
                 axis=axis.name, servo_id=axis.servo.id, model=axis.servo.model,
-                position_rad=math.radians(axis.angle_deg(t.position_ticks + offset)),
+                position_rad=conversion.angle(t.position_ticks),
                 velocity_rad_s=math.radians(t.velocity_dps) * axis.direction,
                 temperature_c=t.temperature_c, voltage_v=t.voltage_v, load_pct=t.load_pct,
                 moving=t.moving, torque_on=t.torque_on, hardware_errors=t.hardware_errors))

@@ -104,6 +104,7 @@ class GimbalModel:
         self.joints: tuple[Joint, Joint, Joint] = (joints[0], joints[1], joints[2])
         self.sequence = EulerSequence.parse("".join(j.axis for j in joints).upper())
         self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)
+        self._bounds = tuple(x for pair in self._limits for x in pair)
         self._inv_speed = tuple(1.0 / j.max_speed for j in self.joints)
         self._angles = self.sequence.angles_of
         self._proper = self.sequence.proper
@@ -168,30 +169,71 @@ class GimbalModel:
         # The conversion is scale-invariant: no need to normalise first.
         a1, a2, a3 = self._angles(w, x, y, z)
         pi = math.pi
-        candidates: tuple[Joints, ...]
         if self._proper:
-            candidates = ((a1, a2, a3), (a1 + pi, -a2, a3 + pi))
+            b2 = -a2
             delta = a2 if a2 < _HALF_PI else pi - a2
         else:
-            candidates = ((a1, a2, a3), (a1 + pi, pi - a2, a3 + pi))
+            b2 = pi - a2
             delta = _HALF_PI - abs(a2)
         # Hold solutions only inside the band next to the lock (elsewhere the exact
         # solutions are as smooth, and holding would leave the camera off target).
         # The usable stretch is about tolerance/δ wide: worth a look while that is
         # more than rounding, so a solution leaving it does not step.
-        if delta < HOLD_BAND and tolerance > _NEGLIGIBLE * delta:
-            for b1, b2, b3 in candidates[:2]:  # the family next to each branch
-                candidates += self._on_the_lock(b1, b2, b3, c1, c3, delta, tolerance)
+        near_lock = delta < HOLD_BAND and tolerance > _NEGLIGIBLE * delta
+        if not near_lock:
+            # The common case, written out: the two exact branches, each joint at its 2π
+            # copy nearest the current one.  The second branch turns the outer joints by π,
+            # so their nearest copies follow from the first's without another modulo.
+            two_pi = _TWO_PI
+            d1, d2, d3, f2 = a1 - c1, a2 - c2, a3 - c3, b2 - c2
+            # Wrapped to [-π, π) with a modulo only when not already there (the rare case).
+            if not -pi <= d1 < pi:
+                d1 = (d1 + pi) % two_pi - pi
+            if not -pi <= d2 < pi:
+                d2 = (d2 + pi) % two_pi - pi
+            if not -pi <= d3 < pi:
+                d3 = (d3 + pi) % two_pi - pi
+            if not -pi <= f2 < pi:
+                f2 = (f2 + pi) % two_pi - pi
+            e1 = d1 - pi if d1 >= 0.0 else d1 + pi
+            e3 = d3 - pi if d3 >= 0.0 else d3 + pi
+            j1, j3, k1, k3 = c1 + d1, c3 + d3, c1 + e1, c3 + e3
+            lo1, hi1, lo2, hi2, lo3, hi3 = self._bounds
+            if (lo1 <= j1 <= hi1 and lo3 <= j3 <= hi3 and lo1 <= k1 <= hi1 and lo3 <= k3 <= hi3
+                    and lo2 <= c2 + d2 <= hi2 and lo2 <= c2 + f2 <= hi2):
+                w1, w2, w3 = self._inv_speed
+                t1, t2, t3 = abs(d1) * w1, abs(d2) * w2, abs(d3) * w3
+                u1, u2, u3 = abs(e1) * w1, abs(f2) * w2, abs(e3) * w3
+                t_max = t1 if t1 > t2 else t2
+                if t3 > t_max:
+                    t_max = t3
+                u_max = u1 if u1 > u2 else u2
+                if u3 > u_max:
+                    u_max = u3
+                if u_max < t_max or (u_max == t_max and
+                                     u1 * u1 + u2 * u2 + u3 * u3 < t1 * t1 + t2 * t2 + t3 * t3):
+                    return k1, c2 + f2, k3
+                return j1, c2 + d2, j3
+        candidates: tuple[Joints, ...] = ((a1, a2, a3), (a1 + pi, b2, a3 + pi))
+        if near_lock:
+            for b1, m2, b3 in candidates[:2]:  # the family next to each branch
+                candidates += self._on_the_lock(b1, m2, b3, c1, c3, delta, tolerance)
+        best = self._nearest(candidates, c1, c2, c3)
+        if best is None:
+            raise self._unreachable(candidates[:2])
+        return best
 
+    def _nearest(self, candidates: Sequence[Joints], c1: float, c2: float,
+                 c3: float) -> Joints | None:
+        """The candidate within the limits that is the fastest move from (c1, c2, c3)."""
         (lo1, hi1), (lo2, hi2), (lo3, hi3) = self._limits
         w1, w2, w3 = self._inv_speed
-        two_pi = _TWO_PI
+        pi, two_pi = math.pi, _TWO_PI
         best: Joints | None = None
         best_max = best_sum = math.inf
         for b1, b2, b3 in candidates:
             # The 2π copy nearest the current joint; off to the slow path only
-            # when that copy is outside the limits.  (Written out per joint: this
-            # loop is the solver's hot path, and a call per joint would double it.)
+            # when that copy is outside the limits.
             j1 = c1 + ((b1 - c1 + pi) % two_pi - pi)
             if not lo1 <= j1 <= hi1:
                 alt = _nearest_copy(b1, c1, lo1, hi1)
@@ -217,8 +259,6 @@ class GimbalModel:
             t_sum = t1 * t1 + t2 * t2 + t3 * t3
             if t_max < best_max or (t_max == best_max and t_sum < best_sum):
                 best, best_max, best_sum = (j1, j2, j3), t_max, t_sum
-        if best is None:
-            raise self._unreachable(candidates[:2])
         return best
 
     def _on_the_lock(self, a1: float, a2: float, a3: float, c1: float, c3: float,

@@ -109,16 +109,21 @@ def tracking_step_us(n: int = 20000) -> float:
     return statistics.median(samples) / 1000.0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="per loop-rate figure")
-    args = parser.parse_args()
+def wire_time_s() -> float:
+    """Seconds on the wire of one cycle of the built-in rig, from a short run's bus log."""
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bus.jsonl"
         config = default_config().with_port(f"sim://bench-wire?state=none&log={log}")
         with Gimbal.open(config) as gimbal:
             gimbal.run_for(0.1)
-        wire = cycle_wire_time(log, config.bus.baudrate)
+        return cycle_wire_time(log, config.bus.baudrate)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="per loop-rate figure")
+    args = parser.parse_args()
+    wire = wire_time_s()
     print(f"wire time of one cycle at {default_config().bus.baudrate} baud: {wire * 1e3:.3f} ms "
           f"(limit {1 / wire:.0f} Hz)")
     print(f"{'asked Hz':>9} {'got Hz':>8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} "

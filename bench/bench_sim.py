@@ -44,10 +44,10 @@ IDS = (1, 2, 3)
 
 
 @contextmanager
-def simulator(timing: str) -> Iterator[str]:
-    """A simulator process serving CONFIG on a pty; yields the pty path."""
+def simulator(timing: str, config: Path = CONFIG) -> Iterator[str]:
+    """A simulator process serving ``config``'s servos on a pty; yields the pty path."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "firmware_sim", "--config", str(CONFIG), "--pty",
+        [sys.executable, "-m", "firmware_sim", "--config", str(config), "--pty",
          "--timing", timing],
         stdout=subprocess.PIPE, text=True)
     try:

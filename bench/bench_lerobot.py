@@ -1,0 +1,121 @@
+"""The control cycle beside LeRobot's FeetechMotorsBus, on one simulated bus.
+
+``python -m firmware_sim --pty`` serves configs/sts3215-so100.toml (three STS3215 at 1 Mbps,
+wire timing on) in a process of its own.  On that one pty, in one run, alternating in rounds
+so both see the same machine load:
+
+- gimbalctl: ``JointBus.cycle`` (a sync write of three goals in radians, checked against the
+  joint limits, and a sync read of the three positions back in radians);
+- LeRobot: ``FeetechMotorsBus.sync_write("Goal_Position", ...)`` then
+  ``sync_read("Present_Position")``, in degrees through its calibration: the same two
+  transactions with the conversions of its own, and the same retries as the config's.
+
+Prints each median period and cycles per second, and gimbalctl's rate over LeRobot's. LeRobot
+is an optional benchmark dependency (``pip install -e '.[bench]'``); without it the
+comparison is skipped with the reason.
+
+    .venv/bin/python bench/bench_lerobot.py [--n 2000] [--rounds 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from bench_sim import simulator
+
+from gimbalctl.bus import JointBus
+from gimbalctl.config import load_config
+
+CONFIG = Path(__file__).resolve().parent.parent / "configs" / "sts3215-so100.toml"
+NAMES = ("pan", "tilt", "roll")
+RETRIES = 2  # as the config's bus.retries: a reply late on a loaded machine is asked again
+
+
+def lerobot_missing() -> str | None:
+    """Why LeRobot's Feetech bus cannot be imported here, or None when it can."""
+    try:
+        import lerobot.motors.feetech  # noqa: F401
+    except ImportError as e:
+        return f"lerobot is not installed ({e}); pip install -e '.[bench]'"
+    return None
+
+
+def goals(n: int) -> tuple[float, float, float]:
+    """A slowly varying goal in radians, so every cycle writes new values."""
+    a = 0.5 * math.sin(n / 50)
+    return a, -a, a / 2
+
+
+def gimbalctl_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None]]:
+    joints = JointBus.open(load_config(CONFIG).with_port(port))
+    return (lambda n: joints.cycle(goals(n))), joints.close
+
+
+def lerobot_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None]]:
+    from lerobot.motors import Motor, MotorCalibration, MotorNormMode
+    from lerobot.motors.feetech import FeetechMotorsBus
+
+    motors = {name: Motor(n, "sts3215", MotorNormMode.DEGREES)
+              for n, name in enumerate(NAMES, 1)}
+    calibration = {name: MotorCalibration(id=n, drive_mode=0, homing_offset=0, range_min=0,
+                                          range_max=4095)
+                   for n, name in enumerate(NAMES, 1)}
+    bus = FeetechMotorsBus(port, motors, calibration)
+    bus.connect()
+
+    def cycle(n: int) -> object:
+        bus.sync_write("Goal_Position", {name: math.degrees(g)
+                                         for name, g in zip(NAMES, goals(n), strict=True)})
+        return bus.sync_read("Present_Position", num_retry=RETRIES)
+    return cycle, bus.disconnect
+
+
+def periods_ms(cycle: Callable[[int], object], n: int) -> list[float]:
+    for i in range(50):  # warm-up
+        cycle(i)
+    out = []
+    last = time.perf_counter()
+    for i in range(n):
+        cycle(i)
+        now = time.perf_counter()
+        out.append((now - last) * 1000.0)
+        last = now
+    return out
+
+
+def compare(n: int, rounds: int) -> dict[str, float]:
+    """Median cycle periods (ms) of both, on one simulator pty."""
+    samples: dict[str, list[float]] = {"gimbalctl": [], "lerobot": []}
+    with simulator("wire", CONFIG) as port:
+        for _ in range(rounds):
+            for name, make in (("gimbalctl", gimbalctl_cycle), ("lerobot", lerobot_cycle)):
+                cycle, close = make(port)
+                try:
+                    samples[name] += periods_ms(cycle, n // rounds)
+                finally:
+                    close()
+    return {name: statistics.median(s) for name, s in samples.items()}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--n", type=int, default=2000, help="cycles of each")
+    parser.add_argument("--rounds", type=int, default=5, help="alternations")
+    args = parser.parse_args()
+    if reason := lerobot_missing():
+        print(f"skipped: {reason}")
+        return
+    medians = compare(args.n, args.rounds)
+    for name, p50 in medians.items():
+        print(f"{name:10} p50 {p50:7.3f} ms  {1000.0 / p50:7.0f} cycles/s")
+    print(f"gimbalctl rate / LeRobot rate: {medians['lerobot'] / medians['gimbalctl']:.3f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -91,7 +91,7 @@ def test_setup_end_to_end_on_a_pty(tmp_path: Path) -> None:
     simulated bus served on another pty; each servo is plugged in when asked for."""
     models = ("XM430-W350", "XL430-W250", "XL330-M288")
     servos = [factory(m) for m in models]
-    check = rig_config("dynamixel2", "unused", models=models, limits=LIMITS, timeout_ms=30,
+    check = rig_config("dynamixel2", "unused", models=models, limits=LIMITS, timeout_ms=100,
                        retries=1)
     config = tmp_path / "gimbal.toml"
     config.write_text(config_to_toml(check), encoding="utf-8")
@@ -118,7 +118,13 @@ def test_setup_end_to_end_on_a_pty(tmp_path: Path) -> None:
                     servo.powered = n == asked
                 asked += 1
                 os.write(master, b"\n")
-        proc.wait(timeout=5)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            pytest.fail("servo setup did not end; it printed: "
+                        + output.decode(errors="replace")[-2000:])
         for servo in servos:
             servo.powered = True
         scan = subprocess.run([sys.executable, "-m", "gimbalctl", "--config", str(config),

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import logging
 import math
 import os
 import tomllib
@@ -20,11 +21,23 @@ from .errors import ConfigError
 from .models import ServoModel, WireProtocol, servo_model, wire_protocols
 from .region import Region
 
+log = logging.getLogger(__name__)
+
 AXIS_LETTERS = ("x", "y", "z")
+ATTITUDE_WORDS = {"z": "pan", "y": "tilt", "x": "roll"}
+"""What a turn about each base axis is called in camera attitude (and in jog)."""
 PATHS = ("auto", "orientation", "joint")
 ENV_CONFIG = "GIMBALCTL_CONFIG"
 ENV_PORT = "GIMBALCTL_PORT"
 BUILTIN_SOURCE = "<built-in>"
+SANE_RANGES = {
+    "max_speed_dps": (0.1, 1e4), "max_accel_dps2": (0.1, 1e6), "rate_hz": (1.0, 2000.0),
+    "tolerance_deg": (1e-3, 45.0), "move_timeout_s": (0.1, 86400.0),
+    "following_error_deg": (1e-2, 360.0), "singular_tolerance_deg": (1e-6, 10.0),
+}
+"""(low, high) of each positive number a config holds: outside is a typo, not a rig."""
+MAX_FILE_BYTES = 1 << 20
+"""A config or keyframe file is text a person wrote: refuse anything bigger than 1 MB."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,6 +137,14 @@ class GimbalConfig:
         """The intrinsic Euler sequence of the mechanism, base to camera (``"ZYX"``)."""
         return "".join(axis.axis for axis in self.axes).upper()
 
+    def attitude_names(self) -> dict[str, str]:
+        """Every word that names a turn -> pan, tilt or roll: the attitude words themselves,
+        and the config's other axis names by their axis letter (``yaw`` about z is pan)."""
+        words = {word: word for word in ATTITUDE_WORDS.values()}
+        words.update({axis.name: ATTITUDE_WORDS[axis.axis] for axis in self.axes
+                      if axis.name not in words})
+        return words
+
     def with_port(self, port: str) -> GimbalConfig:
         """This config on another port."""
         return replace(self, bus=replace(self.bus, port=port))
@@ -220,10 +241,13 @@ class _Table:
         return float(value)
 
     def positive(self, name: str, default: float | None = None) -> float:
-        """A finite number greater than zero."""
+        """A number greater than zero in its SANE_RANGES range."""
         value = self.number(name, default)
         if value <= 0:
             raise self.error(name, f"must be greater than 0, not {value:g}")
+        low, high = SANE_RANGES[name]
+        if not low <= value <= high:
+            raise self.error(name, f"{value:g} is outside the sane range {low:g}..{high:g}")
         return value
 
     def table(self, name: str, known: Iterable[str], *, optional: bool = False) -> _Table:
@@ -239,11 +263,11 @@ def _parse_bus(table: _Table) -> BusConfig:
     if baudrate <= 0:
         raise table.error("baudrate", f"must be greater than 0, not {baudrate}")
     timeout_ms = table.integer("timeout_ms", _default(BusConfig, "timeout_ms"))
-    if timeout_ms <= 0:
-        raise table.error("timeout_ms", f"must be greater than 0, not {timeout_ms}")
+    if not 0 < timeout_ms <= 10_000:
+        raise table.error("timeout_ms", f"must be 1..10000, not {timeout_ms}")
     retries = table.integer("retries", _default(BusConfig, "retries"))
-    if retries < 0:
-        raise table.error("retries", f"must be 0 or more, not {retries}")
+    if not 0 <= retries <= 100:
+        raise table.error("retries", f"must be 0..100, not {retries}")
     return BusConfig(protocol, table.text("port"), baudrate, timeout_ms, retries)
 
 
@@ -335,12 +359,12 @@ def _parse_control(table: _Table) -> ControlConfig:
     )
 
 
-def _parse_analysis(table: _Table) -> AnalysisConfig:
+def _parse_analysis(table: _Table, names: Mapping[str, str]) -> AnalysisConfig:
     """The optional [analysis] table; the region is checked here, where its key is known."""
     region = table.text("region") if "region" in table.data else ""
     if region:
         try:
-            Region.parse(region)
+            Region.parse(region, names)
         except ValueError as exc:
             raise table.error("region", str(exc)) from None
     return AnalysisConfig(region)
@@ -354,23 +378,34 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     bus = _parse_bus(bus_table)
     axes = _parse_axes(top, bus, bus_table)
     control = _parse_control(top.table("control", _keys(ControlConfig), optional=True))
-    analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True))
-    return GimbalConfig(name, bus, axes, control, source, analysis)
+    config = GimbalConfig(name, bus, axes, control, source)
+    analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True),
+                               config.attitude_names())
+    return replace(config, analysis=analysis)
+
+
+def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, object]:
+    """The TOML file at ``path``, read at most MAX_FILE_BYTES (so /dev/zero cannot hang us)."""
+    source = os.fspath(path)
+    try:
+        with open(source, "rb") as file:
+            raw = file.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{source}: cannot read {what}: {exc.strerror or exc}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(f"{source}: larger than {MAX_FILE_BYTES // (1 << 20)} MB: not a "
+                          f"{what} file")
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{source}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
 
 
 def load_config(path: str | os.PathLike[str]) -> GimbalConfig:
     """Read and validate the TOML config file at ``path``."""
-    source = os.fspath(path)
-    try:
-        with open(source, "rb") as file:
-            data = tomllib.load(file)
-    except OSError as exc:
-        raise ConfigError(f"{source}: cannot read config: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{source}: not UTF-8 text") from None
-    return parse_config(data, source)
+    return parse_config(read_toml(path), os.fspath(path))
 
 
 def default_config() -> GimbalConfig:
@@ -379,15 +414,28 @@ def default_config() -> GimbalConfig:
     return parse_config(tomllib.loads(text), BUILTIN_SOURCE)
 
 
+def user_config_path(environ: Mapping[str, str] | None = None) -> str:
+    """``$XDG_CONFIG_HOME/gimbalctl/config.toml`` (``~/.config`` when XDG_CONFIG_HOME is unset)."""
+    env = os.environ if environ is None else environ
+    home = env.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
+    return os.path.join(home, "gimbalctl", "config.toml")
+
+
 def resolve_config(path: str | None = None, port: str | None = None,
                    environ: Mapping[str, str] | None = None) -> GimbalConfig:
-    """The config to use: flag > environment (GIMBALCTL_CONFIG, GIMBALCTL_PORT) > file >
-    built-in default.  A port from a flag or the environment replaces bus.port.
+    """The config to use: flag > environment (GIMBALCTL_CONFIG, GIMBALCTL_PORT) > the
+    user's file ($XDG_CONFIG_HOME/gimbalctl/config.toml) > built-in default.  A port from a
+    flag or the environment replaces bus.port.
     """
     env = os.environ if environ is None else environ
     config_path = path or env.get(ENV_CONFIG)
+    if not config_path and os.path.exists(user_path := user_config_path(env)):
+        config_path = user_path
     config = load_config(config_path) if config_path else default_config()
+    log.debug("config %s (%s)", config.source, config.name)
     port = port or env.get(ENV_PORT)
+    if port:
+        log.debug("port %s replaces bus.port %s", port, config.bus.port)
     return config.with_port(port) if port else config
 
 

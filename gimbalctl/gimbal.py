@@ -16,6 +16,7 @@ then raises.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -34,6 +35,8 @@ from gimbalctl.motion import Trajectory, plan_joint_move, plan_move
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.targets import Euler, JointAngles, look_at_orientation
 from gimbalctl.telemetry import LoopStats, LoopTimer, Recorder
+
+log = logging.getLogger(__name__)
 
 Target = Quaternion | Euler | JointAngles
 
@@ -122,6 +125,7 @@ class Gimbal:
             cfg = load_config(config)
             cfg = cfg.with_port(port) if port else cfg
         bus = JointBus.open(cfg)
+        log.debug("every servo of %s answered on %s", cfg.name, cfg.bus.port)
         try:
             return cls(cfg, bus, clock)
         except BaseException:

@@ -18,10 +18,10 @@ Each keyframe gives exactly one of ``euler`` (with an optional ``order``),
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from gimbalctl.config import read_toml
 from gimbalctl.errors import ConfigError
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel
@@ -43,14 +43,7 @@ class KeyframeScript:
 def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
     """Read and check a keyframe file; orientations are resolved with ``model``."""
     source = str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: no such keyframe file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{source}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    data = read_toml(path, "keyframe")
     unknown = set(data) - {"loops", "keyframe"}
     if unknown:
         raise ConfigError(f"{source}: unknown key {sorted(unknown)[0]!r} "

@@ -123,13 +123,14 @@ def _score(sequence: str, samples: Sequence[_Sample], limits: Limits | None,
 
 
 def rank_key(score: OrderScore) -> tuple[float, float, float]:
-    """Best first: farthest from lock, then lowest mean amplification, then most reachable.
+    """Best first: farthest from lock, then most reachable, then lowest mean amplification.
 
-    The worst amplification follows from the minimum distance, so the mean
-    amplification is what separates orders that tie on distance.
+    The worst amplification follows from the minimum distance.  Among orders that tie
+    on distance, one that leaves less of the region out of reach is the better rig
+    whatever its joint rates; the mean amplification separates the rest.
     """
     reach = score.reachable_fraction if score.reachable_fraction is not None else 1.0
-    return -round(score.min_distance_deg, 2), round(score.mean_amplification, 4), -reach
+    return -round(score.min_distance_deg, 2), -round(reach, 4), round(score.mean_amplification, 4)
 
 
 def score_order(sequence: str, region: Region, limits: Limits | None = None,

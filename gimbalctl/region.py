@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 Attitude = tuple[float, float, float]  # (pan, tilt, roll) in degrees
@@ -41,17 +42,21 @@ class Region:
         return cls((-180.0, 180.0), (-90.0, 90.0), (-180.0, 180.0))
 
     @classmethod
-    def parse(cls, text: str) -> Region:
+    def parse(cls, text: str, names: Mapping[str, str] | None = None) -> Region:
         """From ``"pan=any, tilt=-30..90, roll=-20..20"``; parts may be left out.
 
         A part's value is ``any``, ``LO..HI``, ``±N`` (or ``+-N``) or one value.
-        Left out: pan and tilt any, roll 0 (a level camera).
+        Left out: pan and tilt any, roll 0 (a level camera).  ``names`` maps other
+        words (a config's axis names, ``yaw``) to pan, tilt or roll.
         """
+        words = dict(names) if names else {w: w for w in ("pan", "tilt", "roll")}
         ranges: dict[str, tuple[float, float]] = {}
         for part in (p.strip() for p in text.split(",")):
-            name, sep, value = (s.strip() for s in part.partition("="))
-            if not sep or name not in ("pan", "tilt", "roll"):
-                raise ValueError(f"region part {part!r}: expected pan=..., tilt=... or roll=...")
+            word, sep, value = (s.strip() for s in part.partition("="))
+            name = words.get(word, "")
+            if not sep or not name:
+                known = ", ".join(f"{w}=..." for w in words)
+                raise ValueError(f"region part {part!r}: expected {known}")
             if name in ranges:
                 raise ValueError(f"region part {part!r}: {name} is given twice")
             ranges[name] = _parse_range(name, value, part)

@@ -49,9 +49,13 @@ def _new_threads(before: set[threading.Thread], grace_s: float = 2.0) -> list[st
 
 @pytest.fixture(autouse=True)
 def isolated_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
-    """Point XDG_STATE_HOME at a fresh directory; fail a test that leaves a port open."""
+    """Point XDG_STATE_HOME (and XDG_CONFIG_HOME, so no user config applies) at fresh
+    directories; fail a test that leaves a port open."""
     state_home = tmp_path / "xdg-state"
     monkeypatch.setenv("XDG_STATE_HOME", str(state_home))
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg-config"))
+    for name in ("GIMBALCTL_CONFIG", "GIMBALCTL_PORT"):
+        monkeypatch.delenv(name, raising=False)
     threads, ptys = set(threading.enumerate()), _pty_fds()
     yield state_home
     leaks = []

@@ -14,6 +14,7 @@ the gimbalctl error tree.
 from __future__ import annotations
 
 import contextlib
+import logging
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -27,6 +28,8 @@ from gimbalctl.models import SERVO_MODELS, Register, ServoModel, WireProtocol, s
 
 from .sdk import PacketHandler, PortHandler, SdkResults
 from .stats import BusStats
+
+log = logging.getLogger(__name__)
 
 T = TypeVar("T")
 # What one SDK call returns, normalised: (value, SDK result code, {servo id: status byte}).
@@ -233,6 +236,9 @@ class ServoBus(ABC):
             port.baudrate = self.config.baudrate
             port.setupPort(self.config.baudrate)
             self._port, self._handler = port, self._new_handler()
+            log.debug("opened %s: %s at %d baud, reply timeout %d ms, %d retries",
+                      self.config.port, self.config.protocol, self.config.baudrate,
+                      self.config.timeout_ms, self.config.retries)
         return self
 
     def recover(self) -> None:
@@ -340,6 +346,7 @@ class ServoBus(ABC):
                 text = handler.getTxRxResult(result)
                 raise BusError(f"{what} on {self.config.port}: {text}")
             self.stats.count(ids, kind)
+            log.debug("%s to %s: %s (try %d of %d)", what, ids or "all", kind, n + 1, tries + 1)
             port.clearPort()  # a late reply must not answer the next request
         who = ", ".join(self.where(i) for i in ids) or f"bus {self.config.port}"
         if kind == "timeouts":

@@ -17,6 +17,7 @@ SDK's packet code runs unchanged while the port underneath:
 from __future__ import annotations
 
 import contextlib
+import os
 from typing import TYPE_CHECKING, Any
 
 from gimbalctl.errors import BusError, PortError
@@ -35,6 +36,11 @@ def open_serial(port: str, baudrate: int) -> Any:
                                      timeout=0)
     except (serial.SerialException, OSError, ValueError) as e:
         reason = " ".join(str(e).split()) or type(e).__name__
+        if isinstance(number := getattr(e, "errno", None), int):
+            reason = os.strerror(number)
+        said = f"could not open port {port}: "  # pyserial's words: say them once
+        if reason.lower().startswith(said.lower()):
+            reason = reason[len(said):]
         raise PortError(f"cannot open port {port}: {reason}") from None
 
 

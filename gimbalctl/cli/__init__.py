@@ -1,5 +1,37 @@
-"""The ``gimbalctl`` command line (see ``gimbalctl --help``)."""
+"""The ``gimbalctl`` command line (see ``gimbalctl --help``).
 
-from gimbalctl.cli.app import cli, main
+``main`` is the console script.  It imports the commands itself, inside the guard
+that turns Ctrl-C into exit 130, so an interrupt during start-up is as quiet as one
+during a move.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from gimbalctl.cli.app import cli
 
 __all__ = ["cli", "main"]
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Run the command line; Ctrl-C before the commands are loaded also exits 130."""
+    try:
+        from gimbalctl.cli.app import main as run
+
+        run(argv)
+    except KeyboardInterrupt:  # run handles its own; this is before or after it
+        sys.stderr.write("gimbalctl: interrupted\n")
+        sys.exit(130)
+
+
+def __getattr__(name: str) -> Any:
+    """``cli``, the click group, loaded when asked for."""
+    if name == "cli":
+        from gimbalctl.cli.app import cli
+
+        return cli
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

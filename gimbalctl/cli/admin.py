@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from gimbalctl.cli.params import json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
@@ -18,7 +19,6 @@ if TYPE_CHECKING:
     from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import Gimbal
 
-json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
 
 
 def lock_words(config: GimbalConfig) -> str:

@@ -27,11 +27,12 @@ def analyze(session: Session, region: str | None, step_deg: float, plot: str | N
 
     config = session.config()
     try:
-        parsed = Region.parse(region) if region else None
+        parsed = Region.parse(region, config.attitude_names()) if region else None
     except ValueError as exc:
         raise click.BadParameter(str(exc), param_hint="--region") from None
     if parsed is None and config.analysis.region:
-        parsed = Region.parse(config.analysis.region)  # checked when the config was read
+        # checked when the config was read
+        parsed = Region.parse(config.analysis.region, config.attitude_names())
     result = run_analysis(config, parsed, step_deg=step_deg)
     if plot:
         try:

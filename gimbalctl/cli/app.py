@@ -1,13 +1,14 @@
 """The ``gimbalctl`` command: global options, the command list, errors and exit codes.
 
-Exit codes: 0 done; 2 bad input (usage, config, unreachable target, missing
-port: nothing was sent to a servo); 3 bus or servo fault; 130 interrupted
-after a controlled stop.  Errors are one line on stderr; ``-v`` adds the
-traceback.
+Exit codes are in ``exit_codes``.  Errors are one line on stderr; ``-v`` adds the
+traceback and the log (retries, timeouts, the port and config chosen).  An exception
+that is none of the project's own errors is a bug: exit 1, with a line asking for a
+report.
 """
 
 from __future__ import annotations
 
+import logging
 import sys
 import traceback
 from collections.abc import Sequence
@@ -16,23 +17,37 @@ import click
 
 from gimbalctl.cli import admin, inspect, moves, servo
 from gimbalctl.cli.analyze import analyze
+from gimbalctl.cli.exit_codes import BAD_INPUT, BUG, DONE, FAULT, INTERRUPTED
 from gimbalctl.cli.session import Session
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError
 
+log = logging.getLogger(__name__)
+
 EPILOG = """\b
-With no config, gimbalctl drives its built-in simulated gimbal on
+Environment:
+  GIMBALCTL_CONFIG  the config file when --config is not given
+  GIMBALCTL_PORT    the port when --port is not given
+  XDG_CONFIG_HOME   gimbalctl/config.toml there is the config when neither is set
+\b
+With no config at all, gimbalctl drives its built-in simulated gimbal on
 sim://default, so every command works on a fresh install.  Angles are in
-degrees; see README.md for the frames and signs."""
+degrees; see README.md for the frames and signs.
+\b
+Exit codes: 0 done, 2 bad input (nothing moved), 3 bus or servo fault,
+4 not confirmed (nothing written), 130 Ctrl-C (after a controlled stop),
+1 a bug in gimbalctl."""
 
 
 @click.group(epilog=EPILOG, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--config", "config_path", metavar="FILE", envvar="GIMBALCTL_CONFIG",
-              help="Gimbal config (TOML). Default: $GIMBALCTL_CONFIG, else the built-in "
-                   "simulated gimbal.")
+              help="Gimbal config (TOML). Default: $GIMBALCTL_CONFIG, else "
+                   "$XDG_CONFIG_HOME/gimbalctl/config.toml, else the built-in simulated "
+                   "gimbal.")
 @click.option("--port", metavar="PORT", envvar="GIMBALCTL_PORT",
               help="Serial port: a device path, socket://HOST:PORT, rfc2217://..., or "
-                   "sim://NAME. Overrides the config's bus.port.")
-@click.option("-v", "--verbose", is_flag=True, help="Show tracebacks with errors.")
+                   "sim://NAME. Default: $GIMBALCTL_PORT, else the config's bus.port.")
+@click.option("-v", "--verbose", is_flag=True,
+              help="Log retries, timeouts and port details, and show tracebacks, on stderr.")
 @click.version_option(package_name="gimbalctl", prog_name="gimbalctl")
 @click.pass_context
 def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: bool) -> None:
@@ -48,36 +63,58 @@ for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, *admin.COMMANDS, *s
 
 
 def exit_code(exc: BaseException) -> int:
-    """The exit code for an error (see the module docstring)."""
+    """The exit code for an error (see ``exit_codes``)."""
     if isinstance(exc, PortError):
-        return 2  # nothing was sent: the port itself is the problem
+        return BAD_INPUT  # nothing was sent: the port itself is the problem
     if isinstance(exc, BusError | MoveTimeoutError):
-        return 3
+        return FAULT
     if isinstance(exc, GimbalError | ValueError | click.UsageError | OSError):
-        return 2
-    return 1
+        return BAD_INPUT
+    return BUG
+
+
+def _log_to_stderr() -> None:
+    """Show gimbalctl's own log (every layer's module logger) on stderr."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("gimbalctl: %(name)s: %(message)s"))
+    root = logging.getLogger("gimbalctl")
+    root.addHandler(handler)
+    root.setLevel(logging.DEBUG)
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: click words some messages over several."""
+    return " ".join(text.split())
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line (the ``gimbalctl`` console script)."""
-    verbose = "-v" in (argv if argv is not None else sys.argv[1:]) or \
-        "--verbose" in (argv if argv is not None else sys.argv[1:])
+    args = list(argv) if argv is not None else sys.argv[1:]
+    verbose = "-v" in args or "--verbose" in args
+    if verbose:
+        _log_to_stderr()
     try:
-        cli.main(args=list(argv) if argv is not None else None, prog_name="gimbalctl",
-                 standalone_mode=False)
+        cli.main(args=args, prog_name="gimbalctl", standalone_mode=False)
     except click.exceptions.Exit as done:
         sys.exit(done.exit_code)
     except (KeyboardInterrupt, click.exceptions.Abort):
         click.echo("gimbalctl: interrupted; the gimbal was stopped", err=True)
-        sys.exit(130)
+        sys.exit(INTERRUPTED)
+    except click.exceptions.NoArgsIsHelpError as exc:
+        click.echo(exc.ctx.get_help() if exc.ctx else "usage: gimbalctl COMMAND ...")
+        sys.exit(DONE)
     except click.UsageError as exc:
         hint = f" (try: {exc.ctx.command_path} --help)" if exc.ctx else ""
-        click.echo(f"gimbalctl: error: {exc.format_message()}{hint}", err=True)
-        sys.exit(2)
+        click.echo(f"gimbalctl: error: {one_line(exc.format_message())}{hint}", err=True)
+        sys.exit(BAD_INPUT)
     except Exception as exc:  # every error ends as one line and an exit code
         if verbose:
             traceback.print_exc()
-        kind = "" if exit_code(exc) != 1 else "internal error: "
-        message = str(exc) or type(exc).__name__
-        click.echo(f"gimbalctl: error: {kind}{message}", err=True)
-        sys.exit(exit_code(exc))
+        code = exit_code(exc)
+        message = one_line(str(exc)) or type(exc).__name__
+        if code == BUG:
+            message = (f"internal error: {type(exc).__name__}: {message} (a bug in "
+                       "gimbalctl: please report it with the output of the same command "
+                       "run with -v)")
+        click.echo(f"gimbalctl: error: {message}", err=True)
+        sys.exit(code)

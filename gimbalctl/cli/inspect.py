@@ -5,12 +5,15 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 import time
 from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
 import click
 
+from gimbalctl.cli.exit_codes import BAD_INPUT, FAULT
+from gimbalctl.cli.params import BAUD, json_option
 from gimbalctl.cli.session import Session, degrees_by_name, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
@@ -18,7 +21,11 @@ if TYPE_CHECKING:
     from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import GimbalStatus
 
-json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
+
+
+PER_SERVO_COUNTING = ("total counts each packet on the bus once; per_servo counts every "
+                      "packet that addressed the servo, so one sync read of three servos is "
+                      "1 in the total and 1 for each of them")
 
 
 def status_dict(status: GimbalStatus) -> dict[str, Any]:
@@ -36,7 +43,8 @@ def status_dict(status: GimbalStatus) -> dict[str, Any]:
                    for s in status.servos],
         "loop": asdict(status.loop),
         "bus": {"total": asdict(status.bus.total),
-                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()}},
+                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()},
+                "counting": PER_SERVO_COUNTING},
     }
 
 
@@ -68,7 +76,7 @@ def status(session: Session, watch: bool, as_json: bool) -> None:
         while True:
             current = gimbal.status()
             if as_json:
-                emit_json(status_dict(current))
+                emit_json(status_dict(current), line=watch)
             else:
                 if watch:
                     click.clear()
@@ -98,7 +106,7 @@ def _id_range(text: str | None, every: range) -> range:
 
 
 @click.command()
-@click.option("--baud", "bauds", type=int, multiple=True, metavar="BAUD",
+@click.option("--baud", "bauds", type=BAUD, multiple=True, metavar="BAUD",
               help="Baud rate to try (repeat for several). Default: the config's.")
 @click.option("--ids", metavar="A-B",
               help="IDs to look for. Default: every ID the bus protocol has.")
@@ -110,9 +118,6 @@ def scan(session: Session, bauds: tuple[int, ...], ids: str | None, as_json: boo
 
     config = session.config()
     wanted = _id_range(ids, backend_class(config.bus.protocol).ids())
-    for baud in bauds:
-        if baud <= 0:
-            raise click.BadParameter(f"{baud} is not a baud rate", param_hint="--baud")
     with open_bus(config.bus) as bus:
         found = bus.scan(wanted, list(bauds) or None)
     if as_json:
@@ -195,6 +200,8 @@ def doctor(session: Session, as_json: bool) -> None:
 
     config = session.config()
     checks = [_check_port(config)]
+    if checks[0][0] == "fail" and not as_json:  # no port to talk to: nothing was sent
+        fail(checks[0][1], code=BAD_INPUT)
     if timer := _latency_timer(config.bus.port):
         checks.append(timer)
     if checks[0][0] != "fail":
@@ -208,8 +215,10 @@ def doctor(session: Session, as_json: bool) -> None:
     else:
         for s, m in checks:
             click.echo(f"{s:>4}  {m}")
+    if checks[0][0] == "fail":
+        sys.exit(BAD_INPUT)
     if any(s == "fail" for s, _ in checks):
-        fail("some checks failed (see above)", code=3)
+        fail("some checks failed (see above)", code=FAULT)
 
 
 COMMANDS = (status, scan, doctor)

@@ -9,23 +9,22 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from gimbalctl.cli.session import (
-    Session,
-    degrees_by_name,
-    emit_json,
-    numbers,
-    pass_session,
-    positive,
-    progress_bar,
+from gimbalctl.cli.params import (
+    ANGLE,
+    ANGLES,
+    DURATION,
+    POINT,
+    QUATERNION,
+    json_option,
+    speed_option,
+    value,
 )
+from gimbalctl.cli.session import Session, degrees_by_name, emit_json, pass_session, progress_bar
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal
     from gimbalctl.motion import Trajectory
 
-json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
-speed_option = click.option("--speed", type=float, metavar="DEG/S",
-                            help="Cap the camera's turning speed.")
 record_option = click.option(
     "--record", metavar="FILE", type=click.Path(dir_okay=False),
     help="Write telemetry, a row per control cycle (.csv, else JSON lines): time, target "
@@ -80,16 +79,19 @@ def run_move(session: Session, as_json: bool, wait: bool,
 
 
 @click.command()
-@click.option("--quat", metavar="W,X,Y,Z", help="Target orientation as a quaternion.")
-@click.option("--euler", metavar="A,B,C", help="Target as Euler angles (degrees) in --order.")
+@click.option("--quat", type=QUATERNION, metavar="W,X,Y,Z",
+              help="Target orientation as a quaternion.")
+@click.option("--euler", type=ANGLES, metavar="A,B,C",
+              help="Target as Euler angles (degrees) in --order.")
 @click.option("--order", metavar="SEQ",
               help="Euler sequence for --euler: ZYX, zyx, ZXY, ZYZ ... (UPPERCASE intrinsic, "
                    "lowercase extrinsic). Default: the mechanism's own axis order.")
-@click.option("--joints", metavar="A,B,C", help="Joint angles (degrees), base to camera.")
-@click.option("--look-at", "look_at", metavar="X,Y,Z",
+@click.option("--joints", type=ANGLES, metavar="A,B,C",
+              help="Joint angles (degrees), base to camera.")
+@click.option("--look-at", "look_at", type=POINT, metavar="X,Y,Z",
               help="Point the camera at a point (base frame: x forward, y left, z up).")
 @speed_option
-@click.option("--duration", type=float, metavar="S", help="Take this long (at least).")
+@click.option("--duration", type=DURATION, metavar="S", help="Take this long (at least).")
 @click.option("--path", type=click.Choice(["auto", "orientation", "joint"]),
               help="Turn about a fixed axis (orientation), move the joints together "
                    "(joint), or whichever is faster (auto, the default).")
@@ -98,8 +100,9 @@ def run_move(session: Session, as_json: bool, wait: bool,
 @record_option
 @json_option
 @pass_session
-def goto(session: Session, quat: str | None, euler: str | None, order: str | None,
-         joints: str | None, look_at: str | None, speed: float | None,
+def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, ...] | None,
+         order: str | None, joints: tuple[float, ...] | None,
+         look_at: tuple[float, ...] | None, speed: float | None,
          duration: float | None, path: str | None, no_wait: bool, record: str | None,
          as_json: bool) -> None:
     """Move the camera to an orientation, joint angles or a point to look at."""
@@ -108,40 +111,38 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
     from gimbalctl.targets import Euler, JointAngles
 
     given = [name for name, value in (("--quat", quat), ("--euler", euler),
-                                      ("--joints", joints), ("--look-at", look_at)) if value]
+                                      ("--joints", joints), ("--look-at", look_at))
+             if value is not None]
     if len(given) != 1:
         raise click.UsageError("give exactly one of --quat, --euler, --joints, --look-at"
                                + (f" (got {', '.join(given)})" if given else ""))
     if order is not None and euler is None:
         raise click.UsageError("--order goes with --euler")
-    positive(speed, "--speed")
-    positive(duration, "--duration")
     target: Any = None
     point: tuple[float, ...] | None = None
-    if quat:
-        w, x, y, z = numbers(quat, 4, "--quat")
-        if w == x == y == z == 0:
+    if quat is not None:
+        if math.hypot(*quat) < 1e-9:
             raise click.BadParameter("the zero quaternion is not an orientation",
                                      param_hint="--quat")
-        target = Quaternion(w, x, y, z).normalized()
-    elif euler:
+        target = Quaternion(*quat).normalized()
+    elif euler is not None:
         if order is not None:
             try:
                 EulerSequence.parse(order)
             except ValueError as exc:
                 raise click.BadParameter(str(exc), param_hint="--order") from None
-        a, b, c = numbers(euler, 3, "--euler")
+        a, b, c = euler
         target = Euler((a, b, c), order, degrees=True)
-    elif joints:
+    elif joints is not None:
         if path is not None:
             raise click.UsageError("--path is for orientation targets: --joints moves the "
                                    "joints straight there")
-        a, b, c = numbers(joints, 3, "--joints")
+        a, b, c = joints
         target = JointAngles((a, b, c), degrees=True)
     else:
         assert look_at is not None
-        point = numbers(look_at, 3, "--look-at")
-        if not any(point):
+        point = look_at
+        if math.hypot(*point) < 1e-6:
             raise click.BadParameter("the point is where the camera is", param_hint="--look-at")
     rad_speed = None if speed is None else math.radians(speed)
 
@@ -158,14 +159,14 @@ def goto(session: Session, quat: str | None, euler: str | None, order: str | Non
 
 @click.command(context_settings={"ignore_unknown_options": True})
 @click.argument("words", nargs=-1, metavar="[AXIS] [DEGREES]")
-@click.option("--axis", "vector", metavar="X,Y,Z", help="Turn about this axis instead.")
+@click.option("--axis", "vector", type=POINT, metavar="X,Y,Z", help="Turn about this axis instead.")
 @click.option("--frame", type=click.Choice(["camera", "base"]), default="camera",
               show_default=True, help="Whose axes: the camera's own, or the base's.")
 @speed_option
 @record_option
 @json_option
 @pass_session
-def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str,
+def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | None, frame: str,
         speed: float | None, record: str | None, as_json: bool) -> None:
     """Turn the camera by DEGREES about pan, tilt or roll (or --axis X,Y,Z).
 
@@ -178,7 +179,6 @@ def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str
     With no arguments, jog is interactive: arrow keys pan and tilt, [ and ] roll,
     1-4 pick the step (0.5, 1, 5, 15°), space stops, h homes, q quits.
     """
-    positive(speed, "--speed")
     if not words and vector is None:
         from gimbalctl.cli.interactive import interactive_jog
 
@@ -191,15 +191,18 @@ def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str
     if vector is not None:
         if len(words) != 1:
             raise click.UsageError("with --axis give only DEGREES")
-        axis = numbers(vector, 3, "--axis")
-        if not any(axis):
+        axis = vector
+        if math.hypot(*axis) < 1e-9:
             raise click.BadParameter("the axis must not be the zero vector", param_hint="--axis")
         amount = words[0]
     else:
-        if len(words) != 2 or words[0] not in ("pan", "tilt", "roll"):
-            raise click.UsageError("give AXIS (pan, tilt or roll) and DEGREES, e.g. jog pan 10")
-        axis, amount = words
-    (degrees,) = numbers(amount, 1, "DEGREES")
+        names = session.config().attitude_names()
+        if len(words) != 2 or words[0] not in names:
+            given = [a.name for a in session.config().axes]
+            raise click.UsageError(f"give AXIS ({', '.join(given[:-1])} or {given[-1]}) and "
+                                   f"DEGREES, e.g. jog {given[0]} 10")
+        axis, amount = names[words[0]], words[1]
+    degrees = value(ANGLE, amount, "DEGREES")
     rad_speed = None if speed is None else math.radians(speed)
     run_move(session, as_json, True,
              lambda g: g.plan(g.turned(math.radians(degrees), axis, frame=frame),
@@ -212,7 +215,6 @@ def jog(session: Session, words: tuple[str, ...], vector: str | None, frame: str
 @pass_session
 def home(session: Session, speed: float | None, as_json: bool) -> None:
     """Move every joint to zero: the camera looks straight ahead along the base's x axis."""
-    positive(speed, "--speed")
     rad_speed = None if speed is None else math.radians(speed)
     from gimbalctl.targets import JointAngles
 

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
+from gimbalctl.cli.exit_codes import DECLINED
+from gimbalctl.cli.params import BAUD, REGISTER_VALUE, SERVO_ID, baud_option, json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
@@ -24,27 +26,11 @@ if TYPE_CHECKING:
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
-
-
-def _servo_id(ctx: click.Context, param: click.Parameter, value: int) -> int:
-    """A servo ID of any family; the bus protocol's own range is checked when the servo is
-    identified.  The model tables are loaded only when an ID is given, not for ``--help``."""
-    from gimbalctl.models import MAX_SERVO_ID
-
-    return int(click.IntRange(0, MAX_SERVO_ID).convert(value, param, ctx))
 
 
 def servo_id_argument(name: str, metavar: str = "ID") -> Callable[[F], F]:
     """A servo ID argument."""
-    return click.argument(name, metavar=metavar, type=int, callback=_servo_id)
-
-
-def baud_option(command: F) -> F:
-    """``--baud``: talk at another baud than the config's bus.baudrate."""
-    return click.option("--baud", type=click.IntRange(min=1), metavar="BAUD",
-                        help="Talk to the servo at this baud. Default: the config's "
-                             "bus.baudrate.")(command)
+    return click.argument(name, metavar=metavar, type=SERVO_ID)
 
 
 @contextmanager
@@ -100,7 +86,7 @@ def _ask(prompt: str) -> str:
     line = sys.stdin.readline()
     _end_answer()
     if not line:
-        fail("setup stopped: no more answers on stdin", code=130)
+        fail("setup stopped: no more answers on stdin", code=DECLINED)
     return line
 
 
@@ -111,7 +97,7 @@ def _say(message: str) -> None:
 @servo_group.command("setup")
 @click.option("--axis", "axis_names", multiple=True, metavar="NAME",
               help="Set up only this axis (repeat for several). Default: every axis.")
-@click.option("--search-baud", "bauds", type=click.IntRange(min=1), multiple=True,
+@click.option("--search-baud", "bauds", type=BAUD, multiple=True,
               metavar="BAUD", help="Look for the servos only at this baud (repeat for "
                                    "several). Default: every baud the model supports.")
 @json_option
@@ -157,7 +143,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
 
 @servo_group.command("set-id")
 @servo_id_argument("old", metavar="OLD")
-@click.argument("new", type=int)
+@click.argument("new", type=SERVO_ID)
 @baud_option
 @json_option
 @pass_session
@@ -175,7 +161,7 @@ def set_id_command(session: Session, old: int, new: int, baud: int | None,
 
 @servo_group.command("set-baud")
 @servo_id_argument("servo_id")
-@click.argument("new_baud", metavar="BAUD", type=click.IntRange(min=1))
+@click.argument("new_baud", metavar="BAUD", type=BAUD)
 @baud_option
 @json_option
 @pass_session
@@ -239,7 +225,7 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
                 confirmed = False
             _end_answer()
             if not confirmed:
-                fail("factory reset not confirmed: nothing written", code=130)
+                fail("factory reset not confirmed: nothing written", code=DECLINED)
         now = factory_reset(bus, servo_id, keep_id=keep_id, keep_baud=keep_baud)
         report(as_json, f"servo {servo_id} reset to factory settings", before, now,
                [read_register(bus, now.servo_id, n) for n in ("ID", "Baud_Rate",
@@ -269,7 +255,7 @@ def read_command(session: Session, servo_id: int, register: str, baud: int | Non
 @servo_group.command("write", context_settings={"ignore_unknown_options": True})
 @servo_id_argument("servo_id")
 @click.argument("register", metavar="REGISTER")
-@click.argument("value", type=int)
+@click.argument("value", type=REGISTER_VALUE)
 @baud_option
 @json_option
 @pass_session

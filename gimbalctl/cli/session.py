@@ -48,31 +48,11 @@ class Session:
 pass_session = click.make_pass_decorator(Session, ensure=True)
 
 
-def numbers(text: str, count: int, option: str) -> tuple[float, ...]:
-    """``count`` finite comma-separated numbers, or a usage error naming ``option``."""
-    parts = [p.strip() for p in text.split(",")]
-    if len(parts) != count:
-        raise click.BadParameter(f"needs {count} comma-separated numbers, got {text!r}",
-                                 param_hint=option)
-    try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        raise click.BadParameter(f"{text!r} is not {count} numbers", param_hint=option) from None
-    if not all(math.isfinite(v) for v in values):
-        raise click.BadParameter(f"{text!r} has a value that is not finite", param_hint=option)
-    return values
-
-
-def positive(value: float | None, option: str) -> float | None:
-    """``value`` if it is None or a positive finite number, else a usage error."""
-    if value is not None and not (math.isfinite(value) and value > 0):
-        raise click.BadParameter(f"must be a positive number, got {value}", param_hint=option)
-    return value
-
-
-def emit_json(data: Mapping[str, Any] | list[Any]) -> None:
-    """Print ``data`` as JSON on stdout."""
-    click.echo(json.dumps(data, indent=2))
+def emit_json(data: Mapping[str, Any] | list[Any], *, line: bool = False) -> None:
+    """Print ``data`` as JSON on stdout: indented, or with ``line`` one object on one line
+    (a stream of them is JSON lines, for ``--watch``)."""
+    click.echo(json.dumps(data, separators=(",", ":")) if line else json.dumps(data, indent=2))
+    sys.stdout.flush()
 
 
 def fail(message: str, code: int = 2) -> NoReturn:

@@ -137,7 +137,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_moves(tmp_path: Path) -> None:
     gimbalctl("--port", port, "status")
     sent = len(log.read_text().splitlines())
     bad_input("--port", port, "goto", "--quat", "0,0,0,0", words="zero quaternion")
-    bad_input("--port", port, "goto", "--quat", "nan,0,0,1", words="not finite")
+    bad_input("--port", port, "goto", "--quat", "nan,0,0,1", words="not a number")
     bad_input("--port", port, "goto", "--euler", "1,2", words="needs 3")
     bad_input("--port", port, "goto", "--euler", "1,2,3", "--order", "XXY", words="adjacent")
     bad_input("--port", port, "goto", "--path", "fast", "--euler", "1,2,3", words="fast")

@@ -185,7 +185,7 @@ def test_setup_stops_at_the_end_of_input(capsys: pytest.CaptureFixture[str], tmp
     config = write_config(tmp_path)
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))
     code, _, err = run(capsys, config, "setup")
-    assert code == 130
+    assert code == 4
     assert err.strip().endswith("gimbalctl: error: setup stopped: no more answers on stdin")
     assert saved()[0].read_item("Return_Delay_Time") == 250
 
@@ -203,7 +203,7 @@ def test_set_id(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
     # 253 is a Feetech or AX-12A ID, not a Protocol 2.0 one; 254 is no servo's.
     refused(capsys, rig, "set-id", "253", "3", words="servo ID 253 is outside 0..252 on "
                                                      "dynamixel2")
-    refused(capsys, rig, "read", "254", "ID", words="254 is not in the range 0<=x<=253")
+    refused(capsys, rig, "read", "254", "ID", words="254 is outside 0..253")
     refused(capsys, rig, "set-id", "7", "3", words="servo 7 does not answer at 1000000 baud",
             code=3)
     code, out, err = run(capsys, rig, "set-id", "1", "5", "--json")
@@ -311,7 +311,7 @@ def test_factory_reset(capsys: pytest.CaptureFixture[str], rig: Path,
     monkeypatch.setattr(sys, "stdin", io.StringIO("n\n"))
     before = [eeprom(s) for s in saved()]
     code, _, err = run(capsys, rig, "factory-reset", "2")
-    assert code == 130
+    assert code == 4
     assert err.splitlines() == [
         "reset servo 2 (XM430-W350, firmware 52, 1000000 baud) to factory settings (it will "
         "answer at ID 1, 57600 baud)? [y/N]: ",

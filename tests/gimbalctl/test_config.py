@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gimbalctl.config import (
+    SANE_RANGES,
     AxisConfig,
     BusConfig,
     ControlConfig,
@@ -74,8 +75,9 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("bus.baudrate", True, "bus.baudrate: must be an integer, not a boolean"),
     ("bus.baudrate", 1e6, "bus.baudrate: must be an integer, not a float"),
     ("bus.baudrate", 12345, "bus.baudrate: XM430-W350 (axes[0].servo) does not support 12345"),
-    ("bus.timeout_ms", 0, "bus.timeout_ms: must be greater than 0"),
-    ("bus.retries", -1, "bus.retries: must be 0 or more"),
+    ("bus.timeout_ms", 0, "bus.timeout_ms: must be 1..10000"),
+    ("bus.retries", -1, "bus.retries: must be 0..100"),
+    ("bus.retries", 10**6, "bus.retries: must be 0..100"),
     ("bus.prot", "dynamixel2", "bus.prot: unknown key (did you mean 'port'?)"),
     ("buss", {}, "buss: unknown key (did you mean 'bus'?)"),
     ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis)"),
@@ -105,6 +107,8 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("axes[0].direction", 1.0, "axes[0].direction: must be an integer, not a float"),
     ("axes[0].max_speed_dps", 0, "axes[0].max_speed_dps: must be greater than 0, not 0"),
     ("axes[2].max_accel_dps2", -5.0, "axes[2].max_accel_dps2: must be greater than 0, not -5"),
+    ("axes[0].max_speed_dps", 5e-324, "axes[0].max_speed_dps: 4.94066e-324 is outside the sane"),
+    ("axes[1].max_speed_dps", 1e300, "axes[1].max_speed_dps: 1e+300 is outside the sane"),
     ("axes[0].servo.model", "XM430-W999", "axes[0].servo.model: unknown servo model "
                                           "'XM430-W999'; known models: XL430-W250, XM430-W350"),
     ("axes[1].servo.model", "STS3215", "axes[1].servo.model: STS3215 speaks feetech-sts, "
@@ -280,7 +284,13 @@ def test_precedence() -> None:
 SEQUENCES = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx",
              "xyx", "xzx", "yxy", "yzy", "zxz", "zyz")
 finite = st.floats(allow_nan=False, allow_infinity=False)
-positive = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False)
+
+
+def sane(key: str) -> st.SearchStrategy[float]:
+    low, high = SANE_RANGES[key]
+    return st.floats(min_value=low, max_value=high, allow_nan=False)
+
+
 names = st.text(min_size=1, max_size=20).filter(lambda s: bool(s.strip()))
 
 
@@ -294,13 +304,14 @@ def gimbal_configs(draw: st.DrawFn) -> GimbalConfig:
         AxisConfig(axis_names[i], sequence[i], ServoRef(ids[i], "XM430-W350"),
                    draw(st.floats(-90_000, -1e-3)), draw(st.floats(1e-3, 90_000)),
                    draw(st.integers(0, 4095)), draw(st.sampled_from([1, -1])),
-                   draw(positive), draw(positive))
+                   draw(sane("max_speed_dps")), draw(sane("max_accel_dps2")))
         for i in range(3))
     bus = BusConfig("dynamixel2", draw(names), draw(st.sampled_from([57600, 1_000_000])),
                     draw(st.integers(1, 10_000)), draw(st.integers(0, 10)))
-    control = ControlConfig(draw(positive), draw(positive),
+    control = ControlConfig(draw(sane("rate_hz")), draw(sane("tolerance_deg")),
                             draw(st.sampled_from(["auto", "orientation", "joint"])),
-                            draw(positive), draw(positive), draw(positive))
+                            draw(sane("move_timeout_s")), draw(sane("following_error_deg")),
+                            draw(sane("singular_tolerance_deg")))
     return GimbalConfig(draw(names), bus, axes, control)
 
 
@@ -310,10 +321,10 @@ def test_round_trip(config: GimbalConfig) -> None:
     assert parse_config(tomllib.loads(config_to_toml(config))) == config
 
 
-@given(finite)
+@given(sane("rate_hz"))
 def test_numbers_round_trip_exactly(value: float) -> None:
     config = default_config()
-    control = dataclasses.replace(config.control, rate_hz=abs(value) or 1.0)
+    control = dataclasses.replace(config.control, rate_hz=value)
     config = dataclasses.replace(config, control=control)
     assert parse_config(tomllib.loads(config_to_toml(config))).control.rate_hz == \
         control.rate_hz

@@ -384,8 +384,9 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     return replace(config, analysis=analysis)
 
 
-def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, object]:
-    """The TOML file at ``path``, read at most MAX_FILE_BYTES (so /dev/zero cannot hang us)."""
+def read_text(path: str | os.PathLike[str], what: str = "config") -> str:
+    """The text of the file at ``path``, read at most MAX_FILE_BYTES (so /dev/zero cannot
+    hang us); ConfigError naming the file if it cannot be read or is too big."""
     source = os.fspath(path)
     try:
         with open(source, "rb") as file:
@@ -396,11 +397,18 @@ def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, o
         raise ConfigError(f"{source}: larger than {MAX_FILE_BYTES // (1 << 20)} MB: not a "
                           f"{what} file")
     try:
-        return tomllib.loads(raw.decode("utf-8"))
+        return raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError(f"{source}: not UTF-8 text") from None
+
+
+def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, object]:
+    """The TOML file at ``path`` (see read_text)."""
+    text = read_text(path, what)
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
+        raise ConfigError(f"{os.fspath(path)}: TOML syntax error: {exc}") from None
 
 
 def load_config(path: str | os.PathLike[str]) -> GimbalConfig:

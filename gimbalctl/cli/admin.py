@@ -181,10 +181,11 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
     its servo's whole range, slowly: watch the mechanism.
     """
     from gimbalctl.calibration import calibrated, full_range
-    from gimbalctl.config import config_to_toml
+    from gimbalctl.config_edit import source_text, with_axes
     from gimbalctl.gimbal import Gimbal
 
     config = session.config()
+    text = source_text(config)  # the user's file, comments and all, is what gets rewritten
     if not zero_here and not sys.stdin.isatty():
         raise click.UsageError("calibrate asks questions: run it in a terminal, or use "
                                "--zero-here")
@@ -213,7 +214,7 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
                 raise
     result = replace(config, axes=tuple(axes))
     with open(output, "w", encoding="utf-8") as file:
-        file.write(config_to_toml(result))
+        file.write(with_axes(text, result))
     for a in axes:
         click.echo(f"{a.name}: zero at {a.zero_ticks} ticks, limits {a.min_deg:g}..{a.max_deg:g}°")
     click.echo(f"written to {output}")

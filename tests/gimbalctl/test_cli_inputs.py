@@ -236,3 +236,22 @@ def test_status_watch_json_is_one_object_a_line() -> None:
     for line in lines:
         assert line.endswith("}\n") and "\n" not in line[:-1]
         assert len(json.loads(line)["quaternion"]) == 4
+
+
+def test_calibrate_rewrites_the_users_file_keeping_its_comments(tmp_path: Path) -> None:
+    original = (ROOT / "configs" / "sim-xm430-w350.toml").read_text()
+    rig = tmp_path / "my-rig.toml"
+    rig.write_text(original)
+    ok("--config", str(rig), "--port", "sim://calib", "goto", "--joints", "10,0,0")
+    ok("--config", str(rig), "--port", "sim://calib", "calibrate", "--zero-here",
+       "--output", str(rig))
+    text = rig.read_text()
+    comments = [line.strip() for line in original.splitlines() if line.strip().startswith("#")]
+    assert comments and all(c in text for c in comments)
+    assert text.count("#") == original.count("#")
+    assert 'port = "sim://default"' in text  # the file's own port, not the --port given
+    pan = json.loads(ok("config", "check", str(rig), "--json"))["axes"][0]
+    assert pan["zero_ticks"] != 2048 and abs(pan["zero_ticks"] - 2048 - 114) <= 6
+    joints = json.loads(ok("--config", str(rig), "--port", "sim://calib", "status",
+                           "--json"))["joints_deg"]
+    assert abs(joints["pan"]) < 0.2

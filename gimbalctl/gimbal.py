@@ -360,7 +360,7 @@ class Gimbal:
     def record(self, path: str | Path) -> None:
         """Write one row per control cycle to ``path`` (.csv, or JSON lines)."""
         self.stop_recording()
-        self._recorder = Recorder(path)
+        self._recorder = Recorder(path, self.model.names, self.bus.health)
         self._record_t0 = self.clock.monotonic()
 
     def stop_recording(self) -> None:
@@ -391,7 +391,8 @@ class Gimbal:
                     servo_id=axis.servo.id, axis=name, bits=("following error",))
         if self._recorder is not None:
             error = self.model.forward(measured).angle_to(meant)
-            self._recorder.write(now - self._record_t0, meant, goal, measured, error)
+            self._recorder.write(now - self._record_t0, meant, goal, measured, error,
+                                 self.model.lock_distance(measured))
         return measured
 
     def _loop(self, running: Callable[[], bool],

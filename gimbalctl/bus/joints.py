@@ -177,6 +177,11 @@ class JointBus:
                 moving=t.moving, torque_on=t.torque_on, hardware_errors=t.hardware_errors))
         return statuses
 
+    def health(self, index: int) -> tuple[float, float]:
+        """(load in %, temperature in °C) of the servo of axis ``index``."""
+        t = self.bus.telemetry(self._ids[index])
+        return t.load_pct, t.temperature_c
+
     def check_faults(self) -> None:
         """ServoFaultError naming the servo, axis and bits of the first axis in alert."""
         for axis in self.config.axes:

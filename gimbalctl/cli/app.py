@@ -18,6 +18,7 @@ import click
 from gimbalctl.cli import admin, inspect, moves, servo
 from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.exit_codes import BAD_INPUT, BUG, DONE, FAULT, INTERRUPTED
+from gimbalctl.cli.plot import plot
 from gimbalctl.cli.session import Session
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError
 
@@ -58,7 +59,8 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
     ctx.obj = Session(config_path, port, verbose)
 
 
-for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, *admin.COMMANDS, *servo.COMMANDS):
+for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, plot, *admin.COMMANDS,
+                *servo.COMMANDS):
     cli.add_command(command)
 
 

@@ -8,6 +8,7 @@ as powered servos would), and checks exit codes, JSON and error lines.
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import math
 import os
@@ -56,7 +57,7 @@ def bad_input(*args: str, words: str, code: int = 2) -> None:
 def test_help_lists_the_commands() -> None:
     out = gimbalctl("--help").stdout
     for command in ("goto", "jog", "status", "scan", "home", "stop", "torque", "calibrate",
-                    "run", "sim", "doctor", "config", "analyze", "servo"):
+                    "run", "sim", "doctor", "config", "analyze", "servo", "plot"):
         assert f"  {command} " in out
 
 
@@ -65,7 +66,8 @@ def test_help_imports_nothing_heavy() -> None:
             "print(sorted({m.split('.')[0] for m in sys.modules}))")
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True).stdout
-    for heavy in ("serial", "dynamixel_sdk", "scservo_sdk", "numpy", "scipy", "firmware_sim"):
+    for heavy in ("serial", "dynamixel_sdk", "scservo_sdk", "numpy", "scipy", "firmware_sim",
+                  "matplotlib", "tomlkit"):
         assert f"'{heavy}'" not in loaded
 
 
@@ -353,11 +355,9 @@ def test_analyze_plot_is_a_png(tmp_path: Path) -> None:
 def test_record_writes_telemetry(tmp_path: Path) -> None:
     log = tmp_path / "move.csv"
     gimbalctl("goto", "--joints", "30,0,0", "--record", str(log))
-    rows = log.read_text().splitlines()
-    assert rows[0].startswith("t,target_w,target_x,target_y,target_z,goal_1")
-    last = rows[-1].split(",")
-    assert float(last[5]) == pytest.approx(30, abs=1e-6)  # the last goal is the target
-    assert float(last[8]) == pytest.approx(30, abs=0.5)  # and the servo got there
+    rows = list(csv.DictReader(log.read_text().splitlines()))
+    assert float(rows[-1]["goal_pan_deg"]) == pytest.approx(30, abs=1e-6)  # the target
+    assert float(rows[-1]["measured_pan_deg"]) == pytest.approx(30, abs=0.5)  # got there
     assert len(rows) > 10
 
 

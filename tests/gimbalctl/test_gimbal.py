@@ -207,7 +207,7 @@ def test_ctrl_c_decelerates_to_a_stop_then_raises(tmp_path: Path) -> None:
         g.stop_recording()
     finally:
         g.close()
-    pans = [json.loads(line)["goal_1"] for line in log.read_text().splitlines()]
+    pans = [json.loads(line)["goal_pan_deg"] for line in log.read_text().splitlines()]
     steps = [b - a for a, b in itertools.pairwise(pans)]
     assert pans[-1] < 150  # stopped well short of the goal
     assert steps[-1] == pytest.approx(0.0, abs=0.5)  # came to rest

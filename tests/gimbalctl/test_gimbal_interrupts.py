@@ -54,7 +54,7 @@ def test_ctrl_c_inside_a_transaction_still_brakes(monkeypatch: pytest.MonkeyPatc
         pan = math.degrees(gimbal.bus.read_joints()[0])
     finally:
         gimbal.close()
-    goals = [float(line.split('"goal_1": ')[1].split(",")[0])
+    goals = [float(line.split('"goal_pan_deg": ')[1].split(",")[0])
              for line in log.read_text().splitlines()]
     assert goals[-1] == pytest.approx(pan, abs=1.0)  # braked to a stop and stayed there
     assert 20 < pan < 160  # on the way, well short of the goal

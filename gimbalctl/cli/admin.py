@@ -110,14 +110,18 @@ def sim_group() -> None:
 
 
 @sim_group.command("reset")
+@json_option
 @pass_session
-def sim_reset(session: Session) -> None:
+def sim_reset(session: Session, as_json: bool) -> None:
     """Power-cycle the simulated servos: back to where a fresh simulator starts."""
     name = _sim_name(session)
     done = _firmware_sim("reset", name, "--forget")
     if done.returncode != 0:
         fail(done.stderr.strip() or f"could not reset sim://{name}", code=3)
-    click.echo(f"sim://{name} reset")
+    if as_json:
+        emit_json({"reset": f"sim://{name}"})
+    else:
+        click.echo(f"sim://{name} reset")
 
 
 @sim_group.command("status")
@@ -172,8 +176,9 @@ def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
 @click.option("--zero-here", is_flag=True,
               help="Mark where the joints are now as their zero, keep the limits' span, "
                    "and ask nothing.")
+@json_option
 @pass_session
-def calibrate(session: Session, output: str, zero_here: bool) -> None:
+def calibrate(session: Session, output: str, zero_here: bool, as_json: bool) -> None:
     """Find each joint's mechanical zero and limits, and write them to --output.
 
     Interactive: for each axis, jog it to its zero, then to its lower and upper
@@ -215,6 +220,11 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
     result = replace(config, axes=tuple(axes))
     with open(output, "w", encoding="utf-8") as file:
         file.write(with_axes(text, result))
+    if as_json:
+        emit_json({"output": output, "axes": [
+            {"name": a.name, "zero_ticks": a.zero_ticks, "min_deg": a.min_deg,
+             "max_deg": a.max_deg} for a in axes]})
+        return
     for a in axes:
         click.echo(f"{a.name}: zero at {a.zero_ticks} ticks, limits {a.min_deg:g}..{a.max_deg:g}°")
     click.echo(f"written to {output}")

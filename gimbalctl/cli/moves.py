@@ -223,22 +223,31 @@ def home(session: Session, speed: float | None, as_json: bool) -> None:
 
 
 @click.command()
+@json_option
 @pass_session
-def stop(session: Session) -> None:
+def stop(session: Session, as_json: bool) -> None:
     """Brake every joint to a standstill (for a move started with --no-wait)."""
     with session.open_gimbal() as gimbal:
         gimbal.stop()
-    click.echo("stopped")
+        joints = degrees_by_name(gimbal.model.names, gimbal.joints)
+    if as_json:
+        emit_json({"stopped": True, "joints_deg": joints})
+    else:
+        click.echo("stopped")
 
 
 @click.command()
 @click.argument("state", type=click.Choice(["on", "off"]))
+@json_option
 @pass_session
-def torque(session: Session, state: str) -> None:
+def torque(session: Session, state: str, as_json: bool) -> None:
     """Switch the servos' torque on (holding where they are) or off (limp)."""
     with session.open_gimbal() as gimbal:
         gimbal.torque(state == "on")
-    click.echo(f"torque {state}")
+    if as_json:
+        emit_json({"torque": state == "on"})
+    else:
+        click.echo(f"torque {state}")
 
 
 @click.command()

@@ -255,3 +255,24 @@ def test_calibrate_rewrites_the_users_file_keeping_its_comments(tmp_path: Path) 
     joints = json.loads(ok("--config", str(rig), "--port", "sim://calib", "status",
                            "--json"))["joints_deg"]
     assert abs(joints["pan"]) < 0.2
+
+
+def test_every_command_that_prints_takes_json() -> None:
+    import click
+
+    from gimbalctl.cli import cli
+
+    def leaves(group: click.Group, path: str) -> list[tuple[str, click.Command]]:
+        found = []
+        for name, command in group.commands.items():
+            if isinstance(command, click.Group):
+                found += leaves(command, f"{path} {name}")
+            else:
+                found.append((f"{path} {name}", command))
+        return found
+
+    commands = leaves(cli, "gimbalctl")
+    assert len(commands) > 20
+    assert [p for p, c in commands if not any(o.name == "as_json" for o in c.params)] == []
+    for args, key in ((("stop",), "stopped"), (("torque", "on"), "torque")):
+        assert key in json.loads(ok("--port", "sim://json", *args, "--json"))

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from gimbalctl.bounds import MAX_ANGLE_DEG, MAX_COORDINATE, MAX_DURATION_S, MAX_SPEED_DPS
 from gimbalctl.config import read_toml
 from gimbalctl.errors import ConfigError
 from gimbalctl.keyframes import Keyframe
@@ -62,23 +63,30 @@ def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
     return KeyframeScript(tuple(keyframes), loops)
 
 
+_LIMITS = {"euler": MAX_ANGLE_DEG, "joints": MAX_ANGLE_DEG, "quat": MAX_COORDINATE,
+           "look_at": MAX_COORDINATE, "time": MAX_DURATION_S, "dwell": MAX_DURATION_S,
+           "speed_dps": MAX_SPEED_DPS}
+
+
+def _checked(value: object, key: str, where: str) -> float:
+    """A finite number within the key's bound (see gimbalctl.bounds)."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where}.{key}: {value!r} is not a finite number")
+    if abs(value) > _LIMITS[key]:
+        raise ConfigError(f"{where}.{key}: {value:g} is outside ±{_LIMITS[key]:g}")
+    return float(value)
+
+
 def _number(table: dict[str, object], key: str, where: str) -> float | None:
     value = table.get(key)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where}.{key}: must be a finite number, not {value!r}")
-    return float(value)
+    return None if value is None else _checked(value, key, where)
 
 
 def _numbers(table: dict[str, object], key: str, count: int, where: str) -> list[float]:
     value = table[key]
     if not isinstance(value, list) or len(value) != count:
         raise ConfigError(f"{where}.{key}: must be a list of {count} numbers")
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ConfigError(f"{where}.{key}: {v!r} is not a finite number")
-    return [float(v) for v in value]
+    return [_checked(v, key, where) for v in value]
 
 
 def _keyframe(table: object, where: str, model: GimbalModel, previous: Quaternion) -> Keyframe:

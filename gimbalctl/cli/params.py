@@ -16,18 +16,13 @@ from typing import Any, TypeVar
 
 import click
 
+from gimbalctl.bounds import MAX_ANGLE_DEG, MAX_BAUD, MAX_COORDINATE, MAX_DURATION_S, MAX_SPEED_DPS
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 _DECIMAL = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _INTEGER = re.compile(r"[+-]?[0-9]+")
 
-MAX_ANGLE_DEG = 3600.0
-"""Ten turns: more than any joint or jog needs, small enough that no angle loses its degrees."""
-MAX_COORDINATE = 1e6
-"""Quaternion components, axis vectors and look-at points (metres): no further than this."""
-MAX_SPEED_DPS = 3600.0
-MAX_DURATION_S = 86400.0
-MAX_BAUD = 20_000_000
 
 
 def parse_number(text: str, low: float = -math.inf, high: float = math.inf) -> float:

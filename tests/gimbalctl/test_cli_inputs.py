@@ -276,3 +276,12 @@ def test_every_command_that_prints_takes_json() -> None:
     assert [p for p, c in commands if not any(o.name == "as_json" for o in c.params)] == []
     for args, key in ((("stop",), "stopped"), (("torque", "on"), "torque")):
         assert key in json.loads(ok("--port", "sim://json", *args, "--json"))
+
+
+def test_keyframe_numbers_are_bounded(tmp_path: Path) -> None:
+    script = tmp_path / "move.toml"
+    script.write_text("[[keyframe]]\neuler = [1e300, 0, 0]\n")
+    refused("--port", "sim://keys", "run", str(script),
+            words="keyframe[0].euler: 1e+300 is outside ±3600")
+    script.write_text("[[keyframe]]\neuler = [10, 0, 0]\ntime = 1e12\n")
+    refused("--port", "sim://keys", "run", str(script), words="keyframe[0].time: 1e+12 is")

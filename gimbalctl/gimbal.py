@@ -29,6 +29,7 @@ from gimbalctl.bus.joints import JointBus, ServoStatus
 from gimbalctl.bus.stats import BusStats
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, ServoFaultError
+from gimbalctl.jog_frames import turned
 from gimbalctl.keyframes import Keyframe, plan_keyframes
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.motion import Trajectory, plan_joint_move, plan_move
@@ -40,8 +41,6 @@ log = logging.getLogger(__name__)
 
 Target = Quaternion | Euler | JointAngles
 
-_AXES = {"roll": (1.0, 0.0, 0.0), "tilt": (0.0, 1.0, 0.0), "pan": (0.0, 0.0, 1.0),
-         "x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,19 +215,20 @@ class Gimbal:
         self._goal = plan.final
 
     def jog(self, angle: float, axis: str | Sequence[float] = "pan", *,
-            frame: str = "camera", speed: float | None = None, wait: bool = True,
+            frame: str = "operator", speed: float | None = None, wait: bool = True,
             progress: Callable[[float], None] | None = None) -> Trajectory:
         """Turn the camera by ``angle`` (rad) about an axis, relative to where it is.
 
-        ``axis`` is pan (up, z), tilt (left, y), roll (forward, x) or any
-        3-vector; ``frame`` says whether it is the camera's own axis or the
-        base's.
+        ``axis`` is pan, tilt, roll or (in the camera and base frames) any
+        3-vector; ``frame`` is the operator's (pan about the vertical, tilt about
+        the camera's horizontal axis, roll about the optical axis: the horizon
+        stays level), the camera's own or the base's (see ``jog_frames``).
         """
         return self.goto(self.turned(angle, axis, frame=frame), speed=speed, wait=wait,
                          progress=progress)
 
     def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
-               frame: str = "camera") -> Quaternion:
+               frame: str = "operator") -> Quaternion:
         """The orientation ``angle`` (rad) about ``axis`` from where the camera is (see jog).
 
         At most half a turn: an orientation cannot tell a turn of 190° from one of
@@ -237,16 +237,7 @@ class Gimbal:
         if not abs(angle) <= math.pi:
             raise ValueError(f"a jog turns at most 180° at a time, not "
                              f"{math.degrees(angle):g}°: jog in steps, or goto --joints")
-        vector = _AXES[axis] if isinstance(axis, str) and axis in _AXES else axis
-        if isinstance(vector, str):
-            raise ValueError(f"unknown jog axis {axis!r}: use pan, tilt, roll or a vector")
-        turn = Quaternion.from_axis_angle(vector, angle)
-        now = self.model.forward(self.bus.read_joints())
-        if frame == "camera":
-            return now * turn
-        if frame == "base":
-            return turn * now
-        raise ValueError(f"unknown frame {frame!r}: use camera or base")
+        return turned(self.model.forward(self.bus.read_joints()), angle, axis, frame)
 
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
                 duration: float | None = None, wait: bool = True) -> Trajectory:

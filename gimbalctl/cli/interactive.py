@@ -1,10 +1,12 @@
 """Interactive jog from the keyboard, with a live status line.
 
-Keys: left/right pan (about the base's up axis, so the horizon stays level),
-up/down tilt (about the camera's left axis: up looks up), ``[``/``]`` roll,
-``1``-``4`` pick the step (0.5, 1, 5, 15°), space stops, ``h`` homes, ``q``
-(or Ctrl-C) quits.  Key presses queue up: the camera heads for the sum of the
-steps asked for, and a step past a joint limit is refused on the spot.
+Keys turn in the camera operator's frame, as ``gimbalctl jog`` does (see
+``gimbalctl.jog_frames``): left/right pan about the base's vertical, up/down tilt about
+the camera's horizontal axis (up looks up, the horizon stays level, even with the
+camera rolled), ``[``/``]`` roll about the optical axis; ``1``-``4`` pick the step
+(0.5, 1, 5, 15°), space stops, ``h`` homes, ``q`` (or Ctrl-C) quits.  Key presses
+queue up: the camera heads for the sum of the steps asked for, and a step past a joint
+limit is refused on the spot.
 """
 
 from __future__ import annotations
@@ -22,15 +24,16 @@ import click
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.gimbal import Gimbal
+from gimbalctl.jog_frames import turned
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.targets import JointAngles
 
 STEPS = {"1": 0.5, "2": 1.0, "3": 5.0, "4": 15.0}
 _ESCAPES = {b"\x1b[A": "up", b"\x1b[B": "down", b"\x1b[C": "right", b"\x1b[D": "left"}
-# key -> (axis, sign, frame): right-hand turns; up looks up, which is a negative tilt.
-_TURNS = {"left": ((0.0, 0.0, 1.0), 1, "base"), "right": ((0.0, 0.0, 1.0), -1, "base"),
-          "up": ((0.0, 1.0, 0.0), -1, "camera"), "down": ((0.0, 1.0, 0.0), 1, "camera"),
-          "[": ((1.0, 0.0, 0.0), -1, "camera"), "]": ((1.0, 0.0, 0.0), 1, "camera")}
+# key -> (turn, sign) in the operator's frame, as `gimbalctl jog` turns by default:
+# right-hand turns; up looks up, which is a negative tilt.
+_TURNS = {"left": ("pan", 1), "right": ("pan", -1), "up": ("tilt", -1), "down": ("tilt", 1),
+          "[": ("roll", -1), "]": ("roll", 1)}
 
 
 def parse_keys(data: bytes) -> list[str]:
@@ -123,9 +126,8 @@ def interactive_jog(gimbal: Gimbal) -> None:
 
 def _turned(gimbal: Gimbal, target: Quaternion, key: str, step: float) -> tuple[Quaternion, str]:
     """The target after one key's step, or the same target if a limit is in the way."""
-    axis, sign, frame = _TURNS[key]
-    turn = Quaternion.from_axis_angle(axis, sign * math.radians(step))
-    wanted = turn * target if frame == "base" else target * turn
+    axis, sign = _TURNS[key]
+    wanted = turned(target, sign * math.radians(step), axis)
     try:
         gimbal.model.solve(wanted, gimbal.joints)
     except UnreachableError as exc:

@@ -160,22 +160,27 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
 @click.command(context_settings={"ignore_unknown_options": True})
 @click.argument("words", nargs=-1, metavar="[AXIS] [DEGREES]")
 @click.option("--axis", "vector", type=POINT, metavar="X,Y,Z", help="Turn about this axis instead.")
-@click.option("--frame", type=click.Choice(["camera", "base"]), default="camera",
-              show_default=True, help="Whose axes: the camera's own, or the base's.")
+@click.option("--frame", type=click.Choice(["operator", "camera", "base"]),
+              help="Whose axes: the camera operator's (the default for pan, tilt and roll: "
+                   "the horizon stays level), the camera's own (the default for --axis), "
+                   "or the base's.")
 @speed_option
 @record_option
 @json_option
 @pass_session
-def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | None, frame: str,
+def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | None,
+        frame: str | None,
         speed: float | None, record: str | None, as_json: bool) -> None:
     """Turn the camera by DEGREES about pan, tilt or roll (or --axis X,Y,Z).
 
     \b
-    pan   turns about the up axis (z): positive turns left
-    tilt  turns about the left axis (y): positive looks down
-    roll  turns about the optical axis (x): positive rolls right side down
-    The axes are the camera's own (--frame camera, the default) or the base's
-    (--frame base: pan then keeps the horizon level even with the camera tilted).
+    pan   turns about the vertical: positive turns left
+    tilt  turns about the camera's horizontal axis: positive looks down
+    roll  turns about the optical axis: positive rolls right side down
+    That is the camera operator's frame (--frame operator, the default): pan and
+    tilt keep the horizon level however the camera points.  --frame camera turns
+    about the camera's own axes (up z, left y, ahead x: a pan of a tilted camera
+    then rolls the horizon), --frame base about the base's.
     With no arguments, jog is interactive: arrow keys pan and tilt, [ and ] roll,
     1-4 pick the step (0.5, 1, 5, 15°), space stops, h homes, q quits.
     """
@@ -194,6 +199,9 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
         axis = vector
         if math.hypot(*axis) < 1e-9:
             raise click.BadParameter("the axis must not be the zero vector", param_hint="--axis")
+        if frame == "operator":
+            raise click.BadParameter("the operator's frame turns pan, tilt or roll: use "
+                                     "camera or base with --axis", param_hint="--frame")
         amount = words[0]
     else:
         names = session.config().attitude_names()
@@ -204,8 +212,9 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
         axis, amount = names[words[0]], words[1]
     degrees = value(ANGLE, amount, "DEGREES")
     rad_speed = None if speed is None else math.radians(speed)
+    chosen = frame or ("camera" if vector is not None else "operator")
     run_move(session, as_json, True,
-             lambda g: g.plan(g.turned(math.radians(degrees), axis, frame=frame),
+             lambda g: g.plan(g.turned(math.radians(degrees), axis, frame=chosen),
                               speed=rad_speed), record)
 
 

@@ -282,7 +282,7 @@ def test_rate_jog_brakes_before_a_limit(tmp_path: Path) -> None:
         g.stop_recording()
     finally:
         g.close()
-    rolls = [json.loads(line)["goal_3"] for line in log.read_text().splitlines()]
+    rolls = [json.loads(line)["goal_roll_deg"] for line in log.read_text().splitlines()]
     rates = [(b - a) / 0.01 for a, b in itertools.pairwise(rolls)]
     accels = [(b - a) / 0.01 for a, b in itertools.pairwise(rates)]
     assert max(rolls) <= 90.0 + 1e-9 and rolls[-1] == pytest.approx(90.0, abs=0.5)

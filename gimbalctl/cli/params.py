@@ -49,77 +49,81 @@ def parse_integer(text: str, low: int, high: int) -> int:
     return value
 
 
-class Number(click.ParamType):  # type: ignore[type-arg]
+class Checked(click.ParamType):  # type: ignore[type-arg]
+    """A value read from the text by ``parse``; its ValueError becomes a usage error
+    naming the option.  A value that is already converted (a default) passes as it is."""
+
+    kind: type = object
+
+    def parse(self, text: str) -> Any:
+        """The value of ``text``; ValueError saying what is wrong with it."""
+        raise NotImplementedError
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> Any:
+        if isinstance(value, self.kind) and not isinstance(value, bool | str):
+            return value
+        try:
+            return self.parse(str(value))
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+
+class Number(Checked):
     """One number in ``[low, high]``; with ``positive``, zero is refused too."""
 
     name = "number"
+    kind = float
 
     def __init__(self, low: float, high: float, positive: bool = False) -> None:
         self.low, self.high, self.positive = low, high, positive
 
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> float:
-        if isinstance(value, float):
-            return value
-        try:
-            number = parse_number(str(value))
-            if self.positive and number <= 0:
-                raise ValueError(f"must be a positive number, got {value}")
-            return parse_number(str(value), self.low, self.high)
-        except ValueError as exc:
-            self.fail(str(exc), param, ctx)
+    def parse(self, text: str) -> float:
+        if self.positive and parse_number(text) <= 0:
+            raise ValueError(f"must be a positive number, got {text}")
+        return parse_number(text, self.low, self.high)
 
 
-class Integer(click.ParamType):  # type: ignore[type-arg]
+class Integer(Checked):
     """A whole number in ``[low, high]``, ASCII digits only."""
 
     name = "integer"
+    kind = int
 
     def __init__(self, low: int, high: int) -> None:
         self.low, self.high = low, high
 
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        try:
-            return parse_integer(str(value), self.low, self.high)
-        except ValueError as exc:
-            self.fail(str(exc), param, ctx)
+    def parse(self, text: str) -> int:
+        return parse_integer(text, self.low, self.high)
 
 
-class Vector(click.ParamType):  # type: ignore[type-arg]
+class Vector(Checked):
     """``count`` comma-separated numbers, each within ``±limit``."""
 
     name = "numbers"
+    kind = tuple
 
     def __init__(self, count: int, limit: float) -> None:
         self.count, self.limit = count, limit
 
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> tuple[float, ...]:
-        if isinstance(value, tuple):
-            return value
-        parts = str(value).split(",")
+    def parse(self, text: str) -> tuple[float, ...]:
+        parts = text.split(",")
         if len(parts) != self.count:
-            self.fail(f"needs {self.count} comma-separated numbers, got {value!r}", param, ctx)
-        try:
-            return tuple(parse_number(p, -self.limit, self.limit) for p in parts)
-        except ValueError as exc:
-            self.fail(str(exc), param, ctx)
+            raise ValueError(f"needs {self.count} comma-separated numbers, got {text!r}")
+        return tuple(parse_number(p, -self.limit, self.limit) for p in parts)
 
 
-class ServoID(click.ParamType):  # type: ignore[type-arg]
+class ServoID(Checked):
     """A servo ID of any family; the bus protocol's own range is checked when the servo is
     identified.  The model tables load only when an ID is given, not for ``--help``."""
 
     name = "id"
+    kind = int
 
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> int:
+    def parse(self, text: str) -> int:
         from gimbalctl.models import MAX_SERVO_ID
 
-        return int(Integer(0, MAX_SERVO_ID).convert(value, param, ctx))
+        return parse_integer(text, 0, MAX_SERVO_ID)
 
 
 ANGLES = Vector(3, MAX_ANGLE_DEG)
@@ -134,7 +138,7 @@ REGISTER_VALUE = Integer(-(1 << 31), (1 << 32) - 1)
 """A raw register value: the widest register is four bytes, signed or not."""
 
 
-def value(kind: Number, text: str, hint: str) -> Any:
+def value(kind: Checked, text: str, hint: str) -> Any:
     """``text`` converted by ``kind`` outside option parsing (an argument read by hand);
     a usage error naming ``hint`` if it does not fit."""
     try:

@@ -4,6 +4,7 @@
 
     loops = 1                 # optional: how many times to play it
     [[keyframe]]
+    name = "wide"             # optional: what `run` calls it (default "keyframe 1" ...)
     euler = [0, -10, 0]       # degrees in the mechanism's order (or order = "ZYX" ...)
     dwell = 1.0               # seconds to stay (optional)
     [[keyframe]]
@@ -30,7 +31,7 @@ from gimbalctl.quaternion import Quaternion
 from gimbalctl.targets import look_at_orientation
 
 _TARGETS = ("euler", "quat", "joints", "look_at")
-_KEYS = {*_TARGETS, "order", "time", "speed_dps", "dwell"}
+_KEYS = {*_TARGETS, "name", "order", "time", "speed_dps", "dwell"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +40,8 @@ class KeyframeScript:
 
     keyframes: tuple[Keyframe, ...]
     loops: int
+    names: tuple[str, ...] = ()
+    """Each keyframe's ``name`` from the file, else ``keyframe N`` (counting from 1)."""
 
 
 def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
@@ -56,11 +59,16 @@ def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
     if not isinstance(frames, list) or not frames:
         raise ConfigError(f"{source}: keyframe: give at least one [[keyframe]] table")
     keyframes: list[Keyframe] = []
+    names: list[str] = []
     for n, table in enumerate(frames):
         where = f"{source}: keyframe[{n}]"
         previous = keyframes[-1].orientation if keyframes else model.forward((0.0, 0.0, 0.0))
         keyframes.append(_keyframe(table, where, model, previous))
-    return KeyframeScript(tuple(keyframes), loops)
+        name = table.get("name", f"keyframe {n + 1}")
+        if not isinstance(name, str) or not name.strip() or not name.isprintable():
+            raise ConfigError(f"{where}.name: must be a line of text, not {name!r}")
+        names.append(name.strip())
+    return KeyframeScript(tuple(keyframes), loops, tuple(names))
 
 
 _LIMITS = {"euler": MAX_ANGLE_DEG, "joints": MAX_ANGLE_DEG, "quat": MAX_COORDINATE,

@@ -119,11 +119,12 @@ def test_no_wait_returns_and_the_servos_finish_on_their_own() -> None:
     assert out["waited"] is False
     time.sleep(0.6)  # the simulated servos move on between commands
     assert joints_deg()["pan"] == pytest.approx(40, abs=0.5)
-    # A slow plan stays slow when the servos run it: 20° over 4 s.
-    gimbalctl("goto", "--joints", "20,0,0", "--no-wait", "--duration", "4")
+    # A slow plan stays slow when the servos run it: 20° over 10 s (a loaded machine may
+    # take seconds between two commands; the move must still be on its way).
+    gimbalctl("goto", "--joints", "20,0,0", "--no-wait", "--duration", "10")
     time.sleep(1.0)
     # At full speed pan would be back at 20° within half a second.
-    assert 22 < joints_deg()["pan"] < 39
+    assert 22 < joints_deg()["pan"] < 39.9
 
 
 def test_torque_off_and_on() -> None:

@@ -149,9 +149,10 @@ class Change:
     before: Reading
     after: Reading
 
-    def as_dict(self) -> dict[str, Any]:
-        return {"servo": found_dict(self.servo), "before": self.before.as_dict(),
-                "after": self.after.as_dict()}
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types (every record has a to_dict; see gimbalctl.records)."""
+        return {"servo": found_dict(self.servo), "before": self.before.to_dict(),
+                "after": self.after.to_dict()}
 
 
 def write_register(bus: ServoBus, servo_id: int, spec: str, value: int,

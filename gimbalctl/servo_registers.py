@@ -75,7 +75,8 @@ class Reading:
         """``Return_Delay_Time = 250 (500 µs)``."""
         return f"{self.name} = {self.shown()}"
 
-    def as_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types (every record has a to_dict; see gimbalctl.records)."""
         return {"name": self.name, "address": self.address, "size": self.size,
                 "access": self.access, "eeprom": self.eeprom, "value": self.value,
                 "physical": self.physical, "unit": self.unit}

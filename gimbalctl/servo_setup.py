@@ -61,7 +61,8 @@ class AxisSetup:
     def left_alone(self) -> bool:
         return not self.changed
 
-    def as_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types (every record has a to_dict; see gimbalctl.records)."""
         return {"axis": self.axis, "found": found_dict(self.found), "now": found_dict(self.now),
                 "left_alone": self.left_alone,
                 "changed": {n: {"before": b, "after": a} for n, (b, a) in self.changed.items()},

@@ -58,7 +58,7 @@ def report(as_json: bool, message: str, before: Found, now: Found,
 
     if as_json:
         emit_json({"before": found_dict(before), "now": found_dict(now),
-                   "registers": [r.as_dict() for r in readings]})
+                   "registers": [r.to_dict() for r in readings]})
         return
     click.echo(message)
     click.echo(f"now answers as {where(now)}: " + ", ".join(r.text() for r in readings))
@@ -129,7 +129,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
     with open_bus(config.bus) as bus:
         done = setup_axes(bus, config, _ask, _say, axes=axes, bauds=bauds)
     if as_json:
-        emit_json({"axes": [result.as_dict() for result in done]})
+        emit_json({"axes": [result.to_dict() for result in done]})
         return
     for result in done:
         what = "already set up" if result.left_alone else "set up"
@@ -247,7 +247,7 @@ def read_command(session: Session, servo_id: int, register: str, baud: int | Non
     with open_servo(session, baud, servo_id) as (bus, found):
         reading = read_register(bus, servo_id, register)
     if as_json:
-        emit_json({"servo": found_dict(found), "register": reading.as_dict()})
+        emit_json({"servo": found_dict(found), "register": reading.to_dict()})
     else:
         click.echo(f"{where(found)} @{reading.address}:{reading.size} {reading.text()}")
 
@@ -290,7 +290,7 @@ def dump_command(session: Session, servo_id: int, baud: int | None, as_json: boo
     with open_servo(session, baud, servo_id) as (bus, found):
         readings, refused = dump(bus, servo_id)
     if as_json:
-        emit_json({"servo": found_dict(found), "registers": [r.as_dict() for r in readings],
+        emit_json({"servo": found_dict(found), "registers": [r.to_dict() for r in readings],
                    "unreadable": refused})
         return
     click.echo(where(found))

@@ -121,8 +121,8 @@ def test_move_through_the_lock_is_continuous_and_within_limits(tmp_path: Path) -
     finally:
         g.close()
     rows = list(csv.DictReader(log.open()))
-    goals = [[float(r[f"goal_{k}"]) for k in (1, 2, 3)] for r in rows]
-    times = [float(r["t"]) for r in rows]
+    goals = [[float(r[f"goal_{k}_deg"]) for k in ("pan", "tilt", "roll")] for r in rows]
+    times = [float(r["t_s"]) for r in rows]
     for (t0, a), (t1, b) in itertools.pairwise(zip(times, goals, strict=True)):
         for j in range(3):
             assert abs(b[j] - a[j]) / (t1 - t0) <= 180.0 * 1.01  # every joint within its speed

@@ -115,10 +115,11 @@ def _id_range(text: str | None, every: range) -> range:
 def scan(session: Session, bauds: tuple[int, ...], ids: str | None, as_json: bool) -> None:
     """Find the servos on the bus: ID, model, firmware and baud rate."""
     from gimbalctl.bus import backend_class, open_bus
+    from gimbalctl.bus.port import sim_bus_config
 
     config = session.config()
     wanted = _id_range(ids, backend_class(config.bus.protocol).ids())
-    with open_bus(config.bus) as bus:
+    with open_bus(sim_bus_config(config)) as bus:
         found = bus.scan(wanted, list(bauds) or None)
     if as_json:
         emit_json([asdict(f) for f in found])
@@ -196,6 +197,7 @@ def _check_servos(bus: ServoBus, config: GimbalConfig) -> list[tuple[str, str]]:
 def doctor(session: Session, as_json: bool) -> None:
     """Check the port, the baud rate, the USB latency timer and the servos' reply delay."""
     from gimbalctl.bus import open_bus
+    from gimbalctl.bus.port import sim_bus_config
     from gimbalctl.errors import GimbalError
 
     config = session.config()
@@ -206,7 +208,7 @@ def doctor(session: Session, as_json: bool) -> None:
         checks.append(timer)
     if checks[0][0] != "fail":
         try:
-            with open_bus(config.bus) as bus:
+            with open_bus(sim_bus_config(config)) as bus:
                 checks += _check_servos(bus, config)
         except GimbalError as exc:
             checks.append(("fail", str(exc)))

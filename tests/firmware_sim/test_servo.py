@@ -8,7 +8,7 @@ import math
 import pytest
 
 from firmware_sim import servo as servo_module
-from firmware_sim.models import MODELS, model_by_name
+from firmware_sim.models import MODELS, Fault, model_by_name
 from firmware_sim.servo import SimServo
 
 STEP = 0.001
@@ -314,11 +314,20 @@ def test_overload_outside_the_shutdown_mask_keeps_torque_while_back_driven() -> 
     assert servo.read_item("Present_Velocity") == round(expected_speed)
 
 
-def test_state_of_another_table_size_is_refused() -> None:
+def test_state_of_a_larger_table_is_refused() -> None:
     state = SimServo("XL330-M288").to_state()
-    state["memory"] = str(state["memory"])[:-2]
+    state["memory"] = str(state["memory"]) + "00"
     with pytest.raises(ValueError, match="control table"):
         SimServo.from_state(state)
+
+
+def test_state_saved_before_the_table_grew_loads_with_defaults_for_the_new_items() -> None:
+    servo = SimServo("STS3215", 7)
+    state = servo.to_state()
+    state["memory"] = str(state["memory"])[: 2 * 71]  # the table as it ended at 70
+    loaded = SimServo.from_state(state)
+    assert loaded.servo_id == 7
+    assert loaded.read_item("Maximum_Acceleration") == 254  # default of a new item
 
 
 def test_moving_status_and_trajectory_registers_follow_the_profile() -> None:
@@ -331,3 +340,18 @@ def test_moving_status_and_trajectory_registers_follow_the_profile() -> None:
     assert servo.read_item("Velocity_Trajectory") == servo.read_item("Present_Velocity") > 0
     servo.advance(2.0)
     assert servo.read_item("Moving_Status") == 0x01
+
+
+def test_indirect_data_reads_and_writes_the_addresses_it_names() -> None:
+    servo = SimServo("XM430-W350")
+    present, torque = 132, 64  # e-Manual X series addresses
+    for n, address in enumerate([present, present + 1, present + 2, present + 3, torque]):
+        assert servo.write(168 + 2 * n, address.to_bytes(2, "little")) is Fault.OK
+    servo.poke_item("Present_Position", 3000)
+    assert servo.read(224, 5) == (Fault.OK, (3000).to_bytes(4, "little") + b"\x00")
+    assert servo.write(228, b"\x01") is Fault.OK  # Indirect Data 5: Torque Enable
+    assert servo.read_item("Torque_Enable") == 1
+    assert servo.write(224, bytes(4)) is Fault.ACCESS  # Present Position is read-only
+    assert servo.write(224, bytes(1)) is Fault.DATA_LENGTH  # a part of an item
+    bank_2 = servo.model.item("Indirect_Address_29")
+    assert (bank_2.address, bank_2.default) == (578, 634)  # its own data byte by default

@@ -285,3 +285,26 @@ def test_keyframe_numbers_are_bounded(tmp_path: Path) -> None:
             words="keyframe[0].euler: 1e+300 is outside ±3600")
     script.write_text("[[keyframe]]\neuler = [10, 0, 0]\ntime = 1e12\n")
     refused("--port", "sim://keys", "run", str(script), words="keyframe[0].time: 1e+12 is")
+
+
+@pytest.mark.parametrize("option", ["delay_ms=inf", "delay_ms=nan", "drop=2"])
+def test_bad_sim_options_are_bad_input(option: str) -> None:
+    refused("--port", f"sim://opts?{option}", "status", words=f"option {option}")
+
+
+@pytest.mark.parametrize("config", sorted((ROOT / "configs").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_every_shipped_config_moves_on_sim_by_its_own_axis_names(config: Path) -> None:
+    import tomllib
+
+    first = tomllib.loads(config.read_text())["axes"][0]["name"]
+    port = f"sim://shipped-{config.stem}"
+
+    def joints() -> dict[str, float]:
+        out = ok("--config", str(config), "--port", port, "status", "--json")
+        return json.loads(out)["joints_deg"]  # type: ignore[no-any-return]
+
+    before = joints()
+    ok("--config", str(config), "--port", port, "jog", first, "5", "--frame", "base")
+    after = joints()
+    assert next(iter(after)) == first and abs(after[first] - before[first] - 5) < 0.6

@@ -30,7 +30,7 @@ from gimbalctl.bus.stats import BusStats
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, ServoFaultError
 from gimbalctl.jog_frames import turned
-from gimbalctl.keyframes import Keyframe, plan_keyframes
+from gimbalctl.keyframes import Keyframe, arrivals, default_speed, plan_keyframes
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.motion import Trajectory, plan_joint_move, plan_move
 from gimbalctl.quaternion import Quaternion
@@ -38,6 +38,9 @@ from gimbalctl.targets import Euler, JointAngles, look_at_orientation
 from gimbalctl.telemetry import LoopStats, LoopTimer, Recorder
 
 log = logging.getLogger(__name__)
+
+PlayProgress = Callable[[int, int, float], None]
+"""(pass, keyframe index, fraction of the pass): see ``Gimbal.play``."""
 
 Target = Quaternion | Euler | JointAngles
 
@@ -251,21 +254,40 @@ class Gimbal:
         return self.goto(JointAngles((0.0, 0.0, 0.0)), speed=speed, wait=wait,
                          progress=progress)
 
-    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Trajectory:
+    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1,
+             progress: PlayProgress | None = None) -> Trajectory:
         """Fly through keyframes smoothly (continuous angular velocity), ``loops`` times.
 
-        The camera first moves to the first keyframe; each pass then runs the
-        spline through all of them with their times (stretched where the joint
-        limits need longer) and dwells.
+        The camera first moves to the first keyframe by a planned move at the
+        keyframe's own time or speed (else the keyframes' default pace); each pass
+        then runs the spline through all of them with their times (stretched where
+        the joint limits need longer) and dwells.  ``progress(pass, keyframe,
+        fraction)`` is called every cycle: pass 0 is the approach, keyframe the index
+        of the one the camera heads for, fraction the part of this pass done.
         """
         if not keyframes:
             raise ValueError("no keyframes to play")
-        self.goto(keyframes[0].orientation)
+        first = keyframes[0]
+
+        def approach(pass_number: int) -> None:
+            plan = self.plan(first.orientation, duration=first.time,
+                             speed=None if first.time else first.speed or default_speed(
+                                 self.model))
+            self.execute(plan, progress and (lambda f: progress(pass_number, 0, f)))
+
+        approach(0)
         plan = plan_keyframes(self.model, self._joints, keyframes, self._hold_tolerance)
-        for _ in range(loops):
-            self.execute(plan)
-            if len(keyframes) > 1 and loops > 1:
-                self.goto(keyframes[0].orientation)
+        times = arrivals(plan, keyframes)
+        for n in range(1, loops + 1):
+            def report(fraction: float, n: int = n) -> None:
+                assert progress is not None
+                now = fraction * plan.duration
+                progress(n, next((i for i, t in enumerate(times) if t >= now),
+                                 len(times) - 1), fraction)
+
+            self.execute(plan, report if progress else None)
+            if len(keyframes) > 1 and n < loops:
+                approach(n + 1)
         return plan
 
     def torque(self, on: bool) -> None:

@@ -82,6 +82,24 @@ def squad(q0: Quaternion, q1: Quaternion, s0: Quaternion, s1: Quaternion,
     return q0.slerp(q1, h).slerp(s0.slerp(s1, h), 2.0 * h * (1.0 - h))
 
 
+def default_speed(model: GimbalModel) -> float:
+    """The camera's pace (rad/s) to a keyframe that gives neither time nor speed: half the
+    slowest joint's speed, gentle enough for a camera and well inside every limit."""
+    return 0.5 * min(j.max_speed for j in model.joints)
+
+
+def arrivals(plan: Trajectory, keyframes: Sequence[Keyframe]) -> tuple[float, ...]:
+    """When (seconds into ``plan``, a pass of plan_keyframes) the camera is at each keyframe."""
+    times: list[float] = []
+    i = 0
+    for k in keyframes:
+        q = k.orientation.normalized()
+        while i < len(plan.quats) - 1 and plan.quats[i].angle_to(q) > 1e-9:
+            i += 1
+        times.append(plan.times[i])
+    return tuple(times)
+
+
 def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyframe],
                    hold_tolerance: float) -> Trajectory:
     """Plan one pass through ``keyframes`` from joints ``start`` (at the first one)."""
@@ -90,7 +108,7 @@ def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyfra
         q = k.orientation.normalized()
         quats.append(-q if q.dot(quats[-1]) < 0 else q)  # keep one hemisphere
     controls = squad_controls(quats)
-    default_speed = 0.5 * min(j.max_speed for j in model.joints)
+    pace = default_speed(model)
     joints = [start]
     samples = [quats[0]]
     min_dts: list[float] = []
@@ -105,7 +123,7 @@ def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyfra
     for i in range(len(quats) - 1):
         frame = keyframes[i + 1]
         angle = quats[i].angle_to(quats[i + 1])
-        seconds = frame.time or angle / (frame.speed or default_speed)
+        seconds = frame.time or angle / (frame.speed or pace)
         n = max(8, math.ceil(angle / _STEP))
         for step in range(1, n + 1):
             h = step / n

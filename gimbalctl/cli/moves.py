@@ -13,6 +13,7 @@ from gimbalctl.cli.params import (
     ANGLE,
     ANGLES,
     DURATION,
+    LOOPS,
     POINT,
     QUATERNION,
     json_option,
@@ -261,23 +262,46 @@ def torque(session: Session, state: str, as_json: bool) -> None:
 
 @click.command()
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("--loops", type=click.IntRange(min=1), help="Play this many times "
+@click.option("--loops", type=LOOPS, help="Play this many times "
               "(default: the file's loops, else once).")
 @record_option
 @json_option
 @pass_session
 def run(session: Session, file: str, loops: int | None, record: str | None,
         as_json: bool) -> None:
-    """Play a keyframe move from a TOML file (see README: keyframe files)."""
+    """Play a keyframe move from a TOML file (see README: keyframe files).
+
+    The camera first moves to the first keyframe (a planned move at its time or
+    speed), then flies through them all; each keyframe is named as the camera
+    heads for it, with a progress bar on a terminal.
+    """
     from gimbalctl.keyframe_file import load_keyframes
     from gimbalctl.kinematics import GimbalModel
 
     model = GimbalModel.from_config(session.config())
     script = load_keyframes(file, model)  # checked before any servo is touched
+    passes = loops or script.loops
+    show, done = progress_bar(not as_json and sys.stderr.isatty())
+    heading: list[tuple[int, int]] = []
+
+    def progress(pass_number: int, keyframe: int, fraction: float) -> None:
+        if not heading or heading[-1] != (pass_number, keyframe):
+            heading.append((pass_number, keyframe))
+            if not as_json:
+                done()
+                where = "to the start" if pass_number == 0 else f"pass {pass_number}/{passes}"
+                click.echo(f"{where}: heading for {script.names[keyframe]} "
+                           f"({keyframe + 1}/{len(script.keyframes)})")
+        if show is not None:
+            show(fraction)
+
     with session.open_gimbal() as gimbal:
         if record:
             gimbal.record(record)
-        plan = gimbal.play(script.keyframes, loops=loops or script.loops)
+        try:
+            plan = gimbal.play(script.keyframes, loops=passes, progress=progress)
+        finally:
+            done()
         info = planned(gimbal, plan)
         if as_json:
             emit_json({"planned": info, "waited": True,

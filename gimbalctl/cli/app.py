@@ -95,6 +95,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     verbose = "-v" in args or "--verbose" in args
     if verbose:
         _log_to_stderr()
+        log.debug("gimbalctl %s", " ".join(args))
     try:
         cli.main(args=args, prog_name="gimbalctl", standalone_mode=False)
     except click.exceptions.Exit as done:

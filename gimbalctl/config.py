@@ -31,9 +31,10 @@ ENV_CONFIG = "GIMBALCTL_CONFIG"
 ENV_PORT = "GIMBALCTL_PORT"
 BUILTIN_SOURCE = "<built-in>"
 SANE_RANGES = {
-    "max_speed_dps": (0.1, 1e4), "max_accel_dps2": (0.1, 1e6), "rate_hz": (1.0, 2000.0),
+    "max_speed_dps": (0.1, 1e4), "max_accel_dps2": (0.1, 1e6), "max_jerk_dps3": (0.1, 1e9),
     "tolerance_deg": (1e-3, 45.0), "move_timeout_s": (0.1, 86400.0),
     "following_error_deg": (1e-2, 360.0), "singular_tolerance_deg": (1e-6, 10.0),
+    "follow_timeout_s": (1e-2, 3600.0), "status_hz": (0.1, 1000.0),
 }
 """(low, high) of each positive number a config holds: outside is a typo, not a rig."""
 MAX_FILE_BYTES = 1 << 20
@@ -77,6 +78,7 @@ class AxisConfig:
     direction: int
     max_speed_dps: float
     max_accel_dps2: float
+    max_jerk_dps3: float | None = None  # None: acceleration-limited moves
 
     def ticks(self, angle_deg: float) -> float:
         """The servo position (unrounded ticks) at joint angle ``angle_deg``."""
@@ -108,6 +110,12 @@ class ControlConfig:
     move_timeout_s: float = 10.0
     following_error_deg: float = 15.0
     singular_tolerance_deg: float = 0.05
+    follow_timeout_s: float = 1.0  # a streamed setpoint older than this lapses: hold
+
+# The loop rates a serial bus can carry: a loop slower than 1 Hz cannot brake in time,
+# and one sync write and one sync read a cycle take most of a millisecond even at 1 Mbaud.
+RATE_HZ_RANGE = (1.0, 1000.0)
+CYCLE_BYTES = 50  # fewer bytes than any protocol's cycle for three servos
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,6 +130,22 @@ class AnalysisConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class MavlinkConfig:
+    """The optional [mavlink] table: how ``gimbalctl serve`` speaks Gimbal Protocol v2.
+
+    ``connection`` is a pymavlink connection string (None: no MAVLink unless
+    ``serve --mavlink`` gives one); ``home`` is where the gimbal stands (latitude
+    and longitude in degrees, altitude in metres), for regions of interest.
+    """
+
+    connection: str | None = None
+    system_id: int = 1
+    component_id: int = 154
+    status_hz: float = 10.0
+    home: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class GimbalConfig:
     """A whole gimbal.  ``source`` says where it came from and takes no part in equality."""
 
@@ -131,6 +155,7 @@ class GimbalConfig:
     control: ControlConfig
     source: str = field(default="<config>", compare=False)
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    mavlink: MavlinkConfig = field(default_factory=MavlinkConfig)
 
     @property
     def sequence(self) -> str:
@@ -309,8 +334,9 @@ def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
     direction = table.integer("direction")
     if direction not in (1, -1):
         raise table.error("direction", f"must be 1 or -1, not {direction}")
+    jerk = table.positive("max_jerk_dps3") if "max_jerk_dps3" in table.data else None
     axis = AxisConfig(name, letter, servo, min_deg, max_deg, zero_ticks, direction,
-                      table.positive("max_speed_dps"), table.positive("max_accel_dps2"))
+                      table.positive("max_speed_dps"), table.positive("max_accel_dps2"), jerk)
     low, high = model.position_range
     mode = "extended-position" if model.multi_turn else "single-turn"
     for key, limit in (("min_deg", min_deg), ("max_deg", max_deg)):
@@ -345,17 +371,29 @@ def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisCon
     return axes
 
 
-def _parse_control(table: _Table) -> ControlConfig:
-    """The optional [control] table."""
+def max_rate_hz(baudrate: int) -> float:
+    """The fastest loop ``baudrate`` can carry: a cycle (a sync write of three goals, a
+    sync read and three replies) is at least ``CYCLE_BYTES`` on the wire, 10 bits a byte."""
+    return min(RATE_HZ_RANGE[1], baudrate / (10 * CYCLE_BYTES))
+
+
+def _parse_control(table: _Table, bus: BusConfig) -> ControlConfig:
+    """The optional [control] table; the loop rate within what the bus can carry."""
     default = ControlConfig()
+    top = max_rate_hz(bus.baudrate)
+    rate = table.number("rate_hz", min(default.rate_hz, top))
+    if not RATE_HZ_RANGE[0] <= rate <= top:
+        raise table.error("rate_hz", f"must be {RATE_HZ_RANGE[0]:g} to {top:.0f} at "
+                                     f"{bus.baudrate} baud, not {rate:g}")
     return ControlConfig(
-        rate_hz=table.positive("rate_hz", default.rate_hz),
+        rate_hz=rate,
         tolerance_deg=table.positive("tolerance_deg", default.tolerance_deg),
         path=table.choice("path", PATHS, default.path),
         move_timeout_s=table.positive("move_timeout_s", default.move_timeout_s),
         following_error_deg=table.positive("following_error_deg", default.following_error_deg),
         singular_tolerance_deg=table.positive("singular_tolerance_deg",
                                               default.singular_tolerance_deg),
+        follow_timeout_s=table.positive("follow_timeout_s", default.follow_timeout_s),
     )
 
 
@@ -370,6 +408,26 @@ def _parse_analysis(table: _Table, names: Mapping[str, str]) -> AnalysisConfig:
     return AnalysisConfig(region)
 
 
+def _parse_mavlink(table: _Table) -> MavlinkConfig:
+    """The optional [mavlink] table."""
+    home = None
+    if "home" in table.data:
+        raw = table.data["home"]
+        if not (isinstance(raw, list) and len(raw) == 3 and all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in raw)):
+            raise table.error("home", "must be [latitude_deg, longitude_deg, altitude_m]")
+        home = (float(raw[0]), float(raw[1]), float(raw[2]))
+    ids = {}
+    for key in ("system_id", "component_id"):
+        ids[key] = table.integer(key, _default(MavlinkConfig, key))
+        if not 1 <= ids[key] <= 255:
+            raise table.error(key, f"must be 1 to 255, not {ids[key]}")
+    return MavlinkConfig(
+        connection=table.text("connection") if "connection" in table.data else None,
+        status_hz=table.positive("status_hz", MavlinkConfig().status_hz), home=home, **ids)
+
+
 def parse_config(data: Mapping[str, object], source: str = "<config>") -> GimbalConfig:
     """Validate parsed TOML ``data`` into a GimbalConfig; ``source`` names it in errors."""
     top = _Table(dict(data), "", source, _keys(GimbalConfig, leave_out="source"))
@@ -377,8 +435,9 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     bus_table = top.table("bus", _keys(BusConfig))
     bus = _parse_bus(bus_table)
     axes = _parse_axes(top, bus, bus_table)
-    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True))
-    config = GimbalConfig(name, bus, axes, control, source)
+    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True), bus)
+    mavlink = _parse_mavlink(top.table("mavlink", _keys(MavlinkConfig), optional=True))
+    config = GimbalConfig(name, bus, axes, control, source, mavlink=mavlink)
     analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True),
                                config.attitude_names())
     return replace(config, analysis=analysis)
@@ -456,14 +515,16 @@ def _toml_value(value: object) -> str:
         return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, int | float):
         return repr(value)
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     items = (f"{name} = {_toml_value(getattr(value, name))}" for name in _keys(type(value)))
     return "{ " + ", ".join(items) + " }"
 
 
 def _toml_table(header: str, value: object) -> list[str]:
-    """A ``[header]`` line and one ``key = value`` line per field of ``value``."""
+    """A ``[header]`` line and one ``key = value`` line per field of ``value`` (None: left out)."""
     return [header, *(f"{name} = {_toml_value(getattr(value, name))}"
-                      for name in _keys(type(value)))]
+                      for name in _keys(type(value)) if getattr(value, name) is not None)]
 
 
 def config_to_toml(config: GimbalConfig) -> str:
@@ -474,4 +535,6 @@ def config_to_toml(config: GimbalConfig) -> str:
     lines += ["", *_toml_table("[control]", config.control)]
     if config.analysis != AnalysisConfig():
         lines += ["", *_toml_table("[analysis]", config.analysis)]
+    if config.mavlink != MavlinkConfig():
+        lines += ["", *_toml_table("[mavlink]", config.mavlink)]
     return "\n".join(lines) + "\n"

@@ -11,7 +11,8 @@ current joints, weighted by joint speed (the fastest move).  At and next to the
 singularity only the sum or difference of the outer angles is defined, a whole
 family of solutions: there the solver also considers holding one outer joint
 still, or sharing the coupled turn between both in proportion to their speeds,
-whenever that leaves the orientation within ``tolerance``.  So a path straight
+whenever that leaves the orientation within ``tolerance``, inside the band
+of ``HOLD_BAND`` (5°) from the lock.  So a path straight
 through the lock moves the joints smoothly, and the orientation stays exact.
 """
 
@@ -22,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from gimbalctl import limits
 from gimbalctl.errors import UnreachableError
 from gimbalctl.euler import EulerSequence
 from gimbalctl.quaternion import Quaternion
@@ -34,7 +36,8 @@ Joints = tuple[float, float, float]
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
-_LIMIT_SLACK = 1e-9  # rad: rounding noise at a limit is not a violation
+_LIMIT_SLACK = limits.LIMIT_SLACK_RAD  # the joint-limit rule's tolerance, inlined in the solver
+HOLD_BAND = math.radians(5.0)  # rad from the lock inside which an outer joint may be held
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +50,7 @@ class Joint:
     max_rad: float
     max_speed: float = math.pi  # rad/s
     max_accel: float = 4.0 * math.pi  # rad/s²
+    max_jerk: float = math.inf  # rad/s³; infinite: acceleration-limited
 
 
 def _wrap(angle: float) -> float:
@@ -93,8 +97,11 @@ class GimbalModel:
             if not (math.isfinite(j.min_rad) and math.isfinite(j.max_rad)) or j.min_rad > j.max_rad:
                 raise ValueError(
                     f"joint {j.name!r}: limits {j.min_rad}..{j.max_rad} are not a range")
-            if not j.max_speed > 0:
-                raise ValueError(f"joint {j.name!r}: max_speed must be positive")
+            for what, value in (("max_speed", j.max_speed), ("max_accel", j.max_accel)):
+                if not (math.isfinite(value) and value > 0):
+                    raise ValueError(f"joint {j.name!r}: {what} must be positive and finite")
+            if not j.max_jerk > 0:
+                raise ValueError(f"joint {j.name!r}: max_jerk must be positive (or infinite)")
         self.joints: tuple[Joint, Joint, Joint] = (joints[0], joints[1], joints[2])
         self.sequence = EulerSequence.parse("".join(j.axis for j in joints).upper())
         self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)
@@ -107,7 +114,8 @@ class GimbalModel:
         """The model of a loaded config's ``[[axes]]``, base to camera."""
         return cls([
             Joint(a.name, a.axis, math.radians(a.min_deg), math.radians(a.max_deg),
-                  math.radians(a.max_speed_dps), math.radians(a.max_accel_dps2))
+                  math.radians(a.max_speed_dps), math.radians(a.max_accel_dps2),
+                  math.inf if a.max_jerk_dps3 is None else math.radians(a.max_jerk_dps3))
             for a in config.axes
         ])
 
@@ -133,12 +141,7 @@ class GimbalModel:
     def check_limits(self, joints: Sequence[float]) -> None:
         """Raise UnreachableError naming the first joint outside its limits."""
         for angle, joint in zip(joints, self.joints, strict=True):
-            if not joint.min_rad - _LIMIT_SLACK <= angle <= joint.max_rad + _LIMIT_SLACK:
-                limit = joint.min_rad if angle < joint.min_rad else joint.max_rad
-                raise UnreachableError(
-                    f"{joint.name} {math.degrees(angle):.1f}° is beyond its limit of "
-                    f"{math.degrees(limit):.1f}°", axis=joint.name,
-                    angle_deg=math.degrees(angle), limit_deg=math.degrees(limit))
+            limits.check(joint.name, angle, joint.min_rad, joint.max_rad)
 
     def solve(self, target: Quaternion, current: Sequence[float] | None = None,
               tolerance: float = 1e-9) -> Joints:
@@ -168,10 +171,13 @@ class GimbalModel:
         else:
             candidates = ((a1, a2, a3), (a1 + pi, pi - a2, a3 + pi))
             delta = _HALF_PI - abs(a2)
+        # Hold solutions only inside the band next to the lock (elsewhere the exact
+        # solutions are as smooth, and holding would leave the camera off target).
         # The usable stretch is about tolerance/δ wide: worth a look while that is
         # more than rounding, so a solution leaving it does not step.
-        if tolerance > _NEGLIGIBLE * delta:
-            candidates += self._on_the_lock(a1, a2, a3, c1, c3, delta, tolerance)
+        if delta < HOLD_BAND and tolerance > _NEGLIGIBLE * delta:
+            for b1, b2, b3 in candidates[:2]:  # the family next to each branch
+                candidates += self._on_the_lock(b1, b2, b3, c1, c3, delta, tolerance)
 
         (lo1, hi1), (lo2, hi2), (lo3, hi3) = self._limits
         w1, w2, w3 = self._inv_speed
@@ -251,8 +257,8 @@ class GimbalModel:
         worst_by_branch = []
         for branch in branches:
             worst = max(
-                ((*_limit_excess(angle, *limits), joint.name)
-                 for angle, limits, joint in zip(branch, self._limits, self.joints, strict=True)),
+                ((*_limit_excess(angle, *bounds), joint.name)
+                 for angle, bounds, joint in zip(branch, self._limits, self.joints, strict=True)),
                 key=lambda item: item[0])
             worst_by_branch.append(worst)
         _, angle, limit, name = min(worst_by_branch, key=lambda item: item[0])

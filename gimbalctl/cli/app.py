@@ -1,6 +1,7 @@
 """The ``gimbalctl`` command: global options, the command list, errors and exit codes.
 
-Exit codes are in ``exit_codes``.  Errors are one line on stderr; ``-v`` adds the
+Exit codes are in ``exit_codes``; SIGTERM and SIGHUP brake as Ctrl-C does and exit
+128 + the signal's number (143, 129).  Errors are one line on stderr; ``-v`` adds the
 traceback and the log (retries, timeouts, the port and config chosen).  An exception
 that is none of the project's own errors is a bug: exit 1, with a line asking for a
 report.
@@ -15,12 +16,13 @@ from collections.abc import Sequence
 
 import click
 
-from gimbalctl.cli import admin, inspect, moves, servo
+from gimbalctl.cli import admin, follow, inspect, moves, servo
+from gimbalctl.cli import serve as serve_command
 from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.exit_codes import BAD_INPUT, BUG, DONE, FAULT, INTERRUPTED
 from gimbalctl.cli.plot import plot
 from gimbalctl.cli.session import Session
-from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError, Terminated
 
 log = logging.getLogger(__name__)
 
@@ -35,8 +37,11 @@ sim://default, so every command works on a fresh install.  Angles are in
 degrees; see README.md for the frames and signs.
 \b
 Exit codes: 0 done, 2 bad input (nothing moved), 3 bus or servo fault,
-4 not confirmed (nothing written), 130 Ctrl-C (after a controlled stop),
-1 a bug in gimbalctl."""
+4 not confirmed (nothing written), 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
+(each after a controlled stop), 1 a bug in gimbalctl."""
+
+# Commands that talk to servos one by one: refused while a serve holds the port.
+NEEDS_THE_BUS = ("scan", "doctor", "servo", "calibrate")
 
 
 @click.group(epilog=EPILOG, context_settings={"help_option_names": ["-h", "--help"]})
@@ -57,10 +62,18 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
         if value is not None and not value.strip():
             raise click.BadParameter("must not be empty", param_hint=option)
     ctx.obj = Session(config_path, port, verbose)
+    if ctx.invoked_subcommand in NEEDS_THE_BUS:
+        from gimbalctl.serve.locate import find_serve
+
+        bus_port = ctx.obj.config().bus.port
+        if running := find_serve(bus_port):
+            raise PortError(f"{bus_port} is held by gimbalctl serve (pid {running.pid}): "
+                            f"{ctx.invoked_subcommand} needs the bus itself; stop the serve "
+                            "first")
 
 
-for command in (*moves.COMMANDS, *inspect.COMMANDS, analyze, plot, *admin.COMMANDS,
-                *servo.COMMANDS):
+for command in (*moves.COMMANDS, *follow.COMMANDS, *inspect.COMMANDS, analyze, plot,
+                *admin.COMMANDS, *servo.COMMANDS, *serve_command.COMMANDS):
     cli.add_command(command)
 
 
@@ -89,6 +102,18 @@ def one_line(text: str) -> str:
     return " ".join(text.split())
 
 
+def _terminate_like_ctrl_c() -> None:
+    """SIGTERM and SIGHUP raise Terminated, so a move brakes as on Ctrl-C before exiting."""
+    import signal
+
+    def handler(signum: int, frame: object) -> None:
+        raise Terminated(signum, signal.Signals(signum).name)
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), handler)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line (the ``gimbalctl`` console script)."""
     args = list(argv) if argv is not None else sys.argv[1:]
@@ -96,11 +121,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     if verbose:
         _log_to_stderr()
         log.debug("gimbalctl %s", " ".join(args))
+    _terminate_like_ctrl_c()
     try:
         cli.main(args=args, prog_name="gimbalctl", standalone_mode=False)
     except click.exceptions.Exit as done:
         sys.exit(done.exit_code)
-    except (KeyboardInterrupt, click.exceptions.Abort):
+    except (KeyboardInterrupt, click.exceptions.Abort) as stop:
+        signal_ = stop if isinstance(stop, Terminated) else stop.__cause__  # (click wraps it)
+        if isinstance(signal_, Terminated):
+            click.echo(f"gimbalctl: {signal_.name}; the gimbal was stopped", err=True)
+            sys.exit(128 + signal_.signum)
         click.echo("gimbalctl: interrupted; the gimbal was stopped", err=True)
         sys.exit(INTERRUPTED)
     except click.exceptions.NoArgsIsHelpError as exc:

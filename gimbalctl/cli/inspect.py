@@ -8,44 +8,20 @@ import re
 import sys
 import time
 from dataclasses import asdict
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import click
 
 from gimbalctl.cli.exit_codes import BAD_INPUT, FAULT
 from gimbalctl.cli.params import BAUD, json_option
-from gimbalctl.cli.session import Session, degrees_by_name, emit_json, fail, pass_session
+from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+from gimbalctl.records import status_record
 
 if TYPE_CHECKING:
     from gimbalctl.bus import ServoBus
     from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import GimbalStatus
 
-
-
-PER_SERVO_COUNTING = ("total counts each packet on the bus once; per_servo counts every "
-                      "packet that addressed the servo, so one sync read of three servos is "
-                      "1 in the total and 1 for each of them")
-
-
-def status_dict(status: GimbalStatus) -> dict[str, Any]:
-    """The JSON form of a status (degrees, plain types)."""
-    names = tuple(status.joints)
-    return {
-        "quaternion": [round(v, 9) for v in status.orientation.as_wxyz()],
-        "euler_deg": [round(math.degrees(v), 4) for v in status.euler],
-        "sequence": status.sequence,
-        "joints_deg": degrees_by_name(names, tuple(status.joints.values())),
-        "lock_distance_deg": round(math.degrees(status.lock_distance), 4),
-        "servos": [{**asdict(s), "position_deg": round(math.degrees(s.position_rad), 4),
-                    "velocity_dps": round(math.degrees(s.velocity_rad_s), 4),
-                    "hardware_errors": list(s.hardware_errors)}
-                   for s in status.servos],
-        "loop": asdict(status.loop),
-        "bus": {"total": asdict(status.bus.total),
-                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()},
-                "counting": PER_SERVO_COUNTING},
-    }
 
 
 def print_status(status: GimbalStatus) -> None:
@@ -76,7 +52,7 @@ def status(session: Session, watch: bool, as_json: bool) -> None:
         while True:
             current = gimbal.status()
             if as_json:
-                emit_json(status_dict(current), line=watch)
+                emit_json(status_record(current), line=watch)
             else:
                 if watch:
                     click.clear()

@@ -20,11 +20,12 @@ from gimbalctl.cli.params import (
     speed_option,
     value,
 )
-from gimbalctl.cli.session import Session, degrees_by_name, emit_json, pass_session, progress_bar
+from gimbalctl.cli.session import Session, emit_json, pass_session, progress_bar
+from gimbalctl.records import degrees_by_name, plan_record
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal
-    from gimbalctl.motion import Trajectory
+    from gimbalctl.trajectory import Plan
 
 record_option = click.option(
     "--record", metavar="FILE", type=click.Path(dir_okay=False),
@@ -32,16 +33,13 @@ record_option = click.option(
          "orientation, commanded and measured joints, orientation error.")
 
 
-def planned(gimbal: Gimbal, plan: Trajectory) -> dict[str, Any]:
+def planned(gimbal: Gimbal, plan: Plan) -> dict[str, Any]:
     """The plan as data: path, duration, peak joint rates, final goal."""
-    names = gimbal.model.names
-    return {"path": plan.mode, "duration_s": round(plan.duration, 4),
-            "peak_rates_dps": degrees_by_name(names, plan.peak_rates),
-            "goal_deg": degrees_by_name(names, plan.final)}
+    return plan_record(gimbal.model.names, plan)
 
 
 def run_move(session: Session, as_json: bool, wait: bool,
-             make: Callable[[Gimbal], Trajectory], record: str | None = None) -> None:
+             make: Callable[[Gimbal], Plan], record: str | None = None) -> None:
     """Open the gimbal, plan with ``make``, say the plan, carry it out, report.
 
     The plan (how long, how fast each joint turns) is printed before anything
@@ -147,7 +145,7 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
             raise click.BadParameter("the point is where the camera is", param_hint="--look-at")
     rad_speed = None if speed is None else math.radians(speed)
 
-    def make(gimbal: Gimbal) -> Trajectory:
+    def make(gimbal: Gimbal) -> Plan:
         aim = target
         if point is not None:
             from gimbalctl.targets import look_at_orientation

@@ -8,7 +8,6 @@ starts fast.
 from __future__ import annotations
 
 import json
-import math
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -39,10 +38,20 @@ class Session:
         return self._config
 
     def open_gimbal(self) -> Gimbal:
-        """Open the gimbal: every servo must answer before anything can move."""
+        """Open the gimbal: every servo must answer before anything can move.
+
+        While a serve holds the port, the gimbal is the serve's, reached over its socket.
+        """
+        from gimbalctl.serve.locate import find_serve
+
+        config = self.config()
+        if running := find_serve(config.bus.port):
+            from gimbalctl.cli.remote import RemoteGimbal
+
+            return RemoteGimbal(config, running)
         from gimbalctl.gimbal import Gimbal
 
-        return Gimbal.open(self.config())
+        return Gimbal.open(config)
 
 
 pass_session = click.make_pass_decorator(Session, ensure=True)
@@ -59,11 +68,6 @@ def fail(message: str, code: int = 2) -> NoReturn:
     """One line on stderr, then exit with ``code``."""
     click.echo(f"gimbalctl: error: {message}", err=True)
     sys.exit(code)
-
-
-def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
-    """{axis name: degrees}, rounded for people and scripts alike."""
-    return {n: round(math.degrees(r), 4) for n, r in zip(names, radians, strict=True)}
 
 
 def progress_bar(enabled: bool) -> tuple[Callable[[float], None] | None, Callable[[], None]]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -80,7 +81,7 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("bus.retries", 10**6, "bus.retries: must be 0..100"),
     ("bus.prot", "dynamixel2", "bus.prot: unknown key (did you mean 'port'?)"),
     ("buss", {}, "buss: unknown key (did you mean 'bus'?)"),
-    ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis)"),
+    ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis, mavlink)"),
     ("axes", {}, "axes: must be an array of tables ([[axes]]), not a table"),
     ("axes[1]", 3, "axes[1]: must be a table, not an integer"),
     ("axes[1].max_deg", DELETE, "axes[1].max_deg: missing"),
@@ -119,7 +120,13 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("axes[0].max_deg", 1e6, "axes[0].max_deg: 1e+06° is servo position 11379825.8, outside "
                              "XM430-W350's extended-position range -1048575..1048575"),
     ("control.path", "curvy", "control.path: 'curvy' is not one of auto, orientation, joint"),
-    ("control.rate_hz", 0, "control.rate_hz: must be greater than 0"),
+    ("control.rate_hz", 0, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 0"),
+    ("control.rate_hz", 0.001, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 0.001"),
+    ("control.rate_hz", 1e-300, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 1e-300"),
+    ("control.rate_hz", 1e6, "control.rate_hz: must be 1 to 1000 at 1000000 baud, not 1e+06"),
+    ("control.follow_timeout_s", 0, "control.follow_timeout_s: must be greater than 0"),
+    ("axes[1].max_jerk_dps3", -1.0, "axes[1].max_jerk_dps3: must be greater than 0, not -1"),
+    ("axes[1].max_jerk_dps3", math.inf, "axes[1].max_jerk_dps3: must be finite, not inf"),
     ("control.rate", 50.0, "control.rate: unknown key (did you mean 'rate_hz'?)"),
     ("control", [], "control: must be a table, not an array"),
 ])
@@ -304,14 +311,16 @@ def gimbal_configs(draw: st.DrawFn) -> GimbalConfig:
         AxisConfig(axis_names[i], sequence[i], ServoRef(ids[i], "XM430-W350"),
                    draw(st.floats(-90_000, -1e-3)), draw(st.floats(1e-3, 90_000)),
                    draw(st.integers(0, 4095)), draw(st.sampled_from([1, -1])),
-                   draw(sane("max_speed_dps")), draw(sane("max_accel_dps2")))
+                   draw(sane("max_speed_dps")), draw(sane("max_accel_dps2")),
+                   draw(st.none() | sane("max_jerk_dps3")))
         for i in range(3))
     bus = BusConfig("dynamixel2", draw(names), draw(st.sampled_from([57600, 1_000_000])),
                     draw(st.integers(1, 10_000)), draw(st.integers(0, 10)))
-    control = ControlConfig(draw(sane("rate_hz")), draw(sane("tolerance_deg")),
+    control = ControlConfig(draw(st.floats(1.0, 100.0)), draw(sane("tolerance_deg")),
                             draw(st.sampled_from(["auto", "orientation", "joint"])),
                             draw(sane("move_timeout_s")), draw(sane("following_error_deg")),
-                            draw(sane("singular_tolerance_deg")))
+                            draw(sane("singular_tolerance_deg")),
+                            draw(sane("follow_timeout_s")))
     return GimbalConfig(draw(names), bus, axes, control)
 
 
@@ -321,13 +330,20 @@ def test_round_trip(config: GimbalConfig) -> None:
     assert parse_config(tomllib.loads(config_to_toml(config))) == config
 
 
-@given(sane("rate_hz"))
+@given(sane("move_timeout_s"))
 def test_numbers_round_trip_exactly(value: float) -> None:
     config = default_config()
-    control = dataclasses.replace(config.control, rate_hz=value)
+    control = dataclasses.replace(config.control, move_timeout_s=value)
     config = dataclasses.replace(config, control=control)
-    assert parse_config(tomllib.loads(config_to_toml(config))).control.rate_hz == \
-        control.rate_hz
+    assert parse_config(tomllib.loads(config_to_toml(config))).control.move_timeout_s == \
+        control.move_timeout_s
+
+
+def test_the_loop_rate_is_bounded_by_what_the_bus_carries() -> None:
+    slow = _edit(_edit(_data(), "bus.baudrate", 57600), "control.rate_hz", 200.0)
+    assert "control.rate_hz: must be 1 to 115 at 57600 baud, not 200" in _error(slow)
+    unset = _edit(_edit(_data(), "bus.baudrate", 57600), "control", DELETE)
+    assert parse_config(unset).control.rate_hz == 100.0
 
 
 def test_analysis_region_is_optional_and_checked() -> None:

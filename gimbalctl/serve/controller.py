@@ -1,0 +1,251 @@
+"""The controller: owns the Gimbal and the one thread that runs its control loop.
+
+The Gimbal is not thread-safe, so nothing but the loop thread touches it: the
+API and the MAVLink endpoint hand it jobs (functions of the Gimbal) that run
+between two control cycles, and wait for their results as futures.  Between
+jobs the loop streams whatever drives the joints (a move, a setpoint, a rate
+command whose lapse brakes it) or holds where they are, and keeps a status
+snapshot for the streams.  A fault brakes (the Gimbal does that), is kept for
+the reports, and stops the cycling until the next command.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, replace
+from typing import TypeVar
+
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
+from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable
+from gimbalctl.kinematics import Joints
+from gimbalctl.targets import Euler, JointAngles, LookAt
+from gimbalctl.trajectory import Plan
+
+T = TypeVar("T")
+log = logging.getLogger(__name__)
+
+_CHUNK_S = 0.02  # loop time between two looks at the job queue
+_MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Where the joints were at the last cycle and where they were told to be (cheap to
+    read from any thread)."""
+
+    joints: Joints  # measured
+    goals: Joints  # commanded
+    t: float  # monotonic seconds
+    moving: bool
+
+
+class Controller:
+    """A Gimbal driven by a background loop; every public method is thread-safe."""
+
+    def __init__(self, gimbal: Gimbal, *, status_hz: float = 10.0) -> None:
+        self.gimbal = gimbal
+        self._jobs: queue.SimpleQueue[tuple[Callable[[Gimbal], object], Future[object]]] = \
+            queue.SimpleQueue()
+        self._status_period = 1.0 / status_hz
+        self._snapshot = gimbal.status()
+        self._pose = Pose(gimbal.joints, gimbal.joints, time.monotonic(), False)
+        self._holding = all(s.torque_on for s in self._snapshot.servos)
+        self._fault: str | None = None
+        self._moves = 0  # moves started
+        self._settled = 0  # moves that ended (settled, superseded or failed)
+        self._commands = 0  # commands carried out, moves included
+        self._failed: dict[int, GimbalError] = {}
+        self._changed = threading.Condition()
+        self._closing = threading.Event()
+        self._work = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="gimbalctl-serve-loop",
+                                        daemon=True)
+
+    # -- lifecycle ------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start the loop thread."""
+        self._thread.start()
+
+    def close(self) -> None:
+        """Brake every joint to a standstill, then end the loop thread (idempotent)."""
+        if self._thread.is_alive() and not self._closing.is_set():
+            try:
+                self.call(lambda g: g.stop())
+            except GimbalError as exc:
+                log.warning("braking on close: %s", exc)
+        self._closing.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    # -- reading --------------------------------------------------------------------
+
+    @property
+    def pose(self) -> Pose:
+        """The joints at the last control cycle."""
+        return self._pose
+
+    @property
+    def fault(self) -> str | None:
+        """The last fault, until a command succeeds after it."""
+        return self._fault
+
+    def status(self) -> GimbalStatus:
+        """The status at the last control cycle: the servos' health as last read (at the
+        status rate when still, once a second while moving: reading it pauses the loop)."""
+        snapshot, joints = self._snapshot, self._pose.joints
+        model = self.gimbal.model
+        q = model.forward(joints)
+        return replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
+                       joints=dict(zip(model.names, joints, strict=True)),
+                       lock_distance=model.lock_distance(joints))
+
+    # -- commanding -----------------------------------------------------------------
+
+    def submit(self, job: Callable[[Gimbal], T]) -> Future[T]:
+        """Run ``job(gimbal)`` in the loop thread between two cycles."""
+        future: Future[T] = Future()
+        if self._closing.is_set():
+            future.set_exception(GimbalError("the serve is shutting down"))
+        else:
+            self._jobs.put((job, future))  # type: ignore[arg-type]
+            self._work.set()
+        return future
+
+    def call(self, job: Callable[[Gimbal], T]) -> T:
+        """Run ``job(gimbal)`` in the loop thread and return its result (or raise its error)."""
+        return self.submit(job).result()
+
+    def command(self, job: Callable[[Gimbal], T], *, holds: bool = True) -> Future[T]:
+        """Run ``job`` as a command: it clears the last fault and leaves the loop
+        holding (``holds``) or idle, as with torque off (``holds=False``)."""
+        def run(gimbal: Gimbal) -> T:
+            result = job(gimbal)
+            self._holding = holds
+            self._fault = None
+            self._commands += 1
+            if not gimbal.moving:  # what it changed shows in the next status at once
+                self._snapshot = gimbal.status()
+            return result
+        return self.submit(run)
+
+    def move(self, plan_of: Callable[[Gimbal], Plan], *,
+             dry_run: bool = False) -> Future[tuple[Plan, int]]:
+        """Plan with ``plan_of`` and start the move (unless ``dry_run``): the plan and
+        the move's number, for ``wait_move`` (0 for a dry run)."""
+        def run(gimbal: Gimbal) -> tuple[Plan, int]:
+            plan = plan_of(gimbal)
+            if dry_run:
+                return plan, 0
+            gimbal.start(plan)
+            self._holding = True
+            self._fault = None
+            self._moves += 1
+            self._commands += 1
+            return plan, self._moves
+        return self.submit(run)
+
+    def follow(self, target: Setpointable,
+               angular_velocity: tuple[float, float, float] | None = None,
+               frame: str = "base", timeout: float | None = None) -> Future[None]:
+        """Track a new setpoint (turning at ``angular_velocity``, rad/s about the
+        ``frame``'s axes, if given); it lapses unless renewed within ``timeout`` s
+        (default: the config's follow_timeout_s).  One out of reach is refused
+        (UnreachableError) before anything moves."""
+        def job(gimbal: Gimbal) -> None:
+            _check_reachable(gimbal, target)
+            gimbal.follow(target, angular_velocity, frame, timeout=timeout)
+        return self.command(job)
+
+    @property
+    def commands(self) -> int:
+        """How many commands were carried out: a sequence of moves (a keyframe run) that
+        sees this change under it was interrupted by another client."""
+        return self._commands
+
+    def wait_move(self, move: int, timeout: float | None = None) -> None:
+        """Wait until move number ``move`` has ended; raise the fault that ended it."""
+        with self._changed:
+            if not self._changed.wait_for(lambda: self._settled >= move or
+                                          self._closing.is_set(), timeout):
+                raise TimeoutError(f"the move did not end within {timeout} s")
+        if move in self._failed:
+            raise self._failed[move]
+
+    # -- the loop ---------------------------------------------------------------------
+
+    def _run(self) -> None:
+        last_status = time.monotonic()
+        while not self._closing.is_set():
+            self._run_jobs()
+            try:
+                if self._holding:
+                    self.gimbal.run_for(_CHUNK_S)
+                else:
+                    self._wait_for_job(_CHUNK_S)
+                self._moved()
+                period = _MOVING_STATUS_S if self.gimbal.moving else self._status_period
+                if time.monotonic() >= last_status + period:
+                    self._snapshot = self.gimbal.status()
+                    last_status = time.monotonic()
+            except (BusError, MoveTimeoutError) as exc:  # the gimbal has braked
+                self._failed_with(exc)
+        self._run_jobs()
+
+    def _run_jobs(self) -> None:
+        self._work.clear()
+        while True:
+            try:
+                job, future = self._jobs.get_nowait()
+            except queue.Empty:
+                return
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(job(self.gimbal))
+            except BaseException as exc:  # handed to the caller, whatever it is
+                future.set_exception(exc)
+            self._moved()
+
+    def _wait_for_job(self, timeout: float) -> None:
+        self._work.wait(timeout)
+
+    def _moved(self) -> None:
+        """Publish the pose; note moves that have ended."""
+        moving = self.gimbal.moving
+        self._pose = Pose(self.gimbal.joints, self.gimbal.commanded.position, time.monotonic(),
+                          moving)
+        if not moving and self._settled < self._moves:
+            with self._changed:
+                self._settled = self._moves
+                self._changed.notify_all()
+
+    def _failed_with(self, exc: GimbalError) -> None:
+        log.warning("fault: %s", exc)
+        self._fault = str(exc)
+        self._holding = False
+        with self._changed:
+            if self._settled < self._moves:
+                self._failed = {self._moves: exc}  # only a move still waited for needs it
+                self._settled = self._moves
+            self._changed.notify_all()
+
+
+def _check_reachable(gimbal: Gimbal, target: Setpointable) -> None:
+    """Raise UnreachableError, naming the joint, for a target outside the joint limits."""
+    model = gimbal.model
+    if isinstance(target, JointAngles):
+        model.check_limits(target.radians)
+        return
+    if isinstance(target, LookAt):
+        q = target.quaternion(gimbal.orientation)
+    elif isinstance(target, Euler):
+        q = target.quaternion(model.sequence.text)
+    else:
+        q = target
+    model.solve(q, gimbal.joints)

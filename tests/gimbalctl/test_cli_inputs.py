@@ -273,7 +273,9 @@ def test_every_command_that_prints_takes_json() -> None:
 
     commands = leaves(cli, "gimbalctl")
     assert len(commands) > 20
-    assert [p for p, c in commands if not any(o.name == "as_json" for o in c.params)] == []
+    # serve prints one line when ready; what it serves is JSON, over its API.
+    assert [p for p, c in commands if not any(o.name == "as_json" for o in c.params)] == [
+        "gimbalctl serve"]
     for args, key in ((("stop",), "stopped"), (("torque", "on"), "torque")):
         assert key in json.loads(ok("--port", "sim://json", *args, "--json"))
 

@@ -30,7 +30,9 @@ if TYPE_CHECKING:
 record_option = click.option(
     "--record", metavar="FILE", type=click.Path(dir_okay=False),
     help="Write telemetry, a row per control cycle (.csv, else JSON lines): time, target "
-         "orientation, commanded and measured joints, orientation error.")
+         "orientation, and per axis by name the goal, measured angle and speed, servo load "
+         "and temperature; orientation error and distance to gimbal lock. Draw it with "
+         "gimbalctl plot FILE.")
 
 
 def planned(gimbal: Gimbal, plan: Plan) -> dict[str, Any]:

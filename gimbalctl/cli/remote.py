@@ -163,7 +163,7 @@ class RemoteGimbal(Gimbal):
         return self.model.forward(self._joints)
 
     def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
-               frame: str = "camera") -> Quaternion:
+               frame: str = "operator") -> Quaternion:
         body = {"degrees": math.degrees(angle), "frame": frame, "dry_run": True,
                 "axis": axis if isinstance(axis, str) else list(axis)}
         answer = self.client.request("POST", "/api/jog", body)

@@ -21,6 +21,7 @@ from gimbalctl.targets import Euler, JointAngles
 TARGETS = ("quat", "euler", "joints", "look_at")
 AXES = ("pan", "tilt", "roll")
 FRAMES = ("camera", "base")
+JOG_FRAMES = ("operator", *FRAMES)
 PATHS = ("auto", "orientation", "joint")
 
 
@@ -166,7 +167,8 @@ def parse_jog(body: Mapping[str, Any]) -> tuple[float, str | tuple[float, ...], 
         axis = raw
     else:
         raise RequestError(f"axis: {raw!r} is not pan, tilt, roll or [x, y, z]")
-    frame = choice(body, "frame", FRAMES, "camera")
+    # As on the command line: the operator's frame for a named turn, the camera's for a vector.
+    frame = choice(body, "frame", JOG_FRAMES, "camera" if isinstance(axis, tuple) else "operator")
     assert frame is not None
     return math.radians(degrees), axis, frame
 

@@ -282,7 +282,9 @@ def test_run_through_the_serve(serve: Serve, tmp_path: Path) -> None:
     moves.write_text("[[keyframe]]\neuler = [0, 0, 0]\n\n[[keyframe]]\neuler = [30, 10, 0]\n"
                      "time = 0.5\n\n[[keyframe]]\neuler = [-20, 0, 0]\nspeed_dps = 90\n")
     direct = gimbalctl("--port", "sim://run-direct?timing=none", "run", str(moves)).stdout
-    assert on(serve, "run", str(moves)).stdout == direct  # "played 3 keyframes: T s a pass"
+    # "played 3 keyframes: T s a pass" (the keyframes are named as they come only when
+    # the loop is this process's own)
+    assert on(serve, "run", str(moves)).stdout.splitlines()[-1] == direct.splitlines()[-1]
     out = json.loads(on(serve, "run", str(moves), "--json").stdout)
     assert out["waited"] is True
     assert out["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)

@@ -17,6 +17,7 @@ acceleration limit, and then raises.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -27,7 +28,8 @@ from gimbalctl.bus.joints import JointBus, ServoStatus
 from gimbalctl.bus.stats import BusStats
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
 from gimbalctl.control import Clock, Controller, SystemClock
-from gimbalctl.keyframes import Keyframe, plan_keyframes
+from gimbalctl.jog_frames import turned
+from gimbalctl.keyframes import Keyframe, arrivals, default_speed, plan_keyframes
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.motion import plan_joint_move, plan_move
 from gimbalctl.quaternion import Quaternion
@@ -36,13 +38,16 @@ from gimbalctl.telemetry import LoopStats, Recorder
 from gimbalctl.tracking import Setpoint, check_frame
 from gimbalctl.trajectory import JointState, Plan
 
+log = logging.getLogger(__name__)
+
+PlayProgress = Callable[[int, int, float], None]
+"""(pass, keyframe index, fraction of the pass): see ``Gimbal.play``."""
+
 Target = Quaternion | Euler | JointAngles
 Setpointable = Quaternion | Euler | JointAngles | LookAt
 
 __all__ = ["Clock", "Gimbal", "GimbalStatus", "Plan", "SystemClock", "Target"]
 
-_AXES = {"roll": (1.0, 0.0, 0.0), "tilt": (0.0, 1.0, 0.0), "pan": (0.0, 0.0, 1.0),
-         "x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,6 +99,7 @@ class Gimbal:
             cfg = load_config(config)
             cfg = cfg.with_port(port) if port else cfg
         bus = JointBus.open(cfg)
+        log.debug("every servo of %s answered on %s", cfg.name, cfg.bus.port)
         try:
             return cls(cfg, bus, clock)
         except BaseException:
@@ -234,19 +240,20 @@ class Gimbal:
         self._control.reset(plan.final)
 
     def jog(self, angle: float, axis: str | Sequence[float] = "pan", *,
-            frame: str = "camera", speed: float | None = None, wait: bool = True,
+            frame: str = "operator", speed: float | None = None, wait: bool = True,
             progress: Callable[[float], None] | None = None) -> Plan:
         """Turn the camera by ``angle`` (rad) about an axis, relative to where it is.
 
-        ``axis`` is pan (up, z), tilt (left, y), roll (forward, x) or any
-        3-vector; ``frame`` says whether it is the camera's own axis or the
-        base's.
+        ``axis`` is pan, tilt, roll or (in the camera and base frames) any
+        3-vector; ``frame`` is the operator's (pan about the vertical, tilt about
+        the camera's horizontal axis, roll about the optical axis: the horizon
+        stays level), the camera's own or the base's (see ``jog_frames``).
         """
         return self.goto(self.turned(angle, axis, frame=frame), speed=speed, wait=wait,
                          progress=progress)
 
     def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
-               frame: str = "camera") -> Quaternion:
+               frame: str = "operator") -> Quaternion:
         """The orientation ``angle`` (rad) about ``axis`` from where the camera is (see jog).
 
         At most half a turn: an orientation cannot tell a turn of 190° from one of
@@ -255,14 +262,8 @@ class Gimbal:
         if not abs(angle) <= math.pi:
             raise ValueError(f"a jog turns at most 180° at a time, not "
                              f"{math.degrees(angle):g}°: jog in steps, or goto --joints")
-        vector = _AXES[axis] if isinstance(axis, str) and axis in _AXES else axis
-        if isinstance(vector, str):
-            raise ValueError(f"unknown jog axis {axis!r}: use pan, tilt, roll or a vector")
-        turn = Quaternion.from_axis_angle(vector, angle)
         now = self.model.forward(self._start_state(self.clock.monotonic()).position)
-        if check_frame(frame) == "camera":
-            return now * turn
-        return turn * now
+        return turned(now, angle, axis, frame)
 
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
                 duration: float | None = None, wait: bool = True) -> Plan:
@@ -277,22 +278,41 @@ class Gimbal:
         return self.goto(JointAngles((0.0, 0.0, 0.0)), speed=speed, wait=wait,
                          progress=progress)
 
-    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Plan:
+    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1,
+             progress: PlayProgress | None = None) -> Plan:
         """Fly through keyframes smoothly (continuous angular velocity), ``loops`` times.
 
-        The camera first moves to the first keyframe; each pass then runs the
-        spline through all of them with their times (stretched where the joint
-        limits need longer) and dwells.
+        The camera first moves to the first keyframe by a planned move at the
+        keyframe's own time or speed (else the keyframes' default pace); each pass
+        then runs the spline through all of them with their times (stretched where
+        the joint limits need longer) and dwells.  ``progress(pass, keyframe,
+        fraction)`` is called every cycle: pass 0 is the approach, keyframe the index
+        of the one the camera heads for, fraction the part of this pass done.
         """
         if not keyframes:
             raise ValueError("no keyframes to play")
-        self.goto(keyframes[0].orientation)
+        first = keyframes[0]
+
+        def approach(pass_number: int) -> None:
+            plan = self.plan(first.orientation, duration=first.time,
+                             speed=None if first.time else first.speed or default_speed(
+                                 self.model))
+            self.execute(plan, progress and (lambda f: progress(pass_number, 0, f)))
+
+        approach(0)
         plan = plan_keyframes(self.model, self._control.state.position, keyframes,
                               self._hold_tolerance)
-        for _ in range(loops):
-            self.execute(plan)
-            if len(keyframes) > 1 and loops > 1:
-                self.goto(keyframes[0].orientation)
+        times = arrivals(plan, keyframes)
+        for n in range(1, loops + 1):
+            def report(fraction: float, n: int = n) -> None:
+                assert progress is not None
+                now = fraction * plan.duration
+                progress(n, next((i for i, t in enumerate(times) if t >= now),
+                                 len(times) - 1), fraction)
+
+            self.execute(plan, report if progress else None)
+            if len(keyframes) > 1 and n < loops:
+                approach(n + 1)
         return plan
 
     def torque(self, on: bool) -> None:
@@ -486,13 +506,14 @@ class Gimbal:
     def record(self, path: str | Path) -> None:
         """Write one row per control cycle to ``path`` (.csv, or JSON lines)."""
         self.stop_recording()
-        recorder = self._recorder = Recorder(path)
+        recorder = self._recorder = Recorder(path, self.model.names, self.bus.health)
         t0 = self._record_t0 = self.clock.monotonic()
         model = self.model
 
         def write(now: float, meant: Quaternion, goal: Joints, measured: Joints) -> None:
             recorder.write(now - t0, meant, goal, measured,
-                           model.forward(measured).angle_to(meant))
+                           model.forward(measured).angle_to(meant),
+                           model.lock_distance(measured))
 
         self._control.record = write
 

@@ -4,6 +4,7 @@
 
     loops = 1                 # optional: how many times to play it
     [[keyframe]]
+    name = "wide"             # optional: what `run` calls it (default "keyframe 1" ...)
     euler = [0, -10, 0]       # degrees in the mechanism's order (or order = "ZYX" ...)
     dwell = 1.0               # seconds to stay (optional)
     [[keyframe]]
@@ -18,10 +19,11 @@ Each keyframe gives exactly one of ``euler`` (with an optional ``order``),
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from gimbalctl.bounds import MAX_ANGLE_DEG, MAX_COORDINATE, MAX_DURATION_S, MAX_SPEED_DPS
+from gimbalctl.config import read_toml
 from gimbalctl.errors import ConfigError
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel
@@ -29,7 +31,7 @@ from gimbalctl.quaternion import Quaternion
 from gimbalctl.targets import look_at_orientation
 
 _TARGETS = ("euler", "quat", "joints", "look_at")
-_KEYS = {*_TARGETS, "order", "time", "speed_dps", "dwell"}
+_KEYS = {*_TARGETS, "name", "order", "time", "speed_dps", "dwell"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,19 +40,14 @@ class KeyframeScript:
 
     keyframes: tuple[Keyframe, ...]
     loops: int
+    names: tuple[str, ...] = ()
+    """Each keyframe's ``name`` from the file, else ``keyframe N`` (counting from 1)."""
 
 
 def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
     """Read and check a keyframe file; orientations are resolved with ``model``."""
     source = str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: no such keyframe file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{source}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    data = read_toml(path, "keyframe")
     unknown = set(data) - {"loops", "keyframe"}
     if unknown:
         raise ConfigError(f"{source}: unknown key {sorted(unknown)[0]!r} "
@@ -62,30 +59,42 @@ def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
     if not isinstance(frames, list) or not frames:
         raise ConfigError(f"{source}: keyframe: give at least one [[keyframe]] table")
     keyframes: list[Keyframe] = []
+    names: list[str] = []
     for n, table in enumerate(frames):
         where = f"{source}: keyframe[{n}]"
         previous = keyframes[-1].orientation if keyframes else model.forward((0.0, 0.0, 0.0))
         keyframes.append(_keyframe(table, where, model, previous))
-    return KeyframeScript(tuple(keyframes), loops)
+        name = table.get("name", f"keyframe {n + 1}")
+        if not isinstance(name, str) or not name.strip() or not name.isprintable():
+            raise ConfigError(f"{where}.name: must be a line of text, not {name!r}")
+        names.append(name.strip())
+    return KeyframeScript(tuple(keyframes), loops, tuple(names))
+
+
+_LIMITS = {"euler": MAX_ANGLE_DEG, "joints": MAX_ANGLE_DEG, "quat": MAX_COORDINATE,
+           "look_at": MAX_COORDINATE, "time": MAX_DURATION_S, "dwell": MAX_DURATION_S,
+           "speed_dps": MAX_SPEED_DPS}
+
+
+def _checked(value: object, key: str, where: str) -> float:
+    """A finite number within the key's bound (see gimbalctl.bounds)."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where}.{key}: {value!r} is not a finite number")
+    if abs(value) > _LIMITS[key]:
+        raise ConfigError(f"{where}.{key}: {value:g} is outside ±{_LIMITS[key]:g}")
+    return float(value)
 
 
 def _number(table: dict[str, object], key: str, where: str) -> float | None:
     value = table.get(key)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where}.{key}: must be a finite number, not {value!r}")
-    return float(value)
+    return None if value is None else _checked(value, key, where)
 
 
 def _numbers(table: dict[str, object], key: str, count: int, where: str) -> list[float]:
     value = table[key]
     if not isinstance(value, list) or len(value) != count:
         raise ConfigError(f"{where}.{key}: must be a list of {count} numbers")
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ConfigError(f"{where}.{key}: {v!r} is not a finite number")
-    return [float(v) for v in value]
+    return [_checked(v, key, where) for v in value]
 
 
 def _keyframe(table: object, where: str, model: GimbalModel, previous: Quaternion) -> Keyframe:

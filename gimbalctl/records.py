@@ -33,6 +33,11 @@ def _plain(value: object) -> object:
     return value
 
 
+PER_SERVO_COUNTING = ("total counts each packet on the bus once; per_servo counts every "
+                      "packet that addressed the servo, so one sync read of three servos is "
+                      "1 in the total and 1 for each of them")
+
+
 def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
     """{axis name: degrees}, rounded."""
     return {n: round(math.degrees(r), 4) for n, r in zip(names, radians, strict=True)}
@@ -60,7 +65,8 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
                    for s in status.servos],
         "loop": asdict(status.loop),
         "bus": {"total": asdict(status.bus.total),
-                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()}},
+                "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()},
+                "counting": PER_SERVO_COUNTING},
     }
 
 

@@ -21,6 +21,7 @@ gimbalctl passes what the simulator needs through the URL and imports none of it
 from __future__ import annotations
 
 import contextlib
+import os
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
@@ -57,6 +58,11 @@ def open_serial(port: str, baudrate: int) -> Any:
                                      timeout=0)
     except (serial.SerialException, OSError, ValueError) as e:
         reason = " ".join(str(e).split()) or type(e).__name__
+        if isinstance(number := getattr(e, "errno", None), int):
+            reason = os.strerror(number)
+        said = f"could not open port {port}: "  # pyserial's words: say them once
+        if reason.lower().startswith(said.lower()):
+            reason = reason[len(said):]
         raise PortError(f"cannot open port {port}: {reason}") from None
 
 

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from gimbalctl.cli.params import json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
@@ -16,7 +17,6 @@ if TYPE_CHECKING:
     from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import Gimbal
 
-json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
 
 
 def lock_words(config: GimbalConfig) -> str:
@@ -122,10 +122,15 @@ def sim_group() -> None:
 
 @sim_group.command("reset")
 @sim_name_argument
+@json_option
 @pass_session
-def sim_reset(session: Session, name: str | None) -> None:
+def sim_reset(session: Session, name: str | None, as_json: bool) -> None:
     """Delete the simulated bus's saved state: the next command builds its servos anew."""
-    click.echo(_firmware_sim("reset", "--forget", "--", _sim_name(session, name)))
+    said = _firmware_sim("reset", "--forget", "--", _sim_name(session, name))
+    if as_json:
+        emit_json({"reset": said})
+    else:
+        click.echo(said)
 
 
 @sim_group.command("status")
@@ -178,8 +183,9 @@ def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
 @click.option("--zero-here", is_flag=True,
               help="Mark where the joints are now as their zero, keep the limits' span, "
                    "and ask nothing.")
+@json_option
 @pass_session
-def calibrate(session: Session, output: str, zero_here: bool) -> None:
+def calibrate(session: Session, output: str, zero_here: bool, as_json: bool) -> None:
     """Find each joint's mechanical zero and limits, and write them to --output.
 
     Interactive: for each axis, jog it to its zero, then to its lower and upper
@@ -187,10 +193,11 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
     its servo's whole range, slowly: watch the mechanism.
     """
     from gimbalctl.calibration import calibrated, full_range
-    from gimbalctl.config import config_to_toml
+    from gimbalctl.config_edit import source_text, with_axes
     from gimbalctl.gimbal import Gimbal
 
     config = session.config()
+    text = source_text(config)  # the user's file, comments and all, is what gets rewritten
     if not zero_here and not sys.stdin.isatty():
         raise click.UsageError("calibrate asks questions: run it in a terminal, or use "
                                "--zero-here")
@@ -219,7 +226,12 @@ def calibrate(session: Session, output: str, zero_here: bool) -> None:
                 raise
     result = replace(config, axes=tuple(axes))
     with open(output, "w", encoding="utf-8") as file:
-        file.write(config_to_toml(result))
+        file.write(with_axes(text, result))
+    if as_json:
+        emit_json({"output": output, "axes": [
+            {"name": a.name, "zero_ticks": a.zero_ticks, "min_deg": a.min_deg,
+             "max_deg": a.max_deg} for a in axes]})
+        return
     for a in axes:
         click.echo(f"{a.name}: zero at {a.zero_ticks} ticks, limits {a.min_deg:g}..{a.max_deg:g}°")
     click.echo(f"written to {output}")

@@ -24,7 +24,8 @@ from typing import IO, TYPE_CHECKING, Any
 
 import click
 
-from gimbalctl.cli.session import Session, fail, pass_session, positive
+from gimbalctl.cli.params import DURATION
+from gimbalctl.cli.session import Session, fail, pass_session
 from gimbalctl.records import degrees_by_name
 
 if TYPE_CHECKING:
@@ -123,12 +124,12 @@ class _Reader:
 @click.command()
 @click.option("--frame", type=click.Choice(["base", "camera"]), default="base",
               show_default=True, help="Whose axes a setpoint's \"rate\" turns about.")
-@click.option("--timeout", type=float, metavar="S",
+@click.option("--timeout", type=DURATION, metavar="S",
               help="A setpoint not renewed within S seconds lapses and the gimbal holds "
                    "(default: the config's control.follow_timeout_s, 1 s).")
 @click.option("--json", "as_json", is_flag=True,
               help="Write a status line (JSON) to stdout every --status-every seconds.")
-@click.option("--status-every", type=float, default=0.1, show_default=True, metavar="S",
+@click.option("--status-every", type=DURATION, default=0.1, show_default=True, metavar="S",
               help="Seconds between status lines with --json.")
 @pass_session
 def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
@@ -148,8 +149,6 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
     of input the last setpoint is followed until it lapses. A bad line stops
     the gimbal and exits 2 naming the line.
     """
-    positive(timeout, "--timeout")
-    positive(status_every, "--status-every")
     with session.open_gimbal() as gimbal:
         lapse = gimbal.config.control.follow_timeout_s if timeout is None else timeout
         reader = _Reader(gimbal, sys.stdin, frame, lapse)

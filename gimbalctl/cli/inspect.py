@@ -5,12 +5,15 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 import time
 from dataclasses import asdict
 from typing import TYPE_CHECKING
 
 import click
 
+from gimbalctl.cli.exit_codes import BAD_INPUT, FAULT
+from gimbalctl.cli.params import BAUD, json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 from gimbalctl.records import status_record
 
@@ -19,7 +22,6 @@ if TYPE_CHECKING:
     from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import GimbalStatus
 
-json_option = click.option("--json", "as_json", is_flag=True, help="Report as JSON.")
 
 
 def print_status(status: GimbalStatus) -> None:
@@ -50,7 +52,7 @@ def status(session: Session, watch: bool, as_json: bool) -> None:
         while True:
             current = gimbal.status()
             if as_json:
-                emit_json(status_record(current))
+                emit_json(status_record(current), line=watch)
             else:
                 if watch:
                     click.clear()
@@ -80,7 +82,7 @@ def _id_range(text: str | None, every: range) -> range:
 
 
 @click.command()
-@click.option("--baud", "bauds", type=int, multiple=True, metavar="BAUD",
+@click.option("--baud", "bauds", type=BAUD, multiple=True, metavar="BAUD",
               help="Baud rate to try (repeat for several). Default: the config's.")
 @click.option("--ids", metavar="A-B",
               help="IDs to look for. Default: every ID the bus protocol has.")
@@ -93,9 +95,6 @@ def scan(session: Session, bauds: tuple[int, ...], ids: str | None, as_json: boo
 
     config = session.config()
     wanted = _id_range(ids, backend_class(config.bus.protocol).ids())
-    for baud in bauds:
-        if baud <= 0:
-            raise click.BadParameter(f"{baud} is not a baud rate", param_hint="--baud")
     with open_bus(sim_bus_config(config)) as bus:
         found = bus.scan(wanted, list(bauds) or None)
     if as_json:
@@ -179,6 +178,8 @@ def doctor(session: Session, as_json: bool) -> None:
 
     config = session.config()
     checks = [_check_port(config)]
+    if checks[0][0] == "fail" and not as_json:  # no port to talk to: nothing was sent
+        fail(checks[0][1], code=BAD_INPUT)
     if timer := _latency_timer(config.bus.port):
         checks.append(timer)
     if checks[0][0] != "fail":
@@ -192,8 +193,10 @@ def doctor(session: Session, as_json: bool) -> None:
     else:
         for s, m in checks:
             click.echo(f"{s:>4}  {m}")
+    if checks[0][0] == "fail":
+        sys.exit(BAD_INPUT)
     if any(s == "fail" for s, _ in checks):
-        fail("some checks failed (see above)", code=3)
+        fail("some checks failed (see above)", code=FAULT)
 
 
 COMMANDS = (status, scan, doctor)

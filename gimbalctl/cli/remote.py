@@ -21,7 +21,7 @@ from typing import Any
 
 from gimbalctl.config import GimbalConfig
 from gimbalctl.errors import BusError, GimbalError
-from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable, Target
+from gimbalctl.gimbal import Gimbal, GimbalStatus, PlayProgress, Setpointable, Target
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.quaternion import Quaternion
@@ -163,7 +163,7 @@ class RemoteGimbal(Gimbal):
         return self.model.forward(self._joints)
 
     def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
-               frame: str = "camera") -> Quaternion:
+               frame: str = "operator") -> Quaternion:
         body = {"degrees": math.degrees(angle), "frame": frame, "dry_run": True,
                 "axis": axis if isinstance(axis, str) else list(axis)}
         answer = self.client.request("POST", "/api/jog", body)
@@ -232,7 +232,10 @@ class RemoteGimbal(Gimbal):
     def torque(self, on: bool) -> None:
         self.client.request("POST", "/api/torque", {"on": on})
 
-    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1) -> Plan:
+    def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1,
+             progress: PlayProgress | None = None) -> Plan:
+        """The serve plays the keyframes; its progress does not come back over the API, so
+        ``progress`` hears only the end of the last pass."""
         body = {"loops": loops, "keyframes": [
             {"quat": list(k.orientation.as_wxyz()), "time": k.time, "dwell": k.dwell,
              "speed_dps": None if k.speed is None else math.degrees(k.speed)}
@@ -244,6 +247,8 @@ class RemoteGimbal(Gimbal):
             raise
         self._joints = self._joint_tuple(
             {k: math.radians(v) for k, v in answer["joints_deg"].items()})
+        if progress is not None:
+            progress(loops, len(keyframes) - 1, 1.0)
         return RemotePlan.from_record(self.model, answer["planned"], {})
 
     def record(self, path: object) -> None:

@@ -121,8 +121,8 @@ def test_move_through_the_lock_is_continuous_and_within_limits(tmp_path: Path) -
     finally:
         g.close()
     rows = list(csv.DictReader(log.open()))
-    goals = [[float(r[f"goal_{k}"]) for k in (1, 2, 3)] for r in rows]
-    times = [float(r["t"]) for r in rows]
+    goals = [[float(r[f"goal_{k}_deg"]) for k in ("pan", "tilt", "roll")] for r in rows]
+    times = [float(r["t_s"]) for r in rows]
     for (t0, a), (t1, b) in itertools.pairwise(zip(times, goals, strict=True)):
         for j in range(3):
             assert abs(b[j] - a[j]) / (t1 - t0) <= 180.0 * 1.01  # every joint within its speed
@@ -208,10 +208,10 @@ def test_ctrl_c_decelerates_to_a_stop_then_raises(tmp_path: Path) -> None:
     finally:
         g.close()
     rows = [json.loads(line) for line in log.read_text().splitlines()]
-    pans = [r["goal_1"] for r in rows]
+    pans = [r["goal_pan_deg"] for r in rows]
     # Goal rates over the measured time between writes (cycles need not be evenly spaced).
-    rates = [(b["goal_1"] - a["goal_1"]) / (b["t"] - a["t"])
-             for a, b in itertools.pairwise(rows) if b["t"] > a["t"]]
+    rates = [(b["goal_pan_deg"] - a["goal_pan_deg"]) / (b["t_s"] - a["t_s"])
+             for a, b in itertools.pairwise(rows) if b["t_s"] > a["t_s"]]
     assert pans[-1] < 150  # stopped well short of the goal
     assert abs(rates[-1]) <= 720 * 0.01 * 1.05  # came to rest: the last cycle's braking
     peak = max(rates)
@@ -219,7 +219,7 @@ def test_ctrl_c_decelerates_to_a_stop_then_raises(tmp_path: Path) -> None:
     assert all(b <= a + 1e-6 for a, b in itertools.pairwise(after_peak))  # braking, no jump
     assert max(rates) <= 180 * 1.001
     # Deceleration within 720°/s² (rates are averages over a cycle: a cycle's margin).
-    times = [b["t"] for a, b in itertools.pairwise(rows) if b["t"] > a["t"]]
+    times = [b["t_s"] for a, b in itertools.pairwise(rows) if b["t_s"] > a["t_s"]]
     decel = [(a - b) / max(tb - ta, 0.01) for (a, b), (ta, tb)
              in zip(itertools.pairwise(rates), itertools.pairwise(times), strict=True)]
     assert max(decel) <= 720 * 1.05
@@ -289,7 +289,7 @@ def test_rate_jog_brakes_before_a_limit(tmp_path: Path) -> None:
         g.stop_recording()
     finally:
         g.close()
-    rolls = [json.loads(line)["goal_3"] for line in log.read_text().splitlines()]
+    rolls = [json.loads(line)["goal_roll_deg"] for line in log.read_text().splitlines()]
     rates = [(b - a) / 0.01 for a, b in itertools.pairwise(rolls)]
     accels = [(b - a) / 0.01 for a, b in itertools.pairwise(rates)]
     assert max(rolls) <= 90.0 + 1e-9 and rolls[-1] == pytest.approx(90.0, abs=0.5)

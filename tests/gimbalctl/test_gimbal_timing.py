@@ -39,10 +39,10 @@ def rows_of(log: Path) -> list[dict[str, float]]:
     return [json.loads(line) for line in log.read_text().splitlines()]
 
 
-def goal_rates(rows: list[dict[str, float]], k: int) -> list[float]:
+def goal_rates(rows: list[dict[str, float]], k: str) -> list[float]:
     """Joint k's goal rate over the measured time between writes, °/s."""
-    return [(b[f"goal_{k}"] - a[f"goal_{k}"]) / (b["t"] - a["t"])
-            for a, b in itertools.pairwise(rows) if b["t"] > a["t"]]
+    return [(b[f"goal_{k}_deg"] - a[f"goal_{k}_deg"]) / (b["t_s"] - a["t_s"])
+            for a, b in itertools.pairwise(rows) if b["t_s"] > a["t_s"]]
 
 
 @pytest.mark.parametrize("options", ["drop=0.05&seed=12", "drop=0.05&seed=13",
@@ -61,9 +61,9 @@ def test_stalls_never_make_a_goal_jump(options: str, tmp_path: Path) -> None:
     finally:
         gimbal.close()
     rows = rows_of(log)
-    for k, target in enumerate(TARGET, start=1):
+    for k, target in zip(("pan", "tilt", "roll"), TARGET, strict=True):
         assert max(abs(r) for r in goal_rates(rows, k)) <= SPEED * 1.001
-        assert max(r[f"goal_{k}"] for r in rows) <= target + 1e-6  # never past the target
+        assert max(r[f"goal_{k}_deg"] for r in rows) <= target + 1e-6  # never past the target
     assert joints == pytest.approx(TARGET, abs=0.5)
 
 
@@ -85,12 +85,12 @@ def test_a_move_started_while_moving_blends_within_the_acceleration_limit(
     finally:
         gimbal.close()
     rows = rows_of(log)
-    rates = [math.degrees(moving.velocity_rad_s), *goal_rates(rows, 1)]
-    times = [0.0, *(b["t"] for a, b in itertools.pairwise(rows) if b["t"] > a["t"])]
+    rates = [math.degrees(moving.velocity_rad_s), *goal_rates(rows, "pan")]
+    times = [0.0, *(b["t_s"] for a, b in itertools.pairwise(rows) if b["t_s"] > a["t_s"])]
     accels = [(b - a) / max(tb - ta, 0.01) for (a, b), (ta, tb)
               in zip(itertools.pairwise(rates), itertools.pairwise(times), strict=True)]
     assert max(abs(a) for a in accels[1:]) <= ACCEL * 1.05
-    assert max(r["goal_1"] for r in rows) < 170  # slowed and turned back, not at 170
+    assert max(r["goal_pan_deg"] for r in rows) < 170  # slowed and turned back, not at 170
     assert pan == pytest.approx(-100, abs=0.5)
 
 
@@ -119,16 +119,16 @@ def _signalled(signum: int, options: str, tmp_path: Path,
 def _assert_braked_within_v2_over_2a(rows: list[dict[str, float]], pan: float) -> None:
     """From the fastest pan moved (when the signal came), it stopped within v²/2a plus a
     cycle of travel, short of the target, and stayed there."""
-    rates = goal_rates(rows, 1)
+    rates = goal_rates(rows, "pan")
     # Where the slowing down to the end began: the last cycle at full speed.
     brake = max(i for i, r in enumerate(rates) if r >= 0.99 * max(rates))
     v = rates[brake]
     assert v > 0.9 * SPEED  # the signal came at full speed
-    cycle = max(b["t"] - a["t"] for a, b in itertools.pairwise(rows))
-    start = rows[brake]["goal_1"]
-    assert rows[-1]["goal_1"] - start <= v * v / (2 * ACCEL) + v * cycle + 1e-6
-    assert rows[-1]["goal_1"] < TARGET[0] - 1.0  # stopped on the way
-    assert pan == pytest.approx(rows[-1]["goal_1"], abs=1.0)  # and the servo stayed there
+    cycle = max(b["t_s"] - a["t_s"] for a, b in itertools.pairwise(rows))
+    start = rows[brake]["goal_pan_deg"]
+    assert rows[-1]["goal_pan_deg"] - start <= v * v / (2 * ACCEL) + v * cycle + 1e-6
+    assert rows[-1]["goal_pan_deg"] < TARGET[0] - 1.0  # stopped on the way
+    assert pan == pytest.approx(rows[-1]["goal_pan_deg"], abs=1.0)  # and the servo stayed there
 
 
 @pytest.mark.parametrize("delay", [45, 16])

@@ -19,7 +19,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 from gimbalctl import braking, trajectory
@@ -37,6 +37,8 @@ from gimbalctl.quaternion import Quaternion
 from gimbalctl.telemetry import LoopTimer
 from gimbalctl.tracking import Setpoint, joint_target
 from gimbalctl.trajectory import JointState, Plan
+
+_STALL = 3.0  # a gap between writes this many usual cycles long is a stall
 
 
 class Clock(Protocol):
@@ -120,6 +122,7 @@ class Controller:
         self._given: tuple[Joints, ...] = (start.position,) * 3
         self._drive: Drive | None = None
         self._last_write: float | None = None
+        self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -207,6 +210,7 @@ class Controller:
             now = self.clock.monotonic()
             self.timer.tick(now)
             with self.lock:
+                self._wait_out_stall(now)
                 want, meant = self._next(now)
             want = braking.within_limits(want, self.model.joints, self.period)
             measured = self.bus.cycle(want.position)
@@ -322,6 +326,25 @@ class Controller:
         return self._thread is not None and self._thread.is_alive()
 
     # -- internals ---------------------------------------------------------------------
+
+    def _wait_out_stall(self, now: float) -> None:
+        """After a stall (a retried reply, a lost frame) a planned move or stop goes on from
+        where it was, one usual cycle further, not from where the clock has got to: the
+        servos had no new goal meanwhile, so the plan waits for them instead of leaping
+        ahead.  What is usual follows the link, so a link that is slow throughout still
+        runs on the clock (its cycles are long, not stalled)."""
+        if self._last_write is None:
+            return
+        dt = now - self._last_write
+        usual, self._usual_dt = self._usual_dt, 0.8 * self._usual_dt + 0.2 * dt
+        drive = self._drive
+        if dt <= _STALL * usual or not isinstance(drive, _Moving | _Braking):
+            return
+        shift = dt - usual
+        if isinstance(drive, _Moving):
+            self._drive = replace(drive, t0=drive.t0 + shift, deadline=drive.deadline + shift)
+        else:
+            self._drive = replace(drive, t0=drive.t0 + shift)
 
     def _dt(self, now: float) -> float:
         return self.period if self._last_write is None else max(now - self._last_write, 0.0)

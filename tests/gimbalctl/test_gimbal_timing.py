@@ -45,7 +45,8 @@ def goal_rates(rows: list[dict[str, float]], k: str) -> list[float]:
             for a, b in itertools.pairwise(rows) if b["t_s"] > a["t_s"]]
 
 
-@pytest.mark.parametrize("options", ["drop=0.05&seed=12", "drop=0.05&seed=13",
+@pytest.mark.parametrize("options", ["drop=0.05&seed=1", "drop=0.05&seed=2",
+                                     "drop=0.05&seed=12", "drop=0.05&seed=13",
                                      "corrupt=0.05&seed=5", "delay_ms=16"])
 def test_stalls_never_make_a_goal_jump(options: str, tmp_path: Path) -> None:
     """Retried replies stall the loop for ~100 ms; the goals stay within the joints'

@@ -27,7 +27,6 @@ import json
 import math
 import os
 import re
-import tempfile
 import threading
 import time
 from collections.abc import Iterable
@@ -111,6 +110,8 @@ def _write(name: str, bus_state: dict[str, object], saved_at: float, *, durable:
     """Replace the state file in one rename; ``durable`` also survives a power cut."""
     path = state_path(name)
     path.parent.mkdir(parents=True, exist_ok=True)
+    import tempfile  # here: only saving needs it, and its import is slow
+
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:

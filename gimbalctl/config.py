@@ -7,21 +7,18 @@ Standard library only: the CLI imports this on every start.
 
 from __future__ import annotations
 
-import difflib
-import json
-import logging
 import math
 import os
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
-from importlib import resources
 
+from .debuglog import DebugLog
 from .errors import ConfigError
 from .models import ServoModel, WireProtocol, servo_model, wire_protocols
 from .region import Region
 
-log = logging.getLogger(__name__)
+log = DebugLog(__name__)
 
 AXIS_LETTERS = ("x", "y", "z")
 ATTITUDE_WORDS = {"z": "pan", "y": "tilt", "x": "roll"}
@@ -211,6 +208,8 @@ class _Table:
         known = tuple(known)
         for key in data:
             if key not in known:
+                import difflib
+
                 close = [k for k in known if k.lower() == key.lower()]
                 close += difflib.get_close_matches(key.lower(), known, n=1, cutoff=0.6)
                 hint = f"did you mean {close[0]!r}?" if close else f"known: {', '.join(known)}"
@@ -477,8 +476,17 @@ def load_config(path: str | os.PathLike[str]) -> GimbalConfig:
 
 def default_config() -> GimbalConfig:
     """The built-in simulated gimbal (three XM430-W350 on sim://default)."""
-    text = resources.files("gimbalctl").joinpath("builtin.toml").read_text(encoding="utf-8")
-    return parse_config(tomllib.loads(text), BUILTIN_SOURCE)
+    return parse_config(tomllib.loads(builtin_text()), BUILTIN_SOURCE)
+
+
+def builtin_text() -> str:
+    """The built-in config's TOML text, read beside this module.
+
+    gimbalctl is installed as files, so the path is enough: importlib.resources would
+    import tempfile, shutil and zipfile on every start for the same bytes.
+    """
+    with open(os.path.join(os.path.dirname(__file__), "builtin.toml"), encoding="utf-8") as f:
+        return f.read()
 
 
 def user_config_path(environ: Mapping[str, str] | None = None) -> str:
@@ -512,6 +520,8 @@ def _toml_value(value: object) -> str:
         return "true" if value else "false"
     if isinstance(value, str):
         # JSON string escapes are valid TOML basic-string escapes; DEL must be escaped too.
+        import json
+
         return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, int | float):
         return repr(value)

@@ -12,7 +12,14 @@ from dataclasses import fields
 
 import tomlkit
 
-from gimbalctl.config import BUILTIN_SOURCE, AxisConfig, GimbalConfig, parse_config, read_text
+from gimbalctl.config import (
+    BUILTIN_SOURCE,
+    AxisConfig,
+    GimbalConfig,
+    builtin_text,
+    parse_config,
+    read_text,
+)
 
 _AXIS_NUMBERS = tuple(f.name for f in fields(AxisConfig) if f.name not in ("name", "axis",
                                                                              "servo"))
@@ -36,8 +43,6 @@ def with_axes(text: str, config: GimbalConfig) -> str:
 
 def source_text(config: GimbalConfig) -> str:
     """The TOML text ``config`` was read from (the built-in one's too)."""
-    from importlib import resources
-
     if config.source == BUILTIN_SOURCE:
-        return resources.files("gimbalctl").joinpath("builtin.toml").read_text(encoding="utf-8")
+        return builtin_text()
     return read_text(config.source)

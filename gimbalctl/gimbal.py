@@ -17,28 +17,32 @@ acceleration limit, and then raises.
 
 from __future__ import annotations
 
-import logging
 import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gimbalctl.bus.joints import JointBus, ServoStatus
-from gimbalctl.bus.stats import BusStats
+from gimbalctl.bus.joints import JointBus
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
 from gimbalctl.control import Clock, Controller, SystemClock
-from gimbalctl.jog_frames import turned
-from gimbalctl.keyframes import Keyframe, arrivals, default_speed, plan_keyframes
-from gimbalctl.kinematics import GimbalModel, Joints
-from gimbalctl.motion import plan_joint_move, plan_move
+from gimbalctl.debuglog import DebugLog
+from gimbalctl.kinematics import GimbalModel
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.targets import Euler, JointAngles, LookAt
-from gimbalctl.telemetry import LoopStats, Recorder
 from gimbalctl.tracking import Setpoint, check_frame
 from gimbalctl.trajectory import JointState, Plan
 
-log = logging.getLogger(__name__)
+if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none of it
+    from pathlib import Path
+
+    from gimbalctl.bus.joints import ServoStatus
+    from gimbalctl.bus.stats import BusStats
+    from gimbalctl.keyframes import Keyframe
+    from gimbalctl.kinematics import Joints
+    from gimbalctl.telemetry import LoopStats, Recorder
+
+log = DebugLog(__name__)
 
 PlayProgress = Callable[[int, int, float], None]
 """(pass, keyframe index, fraction of the pass): see ``Gimbal.play``."""
@@ -173,6 +177,8 @@ class Gimbal:
         move planned while the joints move starts from their motion and
         blends (on the joint path: the geodesic starts from rest).
         """
+        from gimbalctl.motion import plan_joint_move, plan_move
+
         now = self.clock.monotonic()
         start = self._start_state(now)
         plan: Plan
@@ -262,6 +268,8 @@ class Gimbal:
         if not abs(angle) <= math.pi:
             raise ValueError(f"a jog turns at most 180° at a time, not "
                              f"{math.degrees(angle):g}°: jog in steps, or goto --joints")
+        from gimbalctl.jog_frames import turned
+
         now = self.model.forward(self._start_state(self.clock.monotonic()).position)
         return turned(now, angle, axis, frame)
 
@@ -289,6 +297,8 @@ class Gimbal:
         fraction)`` is called every cycle: pass 0 is the approach, keyframe the index
         of the one the camera heads for, fraction the part of this pass done.
         """
+        from gimbalctl.keyframes import arrivals, default_speed, plan_keyframes
+
         if not keyframes:
             raise ValueError("no keyframes to play")
         first = keyframes[0]
@@ -505,6 +515,8 @@ class Gimbal:
 
     def record(self, path: str | Path) -> None:
         """Write one row per control cycle to ``path`` (.csv, or JSON lines)."""
+        from gimbalctl.telemetry import Recorder
+
         self.stop_recording()
         recorder = self._recorder = Recorder(path, self.model.names, self.bus.health)
         t0 = self._record_t0 = self.clock.monotonic()

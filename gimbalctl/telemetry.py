@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import statistics
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -136,6 +135,8 @@ class LoopTimer:
         periods = sorted(self._periods)
         if not periods:
             return LoopStats(self.cycles, self.rate_hz, 0.0, 0.0, 0.0, self.overruns)
+        import statistics  # here: its import costs a one-shot command more than the rest
+
         p99 = periods[min(len(periods) - 1, math.ceil(0.99 * len(periods)) - 1)]
         return LoopStats(self.cycles, self.rate_hz, statistics.median(periods), p99,
                          periods[-1], self.overruns)

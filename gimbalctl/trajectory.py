@@ -17,13 +17,14 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NoReturn, Protocol
-
-import ruckig
+from typing import TYPE_CHECKING, NoReturn, Protocol
 
 from gimbalctl.errors import MotionError
 from gimbalctl.kinematics import GimbalModel, Joint, Joints
 from gimbalctl.quaternion import Quaternion
+
+if TYPE_CHECKING:  # imported where a trajectory is planned: a status or a stop at rest plans none
+    import ruckig
 
 ZERO: Joints = (0.0, 0.0, 0.0)
 _LONGEST = 86400.0  # s: a move longer than a day is an input mistake
@@ -110,6 +111,8 @@ class OnlineMove:
 
 def _input(joints: Sequence[Joint], start: JointState,
            speed_scale: float = 1.0) -> ruckig.InputParameter:
+    import ruckig
+
     inp = ruckig.InputParameter(3)
     inp.current_position = list(start.position)
     inp.current_velocity = list(start.velocity)
@@ -127,6 +130,8 @@ def _calculate(inp: ruckig.InputParameter) -> ruckig.Trajectory:
     (its issues 19 and 141); nudging the start by 1e-10 rad gets round it, so
     that is tried once before giving up.
     """
+    import ruckig
+
     trajectory = ruckig.Trajectory(3)
     reason = ""
     for nudge in (0.0, 1e-10):
@@ -152,6 +157,8 @@ def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float], *,
     move blends out of the current motion.  ``speed_scale`` scales every
     joint's speed limit; ``duration`` makes the move last at least that long.
     """
+    import ruckig
+
     inp = _input(model.joints, start, speed_scale)
     inp.target_position = list(_triple(goal))
     inp.synchronization = ruckig.Synchronization.Phase
@@ -176,6 +183,8 @@ def braking(model: GimbalModel, start: JointState) -> OnlineMove:
     Each joint brakes on its own (no synchronisation): without a jerk limit
     it stops within v²/2a of where it was.
     """
+    import ruckig
+
     inp = _input(model.joints, start)
     inp.control_interface = ruckig.ControlInterface.Velocity
     inp.synchronization = ruckig.Synchronization.No
@@ -195,6 +204,8 @@ def track(model: GimbalModel, start: JointState, position: Sequence[float],
     target was; re-planned every cycle it tracks a streamed setpoint with the
     velocity and acceleration continuous and within limits.
     """
+    import ruckig
+
     target_v = [max(-0.999 * j.max_speed, min(0.999 * j.max_speed, v))
                 for v, j in zip(velocity, model.joints, strict=True)]
     inp = _input(model.joints, JointState(
@@ -248,6 +259,8 @@ def rest_to_rest_time(distance: float, joint: Joint) -> float:
         if d <= v * v / a:
             return 2.0 * math.sqrt(d / a)
         return d / v + v / a
+    import ruckig
+
     inp = ruckig.InputParameter(1)
     inp.current_position = [0.0]
     inp.target_position = [d]

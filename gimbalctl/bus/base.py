@@ -14,7 +14,6 @@ the gimbalctl error tree.
 from __future__ import annotations
 
 import contextlib
-import logging
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -23,13 +22,14 @@ from typing import ClassVar, TypeVar
 
 from gimbalctl import plugins
 from gimbalctl.config import BusConfig
+from gimbalctl.debuglog import DebugLog
 from gimbalctl.errors import BusError, BusTimeoutError, ConfigError, ServoFaultError
 from gimbalctl.models import SERVO_MODELS, Register, ServoModel, WireProtocol, servo_model
 
 from .sdk import PacketHandler, PortHandler, SdkResults
 from .stats import BusStats
 
-log = logging.getLogger(__name__)
+log = DebugLog(__name__)
 
 T = TypeVar("T")
 # What one SDK call returns, normalised: (value, SDK result code, {servo id: status byte}).

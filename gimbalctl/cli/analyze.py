@@ -48,3 +48,6 @@ def analyze(session: Session, region: str | None, step_deg: float, plot: str | N
             click.echo(line)
         if plot:
             click.echo(f"map written to {plot}")
+
+
+COMMANDS = (analyze,)

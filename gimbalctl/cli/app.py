@@ -9,22 +9,42 @@ report.
 
 from __future__ import annotations
 
-import logging
 import sys
-import traceback
 from collections.abc import Sequence
 
 import click
 
-from gimbalctl.cli import admin, follow, inspect, moves, servo
-from gimbalctl.cli import serve as serve_command
-from gimbalctl.cli.analyze import analyze
 from gimbalctl.cli.exit_codes import BAD_INPUT, BUG, DONE, FAULT, INTERRUPTED
-from gimbalctl.cli.plot import plot
-from gimbalctl.cli.session import Session
+from gimbalctl.cli.lazy import LazyGroup
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError, Terminated
 
-log = logging.getLogger(__name__)
+# Every command: the module that holds it (in its COMMANDS) and the first paragraph of its
+# help, which ``gimbalctl --help`` lists without importing any command module.
+COMMAND_LIST = {
+    "analyze": ("analyze", "Show where the mechanism's gimbal lock lies and rank the axis "
+                           "orders for a region."),
+    "calibrate": ("admin", "Find each joint's mechanical zero and limits, and write them to "
+                           "--output."),
+    "config": ("admin", "Check and explain gimbal configs."),
+    "doctor": ("inspect", "Check the port, the baud rate, the USB latency timer and the "
+                          "servos' reply delay."),
+    "follow": ("follow", "Track setpoints streamed as JSON lines on stdin."),
+    "goto": ("moves", "Move the camera to an orientation, joint angles or a point to look at."),
+    "home": ("moves", "Move every joint to zero: the camera looks straight ahead along the "
+                      "base's x axis."),
+    "jog": ("moves", "Turn the camera by DEGREES about pan, tilt or roll (or --axis X,Y,Z)."),
+    "plot": ("plot", "Draw a recording (goto, jog or run --record FILE, CSV or JSON lines) as "
+                     "a PNG."),
+    "run": ("moves", "Play a keyframe move from a TOML file (see README: keyframe files)."),
+    "scan": ("inspect", "Find the servos on the bus: ID, model, firmware and baud rate."),
+    "serve": ("serve", "Hold the bus and run the control loop until Ctrl-C or SIGTERM."),
+    "servo": ("servo", "Set servos up: IDs, baud rates, registers, reboot, factory reset."),
+    "sim": ("admin", "The built-in simulator's saved state (servos keep it between commands)."),
+    "status": ("inspect", "Where the camera points, the joints, each servo's health, distance "
+                          "to gimbal lock."),
+    "stop": ("moves", "Brake every joint to a standstill (for a move started with --no-wait)."),
+    "torque": ("moves", "Switch the servos' torque on (holding where they are) or off (limp)."),
+}
 
 EPILOG = """\b
 Environment:
@@ -44,7 +64,10 @@ Exit codes: 0 done, 2 bad input (nothing moved), 3 bus or servo fault,
 NEEDS_THE_BUS = ("scan", "doctor", "servo", "calibrate")
 
 
-@click.group(epilog=EPILOG, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=LazyGroup, epilog=EPILOG,
+             lazy={name: (f"gimbalctl.cli.{module}", summary)
+                   for name, (module, summary) in COMMAND_LIST.items()},
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--config", "config_path", metavar="FILE", envvar="GIMBALCTL_CONFIG",
               help="Gimbal config (TOML). Default: $GIMBALCTL_CONFIG, else "
                    "$XDG_CONFIG_HOME/gimbalctl/config.toml, else the built-in simulated "
@@ -61,6 +84,8 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
     for option, value in (("--config", config_path), ("--port", port)):
         if value is not None and not value.strip():
             raise click.BadParameter("must not be empty", param_hint=option)
+    from gimbalctl.cli.session import Session
+
     ctx.obj = Session(config_path, port, verbose)
     if ctx.invoked_subcommand in NEEDS_THE_BUS:
         from gimbalctl.serve.locate import find_serve
@@ -70,11 +95,6 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
             raise PortError(f"{bus_port} is held by gimbalctl serve (pid {running.pid}): "
                             f"{ctx.invoked_subcommand} needs the bus itself; stop the serve "
                             "first")
-
-
-for command in (*moves.COMMANDS, *follow.COMMANDS, *inspect.COMMANDS, analyze, plot,
-                *admin.COMMANDS, *servo.COMMANDS, *serve_command.COMMANDS):
-    cli.add_command(command)
 
 
 def exit_code(exc: BaseException) -> int:
@@ -88,13 +108,19 @@ def exit_code(exc: BaseException) -> int:
     return BUG
 
 
-def _log_to_stderr() -> None:
-    """Show gimbalctl's own log (every layer's module logger) on stderr."""
+def _log_to_stderr(args: Sequence[str]) -> None:
+    """Show gimbalctl's own log (every layer's module logger) on stderr, from ``args`` on.
+
+    logging is imported here, not at start-up: it costs as much as a small command.
+    """
+    import logging
+
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("gimbalctl: %(name)s: %(message)s"))
     root = logging.getLogger("gimbalctl")
     root.addHandler(handler)
     root.setLevel(logging.DEBUG)
+    logging.getLogger(__name__).debug("gimbalctl %s", " ".join(args))
 
 
 def one_line(text: str) -> str:
@@ -119,8 +145,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = list(argv) if argv is not None else sys.argv[1:]
     verbose = "-v" in args or "--verbose" in args
     if verbose:
-        _log_to_stderr()
-        log.debug("gimbalctl %s", " ".join(args))
+        _log_to_stderr(args)
     _terminate_like_ctrl_c()
     try:
         cli.main(args=args, prog_name="gimbalctl", standalone_mode=False)
@@ -142,6 +167,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(BAD_INPUT)
     except Exception as exc:  # every error ends as one line and an exit code
         if verbose:
+            import traceback
+
             traceback.print_exc()
         code = exit_code(exc)
         message = one_line(str(exc)) or type(exc).__name__

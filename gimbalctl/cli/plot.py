@@ -72,3 +72,6 @@ def plot(file: str, output: str | None, show: bool | None, as_json: bool) -> Non
                f"{speeds}; orientation error up to {error:.3f}°; at least {lock:.1f}° from "
                "gimbal lock")
     click.echo(f"picture written to {png}")
+
+
+COMMANDS = (plot,)

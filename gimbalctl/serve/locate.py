@@ -1,19 +1,18 @@
 """Where a serve listens: one Unix socket per port under ``$XDG_RUNTIME_DIR/gimbalctl/``.
 
 Standard library only, so every CLI command can look for a running serve
-cheaply.  The socket's name comes from the port (a ``sim://`` port without its
-options, which change how the simulator behaves but not which bus it is); the
-serve's pid comes from the kernel (``SO_PEERCRED``), never from a file that
-could be stale.
+cheaply: socket is imported only when a serve's socket file is there, and the
+name's digest is a CRC (hashlib's import alone costs milliseconds).  The
+socket's name comes from the port (a ``sim://`` port without its options, which
+change how the simulator behaves but not which bus it is); the serve's pid comes
+from the kernel (``SO_PEERCRED``), never from a file that could be stale.
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 import re
-import socket
-import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +34,7 @@ def socket_path(port: str) -> Path:
     """The serve socket for ``port``: readable, and short enough for AF_UNIX."""
     name = bus_name(port)
     readable = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_")[:40]
-    digest = hashlib.sha1(name.encode()).hexdigest()[:8]
+    digest = f"{zlib.crc32(name.encode()):08x}"
     return runtime_dir() / f"{readable}-{digest}.sock"
 
 
@@ -52,6 +51,9 @@ def find_serve(port: str) -> RunningServe | None:
     path = socket_path(port)
     if not path.exists():
         return None
+    import socket
+    import struct
+
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
         try:
             sock.connect(str(path))

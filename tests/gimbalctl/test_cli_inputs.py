@@ -199,7 +199,7 @@ def test_ctrl_c_while_the_commands_load_exits_130_without_a_traceback(tmp_path: 
 
         sys.meta_path.insert(0, Interrupt())
     """))
-    for module in ("click", "gimbalctl.cli.app", "gimbalctl.cli.moves", "gimbalctl.config",
+    for module in ("click", "gimbalctl.cli.app", "gimbalctl.cli.inspect", "gimbalctl.config",
                    "gimbalctl.gimbal"):
         done = gimbalctl("status", env={"PYTHONPATH": str(tmp_path), "INTERRUPT_AT": module})
         assert done.returncode == 130, (module, done.stderr)
@@ -264,7 +264,10 @@ def test_every_command_that_prints_takes_json() -> None:
 
     def leaves(group: click.Group, path: str) -> list[tuple[str, click.Command]]:
         found = []
-        for name, command in group.commands.items():
+        ctx = click.Context(group)
+        for name in group.list_commands(ctx):
+            command = group.get_command(ctx, name)
+            assert command is not None, name
             if isinstance(command, click.Group):
                 found += leaves(command, f"{path} {name}")
             else:

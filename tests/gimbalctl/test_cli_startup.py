@@ -1,0 +1,113 @@
+"""Start-up: ``--help`` lists the commands without importing them, each command imports
+only what it uses, and the command list cannot drift from the commands themselves."""
+
+from __future__ import annotations
+
+import importlib
+import os
+import pkgutil
+import subprocess
+import sys
+
+import click
+import pytest
+
+import gimbalctl.cli
+from gimbalctl.cli.app import cli
+
+
+def imported(*args: str) -> set[str]:
+    """Every module a ``gimbalctl ARGS`` run had imported when it exited, after checking
+    that it succeeded."""
+    code = ("import atexit, sys; "
+            "atexit.register(lambda: sys.stderr.write('\\n'.join(['MODULES', *sys.modules]))); "
+            "from gimbalctl.cli import main; main(sys.argv[1:])")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GIMBALCTL_")}
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return set(done.stderr.split("MODULES\n", 1)[1].splitlines())
+
+
+def command_modules() -> dict[str, click.Command]:
+    """Every command the cli package's modules hold in their COMMANDS, by name."""
+    found: dict[str, click.Command] = {}
+    for info in pkgutil.iter_modules(gimbalctl.cli.__path__):
+        module = importlib.import_module(f"gimbalctl.cli.{info.name}")
+        for command in getattr(module, "COMMANDS", ()):
+            assert command.name not in found, f"{command.name} is defined twice"
+            found[command.name] = command
+    return found
+
+
+def test_the_command_table_names_every_command_and_where_it_is() -> None:
+    commands = command_modules()
+    ctx = click.Context(cli)
+    assert cli.list_commands(ctx) == sorted(commands)
+    for name, command in commands.items():
+        assert cli.get_command(ctx, name) is command
+
+
+@pytest.mark.parametrize("width", [50, 80, 120, 200])
+def test_the_help_lists_each_command_as_its_own_help_says(width: int) -> None:
+    """The same text click writes for a group that holds the real commands."""
+    eager = click.Group(cli.name, params=cli.params, help=cli.help, epilog=cli.epilog,
+                        context_settings=cli.context_settings)
+    for command in command_modules().values():
+        eager.add_command(command)
+    shown = cli.get_help(click.Context(cli, info_name="gimbalctl", terminal_width=width,
+                                       max_content_width=width))
+    assert shown == eager.get_help(click.Context(eager, info_name="gimbalctl",
+                                                 terminal_width=width,
+                                                 max_content_width=width))
+    assert "Commands:" in shown and "  status " in shown
+
+
+def test_a_mistyped_command_is_matched_against_every_command() -> None:
+    done = subprocess.run([sys.executable, "-m", "gimbalctl", "sta"], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("gimbalctl: error: No such command 'sta'. Did you mean "
+                                   "'status'? (try: gimbalctl --help)")
+
+
+HELP_NEEDS_NONE_OF = {
+    "logging", "json", "serial", "dynamixel_sdk", "scservo_sdk", "ruckig", "firmware_sim",
+    "aiohttp", "tomlkit", "pymavlink", "numpy", "matplotlib", "tomllib", "socket",
+    "gimbalctl.config", "gimbalctl.gimbal", "gimbalctl.control", "gimbalctl.cli.session",
+}
+
+
+def test_help_imports_no_command_nor_what_the_commands_use() -> None:
+    loaded = imported("--help")
+    assert "click" in loaded and "gimbalctl.cli.app" in loaded
+    assert loaded & HELP_NEEDS_NONE_OF == set()
+    assert not {m for m in loaded if m.startswith("gimbalctl.cli.")} - {
+        "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes"}
+
+
+STATUS_NEEDS_NONE_OF = {
+    # the logging package, motion planning, recording, serve, other protocols' SDKs
+    "logging", "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
+    "statistics", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
+    "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
+    "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.cli.remote",
+    "gimbalctl.cli.follow", "firmware_sim.pty", "firmware_sim.tcp", "firmware_sim.server",
+}
+
+
+def test_a_status_on_sim_imports_only_what_it_uses() -> None:
+    loaded = imported("--port", "sim://startup?state=none", "status")
+    assert {"dynamixel_sdk", "serial", "firmware_sim.urlhandler.protocol_sim",
+            "gimbalctl.control"} <= loaded
+    assert loaded & STATUS_NEEDS_NONE_OF == set()
+
+
+def test_a_status_on_a_device_path_does_not_import_the_simulator() -> None:
+    code = ("import sys; from gimbalctl.cli import main\n"
+            "try: main(sys.argv[1:])\n"
+            "finally: print(sorted(m for m in sys.modules if m.startswith('firmware_sim')))")
+    done = subprocess.run([sys.executable, "-c", code, "--port", "/dev/null/none", "status"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "cannot open port /dev/null/none" in done.stderr
+    assert done.stdout.strip() == "[]"

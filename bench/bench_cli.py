@@ -3,24 +3,33 @@
 Runs ``gimbalctl --help``, ``gimbalctl config check`` (no servo touched) and a
 one-shot ``gimbalctl status`` on a fresh sim:// bus as subprocesses, and
 ``python -c pass`` as the reference, alternately, and prints each median wall
-time and the ratio to the reference.
+time and the ratio to the reference.  ``python -c "import click"`` is the floor
+any click command line starts from.
 
-Run: ``python bench/bench_cli.py [--n 20]``.
+The runs use a bytecode cache (in a temporary directory, warmed by one run of
+each), as an installed gimbalctl has: with ``PYTHONDONTWRITEBYTECODE=1`` every
+run would compile each module from source again.  ``--cold`` measures that.
+
+Run: ``python bench/bench_cli.py [--n 20] [--cold]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = "python -c pass (reference)"
+CLICK = "python -c 'import click'"
 CASES = {
     REFERENCE: [sys.executable, "-c", "pass"],
+    CLICK: [sys.executable, "-c", "import click"],
     "gimbalctl --help": [sys.executable, "-m", "gimbalctl", "--help"],
     "gimbalctl config check": [sys.executable, "-m", "gimbalctl", "config", "check",
                                str(ROOT / "configs" / "sim-xm430-w350.toml")],
@@ -29,25 +38,37 @@ CASES = {
 }
 
 
-def run_all(n: int) -> dict[str, float]:
+def run_all(n: int, cold: bool = False) -> dict[str, float]:
     """The median wall time (ms) of each case over ``n`` alternating runs."""
+    env = {k: v for k, v in os.environ.items()
+           if k != "PYTHONDONTWRITEBYTECODE" and not k.startswith("GIMBALCTL_")}
     times: dict[str, list[float]] = {name: [] for name in CASES}
-    for _ in range(n):
-        for name, argv in CASES.items():
-            start = time.perf_counter()
-            subprocess.run(argv, check=True, capture_output=True)
-            times[name].append((time.perf_counter() - start) * 1e3)
+    with tempfile.TemporaryDirectory(prefix="bench-cli-pyc-") as cache:
+        if cold:
+            env["PYTHONDONTWRITEBYTECODE"] = "1"
+        else:
+            env["PYTHONPYCACHEPREFIX"] = cache
+            for argv in CASES.values():
+                subprocess.run(argv, check=True, capture_output=True, env=env)
+        for _ in range(n):
+            for name, argv in CASES.items():
+                start = time.perf_counter()
+                subprocess.run(argv, check=True, capture_output=True, env=env)
+                times[name].append((time.perf_counter() - start) * 1e3)
     return {name: statistics.median(samples) for name, samples in times.items()}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=20, help="runs of each")
+    parser.add_argument("--cold", action="store_true",
+                        help="no bytecode cache: compile every module from source each run")
     args = parser.parse_args()
-    medians = run_all(args.n)
+    medians = run_all(args.n, args.cold)
     reference = medians[REFERENCE]
     for name, median in medians.items():
-        print(f"{name:28} median {median:7.1f} ms   {median / reference:5.2f}x reference")
+        print(f"{name:28} median {median:7.1f} ms   {median / reference:5.2f}x reference   "
+              f"+{median - reference:5.1f} ms")
 
 
 if __name__ == "__main__":

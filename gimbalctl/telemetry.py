@@ -1,8 +1,11 @@
-"""Control-loop telemetry: one row per cycle to CSV or JSON lines, and loop statistics."""
+"""Control-loop telemetry: one row per cycle to CSV or JSON lines, and loop statistics.
+
+csv and statistics are imported where they are used: the control loop imports this
+module, and a one-shot command such as ``status`` needs neither.
+"""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from collections import deque
@@ -60,6 +63,8 @@ class Recorder:
         self._last: tuple[float, Sequence[float]] | None = None
         # Line-buffered: each cycle's row is in the file at once (for ``tail -f``).
         self._file: IO[str] = self.path.open("w", newline="", encoding="utf-8", buffering=1)
+        import csv
+
         self._csv = csv.writer(self._file) if self.path.suffix.lower() == ".csv" else None
         if self._csv is not None:
             self._csv.writerow(self.fields)
@@ -135,7 +140,7 @@ class LoopTimer:
         periods = sorted(self._periods)
         if not periods:
             return LoopStats(self.cycles, self.rate_hz, 0.0, 0.0, 0.0, self.overruns)
-        import statistics  # here: its import costs a one-shot command more than the rest
+        import statistics
 
         p99 = periods[min(len(periods) - 1, math.ceil(0.99 * len(periods)) - 1)]
         return LoopStats(self.cycles, self.rate_hz, statistics.median(periods), p99,
@@ -179,6 +184,8 @@ def read_recording(path: str | Path) -> Recording:
         rows = [_json_row(path, n, line) for n, line in enumerate(lines, 1) if line.strip()]
         header = tuple(rows[0])
     else:
+        import csv
+
         table = list(csv.reader(lines))
         header = tuple(table[0])
         rows = [dict(zip(header, row, strict=False)) for row in table[1:]]

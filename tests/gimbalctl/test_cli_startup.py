@@ -8,12 +8,15 @@ import os
 import pkgutil
 import subprocess
 import sys
+from pathlib import Path
 
 import click
 import pytest
 
 import gimbalctl.cli
 from gimbalctl.cli.app import cli
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def imported(*args: str) -> set[str]:
@@ -89,7 +92,7 @@ def test_help_imports_no_command_nor_what_the_commands_use() -> None:
 STATUS_NEEDS_NONE_OF = {
     # the logging package, motion planning, recording, serve, other protocols' SDKs
     "logging", "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
-    "statistics", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
+    "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
     "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.cli.remote",
     "gimbalctl.cli.follow", "firmware_sim.pty", "firmware_sim.tcp", "firmware_sim.server",
@@ -103,6 +106,13 @@ def test_a_status_on_sim_imports_only_what_it_uses() -> None:
     assert loaded & STATUS_NEEDS_NONE_OF == set()
 
 
+def test_a_feetech_status_imports_the_feetech_sdk_alone() -> None:
+    config = ROOT / "configs" / "sts3215-so100.toml"
+    loaded = imported("--config", str(config), "--port", "sim://startup-sts?state=none",
+                      "status")
+    assert "scservo_sdk" in loaded and "dynamixel_sdk" not in loaded
+
+
 def test_a_status_on_a_device_path_does_not_import_the_simulator() -> None:
     code = ("import sys; from gimbalctl.cli import main\n"
             "try: main(sys.argv[1:])\n"
@@ -111,3 +121,16 @@ def test_a_status_on_a_device_path_does_not_import_the_simulator() -> None:
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "cannot open port /dev/null/none" in done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_debug_records_reach_logging_once_it_is_set_up(caplog: pytest.LogCaptureFixture) -> None:
+    import logging
+
+    from gimbalctl.config import resolve_config
+
+    with caplog.at_level(logging.DEBUG, logger="gimbalctl"):
+        resolve_config(None, "sim://debuglog", environ={})
+    (config, port) = [r for r in caplog.records if r.name == "gimbalctl.config"]
+    assert config.getMessage().startswith("config <built-in> (")
+    assert port.getMessage() == "port sim://debuglog replaces bus.port sim://default"
+    assert config.funcName == port.funcName == "resolve_config"  # the caller, not DebugLog

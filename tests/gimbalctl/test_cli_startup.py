@@ -58,11 +58,13 @@ def test_the_help_lists_each_command_as_its_own_help_says(width: int) -> None:
                         context_settings=cli.context_settings)
     for command in command_modules().values():
         eager.add_command(command)
-    shown = cli.get_help(click.Context(cli, info_name="gimbalctl", terminal_width=width,
-                                       max_content_width=width))
-    assert shown == eager.get_help(click.Context(eager, info_name="gimbalctl",
-                                                 terminal_width=width,
-                                                 max_content_width=width))
+    def context(group: click.Group) -> click.Context:
+        return click.Context(group, info_name="gimbalctl", terminal_width=width,
+                             max_content_width=width, **cli.context_settings)
+
+    shown = cli.get_help(context(cli))
+    assert shown == eager.get_help(context(eager))
+    assert "-h, --help" in shown
     assert "Commands:" in shown and "  status " in shown
 
 

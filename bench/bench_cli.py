@@ -3,8 +3,8 @@
 Runs ``gimbalctl --help``, ``gimbalctl config check`` (no servo touched) and a
 one-shot ``gimbalctl status`` on a fresh sim:// bus as subprocesses, and
 ``python -c pass`` as the reference, alternately, and prints each median wall
-time and the ratio to the reference.  ``python -c "import click"`` is the floor
-any click command line starts from.
+and CPU time and their ratios to the reference.  ``python -c "import click"`` is
+the floor any click command line starts from.
 
 The runs use a bytecode cache (in a temporary directory, warmed by one run of
 each), as an installed gimbalctl has: with ``PYTHONDONTWRITEBYTECODE=1`` every
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,11 +39,16 @@ CASES = {
 }
 
 
-def run_all(n: int, cold: bool = False) -> dict[str, float]:
-    """The median wall time (ms) of each case over ``n`` alternating runs."""
+def measure(n: int, cold: bool = False) -> dict[str, tuple[float, float]]:
+    """(wall, CPU) median ms of each case over ``n`` alternating runs.
+
+    The CPU time (user + system of the child) is the steadier figure on a shared machine:
+    waiting for a core counts in wall time only.
+    """
     env = {k: v for k, v in os.environ.items()
            if k != "PYTHONDONTWRITEBYTECODE" and not k.startswith("GIMBALCTL_")}
-    times: dict[str, list[float]] = {name: [] for name in CASES}
+    wall: dict[str, list[float]] = {name: [] for name in CASES}
+    cpu: dict[str, list[float]] = {name: [] for name in CASES}
     with tempfile.TemporaryDirectory(prefix="bench-cli-pyc-") as cache:
         if cold:
             env["PYTHONDONTWRITEBYTECODE"] = "1"
@@ -52,10 +58,20 @@ def run_all(n: int, cold: bool = False) -> dict[str, float]:
                 subprocess.run(argv, check=True, capture_output=True, env=env)
         for _ in range(n):
             for name, argv in CASES.items():
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
                 start = time.perf_counter()
                 subprocess.run(argv, check=True, capture_output=True, env=env)
-                times[name].append((time.perf_counter() - start) * 1e3)
-    return {name: statistics.median(samples) for name, samples in times.items()}
+                wall[name].append((time.perf_counter() - start) * 1e3)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu[name].append((after.ru_utime - before.ru_utime
+                                  + after.ru_stime - before.ru_stime) * 1e3)
+    return {name: (statistics.median(wall[name]), statistics.median(cpu[name]))
+            for name in CASES}
+
+
+def run_all(n: int, cold: bool = False) -> dict[str, float]:
+    """The median wall time (ms) of each case over ``n`` alternating runs."""
+    return {name: wall for name, (wall, _) in measure(n, cold).items()}
 
 
 def main() -> None:
@@ -64,11 +80,12 @@ def main() -> None:
     parser.add_argument("--cold", action="store_true",
                         help="no bytecode cache: compile every module from source each run")
     args = parser.parse_args()
-    medians = run_all(args.n, args.cold)
-    reference = medians[REFERENCE]
-    for name, median in medians.items():
-        print(f"{name:28} median {median:7.1f} ms   {median / reference:5.2f}x reference   "
-              f"+{median - reference:5.1f} ms")
+    medians = measure(args.n, args.cold)
+    wall_ref, cpu_ref = medians[REFERENCE]
+    print(f"{'':28} {'wall':>9} {'ratio':>6} {'extra':>9}   {'CPU':>9} {'ratio':>6}")
+    for name, (wall, cpu) in medians.items():
+        print(f"{name:28} {wall:6.1f} ms {wall / wall_ref:5.2f}x {wall - wall_ref:+6.1f} ms   "
+              f"{cpu:6.1f} ms {cpu / cpu_ref:5.2f}x")
 
 
 if __name__ == "__main__":

@@ -99,7 +99,8 @@ class SimBus:
         return [s for s in self.servos if family_of(s) == family and s.hears(self.baudrate)]
 
     def _addressed(self, family: Family, servo_id: int) -> list[SimServo]:
-        return [s for s in self._listeners(family) if s.servo_id == servo_id]
+        return [s for s in self.servos if s.servo_id == servo_id and family_of(s) == family
+                and s.hears(self.baudrate)]
 
     def _chain(self, family: Family, requests: list[tuple[int, int, int]],
                ) -> list[tuple[SimServo, Fault, bytes]]:

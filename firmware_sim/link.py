@@ -6,7 +6,7 @@ instruction itself, plus each reply's Return Delay Time, the replies of one chai
 (``timing=False`` delivers them at once). Fault injection acts on the replies, physics is
 advanced to the clock's time before every instruction (in closed form, so this costs the same
 after a second or a month of motion), and every frame goes to the bus log stamped with the
-wall-clock time it is on the wire: tx when the host's bytes came in, rx when the reply starts.
+wall-clock time it is on the wire: tx when the host's bytes go out, rx when the reply starts.
 A host that stops sending for longer than the inter-byte timeout leaves the servos waiting
 for a new header, so a truncated frame does not swallow the next one.
 
@@ -103,7 +103,9 @@ class Link:
         """Host bytes onto the bus; the servos' replies go on the wire.
 
         The line is half-duplex: what is left of replies still on the wire is garbled by the
-        host talking over it and never arrives.
+        host talking over it and never arrives.  The host's bytes leave in order: bytes
+        written while its previous ones are still going out follow them on the line, as
+        from a UART's transmit buffer.
         """
         wall = time.time()
         with self._lock:
@@ -111,13 +113,14 @@ class Link:
             self.settle()
             self._collect()
             self._wire.clear()
+            sent = max(now, self._host_done)  # when the first of these bytes goes out
             if self.log:
-                self.log.frame("tx", data, at=wall)
+                self.log.frame("tx", data, at=wall + sent - now)
             if now - self._host_done > INTER_BYTE_TIMEOUT_S:
                 self.bus.line_idle()
             replies = self.bus.feed(bytes(data))
             byte_time = self.byte_time()
-            self._host_done = now + len(data) * byte_time
+            self._host_done = sent + len(data) * byte_time
             t = self._host_done + self._faults.plan.delay_s
             for reply in replies:
                 fate = self._faults.on_reply(reply.frame)

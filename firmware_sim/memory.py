@@ -8,33 +8,55 @@ from __future__ import annotations
 
 from firmware_sim.models import Fault, Item, ModelSpec
 
+# Per item: (address, end, the item, whether its bytes are the value itself).
+_Field = tuple[int, int, Item, bool]
+
+
+def _layout(model: ModelSpec) -> dict[str, _Field]:
+    """Where each item of ``model`` lies, worked out once: the firmware reads and writes
+    items by name on every instruction."""
+    return {item.name: (item.address, item.address + item.size, item,
+                        item.encoding == "unsigned" and item.minimum >= 0
+                        and item.maximum < 1 << (8 * item.size))
+            for item in model.items.values()}
+
 
 class Memory:
     """The bytes of one servo's control table, addressed by item name or address."""
 
     def __init__(self, model: ModelSpec) -> None:
         self.model = model
+        self._fields = _layout(model)
+        self._order = model.byte_order
         self.data = bytearray(model.table_size)
         self.eeprom_saved = b""  # what survives a power cycle
         self.load_defaults(keep=())
 
     def get(self, name: str) -> int:
         """The decoded value of item ``name``."""
-        item = self.model.item(name)
-        raw = int.from_bytes(self.data[item.address : item.address + item.size],
-                             self.model.byte_order)
-        return item.from_raw(raw)
+        try:
+            address, end, item, plain = self._fields[name]
+        except KeyError:
+            raise self._unknown(name) from None
+        raw = int.from_bytes(self.data[address:end], self._order)
+        return raw if plain else item.from_raw(raw)
 
     def set(self, name: str, value: int) -> None:
         """Store ``value`` (clamped to the item's range) in item ``name``."""
-        item = self.model.item(name)
+        try:
+            address, end, item, plain = self._fields[name]
+        except KeyError:
+            raise self._unknown(name) from None
         value = max(item.minimum, min(item.maximum, value))
-        raw = item.to_raw(value).to_bytes(item.size, self.model.byte_order)
-        self.data[item.address : item.address + item.size] = raw
+        raw = value if plain else item.to_raw(value)
+        self.data[address:end] = raw.to_bytes(end - address, self._order)
+
+    def _unknown(self, name: str) -> KeyError:
+        return KeyError(f"{self.model.name} has no control-table item {name!r}")
 
     def decode(self, item: Item, data: bytes) -> int:
         """The value ``data`` (starting at the item) would store in ``item``."""
-        return item.from_raw(int.from_bytes(data[: item.size], self.model.byte_order))
+        return item.from_raw(int.from_bytes(data[: item.size], self._order))
 
     def first(self, *names: str) -> str:
         """The first of ``names`` this model has (item names differ between families)."""

@@ -131,6 +131,8 @@ FEETECH_RULES = FamilyRules(
     offset_sign=-1,
 )
 
+_FAMILY_RULES = {"dxl2": DXL2_RULES, "dxl1": DXL1_RULES}
+
 
 @dataclass(frozen=True)
 class ModelSpec:
@@ -164,7 +166,7 @@ class ModelSpec:
     @property
     def rules(self) -> FamilyRules:
         """The firmware rules of this model's protocol family."""
-        return {"dxl2": DXL2_RULES, "dxl1": DXL1_RULES}.get(self.protocol, FEETECH_RULES)
+        return _FAMILY_RULES.get(self.protocol, FEETECH_RULES)
 
     @property
     def byte_order(self) -> Literal["little", "big"]:

@@ -11,10 +11,18 @@ deterministic. Protocol framing lives in ``firmware_sim.protocols`` and dispatch
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Literal
 
 from firmware_sim.memory import Memory
-from firmware_sim.models import Fault, Item, ModelSpec, baud_matches, model_by_name
+from firmware_sim.models import (
+    FamilyRules,
+    Fault,
+    Item,
+    ModelSpec,
+    baud_matches,
+    model_by_name,
+)
 from firmware_sim.motor import (
     ACCEL_TIME_S,
     BACKDRIVE_FRICTION,
@@ -38,9 +46,49 @@ Mode = Literal["position", "extended", "velocity", "none"]
 # Operating Mode register values (e-Manual X series "Operating Mode (11)"; Feetech "Mode (33)").
 _DXL2_MODES: dict[int, Mode] = {3: "position", 4: "extended", 5: "extended", 1: "velocity"}
 _FEETECH_MODES: dict[int, Mode] = {0: "position", 1: "velocity"}
+_NONE_LATCHED: frozenset[Event] = frozenset()
 # Goals bounded by a configured limit: outside it, Data Limit (e-Manual X series).
 _GOAL_LIMITS = {"Goal_Velocity": "Velocity_Limit", "Goal_Current": "Current_Limit",
                 "Goal_PWM": "PWM_Limit"}
+
+
+@dataclass(frozen=True, slots=True)
+class _Table:
+    """Which items a model's control table has, looked up once per servo: the firmware
+    consults them on every instruction, and item names differ between families."""
+
+    rules: FamilyRules
+    velocity: str  # Present_Velocity or Present_Speed
+    voltage: str  # Present_Input_Voltage or Present_Voltage
+    registered: str  # Registered_Instruction or Registered
+    temperature_limit: str
+    load: bool  # Present_Load
+    current: bool  # Present_Current, with a current unit
+    moving_status: bool
+    realtime_tick: bool
+    drive_mode: bool
+    homing_offset: bool
+    phase: bool
+    operating_mode: bool
+    moving_threshold: bool
+    velocity_limit: bool
+    velocity_unit: float  # ticks/s per unit
+    no_load_speed: float  # ticks/s
+
+    @classmethod
+    def of(cls, model: ModelSpec) -> _Table:
+        def first(*names: str) -> str:
+            return next(n for n in names if model.has(n))
+        return cls(
+            model.rules, first("Present_Velocity", "Present_Speed"),
+            first("Present_Input_Voltage", "Present_Voltage"),
+            first("Registered_Instruction", "Registered"),
+            first("Temperature_Limit", "Max_Temperature_Limit"), model.has("Present_Load"),
+            model.has("Present_Current") and bool(model.current_unit_a),
+            model.has("Moving_Status"), model.has("Realtime_Tick"), model.has("Drive_Mode"),
+            model.has("Homing_Offset"), model.has("Phase"), model.has("Operating_Mode"),
+            model.has("Moving_Threshold"), model.has("Velocity_Limit"), model.velocity_unit,
+            model.no_load_speed)
 
 
 class SimServo:
@@ -48,6 +96,7 @@ class SimServo:
 
     def __init__(self, model: str, servo_id: int = 1, baudrate: int | None = None) -> None:
         self.model: ModelSpec = model_by_name(model)
+        self._table = _Table.of(self.model)
         self.powered = True
         self.returns_at: float | None = None  # wall-clock time an unpowered servo powers up
         self.external_torque = 0.0  # N·m on the horn
@@ -87,14 +136,14 @@ class SimServo:
 
     def answers(self, request: Request) -> bool:
         """Whether Status Return Level lets a unicast ``request`` be answered."""
-        rules = self.model.rules
+        rules = self._table.rules
         level = self.mem.get(rules.status_return_level)
         return (request == "ping" or (request == "read" and level >= rules.srl_read_min)
                 or level >= rules.srl_all_min)
 
     def status_error(self, fault: Fault) -> int:
         """The status packet's error byte for ``fault`` in this family's encoding."""
-        rules = self.model.rules
+        rules = self._table.rules
         if self.model.protocol == "dxl2":
             return int(fault) | (rules.alert_bit if self._hw_errors else 0)
         return rules.fault_bits.get(fault, 0) | self._hw_errors
@@ -364,7 +413,7 @@ class SimServo:
                 self._start_move(self.mem.get("Goal_Position"))
         elif "Goal_Position" in values and positioning:
             self._start_move(values["Goal_Position"])
-        self._publish()
+        # The present values are published when they are read, not here.
 
     def _save_eeprom(self) -> None:
         """Keep the EEPROM over power-off, unless a Feetech Lock register forbids it."""
@@ -386,11 +435,11 @@ class SimServo:
         return self.mem.get("Homing_Offset")
 
     def _shutdown_latched(self) -> bool:
-        return bool(self._hw_errors & self.mem.get(self.model.rules.shutdown_item))
+        return bool(self._hw_errors & self.mem.get(self._table.rules.shutdown_item))
 
     def _mode(self) -> Mode:
         """How the servo moves; modes it does not simulate (current, PWM, step) hold still."""
-        if not self.model.has("Operating_Mode"):
+        if not self._table.operating_mode:
             return "position"
         modes = _DXL2_MODES if self.model.protocol == "dxl2" else _FEETECH_MODES
         return modes.get(self.mem.get("Operating_Mode"), "none")
@@ -405,22 +454,22 @@ class SimServo:
     # ---- position transforms -------------------------------------------------------------
 
     def _offset(self) -> int:
-        if not self.model.has("Homing_Offset"):
+        if not self._table.homing_offset:
             return 0
         offset = self.mem.get("Homing_Offset")
         if self.model.protocol == "dxl2" and self._mode() == "position" and abs(offset) > 1024:
             return 0  # e-Manual: ignored outside ±1024 in position mode
-        return self.model.rules.offset_sign * offset
+        return self._table.rules.offset_sign * offset
 
     def _mirror(self, ticks: float) -> float:
         """Drive Mode bit 0 (reverse): positions mirrored about the middle of one turn."""
-        if self.model.has("Drive_Mode") and self.mem.get("Drive_Mode") & 1:
+        if self._table.drive_mode and self.mem.get("Drive_Mode") & 1:
             return self.model.ticks_per_rev - 1 - ticks
         return ticks
 
     def _single_turn_wrap(self) -> bool:
         """Feetech STS with Phase bit 4 clear reports positions within one turn, 0..4095."""
-        return self.model.has("Homing_Offset") and self.model.has("Phase") and not (
+        return self._table.homing_offset and self._table.phase and not (
             self.mem.get("Phase") & 0x10)
 
     def _present(self) -> int:
@@ -435,13 +484,13 @@ class SimServo:
 
     def _speed_cap(self) -> float:
         """Ticks/s the servo can reach: datasheet no-load speed and Velocity Limit."""
-        cap = self.model.no_load_speed
-        if self.model.has("Velocity_Limit"):
-            cap = min(cap, self.mem.get("Velocity_Limit") * self.model.velocity_unit)
+        cap = self._table.no_load_speed
+        if self._table.velocity_limit:
+            cap = min(cap, self.mem.get("Velocity_Limit") * self._table.velocity_unit)
         return cap
 
     def _accel_cap(self) -> float:
-        return self.model.no_load_speed / ACCEL_TIME_S
+        return self._table.no_load_speed / ACCEL_TIME_S
 
     def _start_move(self, goal: int) -> None:
         """Plan the profile limits of a move to ``goal`` (a present-position value)."""
@@ -487,7 +536,7 @@ class SimServo:
         """What the firmware asks of the motor now."""
         mode = self._mode()
         torque = self._torque_on()
-        common = {"accel_cap": self._accel_cap(), "free_speed": self.model.no_load_speed,
+        common = {"accel_cap": self._accel_cap(), "free_speed": self._table.no_load_speed,
                   "external": self.external_torque / self.model.stall_torque}
         if mode == "velocity":
             amax = self._accel_cap()
@@ -498,54 +547,57 @@ class SimServo:
         return Drive(torque, target, None, self._vmax, self._amax, **common)
 
     def _temperature_limit(self) -> float:
-        return float(self.mem.get(self.mem.first("Temperature_Limit", "Max_Temperature_Limit")))
+        return float(self.mem.get(self._table.temperature_limit))
 
     def _latched(self) -> frozenset[Event]:
-        bits = self.model.rules.hardware_bits
+        if not self._hw_errors:
+            return _NONE_LATCHED
+        bits = self._table.rules.hardware_bits
         return frozenset(kind for kind in ("overload", "overheating")
                          if self._hw_errors & bits[kind])
 
     def _check_voltage(self) -> None:
         """Latch a voltage error while the supply is outside the configured limits."""
-        bit = self.model.rules.hardware_bits["voltage"]
+        bit = self._table.rules.hardware_bits["voltage"]
         low = self.mem.get("Min_Voltage_Limit") / 10.0
         high = self.mem.get("Max_Voltage_Limit") / 10.0
         if not low <= self.input_voltage <= high and not self._hw_errors & bit:
             self.raise_hardware_error("voltage")
 
     def _moving(self) -> bool:
-        threshold = (self.mem.get("Moving_Threshold") if self.model.has("Moving_Threshold") else 1)
-        return (abs(self.motor.velocity) > threshold * self.model.velocity_unit
+        threshold = self.mem.get("Moving_Threshold") if self._table.moving_threshold else 1
+        return (abs(self.motor.velocity) > threshold * self._table.velocity_unit
                 or (self._target is not None and abs(self._target - self.motor.position) >= 0.5))
 
     def _publish(self) -> None:
         """Refresh the read-only registers from the physical state."""
-        self.mem.set("Present_Position", self._present())
-        sign = -1.0 if self.model.has("Drive_Mode") and self.mem.get("Drive_Mode") & 1 else 1.0
-        self.mem.set(self.mem.first("Present_Velocity", "Present_Speed"),
-                     round(sign * self.motor.velocity / self.model.velocity_unit))
-        load = max(-1.0, min(1.0, self.motor.load)) * sign
-        if self.model.has("Present_Load"):
-            self.mem.set("Present_Load", round(load * 1000))
-        if self.model.has("Present_Current") and self.model.current_unit_a:
-            self.mem.set("Present_Current",
-                         round(load * self.model.stall_current / self.model.current_unit_a))
-        self.mem.set(self.mem.first("Present_Input_Voltage", "Present_Voltage"),
-                     round(self.input_voltage * 10))
-        self.mem.set("Present_Temperature", round(self.motor.temperature))
-        self.mem.set("Moving", int(self._moving()))
-        if self.model.has("Moving_Status"):  # bit 0 in position, bit 1 profile ongoing
-            ongoing = self._target is not None and abs(self._target - self.motor.position) >= 0.5
-            self.mem.set("Moving_Status", 2 if ongoing else int(self._target is not None))
+        table, mem, motor = self._table, self.mem, self.motor
+        present = self._present()
+        mem.set("Present_Position", present)
+        reverse = table.drive_mode and mem.get("Drive_Mode") & 1
+        sign = -1.0 if reverse else 1.0
+        velocity = round(sign * motor.velocity / table.velocity_unit)
+        mem.set(table.velocity, velocity)
+        load = max(-1.0, min(1.0, motor.load)) * sign
+        if table.load:
+            mem.set("Present_Load", round(load * 1000))
+        if table.current:
+            mem.set("Present_Current",
+                    round(load * self.model.stall_current / self.model.current_unit_a))
+        mem.set(table.voltage, round(self.input_voltage * 10))
+        mem.set("Present_Temperature", round(motor.temperature))
+        mem.set("Moving", int(self._moving()))
+        if table.moving_status:  # bit 0 in position, bit 1 profile ongoing
+            ongoing = self._target is not None and abs(self._target - motor.position) >= 0.5
+            mem.set("Moving_Status", 2 if ongoing else int(self._target is not None))
             # The motion follows its profile exactly, so the profile is the present motion.
-            self.mem.set("Position_Trajectory", self.mem.get("Present_Position"))
-            self.mem.set("Velocity_Trajectory", self.mem.get("Present_Velocity"))
-        self.mem.set(self.mem.first("Registered_Instruction", "Registered"),
-                  int(self._registered is not None))
-        if self.model.rules.hardware_error_item:
-            self.mem.set(self.model.rules.hardware_error_item, self._hw_errors)
-        if self.model.has("Realtime_Tick"):
-            self.mem.set("Realtime_Tick", int(self.motor.clock_s * 1000) % 32768)
+            mem.set("Position_Trajectory", mem.get("Present_Position"))
+            mem.set("Velocity_Trajectory", mem.get(table.velocity))
+        mem.set(table.registered, int(self._registered is not None))
+        if table.rules.hardware_error_item:
+            mem.set(table.rules.hardware_error_item, self._hw_errors)
+        if table.realtime_tick:
+            mem.set("Realtime_Tick", int(motor.clock_s * 1000) % 32768)
 
 
 def _num(value: object) -> float:

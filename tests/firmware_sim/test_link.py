@@ -58,6 +58,18 @@ def test_a_sync_read_chain_arrives_at_wire_time() -> None:
     assert link.read(100) == bytes.fromhex("ff ff fd 00 02")  # 5 bytes of ID 2's status
 
 
+def test_host_bytes_written_back_to_back_leave_in_turn() -> None:
+    bt = 10 / 1_000_000
+    link, _, _ = make_link([0])
+    goal = dxl2.instruction_packet(0xFE, dxl2.SYNC_WRITE, GOAL_POSITION.to_bytes(2, "little")
+                                   + (4).to_bytes(2, "little") + bytes([1]) + bytes(4))
+    link.write(goal)  # no reply; still going out when the ping follows at once
+    link.write(PING_1)
+    # The ping leaves after the sync write's last byte, and the status after the ping's.
+    assert link.next_arrival() == pytest.approx((len(goal) + len(PING_1) + PING_STATUS_LEN)
+                                                * bt)
+
+
 def test_a_stepped_read_waits_for_the_next_frame() -> None:
     bt = 10 / 1_000_000
     link, _, clock = make_link([50, 0])

@@ -139,6 +139,8 @@ class Link:
         while self._wire:
             frame = self._wire[0]
             n = frame.arrived(now)
+            if n == 0:
+                return
             self._received += frame.data[:n]
             if n < len(frame.data):
                 frame.data = frame.data[n:]

@@ -179,7 +179,10 @@ class Serial(SerialBase):
     def read(self, size: int = 1) -> bytes:
         """Bytes that have arrived; with a timeout, wait up to it for ``size`` of them."""
         link = self._open_link()
-        data = bytearray(link.read(size))
+        first = link.read(size)
+        if self.timeout == 0 or len(first) >= size:  # the SDKs poll with timeout 0
+            return first
+        data = bytearray(first)
         deadline = None if self.timeout is None else time.monotonic() + self.timeout
         while len(data) < size and (deadline is None or time.monotonic() < deadline):
             time.sleep(_POLL_S)

@@ -179,7 +179,7 @@ class ServoBus(ABC):
     def _result_kind(self, result: int) -> str:
         """``"ok"``, ``"timeouts"``, ``"corrupt"`` or ``"other"`` for an SDK result code."""
         sdk = self.SDK
-        if result == sdk.COMM_SUCCESS:  # the common case first: this runs every transaction
+        if result == sdk.COMM_SUCCESS:
             return "ok"
         return {sdk.COMM_RX_TIMEOUT: "timeouts", sdk.COMM_RX_CORRUPT: "corrupt"}.get(result,
                                                                                     "other")
@@ -335,17 +335,19 @@ class ServoBus(ABC):
         """
         port, handler = self._sdk()
         tries = self.config.retries if retries is None else retries
+        stats, ok = self.stats, self.SDK.COMM_SUCCESS
         kind = "timeouts"
         for n in range(tries + 1):
             if n:
-                self.stats.count(ids, "retries")
-            self.stats.count(ids, "transactions")
+                stats.count(ids, "retries")
+            stats.transaction(ids)
             value, result, errors = attempt()
-            kind = self._result_kind(result)
-            if kind == "ok":
+            if result == ok:
                 for servo_id, error in errors.items():
-                    self._check_status(servo_id, error, what, alerts)
+                    if error:  # a clear status byte reports nothing: the common case
+                        self._check_status(servo_id, error, what, alerts)
                 return value
+            kind = self._result_kind(result)
             if kind == "other":
                 text = handler.getTxRxResult(result)
                 raise BusError(f"{what} on {self.config.port}: {text}")
@@ -462,8 +464,11 @@ class ServoBus(ABC):
     def _decode(model: ServoModel, reg: Register, data: bytes) -> int:
         return reg.decode(int.from_bytes(data, model.byteorder))
 
-    def _encode(self, model: ServoModel, name: str, value: int, servo_id: int) -> bytes:
-        reg = model.register(name)
+    def _encode(self, model: ServoModel, name: str, value: int, servo_id: int,
+                reg: Register | None = None) -> bytes:
+        """The bytes of ``value`` in register ``name`` (``reg``, where already looked up);
+        ValueError naming the servo if the register is read-only or ``value`` out of range."""
+        reg = model.register(name) if reg is None else reg
         if reg.access != "RW":
             raise ValueError(f"{self.where(servo_id)}: {model.name} {name} is read-only")
         try:
@@ -485,7 +490,7 @@ class ServoBus(ABC):
         if (found := self._shared.get(key)) is not None:
             return found
         regs = {self.model_of(i).register(name) for i in ids}
-        places = {(r.address, r.size) for r in regs}
+        places = {(r.address, r.size, self.model_of(i).byteorder) for r in regs for i in ids}
         if len(places) != 1:
             raise ValueError(f"{name} is not at one address on servos {sorted(ids)}")
         self._shared[key] = reg = next(iter(regs))
@@ -509,7 +514,8 @@ class ServoBus(ABC):
             if isinstance(e, ServoFaultError):
                 raise
             return {i: self.read(i, name, alerts=alerts) for i in ids}
-        return {i: self._decode(self.model_of(i), reg, data[i]) for i in ids}
+        order, decode = self.model_of(ids[0]).byteorder, reg.decode
+        return {i: decode(int.from_bytes(data[i], order)) for i in ids}
 
     def sync_write(self, name: str, values: Mapping[int, int]) -> None:
         """Write register ``name`` on several servos in one Sync Write (no replies).
@@ -519,7 +525,8 @@ class ServoBus(ABC):
         reg = self._shared_register(values, name)
         param: list[int] = []
         for servo_id, value in values.items():
-            param += [servo_id, *self._encode(self.model_of(servo_id), name, value, servo_id)]
+            param.append(servo_id)
+            param += self._encode(self.models[servo_id], name, value, servo_id, reg)
 
         def attempt() -> Outcome[None]:
             port, handler = self._sdk()

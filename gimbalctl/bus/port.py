@@ -101,9 +101,10 @@ class UrlPortMixin:
     def readPort(self, length: int) -> bytes:  # noqa: N802 (the SDK's name)
         """Up to ``length`` waiting bytes; BusError naming the port if it is gone."""
         try:
-            return bytes(self.ser.read(length))
+            data: bytes = self.ser.read(length)  # pyserial's ports all return bytes
         except OSError as e:  # pyserial's SerialException is an OSError
             raise self._lost(e) from None
+        return data
 
     def writePort(self, packet: list[int]) -> int:  # noqa: N802 (the SDK's name)
         """Send ``packet``; BusError naming the port if it is gone."""

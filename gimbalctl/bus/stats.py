@@ -21,12 +21,28 @@ class BusStats:
 
     total: Counts = field(default_factory=Counts)
     per_servo: dict[int, Counts] = field(default_factory=dict)
+    # The counters a transaction to a set of servos adds to, found once per set: the
+    # control loop counts twice a cycle.
+    _groups: dict[tuple[int, ...], tuple[Counts, ...]] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
 
     def servo(self, servo_id: int) -> Counts:
         """The counts of ``servo_id`` (zeros if it was never addressed)."""
         return self.per_servo.setdefault(servo_id, Counts())
 
+    def _group(self, servo_ids: tuple[int, ...]) -> tuple[Counts, ...]:
+        group = self._groups.get(servo_ids)
+        if group is None:
+            group = self._groups[servo_ids] = (self.total,
+                                               *(self.servo(i) for i in servo_ids))
+        return group
+
+    def transaction(self, servo_ids: tuple[int, ...]) -> None:
+        """Count one transaction, in the total and for each servo of ``servo_ids``."""
+        for counts in self._group(servo_ids):
+            counts.transactions += 1
+
     def count(self, servo_ids: tuple[int, ...], what: str) -> None:
         """Add one to counter ``what`` in the total and for each servo of ``servo_ids``."""
-        for counts in (self.total, *(self.servo(i) for i in servo_ids)):
+        for counts in self._group(servo_ids):
             setattr(counts, what, getattr(counts, what) + 1)

@@ -2,8 +2,8 @@
 
 - the control cycle (``JointBus.cycle``) on sim:// per protocol, against the wire-time limit
   from the bus log (``bench_bus``);
-- the highest sustained fixed-rate loop, asked for 1000 Hz on the built-in rig, against the
-  wire limit of its cycle (``bench_loop``);
+- the highest sustained fixed-rate loop, asked for the highest rate the built-in rig's config
+  allows, against the wire limit of its cycle (``bench_loop``);
 - the cycle beside LeRobot's FeetechMotorsBus on one simulator pty (``bench_lerobot``;
   skipped, with the reason, where LeRobot is not installed);
 - ``GimbalModel.solve`` per call against scipy's ``from_quat().as_euler()``
@@ -44,8 +44,9 @@ def main() -> None:
         row(f"cycle, {name}", f"{p50:.3f} ms", f"wire {limit:.3f} ms", limit / p50, ">= 0.95")
 
     wire = bench_loop.wire_time_s()
-    got = bench_loop.loop_at(1000.0, 1.0 if args.quick else 3.0)[0]
-    row("sustained loop (asked 1000 Hz)", f"{got:.0f} Hz", f"limit {1 / wire:.0f} Hz",
+    asked = bench_loop.highest_rate_hz()
+    got = bench_loop.loop_at(asked, 1.0 if args.quick else 3.0)[0]
+    row(f"sustained loop (asked {asked:.0f} Hz)", f"{got:.0f} Hz", f"limit {1 / wire:.0f} Hz",
         got * wire, ">= 0.95")
 
     if reason := bench_lerobot.lerobot_missing():

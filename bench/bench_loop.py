@@ -3,9 +3,12 @@
 Prints, for the Gimbal's fixed-rate loop (one sync write and one sync read of
 three XM430-W350 per cycle, wire timing on, Return Delay Time 0):
 
-- at 100 Hz and at rates up to the bus's limit: the rate achieved and the
-  period's p50, p99 and max, with the ratio to the wire-time limit of a
-  cycle (91 bytes at 1 Mbps = 0.91 ms, measured from the bus log);
+- at 100 Hz and at rates up to the highest the config allows at the bus's
+  baud (``config.max_rate_hz``, more than the wire carries, so the last row
+  is the highest rate the loop sustains): the rate achieved and the period's
+  p50, p99 and max, with the ratio of the achieved rate to the wire-time
+  limit of a cycle (78 bytes with Fast Sync Read at 1 Mbps = 0.78 ms,
+  measured from the bus log);
 - along a move straight through gimbal lock (tilt 60° -> 119°): the
   orientation error between the planned path and what the servos did
   (median and max), and of the goals themselves (the solver's allowance);
@@ -30,6 +33,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from gimbalctl import Gimbal, GimbalModel, JointAngles, Quaternion, default_config
+from gimbalctl.config import max_rate_hz
+from gimbalctl.telemetry import axis_column
 from gimbalctl.trajectory import JointState, track
 
 
@@ -71,7 +76,7 @@ def move_through_lock() -> tuple[float, float, float, float]:
             rows = [json.loads(line) for line in record.read_text().splitlines()]
             goal_errors = []
             for r in rows:
-                goal = [math.radians(r[f"goal_{k}"]) for k in (1, 2, 3)]
+                goal = [math.radians(r[axis_column("goal", name)]) for name in g.model.names]
                 meant = Quaternion(r["target_w"], r["target_x"], r["target_y"], r["target_z"])
                 goal_errors.append(math.degrees(g.model.forward(goal).angle_to(meant)))
     measured = [r["orientation_error_deg"] for r in rows]
@@ -109,6 +114,11 @@ def tracking_step_us(n: int = 20000) -> float:
     return statistics.median(samples) / 1000.0
 
 
+def highest_rate_hz() -> float:
+    """The highest loop rate the built-in rig's config allows at its baud."""
+    return max_rate_hz(default_config().bus.baudrate)
+
+
 def wire_time_s() -> float:
     """Seconds on the wire of one cycle of the built-in rig, from a short run's bus log."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -127,11 +137,11 @@ def main() -> None:
     print(f"wire time of one cycle at {default_config().bus.baudrate} baud: {wire * 1e3:.3f} ms "
           f"(limit {1 / wire:.0f} Hz)")
     print(f"{'asked Hz':>9} {'got Hz':>8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} "
-          f"{'cycles':>7} {'wire/p50':>9}")
-    for rate in (100.0, 250.0, 500.0, 1000.0):
+          f"{'cycles':>7} {'got/limit':>9}")
+    for rate in (100.0, 250.0, 500.0, 1000.0, highest_rate_hz()):
         got, p50, p99, worst, cycles = loop_at(rate, args.seconds)
         print(f"{rate:9.0f} {got:8.1f} {p50 * 1e3:8.3f} {p99 * 1e3:8.3f} {worst * 1e3:8.3f} "
-              f"{cycles:7d} {wire / p50:9.2f}")
+              f"{cycles:7d} {got * wire:9.2f}")
     med, worst, goal_med, goal_worst = move_through_lock()
     print("move through gimbal lock (tilt 60° -> 119°, orientation path):")
     print(f"  measured vs path: median {med:.3f}°, max {worst:.3f}°")

@@ -113,8 +113,8 @@ class ControlConfig:
     follow_timeout_s: float = 1.0  # a streamed setpoint older than this lapses: hold
 
 # The loop rates a serial bus can carry: a loop slower than 1 Hz cannot brake in time,
-# and one sync write and one sync read a cycle take most of a millisecond even at 1 Mbaud.
-RATE_HZ_RANGE = (1.0, 1000.0)
+# and one sync write and one sync read a cycle take half a millisecond even at 1 Mbaud.
+RATE_HZ_RANGE = (1.0, 2000.0)
 CYCLE_BYTES = 50  # fewer bytes than any protocol's cycle for three servos
 
 

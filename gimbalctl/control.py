@@ -39,6 +39,10 @@ from gimbalctl.tracking import Setpoint, joint_target
 from gimbalctl.trajectory import JointState, Plan
 
 _STALL = 3.0  # a gap between writes this many usual cycles long is a stall
+# Goals worked out ahead are written only if the write comes so near the time they were
+# worked out for that no joint can have moved more than this fraction of a servo tick from
+# them in between; otherwise they are worked out again.
+_AHEAD_TICKS = 0.1
 
 
 class Clock(Protocol):
@@ -92,10 +96,18 @@ Drive = _Moving | _Braking | _Following
 Recorder = Callable[[float, Quaternion, Joints, Joints], None]
 
 
-def _between(value: float, a: float, b: float) -> float:
-    """How far ``value`` lies outside the interval from ``a`` to ``b``."""
-    lo, hi = (a, b) if a <= b else (b, a)
-    return lo - value if value < lo else value - hi if value > hi else 0.0
+@dataclass(frozen=True, slots=True)
+class _Ahead:
+    """The next cycle's goals, worked out while the last positions were on the wire: for a
+    write at ``t``, from ``state`` under ``drive``, which they turn into ``then``."""
+
+    t: float
+    drive: Drive | None
+    state: JointState
+    then: Drive | None
+    want: JointState
+    meant: Quaternion
+    slack: float  # how far from ``t`` the write may come (see Controller._slack)
 
 
 class Controller:
@@ -121,8 +133,12 @@ class Controller:
         # leaves the servo on the goal before it.
         self._given: tuple[Joints, ...] = (start.position,) * 3
         self._drive: Drive | None = None
+        self._ahead: _Ahead | None = None
+        self._tick_rad = tuple(math.radians(axis.servo.servo_model.deg_per_tick)
+                               for axis in bus.config.axes)
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
+        self._last_dt = self.period  # between the last two writes: see _work_ahead
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -211,9 +227,8 @@ class Controller:
             self.timer.tick(now)
             with self.lock:
                 self._wait_out_stall(now)
-                want, meant = self._next(now)
-            want = braking.within_limits(want, self.model.joints, self.period)
-            measured = self.bus.cycle(want.position)
+                now, want, meant = self._planned(now)
+            measured = self.bus.cycle(want.position, lambda: self._work_ahead(want, now))
             with self.lock:
                 self._check_following(measured)
                 self._given = (*self._given[1:], want.position)
@@ -337,6 +352,7 @@ class Controller:
             return
         dt = now - self._last_write
         usual, self._usual_dt = self._usual_dt, 0.8 * self._usual_dt + 0.2 * dt
+        self._last_dt = dt
         drive = self._drive
         if dt <= _STALL * usual or not isinstance(drive, _Moving | _Braking):
             return
@@ -345,6 +361,52 @@ class Controller:
             self._drive = replace(drive, t0=drive.t0 + shift, deadline=drive.deadline + shift)
         else:
             self._drive = replace(drive, t0=drive.t0 + shift)
+
+    def _planned(self, now: float) -> tuple[float, JointState, Quaternion]:
+        """The time of this write and the goals to write then, inside the joint limits: the
+        goals worked out ahead and their time, if nothing has changed since and that time is
+        near enough to now (``_slack``); else ``now`` and the goals at ``now``."""
+        ahead, self._ahead = self._ahead, None
+        if (ahead is not None and ahead.drive is self._drive and ahead.state is self.state
+                and abs(now - ahead.t) <= ahead.slack):
+            self._drive = ahead.then
+            return ahead.t, ahead.want, ahead.meant
+        return (now, *self._limited(now))
+
+    def _limited(self, now: float) -> tuple[JointState, Quaternion]:
+        """``_next(now)``, each joint kept inside its limits and able to stop before them."""
+        want, meant = self._next(now)
+        return braking.within_limits(want, self.model.joints, self.period), meant
+
+    def _work_ahead(self, want: JointState, now: float) -> None:
+        """While the positions are on the wire, work out the goals of the next write,
+        expected as long after this one (``want`` written at ``now``) as this one came after
+        the last, leaving what drives the joints as it is until they are used
+        (``_planned``)."""
+        with self.lock:
+            drive, state, last = self._drive, self.state, self._last_write
+            t = now + self._last_dt  # cycles at the same rate run alike
+            self.state, self._last_write = want, now
+            try:
+                ahead: tuple[JointState, Quaternion] | None = self._limited(t)
+            except Exception:  # the next cycle works it out again, and raises it then
+                ahead = None
+            then, self._drive = self._drive, drive
+            self.state, self._last_write = state, last
+            if ahead is not None:
+                self._ahead = _Ahead(t, drive, want, then, *ahead, self._slack(ahead[0]))
+
+    def _slack(self, state: JointState) -> float:
+        """How far from the time of ``state`` a write of it may come: the time in which no
+        joint, at its speed then and changing speed as fast as it may, moves more than
+        _AHEAD_TICKS of a servo tick (|v| t + a t² / 2 <= that)."""
+        slack = math.inf
+        for v, tick, joint in zip(state.velocity, self._tick_rad, self.model.joints,
+                                  strict=True):
+            room, speed = _AHEAD_TICKS * tick, abs(v)
+            slack = min(slack, 2.0 * room / (speed + math.sqrt(speed * speed
+                                                                + 2.0 * joint.max_accel * room)))
+        return slack
 
     def _dt(self, now: float) -> float:
         return self.period if self._last_write is None else max(now - self._last_write, 0.0)
@@ -405,13 +467,16 @@ class Controller:
         """A fault when a joint lags the goals the servo was actually given: outside the
         span of the last goals written (it spent the last cycles going from one to the next,
         and one of them may have been lost on the wire)."""
-        for k, (name, m) in enumerate(zip(self.model.names, measured, strict=True)):
-            lag = _between(m, min(g[k] for g in self._given), max(g[k] for g in self._given))
-            if lag > self._following:
+        g0, g1, g2 = self._given
+        allowed = self._following
+        for k in range(3):  # plain comparisons: this runs between a reply and the next write
+            m, lo, hi = measured[k], min(g0[k], g1[k], g2[k]), max(g0[k], g1[k], g2[k])
+            if lo - m > allowed or m - hi > allowed:
                 self._drive = None
-                servo_id = self.bus.config.axes[k].servo.id
+                name, servo_id = self.model.names[k], self.bus.config.axes[k].servo.id
                 raise ServoFaultError(
-                    f"{name} (servo {servo_id}) lags its goal by {math.degrees(lag):.1f}° "
+                    f"{name} (servo {servo_id}) lags its goal by "
+                    f"{math.degrees(max(lo - m, m - hi)):.1f}° "
                     f"(more than the {self._control.following_error_deg:g}° allowed)",
                     servo_id=servo_id, axis=name, bits=("following error",))
 

@@ -137,6 +137,7 @@ class ServoBus(ABC):
         self._shared: dict[tuple[str, tuple[int, ...]], Register] = {}
         self._port: PortHandler | None = None
         self._handler: PacketHandler | None = None
+        self._meanwhile: Callable[[], None] | None = None  # see sync_read
 
     # ---- the protocol's facts ----------------------------------------------------------
 
@@ -198,6 +199,7 @@ class ServoBus(ABC):
         port, handler = self._sdk()
         data: dict[int, bytes] = {}
         errors: dict[int, int] = {}
+        self._replies_on_the_wire()
         for servo_id in ids:
             raw, result, errors[servo_id] = handler.readRx(port, servo_id, size)
             if result != SDK_SUCCESS:
@@ -497,13 +499,32 @@ class ServoBus(ABC):
         return reg
 
     def sync_read(self, name: str, ids: Sequence[int], *, alerts: bool = True,
-                  ) -> dict[int, int]:
+                  meanwhile: Callable[[], None] | None = None) -> dict[int, int]:
         """Register ``name`` of every servo in ``ids``, in one Sync Read where there is one.
 
         If the group read keeps failing, each servo is read alone, so the error names the
         servo that does not answer.  ``alerts=False`` reads a servo in hardware alert too.
+        ``meanwhile`` is work to do while the replies are on the wire (the control loop's
+        next goals): it runs once, after the request has gone out, or after a successful
+        read where the backend has no group read; it must not raise.
         """
-        ids = tuple(ids)
+        self._meanwhile = meanwhile
+        try:
+            values = self._sync_read(name, tuple(ids), alerts)
+        finally:
+            pending, self._meanwhile = self._meanwhile, None
+        if pending is not None:  # the backend did not get to it
+            pending()
+        return values
+
+    def _replies_on_the_wire(self) -> None:
+        """Run the work ``sync_read`` was given, once: a backend calls this between sending
+        a group read and receiving its replies."""
+        work, self._meanwhile = self._meanwhile, None
+        if work is not None:
+            work()
+
+    def _sync_read(self, name: str, ids: tuple[int, ...], alerts: bool) -> dict[int, int]:
         if not self.HAS_SYNC_READ:
             return {i: self.read(i, name, alerts=alerts) for i in ids}
         reg = self._shared_register(ids, name)

@@ -96,6 +96,7 @@ class Protocol2Bus(_DynamixelBus):
     def _fast_replies(self, size: int, ids: tuple[int, ...]) -> Outcome[dict[int, bytes]]:
         """Split the one combined Fast Sync Read status: ERR ID DATA CRC per servo."""
         port, handler = self._sdk()
+        self._replies_on_the_wire()
         raw, result, _ = handler.fastSyncReadRx(port, dxl.BROADCAST_ID, (size + 4) * len(ids))
         if result != dxl.COMM_SUCCESS:
             return {}, result, {}

@@ -9,7 +9,7 @@ and not 330°.  No goal outside a joint's limits is ever sent.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -174,7 +174,9 @@ class JointBus:
         A servo in hardware alert raises ServoFaultError, unless ``alerts`` is False
         (to report where a faulted gimbal stands).
         """
-        ticks = self.bus.sync_read("Present_Position", self._ids, alerts=alerts)
+        return self._angles(self.bus.sync_read("Present_Position", self._ids, alerts=alerts))
+
+    def _angles(self, ticks: dict[int, int]) -> tuple[float, float, float]:
         a, b, c = self._conversions
         return (a.angle(ticks[a.servo_id]), b.angle(ticks[b.servo_id]),
                 c.angle(ticks[c.servo_id]))
@@ -189,10 +191,13 @@ class JointBus:
         ta, tb, tc = a.ticks(joints[0]), b.ticks(joints[1]), c.ticks(joints[2])
         self.bus.sync_write("Goal_Position", {a.servo_id: ta, b.servo_id: tb, c.servo_id: tc})
 
-    def cycle(self, joints: Sequence[float]) -> tuple[float, float, float]:
-        """One control-loop step: one sync write of the goals, one sync read of positions."""
+    def cycle(self, joints: Sequence[float], meanwhile: Callable[[], None] | None = None,
+              ) -> tuple[float, float, float]:
+        """One control-loop step: one sync write of the goals, one sync read of positions;
+        ``meanwhile`` runs while the positions are on the wire (``ServoBus.sync_read``)."""
         self.write_joints(joints)
-        return self.read_joints()
+        return self._angles(self.bus.sync_read("Present_Position", self._ids,
+                                               meanwhile=meanwhile))
 
     # ---- servo settings and health --------------------------------------------------------
 

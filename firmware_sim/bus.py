@@ -102,12 +102,21 @@ class SimBus:
         return [s for s in self.servos if s.servo_id == servo_id and family_of(s) == family
                 and s.hears(self.baudrate)]
 
+    def _by_id(self, family: Family) -> dict[int, list[SimServo]]:
+        """The listening servos by ID, as they stand when an instruction starts: what a
+        group instruction addresses, looked up once for all its IDs."""
+        found: dict[int, list[SimServo]] = {}
+        for servo in self._listeners(family):
+            found.setdefault(servo.servo_id, []).append(servo)
+        return found
+
     def _chain(self, family: Family, requests: list[tuple[int, int, int]],
                ) -> list[tuple[SimServo, Fault, bytes]]:
         """Read (id, address, length) in order; a silent servo breaks the chain after it."""
         answers: list[tuple[SimServo, Fault, bytes]] = []
+        by_id = self._by_id(family)
         for servo_id, address, length in requests:
-            servo = next(iter(self._addressed(family, servo_id)), None)
+            servo = next(iter(by_id.get(servo_id, ())), None)
             if servo is None or not servo.answers("read"):
                 break
             fault, data = servo.read(address, length)
@@ -225,8 +234,9 @@ class SimBus:
         address = _le(params[:field])
         length = _le(params[field : 2 * field])
         body = params[2 * field :]
+        by_id = self._by_id(family)
         for i in range(0, len(body) - length, length + 1):
-            for servo in self._addressed(family, body[i]):
+            for servo in by_id.get(body[i], ()):
                 servo.write(address, body[i + 1 : i + 1 + length])
 
     # ---- Protocol 1.0 and Feetech ---------------------------------------------------------

@@ -6,14 +6,14 @@ Under a fixed drive the motion is a few phases of constant acceleration (a trape
 starting speed, a ramp to a goal velocity, a constant back-driven speed), so ``Motor.run``
 evaluates the state any time later in a handful of steps, whether that is 1 ms or 30 days:
 a reply costs the same however long the servos have moved, and a state of any age loads at
-once. Temperature follows a first-order law, solved exactly within each phase.
+once. Temperature follows a first-order law, solved exactly within each phase.  Drives and
+phases are named tuples: a few are made for every instruction the bus hears.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 AMBIENT_C = 25.0
 # Simulation parameters (not datasheet facts): time to reach no-load speed at stall torque
@@ -29,8 +29,7 @@ _EPS = 1e-9
 Event = Literal["overload", "overheating"]
 
 
-@dataclass(frozen=True)
-class Drive:
+class Drive(NamedTuple):
     """What the firmware makes the motor do until something changes.
 
     Positions in ticks of the horn (multi-turn), speeds in ticks/s, accelerations in
@@ -47,8 +46,7 @@ class Drive:
     external: float = 0.0
 
 
-@dataclass(frozen=True)
-class _Phase:
+class _Phase(NamedTuple):
     """Constant acceleration ``accel`` for ``duration`` seconds (inf: the last phase)."""
 
     duration: float

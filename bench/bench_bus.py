@@ -1,11 +1,13 @@
 """The control cycle through gimbalctl's bus layer and the real SDKs, on the simulator.
 
 One cycle is ``JointBus.cycle``: a sync write of three goal positions and a sync read of
-three present positions, on ``sim://bench?state=none&timing=wire`` at 1 Mbps with Return
-Delay Time 0, so the simulator paces every byte at the baud. The reference is the wire-time
-limit computed from the real packet sizes, taken from the bus log of a few cycles: every
-byte the host sent and the servos answered, at 10 bits a byte. Printed per protocol: cycles
-per second, p50 and p99 period, and the ratio of the limit to the median period.
+three present positions (on Protocol 1.0, which has no Sync Read, a read of each servo, as
+the bus does it), on ``sim://bench?state=none&timing=wire`` at 1 Mbps with Return Delay
+Time 0, so the simulator paces every byte at the baud. The reference is the wire-time limit
+computed from the real packet sizes, taken from the bus log of a few cycles: every byte the
+host sent and the servos answered between one sync write and the next, at 10 bits a byte.
+Printed per protocol: cycles per second, p50 and p99 period, and the ratio of the limit to
+the median period.
 
     .venv/bin/python bench/bench_bus.py [--n 2000]
 """
@@ -23,18 +25,22 @@ from pathlib import Path
 from gimbalctl.bus import JointBus
 from gimbalctl.bus.dynamixel import Protocol2Bus
 from gimbalctl.config import GimbalConfig, parse_config
+from gimbalctl.models import servo_model
 
 BAUD = 1_000_000
 RIGS = {  # name: (protocol, model, fast sync read)
     "dynamixel2 sync read": ("dynamixel2", "XM430-W350", False),
     "dynamixel2 fast sync read": ("dynamixel2", "XM430-W350", True),
+    "dynamixel1 per-servo reads": ("dynamixel1", "AX-12A", False),
     "feetech-sts sync read": ("feetech-sts", "STS3215", False),
+    "feetech-scs sync read": ("feetech-scs", "SCS0009", False),
 }
 
 
 def config(protocol: str, model: str, port: str) -> GimbalConfig:
+    middle = (servo_model(model).tick_max + 1) // 2
     axes = [{"name": name, "axis": axis, "servo": {"id": n, "model": model},
-             "min_deg": -90.0, "max_deg": 90.0, "zero_ticks": 2048, "direction": 1,
+             "min_deg": -90.0, "max_deg": 90.0, "zero_ticks": middle, "direction": 1,
              "max_speed_dps": 180.0, "max_accel_dps2": 720.0}
             for n, (name, axis) in enumerate((("pan", "z"), ("tilt", "y"), ("roll", "x")), 1)]
     return parse_config({"name": "bench", "axes": axes,
@@ -62,11 +68,11 @@ def wire_limit_ms(protocol: str, model: str, fast: bool, cycles: int = 20) -> fl
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bus.jsonl"
         with opened(protocol, model, fast, f"&log={log}") as joints:
-            for n in range(cycles):
+            for n in range(cycles + 1):
                 joints.cycle(goals(n))
         frames = [json.loads(line) for line in log.read_text().splitlines()]
-    per_cycle = 2 + (1 if fast else 3)  # sync write, sync read, the status packets
-    nbytes = sum(len(bytes.fromhex(f["hex"])) for f in frames[-cycles * per_cycle:])
+    starts = [n for n, f in enumerate(frames) if f.get("inst") == "sync_write"][-cycles - 1:]
+    nbytes = sum(len(bytes.fromhex(f["hex"])) for f in frames[starts[0]:starts[-1]])
     return nbytes / cycles * 10 / BAUD * 1000.0
 
 

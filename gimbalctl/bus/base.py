@@ -431,7 +431,10 @@ class ServoBus(ABC):
 
     def read(self, servo_id: int, name: str, *, alerts: bool = True) -> int:
         """The value of register ``name``."""
-        return self.read_registers(servo_id, (name,), alerts=alerts)[name]
+        model = self.model_of(servo_id)
+        reg = model.register(name)
+        data, _ = self._read_raw(servo_id, reg.address, reg.size, alerts=alerts)
+        return self._decode(model, reg, data)
 
     def read_registers(self, servo_id: int, names: Sequence[str], *,
                        alerts: bool = True) -> dict[str, int]:

@@ -52,7 +52,7 @@ def main() -> None:
     if reason := bench_lerobot.lerobot_missing():
         print(f"{'cycle beside LeRobot':36} skipped: {reason}")
     else:
-        medians = bench_lerobot.compare(n, 5)
+        medians = bench_lerobot.compare(n)
         row("cycle beside LeRobot (STS3215 pty)", f"{medians['gimbalctl']:.3f} ms",
             f"{medians['lerobot']:.3f} ms", medians["lerobot"] / medians["gimbalctl"],
             ">= 1.05")

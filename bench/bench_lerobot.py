@@ -1,8 +1,9 @@
 """The control cycle beside LeRobot's FeetechMotorsBus, on one simulated bus.
 
 ``python -m firmware_sim --pty`` serves configs/sts3215-so100.toml (three STS3215 at 1 Mbps,
-wire timing on) in a process of its own.  On that one pty, in one run, alternating in rounds
-so both see the same machine load:
+wire timing on) in a process of its own.  Both open that one pty at once and take turns,
+cycle by cycle (each going first every other turn), so both see the same machine load even
+on a busy machine; each cycle is timed from its first byte written to its last reply read:
 
 - gimbalctl: ``JointBus.cycle`` (a sync write of three goals in radians, checked against the
   joint limits, and a sync read of the three positions back in radians);
@@ -10,11 +11,11 @@ so both see the same machine load:
   ``sync_read("Present_Position")``, in degrees through its calibration: the same two
   transactions with the conversions of its own, and the same retries as the config's.
 
-Prints each median period and cycles per second, and gimbalctl's rate over LeRobot's. LeRobot
+Prints each median cycle and cycles per second, and gimbalctl's rate over LeRobot's. LeRobot
 is an optional benchmark dependency (``pip install -e '.[bench]'``); without it the
 comparison is skipped with the reason.
 
-    .venv/bin/python bench/bench_lerobot.py [--n 2000] [--rounds 5]
+    .venv/bin/python bench/bench_lerobot.py [--n 2000]
 """
 
 from __future__ import annotations
@@ -75,30 +76,25 @@ def lerobot_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None
     return cycle, bus.disconnect
 
 
-def periods_ms(cycle: Callable[[int], object], n: int) -> list[float]:
-    for i in range(50):  # warm-up
-        cycle(i)
-    out = []
-    last = time.perf_counter()
-    for i in range(n):
-        cycle(i)
-        now = time.perf_counter()
-        out.append((now - last) * 1000.0)
-        last = now
-    return out
-
-
-def compare(n: int, rounds: int) -> dict[str, float]:
-    """Median cycle periods (ms) of both, on one simulator pty."""
+def compare(n: int) -> dict[str, float]:
+    """Median cycle times (ms) of both, taking turns on one simulator pty."""
     samples: dict[str, list[float]] = {"gimbalctl": [], "lerobot": []}
     with simulator("wire", CONFIG) as port:
-        for _ in range(rounds):
-            for name, make in (("gimbalctl", gimbalctl_cycle), ("lerobot", lerobot_cycle)):
-                cycle, close = make(port)
-                try:
-                    samples[name] += periods_ms(cycle, n // rounds)
-                finally:
-                    close()
+        ours, close_ours = gimbalctl_cycle(port)
+        try:
+            theirs, close_theirs = lerobot_cycle(port)
+            try:
+                cycles = {"gimbalctl": ours, "lerobot": theirs}
+                for i in range(-50, n):  # 50 of each to warm up
+                    for name in (cycles if i % 2 else reversed(cycles)):
+                        start = time.perf_counter()
+                        cycles[name](i)
+                        if i >= 0:
+                            samples[name].append((time.perf_counter() - start) * 1000.0)
+            finally:
+                close_theirs()
+        finally:
+            close_ours()
     return {name: statistics.median(s) for name, s in samples.items()}
 
 
@@ -106,12 +102,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--n", type=int, default=2000, help="cycles of each")
-    parser.add_argument("--rounds", type=int, default=5, help="alternations")
     args = parser.parse_args()
     if reason := lerobot_missing():
         print(f"skipped: {reason}")
         return
-    medians = compare(args.n, args.rounds)
+    medians = compare(args.n)
     for name, p50 in medians.items():
         print(f"{name:10} p50 {p50:7.3f} ms  {1000.0 / p50:7.0f} cycles/s")
     print(f"gimbalctl rate / LeRobot rate: {medians['lerobot'] / medians['gimbalctl']:.3f}")

@@ -11,14 +11,29 @@ handler and a reader thread can say new bytes are on the wire.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import select
+import sys
 import threading
 from types import TracebackType
 
 from firmware_sim.link import Link
 
 MAX_PENDING = 1 << 16  # reply bytes a host may leave unread before it is dropped
+
+
+_PR_SET_TIMERSLACK = 29  # linux/prctl.h
+
+
+def _precise_timeouts() -> None:
+    """Let this thread's waits end on time: Linux lets a timeout run up to 50 µs late (the
+    timer slack) to save wake-ups, which would deliver every reply that much after its last
+    byte arrived on the simulated wire.  Elsewhere, waits stay as they are."""
+    if sys.platform != "linux":
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, 1, 0, 0, 0)
 
 
 class StreamServer:
@@ -54,6 +69,7 @@ class StreamServer:
 
     def serve_forever(self) -> None:
         """Serve until ``request_stop``; then release everything."""
+        _precise_timeouts()
         try:
             while not self._stopping:
                 due = self.link.next_arrival()

@@ -95,8 +95,13 @@ class UrlPortMixin:
         return True
 
     def clearPort(self) -> None:  # noqa: N802 (the SDK's name)
-        """Drop unread input, so no stale reply survives into the next transaction."""
-        self.ser.reset_input_buffer()
+        """Drop unread input, so no stale reply survives into the next transaction.
+
+        Only when there is some: flushing a pty's empty input still wakes the process on
+        the other end, which costs it more than the look costs us.
+        """
+        if self.ser.in_waiting:
+            self.ser.reset_input_buffer()
 
     def readPort(self, length: int) -> bytes:  # noqa: N802 (the SDK's name)
         """Up to ``length`` waiting bytes; BusError naming the port if it is gone."""

@@ -159,10 +159,12 @@ def test_goal_outside_limits_is_refused_before_sending(protocol: WireProtocol,
     assert not [f for f in sent if instruction(f, protocol) in WRITES]
 
 
-def test_feetech_stale_reply_is_never_taken_for_the_next() -> None:
-    url = sim_url("feetech-sts", "delay_ms=30")
-    with open_bus(rig_config("feetech-sts", url, retries=0).bus) as bus:
-        bus.attach(2, "STS3215")
+@pytest.mark.parametrize(("protocol", "model"), [("feetech-sts", "STS3215"),
+                                               ("dynamixel2", "XM430-W350")])
+def test_stale_reply_is_never_taken_for_the_next(protocol: WireProtocol, model: str) -> None:
+    url = sim_url(protocol, "delay_ms=30")
+    with open_bus(rig_config(protocol, url, retries=0).bus) as bus:
+        bus.attach(2, model)
         link = state.open_link(url.removeprefix("sim://").partition("?")[0])
         sim_servo(link, 2).poke_item("Present_Position", 2000)
         with pytest.raises(BusTimeoutError):

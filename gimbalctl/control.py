@@ -8,6 +8,13 @@ makes a goal jump faster than the joints may move, and the commanded velocity
 is always the real one.  A stop brakes from that commanded motion in real
 time, so it ends within v²/2a (plus a cycle) at any link latency.
 
+The next goals are worked out while the last positions are on the wire, for
+the time the next write is expected, so between a reply and the next write
+the loop only checks the positions (following error, arrival).  They are
+written only if nothing changed what drives the joints meanwhile and the
+write comes so near that time that no joint can have moved a tenth of a
+servo tick from them; else they are worked out again at the write.
+
 The loop runs in the caller's thread (``run``) or in a background thread
 (``start_background``).  Commands (``begin``, ``follow``, ``brake``) may come
 from any thread: they only swap what drives the joints, under a lock.
@@ -138,7 +145,8 @@ class Controller:
                                for axis in bus.config.axes)
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
-        self._last_dt = self.period  # between the last two writes: see _work_ahead
+        self._last_cycle: float | None = None  # when the last cycle began, and the time
+        self._last_dt = self.period  # between the last two: see _work_ahead
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -225,10 +233,14 @@ class Controller:
         with self.bus_lock:
             now = self.clock.monotonic()
             self.timer.tick(now)
+            if self._last_cycle is not None:
+                self._last_dt = now - self._last_cycle
+            began, self._last_cycle = now, now
             with self.lock:
                 self._wait_out_stall(now)
                 now, want, meant = self._planned(now)
-            measured = self.bus.cycle(want.position, lambda: self._work_ahead(want, now))
+            measured = self.bus.cycle(want.position,
+                                      lambda: self._work_ahead(want, now, began + self._last_dt))
             with self.lock:
                 self._check_following(measured)
                 self._given = (*self._given[1:], want.position)
@@ -244,6 +256,7 @@ class Controller:
             progress: Callable[[float], None] | None = None) -> None:
         """Cycle at the loop rate while ``running()``; a controlled stop on any fault."""
         self.timer.restart()
+        self._last_cycle = None
         with self.lock:
             self._last_write = None
         next_t = self.clock.monotonic()
@@ -352,7 +365,6 @@ class Controller:
             return
         dt = now - self._last_write
         usual, self._usual_dt = self._usual_dt, 0.8 * self._usual_dt + 0.2 * dt
-        self._last_dt = dt
         drive = self._drive
         if dt <= _STALL * usual or not isinstance(drive, _Moving | _Braking):
             return
@@ -378,14 +390,13 @@ class Controller:
         want, meant = self._next(now)
         return braking.within_limits(want, self.model.joints, self.period), meant
 
-    def _work_ahead(self, want: JointState, now: float) -> None:
+    def _work_ahead(self, want: JointState, now: float, t: float) -> None:
         """While the positions are on the wire, work out the goals of the next write,
-        expected as long after this one (``want`` written at ``now``) as this one came after
-        the last, leaving what drives the joints as it is until they are used
-        (``_planned``)."""
+        expected at ``t`` (as long after this cycle began as it came after the last: cycles
+        at one rate run alike), ``want`` being written for ``now``; what drives the joints
+        stays as it is until they are used (``_planned``)."""
         with self.lock:
             drive, state, last = self._drive, self.state, self._last_write
-            t = now + self._last_dt  # cycles at the same rate run alike
             self.state, self._last_write = want, now
             try:
                 ahead: tuple[JointState, Quaternion] | None = self._limited(t)

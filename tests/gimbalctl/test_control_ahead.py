@@ -1,0 +1,79 @@
+"""The control loop works out the next goals while the positions are on the wire, and uses
+them only while nothing has changed: a command or a late write gets goals worked out anew."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from gimbalctl import JointAngles
+from gimbalctl.control import Controller
+from gimbalctl.gimbal import Gimbal
+
+from .test_gimbal import open_sim
+
+
+@pytest.fixture
+def gimbal() -> Iterator[Gimbal]:
+    g, _ = open_sim()
+    try:
+        yield g
+    finally:
+        g.close()
+
+
+def moving(g: Gimbal, cycles: int) -> Controller:
+    """The controller, ``cycles`` cycles into a long pan move, on the manual clock, when
+    the next cycle is due."""
+    control = g._control
+    g.start(g.plan(JointAngles((170, 0, 0), degrees=True)))  # torque on, the move begun
+    for _ in range(cycles):
+        control.cycle()
+        g.clock.sleep(control.period)
+    return control
+
+
+def counting_next(control: Controller) -> list[float]:
+    """Record the times the controller works goals out for."""
+    times: list[float] = []
+    inner = control._next
+
+    def counted(now: float):  # type: ignore[no-untyped-def]
+        times.append(now)
+        return inner(now)
+    control._next = counted  # type: ignore[method-assign]
+    return times
+
+
+def test_each_goal_is_worked_out_once_while_cycles_run_alike(gimbal: Gimbal) -> None:
+    control = moving(gimbal, 3)
+    times = counting_next(control)
+    for _ in range(20):
+        control.cycle()
+        gimbal.clock.sleep(control.period)
+    assert len(times) == 20  # once a cycle, ahead of its write: none worked out again
+
+
+def test_a_command_after_the_work_ahead_is_obeyed_at_the_next_write(gimbal: Gimbal) -> None:
+    control = moving(gimbal, 5)  # still speeding up
+    speed = control.state.velocity[0]
+    control.brake()  # between cycles: the goals worked out ahead are for the move
+    control.cycle()
+    assert 0.0 < control.state.velocity[0] < speed  # braking, not the move speeding on
+
+
+def test_goals_worked_out_ahead_move_on_with_the_plan(gimbal: Gimbal) -> None:
+    control = moving(gimbal, 5)
+    speed = control.state.velocity[0]
+    control.cycle()
+    assert control.state.velocity[0] > speed  # the control of the test above: it speeds on
+
+
+def test_a_late_write_gets_its_goals_worked_out_at_its_time(gimbal: Gimbal) -> None:
+    control = moving(gimbal, 5)
+    times = counting_next(control)
+    late = gimbal.clock.monotonic() + control.period  # a cycle later than expected
+    gimbal.clock.sleep(control.period)
+    control.cycle()
+    assert late in times  # worked out again for when it came, not taken from the work ahead

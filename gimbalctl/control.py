@@ -145,8 +145,8 @@ class Controller:
                                for axis in bus.config.axes)
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
-        self._last_cycle: float | None = None  # when the last cycle began, and the time
-        self._last_dt = self.period  # between the last two: see _work_ahead
+        self._last_cycle: float | None = None  # when the last cycle began
+        self._cadence = [self.period] * 3  # the last times between cycles: see _work_ahead
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -234,13 +234,15 @@ class Controller:
             now = self.clock.monotonic()
             self.timer.tick(now)
             if self._last_cycle is not None:
-                self._last_dt = now - self._last_cycle
+                self._cadence = [*self._cadence[1:], now - self._last_cycle]
             began, self._last_cycle = now, now
             with self.lock:
                 self._wait_out_stall(now)
                 now, want, meant = self._planned(now)
+            a, b, c = self._cadence  # the next comes as long after as the median of the last
+            next_at = began + max(min(a, b), min(max(a, b), c))
             measured = self.bus.cycle(want.position,
-                                      lambda: self._work_ahead(want, now, began + self._last_dt))
+                                      lambda: self._work_ahead(want, now, next_at))
             with self.lock:
                 self._check_following(measured)
                 self._given = (*self._given[1:], want.position)
@@ -392,9 +394,9 @@ class Controller:
 
     def _work_ahead(self, want: JointState, now: float, t: float) -> None:
         """While the positions are on the wire, work out the goals of the next write,
-        expected at ``t`` (as long after this cycle began as it came after the last: cycles
-        at one rate run alike), ``want`` being written for ``now``; what drives the joints
-        stays as it is until they are used (``_planned``)."""
+        expected at ``t`` (cycles at one rate run alike, but for the odd stall), ``want``
+        being written for ``now``; what drives the joints stays as it is until they are used
+        (``_planned``)."""
         with self.lock:
             drive, state, last = self._drive, self.state, self._last_write
             self.state, self._last_write = want, now

@@ -30,6 +30,7 @@ from dataclasses import dataclass, replace
 from typing import Protocol
 
 from gimbalctl import braking, trajectory
+from gimbalctl.bus.base import SyncWrite
 from gimbalctl.bus.joints import JointBus
 from gimbalctl.config import ControlConfig
 from gimbalctl.errors import (
@@ -114,6 +115,7 @@ class _Ahead:
     then: Drive | None
     want: JointState
     meant: Quaternion
+    goals: SyncWrite  # ``want``'s positions, checked against the limits and encoded
     slack: float  # how far from ``t`` the write may come (see Controller._slack)
 
 
@@ -238,10 +240,10 @@ class Controller:
             began, self._last_cycle = now, now
             with self.lock:
                 self._wait_out_stall(now)
-                now, want, meant = self._planned(now)
+                now, want, meant, goals = self._planned(now)
             a, b, c = self._cadence  # the next comes as long after as the median of the last
             next_at = began + max(min(a, b), min(max(a, b), c))
-            measured = self.bus.cycle(want.position,
+            measured = self.bus.cycle(want.position if goals is None else goals,
                                       lambda: self._work_ahead(want, now, next_at))
             with self.lock:
                 self._check_following(measured)
@@ -376,16 +378,17 @@ class Controller:
         else:
             self._drive = replace(drive, t0=drive.t0 + shift)
 
-    def _planned(self, now: float) -> tuple[float, JointState, Quaternion]:
+    def _planned(self, now: float) -> tuple[float, JointState, Quaternion, SyncWrite | None]:
         """The time of this write and the goals to write then, inside the joint limits: the
-        goals worked out ahead and their time, if nothing has changed since and that time is
-        near enough to now (``_slack``); else ``now`` and the goals at ``now``."""
+        goals worked out ahead, their time and their packet, if nothing has changed since
+        and that time is near enough to now (``_slack``); else ``now`` and the goals at
+        ``now`` (no packet yet)."""
         ahead, self._ahead = self._ahead, None
         if (ahead is not None and ahead.drive is self._drive and ahead.state is self.state
                 and abs(now - ahead.t) <= ahead.slack):
             self._drive = ahead.then
-            return ahead.t, ahead.want, ahead.meant
-        return (now, *self._limited(now))
+            return ahead.t, ahead.want, ahead.meant, ahead.goals
+        return (now, *self._limited(now), None)
 
     def _limited(self, now: float) -> tuple[JointState, Quaternion]:
         """``_next(now)``, each joint kept inside its limits and able to stop before them."""
@@ -401,13 +404,15 @@ class Controller:
             drive, state, last = self._drive, self.state, self._last_write
             self.state, self._last_write = want, now
             try:
-                ahead: tuple[JointState, Quaternion] | None = self._limited(t)
+                next_want, next_meant = self._limited(t)
+                goals: SyncWrite | None = self.bus.goals(next_want.position)
             except Exception:  # the next cycle works it out again, and raises it then
-                ahead = None
+                goals = None
             then, self._drive = self._drive, drive
             self.state, self._last_write = state, last
-            if ahead is not None:
-                self._ahead = _Ahead(t, drive, want, then, *ahead, self._slack(ahead[0]))
+            if goals is not None:
+                self._ahead = _Ahead(t, drive, want, then, next_want, next_meant, goals,
+                                     self._slack(next_want))
 
     def _slack(self, state: JointState) -> float:
         """How far from the time of ``state`` a write of it may come: the time in which no

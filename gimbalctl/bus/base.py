@@ -62,6 +62,16 @@ class Found:
 
 
 @dataclass(frozen=True, slots=True)
+class SyncWrite:
+    """A Sync Write checked and encoded, ready to send (``ServoBus.prepare_sync_write``)."""
+
+    name: str  # the register's
+    address: int
+    size: int
+    param: list[int]  # ID and data bytes per servo, as the SDK takes them
+
+
+@dataclass(frozen=True, slots=True)
 class Telemetry:
     """One servo's state in physical units (position in the servo's own ticks)."""
 
@@ -546,17 +556,27 @@ class ServoBus(ABC):
 
         Every value is checked before the packet is sent.
         """
+        self.send(self.prepare_sync_write(name, values))
+
+    def prepare_sync_write(self, name: str, values: Mapping[int, int]) -> SyncWrite:
+        """The Sync Write of ``values`` to register ``name``, checked and encoded but not
+        sent (ValueError naming the servo, as ``write``), for ``send`` to send later."""
         reg = self._shared_register(values, name)
         param: list[int] = []
         for servo_id, value in values.items():
             param.append(servo_id)
             param += self._encode(self.models[servo_id], name, value, servo_id, reg)
+        return SyncWrite(name, reg.address, reg.size, param)
+
+    def send(self, packet: SyncWrite) -> None:
+        """Send a Sync Write ``prepare_sync_write`` made."""
+        port, handler = self._sdk()
 
         def attempt() -> Outcome[None]:
-            port, handler = self._sdk()
-            result = handler.syncWriteTxOnly(port, reg.address, reg.size, param, len(param))
+            result = handler.syncWriteTxOnly(port, packet.address, packet.size, packet.param,
+                                             len(packet.param))
             return None, result, {}
-        self._run((), attempt, f"a sync write of {name}")
+        self._run((), attempt, f"a sync write of {packet.name}")
 
     # ---- the servo in physical terms -------------------------------------------------------
 

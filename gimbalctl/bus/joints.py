@@ -17,7 +17,7 @@ from gimbalctl import limits
 from gimbalctl.config import AxisConfig, GimbalConfig
 from gimbalctl.errors import ConfigError, ServoFaultError
 
-from .base import ServoBus, open_bus
+from .base import ServoBus, SyncWrite, open_bus
 from .port import sim_bus_config
 from .stats import BusStats
 
@@ -181,20 +181,27 @@ class JointBus:
         return (a.angle(ticks[a.servo_id]), b.angle(ticks[b.servo_id]),
                 c.angle(ticks[c.servo_id]))
 
-    def write_joints(self, joints: Sequence[float]) -> None:
-        """Send goal angles (radians); UnreachableError before anything is sent if any joint
-        lies outside its limits."""
+    def write_joints(self, joints: Sequence[float] | SyncWrite) -> None:
+        """Send goal angles (radians), or the goals ``goals`` made; UnreachableError before
+        anything is sent if any joint lies outside its limits."""
+        self.bus.send(joints if isinstance(joints, SyncWrite) else self.goals(joints))
+
+    def goals(self, joints: Sequence[float]) -> SyncWrite:
+        """The Sync Write of goal angles ``joints`` (radians), checked and encoded, to send
+        later; UnreachableError if any joint lies outside its limits."""
         if len(joints) != 3:
             raise ValueError(f"expected 3 joint angles, got {len(joints)}")
         a, b, c = self._conversions
         # Every goal is checked before the dict is built, so nothing is sent past a limit.
         ta, tb, tc = a.ticks(joints[0]), b.ticks(joints[1]), c.ticks(joints[2])
-        self.bus.sync_write("Goal_Position", {a.servo_id: ta, b.servo_id: tb, c.servo_id: tc})
+        return self.bus.prepare_sync_write("Goal_Position",
+                                           {a.servo_id: ta, b.servo_id: tb, c.servo_id: tc})
 
-    def cycle(self, joints: Sequence[float], meanwhile: Callable[[], None] | None = None,
-              ) -> tuple[float, float, float]:
-        """One control-loop step: one sync write of the goals, one sync read of positions;
-        ``meanwhile`` runs while the positions are on the wire (``ServoBus.sync_read``)."""
+    def cycle(self, joints: Sequence[float] | SyncWrite,
+              meanwhile: Callable[[], None] | None = None) -> tuple[float, float, float]:
+        """One control-loop step: one sync write of the goals (angles, or what ``goals``
+        made of them), one sync read of positions; ``meanwhile`` runs while the positions
+        are on the wire (``ServoBus.sync_read``)."""
         self.write_joints(joints)
         return self._angles(self.bus.sync_read("Present_Position", self._ids,
                                                meanwhile=meanwhile))

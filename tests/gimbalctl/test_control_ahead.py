@@ -7,6 +7,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from firmware_sim import state
 from gimbalctl import JointAngles
 from gimbalctl.control import Controller
 from gimbalctl.gimbal import Gimbal
@@ -16,11 +17,18 @@ from .test_gimbal import open_sim
 
 @pytest.fixture
 def gimbal() -> Iterator[Gimbal]:
-    g, _ = open_sim()
+    g, name = open_sim()
+    g.sim_name = name  # type: ignore[attr-defined]
     try:
         yield g
     finally:
         g.close()
+
+
+def goals_on_the_servos(g: Gimbal) -> list[int]:
+    """The Goal Position each simulated servo holds."""
+    bus = state.open_link(g.sim_name).bus  # type: ignore[attr-defined]
+    return [bus.servo(n).read_item("Goal_Position") for n in (1, 2, 3)]  # type: ignore[union-attr]
 
 
 def moving(g: Gimbal, cycles: int) -> Controller:
@@ -49,9 +57,14 @@ def counting_next(control: Controller) -> list[float]:
 def test_each_goal_is_worked_out_once_while_cycles_run_alike(gimbal: Gimbal) -> None:
     control = moving(gimbal, 3)
     times = counting_next(control)
+    conversions = control.bus._conversions
     for _ in range(20):
         control.cycle()
         gimbal.clock.sleep(control.period)
+        # What went out is what the loop commanded, for the time it says it wrote it.
+        assert goals_on_the_servos(gimbal) == [c.ticks(p) for c, p in
+                                               zip(conversions, control.state.position,
+                                                   strict=True)]
     assert len(times) == 20  # once a cycle, ahead of its write: none worked out again
 
 

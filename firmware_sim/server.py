@@ -11,7 +11,6 @@ handler and a reader thread can say new bytes are on the wire.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import select
 import sys
@@ -32,6 +31,8 @@ def _precise_timeouts() -> None:
     byte arrived on the simulated wire.  Elsewhere, waits stay as they are."""
     if sys.platform != "linux":
         return
+    import ctypes  # only a serving process needs it
+
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, 1, 0, 0, 0)
 

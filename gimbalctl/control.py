@@ -8,6 +8,13 @@ makes a goal jump faster than the joints may move, and the commanded velocity
 is always the real one.  A stop brakes from that commanded motion in real
 time, so it ends within v²/2a (plus a cycle) at any link latency.
 
+The next goals are worked out while the last positions are on the wire, for
+the time the next write is expected, so between a reply and the next write
+the loop only checks the positions (following error, arrival).  They are
+written only if nothing changed what drives the joints meanwhile and the
+write comes so near that time that no joint can have moved a tenth of a
+servo tick from them; else they are worked out again at the write.
+
 The loop runs in the caller's thread (``run``) or in a background thread
 (``start_background``).  Commands (``begin``, ``follow``, ``brake``) may come
 from any thread: they only swap what drives the joints, under a lock.
@@ -23,6 +30,7 @@ from dataclasses import dataclass, replace
 from typing import Protocol
 
 from gimbalctl import braking, trajectory
+from gimbalctl.bus.base import SyncWrite
 from gimbalctl.bus.joints import JointBus
 from gimbalctl.config import ControlConfig
 from gimbalctl.errors import (
@@ -39,6 +47,10 @@ from gimbalctl.tracking import Setpoint, joint_target
 from gimbalctl.trajectory import JointState, Plan
 
 _STALL = 3.0  # a gap between writes this many usual cycles long is a stall
+# Goals worked out ahead are written only if the write comes so near the time they were
+# worked out for that no joint can have moved more than this fraction of a servo tick from
+# them in between; otherwise they are worked out again.
+_AHEAD_TICKS = 0.1
 
 
 class Clock(Protocol):
@@ -92,10 +104,19 @@ Drive = _Moving | _Braking | _Following
 Recorder = Callable[[float, Quaternion, Joints, Joints], None]
 
 
-def _between(value: float, a: float, b: float) -> float:
-    """How far ``value`` lies outside the interval from ``a`` to ``b``."""
-    lo, hi = (a, b) if a <= b else (b, a)
-    return lo - value if value < lo else value - hi if value > hi else 0.0
+@dataclass(frozen=True, slots=True)
+class _Ahead:
+    """The next cycle's goals, worked out while the last positions were on the wire: for a
+    write at ``t``, from ``state`` under ``drive``, which they turn into ``then``."""
+
+    t: float
+    drive: Drive | None
+    state: JointState
+    then: Drive | None
+    want: JointState
+    meant: Quaternion
+    goals: SyncWrite  # ``want``'s positions, checked against the limits and encoded
+    slack: float  # how far from ``t`` the write may come (see Controller._slack)
 
 
 class Controller:
@@ -121,8 +142,13 @@ class Controller:
         # leaves the servo on the goal before it.
         self._given: tuple[Joints, ...] = (start.position,) * 3
         self._drive: Drive | None = None
+        self._ahead: _Ahead | None = None
+        self._tick_rad = tuple(math.radians(axis.servo.servo_model.deg_per_tick)
+                               for axis in bus.config.axes)
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
+        self._last_cycle: float | None = None  # when the last cycle began
+        self._cadence = [self.period] * 3  # the last times between cycles: see _work_ahead
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -209,11 +235,16 @@ class Controller:
         with self.bus_lock:
             now = self.clock.monotonic()
             self.timer.tick(now)
+            if self._last_cycle is not None:
+                self._cadence = [*self._cadence[1:], now - self._last_cycle]
+            began, self._last_cycle = now, now
             with self.lock:
                 self._wait_out_stall(now)
-                want, meant = self._next(now)
-            want = braking.within_limits(want, self.model.joints, self.period)
-            measured = self.bus.cycle(want.position)
+                now, want, meant, goals = self._planned(now)
+            a, b, c = self._cadence  # the next comes as long after as the median of the last
+            next_at = began + max(min(a, b), min(max(a, b), c))
+            measured = self.bus.cycle(want.position if goals is None else goals,
+                                      lambda: self._work_ahead(want, now, next_at))
             with self.lock:
                 self._check_following(measured)
                 self._given = (*self._given[1:], want.position)
@@ -229,6 +260,7 @@ class Controller:
             progress: Callable[[float], None] | None = None) -> None:
         """Cycle at the loop rate while ``running()``; a controlled stop on any fault."""
         self.timer.restart()
+        self._last_cycle = None
         with self.lock:
             self._last_write = None
         next_t = self.clock.monotonic()
@@ -346,6 +378,54 @@ class Controller:
         else:
             self._drive = replace(drive, t0=drive.t0 + shift)
 
+    def _planned(self, now: float) -> tuple[float, JointState, Quaternion, SyncWrite | None]:
+        """The time of this write and the goals to write then, inside the joint limits: the
+        goals worked out ahead, their time and their packet, if nothing has changed since
+        and that time is near enough to now (``_slack``); else ``now`` and the goals at
+        ``now`` (no packet yet)."""
+        ahead, self._ahead = self._ahead, None
+        if (ahead is not None and ahead.drive is self._drive and ahead.state is self.state
+                and abs(now - ahead.t) <= ahead.slack):
+            self._drive = ahead.then
+            return ahead.t, ahead.want, ahead.meant, ahead.goals
+        return (now, *self._limited(now), None)
+
+    def _limited(self, now: float) -> tuple[JointState, Quaternion]:
+        """``_next(now)``, each joint kept inside its limits and able to stop before them."""
+        want, meant = self._next(now)
+        return braking.within_limits(want, self.model.joints, self.period), meant
+
+    def _work_ahead(self, want: JointState, now: float, t: float) -> None:
+        """While the positions are on the wire, work out the goals of the next write,
+        expected at ``t`` (cycles at one rate run alike, but for the odd stall), ``want``
+        being written for ``now``; what drives the joints stays as it is until they are used
+        (``_planned``)."""
+        with self.lock:
+            drive, state, last = self._drive, self.state, self._last_write
+            self.state, self._last_write = want, now
+            try:
+                next_want, next_meant = self._limited(t)
+                goals: SyncWrite | None = self.bus.goals(next_want.position)
+            except Exception:  # the next cycle works it out again, and raises it then
+                goals = None
+            then, self._drive = self._drive, drive
+            self.state, self._last_write = state, last
+            if goals is not None:
+                self._ahead = _Ahead(t, drive, want, then, next_want, next_meant, goals,
+                                     self._slack(next_want))
+
+    def _slack(self, state: JointState) -> float:
+        """How far from the time of ``state`` a write of it may come: the time in which no
+        joint, at its speed then and changing speed as fast as it may, moves more than
+        _AHEAD_TICKS of a servo tick (|v| t + a t² / 2 <= that)."""
+        slack = math.inf
+        for v, tick, joint in zip(state.velocity, self._tick_rad, self.model.joints,
+                                  strict=True):
+            room, speed = _AHEAD_TICKS * tick, abs(v)
+            slack = min(slack, 2.0 * room / (speed + math.sqrt(speed * speed
+                                                                + 2.0 * joint.max_accel * room)))
+        return slack
+
     def _dt(self, now: float) -> float:
         return self.period if self._last_write is None else max(now - self._last_write, 0.0)
 
@@ -405,13 +485,16 @@ class Controller:
         """A fault when a joint lags the goals the servo was actually given: outside the
         span of the last goals written (it spent the last cycles going from one to the next,
         and one of them may have been lost on the wire)."""
-        for k, (name, m) in enumerate(zip(self.model.names, measured, strict=True)):
-            lag = _between(m, min(g[k] for g in self._given), max(g[k] for g in self._given))
-            if lag > self._following:
+        g0, g1, g2 = self._given
+        allowed = self._following
+        for k in range(3):  # plain comparisons: this runs between a reply and the next write
+            m, lo, hi = measured[k], min(g0[k], g1[k], g2[k]), max(g0[k], g1[k], g2[k])
+            if lo - m > allowed or m - hi > allowed:
                 self._drive = None
-                servo_id = self.bus.config.axes[k].servo.id
+                name, servo_id = self.model.names[k], self.bus.config.axes[k].servo.id
                 raise ServoFaultError(
-                    f"{name} (servo {servo_id}) lags its goal by {math.degrees(lag):.1f}° "
+                    f"{name} (servo {servo_id}) lags its goal by "
+                    f"{math.degrees(max(lo - m, m - hi)):.1f}° "
                     f"(more than the {self._control.following_error_deg:g}° allowed)",
                     servo_id=servo_id, axis=name, bits=("following error",))
 

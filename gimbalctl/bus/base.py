@@ -62,6 +62,16 @@ class Found:
 
 
 @dataclass(frozen=True, slots=True)
+class SyncWrite:
+    """A Sync Write checked and encoded, ready to send (``ServoBus.prepare_sync_write``)."""
+
+    name: str  # the register's
+    address: int
+    size: int
+    param: list[int]  # ID and data bytes per servo, as the SDK takes them
+
+
+@dataclass(frozen=True, slots=True)
 class Telemetry:
     """One servo's state in physical units (position in the servo's own ticks)."""
 
@@ -137,6 +147,7 @@ class ServoBus(ABC):
         self._shared: dict[tuple[str, tuple[int, ...]], Register] = {}
         self._port: PortHandler | None = None
         self._handler: PacketHandler | None = None
+        self._meanwhile: Callable[[], None] | None = None  # see sync_read
 
     # ---- the protocol's facts ----------------------------------------------------------
 
@@ -179,7 +190,7 @@ class ServoBus(ABC):
     def _result_kind(self, result: int) -> str:
         """``"ok"``, ``"timeouts"``, ``"corrupt"`` or ``"other"`` for an SDK result code."""
         sdk = self.SDK
-        if result == sdk.COMM_SUCCESS:  # the common case first: this runs every transaction
+        if result == sdk.COMM_SUCCESS:
             return "ok"
         return {sdk.COMM_RX_TIMEOUT: "timeouts", sdk.COMM_RX_CORRUPT: "corrupt"}.get(result,
                                                                                     "other")
@@ -198,6 +209,7 @@ class ServoBus(ABC):
         port, handler = self._sdk()
         data: dict[int, bytes] = {}
         errors: dict[int, int] = {}
+        self._replies_on_the_wire()
         for servo_id in ids:
             raw, result, errors[servo_id] = handler.readRx(port, servo_id, size)
             if result != SDK_SUCCESS:
@@ -335,17 +347,19 @@ class ServoBus(ABC):
         """
         port, handler = self._sdk()
         tries = self.config.retries if retries is None else retries
+        stats, ok = self.stats, self.SDK.COMM_SUCCESS
         kind = "timeouts"
         for n in range(tries + 1):
             if n:
-                self.stats.count(ids, "retries")
-            self.stats.count(ids, "transactions")
+                stats.count(ids, "retries")
+            stats.transaction(ids)
             value, result, errors = attempt()
-            kind = self._result_kind(result)
-            if kind == "ok":
+            if result == ok:
                 for servo_id, error in errors.items():
-                    self._check_status(servo_id, error, what, alerts)
+                    if error:  # a clear status byte reports nothing: the common case
+                        self._check_status(servo_id, error, what, alerts)
                 return value
+            kind = self._result_kind(result)
             if kind == "other":
                 text = handler.getTxRxResult(result)
                 raise BusError(f"{what} on {self.config.port}: {text}")
@@ -427,7 +441,10 @@ class ServoBus(ABC):
 
     def read(self, servo_id: int, name: str, *, alerts: bool = True) -> int:
         """The value of register ``name``."""
-        return self.read_registers(servo_id, (name,), alerts=alerts)[name]
+        model = self.model_of(servo_id)
+        reg = model.register(name)
+        data, _ = self._read_raw(servo_id, reg.address, reg.size, alerts=alerts)
+        return self._decode(model, reg, data)
 
     def read_registers(self, servo_id: int, names: Sequence[str], *,
                        alerts: bool = True) -> dict[str, int]:
@@ -462,8 +479,11 @@ class ServoBus(ABC):
     def _decode(model: ServoModel, reg: Register, data: bytes) -> int:
         return reg.decode(int.from_bytes(data, model.byteorder))
 
-    def _encode(self, model: ServoModel, name: str, value: int, servo_id: int) -> bytes:
-        reg = model.register(name)
+    def _encode(self, model: ServoModel, name: str, value: int, servo_id: int,
+                reg: Register | None = None) -> bytes:
+        """The bytes of ``value`` in register ``name`` (``reg``, where already looked up);
+        ValueError naming the servo if the register is read-only or ``value`` out of range."""
+        reg = model.register(name) if reg is None else reg
         if reg.access != "RW":
             raise ValueError(f"{self.where(servo_id)}: {model.name} {name} is read-only")
         try:
@@ -485,20 +505,39 @@ class ServoBus(ABC):
         if (found := self._shared.get(key)) is not None:
             return found
         regs = {self.model_of(i).register(name) for i in ids}
-        places = {(r.address, r.size) for r in regs}
+        places = {(r.address, r.size, self.model_of(i).byteorder) for r in regs for i in ids}
         if len(places) != 1:
             raise ValueError(f"{name} is not at one address on servos {sorted(ids)}")
         self._shared[key] = reg = next(iter(regs))
         return reg
 
     def sync_read(self, name: str, ids: Sequence[int], *, alerts: bool = True,
-                  ) -> dict[int, int]:
+                  meanwhile: Callable[[], None] | None = None) -> dict[int, int]:
         """Register ``name`` of every servo in ``ids``, in one Sync Read where there is one.
 
         If the group read keeps failing, each servo is read alone, so the error names the
         servo that does not answer.  ``alerts=False`` reads a servo in hardware alert too.
+        ``meanwhile`` is work to do while the replies are on the wire (the control loop's
+        next goals): it runs once, after the request has gone out, or after a successful
+        read where the backend has no group read; it must not raise.
         """
-        ids = tuple(ids)
+        self._meanwhile = meanwhile
+        try:
+            values = self._sync_read(name, tuple(ids), alerts)
+        finally:
+            pending, self._meanwhile = self._meanwhile, None
+        if pending is not None:  # the backend did not get to it
+            pending()
+        return values
+
+    def _replies_on_the_wire(self) -> None:
+        """Run the work ``sync_read`` was given, once: a backend calls this between sending
+        a group read and receiving its replies."""
+        work, self._meanwhile = self._meanwhile, None
+        if work is not None:
+            work()
+
+    def _sync_read(self, name: str, ids: tuple[int, ...], alerts: bool) -> dict[int, int]:
         if not self.HAS_SYNC_READ:
             return {i: self.read(i, name, alerts=alerts) for i in ids}
         reg = self._shared_register(ids, name)
@@ -509,23 +548,35 @@ class ServoBus(ABC):
             if isinstance(e, ServoFaultError):
                 raise
             return {i: self.read(i, name, alerts=alerts) for i in ids}
-        return {i: self._decode(self.model_of(i), reg, data[i]) for i in ids}
+        order, decode = self.model_of(ids[0]).byteorder, reg.decode
+        return {i: decode(int.from_bytes(data[i], order)) for i in ids}
 
     def sync_write(self, name: str, values: Mapping[int, int]) -> None:
         """Write register ``name`` on several servos in one Sync Write (no replies).
 
         Every value is checked before the packet is sent.
         """
+        self.send(self.prepare_sync_write(name, values))
+
+    def prepare_sync_write(self, name: str, values: Mapping[int, int]) -> SyncWrite:
+        """The Sync Write of ``values`` to register ``name``, checked and encoded but not
+        sent (ValueError naming the servo, as ``write``), for ``send`` to send later."""
         reg = self._shared_register(values, name)
         param: list[int] = []
         for servo_id, value in values.items():
-            param += [servo_id, *self._encode(self.model_of(servo_id), name, value, servo_id)]
+            param.append(servo_id)
+            param += self._encode(self.models[servo_id], name, value, servo_id, reg)
+        return SyncWrite(name, reg.address, reg.size, param)
+
+    def send(self, packet: SyncWrite) -> None:
+        """Send a Sync Write ``prepare_sync_write`` made."""
+        port, handler = self._sdk()
 
         def attempt() -> Outcome[None]:
-            port, handler = self._sdk()
-            result = handler.syncWriteTxOnly(port, reg.address, reg.size, param, len(param))
+            result = handler.syncWriteTxOnly(port, packet.address, packet.size, packet.param,
+                                             len(packet.param))
             return None, result, {}
-        self._run((), attempt, f"a sync write of {name}")
+        self._run((), attempt, f"a sync write of {packet.name}")
 
     # ---- the servo in physical terms -------------------------------------------------------
 

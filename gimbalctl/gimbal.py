@@ -539,11 +539,17 @@ class Gimbal:
     # -- internals ---------------------------------------------------------------------
 
     def _engage(self) -> None:
-        """Torque on before a move, if it is off, and the servos set for streaming."""
-        if not self._torque_on:
-            self.torque(True)
-        self._use_profile("stream")
-        self._servo_run = False
+        """Torque on before a move, if it is off, and the servos set for streaming.
+
+        Under the bus lock, so two threads engaging at once (a streaming command while
+        ``run_for`` starts) switch torque on once: a second switch would reset the
+        controller and drop the setpoint the first thread had just given.
+        """
+        with self._control.bus_lock:
+            if not self._torque_on:
+                self.torque(True)
+            self._use_profile("stream")
+            self._servo_run = False
 
     def _use_profile(self, kind: str, plan: Plan | None = None) -> None:
         """Set the servos' own motion profile for how the next move is carried out.

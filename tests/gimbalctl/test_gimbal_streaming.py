@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import threading
 from collections.abc import Callable, Iterator
 
 import pytest
@@ -226,3 +227,28 @@ def test_replanning_every_cycle_moves_on_smoothly(rig: Gimbal) -> None:
     accels = [abs(b - a) / (tb - ta) for (ta, a), (tb, b) in itertools.pairwise(velocities)
               if tb > ta]
     assert max(accels) <= R(720) * 1.05
+
+
+def test_a_setpoint_given_while_the_loop_engages_is_kept(rig: Gimbal) -> None:
+    """A setpoint given from another thread while ``run_for`` switches torque on is kept:
+    the loop's own engagement must not switch torque on a second time (which resets the
+    controller) after the streaming thread has already done it and given its setpoint."""
+    rig.torque(False)
+    given = threading.Event()
+
+    def setpoints() -> None:
+        rig.follow(Euler((20, 10, 0), degrees=True), timeout=5.0)
+        given.set()
+
+    real_torque = rig.torque
+
+    def torque(on: bool) -> None:  # the loop's switch waits until the other thread is done
+        if threading.current_thread() is threading.main_thread():
+            threading.Thread(target=setpoints).start()
+            given.wait(timeout=1.0)
+        real_torque(on)
+
+    rig.torque = torque  # type: ignore[method-assign]
+    rig.run_for(0.0)
+    assert given.wait(timeout=5.0)
+    assert rig.following

@@ -65,7 +65,8 @@ class EulerSequence:
     def to_angles(self, w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
         """Angles of the quaternion (w, x, y, z), in sequence order.
 
-        Any non-zero scale gives the same angles: every step is an atan2.
+        Any non-zero scale gives the same angles: every step is an atan2.  The
+        zero quaternion is no orientation: ValueError.
 
         First and third angles lie in (-pi, pi]; the middle one in [-pi/2, pi/2]
         (Tait-Bryan) or [0, pi] (proper Euler).  At the singularity itself the
@@ -163,25 +164,31 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsi
     """The quaternion-to-angles function of one sequence, constants bound once.
 
     (i, j, k) is the extrinsic order (reversed for an intrinsic sequence), with
-    k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.
+    k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.  Built
+    once per sequence so that a call (the joint solver makes one per target) is
+    a handful of float operations and atan2s: no parsing, no table look-ups.
     """
     atan2, hypot, pi, two_pi = math.atan2, math.hypot, _PI, _TWO_PI
-    half_pi = 0.5 * _PI
+    # Tait-Bryan angles come out of the proper-Euler formula shifted by a quarter turn.
+    middle_offset = 0.0 if proper else 0.5 * _PI
+    s = float(sign)  # float * float is the interpreter's fast path; float * int is not
 
     def angles(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
+            raise ValueError("the zero quaternion is not an orientation")
         q = (x, y, z)
+        qi, qj, qk = q[i], q[j], q[k] * s
         if proper:
-            a, b, c, d = w, q[i], q[j], q[k] * sign
-        else:
-            a, b, c, d = w - q[j], q[i] + q[k] * sign, q[j] + w, q[k] * sign - q[i]
-        middle = 2.0 * atan2(hypot(c, d), hypot(a, b))
+            a, b, c, d = w, qi, qj, qk
+        else:  # the quaternion turned so the sequence reads as a proper Euler one
+            a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
+        middle = 2.0 * atan2(hypot(c, d), hypot(a, b)) - middle_offset
         half_sum = atan2(b, a)
         half_diff = atan2(d, c)
         first = half_sum - half_diff
         third = half_sum + half_diff
         if not proper:
-            third *= sign
-            middle -= half_pi
+            third *= s
         # Both halves lie in (-pi, pi], so one step wraps each sum to (-pi, pi].
         if first > pi:
             first -= two_pi

@@ -33,6 +33,7 @@ if TYPE_CHECKING:
 
 Joints = tuple[float, float, float]
 
+_PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
@@ -109,6 +110,11 @@ class GimbalModel:
         self._inv_speed = tuple(1.0 / j.max_speed for j in self.joints)
         self._angles = self.sequence.angles_of
         self._proper = self.sequence.proper
+        # The second branch's middle joint is this minus the first's.
+        self._mirror = 0.0 if self._proper else _PI
+        # Middle angles at least HOLD_BAND from the lock, where no hold solution is sought.
+        low_lock, high_lock = sorted(self.sequence.lock_middle)
+        self._clear_of_lock = (low_lock + HOLD_BAND, high_lock - HOLD_BAND)
 
     @classmethod
     def from_config(cls, config: GimbalConfig) -> GimbalModel:
@@ -159,59 +165,73 @@ class GimbalModel:
             c1, c2, c3 = current
             if not math.isfinite(c1 + c2 + c3):
                 raise ValueError(f"current joint angles must be finite, got {tuple(current)}")
-        w, x, y, z = target.w, target.x, target.y, target.z
-        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
-            raise ValueError("the zero quaternion is not an orientation")
         # The conversion is scale-invariant: no need to normalise first.
-        a1, a2, a3 = self._angles(w, x, y, z)
-        pi = math.pi
+        a1, a2, a3 = self._angles(target.w, target.x, target.y, target.z)
+        clear_low, clear_high = self._clear_of_lock
+        if clear_low <= a2 <= clear_high:
+            # The common case, written out, as it is the hot path of every control loop:
+            # the two exact branches, each joint at its 2π copy nearest the current one,
+            # compared on their times before anything else is built.  It answers as
+            # _nearest would for the same two candidates; wherever it cannot tell
+            # cheaply (the faster branch not inside the limits), that decides.
+            pi = _PI
+            neg_pi = -pi
+            d1, d2, d3 = a1 - c1, a2 - c2, a3 - c3  # the first branch's turns
+            # Wrapped to [-π, π) with a modulo only when not already there (the rare case).
+            if not neg_pi <= d1 < pi:
+                d1 = (d1 + pi) % _TWO_PI - pi
+            if not neg_pi <= d2 < pi:
+                d2 = (d2 + pi) % _TWO_PI - pi
+            if not neg_pi <= d3 < pi:
+                d3 = (d3 + pi) % _TWO_PI - pi
+            # The second branch turns the outer joints by π more: π - |d| the short way.
+            x1 = d1 if d1 >= 0.0 else -d1
+            x3 = d3 if d3 >= 0.0 else -d3
+            w1, w2, w3 = self._inv_speed
+            t1, t2, t3 = x1 * w1, (d2 if d2 >= 0.0 else -d2) * w2, x3 * w3
+            t_max = t1 if t1 > t2 else t2
+            if t3 > t_max:
+                t_max = t3
+            u1, u3 = (pi - x1) * w1, (pi - x3) * w3
+            if u1 <= t_max and u3 <= t_max:  # else the second branch is slower already
+                f2 = self._mirror - a2 - c2
+                if not neg_pi <= f2 < pi:
+                    f2 = (f2 + pi) % _TWO_PI - pi
+                u2 = (f2 if f2 >= 0.0 else -f2) * w2
+                u_max = u1 if u1 > u2 else u2
+                if u3 > u_max:
+                    u_max = u3
+                if u_max < t_max or (u_max == t_max and
+                                     u1 * u1 + u2 * u2 + u3 * u3 < t1 * t1 + t2 * t2 + t3 * t3):
+                    d1 = d1 - pi if d1 >= 0.0 else d1 + pi
+                    d2 = f2
+                    d3 = d3 - pi if d3 >= 0.0 else d3 + pi
+            j1, j2, j3 = c1 + d1, c2 + d2, c3 + d3
+            # Inside the limits exactly: the faster branch is the answer.  (limits.within
+            # also allows rounding slack; a joint in that slack goes the careful way,
+            # which clamps it.)
+            lo1, hi1, lo2, hi2, lo3, hi3 = self._bounds
+            if lo1 <= j1 <= hi1 and lo2 <= j2 <= hi2 and lo3 <= j3 <= hi3:
+                return j1, j2, j3
+        return self._solve_among_all(a1, a2, a3, c1, c2, c3, tolerance)
+
+    def _solve_among_all(self, a1: float, a2: float, a3: float, c1: float, c2: float,
+                         c3: float, tolerance: float) -> Joints:
+        """The nearest of every candidate: both branches at any 2π copy inside the
+        limits and, next to the lock, the family of solutions there."""
+        pi = _PI
         if self._proper:
             b2 = -a2
             delta = a2 if a2 < _HALF_PI else pi - a2
         else:
             b2 = pi - a2
             delta = _HALF_PI - abs(a2)
+        candidates: tuple[Joints, ...] = ((a1, a2, a3), (a1 + pi, b2, a3 + pi))
         # Hold solutions only inside the band next to the lock (elsewhere the exact
         # solutions are as smooth, and holding would leave the camera off target).
         # The usable stretch is about tolerance/δ wide: worth a look while that is
         # more than rounding, so a solution leaving it does not step.
-        near_lock = delta < HOLD_BAND and tolerance > _NEGLIGIBLE * delta
-        if not near_lock:
-            # The common case, written out: the two exact branches, each joint at its 2π
-            # copy nearest the current one.  The second branch turns the outer joints by π,
-            # so their nearest copies follow from the first's without another modulo.
-            two_pi = _TWO_PI
-            d1, d2, d3, f2 = a1 - c1, a2 - c2, a3 - c3, b2 - c2
-            # Wrapped to [-π, π) with a modulo only when not already there (the rare case).
-            if not -pi <= d1 < pi:
-                d1 = (d1 + pi) % two_pi - pi
-            if not -pi <= d2 < pi:
-                d2 = (d2 + pi) % two_pi - pi
-            if not -pi <= d3 < pi:
-                d3 = (d3 + pi) % two_pi - pi
-            if not -pi <= f2 < pi:
-                f2 = (f2 + pi) % two_pi - pi
-            e1 = d1 - pi if d1 >= 0.0 else d1 + pi
-            e3 = d3 - pi if d3 >= 0.0 else d3 + pi
-            j1, j3, k1, k3 = c1 + d1, c3 + d3, c1 + e1, c3 + e3
-            lo1, hi1, lo2, hi2, lo3, hi3 = self._bounds
-            if (lo1 <= j1 <= hi1 and lo3 <= j3 <= hi3 and lo1 <= k1 <= hi1 and lo3 <= k3 <= hi3
-                    and lo2 <= c2 + d2 <= hi2 and lo2 <= c2 + f2 <= hi2):
-                w1, w2, w3 = self._inv_speed
-                t1, t2, t3 = abs(d1) * w1, abs(d2) * w2, abs(d3) * w3
-                u1, u2, u3 = abs(e1) * w1, abs(f2) * w2, abs(e3) * w3
-                t_max = t1 if t1 > t2 else t2
-                if t3 > t_max:
-                    t_max = t3
-                u_max = u1 if u1 > u2 else u2
-                if u3 > u_max:
-                    u_max = u3
-                if u_max < t_max or (u_max == t_max and
-                                     u1 * u1 + u2 * u2 + u3 * u3 < t1 * t1 + t2 * t2 + t3 * t3):
-                    return k1, c2 + f2, k3
-                return j1, c2 + d2, j3
-        candidates: tuple[Joints, ...] = ((a1, a2, a3), (a1 + pi, b2, a3 + pi))
-        if near_lock:
+        if delta < HOLD_BAND and tolerance > _NEGLIGIBLE * delta:
             for b1, m2, b3 in candidates[:2]:  # the family next to each branch
                 candidates += self._on_the_lock(b1, m2, b3, c1, c3, delta, tolerance)
         best = self._nearest(candidates, c1, c2, c3)

@@ -311,7 +311,8 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
         x = math.inf  # x = ṡ²
         for k in range(3):
             if tangent[i][k]:
-                x = min(x, (vmax[k] / abs(tangent[i][k])) ** 2)
+                r = vmax[k] / tangent[i][k]  # r * r: inf, not OverflowError, for a tiny tangent
+                x = min(x, r * r)
             if bend[i][k]:
                 x = min(x, amax[k] / abs(bend[i][k]))
         for seg in (i - 1, i):

@@ -264,10 +264,8 @@ class Quaternion:
         its current joints.
         """
         sequence = EulerSequence.parse(seq)
-        w, x, y, z = self.w, self.x, self.y, self.z
-        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
-            raise ValueError("the zero quaternion is not an orientation")
-        angles = sequence.to_angles(w, x, y, z)  # scale-invariant: no normalising needed
+        # Scale-invariant (the zero quaternion refused): no normalising needed.
+        angles = sequence.to_angles(self.w, self.x, self.y, self.z)
         if degrees:
             return math.degrees(angles[0]), math.degrees(angles[1]), math.degrees(angles[2])
         return angles

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from gimbalctl import GimbalModel, Joint, MotionError, Quaternion, UnreachableError
 from gimbalctl.keyframes import Keyframe, plan_keyframes, squad, squad_controls
-from gimbalctl.motion import PathMove, plan_joint_move, plan_move
+from gimbalctl.motion import PathMove, plan_joint_move, plan_move, time_path
 from gimbalctl.trajectory import JointState, Plan, camera_speed, rest_to_rest_time
 
 R = math.radians
@@ -75,8 +75,18 @@ def test_plans_end_exactly_and_obey_every_limit(start: tuple[float, float, float
     if isinstance(plan, PathMove):
         for joints, meant in zip(plan.joints, plan.quats, strict=True):
             assert m.forward(joints).angle_to(meant) <= HOLD + 1e-9
-    else:  # the joint move is time-optimal: exactly the bound
-        assert plan.duration == pytest.approx(bound(m, s, plan.final), rel=1e-6, abs=1e-9)
+    else:  # the joint move is time-optimal: exactly the bound to the goal it was given
+        goal_joints = m.solve(q, s)
+        assert plan.duration == pytest.approx(bound(m, s, goal_joints), rel=1e-6, abs=1e-9)
+
+
+def test_a_path_with_vanishing_joint_components_is_timed() -> None:
+    """A roll of 1e-166 rad along a tilt: the speed bound is huge, not an overflow."""
+    m = ptr()
+    joints = [(0.0, 0.0, 0.0), (-6e-169, R(0.5), 1.5e-166), (0.0, R(1.0), 3e-166)]
+    plan = time_path(m, "orientation", joints, [m.forward(j) for j in joints])
+    assert plan.final == joints[-1]
+    assert plan.duration == pytest.approx(rest_to_rest_time(R(1.0), m.joints[1]), rel=0.2)
 
 
 def test_auto_is_the_time_optimal_joint_move() -> None:

@@ -47,7 +47,9 @@ class EulerSequence:
     proper: bool
     lock_middle: tuple[float, float]
     coupling: tuple[int, int]
-    #: ``to_angles`` itself, without the method call: for the solver's hot path.
+    #: ``to_angles`` before its last step: the first and third angles not yet
+    #: wrapped (they lie in (-2π, 2π]).  The joint solver calls this, as it wraps
+    #: each angle relative to the current joint anyway.
     angles_of: Callable[[float, float, float, float], tuple[float, float, float]]
 
     @staticmethod
@@ -73,7 +75,8 @@ class EulerSequence:
         first angle takes the whole coupled sum, as scipy does (but scipy zeroes
         the third angle inside a 1e-7 band; here only an exact zero does).
         """
-        return self.angles_of(w, x, y, z)
+        first, middle, third = self.angles_of(w, x, y, z)
+        return _half_turn_wrapped(first), middle, _half_turn_wrapped(third)
 
     def to_quaternion(self, a1: float, a2: float, a3: float) -> tuple[float, float, float, float]:
         """The quaternion (w, x, y, z) of angles (a1, a2, a3) in sequence order."""
@@ -95,6 +98,15 @@ class EulerSequence:
         if self.proper:
             return a1 + _PI, -a2, a3 + _PI
         return a1 + _PI, _PI - a2, a3 + _PI
+
+
+def _half_turn_wrapped(angle: float) -> float:
+    """An angle in (-2π, 2π] brought to (-π, π] in one step."""
+    if angle > _PI:
+        return angle - _TWO_PI
+    if angle <= -_PI:
+        return angle + _TWO_PI
+    return angle
 
 
 def _elementary(axis: int, angle: float) -> tuple[float, float, float, float]:
@@ -164,14 +176,16 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsi
     """The quaternion-to-angles function of one sequence, constants bound once.
 
     (i, j, k) is the extrinsic order (reversed for an intrinsic sequence), with
-    k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.  Built
+    k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.  The angles
+    come in sequence order, the first and third not yet wrapped to (-π, π].  Built
     once per sequence so that a call (the joint solver makes one per target) is
     a handful of float operations and atan2s: no parsing, no table look-ups.
     """
-    atan2, hypot, pi, two_pi = math.atan2, math.hypot, _PI, _TWO_PI
+    atan2, hypot = math.atan2, math.hypot
     # Tait-Bryan angles come out of the proper-Euler formula shifted by a quarter turn.
     middle_offset = 0.0 if proper else 0.5 * _PI
     s = float(sign)  # float * float is the interpreter's fast path; float * int is not
+    third_sign = 1.0 if proper else s
 
     def angles(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
         if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
@@ -185,21 +199,8 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsi
         middle = 2.0 * atan2(hypot(c, d), hypot(a, b)) - middle_offset
         half_sum = atan2(b, a)
         half_diff = atan2(d, c)
-        first = half_sum - half_diff
-        third = half_sum + half_diff
-        if not proper:
-            third *= s
-        # Both halves lie in (-pi, pi], so one step wraps each sum to (-pi, pi].
-        if first > pi:
-            first -= two_pi
-        elif first <= -pi:
-            first += two_pi
-        if third > pi:
-            third -= two_pi
-        elif third <= -pi:
-            third += two_pi
         if intrinsic:
-            return third, middle, first
-        return first, middle, third
+            return (half_sum + half_diff) * third_sign, middle, half_sum - half_diff
+        return half_sum - half_diff, middle, (half_sum + half_diff) * third_sign
 
     return angles

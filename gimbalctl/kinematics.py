@@ -159,12 +159,9 @@ class GimbalModel:
         exact.  Raises UnreachableError, naming the axis, the angle it would
         need and its limit, when no solution lies inside the limits.
         """
-        if current is None:
-            c1 = c2 = c3 = 0.0
-        else:
-            c1, c2, c3 = current
-            if not math.isfinite(c1 + c2 + c3):
-                raise ValueError(f"current joint angles must be finite, got {tuple(current)}")
+        # (A current angle that is not finite fails every limit check on the way,
+        # so the general search is where it is refused.)
+        c1, c2, c3 = (0.0, 0.0, 0.0) if current is None else current
         # The conversion is scale-invariant: no need to normalise first.
         a1, a2, a3 = self._angles(target.w, target.x, target.y, target.z)
         clear_low, clear_high = self._clear_of_lock
@@ -219,6 +216,8 @@ class GimbalModel:
                          c3: float, tolerance: float) -> Joints:
         """The nearest of every candidate: both branches at any 2π copy inside the
         limits and, next to the lock, the family of solutions there."""
+        if not math.isfinite(c1 + c2 + c3):
+            raise ValueError(f"current joint angles must be finite, got {(c1, c2, c3)}")
         pi = _PI
         if self._proper:
             b2 = -a2

@@ -48,7 +48,7 @@ class EulerSequence:
     lock_middle: tuple[float, float]
     coupling: tuple[int, int]
     #: ``to_angles`` before its last step: the first and third angles not yet
-    #: wrapped (they lie in (-2π, 2π]).  The joint solver calls this, as it wraps
+    #: wrapped (they lie within ±2π).  The joint solver calls this, as it wraps
     #: each angle relative to the current joint anyway.
     angles_of: Callable[[float, float, float, float], tuple[float, float, float]]
 
@@ -101,7 +101,7 @@ class EulerSequence:
 
 
 def _half_turn_wrapped(angle: float) -> float:
-    """An angle in (-2π, 2π] brought to (-π, π] in one step."""
+    """An angle within ±2π brought to (-π, π] in one step."""
     if angle > _PI:
         return angle - _TWO_PI
     if angle <= -_PI:

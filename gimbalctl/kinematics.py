@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 Joints = tuple[float, float, float]
 
 _PI = math.pi
+_NEG_PI = -math.pi
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
@@ -108,6 +109,9 @@ class GimbalModel:
         self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)
         self._bounds = tuple(x for pair in self._limits for x in pair)
         self._inv_speed = tuple(1.0 / j.max_speed for j in self.joints)
+        # Per joint the seconds per radian; for the outer ones also a half turn's seconds.
+        w1, w2, w3 = self._inv_speed
+        self._time_factors = (w1, w2, w3, _PI * w1, _PI * w3)
         self._angles = self.sequence.angles_of
         self._proper = self.sequence.proper
         # The second branch's middle joint is this minus the first's.
@@ -172,27 +176,27 @@ class GimbalModel:
             # _nearest would for the same two candidates; wherever it cannot tell
             # cheaply (the faster branch not inside the limits), that decides.
             pi = _PI
-            neg_pi = -pi
             d1, d2, d3 = a1 - c1, a2 - c2, a3 - c3  # the first branch's turns
             # Wrapped to [-π, π) with a modulo only when not already there (the rare case).
-            if not neg_pi <= d1 < pi:
+            if not _NEG_PI <= d1 < pi:
                 d1 = (d1 + pi) % _TWO_PI - pi
-            if not neg_pi <= d2 < pi:
+            if not _NEG_PI <= d2 < pi:
                 d2 = (d2 + pi) % _TWO_PI - pi
-            if not neg_pi <= d3 < pi:
+            if not _NEG_PI <= d3 < pi:
                 d3 = (d3 + pi) % _TWO_PI - pi
-            # The second branch turns the outer joints by π more: π - |d| the short way.
-            x1 = d1 if d1 >= 0.0 else -d1
-            x3 = d3 if d3 >= 0.0 else -d3
-            w1, w2, w3 = self._inv_speed
-            t1, t2, t3 = x1 * w1, (d2 if d2 >= 0.0 else -d2) * w2, x3 * w3
+            # Times: turn / speed.  The second branch turns each outer joint π - |d| the
+            # short way, so its time there is the joint's half-turn time less the first's.
+            w1, w2, w3, half1, half3 = self._time_factors
+            t1 = (d1 if d1 >= 0.0 else -d1) * w1
+            t2 = (d2 if d2 >= 0.0 else -d2) * w2
+            t3 = (d3 if d3 >= 0.0 else -d3) * w3
             t_max = t1 if t1 > t2 else t2
             if t3 > t_max:
                 t_max = t3
-            u1, u3 = (pi - x1) * w1, (pi - x3) * w3
-            if u1 <= t_max and u3 <= t_max:  # else the second branch is slower already
+            # (Not slower already in an outer joint: then its middle joint decides.)
+            if (u1 := half1 - t1) <= t_max and (u3 := half3 - t3) <= t_max:
                 f2 = self._mirror - a2 - c2
-                if not neg_pi <= f2 < pi:
+                if not _NEG_PI <= f2 < pi:
                     f2 = (f2 + pi) % _TWO_PI - pi
                 u2 = (f2 if f2 >= 0.0 else -f2) * w2
                 u_max = u1 if u1 > u2 else u2

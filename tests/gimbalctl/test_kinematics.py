@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError, default_config
+from gimbalctl.kinematics import HOLD_BAND
 from tests.gimbalctl.strategies import INTRINSIC, scipy_xyzw, unit_quaternions
 
 TAU = 2 * math.pi
@@ -96,6 +97,58 @@ def test_solve_respects_any_limits(seq: str, q: Quaternion, current: tuple[float
     assert m.within_limits(joints)
     assert m.forward(joints).angle_to(q) <= EXACT
     assert move_time(joints, current, m) <= best + 1e-9
+
+
+def speed_weighted(m: GimbalModel, joints: Sequence[float],
+                   current: Sequence[float]) -> tuple[float, float]:
+    """The solver's measure of a move: the slowest joint's time, then the sum of squares."""
+    times = [abs(j - c) / joint.max_speed for j, c, joint in zip(joints, current, m.joints,
+                                                                   strict=True)]
+    return max(times), sum(t * t for t in times)
+
+
+@st.composite
+def targets_near_and_far(draw: st.DrawFn, m: GimbalModel) -> Quaternion:
+    """Any orientation, or one whose middle joint is at, next to, or at the edge of the hold
+    band around the lock (the places where the solver changes its way of working)."""
+    if draw(st.booleans()):
+        return draw(unit_quaternions())
+    lock = draw(st.sampled_from(m.sequence.lock_middle))
+    offset = draw(st.sampled_from([0.0, 1e-12, 1e-7, 1e-3, HOLD_BAND - 1e-9, HOLD_BAND,
+                                   HOLD_BAND + 1e-9, 0.3]))
+    side = draw(st.sampled_from([-1.0, 1.0]))
+    a, c = draw(joint_values), draw(joint_values)
+    scale = draw(st.sampled_from([1.0, 1e-3, 7.0]))  # solve needs no unit quaternion
+    q = m.forward((a, lock + side * offset, c))
+    return Quaternion(q.w * scale, q.x * scale, q.y * scale, q.z * scale)
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@given(data=st.data(), current=st.tuples(joint_values, joint_values, joint_values),
+       lo=st.tuples(*[st.floats(-TAU, 0.0)] * 3), hi=st.tuples(*[st.floats(0.0, TAU)] * 3),
+       speeds=st.tuples(*[st.floats(0.2, 5.0)] * 3),
+       tolerance=st.sampled_from([1e-9, math.radians(0.05), 0.0]))
+def test_the_common_case_answers_as_the_search_over_every_candidate(
+        seq: str, data: st.DataObject, current: tuple[float, float, float],
+        lo: tuple[float, float, float], hi: tuple[float, float, float],
+        speeds: tuple[float, float, float], tolerance: float) -> None:
+    """solve's written-out path (two branches, the faster one's limits) picks what the
+    general search picks among every candidate, or refuses where it refuses."""
+    m = model(seq, lo, hi, speeds)
+    q = data.draw(targets_near_and_far(m))
+    try:
+        expected = m._solve_among_all(*m.sequence.angles_of(q.w, q.x, q.y, q.z), *current,
+                                      tolerance)
+    except UnreachableError:
+        with pytest.raises(UnreachableError):
+            m.solve(q, current, tolerance)
+        return
+    got = m.solve(q, current, tolerance)
+    if max(abs(g - e) for g, e in zip(got, expected, strict=True)) > 1e-12:
+        # Only a tie may be broken either way: both moves equally fast.
+        assert speed_weighted(m, got, current) == pytest.approx(
+            speed_weighted(m, expected, current), abs=1e-12)
+    assert m.within_limits(got)
 
 
 @pytest.mark.parametrize("seq", INTRINSIC)

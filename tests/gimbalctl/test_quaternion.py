@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from gimbalctl import Quaternion
+from gimbalctl import EulerSequence, Quaternion
 from tests.gimbalctl.strategies import (
     SEQUENCES,
     angles,
@@ -142,6 +142,29 @@ def test_as_euler_exact_at_and_near_lock(seq: str, delta: float) -> None:
     for a, c in [(0.3, 0.2), (-2.9, 1.4), (3.0, -3.0)]:
         q = Quaternion.from_euler(seq, (a, lock - delta, c))
         assert Quaternion.from_euler(seq, q.as_euler(seq)).same_rotation(q, 1e-12)
+
+
+@pytest.mark.parametrize("seq", SEQUENCES)
+@given(q=unit_quaternions(), lock_joints=st.tuples(angles, angles),
+       at_lock=st.booleans(), scale=st.sampled_from([1.0, 1e-3, 7.0]))
+def test_the_solvers_conversion_is_as_euler_before_the_wrap(
+        seq: str, q: Quaternion, lock_joints: tuple[float, float], at_lock: bool,
+        scale: float) -> None:
+    """EulerSequence.angles_of (what the joint solver calls) gives the same middle angle as
+    as_euler and outer angles that differ by whole turns at most, for any orientation,
+    exactly singular ones included, and any scale."""
+    sequence = EulerSequence.parse(seq)
+    if at_lock:
+        q = Quaternion.from_euler(seq, (lock_joints[0], sequence.lock_middle[0],
+                                        lock_joints[1]))
+    scaled = q * scale
+    raw = sequence.angles_of(scaled.w, scaled.x, scaled.y, scaled.z)
+    wrapped = scaled.as_euler(seq)
+    assert raw[1] == wrapped[1]
+    for r, w in ((raw[0], wrapped[0]), (raw[2], wrapped[2])):
+        assert -2 * math.pi <= r <= 2 * math.pi
+        assert min(abs(r - w - k * 2 * math.pi) for k in (-1, 0, 1)) <= 1e-15
+    assert Quaternion.from_euler(seq, raw).same_rotation(q, 1e-12)
 
 
 def test_as_euler_ranges_and_degrees() -> None:

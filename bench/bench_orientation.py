@@ -7,7 +7,9 @@ its own (perf_counter_ns around one call):
 - ``Quaternion.as_euler``,
 - scipy's ``Rotation.from_quat(q).as_euler(seq)`` (the reference),
 
-and prints the medians and the ratio scipy / ours.  Then the planner against
+and prints the medians and the ratio scipy / ours: for three sequences with every joint
+free to turn ±180°, and for ZYX on the built-in rig's narrower limits (targets drawn
+inside them, so that the limits pick the branch more often).  Then the planner against
 the time-optimal bound (per joint the rest-to-rest profile from start to end
 joints under its speed, acceleration and, where set, jerk limits; the slowest
 joint's): planned / bound, median and worst, for random moves far from the
@@ -58,13 +60,17 @@ def main() -> None:
 
     rng = random.Random(args.seed)
     quats = [Quaternion(*(rng.gauss(0, 1) for _ in range(4))).normalized() for _ in range(args.n)]
-    xyzw = [q.as_xyzw() for q in quats]
     print(f"{args.n} random unit quaternions, one call timed at a time; medians in µs")
     print(f"gimbalctl imported without numpy or scipy: {core_is_light}")
     print(f"{'sequence':8} {'solve':>8} {'as_euler':>9} {'scipy':>8} {'scipy/solve':>12} "
           f"{'scipy/as_euler':>15}")
-    for seq in ("ZYX", "ZXY", "ZYZ"):
-        solve, euler, ref = bench_sequence(seq, quats, xyzw, Rotation)
+    model = rig()
+    reachable = [model.forward([rng.uniform(j.min_rad, j.max_rad) for j in model.joints])
+                 for _ in range(args.n)]
+    for seq, targets, on in (("ZYX", quats, None), ("ZXY", quats, None), ("ZYZ", quats, None),
+                             ("ZYX rig", reachable, model)):
+        solve, euler, ref = bench_sequence(seq[:3], targets, [q.as_xyzw() for q in targets],
+                                           Rotation, on)
         print(f"{seq:8} {solve:8.2f} {euler:9.2f} {ref:8.2f} {ref / solve:12.1f} "
               f"{ref / euler:15.1f}")
     plan_ratios(args.moves, args.seed)
@@ -135,10 +141,13 @@ def plan_ratios(moves: int, seed: int) -> None:
 
 def bench_sequence(seq: str, quats: Sequence[Quaternion],
                    xyzw: Sequence[tuple[float, float, float, float]],
-                   rotation: type) -> tuple[float, float, float]:
-    """Medians (µs) of solve, as_euler and scipy's conversion for one sequence."""
-    model = GimbalModel([Joint(f"j{n}", axis.lower(), -math.pi, math.pi)
-                         for n, axis in enumerate(seq)])
+                   rotation: type, model: GimbalModel | None = None,
+                   ) -> tuple[float, float, float]:
+    """Medians (µs) of solve, as_euler and scipy's conversion for one sequence, on
+    ``model`` (by default every joint free to turn ±180°)."""
+    if model is None:
+        model = GimbalModel([Joint(f"j{n}", axis.lower(), -math.pi, math.pi)
+                             for n, axis in enumerate(seq)])
     current = (0.1, 0.2, 0.3)
     median_us(lambda q: model.solve(q, current), quats[:1000])  # warm up
     solve = median_us(lambda q: model.solve(q, current), quats)

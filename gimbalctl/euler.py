@@ -181,11 +181,9 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsi
     once per sequence so that a call (the joint solver makes one per target) is
     a handful of float operations and atan2s: no parsing, no table look-ups.
     """
-    atan2, hypot = math.atan2, math.hypot
-    # Tait-Bryan angles come out of the proper-Euler formula shifted by a quarter turn.
-    middle_offset = 0.0 if proper else 0.5 * _PI
+    atan2, hypot, quarter_turn = math.atan2, math.hypot, 0.5 * _PI
     s = float(sign)  # float * float is the interpreter's fast path; float * int is not
-    third_sign = 1.0 if proper else s
+    negate_third = not proper and sign < 0
 
     def angles(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
         if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
@@ -196,11 +194,14 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsi
             a, b, c, d = w, qi, qj, qk
         else:  # the quaternion turned so the sequence reads as a proper Euler one
             a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
-        middle = 2.0 * atan2(hypot(c, d), hypot(a, b)) - middle_offset
+        middle = 2.0 * atan2(hypot(c, d), hypot(a, b))
+        if not proper:  # Tait-Bryan: the proper-Euler formula's angle less a quarter turn
+            middle -= quarter_turn
         half_sum = atan2(b, a)
         half_diff = atan2(d, c)
+        third = -half_sum - half_diff if negate_third else half_sum + half_diff
         if intrinsic:
-            return (half_sum + half_diff) * third_sign, middle, half_sum - half_diff
-        return half_sum - half_diff, middle, (half_sum + half_diff) * third_sign
+            return third, middle, half_sum - half_diff
+        return half_sum - half_diff, middle, third
 
     return angles

@@ -193,7 +193,7 @@ class GimbalModel:
             t_max = t1 if t1 > t2 else t2
             if t3 > t_max:
                 t_max = t3
-            # (Not slower already in an outer joint: then its middle joint decides.)
+            # The second branch can be faster only if neither outer joint is slower there.
             if (u1 := half1 - t1) <= t_max and (u3 := half3 - t3) <= t_max:
                 f2 = self._mirror - a2 - c2
                 if not _NEG_PI <= f2 < pi:

@@ -47,8 +47,14 @@ class EulerSequence:
     proper: bool
     lock_middle: tuple[float, float]
     coupling: tuple[int, int]
-    #: ``to_angles`` itself, without the method call: for the solver's hot path.
+    #: ``to_angles`` before its last step: the first and third angles not yet
+    #: wrapped (they lie within ±2π).
     angles_of: Callable[[float, float, float, float], tuple[float, float, float]]
+    #: The constants of ``angles_of``: which of (x, y, z) the direct method reads as
+    #: its i, j and k (the extrinsic order, reversed for an intrinsic sequence), and
+    #: the permutation's parity (±1.0).  The joint solver writes the conversion out
+    #: with these.
+    direct: tuple[int, int, int, float]
 
     @staticmethod
     def parse(text: str) -> EulerSequence:
@@ -65,14 +71,16 @@ class EulerSequence:
     def to_angles(self, w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
         """Angles of the quaternion (w, x, y, z), in sequence order.
 
-        Any non-zero scale gives the same angles: every step is an atan2.
+        Any non-zero scale gives the same angles: every step is an atan2.  The
+        zero quaternion is no orientation: ValueError.
 
         First and third angles lie in (-pi, pi]; the middle one in [-pi/2, pi/2]
         (Tait-Bryan) or [0, pi] (proper Euler).  At the singularity itself the
         first angle takes the whole coupled sum, as scipy does (but scipy zeroes
         the third angle inside a 1e-7 band; here only an exact zero does).
         """
-        return self.angles_of(w, x, y, z)
+        first, middle, third = self.angles_of(w, x, y, z)
+        return _half_turn_wrapped(first), middle, _half_turn_wrapped(third)
 
     def to_quaternion(self, a1: float, a2: float, a3: float) -> tuple[float, float, float, float]:
         """The quaternion (w, x, y, z) of angles (a1, a2, a3) in sequence order."""
@@ -94,6 +102,15 @@ class EulerSequence:
         if self.proper:
             return a1 + _PI, -a2, a3 + _PI
         return a1 + _PI, _PI - a2, a3 + _PI
+
+
+def _half_turn_wrapped(angle: float) -> float:
+    """An angle within ±2π brought to (-π, π] in one step."""
+    if angle > _PI:
+        return angle - _TWO_PI
+    if angle <= -_PI:
+        return angle + _TWO_PI
+    return angle
 
 
 def _elementary(axis: int, angle: float) -> tuple[float, float, float, float]:
@@ -155,7 +172,8 @@ def _parse(text: str) -> EulerSequence:
     # The relation b0 + s*b2 = const holds for the composition-order angles; the
     # same s relates a1 and a3 whichever of them comes first.
     return EulerSequence(text, axes, intrinsic, proper, lock_middle, coupling_comp,
-                         _bernardes_viollet(i, j, k, sign, proper, intrinsic))
+                         _bernardes_viollet(i, j, k, sign, proper, intrinsic),
+                         (i, j, k, float(sign)))
 
 
 def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsic: bool,
@@ -163,36 +181,32 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsi
     """The quaternion-to-angles function of one sequence, constants bound once.
 
     (i, j, k) is the extrinsic order (reversed for an intrinsic sequence), with
-    k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.
+    k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.  The angles
+    come in sequence order, the first and third not yet wrapped to (-π, π].  Built
+    once per sequence so that a call (the joint solver makes one per target) is
+    a handful of float operations and atan2s: no parsing, no table look-ups.
     """
-    atan2, hypot, pi, two_pi = math.atan2, math.hypot, _PI, _TWO_PI
-    half_pi = 0.5 * _PI
+    atan2, hypot, quarter_turn = math.atan2, math.hypot, 0.5 * _PI
+    s = float(sign)  # float * float is the interpreter's fast path; float * int is not
+    negate_third = not proper and sign < 0
 
     def angles(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
+            raise ValueError("the zero quaternion is not an orientation")
         q = (x, y, z)
+        qi, qj, qk = q[i], q[j], q[k] * s
         if proper:
-            a, b, c, d = w, q[i], q[j], q[k] * sign
-        else:
-            a, b, c, d = w - q[j], q[i] + q[k] * sign, q[j] + w, q[k] * sign - q[i]
+            a, b, c, d = w, qi, qj, qk
+        else:  # the quaternion turned so the sequence reads as a proper Euler one
+            a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
         middle = 2.0 * atan2(hypot(c, d), hypot(a, b))
+        if not proper:  # Tait-Bryan: the proper-Euler formula's angle less a quarter turn
+            middle -= quarter_turn
         half_sum = atan2(b, a)
         half_diff = atan2(d, c)
-        first = half_sum - half_diff
-        third = half_sum + half_diff
-        if not proper:
-            third *= sign
-            middle -= half_pi
-        # Both halves lie in (-pi, pi], so one step wraps each sum to (-pi, pi].
-        if first > pi:
-            first -= two_pi
-        elif first <= -pi:
-            first += two_pi
-        if third > pi:
-            third -= two_pi
-        elif third <= -pi:
-            third += two_pi
+        third = -half_sum - half_diff if negate_third else half_sum + half_diff
         if intrinsic:
-            return third, middle, first
-        return first, middle, third
+            return third, middle, half_sum - half_diff
+        return half_sum - half_diff, middle, third
 
     return angles

@@ -352,7 +352,7 @@ class ServoBus(ABC):
         for n in range(tries + 1):
             if n:
                 stats.count(ids, "retries")
-            stats.transaction(ids)
+            stats.count(ids, "transactions")
             value, result, errors = attempt()
             if result == ok:
                 for servo_id, error in errors.items():

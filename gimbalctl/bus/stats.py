@@ -37,11 +37,6 @@ class BusStats:
                                                *(self.servo(i) for i in servo_ids))
         return group
 
-    def transaction(self, servo_ids: tuple[int, ...]) -> None:
-        """Count one transaction, in the total and for each servo of ``servo_ids``."""
-        for counts in self._group(servo_ids):
-            counts.transactions += 1
-
     def count(self, servo_ids: tuple[int, ...], what: str) -> None:
         """Add one to counter ``what`` in the total and for each servo of ``servo_ids``."""
         for counts in self._group(servo_ids):

@@ -99,8 +99,7 @@ class SimBus:
         return [s for s in self.servos if family_of(s) == family and s.hears(self.baudrate)]
 
     def _addressed(self, family: Family, servo_id: int) -> list[SimServo]:
-        return [s for s in self.servos if s.servo_id == servo_id and family_of(s) == family
-                and s.hears(self.baudrate)]
+        return [s for s in self._listeners(family) if s.servo_id == servo_id]
 
     def _by_id(self, family: Family) -> dict[int, list[SimServo]]:
         """The listening servos by ID, as they stand when an instruction starts: what a

@@ -50,11 +50,6 @@ class EulerSequence:
     #: ``to_angles`` before its last step: the first and third angles not yet
     #: wrapped (they lie within ±2π).
     angles_of: Callable[[float, float, float, float], tuple[float, float, float]]
-    #: The constants of ``angles_of``: which of (x, y, z) the direct method reads as
-    #: its i, j and k (the extrinsic order, reversed for an intrinsic sequence), and
-    #: the permutation's parity (±1.0).  The joint solver writes the conversion out
-    #: with these.
-    direct: tuple[int, int, int, float]
 
     @staticmethod
     def parse(text: str) -> EulerSequence:
@@ -172,8 +167,7 @@ def _parse(text: str) -> EulerSequence:
     # The relation b0 + s*b2 = const holds for the composition-order angles; the
     # same s relates a1 and a3 whichever of them comes first.
     return EulerSequence(text, axes, intrinsic, proper, lock_middle, coupling_comp,
-                         _bernardes_viollet(i, j, k, sign, proper, intrinsic),
-                         (i, j, k, float(sign)))
+                         _bernardes_viollet(i, j, k, sign, proper, intrinsic))
 
 
 def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsic: bool,

@@ -33,7 +33,6 @@ if TYPE_CHECKING:
 
 Joints = tuple[float, float, float]
 
-_atan2, _hypot = math.atan2, math.hypot
 _PI = math.pi
 _NEG_PI = -math.pi
 _TWO_PI = 2.0 * math.pi
@@ -113,9 +112,8 @@ class GimbalModel:
         # Per joint the seconds per radian; for the outer ones also a half turn's seconds.
         w1, w2, w3 = self._inv_speed
         self._time_factors = (w1, w2, w3, _PI * w1, _PI * w3)
-        self._direct = self.sequence.direct
+        self._angles = self.sequence.angles_of
         self._proper = self.sequence.proper
-        self._negate_first = not self._proper and self._direct[3] < 0.0
         # The second branch's middle joint is this minus the first's.
         self._mirror = 0.0 if self._proper else _PI
         # Middle angles at least HOLD_BAND from the lock, where no hold solution is sought.
@@ -168,24 +166,8 @@ class GimbalModel:
         # (A current angle that is not finite fails every limit check on the way,
         # so the general search is where it is refused.)
         c1, c2, c3 = (0.0, 0.0, 0.0) if current is None else current
-        # The joint angles: EulerSequence.angles_of for this mechanism's (intrinsic)
-        # sequence, written out here because the call alone would cost a tenth of the
-        # solve.  Scale-invariant, so no normalising first.
-        w = target.w
-        q = (target.x, target.y, target.z)
-        if w == 0.0 and not any(q):
-            raise ValueError("the zero quaternion is not an orientation")
-        i, j, k, s = self._direct
-        qi, qj, qk = q[i], q[j], q[k] * s
-        if self._proper:
-            a, b, c, d = w, qi, qj, qk
-            a2 = 2.0 * _atan2(_hypot(c, d), _hypot(a, b))
-        else:  # Tait-Bryan: the quaternion turned so the sequence reads as proper Euler
-            a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
-            a2 = 2.0 * _atan2(_hypot(c, d), _hypot(a, b)) - _HALF_PI
-        half_sum, half_diff = _atan2(b, a), _atan2(d, c)
-        a1 = -half_sum - half_diff if self._negate_first else half_sum + half_diff
-        a3 = half_sum - half_diff
+        # The conversion is scale-invariant: no need to normalise first.
+        a1, a2, a3 = self._angles(target.w, target.x, target.y, target.z)
         clear_low, clear_high = self._clear_of_lock
         if clear_low <= a2 <= clear_high:
             # The common case, written out, as it is the hot path of every control loop:

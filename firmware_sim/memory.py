@@ -60,7 +60,7 @@ class Memory:
 
     def first(self, *names: str) -> str:
         """The first of ``names`` this model has (item names differ between families)."""
-        return next(n for n in names if self.model.has(n))
+        return self.model.first(*names)
 
     def eeprom_image(self) -> bytes:
         """The EEPROM area as it stands now."""

@@ -194,6 +194,10 @@ class ModelSpec:
         """Whether the model has an item called ``name``."""
         return name in self.items
 
+    def first(self, *names: str) -> str:
+        """The first of ``names`` this model has (item names differ between families)."""
+        return next(n for n in names if n in self.items)
+
     def indirect_address_item(self, address: int) -> str | None:
         """The Indirect Address item that maps Indirect Data byte ``address``, if it is one."""
         number = 0

@@ -77,8 +77,7 @@ class _Table:
 
     @classmethod
     def of(cls, model: ModelSpec) -> _Table:
-        def first(*names: str) -> str:
-            return next(n for n in names if model.has(n))
+        first = model.first
         return cls(
             model.rules, first("Present_Velocity", "Present_Speed"),
             first("Present_Input_Voltage", "Present_Voltage"),

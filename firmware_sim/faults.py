@@ -14,18 +14,22 @@ URL options (see ``parse_faults``)::
     fault=ID:KIND@T       (KIND: overload, overheating, voltage, encoder, shock)
 
 ``vanish`` and ``fault`` may repeat, or list several items separated by commas.
+
+Every simulated port makes a plan and an injector, faults or not, so they are cheap to
+define and to make: the records are named tuples (a dataclass takes a millisecond to
+define), and ``random`` is imported only for a plan with wire faults.
 """
 
 from __future__ import annotations
 
 import math
-import random
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING, NamedTuple, TypeVar
 
 if TYPE_CHECKING:
+    import random
+
     from firmware_sim.bus import SimBus
     from firmware_sim.servo import SimServo
 
@@ -34,8 +38,7 @@ T = TypeVar("T", int, float)
 HARDWARE_FAULTS = ("overload", "overheating", "voltage", "encoder", "shock")
 
 
-@dataclass(frozen=True)
-class TimedFault:
+class TimedFault(NamedTuple):
     """A change to one servo at simulated time ``at`` (seconds since the port opened)."""
 
     at: float
@@ -58,8 +61,7 @@ class TimedFault:
             servo.raise_hardware_error(self.what)
 
 
-@dataclass(frozen=True)
-class FaultPlan:
+class FaultPlan(NamedTuple):
     """Which faults to inject; parsed from URL options, all off by default."""
 
     drop: float = 0.0
@@ -84,30 +86,32 @@ class FaultPlan:
 NO_FAULTS = FaultPlan()
 
 
-@dataclass
-class WireFault:
+class WireFault(NamedTuple):
     """What happens to one reply frame on the wire."""
 
     frame: bytes | None  # None: the frame never reaches the host
     note: str | None  # "drop", "corrupt" or None
 
 
-@dataclass
 class FaultInjector:
-    """Applies a ``FaultPlan``: the random decisions come from one generator seeded once."""
+    """Applies a ``FaultPlan``: the random decisions come from one generator seeded once.
 
-    plan: FaultPlan
-    bus: SimBus | None = None  # servos whose power returns later (left by another process)
-    _rng: random.Random = field(init=False)
-    _pending: list[TimedFault] = field(init=False)
+    ``bus`` holds the servos whose power returns later (left so by another process).
+    """
 
-    def __post_init__(self) -> None:
-        self._rng = random.Random(self.plan.seed)
+    def __init__(self, plan: FaultPlan, bus: SimBus | None = None) -> None:
+        self.plan = plan
+        self.bus = bus
+        self._rng: random.Random | None = None
+        if plan.drop or plan.corrupt:
+            import random
+
+            self._rng = random.Random(plan.seed)
         now = time.time()
         returns = [TimedFault(max(0.0, s.returns_at - now), s.servo_id, "return")
-                   for s in (self.bus.servos if self.bus else ())
+                   for s in (bus.servos if bus else ())
                    if not s.powered and s.returns_at is not None]
-        self._pending = sorted([*self.plan.timed, *returns], key=lambda f: f.at)
+        self._pending = sorted([*plan.timed, *returns], key=lambda f: f.at)
 
     def due(self, elapsed: float) -> list[TimedFault]:
         """Timed faults at or before ``elapsed``, in time order; each is returned once."""
@@ -119,12 +123,15 @@ class FaultInjector:
 
     def on_reply(self, frame: bytes) -> WireFault:
         """Decide the fate of one reply frame (the draws happen in a fixed order)."""
-        if self.plan.drop and self._rng.random() < self.plan.drop:
+        rng = self._rng
+        if rng is None:  # a plan without wire faults
+            return WireFault(frame, None)
+        if self.plan.drop and rng.random() < self.plan.drop:
             return WireFault(None, "drop")
-        if self.plan.corrupt and self._rng.random() < self.plan.corrupt:
-            index = self._rng.randrange(len(frame))
+        if self.plan.corrupt and rng.random() < self.plan.corrupt:
+            index = rng.randrange(len(frame))
             flipped = bytearray(frame)
-            flipped[index] ^= self._rng.randrange(1, 256)
+            flipped[index] ^= rng.randrange(1, 256)
             return WireFault(bytes(flipped), "corrupt")
         return WireFault(frame, None)
 

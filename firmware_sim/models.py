@@ -3,14 +3,18 @@
 Every table names its source page.  Item names are the e-Manual's (or the vendor's)
 names with underscores.  Values marked *unconfirmed* in a comment have no primary source
 and are plausible settings of the simulation, not facts about the hardware.
+
+A model's table is built the first time the model is asked for (``model_by_name``): a bus
+holds one or two models, and building all six would take longer than opening it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import functools
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from firmware_sim.protocols import dxl1, feetech, from_sign_magnitude, to_sign_magnitude
 
@@ -350,87 +354,98 @@ _RPM_X = 0.229  # X-series velocity unit (e-Manual "Velocity Limit (44)")
 # Operating Mode values of models with current sensing (e-Manual "Operating Mode (11)").
 _X_CURRENT_MODES = frozenset({0, 1, 3, 4, 5, 16})
 
-XL430_W250 = ModelSpec(
-    name="XL430-W250", model_number=1060, firmware_version=52, protocol="dxl2",
-    source="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
-    items=_x_series(volts=(60, 60, 140), temp=72, vel_limit=(415, 1023), shutdown=52,
-                    gains=(1000, 100, 4000, 0, 640), current=None, load_name="Present_Load",
-                    baud_max=7, protocol_type=(1, 2), indirect=_X430_INDIRECT),
-    choices={"Operating_Mode": frozenset({1, 3, 4, 16})},  # no current control on XL430
-    indirect=_X430_INDIRECT,
-    baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=11.1, no_load_rpm=57.0,
-    stall_torque=1.4, stall_current=1.3, velocity_unit_rpm=_RPM_X,
-)
+def _xl430_w250() -> ModelSpec:
+    """ROBOTIS XL430-W250."""
+    return ModelSpec(
+        name="XL430-W250", model_number=1060, firmware_version=52, protocol="dxl2",
+        source="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
+        items=_x_series(volts=(60, 60, 140), temp=72, vel_limit=(415, 1023), shutdown=52,
+                        gains=(1000, 100, 4000, 0, 640), current=None, load_name="Present_Load",
+                        baud_max=7, protocol_type=(1, 2), indirect=_X430_INDIRECT),
+        choices={"Operating_Mode": frozenset({1, 3, 4, 16})},  # no current control on XL430
+        indirect=_X430_INDIRECT,
+        baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=11.1, no_load_rpm=57.0,
+        stall_torque=1.4, stall_current=1.3, velocity_unit_rpm=_RPM_X,
+    )
 
-XM430_W350 = ModelSpec(
-    name="XM430-W350", model_number=1020, firmware_version=52, protocol="dxl2",
-    source="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
-    items=_x_series(volts=(95, 95, 160), temp=80, vel_limit=(350, 1023), shutdown=52,
-                    gains=(1920, 100, 0, 0, 800), current=("Current_Limit", 1193),
-                    load_name="Present_Current", baud_max=7, protocol_type=(1, 2),
-                    indirect=_X430_INDIRECT),
-    choices={"Operating_Mode": _X_CURRENT_MODES},
-    indirect=_X430_INDIRECT,
-    baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=12.0, no_load_rpm=46.0,
-    stall_torque=4.1, stall_current=2.3, velocity_unit_rpm=_RPM_X, current_unit_a=0.00269,
-)
 
-XL330_M288 = ModelSpec(
-    name="XL330-M288", model_number=1200, firmware_version=52, protocol="dxl2",
-    source="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
-    # Protocol Type: 2 (Protocol 2.0), 20 S.BUS, 21 iBUS, 22 RC-PWM; no Protocol 1.0.
-    items=_x_series(volts=(31, 35, 70), temp=70, vel_limit=(445, 2047), shutdown=53,
-                    gains=(1600, 180, 0, 0, 400), current=("Current_Limit", 1750),
-                    load_name="Present_Current", baud_max=6, protocol_type=(2, 22),
-                    indirect=_X330_INDIRECT,
-                    extra=((62, 1, "PWM_Slope", "RW", 140, 1, 255),)),
-    choices={"Operating_Mode": _X_CURRENT_MODES,
-             "Protocol_Type": frozenset({2, 20, 21, 22})},
-    indirect=_X330_INDIRECT,
-    baud_rates=_X330_BAUD, ticks_per_rev=4096, rated_voltage=5.0, no_load_rpm=103.0,
-    stall_torque=0.52, stall_current=1.47, velocity_unit_rpm=_RPM_X, current_unit_a=0.001,
-)
+def _xm430_w350() -> ModelSpec:
+    """ROBOTIS XM430-W350."""
+    return ModelSpec(
+        name="XM430-W350", model_number=1020, firmware_version=52, protocol="dxl2",
+        source="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
+        items=_x_series(volts=(95, 95, 160), temp=80, vel_limit=(350, 1023), shutdown=52,
+                        gains=(1920, 100, 0, 0, 800), current=("Current_Limit", 1193),
+                        load_name="Present_Current", baud_max=7, protocol_type=(1, 2),
+                        indirect=_X430_INDIRECT),
+        choices={"Operating_Mode": _X_CURRENT_MODES},
+        indirect=_X430_INDIRECT,
+        baud_rates=_X430_BAUD, ticks_per_rev=4096, rated_voltage=12.0, no_load_rpm=46.0,
+        stall_torque=4.1, stall_current=2.3, velocity_unit_rpm=_RPM_X, current_unit_a=0.00269,
+    )
 
-AX_12A = ModelSpec(
-    name="AX-12A", model_number=12, firmware_version=24, protocol="dxl1",
-    source="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
-    items=_table([
-        (0, 2, "Model_Number", "R", 0, 0, 65535),
-        (2, 1, "Firmware_Version", "R", 0, 0, 255),
-        (3, 1, "ID", "RW", 1, 0, 253),
-        (4, 1, "Baud_Rate", "RW", 1, 0, 254),
-        (5, 1, "Return_Delay_Time", "RW", 250, 0, 254),
-        (6, 2, "CW_Angle_Limit", "RW", 0, 0, 1023),
-        (8, 2, "CCW_Angle_Limit", "RW", 1023, 0, 1023),
-        (11, 1, "Temperature_Limit", "RW", 70, 0, 150),
-        (12, 1, "Min_Voltage_Limit", "RW", 60, 50, 160),
-        (13, 1, "Max_Voltage_Limit", "RW", 140, 50, 160),
-        (14, 2, "Max_Torque", "RW", 1023, 0, 1023),
-        (16, 1, "Status_Return_Level", "RW", 2, 0, 2),
-        (17, 1, "Alarm_LED", "RW", 36, 0, 127),
-        (18, 1, "Shutdown", "RW", 36, 0, 127),
-        (24, 1, "Torque_Enable", "RW", 0, 0, 1),
-        (25, 1, "LED", "RW", 0, 0, 1),
-        (26, 1, "CW_Compliance_Margin", "RW", 1, 0, 255),
-        (27, 1, "CCW_Compliance_Margin", "RW", 1, 0, 255),
-        (28, 1, "CW_Compliance_Slope", "RW", 32, 0, 254),
-        (29, 1, "CCW_Compliance_Slope", "RW", 32, 0, 254),
-        (30, 2, "Goal_Position", "RW", 0, 0, 1023),
-        (32, 2, "Moving_Speed", "RW", 0, 0, 2047),  # bit 10: direction in wheel mode
-        (34, 2, "Torque_Limit", "RW", 1023, 0, 1023),
-        (36, 2, "Present_Position", "R", 0, 0, 1023),
-        (38, 2, "Present_Speed", "R", 0, -1023, 1023, "sign_magnitude", 10),
-        (40, 2, "Present_Load", "R", 0, -1023, 1023, "sign_magnitude", 10),
-        (42, 1, "Present_Voltage", "R", 0, 0, 255),
-        (43, 1, "Present_Temperature", "R", 0, 0, 255),
-        (44, 1, "Registered", "R", 0, 0, 1),
-        (46, 1, "Moving", "R", 0, 0, 1),
-        (47, 1, "Lock", "RW", 0, 0, 1),
-        (48, 2, "Punch", "RW", 32, 32, 1023),
-    ], eeprom_end=24),
-    baud_rates=_AX_BAUD, ticks_per_rev=1024 * 360 / 300, rated_voltage=12.0, no_load_rpm=59.0,
-    stall_torque=1.5, stall_current=1.5, velocity_unit_rpm=0.111,
-)
+
+def _xl330_m288() -> ModelSpec:
+    """ROBOTIS XL330-M288."""
+    return ModelSpec(
+        name="XL330-M288", model_number=1200, firmware_version=52, protocol="dxl2",
+        source="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
+        # Protocol Type: 2 (Protocol 2.0), 20 S.BUS, 21 iBUS, 22 RC-PWM; no Protocol 1.0.
+        items=_x_series(volts=(31, 35, 70), temp=70, vel_limit=(445, 2047), shutdown=53,
+                        gains=(1600, 180, 0, 0, 400), current=("Current_Limit", 1750),
+                        load_name="Present_Current", baud_max=6, protocol_type=(2, 22),
+                        indirect=_X330_INDIRECT,
+                        extra=((62, 1, "PWM_Slope", "RW", 140, 1, 255),)),
+        choices={"Operating_Mode": _X_CURRENT_MODES,
+                 "Protocol_Type": frozenset({2, 20, 21, 22})},
+        indirect=_X330_INDIRECT,
+        baud_rates=_X330_BAUD, ticks_per_rev=4096, rated_voltage=5.0, no_load_rpm=103.0,
+        stall_torque=0.52, stall_current=1.47, velocity_unit_rpm=_RPM_X, current_unit_a=0.001,
+    )
+
+
+def _ax_12a() -> ModelSpec:
+    """ROBOTIS AX-12A (Protocol 1.0)."""
+    return ModelSpec(
+        name="AX-12A", model_number=12, firmware_version=24, protocol="dxl1",
+        source="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
+        items=_table([
+            (0, 2, "Model_Number", "R", 0, 0, 65535),
+            (2, 1, "Firmware_Version", "R", 0, 0, 255),
+            (3, 1, "ID", "RW", 1, 0, 253),
+            (4, 1, "Baud_Rate", "RW", 1, 0, 254),
+            (5, 1, "Return_Delay_Time", "RW", 250, 0, 254),
+            (6, 2, "CW_Angle_Limit", "RW", 0, 0, 1023),
+            (8, 2, "CCW_Angle_Limit", "RW", 1023, 0, 1023),
+            (11, 1, "Temperature_Limit", "RW", 70, 0, 150),
+            (12, 1, "Min_Voltage_Limit", "RW", 60, 50, 160),
+            (13, 1, "Max_Voltage_Limit", "RW", 140, 50, 160),
+            (14, 2, "Max_Torque", "RW", 1023, 0, 1023),
+            (16, 1, "Status_Return_Level", "RW", 2, 0, 2),
+            (17, 1, "Alarm_LED", "RW", 36, 0, 127),
+            (18, 1, "Shutdown", "RW", 36, 0, 127),
+            (24, 1, "Torque_Enable", "RW", 0, 0, 1),
+            (25, 1, "LED", "RW", 0, 0, 1),
+            (26, 1, "CW_Compliance_Margin", "RW", 1, 0, 255),
+            (27, 1, "CCW_Compliance_Margin", "RW", 1, 0, 255),
+            (28, 1, "CW_Compliance_Slope", "RW", 32, 0, 254),
+            (29, 1, "CCW_Compliance_Slope", "RW", 32, 0, 254),
+            (30, 2, "Goal_Position", "RW", 0, 0, 1023),
+            (32, 2, "Moving_Speed", "RW", 0, 0, 2047),  # bit 10: direction in wheel mode
+            (34, 2, "Torque_Limit", "RW", 1023, 0, 1023),
+            (36, 2, "Present_Position", "R", 0, 0, 1023),
+            (38, 2, "Present_Speed", "R", 0, -1023, 1023, "sign_magnitude", 10),
+            (40, 2, "Present_Load", "R", 0, -1023, 1023, "sign_magnitude", 10),
+            (42, 1, "Present_Voltage", "R", 0, 0, 255),
+            (43, 1, "Present_Temperature", "R", 0, 0, 255),
+            (44, 1, "Registered", "R", 0, 0, 1),
+            (46, 1, "Moving", "R", 0, 0, 1),
+            (47, 1, "Lock", "RW", 0, 0, 1),
+            (48, 2, "Punch", "RW", 32, 32, 1023),
+        ], eeprom_end=24),
+        baud_rates=_AX_BAUD, ticks_per_rev=1024 * 360 / 300, rated_voltage=12.0, no_load_rpm=59.0,
+        stall_torque=1.5, stall_current=1.5, velocity_unit_rpm=0.111,
+    )
 
 
 def _feetech(*, scs: bool, max_volt: int, min_volt: int) -> dict[str, Item]:
@@ -529,36 +544,59 @@ def _feetech(*, scs: bool, max_volt: int, min_volt: int) -> dict[str, Item]:
     return _table(rows, eeprom_end=40)
 
 
-STS3215 = ModelSpec(
-    name="STS3215", model_number=777, firmware_version=3, protocol="feetech-sts",
-    source="https://wiki.juxitech.com/en/tutorials/accessories/feetech/"
-           "Feetech-Magnetic_Encoder_STS_Servo-Memory_Table_Analysis.html",
-    items=_feetech(scs=False, max_volt=140, min_volt=40),
-    choices={"Torque_Enable": frozenset({0, 1, 2, 128})},
-    baud_rates=_FEETECH_BAUD, ticks_per_rev=4096, rated_voltage=7.4, no_load_rpm=50.0,
-    stall_torque=1.86, stall_current=2.7, velocity_unit_rpm=60.0 / 4096,  # 1 step/s per unit
-    current_unit_a=0.0065,
-)
-
-SCS0009 = ModelSpec(
-    name="SCS0009", model_number=1284, firmware_version=3, protocol="feetech-scs",
-    source="LeRobot src/lerobot/motors/feetech/tables.py SCS_SERIES_CONTROL_TABLE; "
-           "physics *unconfirmed*",
-    items=_feetech(scs=True, max_volt=80, min_volt=40),
-    baud_rates=_FEETECH_BAUD, ticks_per_rev=1024 * 360 / 300, rated_voltage=6.0,
-    no_load_rpm=100.0, stall_torque=0.23, stall_current=0.6, velocity_unit_rpm=60.0 / 1228.8,
-)
-
-MODELS: dict[str, ModelSpec] = {m.name: m for m in (XL430_W250, XM430_W350, XL330_M288, AX_12A,
-                                                     STS3215, SCS0009)}
+def _sts3215() -> ModelSpec:
+    """Feetech STS3215."""
+    return ModelSpec(
+        name="STS3215", model_number=777, firmware_version=3, protocol="feetech-sts",
+        source="https://wiki.juxitech.com/en/tutorials/accessories/feetech/"
+               "Feetech-Magnetic_Encoder_STS_Servo-Memory_Table_Analysis.html",
+        items=_feetech(scs=False, max_volt=140, min_volt=40),
+        choices={"Torque_Enable": frozenset({0, 1, 2, 128})},
+        baud_rates=_FEETECH_BAUD, ticks_per_rev=4096, rated_voltage=7.4, no_load_rpm=50.0,
+        stall_torque=1.86, stall_current=2.7, velocity_unit_rpm=60.0 / 4096,  # 1 step/s per unit
+        current_unit_a=0.0065,
+    )
 
 
+def _scs0009() -> ModelSpec:
+    """Feetech SCS0009."""
+    return ModelSpec(
+        name="SCS0009", model_number=1284, firmware_version=3, protocol="feetech-scs",
+        source="LeRobot src/lerobot/motors/feetech/tables.py SCS_SERIES_CONTROL_TABLE; "
+               "physics *unconfirmed*",
+        items=_feetech(scs=True, max_volt=80, min_volt=40),
+        baud_rates=_FEETECH_BAUD, ticks_per_rev=1024 * 360 / 300, rated_voltage=6.0,
+        no_load_rpm=100.0, stall_torque=0.23, stall_current=0.6, velocity_unit_rpm=60.0 / 1228.8,
+    )
+
+_MAKERS: dict[str, Callable[[], ModelSpec]] = {
+    "XL430-W250": _xl430_w250, "XM430-W350": _xm430_w350, "XL330-M288": _xl330_m288,
+    "AX-12A": _ax_12a, "STS3215": _sts3215, "SCS0009": _scs0009}
+MODEL_NAMES = tuple(_MAKERS)
+"""Every simulated model's name."""
+
+
+@functools.cache
 def model_by_name(name: str) -> ModelSpec:
-    """The model called ``name``; ValueError naming the known models otherwise."""
+    """The model called ``name`` (built once); ValueError naming the known models otherwise."""
     try:
-        return MODELS[name]
+        make = _MAKERS[name]
     except KeyError:
         raise ValueError(f"unknown servo model {name!r}; known models: "
-                         f"{', '.join(MODELS)}") from None
+                         f"{', '.join(MODEL_NAMES)}") from None
+    return make()
+
+
+if TYPE_CHECKING:
+    MODELS: Mapping[str, ModelSpec]
+    """Every model by name (building them all: ``model_by_name`` builds one)."""
+
+
+def __getattr__(name: str) -> object:
+    """``MODELS``, built when first asked for."""
+    if name != "MODELS":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    models = globals()["MODELS"] = {n: model_by_name(n) for n in MODEL_NAMES}
+    return models
 
 

@@ -17,40 +17,53 @@ acceleration limit, and then raises.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from gimbalctl.bus.joints import JointBus
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
-from gimbalctl.control import Clock, Controller, SystemClock
 from gimbalctl.debuglog import DebugLog
 from gimbalctl.kinematics import GimbalModel
 from gimbalctl.quaternion import Quaternion
-from gimbalctl.targets import Euler, JointAngles, LookAt
-from gimbalctl.tracking import Setpoint, check_frame
-from gimbalctl.trajectory import JointState, Plan
 
 if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none of it
     from pathlib import Path
 
     from gimbalctl.bus.joints import ServoStatus
     from gimbalctl.bus.stats import BusStats
+    from gimbalctl.control import Clock, Controller, SystemClock
     from gimbalctl.keyframes import Keyframe
     from gimbalctl.kinematics import Joints
+    from gimbalctl.targets import Euler, JointAngles, LookAt
     from gimbalctl.telemetry import LoopStats, Recorder
+    from gimbalctl.trajectory import JointState, Plan
 
 log = DebugLog(__name__)
 
 PlayProgress = Callable[[int, int, float], None]
 """(pass, keyframe index, fraction of the pass): see ``Gimbal.play``."""
 
-Target = Quaternion | Euler | JointAngles
-Setpointable = Quaternion | Euler | JointAngles | LookAt
+Target: TypeAlias = "Quaternion | Euler | JointAngles"
+Setpointable: TypeAlias = "Quaternion | Euler | JointAngles | LookAt"
 
 __all__ = ["Clock", "Gimbal", "GimbalStatus", "Plan", "SystemClock", "Target"]
+_ELSEWHERE = {"Clock": "gimbalctl.control", "SystemClock": "gimbalctl.control",
+              "Plan": "gimbalctl.trajectory"}
+
+
+def __getattr__(name: str) -> Any:
+    """The loop's names this module hands on (``Clock``, ``SystemClock``, ``Plan``), imported
+    when first asked for: opening a gimbal for a status needs none of the control loop."""
+    if name not in _ELSEWHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(_ELSEWHERE[name]), name)
 
 
 
@@ -78,14 +91,35 @@ class Gimbal:
         self._hold_tolerance = math.radians(config.control.singular_tolerance_deg)
         self._recorder: Recorder | None = None
         self._record_t0 = 0.0
-        servos = bus.telemetry()  # a faulted gimbal can still report
-        self._torque_on = all(servo.torque_on for servo in servos)
-        self._servo_run = any(servo.velocity_rad_s != 0.0 for servo in servos)
-        joints = bus.read_joints(alerts=False)
-        self._control = Controller(self.model, bus, config.control, clock or SystemClock(),
-                                   JointState(joints))
+        self._clock = clock
+        self._controller: Controller | None = None  # made on first use: see _control
+        self._making = threading.Lock()
+        self._torque_on = False  # both read from the servos when the loop is made
+        self._servo_run = False
         self._profile: str | None = None
         self._planned: tuple[Plan, float] | None = None
+
+    @property
+    def _control(self) -> Controller:
+        """The control loop, made the first time something needs it (a command may come
+        from any thread, hence the lock), from the servos' torque, motion and joints as
+        they are then: a one-shot status neither imports it nor reads the bus for it."""
+        if self._controller is None:
+            with self._making:
+                if self._controller is None:
+                    self._controller = self._make_controller()
+        return self._controller
+
+    def _make_controller(self) -> Controller:
+        from gimbalctl.control import Controller, SystemClock
+        from gimbalctl.trajectory import JointState
+
+        servos = self.bus.telemetry()  # a faulted gimbal can still report
+        self._torque_on = all(servo.torque_on for servo in servos)
+        self._servo_run = any(servo.velocity_rad_s != 0.0 for servo in servos)
+        joints = self.bus.read_joints(alerts=False)
+        return Controller(self.model, self.bus, self.config.control,
+                          self._clock or SystemClock(), JointState(joints))
 
     @classmethod
     def open(cls, config: GimbalConfig | str | Path | None = None, *, port: str | None = None,
@@ -121,7 +155,8 @@ class Gimbal:
 
         Idempotent.  Torque is left as it is.
         """
-        self._control.stop_background()
+        if self._controller is not None:
+            self._controller.stop_background()
         self.stop_recording()
         self.bus.close()
 
@@ -152,18 +187,31 @@ class Gimbal:
         return self._control.current()
 
     def status(self) -> GimbalStatus:
-        """Read the servos and report where everything is (faults included, not raised)."""
-        with self._control.bus_lock:
-            joints = self.bus.read_joints(alerts=False)
-            servos = self.bus.telemetry()
-        self._control.measured = joints
+        """Read the servos and report where everything is (faults included, not raised).
+
+        Before anything needed the control loop, there is none to make for this: the
+        loop's figures are those of one that has not run.
+        """
+        with self._making:  # no loop is made meanwhile
+            control = self._controller
+            with control.bus_lock if control is not None else contextlib.nullcontext():
+                joints = self.bus.read_joints(alerts=False)
+                servos = self.bus.telemetry()
+            if control is not None:
+                control.measured = joints
+        if control is not None:
+            loop = control.timer.stats()
+        else:
+            from gimbalctl.telemetry import LoopTimer
+
+            loop = LoopTimer(self.config.control.rate_hz).stats()
         q = self.model.forward(joints)
         return GimbalStatus(
             orientation=q, euler=q.as_euler(self.model.sequence.text),
             sequence=self.model.sequence.text,
             joints=dict(zip(self.model.names, joints, strict=True)),
             lock_distance=self.model.lock_distance(joints),
-            servos=servos, loop=self._control.timer.stats(), bus=self.bus.stats)
+            servos=servos, loop=loop, bus=self.bus.stats)
 
     # -- planning ------------------------------------------------------------------
 
@@ -178,6 +226,7 @@ class Gimbal:
         blends (on the joint path: the geodesic starts from rest).
         """
         from gimbalctl.motion import plan_joint_move, plan_move
+        from gimbalctl.targets import Euler, JointAngles
 
         now = self.clock.monotonic()
         start = self._start_state(now)
@@ -276,6 +325,8 @@ class Gimbal:
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
                 duration: float | None = None, wait: bool = True) -> Plan:
         """Point the optical axis at ``point`` (base frame, any unit), horizon level."""
+        from gimbalctl.targets import LookAt
+
         now = self.model.forward(self._start_state(self.clock.monotonic()).position)
         return self.goto(LookAt((point[0], point[1], point[2])).quaternion(now), speed=speed,
                          duration=duration, wait=wait)
@@ -283,6 +334,8 @@ class Gimbal:
     def home(self, *, speed: float | None = None, wait: bool = True,
              progress: Callable[[float], None] | None = None) -> Plan:
         """All joints to zero: the camera looks along the base's x axis."""
+        from gimbalctl.targets import JointAngles
+
         return self.goto(JointAngles((0.0, 0.0, 0.0)), speed=speed, wait=wait,
                          progress=progress)
 
@@ -350,6 +403,9 @@ class Gimbal:
         ``timeout`` s (default: the config's follow_timeout_s) without a new
         one the gimbal slows to a stop and holds.
         """
+        from gimbalctl.targets import Euler, JointAngles, LookAt
+        from gimbalctl.tracking import Setpoint
+
         now = self.clock.monotonic()
         if isinstance(target, LookAt):
             q = target.quaternion(self.model.forward(self._control.current(now).position))
@@ -374,6 +430,8 @@ class Gimbal:
         was given (the joints then slow to a stop), so a lost client cannot
         leave the gimbal turning; a joint limit stops the turn without winding up.
         """
+        from gimbalctl.tracking import Setpoint, check_frame
+
         check_frame(frame)
         now = self.clock.monotonic()
         running = self._control.rate_reference()
@@ -531,7 +589,8 @@ class Gimbal:
 
     def stop_recording(self) -> None:
         """Close the telemetry file, if any."""
-        self._control.record = None
+        if self._controller is not None:
+            self._controller.record = None
         if self._recorder is not None:
             self._recorder.close()
             self._recorder = None

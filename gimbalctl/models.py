@@ -17,10 +17,10 @@ counterpart keep their own names (Feetech ``Goal_Speed``, ``Goal_Time``, ``Accel
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from gimbalctl import plugins
 
@@ -461,50 +461,84 @@ def _model(name: str, protocol: WireProtocol, model_number: int, deg_per_tick: f
 _X_TICK = 360.0 / 4096  # 0.0879°: 4096 pulses per revolution (e-Manual "Present Position")
 _RPM = 6.0  # °/s per rpm
 
-SERVO_MODELS: Mapping[str, ServoModel] = MappingProxyType({
-    model.name: model for model in (
-        # e-Manual docs/en/dxl/x/xl430-w250.md: model 1060, no load 57 rpm @ 11.1 V.
-        _model("XL430-W250", "dynamixel2", 1060, _X_TICK, 4095, True, _X430_BAUDS, 57 * _RPM,
-               _x_series(voltage=(60, 140), current_limit=None, velocity_limit=1023,
-                         bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
-                         indirect=28, second_indirect_bank=True, pwm_slope=False),
-               _DXL2_UNITS),
-        # e-Manual docs/en/dxl/x/xm430-w350.md: model 1020, no load 46 rpm @ 12 V,
-        # Current Limit 0..1193 (2.69 mA).
-        _model("XM430-W350", "dynamixel2", 1020, _X_TICK, 4095, True, _X430_BAUDS, 46 * _RPM,
-               _x_series(voltage=(95, 160), current_limit=1193, velocity_limit=1023,
-                         bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
-                         indirect=28, second_indirect_bank=True, pwm_slope=False),
-               _DXL2_UNITS, ma_per_unit=2.69),
-        # e-Manual docs/en/dxl/x/xl330-m288.md: model 1200, no load 103 rpm @ 5 V,
-        # Current Limit 0..1750 (1 mA), Velocity Limit 0..2047, Protocol Type 2..22 (2.0,
-        # S.BUS, iBUS, RC-PWM), 20 indirect items with data at 208 (firmware v52 on; the
-        # SDK's xl330_m288.model for older firmware has the X430 layout, data at 224).
-        _model("XL330-M288", "dynamixel2", 1200, _X_TICK, 4095, True, _X330_BAUDS, 103 * _RPM,
-               _x_series(voltage=(31, 70), current_limit=1750, velocity_limit=2047,
-                         bauds=_X330_BAUDS, drive_mode_max=5, protocol_type=(2, 22),
-                         indirect=20, second_indirect_bank=False, pwm_slope=True),
-               _DXL2_UNITS, ma_per_unit=1.0),
-        # e-Manual docs/en/dxl/ax/ax-12a.md: model 12, 0..1023 over 300°, no load 59 rpm
-        # @ 12 V; no multi-turn mode (wheel mode only).
-        _model("AX-12A", "dynamixel1", 12, 300.0 / 1024, 1023, False, _AX_BAUDS, 59 * _RPM,
-               _ax12a_table(), _DXL1_UNITS),
-        # Feetech STS3215 (servo-protocols.md §3.6; LeRobot MODEL_NUMBER_TABLE 777,
-        # MODEL_RESOLUTION 4096): about 50 rpm @ 7 V (gimbal-controllers.md [STS]).
-        # Step mode counts relative steps, so no absolute multi-turn range.
-        _model("STS3215", "feetech-sts", 777, _X_TICK, 4095, False, _FEETECH_BAUDS,
-               50 * _RPM, _sts3215_table(), _feetech_units(_X_TICK)),
-        # Feetech SCS0009 (LeRobot MODEL_NUMBER_TABLE 1284, MODEL_RESOLUTION 1024;
-        # big-endian words, servo-protocols.md §3.5): 0..1023 over 300°, 0.1 s/60° @ 6 V
-        # per the vendor's product sheet (600 °/s; not confirmed against a datasheet).
-        _model("SCS0009", "feetech-scs", 1284, 300.0 / 1024, 1023, False, _FEETECH_BAUDS,
-               600.0, _scs0009_table(), _feetech_units(300.0 / 1024), byteorder="big"),
-    )
+
+class _BuiltIn(Mapping[str, ServoModel]):
+    """The built-in models by name, each one's table made the first time it is looked up:
+    a gimbal has one or two models, and making all six takes longer than a command's start."""
+
+    def __init__(self, makers: Mapping[str, Callable[[], ServoModel]]) -> None:
+        self._makers = makers
+        self._made: dict[str, ServoModel] = {}
+
+    def __getitem__(self, name: str) -> ServoModel:
+        model = self._made.get(name)
+        if model is None:
+            model = self._made[name] = self._makers[name]()
+        return model
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._makers)
+
+    def __len__(self) -> int:
+        return len(self._makers)
+
+
+SERVO_MODELS: Mapping[str, ServoModel] = _BuiltIn({
+    # e-Manual docs/en/dxl/x/xl430-w250.md: model 1060, no load 57 rpm @ 11.1 V.
+    "XL430-W250": lambda: _model(
+        "XL430-W250", "dynamixel2", 1060, _X_TICK, 4095, True, _X430_BAUDS, 57 * _RPM,
+        _x_series(voltage=(60, 140), current_limit=None, velocity_limit=1023,
+                  bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
+                  indirect=28, second_indirect_bank=True, pwm_slope=False),
+        _DXL2_UNITS),
+    # e-Manual docs/en/dxl/x/xm430-w350.md: model 1020, no load 46 rpm @ 12 V,
+    # Current Limit 0..1193 (2.69 mA).
+    "XM430-W350": lambda: _model(
+        "XM430-W350", "dynamixel2", 1020, _X_TICK, 4095, True, _X430_BAUDS, 46 * _RPM,
+        _x_series(voltage=(95, 160), current_limit=1193, velocity_limit=1023,
+                  bauds=_X430_BAUDS, drive_mode_max=13, protocol_type=(1, 2),
+                  indirect=28, second_indirect_bank=True, pwm_slope=False),
+        _DXL2_UNITS, ma_per_unit=2.69),
+    # e-Manual docs/en/dxl/x/xl330-m288.md: model 1200, no load 103 rpm @ 5 V,
+    # Current Limit 0..1750 (1 mA), Velocity Limit 0..2047, Protocol Type 2..22 (2.0,
+    # S.BUS, iBUS, RC-PWM), 20 indirect items with data at 208 (firmware v52 on; the
+    # SDK's xl330_m288.model for older firmware has the X430 layout, data at 224).
+    "XL330-M288": lambda: _model(
+        "XL330-M288", "dynamixel2", 1200, _X_TICK, 4095, True, _X330_BAUDS, 103 * _RPM,
+        _x_series(voltage=(31, 70), current_limit=1750, velocity_limit=2047,
+                  bauds=_X330_BAUDS, drive_mode_max=5, protocol_type=(2, 22),
+                  indirect=20, second_indirect_bank=False, pwm_slope=True),
+        _DXL2_UNITS, ma_per_unit=1.0),
+    # e-Manual docs/en/dxl/ax/ax-12a.md: model 12, 0..1023 over 300°, no load 59 rpm
+    # @ 12 V; no multi-turn mode (wheel mode only).
+    "AX-12A": lambda: _model(
+        "AX-12A", "dynamixel1", 12, 300.0 / 1024, 1023, False, _AX_BAUDS, 59 * _RPM,
+        _ax12a_table(), _DXL1_UNITS),
+    # Feetech STS3215 (servo-protocols.md §3.6; LeRobot MODEL_NUMBER_TABLE 777,
+    # MODEL_RESOLUTION 4096): about 50 rpm @ 7 V (gimbal-controllers.md [STS]).
+    # Step mode counts relative steps, so no absolute multi-turn range.
+    "STS3215": lambda: _model(
+        "STS3215", "feetech-sts", 777, _X_TICK, 4095, False, _FEETECH_BAUDS, 50 * _RPM,
+        _sts3215_table(), _feetech_units(_X_TICK)),
+    # Feetech SCS0009 (LeRobot MODEL_NUMBER_TABLE 1284, MODEL_RESOLUTION 1024;
+    # big-endian words, servo-protocols.md §3.5): 0..1023 over 300°, 0.1 s/60° @ 6 V
+    # per the vendor's product sheet (600 °/s; not confirmed against a datasheet).
+    "SCS0009": lambda: _model(
+        "SCS0009", "feetech-scs", 1284, 300.0 / 1024, 1023, False, _FEETECH_BAUDS, 600.0,
+        _scs0009_table(), _feetech_units(300.0 / 1024), byteorder="big"),
 })
 
+if TYPE_CHECKING:
+    MAX_SERVO_ID: int
+    """The highest servo ID of any built-in family (each family's own: ``ServoModel.ids``)."""
 
-#: The highest servo ID of any built-in family (each family's own range: ``ServoModel.ids``).
-MAX_SERVO_ID = max(model.ids.stop - 1 for model in SERVO_MODELS.values())
+
+def __getattr__(name: str) -> int:
+    """``MAX_SERVO_ID``, worked out from every model's table when first asked for."""
+    if name != "MAX_SERVO_ID":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    top = globals()["MAX_SERVO_ID"] = max(model.ids.stop - 1 for model in SERVO_MODELS.values())
+    return top
 
 
 def servo_model(name: str) -> ServoModel:

@@ -33,6 +33,7 @@ from firmware_sim.buslog import BusLog
 from firmware_sim.clock import Clock, ManualClock, RealClock
 from firmware_sim.faults import NO_FAULTS, FaultPlan, parse_faults
 from firmware_sim.link import Link
+from firmware_sim.servo import SimServo
 
 _POLL_S = 0.001  # how long a blocking read sleeps between looks at a real-time wire
 
@@ -43,13 +44,14 @@ class SimUrlError(SerialException, ValueError):
 
 @dataclass(frozen=True)
 class SimUrl:
-    """A parsed ``sim://`` URL."""
+    """A parsed ``sim://`` URL; ``servos`` are those ``servos=`` names, made once: the
+    servos of a new bus, and what a saved one is checked against."""
 
     name: str
     log: str | None = None
     timing: bool = True
     faults: FaultPlan = NO_FAULTS
-    servos: str | None = None
+    servos: list[SimServo] | None = None
     persist: bool = True
     manual_clock: bool = False
 
@@ -80,16 +82,16 @@ def parse_url(url: str) -> SimUrl:
     manual = not _is_default(options, "clock", "real", "manual")
     if options:
         raise ValueError(f"unknown option {', '.join(sorted(options))} in {url!r}")
-    if servos is not None:
-        rig.parse_servos(servos)  # reject a bad spec even when a saved state makes it moot
-    return SimUrl(name, log or None, timing, faults, servos, persist, manual)
+    # Made here, so a bad spec is rejected even when a saved state makes it moot.
+    asked = rig.parse_servos(servos) if servos is not None else None
+    return SimUrl(name, log or None, timing, faults, asked, persist, manual)
 
 
 def _check_saved(url: SimUrl, saved: SimBus) -> None:
     """ValueError if the saved bus holds a model ``servos=`` does not ask for. (Other IDs,
     bauds or fewer servos are what setting servos up leaves, and a real bus keeps them.)"""
-    assert url.servos is not None
-    asked = rig.parse_servos(url.servos)
+    asked = url.servos
+    assert asked is not None
     if {s.model.name for s in saved.servos} - {s.model.name for s in asked}:
         raise ValueError(f"the saved bus holds {state.describe(saved.servos)}, not the "
                          f"{state.describe(asked)} asked for; `gimbalctl sim reset {url.name}` "
@@ -138,8 +140,7 @@ class Serial(SerialBase):
         self._reconfigure_port()
 
     def _new_bus(self, url: SimUrl) -> SimBus:
-        servos = rig.parse_servos(url.servos) if url.servos else rig.default_rig()
-        return SimBus(servos, baudrate=int(self.baudrate))
+        return SimBus(url.servos or rig.default_rig(), baudrate=int(self.baudrate))
 
     def _release(self) -> None:
         """Let go of what ``open`` took: the link (and its log), then the port lock."""

@@ -92,8 +92,11 @@ def test_help_imports_no_command_nor_what_the_commands_use() -> None:
 
 
 STATUS_NEEDS_NONE_OF = {
-    # the logging package, motion planning, recording, serve, other protocols' SDKs
-    "logging", "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
+    # the logging package, the control loop, motion planning, recording, serve, other
+    # protocols' SDKs
+    "logging", "gimbalctl.control", "gimbalctl.braking", "gimbalctl.tracking",
+    "gimbalctl.trajectory", "gimbalctl.targets", "ruckig", "gimbalctl.motion",
+    "gimbalctl.keyframes", "gimbalctl.jog_frames",
     "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
     "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.cli.remote",
@@ -104,7 +107,7 @@ STATUS_NEEDS_NONE_OF = {
 def test_a_status_on_sim_imports_only_what_it_uses() -> None:
     loaded = imported("--port", "sim://startup?state=none", "status")
     assert {"dynamixel_sdk", "serial", "firmware_sim.urlhandler.protocol_sim",
-            "gimbalctl.control"} <= loaded
+            "gimbalctl.gimbal", "gimbalctl.kinematics"} <= loaded
     assert loaded & STATUS_NEEDS_NONE_OF == set()
 
 

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field, fields, replace
 from .debuglog import DebugLog
 from .errors import ConfigError
 from .models import ServoModel, WireProtocol, servo_model, wire_protocols
-from .region import Region
 
 log = DebugLog(__name__)
 
@@ -400,6 +399,8 @@ def _parse_analysis(table: _Table, names: Mapping[str, str]) -> AnalysisConfig:
     """The optional [analysis] table; the region is checked here, where its key is known."""
     region = table.text("region") if "region" in table.data else ""
     if region:
+        from .region import Region
+
         try:
             Region.parse(region, names)
         except ValueError as exc:

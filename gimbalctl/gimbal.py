@@ -39,8 +39,9 @@ if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none 
     from gimbalctl.control import Clock, Controller, SystemClock
     from gimbalctl.keyframes import Keyframe
     from gimbalctl.kinematics import Joints
+    from gimbalctl.loop_timing import LoopStats
     from gimbalctl.targets import Euler, JointAngles, LookAt
-    from gimbalctl.telemetry import LoopStats, Recorder
+    from gimbalctl.telemetry import Recorder
     from gimbalctl.trajectory import JointState, Plan
 
 log = DebugLog(__name__)
@@ -202,7 +203,7 @@ class Gimbal:
         if control is not None:
             loop = control.timer.stats()
         else:
-            from gimbalctl.telemetry import LoopTimer
+            from gimbalctl.loop_timing import LoopTimer
 
             loop = LoopTimer(self.config.control.rate_hz).stats()
         q = self.model.forward(joints)

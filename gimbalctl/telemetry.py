@@ -1,20 +1,24 @@
-"""Control-loop telemetry: one row per cycle to CSV or JSON lines, and loop statistics.
+"""Control-loop telemetry: one row per cycle to CSV or JSON lines, and reading it back.
 
-csv and statistics are imported where they are used: the control loop imports this
-module, and a one-shot command such as ``status`` needs neither.
+The loop's own statistics are in ``loop_timing`` (a status reports them without
+importing this); they are named here too, where the control loop finds them.
+csv is imported where it is used.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from gimbalctl.loop_timing import LoopStats, LoopTimer
 from gimbalctl.quaternion import Quaternion
+
+__all__ = ["LoopStats", "LoopTimer", "Recorder", "Recording", "axis_column", "fields",
+           "read_recording"]
 
 Health = Callable[[int], tuple[float, float]]
 """Reads axis ``n``'s servo: (load in percent of its maximum, temperature in °C)."""
@@ -97,54 +101,6 @@ class Recorder:
         """Flush and close the file (idempotent)."""
         if not self._file.closed:
             self._file.close()
-
-
-@dataclass(frozen=True, slots=True)
-class LoopStats:
-    """How regularly the control loop ran: periods in seconds over the recent cycles."""
-
-    cycles: int
-    rate_hz: float
-    p50: float
-    p99: float
-    max: float
-    overruns: int
-
-
-class LoopTimer:
-    """Collects the period between control cycles (the last few thousand)."""
-
-    def __init__(self, rate_hz: float, keep: int = 5000) -> None:
-        self.rate_hz = rate_hz
-        self._periods: deque[float] = deque(maxlen=keep)
-        self._last: float | None = None
-        self.cycles = 0
-        self.overruns = 0
-
-    def tick(self, now: float) -> None:
-        """Record a cycle that started at ``now``."""
-        self.cycles += 1
-        if self._last is not None:
-            period = now - self._last
-            self._periods.append(period)
-            if period > 1.5 / self.rate_hz:
-                self.overruns += 1
-        self._last = now
-
-    def restart(self) -> None:
-        """Forget the last cycle time (the loop paused between moves)."""
-        self._last = None
-
-    def stats(self) -> LoopStats:
-        """Median, 99th percentile and maximum period."""
-        periods = sorted(self._periods)
-        if not periods:
-            return LoopStats(self.cycles, self.rate_hz, 0.0, 0.0, 0.0, self.overruns)
-        import statistics
-
-        p99 = periods[min(len(periods) - 1, math.ceil(0.99 * len(periods)) - 1)]
-        return LoopStats(self.cycles, self.rate_hz, statistics.median(periods), p99,
-                         periods[-1], self.overruns)
 
 
 MAX_RECORDING_BYTES = 256 << 20

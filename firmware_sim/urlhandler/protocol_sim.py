@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 import urllib.parse
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
@@ -42,10 +42,10 @@ class SimUrlError(SerialException, ValueError):
     """A ``sim://`` URL that cannot be opened as written."""
 
 
-@dataclass(frozen=True)
-class SimUrl:
+class SimUrl(NamedTuple):
     """A parsed ``sim://`` URL; ``servos`` are those ``servos=`` names, made once: the
-    servos of a new bus, and what a saved one is checked against."""
+    servos of a new bus, and what a saved one is checked against.  (A named tuple: a
+    dataclass would take a millisecond of every start to define.)"""
 
     name: str
     log: str | None = None

@@ -7,10 +7,8 @@ starts fast.
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import click
@@ -20,14 +18,15 @@ if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal
 
 
-@dataclass
 class Session:
     """The global options of one invocation."""
 
-    config_path: str | None = None
-    port: str | None = None
-    verbose: bool = False
-    _config: GimbalConfig | None = field(default=None, repr=False)
+    def __init__(self, config_path: str | None = None, port: str | None = None,
+                 verbose: bool = False) -> None:
+        self.config_path = config_path
+        self.port = port
+        self.verbose = verbose
+        self._config: GimbalConfig | None = None
 
     def config(self) -> GimbalConfig:
         """The config: --config, else $GIMBALCTL_CONFIG, else the built-in simulated rig."""
@@ -60,6 +59,8 @@ pass_session = click.make_pass_decorator(Session, ensure=True)
 def emit_json(data: Mapping[str, Any] | list[Any], *, line: bool = False) -> None:
     """Print ``data`` as JSON on stdout: indented, or with ``line`` one object on one line
     (a stream of them is JSON lines, for ``--watch``)."""
+    import json
+
     click.echo(json.dumps(data, separators=(",", ":")) if line else json.dumps(data, indent=2))
     sys.stdout.flush()
 

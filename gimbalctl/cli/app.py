@@ -9,6 +9,7 @@ report.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Sequence
 
@@ -84,6 +85,7 @@ def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: 
     for option, value in (("--config", config_path), ("--port", port)):
         if value is not None and not value.strip():
             raise click.BadParameter("must not be empty", param_hint=option)
+    _terminate_like_ctrl_c()  # here, before any command: --help needs no signal module
     from gimbalctl.cli.session import Session
 
     ctx.obj = Session(config_path, port, verbose)
@@ -140,15 +142,35 @@ def _terminate_like_ctrl_c() -> None:
             signal.signal(getattr(signal, name), handler)
 
 
+def help_width(max_width: int = 80) -> int:
+    """The width click gives help text: the terminal's columns (COLUMNS, else the terminal
+    on stdout, else 80, as ``shutil.get_terminal_size`` finds them) less 2, within 50 and
+    ``max_width`` - 2.
+
+    Worked out here and handed to click, which would otherwise import shutil for it, and
+    shutil imports bz2, lzma and zlib: a sixth of what ``--help`` adds to importing click.
+    """
+    try:
+        columns = int(os.environ.get("COLUMNS", ""))
+    except ValueError:
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns  # type: ignore[union-attr]
+        except (AttributeError, ValueError, OSError):
+            columns = 0
+    return max(min(columns or 80, max_width) - 2, 50)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line (the ``gimbalctl`` console script)."""
     args = list(argv) if argv is not None else sys.argv[1:]
     verbose = "-v" in args or "--verbose" in args
     if verbose:
         _log_to_stderr(args)
-    _terminate_like_ctrl_c()
     try:
-        cli.main(args=args, prog_name="gimbalctl", standalone_mode=False)
+        cli.main(args=args, prog_name="gimbalctl", standalone_mode=False,
+                 terminal_width=help_width())
     except click.exceptions.Exit as done:
         sys.exit(done.exit_code)
     except (KeyboardInterrupt, click.exceptions.Abort) as stop:

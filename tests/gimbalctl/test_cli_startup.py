@@ -14,7 +14,7 @@ import click
 import pytest
 
 import gimbalctl.cli
-from gimbalctl.cli.app import cli
+from gimbalctl.cli.app import cli, help_width
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -80,6 +80,9 @@ HELP_NEEDS_NONE_OF = {
     "logging", "json", "serial", "dynamixel_sdk", "scservo_sdk", "ruckig", "firmware_sim",
     "aiohttp", "tomlkit", "pymavlink", "numpy", "matplotlib", "tomllib", "socket",
     "gimbalctl.config", "gimbalctl.gimbal", "gimbalctl.control", "gimbalctl.cli.session",
+    # click sizes help with shutil, which imports bz2, lzma and zlib; the signal handlers
+    # are for commands
+    "shutil", "bz2", "lzma", "zlib", "signal",
 }
 
 
@@ -89,6 +92,18 @@ def test_help_imports_no_command_nor_what_the_commands_use() -> None:
     assert loaded & HELP_NEEDS_NONE_OF == set()
     assert not {m for m in loaded if m.startswith("gimbalctl.cli.")} - {
         "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes"}
+
+
+@pytest.mark.parametrize("columns", [None, "40", "60", "100", "0", "wide"])
+def test_the_help_is_as_wide_as_click_would_make_it(monkeypatch: pytest.MonkeyPatch,
+                                                    columns: str | None) -> None:
+    import shutil
+
+    if columns is None:
+        monkeypatch.delenv("COLUMNS", raising=False)
+    else:
+        monkeypatch.setenv("COLUMNS", columns)
+    assert help_width() == max(min(shutil.get_terminal_size().columns, 80) - 2, 50)
 
 
 STATUS_NEEDS_NONE_OF = {

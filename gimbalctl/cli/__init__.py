@@ -2,7 +2,7 @@
 
 ``main`` is the console script.  It imports the commands itself, inside the guard
 that turns Ctrl-C into exit 130, so an interrupt during start-up is as quiet as one
-during a move.
+during a move, and with the garbage collector off until the command begins (``startup``).
 """
 
 from __future__ import annotations
@@ -19,6 +19,9 @@ __all__ = ["cli", "main"]
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line; Ctrl-C before the commands are loaded also exits 130."""
+    from gimbalctl.cli import startup
+
+    startup.begin(program=argv is None)
     try:
         from gimbalctl.cli.app import main as run
 
@@ -26,6 +29,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     except KeyboardInterrupt:  # run handles its own; this is before or after it
         sys.stderr.write("gimbalctl: interrupted\n")
         sys.exit(130)
+    finally:
+        startup.resume()  # when no command began (help, a usage error)
 
 
 def __getattr__(name: str) -> Any:

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import click
 
+from gimbalctl.cli import startup
 from gimbalctl.cli.exit_codes import BAD_INPUT, BUG, DONE, FAULT, INTERRUPTED
 from gimbalctl.cli.lazy import LazyGroup
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError, Terminated
@@ -82,6 +83,7 @@ NEEDS_THE_BUS = ("scan", "doctor", "servo", "calibrate")
 @click.pass_context
 def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: bool) -> None:
     """Control a pan-tilt-roll camera gimbal built from serial-bus servos."""
+    startup.resume()  # the command begins
     for option, value in (("--config", config_path), ("--port", port)):
         if value is not None and not value.strip():
             raise click.BadParameter("must not be empty", param_hint=option)

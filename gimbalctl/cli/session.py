@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 import click
 
+from gimbalctl.cli import startup
+
 if TYPE_CHECKING:
     from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import Gimbal
@@ -40,17 +42,22 @@ class Session:
         """Open the gimbal: every servo must answer before anything can move.
 
         While a serve holds the port, the gimbal is the serve's, reached over its socket.
+        Opening is start-up too: the garbage collector is off meanwhile (``startup``).
         """
-        from gimbalctl.serve.locate import find_serve
+        startup.pause()
+        try:
+            from gimbalctl.serve.locate import find_serve
 
-        config = self.config()
-        if running := find_serve(config.bus.port):
-            from gimbalctl.cli.remote import RemoteGimbal
+            config = self.config()
+            if running := find_serve(config.bus.port):
+                from gimbalctl.cli.remote import RemoteGimbal
 
-            return RemoteGimbal(config, running)
-        from gimbalctl.gimbal import Gimbal
+                return RemoteGimbal(config, running)
+            from gimbalctl.gimbal import Gimbal
 
-        return Gimbal.open(config)
+            return Gimbal.open(config)
+        finally:
+            startup.resume()
 
 
 pass_session = click.make_pass_decorator(Session, ensure=True)

@@ -91,7 +91,8 @@ def test_help_imports_no_command_nor_what_the_commands_use() -> None:
     assert "click" in loaded and "gimbalctl.cli.app" in loaded
     assert loaded & HELP_NEEDS_NONE_OF == set()
     assert not {m for m in loaded if m.startswith("gimbalctl.cli.")} - {
-        "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes"}
+        "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes",
+        "gimbalctl.cli.startup"}
 
 
 @pytest.mark.parametrize("columns", [None, "40", "60", "100", "0", "wide"])
@@ -154,3 +155,50 @@ def test_debug_records_reach_logging_once_it_is_set_up(caplog: pytest.LogCapture
     assert config.getMessage().startswith("config <built-in> (")
     assert port.getMessage() == "port sim://debuglog replaces bus.port sim://default"
     assert config.funcName == port.funcName == "resolve_config"  # the caller, not DebugLog
+
+
+def collector_at_exit(*args: str) -> tuple[bool, int, int]:
+    """(collector on, objects frozen, collections made) when a ``gimbalctl ARGS`` run,
+    as the program, exits."""
+    code = ("import atexit, gc, sys\n"
+            "def made(): return sum(s['collections'] for s in gc.get_stats())\n"
+            "atexit.register(lambda: sys.stderr.write("
+            "f'\\nGC {gc.isenabled()} {gc.get_freeze_count()} {made() - before}'))\n"
+            "from gimbalctl.cli import main\n"
+            "before = made()\n"
+            "main()")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GIMBALCTL_")}
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    on, frozen, collections = done.stderr.rsplit("\nGC ", 1)[1].split()
+    return on == "True", int(frozen), int(collections)
+
+
+@pytest.mark.parametrize("args", [("--help",), ("--port", "sim://startup-gc?state=none",
+                                                "status")])
+def test_start_up_runs_without_the_garbage_collector_and_freezes_what_it_made(
+        args: tuple[str, ...]) -> None:
+    on, frozen, collections = collector_at_exit(*args)
+    assert on  # back on for whatever follows start-up
+    assert frozen > 10_000  # the modules, classes and config start-up made
+    assert collections <= 2  # not the dozens start-up would cost with it on
+
+
+def test_a_program_calling_main_keeps_its_collector_as_it_is(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import gc
+
+    from gimbalctl.cli import main
+
+    frozen = gc.get_freeze_count()
+    gc.disable()
+    try:
+        main(["--port", "sim://startup-own?state=none", "status"])
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    main(["--help"])
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+    shown = capsys.readouterr().out
+    assert "gimbal lock" in shown and "Commands:" in shown  # both did run

@@ -14,7 +14,7 @@ import functools
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 from firmware_sim.protocols import dxl1, feetech, from_sign_magnitude, to_sign_magnitude
 
@@ -35,9 +35,12 @@ class Fault(IntEnum):
     ACCESS = 0x07
 
 
-@dataclass(frozen=True)
-class Item:
-    """One control-table item and how its bytes encode a value."""
+class Item(NamedTuple):
+    """One control-table item and how its bytes encode a value.
+
+    A named tuple, as ``FamilyRules``: a table holds hundreds, and a dataclass takes longer
+    to define and to make, on every start of a simulated bus.
+    """
 
     name: str
     address: int
@@ -65,8 +68,7 @@ class Item:
         return raw
 
 
-@dataclass(frozen=True)
-class FamilyRules:
+class FamilyRules(NamedTuple):
     """Firmware rules shared by a protocol family, as data (names, masks, error bits)."""
 
     status_return_level: str  # the item that says which requests get a status reply

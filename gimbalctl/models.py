@@ -18,9 +18,9 @@ counterpart keep their own names (Feetech ``Goal_Speed``, ``Goal_Time``, ``Accel
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 from gimbalctl import plugins
 
@@ -37,13 +37,14 @@ _CONVERSIONS: Mapping[tuple[str, str], float] = {("rpm", "°/s"): 6.0,
                                                  ("rev/min²", "°/s²"): 360.0 / 3600.0}
 
 
-@dataclass(frozen=True, slots=True)
-class Register:
+class Register(NamedTuple):
     """One control-table item.
 
     ``encoding`` says how a signed value sits in the raw bytes: ``"unsigned"``, ``"twos"``
     (two's complement, Dynamixel) or ``"sign-magnitude:<bit>"`` (Feetech and the AX-12A's
     direction bit).  ``min``/``max`` bound the values a write may carry, in decoded units.
+    A named tuple: a model's table holds a hundred or more, and a dataclass takes longer
+    to define and to make, on every start.
     """
 
     address: int
@@ -451,7 +452,7 @@ def _model(name: str, protocol: WireProtocol, model_number: int, deg_per_tick: f
     units = {**units, **dict.fromkeys(_POSITIONS, ("°", deg_per_tick))}
     if ma_per_unit is not None:
         units.update(dict.fromkeys(_CURRENTS, ("mA", ma_per_unit)))
-    table = {n: replace(r, unit=units[n][0], step=units[n][1]) if n in units else r
+    table = {n: r._replace(unit=units[n][0], step=units[n][1]) if n in units else r
              for n, r in registers.items()}
     return ServoModel(name, protocol, model_number, deg_per_tick, 0, tick_max, multi_turn,
                       MappingProxyType(dict(bauds)), max_speed_dps, byteorder,

@@ -190,14 +190,15 @@ class Gimbal:
     def status(self) -> GimbalStatus:
         """Read the servos and report where everything is (faults included, not raised).
 
-        Before anything needed the control loop, there is none to make for this: the
-        loop's figures are those of one that has not run.
+        The joints are the servos' positions as their telemetry reports them (read with
+        it, not again).  Before anything needed the control loop, there is none to make
+        for this: the loop's figures are those of one that has not run.
         """
         with self._making:  # no loop is made meanwhile
             control = self._controller
             with control.bus_lock if control is not None else contextlib.nullcontext():
-                joints = self.bus.read_joints(alerts=False)
                 servos = self.bus.telemetry()
+            joints = (servos[0].position_rad, servos[1].position_rad, servos[2].position_rad)
             if control is not None:
                 control.measured = joints
         if control is not None:

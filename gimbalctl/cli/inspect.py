@@ -15,7 +15,6 @@ import click
 from gimbalctl.cli.exit_codes import BAD_INPUT, FAULT
 from gimbalctl.cli.params import BAUD, json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
-from gimbalctl.records import status_record
 
 if TYPE_CHECKING:
     from gimbalctl.bus import ServoBus
@@ -52,6 +51,8 @@ def status(session: Session, watch: bool, as_json: bool) -> None:
         while True:
             current = gimbal.status()
             if as_json:
+                from gimbalctl.records import status_record  # (only JSON needs it)
+
                 emit_json(status_record(current), line=watch)
             else:
                 if watch:

@@ -111,8 +111,8 @@ STATUS_NEEDS_NONE_OF = {
     # the logging package, the control loop, motion planning, recording, serve, other
     # protocols' SDKs
     "logging", "gimbalctl.control", "gimbalctl.braking", "gimbalctl.tracking",
-    "gimbalctl.trajectory", "gimbalctl.targets", "ruckig", "gimbalctl.motion",
-    "gimbalctl.keyframes", "gimbalctl.jog_frames",
+    "gimbalctl.trajectory", "gimbalctl.targets", "gimbalctl.telemetry", "gimbalctl.records",
+    "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
     "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
     "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.cli.remote",

@@ -179,14 +179,15 @@ class ModelSpec:
         """Word order of multi-byte items (only Feetech SCS is big-endian)."""
         return "big" if self.protocol == "feetech-scs" else "little"
 
-    @property
+    @functools.cached_property
     def table_size(self) -> int:
         """One past the last address of the control table."""
         return max(i.address + i.size for i in self.items.values())
 
-    @property
+    @functools.cached_property
     def eeprom_end(self) -> int:
-        """The first address past the EEPROM area."""
+        """The first address past the EEPROM area (worked out once: every servo asks as it
+        saves its EEPROM)."""
         return min(i.address for i in self.items.values() if not i.eeprom)
 
     def item(self, name: str) -> Item:

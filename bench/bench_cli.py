@@ -10,12 +10,18 @@ The runs use a bytecode cache (in a temporary directory, warmed by one run of
 each), as an installed gimbalctl has: with ``PYTHONDONTWRITEBYTECODE=1`` every
 run would compile each module from source again.  ``--cold`` measures that.
 
+A second table times the same start-up from inside fresh processes (the median of
+as many): importing ``gimbalctl.cli.app`` (click and the command table), then
+``--help`` after that import, and a status's ``main()`` the first time (with the
+imports it makes) and again in the same process (its work alone).
+
 Run: ``python bench/bench_cli.py [--n 20] [--cold]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import statistics
@@ -69,6 +75,54 @@ def measure(n: int, cold: bool = False) -> dict[str, tuple[float, float]]:
             for name in CASES}
 
 
+# Run in a fresh process: main() as the program runs it (sys.argv, no arguments), so
+# start-up behaves as it does from the command line; prints the phases' times in ms.
+IN_PROCESS = """
+import contextlib, io, json, sys, time
+status = ["gimbalctl", "--port", "sim://bench-cli-in?state=none", "status"]
+def run(argv):
+    sys.argv = argv
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        main()
+    return (time.perf_counter() - start) * 1e3
+from gimbalctl.cli import main, startup
+startup.begin(program=True)  # as main() does before it imports the commands
+start = time.perf_counter()
+import gimbalctl.cli.app
+imported = (time.perf_counter() - start) * 1e3
+if sys.argv[1] == "help":
+    print(json.dumps({"import": imported, "help": run(["gimbalctl", "--help"])}))
+else:
+    first = run(status)
+    print(json.dumps({"import": imported, "first": first, "again": run(status)}))
+"""
+IN_PROCESS_ROWS = {
+    ("help", "import"): "import gimbalctl.cli.app",
+    ("help", "help"): "--help, after the import",
+    ("status", "first"): "status main(), first",
+    ("status", "again"): "status main(), again",
+}
+
+
+def measure_in_process(n: int) -> dict[str, float]:
+    """Median ms of each in-process phase over ``n`` fresh processes of each kind."""
+    env = {k: v for k, v in os.environ.items()
+           if k != "PYTHONDONTWRITEBYTECODE" and not k.startswith("GIMBALCTL_")}
+    found: dict[tuple[str, str], list[float]] = {key: [] for key in IN_PROCESS_ROWS}
+    with tempfile.TemporaryDirectory(prefix="bench-cli-pyc-") as cache:
+        env["PYTHONPYCACHEPREFIX"] = cache
+        for run in range(n + 1):  # the first run of each fills the bytecode cache
+            for kind in ("help", "status"):
+                done = subprocess.run([sys.executable, "-c", IN_PROCESS, kind], check=True,
+                                      capture_output=True, text=True, env=env)
+                if run:
+                    for phase, ms in json.loads(done.stdout).items():
+                        if (kind, phase) in found:
+                            found[(kind, phase)].append(ms)
+    return {IN_PROCESS_ROWS[key]: statistics.median(times) for key, times in found.items()}
+
+
 def run_all(n: int, cold: bool = False) -> dict[str, float]:
     """The median wall time (ms) of each case over ``n`` alternating runs."""
     return {name: wall for name, (wall, _) in measure(n, cold).items()}
@@ -86,6 +140,10 @@ def main() -> None:
     for name, (wall, cpu) in medians.items():
         print(f"{name:28} {wall:6.1f} ms {wall / wall_ref:5.2f}x {wall - wall_ref:+6.1f} ms   "
               f"{cpu:6.1f} ms {cpu / cpu_ref:5.2f}x")
+    if not args.cold:
+        print("\nin-process (median of fresh processes)")
+        for name, ms in measure_in_process(args.n).items():
+            print(f"{name:28} {ms:6.1f} ms")
 
 
 if __name__ == "__main__":

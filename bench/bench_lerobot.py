@@ -6,7 +6,9 @@ cycle by cycle (each going first every other turn), so both see the same machine
 on a busy machine; each cycle is timed from its first byte written to its last reply read:
 
 - gimbalctl: ``JointBus.cycle`` (a sync write of three goals in radians, checked against the
-  joint limits, and a sync read of the three positions back in radians);
+  joint limits, and a sync read of the three positions back in radians), as the control loop
+  runs it: each cycle's goals were made ready by ``JointBus.goals`` while the last positions
+  were on the wire; and "plain", given the goals as angles at each call;
 - LeRobot: ``FeetechMotorsBus.sync_write("Goal_Position", ...)`` then
   ``sync_read("Present_Position")``, in degrees through its calibration: the same two
   transactions with the conversions of its own, and the same retries as the config's.
@@ -30,6 +32,7 @@ from pathlib import Path
 from bench_sim import simulator
 
 from gimbalctl.bus import JointBus
+from gimbalctl.bus.base import SyncWrite
 from gimbalctl.config import load_config
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "sts3215-so100.toml"
@@ -52,9 +55,16 @@ def goals(n: int) -> tuple[float, float, float]:
     return a, -a, a / 2
 
 
-def gimbalctl_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None]]:
+def gimbalctl_cycles(port: str) -> tuple[Callable[[int], object], Callable[[int], object],
+                                         Callable[[], None]]:
+    """gimbalctl's cycle as the control loop runs it, the plain cycle, and the closing."""
     joints = JointBus.open(load_config(CONFIG).with_port(port))
-    return (lambda n: joints.cycle(goals(n))), joints.close
+    ready: dict[int, SyncWrite] = {}  # cycle number: its goals, made ready the cycle before
+
+    def ahead(n: int) -> object:
+        given = ready.pop(n, None) or joints.goals(goals(n))
+        return joints.cycle(given, lambda: ready.__setitem__(n + 1, joints.goals(goals(n + 1))))
+    return ahead, (lambda n: joints.cycle(goals(n))), joints.close
 
 
 def lerobot_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None]]:
@@ -77,16 +87,18 @@ def lerobot_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None
 
 
 def compare(n: int) -> dict[str, float]:
-    """Median cycle times (ms) of both, taking turns on one simulator pty."""
-    samples: dict[str, list[float]] = {"gimbalctl": [], "lerobot": []}
+    """Median cycle times (ms) of each, taking turns on one simulator pty."""
     with simulator("wire", CONFIG) as port:
-        ours, close_ours = gimbalctl_cycle(port)
+        ours, plain, close_ours = gimbalctl_cycles(port)
         try:
             theirs, close_theirs = lerobot_cycle(port)
             try:
-                cycles = {"gimbalctl": ours, "lerobot": theirs}
+                cycles = {"gimbalctl": ours, "gimbalctl, plain": plain, "lerobot": theirs}
+                names = list(cycles)
+                samples: dict[str, list[float]] = {name: [] for name in names}
                 for i in range(-50, n):  # 50 of each to warm up
-                    for name in (cycles if i % 2 else reversed(cycles)):
+                    turn = i % len(names)  # each goes first in its turn
+                    for name in names[turn:] + names[:turn]:
                         start = time.perf_counter()
                         cycles[name](i)
                         if i >= 0:
@@ -108,8 +120,9 @@ def main() -> None:
         return
     medians = compare(args.n)
     for name, p50 in medians.items():
-        print(f"{name:10} p50 {p50:7.3f} ms  {1000.0 / p50:7.0f} cycles/s")
-    print(f"gimbalctl rate / LeRobot rate: {medians['lerobot'] / medians['gimbalctl']:.3f}")
+        print(f"{name:16} p50 {p50:7.3f} ms  {1000.0 / p50:7.0f} cycles/s")
+    for name in ("gimbalctl", "gimbalctl, plain"):
+        print(f"{name} rate / LeRobot rate: {medians['lerobot'] / medians[name]:.3f}")
 
 
 if __name__ == "__main__":

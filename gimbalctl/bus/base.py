@@ -26,7 +26,7 @@ from gimbalctl.debuglog import DebugLog
 from gimbalctl.errors import BusError, BusTimeoutError, ConfigError, ServoFaultError
 from gimbalctl.models import SERVO_MODELS, Register, ServoModel, WireProtocol, servo_model
 
-from .sdk import PacketHandler, PortHandler, SdkResults
+from .sdk import PacketHandler, PacketRecorder, PortHandler, SdkResults
 from .stats import BusStats
 
 log = DebugLog(__name__)
@@ -66,9 +66,7 @@ class SyncWrite:
     """A Sync Write checked and encoded, ready to send (``ServoBus.prepare_sync_write``)."""
 
     name: str  # the register's
-    address: int
-    size: int
-    param: list[int]  # ID and data bytes per servo, as the SDK takes them
+    packet: bytes  # the instruction packet as the SDK builds it
 
 
 @dataclass(frozen=True, slots=True)
@@ -432,8 +430,12 @@ class ServoBus(ABC):
         """``size`` bytes at ``address``, and the status byte."""
         def attempt() -> Outcome[tuple[bytes, int]]:
             port, handler = self._sdk()
-            data, result, error = handler.readTxRx(port, servo_id, address, size)
-            if result == self.SDK.COMM_SUCCESS and len(data) != size:
+            result = handler.readTx(port, servo_id, address, size)
+            if result != SDK_SUCCESS:
+                return (b"", 0), result, {}
+            self._replies_on_the_wire()
+            data, result, error = handler.readRx(port, servo_id, size)
+            if result == SDK_SUCCESS and len(data) != size:
                 result = self.SDK.COMM_RX_CORRUPT  # a short answer is no answer
             return (bytes(data), error), result, {servo_id: error}
         return self._run((servo_id,), attempt, f"a read of {size} bytes at {address}",
@@ -445,6 +447,10 @@ class ServoBus(ABC):
         reg = model.register(name)
         data, _ = self._read_raw(servo_id, reg.address, reg.size, alerts=alerts)
         return self._decode(model, reg, data)
+
+    def _read_each(self, name: str, ids: tuple[int, ...], alerts: bool) -> dict[int, int]:
+        """Register ``name`` of each servo in ``ids``, one read after another."""
+        return {i: self.read(i, name, alerts=alerts) for i in ids}
 
     def read_registers(self, servo_id: int, names: Sequence[str], *,
                        alerts: bool = True) -> dict[str, int]:
@@ -539,7 +545,7 @@ class ServoBus(ABC):
 
     def _sync_read(self, name: str, ids: tuple[int, ...], alerts: bool) -> dict[int, int]:
         if not self.HAS_SYNC_READ:
-            return {i: self.read(i, name, alerts=alerts) for i in ids}
+            return self._read_each(name, ids, alerts)
         reg = self._shared_register(ids, name)
         try:
             data = self._run(ids, lambda: self._group_read(reg.address, reg.size, ids),
@@ -547,7 +553,7 @@ class ServoBus(ABC):
         except BusError as e:
             if isinstance(e, ServoFaultError):
                 raise
-            return {i: self.read(i, name, alerts=alerts) for i in ids}
+            return self._read_each(name, ids, alerts)
         order, decode = self.model_of(ids[0]).byteorder, reg.decode
         return {i: decode(int.from_bytes(data[i], order)) for i in ids}
 
@@ -560,22 +566,35 @@ class ServoBus(ABC):
 
     def prepare_sync_write(self, name: str, values: Mapping[int, int]) -> SyncWrite:
         """The Sync Write of ``values`` to register ``name``, checked and encoded but not
-        sent (ValueError naming the servo, as ``write``), for ``send`` to send later."""
+        sent (ValueError naming the servo, as ``write``), for ``send`` to send later.
+
+        The SDK builds the packet now, so sending it later is only the write: the control
+        loop prepares its next goals while the last replies are on the wire.
+        """
         reg = self._shared_register(values, name)
         param: list[int] = []
         for servo_id, value in values.items():
             param.append(servo_id)
             param += self._encode(self.models[servo_id], name, value, servo_id, reg)
-        return SyncWrite(name, reg.address, reg.size, param)
+        recorder = PacketRecorder()
+        result = self._sdk()[1].syncWriteTxOnly(recorder, reg.address, reg.size, param,
+                                                len(param))
+        if result != SDK_SUCCESS:
+            raise ValueError(f"a sync write of {name} to {len(values)} servos does not fit "
+                             "in one packet")
+        return SyncWrite(name, recorder.packet)
 
     def send(self, packet: SyncWrite) -> None:
         """Send a Sync Write ``prepare_sync_write`` made."""
-        port, handler = self._sdk()
+        port, _ = self._sdk()
+        sdk = self.SDK
 
         def attempt() -> Outcome[None]:
-            result = handler.syncWriteTxOnly(port, packet.address, packet.size, packet.param,
-                                             len(packet.param))
-            return None, result, {}
+            if port.is_using:  # as the SDK's own send: a transaction is under way
+                return None, sdk.COMM_PORT_BUSY, {}
+            port.clearPort()
+            sent = port.writePort(packet.packet)
+            return None, sdk.COMM_SUCCESS if sent == len(packet.packet) else sdk.COMM_TX_FAIL, {}
         self._run((), attempt, f"a sync write of {packet.name}")
 
     # ---- the servo in physical terms -------------------------------------------------------

@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Any
 from gimbalctl.errors import BusError, PortError
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from gimbalctl.config import BusConfig, GimbalConfig
 
 SIM_HANDLER_PACKAGE = "firmware_sim.urlhandler"
@@ -111,7 +113,7 @@ class UrlPortMixin:
             raise self._lost(e) from None
         return data
 
-    def writePort(self, packet: list[int]) -> int:  # noqa: N802 (the SDK's name)
+    def writePort(self, packet: Sequence[int]) -> int:  # noqa: N802 (the SDK's name)
         """Send ``packet``; BusError naming the port if it is gone."""
         try:
             return int(self.ser.write(packet))

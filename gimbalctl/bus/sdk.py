@@ -9,6 +9,7 @@ whose SDK has it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 
@@ -18,9 +19,35 @@ class SdkResults(Protocol):
     COMM_SUCCESS: int
     COMM_RX_TIMEOUT: int
     COMM_RX_CORRUPT: int
+    COMM_PORT_BUSY: int
+    COMM_TX_FAIL: int
 
 
-class PortHandler(Protocol):
+class PacketSink(Protocol):
+    """What an SDK writes an instruction packet to: a port, or ``PacketRecorder``."""
+
+    is_using: bool  # the SDK's mark of a transaction under way
+
+    def clearPort(self) -> None: ...  # noqa: N802 (the SDK's names)
+    def writePort(self, packet: Sequence[int]) -> int: ...  # noqa: N802
+
+
+class PacketRecorder:
+    """Keeps the packet an SDK writes instead of sending it, so a packet can be built
+    ahead of the moment it is sent (the SDK's own bytes, CRC and stuffing included)."""
+
+    is_using = False
+    packet = b""
+
+    def clearPort(self) -> None:  # noqa: N802
+        """Nothing to clear: no byte is ever read here."""
+
+    def writePort(self, packet: Sequence[int]) -> int:  # noqa: N802
+        self.packet = bytes(packet)
+        return len(packet)
+
+
+class PortHandler(PacketSink, Protocol):
     """An SDK ``PortHandler`` with ``UrlPortMixin``'s timing and recovery."""
 
     baudrate: int
@@ -28,7 +55,6 @@ class PortHandler(Protocol):
 
     def setupPort(self, cflag_baud: int) -> bool: ...  # noqa: N802 (the SDK's names)
     def setBaudRate(self, baudrate: int) -> bool: ...  # noqa: N802
-    def clearPort(self) -> None: ...  # noqa: N802
     def closePort(self) -> None: ...  # noqa: N802
     def recover(self) -> None: ...
 
@@ -38,8 +64,8 @@ class PacketHandler(Protocol):
     and the status byte where a servo answers."""
 
     def ping(self, port: PortHandler, servo_id: int) -> tuple[int, int, int]: ...
-    def readTxRx(self, port: PortHandler, servo_id: int, address: int,  # noqa: N802
-                 length: int) -> tuple[list[int], int, int]: ...
+    def readTx(self, port: PortHandler, servo_id: int, address: int,  # noqa: N802
+               length: int) -> int: ...
     def writeTxRx(self, port: PortHandler, servo_id: int, address: int,  # noqa: N802
                   length: int, data: list[int]) -> tuple[int, int]: ...
     def readRx(self, port: PortHandler, servo_id: int,  # noqa: N802
@@ -48,7 +74,7 @@ class PacketHandler(Protocol):
                    param: list[int], param_length: int, *fast_option: bool) -> int: ...
     def fastSyncReadRx(self, port: PortHandler, servo_id: int,  # noqa: N802
                        length: int) -> tuple[list[int], int, Any]: ...
-    def syncWriteTxOnly(self, port: PortHandler, start_address: int,  # noqa: N802
+    def syncWriteTxOnly(self, port: PacketSink, start_address: int,  # noqa: N802
                         data_length: int, param: list[int], param_length: int) -> int: ...
     def broadcastPing(self, port: PortHandler) -> tuple[dict[int, list[int]], int]: ...  # noqa: N802
     def reboot(self, port: PortHandler, servo_id: int) -> tuple[int, int]: ...

@@ -4,17 +4,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
 from firmware_sim import state
+from firmware_sim.protocols import dxl2
 from firmware_sim.servo import SimServo
 from gimbalctl.bus import JointBus, backend_class, open_bus
 from gimbalctl.bus.dynamixel import Protocol2Bus
 from gimbalctl.errors import BusError
 from gimbalctl.models import WireProtocol, servo_model
 
-from .bus_rigs import PROTOCOLS, RIGS, rig_config, sim_url
+from .bus_rigs import PROTOCOLS, RIGS, logged_frames, rig_config, sim_url
 
 
 @pytest.fixture(params=PROTOCOLS)
@@ -237,3 +239,39 @@ def test_each_backend_states_its_protocols_facts(protocol: WireProtocol) -> None
         assert model.register(speed).per("°/s") > 0
         if accel is not None and accel in model.registers:
             assert model.register(accel).per("°/s²") > 0
+
+
+def test_a_prepared_sync_write_is_sent_only_by_send_and_as_built(tmp_path: Path) -> None:
+    """The packet is the SDK's, built at ``goals``; ``write_joints`` only sends it."""
+    log = tmp_path / "bus.jsonl"
+    url = sim_url("dynamixel2", f"log={log}")
+    with JointBus.open(rig_config("dynamixel2", url)) as joints:
+        before = len(logged_frames(log))
+        ready = joints.goals((0.0, math.radians(90 * 0.088), 0.0))
+        assert len(logged_frames(log)) == before  # nothing went out yet
+        joints.write_joints(ready)
+        sent = logged_frames(log)[before:]
+    # Sync Write (0x83) of Goal_Position (116, 4 bytes) to servos 1-3, the tilt (direction
+    # -1) 90 ticks below the middle; the CRC is the simulator's own, worked out apart.
+    body = bytes.fromhex("ff ff fd 00 fe 16 00 83 74 00 04 00"
+                         "01 00 08 00 00  02 a6 07 00 00  03 00 08 00 00")
+    assert sent == [ready.packet] == [body + dxl2.crc16(body).to_bytes(2, "little")]
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_the_next_goals_are_made_while_the_positions_are_on_the_wire(
+        protocol: WireProtocol) -> None:
+    name_url = sim_url(protocol, "timing=wire", "clock=manual")
+    with JointBus.open(rig_config(protocol, name_url)) as joints:
+        link = state.open_link(name_url.removeprefix("sim://").partition("?")[0])
+        ready = []
+
+        def meanwhile() -> None:
+            ready.append((link.next_arrival(), link.clock.now(), joints.goals((0.1, 0, 0))))
+        joints.cycle((0.3, -0.2, 0.1), meanwhile)
+        [(arrival, now, goals)] = ready
+        assert arrival is not None and arrival > now  # a reply still to come
+        assert link.next_arrival() is None  # and read, by the time the cycle is done
+        joints.write_joints(goals)
+        expected = joints._conversions[0].ticks(0.1)
+        assert sim_servo(joints, 1).read_item("Goal_Position") == expected

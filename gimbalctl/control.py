@@ -148,7 +148,7 @@ class Controller:
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
         self._last_cycle: float | None = None  # when the last cycle began
-        self._cadence = [self.period] * 3  # the last times between cycles: see _work_ahead
+        self._cadence = [self.period] * 3  # the last times between cycles: see _on_the_wire
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -233,18 +233,12 @@ class Controller:
     def cycle(self) -> Joints:
         """One control cycle: the goals at the measured time, written; positions read."""
         with self.bus_lock:
-            now = self.clock.monotonic()
-            self.timer.tick(now)
-            if self._last_cycle is not None:
-                self._cadence = [*self._cadence[1:], now - self._last_cycle]
-            began, self._last_cycle = now, now
+            began = self.clock.monotonic()
             with self.lock:
-                self._wait_out_stall(now)
-                now, want, meant, goals = self._planned(now)
-            a, b, c = self._cadence  # the next comes as long after as the median of the last
-            next_at = began + max(min(a, b), min(max(a, b), c))
+                self._wait_out_stall(began)
+                now, want, meant, goals = self._planned(began)
             measured = self.bus.cycle(want.position if goals is None else goals,
-                                      lambda: self._work_ahead(want, now, next_at))
+                                      lambda: self._on_the_wire(began, want, now))
             with self.lock:
                 self._check_following(measured)
                 self._given = (*self._given[1:], want.position)
@@ -394,6 +388,17 @@ class Controller:
         """``_next(now)``, each joint kept inside its limits and able to stop before them."""
         want, meant = self._next(now)
         return braking.within_limits(want, self.model.joints, self.period), meant
+
+    def _on_the_wire(self, began: float, want: JointState, now: float) -> None:
+        """What a cycle begun at ``began`` does while the positions are on the wire: count
+        it in the loop's statistics, and work out the next goals (``_work_ahead``), for as
+        long after ``began`` as the median of the last three times between cycles."""
+        self.timer.tick(began)
+        if self._last_cycle is not None:
+            self._cadence = [*self._cadence[1:], began - self._last_cycle]
+        self._last_cycle = began
+        a, b, c = self._cadence
+        self._work_ahead(want, now, began + max(min(a, b), min(max(a, b), c)))
 
     def _work_ahead(self, want: JointState, now: float, t: float) -> None:
         """While the positions are on the wire, work out the goals of the next write,

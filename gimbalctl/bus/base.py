@@ -592,7 +592,7 @@ class ServoBus(ABC):
         def attempt() -> Outcome[None]:
             if port.is_using:  # as the SDK's own send: a transaction is under way
                 return None, sdk.COMM_PORT_BUSY, {}
-            port.clearPort()
+            # No reply is awaited: the next request clears the input before it goes out.
             sent = port.writePort(packet.packet)
             return None, sdk.COMM_SUCCESS if sent == len(packet.packet) else sdk.COMM_TX_FAIL, {}
         self._run((), attempt, f"a sync write of {packet.name}")

@@ -21,12 +21,32 @@ def _layout(model: ModelSpec) -> dict[str, _Field]:
             for item in model.items.values()}
 
 
+def _owners(model: ModelSpec) -> dict[int, str]:
+    """The item over each byte of ``model``'s table.  Items never share a byte: decoded
+    values are kept per item, so a model whose items overlapped is refused."""
+    owners: dict[int, str] = {}
+    for item in model.items.values():
+        for address in range(item.address, item.address + item.size):
+            if address in owners:
+                raise ValueError(f"{model.name}: items {owners[address]} and {item.name} "
+                                 f"overlap at address {address}")
+            owners[address] = item.name
+    return owners
+
+
 class Memory:
-    """The bytes of one servo's control table, addressed by item name or address."""
+    """The bytes of one servo's control table, addressed by item name or address.
+
+    Decoded values are kept until their bytes change: the firmware reads its settings on
+    every instruction, and changes them seldom.  So every change goes through ``set``,
+    ``write`` or ``load``, never into ``data`` directly.
+    """
 
     def __init__(self, model: ModelSpec) -> None:
         self.model = model
         self._fields = _layout(model)
+        self._owners = _owners(model)
+        self._values: dict[str, int] = {}  # decoded items, until their bytes change
         self._order = model.byte_order
         self.data = bytearray(model.table_size)
         self.eeprom_saved = b""  # what survives a power cycle
@@ -35,11 +55,16 @@ class Memory:
     def get(self, name: str) -> int:
         """The decoded value of item ``name``."""
         try:
+            return self._values[name]
+        except KeyError:
+            pass
+        try:
             address, end, item, plain = self._fields[name]
         except KeyError:
             raise self._unknown(name) from None
         raw = int.from_bytes(self.data[address:end], self._order)
-        return raw if plain else item.from_raw(raw)
+        value = self._values[name] = raw if plain else item.from_raw(raw)
+        return value
 
     def set(self, name: str, value: int) -> None:
         """Store ``value`` (clamped to the item's range) in item ``name``."""
@@ -50,6 +75,19 @@ class Memory:
         value = max(item.minimum, min(item.maximum, value))
         raw = value if plain else item.to_raw(value)
         self.data[address:end] = raw.to_bytes(end - address, self._order)
+        self._values[name] = value if plain else item.from_raw(raw)
+
+    def write(self, address: int, data: bytes) -> None:
+        """Store ``data`` at ``address`` as it is (the caller has checked it)."""
+        self.data[address : address + len(data)] = data
+        for byte in range(address, address + len(data)):
+            if (name := self._owners.get(byte)) is not None:
+                self._values.pop(name, None)
+
+    def load(self, image: bytes | bytearray) -> None:
+        """Store ``image`` from address 0 as it is (a saved state)."""
+        self.data[: len(image)] = image
+        self._values.clear()
 
     def _unknown(self, name: str) -> KeyError:
         return KeyError(f"{self.model.name} has no control-table item {name!r}")
@@ -73,12 +111,12 @@ class Memory:
     def restore_eeprom(self) -> None:
         """RAM to factory defaults, the EEPROM to what was saved (a power cycle)."""
         self.load_defaults(keep=())
-        self.data[: len(self.eeprom_saved)] = self.eeprom_saved
+        self.load(self.eeprom_saved)
 
     def load_defaults(self, keep: tuple[str, ...]) -> None:
         """Every item to its factory default but those in ``keep``."""
         kept = {name: self.get(name) for name in keep}
-        self.data[:] = bytes(len(self.data))
+        self.load(bytes(len(self.data)))
         for item in self.model.items.values():
             self.set(item.name, item.default)
         self.set("Model_Number", self.model.model_number)

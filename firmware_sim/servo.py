@@ -203,7 +203,7 @@ class SimServo:
             if fault is not Fault.OK:
                 return fault
         torque_before = self.mem.get("Torque_Enable")
-        self.mem.data[address : address + len(data)] = data
+        self.mem.write(address, data)
         if values.get("Torque_Enable") == CALIBRATE_MIDPOINT:
             self.mem.set("Torque_Enable", torque_before)  # a command, not a torque state
             del values["Torque_Enable"]
@@ -341,7 +341,7 @@ class SimServo:
             raise ValueError(f"{servo.model.name} state has a {len(memory)}-byte control table; "
                              f"the model's is {len(servo.mem.data)} bytes")
         # A state saved before the table grew: the new items start at their defaults.
-        servo.mem.data[: len(memory)] = memory
+        servo.mem.load(memory)
         servo.mem.eeprom_saved = eeprom + servo.mem.eeprom_saved[len(eeprom) :]
         servo.powered = bool(d["powered"])
         returns_at = d.get("returns_at")

@@ -1,0 +1,43 @@
+"""The control-table memory keeps decoded values between changes: they must always be what
+the bytes say, whichever way the bytes changed."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from firmware_sim.memory import Memory
+from firmware_sim.models import model_by_name
+
+MODELS = ("XM430-W350", "AX-12A", "STS3215", "SCS0009")
+
+
+def decoded(memory: Memory) -> dict[str, int]:
+    """Every item's value, decoded afresh from the bytes of ``memory``."""
+    fresh = Memory(memory.model)
+    fresh.load(bytes(memory.data))
+    return {name: fresh.get(name) for name in memory.model.items}
+
+
+@pytest.mark.parametrize("name", MODELS)
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_kept_values_are_always_what_the_bytes_say(name: str, data: st.DataObject) -> None:
+    model = model_by_name(name)
+    memory = Memory(model)
+    size = len(memory.data)
+    items = sorted(model.items)
+    for _ in range(data.draw(st.integers(1, 12))):
+        for item in data.draw(st.lists(st.sampled_from(items), max_size=6)):
+            memory.get(item)  # read some, so their values are kept
+        change = data.draw(st.sampled_from(("set", "write", "load")))
+        if change == "set":
+            memory.set(data.draw(st.sampled_from(items)), data.draw(st.integers(-2**33, 2**33)))
+        elif change == "write":  # any span: across items, parts of items
+            address = data.draw(st.integers(0, size - 1))
+            memory.write(address, data.draw(st.binary(min_size=1,
+                                                      max_size=min(8, size - address))))
+        else:
+            memory.load(data.draw(st.binary(min_size=size, max_size=size)))
+        assert {item: memory.get(item) for item in items} == decoded(memory)

@@ -1,8 +1,7 @@
 """Every hot-path figure in one table, each beside its reference measured in the same run.
 
-- the control cycle (``JointBus.cycle`` as the control loop runs it: each cycle's goals made
-  ready while the last positions were on the wire) on sim:// per protocol, against the
-  wire-time limit from the bus log (``bench_bus``, which also prints the plain cycle);
+- the control cycle (``JointBus.cycle``) on sim:// per protocol, against the wire-time limit
+  from the bus log (``bench_bus``);
 - the highest sustained fixed-rate loop, asked for the highest rate the built-in rig's config
   allows, against the wire limit of its cycle (``bench_loop``);
 - the cycle beside LeRobot's FeetechMotorsBus on one simulator pty (``bench_lerobot``;

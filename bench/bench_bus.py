@@ -1,18 +1,13 @@
 """The control cycle through gimbalctl's bus layer and the real SDKs, on the simulator.
 
-One cycle is ``JointBus.cycle``: a sync write of three goal positions and a sync read of
-three present positions (on Protocol 1.0, which has no Sync Read, a read of each servo, as
-the bus does it), on ``sim://bench?state=none&timing=wire`` at 1 Mbps with Return Delay
+One cycle is ``JointBus.cycle``: a sync read of three present positions (on Protocol 1.0,
+which has no Sync Read, a read of each servo, as the bus does it), then a sync write of
+three goal positions, on ``sim://bench?state=none&timing=wire`` at 1 Mbps with Return Delay
 Time 0, so the simulator paces every byte at the baud. The reference is the wire-time limit
 computed from the real packet sizes, taken from the bus log of a few cycles: every byte the
 host sent and the servos answered between one sync write and the next, at 10 bits a byte.
-
-The cycles run as the control loop runs them: each cycle's goals are made ready (checked
-against the limits, encoded, the SDK's packet built) by ``JointBus.goals`` while the last
-positions are on the wire (``cycle(..., meanwhile=...)``).  The "plain" column gives the
-goals as angles at the call instead, so the cycle converts them itself.  Printed per
-protocol: cycles per second, p50 and p99 period, the ratio of the limit to the median
-period, and that ratio for plain calls.
+Printed per protocol: cycles per second, p50 and p99 period, and the ratio of the limit to
+the median period.
 
     .venv/bin/python bench/bench_bus.py [--n 2000]
 """
@@ -81,23 +76,14 @@ def wire_limit_ms(protocol: str, model: str, fast: bool, cycles: int = 20) -> fl
     return nbytes / cycles * 10 / BAUD * 1000.0
 
 
-def measure(protocol: str, model: str, fast: bool, n: int, plain: bool = False) -> list[float]:
-    """The period (ms) of each of ``n`` cycles, after 50 to warm up: as the control loop
-    cycles, or with the goals as angles at each call where ``plain``."""
+def measure(protocol: str, model: str, fast: bool, n: int) -> list[float]:
     periods = []
     with opened(protocol, model, fast) as joints:
-        ready = [joints.goals(goals(0))]  # the next cycle's goals, made ready
-
-        def cycle(i: int) -> None:
-            if plain:
-                joints.cycle(goals(i))
-            else:
-                joints.cycle(ready[0], lambda: ready.__setitem__(0, joints.goals(goals(i + 1))))
-        for i in range(50):
-            cycle(i)
+        for i in range(50):  # warm-up
+            joints.cycle(goals(i))
         last = time.perf_counter()
-        for i in range(50, 50 + n):
-            cycle(i)
+        for i in range(n):
+            joints.cycle(goals(i))
             now = time.perf_counter()
             periods.append((now - last) * 1000.0)
             last = now
@@ -111,15 +97,14 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=2000, help="cycles per protocol")
     args = parser.parse_args()
     print(f"{'cycle':28} {'cycles/s':>9} {'p50 ms':>8} {'p99 ms':>8} {'wire ms':>8} "
-          f"{'ratio':>6} {'plain':>6}")
+          f"{'ratio':>6}")
     for name, (protocol, model, fast) in RIGS.items():
         limit = wire_limit_ms(protocol, model, fast)
         periods = sorted(measure(protocol, model, fast, args.n))
-        plain = statistics.median(measure(protocol, model, fast, args.n, plain=True))
         p50 = statistics.median(periods)
         p99 = periods[int(0.99 * (len(periods) - 1))]
         print(f"{name:28} {1000.0 / p50:9.0f} {p50:8.3f} {p99:8.3f} {limit:8.3f} "
-              f"{limit / p50:6.2f} {limit / plain:6.2f}")
+              f"{limit / p50:6.2f}")
 
 
 if __name__ == "__main__":

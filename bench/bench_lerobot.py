@@ -1,14 +1,14 @@
 """The control cycle beside LeRobot's FeetechMotorsBus, on one simulated bus.
 
 ``python -m firmware_sim --pty`` serves configs/sts3215-so100.toml (three STS3215 at 1 Mbps,
-wire timing on) in a process of its own.  Both open that one pty at once and take turns,
-cycle by cycle (each going first every other turn), so both see the same machine load even
-on a busy machine; each cycle is timed from its first byte written to its last reply read:
+wire timing on) in a process of its own.  Both open that one pty at once and take turns in
+short runs of cycles (each going first every other turn), so both see the same machine load
+even on a busy machine.  A cycle is timed from its start to the next cycle's start within a
+run, after the first of the run (which waits for the bytes the other left on the line), as
+back-to-back cycles run:
 
-- gimbalctl: ``JointBus.cycle`` (a sync write of three goals in radians, checked against the
-  joint limits, and a sync read of the three positions back in radians), as the control loop
-  runs it: each cycle's goals were made ready by ``JointBus.goals`` while the last positions
-  were on the wire; and "plain", given the goals as angles at each call;
+- gimbalctl: ``JointBus.cycle`` (a sync read of the three positions in radians, then a sync
+  write of three goals in radians, checked against the joint limits first);
 - LeRobot: ``FeetechMotorsBus.sync_write("Goal_Position", ...)`` then
   ``sync_read("Present_Position")``, in degrees through its calibration: the same two
   transactions with the conversions of its own, and the same retries as the config's.
@@ -32,7 +32,6 @@ from pathlib import Path
 from bench_sim import simulator
 
 from gimbalctl.bus import JointBus
-from gimbalctl.bus.base import SyncWrite
 from gimbalctl.config import load_config
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "sts3215-so100.toml"
@@ -55,16 +54,9 @@ def goals(n: int) -> tuple[float, float, float]:
     return a, -a, a / 2
 
 
-def gimbalctl_cycles(port: str) -> tuple[Callable[[int], object], Callable[[int], object],
-                                         Callable[[], None]]:
-    """gimbalctl's cycle as the control loop runs it, the plain cycle, and the closing."""
+def gimbalctl_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None]]:
     joints = JointBus.open(load_config(CONFIG).with_port(port))
-    ready: dict[int, SyncWrite] = {}  # cycle number: its goals, made ready the cycle before
-
-    def ahead(n: int) -> object:
-        given = ready.pop(n, None) or joints.goals(goals(n))
-        return joints.cycle(given, lambda: ready.__setitem__(n + 1, joints.goals(goals(n + 1))))
-    return ahead, (lambda n: joints.cycle(goals(n))), joints.close
+    return (lambda n: joints.cycle(goals(n))), joints.close
 
 
 def lerobot_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None]]:
@@ -86,23 +78,27 @@ def lerobot_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None
     return cycle, bus.disconnect
 
 
+RUN = 20  # cycles in one turn
+
+
 def compare(n: int) -> dict[str, float]:
-    """Median cycle times (ms) of each, taking turns on one simulator pty."""
+    """Median cycle times (ms) of both, taking turns on one simulator pty."""
+    samples: dict[str, list[float]] = {"gimbalctl": [], "lerobot": []}
     with simulator("wire", CONFIG) as port:
-        ours, plain, close_ours = gimbalctl_cycles(port)
+        ours, close_ours = gimbalctl_cycle(port)
         try:
             theirs, close_theirs = lerobot_cycle(port)
             try:
-                cycles = {"gimbalctl": ours, "gimbalctl, plain": plain, "lerobot": theirs}
-                names = list(cycles)
-                samples: dict[str, list[float]] = {name: [] for name in names}
-                for i in range(-50, n):  # 50 of each to warm up
-                    turn = i % len(names)  # each goes first in its turn
-                    for name in names[turn:] + names[:turn]:
-                        start = time.perf_counter()
-                        cycles[name](i)
-                        if i >= 0:
-                            samples[name].append((time.perf_counter() - start) * 1000.0)
+                cycles = {"gimbalctl": ours, "lerobot": theirs}
+                for turn in range(-2, n // (RUN - 2) + 1):  # two turns each to warm up
+                    for name in (cycles if turn % 2 else reversed(cycles)):
+                        starts = []
+                        for i in range(RUN):
+                            starts.append(time.perf_counter())
+                            cycles[name](turn * RUN + i)
+                        if turn >= 0:
+                            samples[name] += [(b - a) * 1000.0
+                                              for a, b in zip(starts[1:], starts[2:])]
             finally:
                 close_theirs()
         finally:
@@ -120,9 +116,8 @@ def main() -> None:
         return
     medians = compare(args.n)
     for name, p50 in medians.items():
-        print(f"{name:16} p50 {p50:7.3f} ms  {1000.0 / p50:7.0f} cycles/s")
-    for name in ("gimbalctl", "gimbalctl, plain"):
-        print(f"{name} rate / LeRobot rate: {medians['lerobot'] / medians[name]:.3f}")
+        print(f"{name:10} p50 {p50:7.3f} ms  {1000.0 / p50:7.0f} cycles/s")
+    print(f"gimbalctl rate / LeRobot rate: {medians['lerobot'] / medians['gimbalctl']:.3f}")
 
 
 if __name__ == "__main__":

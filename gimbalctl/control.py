@@ -1,16 +1,17 @@
 """The control loop on measured time: moves, streamed setpoints, rate commands, braking.
 
-Each cycle writes one set of goals and reads the positions back.  Every goal
-is the state of what drives the joints at the *measured* time of the write
-(a plan sampled at its elapsed time, or a tracking step over the real time
-since the previous write), so a late cycle, a retried reply or a stall never
-makes a goal jump faster than the joints may move, and the commanded velocity
-is always the real one.  A stop brakes from that commanded motion in real
-time, so it ends within v²/2a (plus a cycle) at any link latency.
+Each cycle reads the positions, then at once writes one set of goals.  Every
+goal is the state of what drives the joints at the *measured* time of the
+write (a plan sampled at its elapsed time, or a tracking step over the real
+time since the previous write), so a late cycle, a retried reply or a stall
+never makes a goal jump faster than the joints may move, and the commanded
+velocity is always the real one.  A stop brakes from that commanded motion in
+real time, so it ends within v²/2a (plus a cycle) at any link latency.
 
-The next goals are worked out while the last positions are on the wire, for
-the time the next write is expected, so between a reply and the next write
-the loop only checks the positions (following error, arrival).  They are
+The goals are worked out while the positions are on the wire, for the time the
+write is expected (as long after the cycle's start as the last write came), so
+between the reply and the write there is only the write; the positions are
+checked (following error, arrival) while the goals are on the wire.  They are
 written only if nothing changed what drives the joints meanwhile and the
 write comes so near that time that no joint can have moved a tenth of a
 servo tick from them; else they are worked out again at the write.
@@ -106,8 +107,8 @@ Recorder = Callable[[float, Quaternion, Joints, Joints], None]
 
 @dataclass(frozen=True, slots=True)
 class _Ahead:
-    """The next cycle's goals, worked out while the last positions were on the wire: for a
-    write at ``t``, from ``state`` under ``drive``, which they turn into ``then``."""
+    """A cycle's goals, worked out while its positions were on the wire: for a write at
+    ``t``, from ``state`` under ``drive``, which they turn into ``then``."""
 
     t: float
     drive: Drive | None
@@ -147,8 +148,7 @@ class Controller:
                                for axis in bus.config.axes)
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
-        self._last_cycle: float | None = None  # when the last cycle began
-        self._cadence = [self.period] * 3  # the last times between cycles: see _on_the_wire
+        self._lag = 0.0  # how long after its cycle began the last write went out
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -231,14 +231,16 @@ class Controller:
     # -- the loop ----------------------------------------------------------------------
 
     def cycle(self) -> Joints:
-        """One control cycle: the goals at the measured time, written; positions read."""
+        """One control cycle: positions read; the goals at the measured time, written."""
         with self.bus_lock:
             began = self.clock.monotonic()
+            measured = self.bus.read_joints(meanwhile=lambda: self._on_the_wire(began))
             with self.lock:
-                self._wait_out_stall(began)
-                now, want, meant, goals = self._planned(began)
-            measured = self.bus.cycle(want.position if goals is None else goals,
-                                      lambda: self._on_the_wire(began, want, now))
+                written = self.clock.monotonic()
+                self._wait_out_stall(written)
+                now, want, meant, goals = self._planned(written)
+            self.bus.write_joints(want.position if goals is None else goals)
+            self._lag = written - began
             with self.lock:
                 self._check_following(measured)
                 self._given = (*self._given[1:], want.position)
@@ -254,7 +256,6 @@ class Controller:
             progress: Callable[[float], None] | None = None) -> None:
         """Cycle at the loop rate while ``running()``; a controlled stop on any fault."""
         self.timer.restart()
-        self._last_cycle = None
         with self.lock:
             self._last_write = None
         next_t = self.clock.monotonic()
@@ -389,35 +390,27 @@ class Controller:
         want, meant = self._next(now)
         return braking.within_limits(want, self.model.joints, self.period), meant
 
-    def _on_the_wire(self, began: float, want: JointState, now: float) -> None:
+    def _on_the_wire(self, began: float) -> None:
         """What a cycle begun at ``began`` does while the positions are on the wire: count
-        it in the loop's statistics, and work out the next goals (``_work_ahead``), for as
-        long after ``began`` as the median of the last three times between cycles."""
+        it in the loop's statistics, and work out its goals (``_work_ahead``) for as long
+        after ``began`` as the last write came after its cycle's start."""
         self.timer.tick(began)
-        if self._last_cycle is not None:
-            self._cadence = [*self._cadence[1:], began - self._last_cycle]
-        self._last_cycle = began
-        a, b, c = self._cadence
-        self._work_ahead(want, now, began + max(min(a, b), min(max(a, b), c)))
+        self._work_ahead(began + self._lag)
 
-    def _work_ahead(self, want: JointState, now: float, t: float) -> None:
-        """While the positions are on the wire, work out the goals of the next write,
-        expected at ``t`` (cycles at one rate run alike, but for the odd stall), ``want``
-        being written for ``now``; what drives the joints stays as it is until they are used
-        (``_planned``)."""
+    def _work_ahead(self, t: float) -> None:
+        """While the positions are on the wire, work out the goals of the write expected at
+        ``t``; what drives the joints stays as it is until they are used (``_planned``)."""
         with self.lock:
-            drive, state, last = self._drive, self.state, self._last_write
-            self.state, self._last_write = want, now
+            drive = self._drive
             try:
-                next_want, next_meant = self._limited(t)
-                goals: SyncWrite | None = self.bus.goals(next_want.position)
-            except Exception:  # the next cycle works it out again, and raises it then
+                want, meant = self._limited(t)
+                goals: SyncWrite | None = self.bus.goals(want.position)
+            except Exception:  # worked out again at the write, and raised then
                 goals = None
             then, self._drive = self._drive, drive
-            self.state, self._last_write = state, last
             if goals is not None:
-                self._ahead = _Ahead(t, drive, want, then, next_want, next_meant, goals,
-                                     self._slack(next_want))
+                self._ahead = _Ahead(t, drive, self.state, then, want, meant, goals,
+                                     self._slack(want))
 
     def _slack(self, state: JointState) -> float:
         """How far from the time of ``state`` a write of it may come: the time in which no

@@ -524,8 +524,8 @@ class ServoBus(ABC):
         If the group read keeps failing, each servo is read alone, so the error names the
         servo that does not answer.  ``alerts=False`` reads a servo in hardware alert too.
         ``meanwhile`` is work to do while the replies are on the wire (the control loop's
-        next goals): it runs once, after the request has gone out, or after a successful
-        read where the backend has no group read; it must not raise.
+        goals): it runs once, after the (first) request has gone out, or at the end if no
+        request went out; it must not raise.
         """
         self._meanwhile = meanwhile
         try:

@@ -168,13 +168,16 @@ class JointBus:
 
     # ---- joints ----------------------------------------------------------------------------
 
-    def read_joints(self, *, alerts: bool = True) -> tuple[float, float, float]:
-        """The joint angles in radians, axis order (one sync read).
+    def read_joints(self, *, alerts: bool = True,
+                    meanwhile: Callable[[], None] | None = None) -> tuple[float, float, float]:
+        """The joint angles in radians, axis order (one sync read); ``meanwhile`` runs while
+        the positions are on the wire (``ServoBus.sync_read``).
 
         A servo in hardware alert raises ServoFaultError, unless ``alerts`` is False
         (to report where a faulted gimbal stands).
         """
-        return self._angles(self.bus.sync_read("Present_Position", self._ids, alerts=alerts))
+        return self._angles(self.bus.sync_read("Present_Position", self._ids, alerts=alerts,
+                                               meanwhile=meanwhile))
 
     def _angles(self, ticks: dict[int, int]) -> tuple[float, float, float]:
         a, b, c = self._conversions
@@ -199,12 +202,18 @@ class JointBus:
 
     def cycle(self, joints: Sequence[float] | SyncWrite,
               meanwhile: Callable[[], None] | None = None) -> tuple[float, float, float]:
-        """One control-loop step: one sync write of the goals (angles, or what ``goals``
-        made of them), one sync read of positions; ``meanwhile`` runs while the positions
-        are on the wire (``ServoBus.sync_read``)."""
-        self.write_joints(joints)
-        return self._angles(self.bus.sync_read("Present_Position", self._ids,
-                                               meanwhile=meanwhile))
+        """One control-loop step: one sync read of the positions, then at once one sync
+        write of the goals (angles, or what ``goals`` made of them); the positions read.
+
+        The goals are checked and encoded first (UnreachableError before anything is sent),
+        so only the write stands between the last reply and the goals going out, and what
+        the caller does next happens while they are on the wire.  ``meanwhile`` runs while
+        the positions are (``read_joints``).
+        """
+        packet = joints if isinstance(joints, SyncWrite) else self.goals(joints)
+        positions = self.read_joints(meanwhile=meanwhile)
+        self.write_joints(packet)
+        return positions
 
     # ---- servo settings and health --------------------------------------------------------
 

@@ -1,5 +1,6 @@
-"""The control loop works out the next goals while the positions are on the wire, and uses
-them only while nothing has changed: a command or a late write gets goals worked out anew."""
+"""The control loop works out each cycle's goals while its positions are on the wire, and
+uses them only while nothing has changed: a command or a late write gets goals worked out
+anew."""
 
 from __future__ import annotations
 
@@ -86,7 +87,14 @@ def test_goals_worked_out_ahead_move_on_with_the_plan(gimbal: Gimbal) -> None:
 def test_a_late_write_gets_its_goals_worked_out_at_its_time(gimbal: Gimbal) -> None:
     control = moving(gimbal, 5)
     times = counting_next(control)
-    late = gimbal.clock.monotonic() + control.period  # a cycle later than expected
-    gimbal.clock.sleep(control.period)
+    read = control.bus.read_joints
+
+    def slow_read(**options):  # type: ignore[no-untyped-def]
+        positions = read(**options)
+        gimbal.clock.sleep(control.period)  # the reply took a cycle longer than before
+        return positions
+    control.bus.read_joints = slow_read  # type: ignore[method-assign]
     control.cycle()
-    assert late in times  # worked out again for when it came, not taken from the work ahead
+    written = gimbal.clock.monotonic()  # (the write itself takes no time on this clock)
+    # Worked out ahead for the usual time, then again for when the write came.
+    assert len(times) == 2 and times[-1] == written == control._last_write

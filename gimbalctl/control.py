@@ -485,7 +485,7 @@ class Controller:
         and one of them may have been lost on the wire)."""
         g0, g1, g2 = self._given
         allowed = self._following
-        for k in range(3):  # plain comparisons: this runs between a reply and the next write
+        for k in range(3):  # plain comparisons: this runs every cycle
             m, lo, hi = measured[k], min(g0[k], g1[k], g2[k]), max(g0[k], g1[k], g2[k])
             if lo - m > allowed or m - hi > allowed:
                 self._drive = None

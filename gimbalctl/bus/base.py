@@ -569,7 +569,7 @@ class ServoBus(ABC):
         sent (ValueError naming the servo, as ``write``), for ``send`` to send later.
 
         The SDK builds the packet now, so sending it later is only the write: the control
-        loop prepares its next goals while the last replies are on the wire.
+        loop prepares a cycle's goals while its positions are on the wire.
         """
         reg = self._shared_register(values, name)
         param: list[int] = []

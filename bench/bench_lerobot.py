@@ -23,6 +23,7 @@ comparison is skipped with the reason.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import statistics
 import time
@@ -98,7 +99,7 @@ def compare(n: int) -> dict[str, float]:
                             cycles[name](turn * RUN + i)
                         if turn >= 0:
                             samples[name] += [(b - a) * 1000.0
-                                              for a, b in zip(starts[1:], starts[2:])]
+                                              for a, b in itertools.pairwise(starts[1:])]
             finally:
                 close_theirs()
         finally:

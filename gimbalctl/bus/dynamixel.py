@@ -100,14 +100,11 @@ class Protocol2Bus(_DynamixelBus):
         raw, result, _ = handler.fastSyncReadRx(port, dxl.BROADCAST_ID, (size + 4) * len(ids))
         if result != dxl.COMM_SUCCESS:
             return {}, result, {}
-        data: dict[int, bytes] = {}
-        errors: dict[int, int] = {}
-        for n in range(len(ids)):
-            block = bytes(raw[n * (size + 4):(n + 1) * (size + 4)])
-            errors[block[1]], data[block[1]] = block[0], block[2:2 + size]
-        if set(data) != set(ids):
+        starts = range(0, (size + 4) * len(ids), size + 4)  # this runs right after a reply
+        data = {raw[n + 1]: bytes(raw[n + 2:n + 2 + size]) for n in starts}
+        if data.keys() != set(ids):
             return {}, dxl.COMM_RX_CORRUPT, {}
-        return data, result, errors
+        return data, result, {raw[n + 1]: raw[n] for n in starts}
 
     def _find(self, ids: set[int]) -> dict[int, int]:
         """One broadcast ping: every servo answers in its own slot of a fixed window."""

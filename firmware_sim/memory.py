@@ -73,6 +73,8 @@ class Memory:
         except KeyError:
             raise self._unknown(name) from None
         value = max(item.minimum, min(item.maximum, value))
+        if plain and self._values.get(name) == value:
+            return  # the bytes hold it already (most present values stand still)
         raw = value if plain else item.to_raw(value)
         self.data[address:end] = raw.to_bytes(end - address, self._order)
         self._values[name] = value if plain else item.from_raw(raw)

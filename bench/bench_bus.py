@@ -1,8 +1,8 @@
 """The control cycle through gimbalctl's bus layer and the real SDKs, on the simulator.
 
-One cycle is ``JointBus.cycle``: a sync write of three goal positions and a sync read of
-three present positions (on Protocol 1.0, which has no Sync Read, a read of each servo, as
-the bus does it), on ``sim://bench?state=none&timing=wire`` at 1 Mbps with Return Delay
+One cycle is ``JointBus.cycle``: a sync read of three present positions (on Protocol 1.0,
+which has no Sync Read, a read of each servo, as the bus does it), then a sync write of
+three goal positions, on ``sim://bench?state=none&timing=wire`` at 1 Mbps with Return Delay
 Time 0, so the simulator paces every byte at the baud. The reference is the wire-time limit
 computed from the real packet sizes, taken from the bus log of a few cycles: every byte the
 host sent and the servos answered between one sync write and the next, at 10 bits a byte.

@@ -1,12 +1,14 @@
 """The control cycle beside LeRobot's FeetechMotorsBus, on one simulated bus.
 
 ``python -m firmware_sim --pty`` serves configs/sts3215-so100.toml (three STS3215 at 1 Mbps,
-wire timing on) in a process of its own.  Both open that one pty at once and take turns,
-cycle by cycle (each going first every other turn), so both see the same machine load even
-on a busy machine; each cycle is timed from its first byte written to its last reply read:
+wire timing on) in a process of its own.  Both open that one pty at once and take turns in
+short runs of cycles (each going first every other turn), so both see the same machine load
+even on a busy machine.  A cycle is timed from its start to the next cycle's start within a
+run, after the first of the run (which waits for the bytes the other left on the line), as
+back-to-back cycles run:
 
-- gimbalctl: ``JointBus.cycle`` (a sync write of three goals in radians, checked against the
-  joint limits, and a sync read of the three positions back in radians);
+- gimbalctl: ``JointBus.cycle`` (a sync read of the three positions in radians, then a sync
+  write of three goals in radians, checked against the joint limits first);
 - LeRobot: ``FeetechMotorsBus.sync_write("Goal_Position", ...)`` then
   ``sync_read("Present_Position")``, in degrees through its calibration: the same two
   transactions with the conversions of its own, and the same retries as the config's.
@@ -21,6 +23,7 @@ comparison is skipped with the reason.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import statistics
 import time
@@ -76,6 +79,9 @@ def lerobot_cycle(port: str) -> tuple[Callable[[int], object], Callable[[], None
     return cycle, bus.disconnect
 
 
+RUN = 20  # cycles in one turn
+
+
 def compare(n: int) -> dict[str, float]:
     """Median cycle times (ms) of both, taking turns on one simulator pty."""
     samples: dict[str, list[float]] = {"gimbalctl": [], "lerobot": []}
@@ -85,12 +91,15 @@ def compare(n: int) -> dict[str, float]:
             theirs, close_theirs = lerobot_cycle(port)
             try:
                 cycles = {"gimbalctl": ours, "lerobot": theirs}
-                for i in range(-50, n):  # 50 of each to warm up
-                    for name in (cycles if i % 2 else reversed(cycles)):
-                        start = time.perf_counter()
-                        cycles[name](i)
-                        if i >= 0:
-                            samples[name].append((time.perf_counter() - start) * 1000.0)
+                for turn in range(-2, n // (RUN - 2) + 1):  # two turns each to warm up
+                    for name in (cycles if turn % 2 else reversed(cycles)):
+                        starts = []
+                        for i in range(RUN):
+                            starts.append(time.perf_counter())
+                            cycles[name](turn * RUN + i)
+                        if turn >= 0:
+                            samples[name] += [(b - a) * 1000.0
+                                              for a, b in itertools.pairwise(starts[1:])]
             finally:
                 close_theirs()
         finally:

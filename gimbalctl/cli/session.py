@@ -7,27 +7,28 @@ starts fast.
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import click
+
+from gimbalctl.cli import startup
 
 if TYPE_CHECKING:
     from gimbalctl.config import GimbalConfig
     from gimbalctl.gimbal import Gimbal
 
 
-@dataclass
 class Session:
     """The global options of one invocation."""
 
-    config_path: str | None = None
-    port: str | None = None
-    verbose: bool = False
-    _config: GimbalConfig | None = field(default=None, repr=False)
+    def __init__(self, config_path: str | None = None, port: str | None = None,
+                 verbose: bool = False) -> None:
+        self.config_path = config_path
+        self.port = port
+        self.verbose = verbose
+        self._config: GimbalConfig | None = None
 
     def config(self) -> GimbalConfig:
         """The config: --config, else $GIMBALCTL_CONFIG, else the built-in simulated rig."""
@@ -41,17 +42,22 @@ class Session:
         """Open the gimbal: every servo must answer before anything can move.
 
         While a serve holds the port, the gimbal is the serve's, reached over its socket.
+        Opening is start-up too: the garbage collector is off meanwhile (``startup``).
         """
-        from gimbalctl.serve.locate import find_serve
+        startup.pause()
+        try:
+            from gimbalctl.serve.locate import find_serve
 
-        config = self.config()
-        if running := find_serve(config.bus.port):
-            from gimbalctl.cli.remote import RemoteGimbal
+            config = self.config()
+            if running := find_serve(config.bus.port):
+                from gimbalctl.cli.remote import RemoteGimbal
 
-            return RemoteGimbal(config, running)
-        from gimbalctl.gimbal import Gimbal
+                return RemoteGimbal(config, running)
+            from gimbalctl.gimbal import Gimbal
 
-        return Gimbal.open(config)
+            return Gimbal.open(config)
+        finally:
+            startup.resume()
 
 
 pass_session = click.make_pass_decorator(Session, ensure=True)
@@ -60,6 +66,8 @@ pass_session = click.make_pass_decorator(Session, ensure=True)
 def emit_json(data: Mapping[str, Any] | list[Any], *, line: bool = False) -> None:
     """Print ``data`` as JSON on stdout: indented, or with ``line`` one object on one line
     (a stream of them is JSON lines, for ``--watch``)."""
+    import json
+
     click.echo(json.dumps(data, separators=(",", ":")) if line else json.dumps(data, indent=2))
     sys.stdout.flush()
 

@@ -14,22 +14,27 @@ import click
 import pytest
 
 import gimbalctl.cli
-from gimbalctl.cli.app import cli
+from gimbalctl.cli.app import cli, help_width
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def imported(*args: str) -> set[str]:
-    """Every module a ``gimbalctl ARGS`` run had imported when it exited, after checking
-    that it succeeded."""
-    code = ("import atexit, sys; "
-            "atexit.register(lambda: sys.stderr.write('\\n'.join(['MODULES', *sys.modules]))); "
-            "from gimbalctl.cli import main; main(sys.argv[1:])")
+def stderr_of(code: str, *args: str) -> str:
+    """What ``python -c CODE ARGS`` (with no GIMBALCTL_ settings) wrote on stderr, after
+    checking that it succeeded."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("GIMBALCTL_")}
     done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
                           env=env, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
-    return set(done.stderr.split("MODULES\n", 1)[1].splitlines())
+    return done.stderr
+
+
+def imported(*args: str) -> set[str]:
+    """Every module a ``gimbalctl ARGS`` run had imported when it exited."""
+    code = ("import atexit, sys; "
+            "atexit.register(lambda: sys.stderr.write('\\n'.join(['MODULES', *sys.modules]))); "
+            "from gimbalctl.cli import main; main(sys.argv[1:])")
+    return set(stderr_of(code, *args).split("MODULES\n", 1)[1].splitlines())
 
 
 def command_modules() -> dict[str, click.Command]:
@@ -80,6 +85,9 @@ HELP_NEEDS_NONE_OF = {
     "logging", "json", "serial", "dynamixel_sdk", "scservo_sdk", "ruckig", "firmware_sim",
     "aiohttp", "tomlkit", "pymavlink", "numpy", "matplotlib", "tomllib", "socket",
     "gimbalctl.config", "gimbalctl.gimbal", "gimbalctl.control", "gimbalctl.cli.session",
+    # click sizes help with shutil, which imports bz2, lzma and zlib; the signal handlers
+    # are for commands
+    "shutil", "bz2", "lzma", "zlib", "signal",
 }
 
 
@@ -88,12 +96,28 @@ def test_help_imports_no_command_nor_what_the_commands_use() -> None:
     assert "click" in loaded and "gimbalctl.cli.app" in loaded
     assert loaded & HELP_NEEDS_NONE_OF == set()
     assert not {m for m in loaded if m.startswith("gimbalctl.cli.")} - {
-        "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes"}
+        "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes",
+        "gimbalctl.cli.startup"}
+
+
+@pytest.mark.parametrize("columns", [None, "40", "60", "100", "0", "wide"])
+def test_the_help_is_as_wide_as_click_would_make_it(monkeypatch: pytest.MonkeyPatch,
+                                                    columns: str | None) -> None:
+    import shutil
+
+    if columns is None:
+        monkeypatch.delenv("COLUMNS", raising=False)
+    else:
+        monkeypatch.setenv("COLUMNS", columns)
+    assert help_width() == max(min(shutil.get_terminal_size().columns, 80) - 2, 50)
 
 
 STATUS_NEEDS_NONE_OF = {
-    # the logging package, motion planning, recording, serve, other protocols' SDKs
-    "logging", "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
+    # the logging package, the control loop, motion planning, recording, serve, other
+    # protocols' SDKs
+    "logging", "gimbalctl.control", "gimbalctl.braking", "gimbalctl.tracking",
+    "gimbalctl.trajectory", "gimbalctl.targets", "gimbalctl.telemetry", "gimbalctl.records",
+    "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
     "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
     "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.cli.remote",
@@ -104,7 +128,7 @@ STATUS_NEEDS_NONE_OF = {
 def test_a_status_on_sim_imports_only_what_it_uses() -> None:
     loaded = imported("--port", "sim://startup?state=none", "status")
     assert {"dynamixel_sdk", "serial", "firmware_sim.urlhandler.protocol_sim",
-            "gimbalctl.control"} <= loaded
+            "gimbalctl.gimbal", "gimbalctl.kinematics"} <= loaded
     assert loaded & STATUS_NEEDS_NONE_OF == set()
 
 
@@ -136,3 +160,46 @@ def test_debug_records_reach_logging_once_it_is_set_up(caplog: pytest.LogCapture
     assert config.getMessage().startswith("config <built-in> (")
     assert port.getMessage() == "port sim://debuglog replaces bus.port sim://default"
     assert config.funcName == port.funcName == "resolve_config"  # the caller, not DebugLog
+
+
+def collector_at_exit(*args: str) -> tuple[bool, int, int]:
+    """(collector on, objects frozen, collections made) when a ``gimbalctl ARGS`` run,
+    as the program, exits."""
+    code = ("import atexit, gc, sys\n"
+            "def made(): return sum(s['collections'] for s in gc.get_stats())\n"
+            "atexit.register(lambda: sys.stderr.write("
+            "f'\\nGC {gc.isenabled()} {gc.get_freeze_count()} {made() - before}'))\n"
+            "from gimbalctl.cli import main\n"
+            "before = made()\n"
+            "main()")
+    on, frozen, collections = stderr_of(code, *args).rsplit("\nGC ", 1)[1].split()
+    return on == "True", int(frozen), int(collections)
+
+
+@pytest.mark.parametrize("args", [("--help",), ("--port", "sim://startup-gc?state=none",
+                                                "status")])
+def test_start_up_runs_without_the_garbage_collector_and_freezes_what_it_made(
+        args: tuple[str, ...]) -> None:
+    on, frozen, collections = collector_at_exit(*args)
+    assert on  # back on for whatever follows start-up
+    assert frozen > 10_000  # the modules, classes and config start-up made
+    assert collections <= 5  # not the dozens start-up would cost with it on
+
+
+def test_a_program_calling_main_keeps_its_collector_as_it_is(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import gc
+
+    from gimbalctl.cli import main
+
+    frozen = gc.get_freeze_count()
+    gc.disable()
+    try:
+        main(["--port", "sim://startup-own?state=none", "status"])
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    main(["--help"])
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+    shown = capsys.readouterr().out
+    assert "gimbal lock" in shown and "Commands:" in shown  # both did run

@@ -8,8 +8,7 @@ returned in wire order; the transports put them on the wire with each servo's de
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from firmware_sim.models import Fault
 from firmware_sim.protocols import BROADCAST_ID, Framer, Packet, dxl1, dxl2, feetech
@@ -18,8 +17,7 @@ from firmware_sim.servo import Request, SimServo
 Family = Literal["dxl2", "p1"]  # p1: Dynamixel Protocol 1.0 and Feetech share framing
 
 
-@dataclass(frozen=True)
-class Reply:
+class Reply(NamedTuple):
     """One frame a servo puts on the wire in answer to the host."""
 
     servo_id: int  # the sender (0xFE for Fast Sync/Bulk Read combined packets)

@@ -11,8 +11,7 @@ deterministic. Protocol framing lives in ``firmware_sim.protocols`` and dispatch
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from firmware_sim.memory import Memory
 from firmware_sim.models import (
@@ -52,8 +51,7 @@ _GOAL_LIMITS = {"Goal_Velocity": "Velocity_Limit", "Goal_Current": "Current_Limi
                 "Goal_PWM": "PWM_Limit"}
 
 
-@dataclass(frozen=True, slots=True)
-class _Table:
+class _Table(NamedTuple):
     """Which items a model's control table has, looked up once per servo: the firmware
     consults them on every instruction, and item names differ between families."""
 

@@ -4,8 +4,8 @@
 joints are; nothing moves until told.  Moves are planned first (the plan says
 how long it takes and how fast each joint turns) from the joints' current
 state, moving or not, then carried out by the control loop
-(gimbalctl.control): one sync write of the goals and one sync read of the
-positions per cycle, every goal taken at the measured time.  A streamed
+(gimbalctl.control): one sync read of the positions, then one sync write of
+the goals, per cycle, every goal taken at the measured time.  A streamed
 setpoint (``follow``) or a rate command (``jog_rate``) is tracked by the same
 loop, run for a while (``run_for``) or in the background (``start_loop``).
 

@@ -7,13 +7,12 @@ one :class:`Framer` can cut any family's frames out of a host byte stream.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 BROADCAST_ID = 0xFE
 
 
-@dataclass(frozen=True)
-class Packet:
+class Packet(NamedTuple):
     """An instruction packet as a servo receives it (params already unstuffed)."""
 
     servo_id: int

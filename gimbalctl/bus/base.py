@@ -18,7 +18,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from types import TracebackType
-from typing import ClassVar, TypeVar
+from typing import ClassVar, NamedTuple, TypeVar
 
 from gimbalctl import plugins
 from gimbalctl.config import BusConfig
@@ -69,8 +69,7 @@ class SyncWrite:
     packet: bytes  # the instruction packet as the SDK builds it
 
 
-@dataclass(frozen=True, slots=True)
-class Telemetry:
+class Telemetry(NamedTuple):
     """One servo's state in physical units (position in the servo's own ticks)."""
 
     position_ticks: int
@@ -119,6 +118,8 @@ class ServoBus(ABC):
     #: Hardware-fault bits of the status byte (Protocol 1.0, Feetech) or the hardware error
     #: register (Protocol 2.0), by bit number.
     HARDWARE_BITS: ClassVar[Mapping[int, str]]
+    #: The register that holds the hardware faults, where the status byte only flags them.
+    HARDWARE_ERROR_REGISTER: ClassVar[str | None] = None
     #: Whether the protocol has a Sync Read instruction.
     HAS_SYNC_READ: ClassVar[bool] = True
     #: Where a new servo answers: its ID and baud as shipped.
@@ -217,8 +218,11 @@ class ServoBus(ABC):
 
     def hardware_errors(self, servo_id: int) -> tuple[str, ...]:
         """The hardware faults a servo reports now (empty when healthy)."""
-        _, error = self._read_raw(servo_id, self.FIRMWARE_ADDRESS, 1, alerts=False)
-        return bits_of(error, self.HARDWARE_BITS)
+        if self.HARDWARE_ERROR_REGISTER is not None:
+            faults = self.read(servo_id, self.HARDWARE_ERROR_REGISTER, alerts=False)
+        else:  # the status byte of any read carries them
+            _, faults = self._read_raw(servo_id, self.FIRMWARE_ADDRESS, 1, alerts=False)
+        return bits_of(faults, self.HARDWARE_BITS)
 
     def reboot(self, servo_id: int) -> None:
         """Restart a servo's firmware (clears a latched hardware fault)."""
@@ -455,13 +459,18 @@ class ServoBus(ABC):
     def read_registers(self, servo_id: int, names: Sequence[str], *,
                        alerts: bool = True) -> dict[str, int]:
         """Several registers in one read of the span that covers them."""
+        return self._read_span(servo_id, names, alerts)[0]
+
+    def _read_span(self, servo_id: int, names: Sequence[str],
+                   alerts: bool) -> tuple[dict[str, int], int]:
+        """``read_registers``, and the status byte of the read."""
         model = self.model_of(servo_id)
         regs = {name: model.register(name) for name in names}
         start = min(r.address for r in regs.values())
         end = max(r.address + r.size for r in regs.values())
-        data, _ = self._read_raw(servo_id, start, end - start, alerts=alerts)
+        data, error = self._read_raw(servo_id, start, end - start, alerts=alerts)
         return {name: self._decode(model, r, data[r.address - start:r.address - start + r.size])
-                for name, r in regs.items()}
+                for name, r in regs.items()}, error
 
     def write(self, servo_id: int, name: str, value: int, *, alerts: bool = True) -> None:
         """Write register ``name``; ValueError (nothing sent) if it is read-only or out of range."""
@@ -626,7 +635,9 @@ class ServoBus(ABC):
         model = self.model_of(servo_id)
         current = "Current_Limit" in model.registers
         load = "Present_Current" if current else "Present_Load"
-        values = self.read_registers(servo_id, (*TELEMETRY, load), alerts=False)
+        faults = self.HARDWARE_ERROR_REGISTER  # in the same read, where there is one
+        names = (*TELEMETRY, load) if faults is None else (*TELEMETRY, load, faults)
+        values, error = self._read_span(servo_id, names, alerts=False)
         if current:
             load_pct = 100.0 * values[load] / model.register("Current_Limit").max
         else:
@@ -639,5 +650,6 @@ class ServoBus(ABC):
             load_pct=load_pct,
             moving=bool(values["Moving"]),
             torque_on=bool(values["Torque_Enable"]),
-            hardware_errors=self.hardware_errors(servo_id),
+            hardware_errors=bits_of(error if faults is None else values[faults],
+                                    self.HARDWARE_BITS),
         )

@@ -54,6 +54,7 @@ class Protocol2Bus(_DynamixelBus):
     PROFILE_REGISTERS = ("Profile_Velocity", "Profile_Acceleration")
     HAS_REBOOT = True
     # Hardware Error Status (70), e-Manual control_table_shutdown.md.
+    HARDWARE_ERROR_REGISTER = "Hardware_Error_Status"
     HARDWARE_BITS: ClassVar[Mapping[int, str]] = {
         0: "input voltage", 2: "overheating", 3: "encoder", 4: "electrical shock",
         5: "overload"}
@@ -70,10 +71,6 @@ class Protocol2Bus(_DynamixelBus):
 
     def _has_alert(self, error: int) -> bool:
         return bool(error & self.ALERT)
-
-    def hardware_errors(self, servo_id: int) -> tuple[str, ...]:
-        return bits_of(self.read(servo_id, "Hardware_Error_Status", alerts=False),
-                       self.HARDWARE_BITS)
 
     @property
     def fast_sync_read(self) -> bool:

@@ -12,6 +12,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
+from typing import NamedTuple
 
 from gimbalctl import limits
 from gimbalctl.config import AxisConfig, GimbalConfig
@@ -28,8 +29,7 @@ _DEG = 180.0 / math.pi  # math.degrees and math.radians as products: the same ro
 _RAD = math.pi / 180.0
 
 
-@dataclass(frozen=True, slots=True)
-class _Conversion:
+class _Conversion(NamedTuple):
     """One axis's joint-angle <-> tick constants, worked out once for the control loop."""
 
     name: str
@@ -121,7 +121,8 @@ class JointBus:
 
     @classmethod
     def open(cls, config: GimbalConfig) -> JointBus:
-        """Open the bus, check every axis servo, and read where the joints are.
+        """Open the bus, check every axis servo, and find the whole turns a multi-turn axis
+        is from its reading.
 
         Nothing that moves a servo is written; torque is touched only to put a multi-turn
         axis into extended position mode, and restored after.
@@ -138,8 +139,10 @@ class JointBus:
     def _start(self) -> None:
         for axis in self.config.axes:
             self._check_servo(axis)
-        positions = self.bus.sync_read("Present_Position", self._ids, alerts=False)
         # Only a multi-turn axis can be a whole turn away from its reading.
+        if not any(axis.needs_multi_turn for axis in self.config.axes):
+            return
+        positions = self.bus.sync_read("Present_Position", self._ids, alerts=False)
         self._offsets = [_turn_offset(axis, positions[axis.servo.id])
                          if axis.needs_multi_turn else 0 for axis in self.config.axes]
         self._convert()

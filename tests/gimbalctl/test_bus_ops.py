@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -117,6 +118,24 @@ def test_telemetry_in_physical_units(joints: JointBus) -> None:
     assert status[2].voltage_v == pytest.approx(servo.input_voltage, abs=0.051)
     assert status[2].hardware_errors == ()
     assert status[2].position_rad == pytest.approx(joints.read_joints()[2])
+
+
+def test_telemetry_reports_hardware_faults_from_its_one_read(joints: JointBus) -> None:
+    sim_servo(joints, 2).raise_hardware_error("overheating")
+    before = joints.stats.total.transactions
+    status = joints.telemetry()
+    assert joints.stats.total.transactions == before + 3  # one read a servo, faults included
+    assert [s.hardware_errors for s in status] == [(), ("overheating",), ()]
+    assert joints.bus.hardware_errors(2) == ("overheating",)  # as a read of them alone says
+
+
+def test_opening_a_single_turn_gimbal_reads_no_positions(tmp_path: Path) -> None:
+    """Positions are read at opening only to find a multi-turn axis's whole turns."""
+    log = tmp_path / "bus.jsonl"
+    with JointBus.open(rig_config("dynamixel2", sim_url("dynamixel2", f"log={log}"))):
+        pass
+    kinds = {json.loads(line).get("inst") for line in log.read_text().splitlines()}
+    assert "ping" in kinds and "read" in kinds and not kinds & {"sync_read", "fast_sync_read"}
 
 
 def test_sync_read_matches_single_reads(joints: JointBus) -> None:

@@ -176,10 +176,15 @@ def test_verbose_logs_retries_and_the_port_on_stderr() -> None:
     assert quiet.returncode == 0 and quiet.stderr == ""
 
 
-def test_status_json_explains_the_per_servo_counts() -> None:
-    bus = json.loads(ok("--port", "sim://counts", "status", "--json"))["bus"]
+def test_status_json_explains_the_per_servo_counts(tmp_path: Path) -> None:
+    # A pan range of more than a turn: opening reads the positions in one sync read.
+    config = tmp_path / "wide.toml"
+    config.write_text((ROOT / "configs" / "sim-xm430-w350.toml").read_text().replace(
+        "min_deg = -180.0", "min_deg = -270.0", 1).replace("max_deg = 180.0", "max_deg = 270.0", 1))
+    bus = json.loads(ok("--config", str(config), "--port", "sim://counts?state=none",
+                        "status", "--json"))["bus"]
     per_servo = sum(c["transactions"] for c in bus["per_servo"].values())
-    assert per_servo > bus["total"]["transactions"]  # sync reads count for each servo
+    assert per_servo == bus["total"]["transactions"] + 2  # the sync read counts for each servo
     assert "1 in the total and 1 for each" in bus["counting"]
 
 

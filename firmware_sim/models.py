@@ -572,6 +572,7 @@ def _scs0009() -> ModelSpec:
         no_load_rpm=100.0, stall_torque=0.23, stall_current=0.6, velocity_unit_rpm=60.0 / 1228.8,
     )
 
+
 _MAKERS: dict[str, Callable[[], ModelSpec]] = {
     "XL430-W250": _xl430_w250, "XM430-W350": _xm430_w350, "XL330-M288": _xl330_m288,
     "AX-12A": _ax_12a, "STS3215": _sts3215, "SCS0009": _scs0009}

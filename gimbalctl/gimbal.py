@@ -67,6 +67,10 @@ def __getattr__(name: str) -> Any:
     return getattr(importlib.import_module(_ELSEWHERE[name]), name)
 
 
+def _joints(servos: Sequence[ServoStatus]) -> Joints:
+    """The joint angles the servos' telemetry reports, axis order."""
+    return servos[0].position_rad, servos[1].position_rad, servos[2].position_rad
+
 
 @dataclass(frozen=True, slots=True)
 class GimbalStatus:
@@ -118,9 +122,8 @@ class Gimbal:
         servos = self.bus.telemetry()  # a faulted gimbal can still report
         self._torque_on = all(servo.torque_on for servo in servos)
         self._servo_run = any(servo.velocity_rad_s != 0.0 for servo in servos)
-        joints = self.bus.read_joints(alerts=False)
         return Controller(self.model, self.bus, self.config.control,
-                          self._clock or SystemClock(), JointState(joints))
+                          self._clock or SystemClock(), JointState(_joints(servos)))
 
     @classmethod
     def open(cls, config: GimbalConfig | str | Path | None = None, *, port: str | None = None,
@@ -198,7 +201,7 @@ class Gimbal:
             control = self._controller
             with control.bus_lock if control is not None else contextlib.nullcontext():
                 servos = self.bus.telemetry()
-            joints = (servos[0].position_rad, servos[1].position_rad, servos[2].position_rad)
+            joints = _joints(servos)
             if control is not None:
                 control.measured = joints
         if control is not None:

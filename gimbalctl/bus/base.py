@@ -17,6 +17,7 @@ import contextlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from types import TracebackType
 from typing import ClassVar, NamedTuple, TypeVar
 
@@ -429,18 +430,30 @@ class ServoBus(ABC):
                 found[servo_id] = self.ping(servo_id, retries=0)
         return found
 
-    def _read_raw(self, servo_id: int, address: int, size: int, *,
-                  alerts: bool = True) -> tuple[bytes, int]:
-        """``size`` bytes at ``address``, and the status byte."""
+    def _read_raw(self, servo_id: int, address: int, size: int, *, alerts: bool = True,
+                  sent: bool = False, then: Callable[[], None] | None = None,
+                  ) -> tuple[bytes, int]:
+        """``size`` bytes at ``address``, and the status byte.
+
+        ``sent``: the request is already out, so the first try only awaits the reply.
+        ``then``: run the moment a clean reply is in, before it is checked and counted (a run
+        of reads sends its next request there).
+        """
         def attempt() -> Outcome[tuple[bytes, int]]:
+            nonlocal sent
             port, handler = self._sdk()
-            result = handler.readTx(port, servo_id, address, size)
-            if result != SDK_SUCCESS:
-                return (b"", 0), result, {}
+            if not sent:
+                result = handler.readTx(port, servo_id, address, size)
+                if result != SDK_SUCCESS:
+                    return (b"", 0), result, {}
+            sent = False  # a retry sends the request again
             self._replies_on_the_wire()
             data, result, error = handler.readRx(port, servo_id, size)
-            if result == SDK_SUCCESS and len(data) != size:
-                result = self.SDK.COMM_RX_CORRUPT  # a short answer is no answer
+            if result == SDK_SUCCESS:
+                if len(data) != size:
+                    result = self.SDK.COMM_RX_CORRUPT  # a short answer is no answer
+                elif not error and then is not None:
+                    then()
             return (bytes(data), error), result, {servo_id: error}
         return self._run((servo_id,), attempt, f"a read of {size} bytes at {address}",
                          alerts=alerts)
@@ -453,8 +466,28 @@ class ServoBus(ABC):
         return self._decode(model, reg, data)
 
     def _read_each(self, name: str, ids: tuple[int, ...], alerts: bool) -> dict[int, int]:
-        """Register ``name`` of each servo in ``ids``, one read after another."""
-        return {i: self.read(i, name, alerts=alerts) for i in ids}
+        """Register ``name`` of each servo in ``ids``, one read after another.
+
+        Each request after the first goes out as soon as the reply before it is in clean,
+        so that reply is checked, counted and decoded while the next one is on the wire.
+        """
+        port, handler = self._sdk()
+        models = [self.model_of(i) for i in ids]
+        regs = [m.register(name) for m in models]
+        values: dict[int, int] = {}
+        ahead = False  # whether the request of the servo being read is already out
+
+        def send_next(k: int) -> None:
+            nonlocal ahead
+            ahead = handler.readTx(port, ids[k], regs[k].address, regs[k].size) == SDK_SUCCESS
+
+        for k, servo_id in enumerate(ids):
+            reg, sent, ahead = regs[k], ahead, False
+            then = partial(send_next, k + 1) if k + 1 < len(ids) else None
+            data, _ = self._read_raw(servo_id, reg.address, reg.size, alerts=alerts,
+                                     sent=sent, then=then)
+            values[servo_id] = self._decode(models[k], reg, data)
+        return values
 
     def read_registers(self, servo_id: int, names: Sequence[str], *,
                        alerts: bool = True) -> dict[str, int]:

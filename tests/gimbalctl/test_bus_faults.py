@@ -114,6 +114,19 @@ def test_overload_alert_raises_with_bits(protocol: WireProtocol) -> None:
         joints.torque(False)  # still possible: the controlled stop after a fault
 
 
+def test_no_read_runs_ahead_of_a_servo_reporting_a_fault(tmp_path: Path) -> None:
+    """On Protocol 1.0 (a read per servo) servo 3 is not asked once servo 2 reports one."""
+    log = tmp_path / "bus.jsonl"
+    url = sim_url("dynamixel1", "clock=manual", "fault=2:overload@1", f"log={log}")
+    with JointBus.open(rig_config("dynamixel1", url)) as joints:
+        advance(joints, 2.0)
+        before = len(logged_frames(log))
+        with pytest.raises(ServoFaultError, match=r"servo 2 \(tilt\).*overload"):
+            joints.read_joints()
+        asked = [frame[2] for frame in logged_frames(log)[before:]]
+    assert asked == [1, 2, 2]  # servo 2 again: its fault bits
+
+
 def test_reboot_clears_the_alert() -> None:
     url = sim_url("dynamixel2", "clock=manual", "fault=1:overheating@1")
     with JointBus.open(rig_config("dynamixel2", url)) as joints:

@@ -154,6 +154,21 @@ def test_stats_count_transactions(joints: JointBus) -> None:
     assert joints.stats.total.retries == 0
 
 
+def test_each_read_request_goes_out_before_the_reply_ahead_of_it_is_counted() -> None:
+    """Protocol 1.0 has no Sync Read: the next request leaves as soon as a reply is in."""
+    with JointBus.open(rig_config("dynamixel1", sim_url("dynamixel1"))) as joints:
+        port, stats = joints.bus.sdk_port, joints.stats.total
+        send, sent = port.writePort, []
+
+        def recording(packet: list[int]) -> int:
+            sent.append((packet[2], stats.transactions))  # (servo id, reads begun)
+            return int(send(packet))
+        port.writePort = recording  # type: ignore[method-assign]
+        before = stats.transactions
+        joints.read_joints()
+    assert sent == [(1, before + 1), (2, before + 1), (3, before + 2)]
+
+
 def test_close_is_idempotent() -> None:
     bus = JointBus.open(rig_config("dynamixel2", sim_url("dynamixel2")))
     bus.close()

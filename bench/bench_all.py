@@ -3,7 +3,8 @@
 - the control cycle (``JointBus.cycle``) on sim:// per protocol, against the wire-time limit
   from the bus log (``bench_bus``);
 - the highest sustained fixed-rate loop, asked for the highest rate the built-in rig's config
-  allows, against the wire limit of its cycle (``bench_loop``);
+  allows, against the wire limit of its cycle (``bench_loop``): the median of its rate over
+  half-second windows, and the mean over the whole run beside it;
 - the cycle beside LeRobot's FeetechMotorsBus on one simulator pty (``bench_lerobot``;
   skipped, with the reason, where LeRobot is not installed);
 - ``GimbalModel.solve`` per call against scipy's ``from_quat().as_euler()``
@@ -11,8 +12,10 @@
 - ``gimbalctl --help`` and a one-shot ``gimbalctl status`` on sim:// against a bare Python
   start (``bench_cli``).
 
-Each row prints our median, the reference's, the ratio (higher is better for us) and the
-target.  Run from the repository root: ``.venv/bin/python bench/bench_all.py [--quick]``.
+Each row prints our median, the reference's, how they compare, and the target: a ratio
+(higher is better for us) for the speeds, the extra milliseconds for ``--help`` and the
+multiple of a bare start for ``status`` (lower is better for both).  Run from the
+repository root: ``.venv/bin/python bench/bench_all.py [--quick]``.
 """
 
 from __future__ import annotations
@@ -28,8 +31,10 @@ import bench_loop
 import bench_orientation
 
 
-def row(what: str, ours: str, reference: str, ratio: float, target: str) -> None:
-    print(f"{what:36} {ours:>12} {reference:>14} {ratio:7.2f} {target:>10}")
+def row(what: str, ours: str, reference: str, ratio: float | str, target: str) -> None:
+    """One line of the table; ``ratio`` a number, or already written out (``+22 ms``)."""
+    shown = f"{ratio:.2f}" if isinstance(ratio, float) else ratio
+    print(f"{what:36} {ours:>12} {reference:>14} {shown:>9} {target:>10}")
 
 
 def main() -> None:
@@ -37,7 +42,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer samples of each")
     args = parser.parse_args()
     n = 500 if args.quick else 2000
-    print(f"{'figure':36} {'ours':>12} {'reference':>14} {'ratio':>7} {'target':>10}")
+    print(f"{'figure':36} {'ours':>12} {'reference':>14} {'ratio':>9} {'target':>10}")
     for name, (protocol, model, fast) in bench_bus.RIGS.items():
         limit = bench_bus.wire_limit_ms(protocol, model, fast)
         p50 = statistics.median(bench_bus.measure(protocol, model, fast, n))
@@ -45,9 +50,11 @@ def main() -> None:
 
     wire = bench_loop.wire_time_s()
     asked = bench_loop.highest_rate_hz()
-    got = bench_loop.loop_at(asked, 1.0 if args.quick else 3.0)[0]
-    row(f"sustained loop (asked {asked:.0f} Hz)", f"{got:.0f} Hz", f"limit {1 / wire:.0f} Hz",
-        got * wire, ">= 0.95")
+    run = bench_loop.loop_at(asked, 1.0 if args.quick else 3.0)
+    row(f"sustained loop (asked {asked:.0f} Hz)", f"{run.rate_hz:.0f} Hz",
+        f"limit {1 / wire:.0f} Hz", run.rate_hz * wire, ">= 0.95")
+    row("  the same, over the whole run", f"{run.mean_hz:.0f} Hz", f"limit {1 / wire:.0f} Hz",
+        run.mean_hz * wire, "")
 
     if reason := bench_lerobot.lerobot_missing():
         print(f"{'cycle beside LeRobot':36} skipped: {reason}")
@@ -72,11 +79,11 @@ def main() -> None:
     times = bench_cli.run_all(10 if args.quick else 20)
     bare = times[bench_cli.REFERENCE]
     help_ms = times["gimbalctl --help"]
-    row("gimbalctl --help", f"{help_ms:.1f} ms", f"python {bare:.1f} ms", bare / help_ms,
-        f"+{help_ms - bare:.0f} <= 30 ms")
+    row("gimbalctl --help", f"{help_ms:.1f} ms", f"python {bare:.1f} ms",
+        f"{help_ms - bare:+.1f} ms", "<= +30 ms")
     status_ms = times["gimbalctl status (sim://)"]
     row("gimbalctl status on sim://", f"{status_ms:.1f} ms", f"python {bare:.1f} ms",
-        bare / status_ms, ">= 0.29")
+        f"{status_ms / bare:.2f}x", "<= 3.5x")
 
 
 if __name__ == "__main__":

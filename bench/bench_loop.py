@@ -5,9 +5,10 @@ three XM430-W350 per cycle, wire timing on, Return Delay Time 0):
 
 - at 100 Hz and at rates up to the highest the config allows at the bus's
   baud (``config.max_rate_hz``, more than the wire carries, so the last row
-  is the highest rate the loop sustains): the rate achieved and the period's
-  p50, p99 and max, with the ratio of the achieved rate to the wire-time
-  limit of a cycle (78 bytes with Fast Sync Read at 1 Mbps = 0.78 ms,
+  is the highest rate the loop sustains): the rate achieved (the median of
+  its rate over half-second windows, and the mean over the whole run) and
+  the period's p50, p99 and max, with the ratio of the achieved rate to the
+  wire-time limit of a cycle (78 bytes with Fast Sync Read at 1 Mbps = 0.78 ms,
   measured from the bus log);
 - along a move straight through gimbal lock (tilt 60° -> 119°): the
   orientation error between the planned path and what the servos did
@@ -31,6 +32,7 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 from gimbalctl import Gimbal, GimbalModel, JointAngles, Quaternion, default_config
 from gimbalctl.config import max_rate_hz
@@ -48,19 +50,40 @@ def cycle_wire_time(log: Path, baud: int) -> float:
     return nbytes * 10 / baud
 
 
-def loop_at(rate_hz: float, seconds: float) -> tuple[float, float, float, float, int]:
-    """(achieved Hz, p50, p99, max period, cycles) of a rate jog at ``rate_hz``."""
+WINDOW_S = 0.5  # the sustained rate is measured over windows this long
+
+
+class LoopRun(NamedTuple):
+    """How a fixed-rate loop ran: the rate over each window and over the whole run."""
+
+    rate_hz: float  # the median of the windows' rates: a pause the machine takes sways it little
+    mean_hz: float  # cycles over the whole run: every such pause counts
+    p50: float  # period, seconds
+    p99: float
+    max: float
+    cycles: int
+
+
+def loop_at(rate_hz: float, seconds: float) -> LoopRun:
+    """The loop asked for ``rate_hz`` during a rate jog of ``seconds``, window by window."""
     base = default_config()
     config = replace(base, control=replace(base.control, rate_hz=rate_hz)).with_port(
         "sim://bench-loop?state=none")
     with Gimbal.open(config) as gimbal:
         gimbal.goto(JointAngles((0.0, 0.0, 0.0)))
         gimbal.jog_rate((0.0, 0.0, math.radians(20)), timeout=seconds + 1)
-        start = gimbal.status().loop.cycles
-        gimbal.run_for(seconds)
+        first = gimbal.status().loop.cycles
+        rates, elapsed = [], 0.0
+        for _ in range(max(1, round(seconds / WINDOW_S))):
+            before, start = gimbal.status().loop.cycles, gimbal.clock.monotonic()
+            gimbal.run_for(WINDOW_S)
+            took = gimbal.clock.monotonic() - start
+            rates.append((gimbal.status().loop.cycles - before) / took)
+            elapsed += took
         stats = gimbal.status().loop
-    cycles = stats.cycles - start
-    return cycles / seconds, stats.p50, stats.p99, stats.max, cycles
+    cycles = stats.cycles - first
+    return LoopRun(statistics.median(rates), cycles / elapsed, stats.p50, stats.p99, stats.max,
+                   cycles)
 
 
 def move_through_lock() -> tuple[float, float, float, float]:
@@ -136,12 +159,13 @@ def main() -> None:
     wire = wire_time_s()
     print(f"wire time of one cycle at {default_config().bus.baudrate} baud: {wire * 1e3:.3f} ms "
           f"(limit {1 / wire:.0f} Hz)")
-    print(f"{'asked Hz':>9} {'got Hz':>8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} "
-          f"{'cycles':>7} {'got/limit':>9}")
+    print(f"{'asked Hz':>9} {'got Hz':>8} {'mean Hz':>8} {'p50 ms':>8} {'p99 ms':>8} "
+          f"{'max ms':>8} {'cycles':>7} {'got/limit':>9}")
     for rate in (100.0, 250.0, 500.0, 1000.0, highest_rate_hz()):
-        got, p50, p99, worst, cycles = loop_at(rate, args.seconds)
-        print(f"{rate:9.0f} {got:8.1f} {p50 * 1e3:8.3f} {p99 * 1e3:8.3f} {worst * 1e3:8.3f} "
-              f"{cycles:7d} {got * wire:9.2f}")
+        run = loop_at(rate, args.seconds)
+        print(f"{rate:9.0f} {run.rate_hz:8.1f} {run.mean_hz:8.1f} {run.p50 * 1e3:8.3f} "
+              f"{run.p99 * 1e3:8.3f} {run.max * 1e3:8.3f} {run.cycles:7d} "
+              f"{run.rate_hz * wire:9.2f}")
     med, worst, goal_med, goal_worst = move_through_lock()
     print("move through gimbal lock (tilt 60° -> 119°, orientation path):")
     print(f"  measured vs path: median {med:.3f}°, max {worst:.3f}°")

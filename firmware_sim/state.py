@@ -131,7 +131,7 @@ def load(name: str) -> SimBus | None:
 
     StateError (one line naming the file and the fix) if the file is not a saved state."""
     path = state_path(name)
-    fix = f"`gimbalctl sim reset {name}` starts it anew"
+    fix = f"`gimbalctl sim reset --forget {name}` starts it anew"
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:

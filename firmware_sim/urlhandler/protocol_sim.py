@@ -94,8 +94,8 @@ def _check_saved(url: SimUrl, saved: SimBus) -> None:
     assert asked is not None
     if {s.model.name for s in saved.servos} - {s.model.name for s in asked}:
         raise ValueError(f"the saved bus holds {state.describe(saved.servos)}, not the "
-                         f"{state.describe(asked)} asked for; `gimbalctl sim reset {url.name}` "
-                         "starts it anew")
+                         f"{state.describe(asked)} asked for; "
+                         f"`gimbalctl sim reset --forget {url.name}` starts it anew")
 
 
 class Serial(SerialBase):

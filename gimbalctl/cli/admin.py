@@ -122,11 +122,15 @@ def sim_group() -> None:
 
 @sim_group.command("reset")
 @sim_name_argument
+@click.option("--forget", is_flag=True,
+              help="Delete the saved state instead: the next command builds the servos anew.")
 @json_option
 @pass_session
-def sim_reset(session: Session, name: str | None, as_json: bool) -> None:
-    """Delete the simulated bus's saved state: the next command builds its servos anew."""
-    said = _firmware_sim("reset", "--forget", "--", _sim_name(session, name))
+def sim_reset(session: Session, name: str | None, forget: bool, as_json: bool) -> None:
+    """Power-cycle the simulated servos: RAM settings back to their defaults (torque off),
+    EEPROM settings and positions kept, as switching a real gimbal off and on."""
+    said = _firmware_sim("reset", *(["--forget"] if forget else []), "--",
+                         _sim_name(session, name))
     if as_json:
         emit_json({"reset": said})
     else:

@@ -100,7 +100,8 @@ def test_a_saved_bus_of_other_models_is_refused_with_the_fix() -> None:
     with sim("rigged", "servos=5:XL430-W250"):  # the same models: the saved bus, kept
         assert [s.servo_id for s in state.open_link("rigged").bus.servos] == [5]
     message = (r"sim://rigged: the saved bus holds 5:XL430-W250, not the "
-               r"1:XM430-W350,2:XM430-W350 asked for; `gimbalctl sim reset rigged` starts it anew")
+               r"1:XM430-W350,2:XM430-W350 asked for; "
+               r"`gimbalctl sim reset --forget rigged` starts it anew")
     other = "servos=1:XM430-W350,2:XM430-W350"
     with pytest.raises(ValueError, match=message), sim("rigged", other):
         pass
@@ -246,7 +247,7 @@ def test_a_corrupt_state_names_the_file_and_the_fix(text: str) -> None:
         state.load("broken")
     message = str(caught.value)
     assert message.startswith(f"{path}: ") and "\n" not in message
-    assert message.endswith("`gimbalctl sim reset broken` starts it anew")
+    assert message.endswith("`gimbalctl sim reset --forget broken` starts it anew")
 
 
 @pytest.mark.parametrize("key", ["actual", "temperature", "velocity"])

@@ -217,7 +217,9 @@ def test_sim_status_and_reset() -> None:
     gimbalctl("goto", "--joints", "25,0,0")
     status = json.loads(gimbalctl("sim", "status", "--json").stdout)
     assert len(status["servos"]) == 3
-    gimbalctl("sim", "reset")
+    gimbalctl("sim", "reset")  # a power-cycle: the horn stays where it stood
+    assert joints_deg()["pan"] == pytest.approx(25, abs=0.2)
+    gimbalctl("sim", "reset", "--forget")  # a new bus, at the middle
     assert joints_deg()["pan"] == pytest.approx(0, abs=0.1)
     bad_input("--port", "/dev/null", "sim", "status", words="not the simulator")
 

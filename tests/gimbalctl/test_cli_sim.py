@@ -24,7 +24,15 @@ def test_sim_status_and_reset_take_a_name() -> None:
     gimbalctl("--port", "sim://named", "goto", "--joints", "20,0,0")
     status = json.loads(gimbalctl("sim", "status", "named", "--json").stdout)
     assert status["name"] == "named" and len(status["servos"]) == 3
+    before = {s["id"]: s for s in status["servos"]}
+    assert all(s["torque"] for s in before.values())
     out = gimbalctl("sim", "reset", "named").stdout
+    assert out.strip() == "sim://named: servos power-cycled"
+    after = json.loads(gimbalctl("sim", "status", "named", "--json").stdout)["servos"]
+    for servo in after:  # torque off, as after power-up, and each still where it stood
+        assert not servo["torque"]
+        assert abs(servo["position"] - before[servo["id"]]["position"]) <= 2
+    out = gimbalctl("sim", "reset", "--forget", "named").stdout
     assert out.strip() == "sim://named: saved state deleted; the next open builds its servos anew"
     assert not state_file("named").exists()
     assert "no saved state" in gimbalctl("sim", "status", "named").stdout
@@ -61,8 +69,10 @@ def test_a_corrupt_state_is_one_line_naming_the_file_and_the_fix(text: str) -> N
     path.write_text(text)
     for command in (["status"], ["sim", "status"]):
         bad_input(*command, words=f"{path}: corrupt sim state")
-        bad_input(*command, words="`gimbalctl sim reset default` starts it anew")
-    gimbalctl("sim", "reset")
+        bad_input(*command, words="`gimbalctl sim reset --forget default` starts it anew")
+    bad_input("sim", "reset", words="`gimbalctl sim reset --forget default` starts it anew")
+    assert state_file("default").read_text() == text  # a power-cycle needs a state to load
+    gimbalctl("sim", "reset", "--forget")
     gimbalctl("status")
 
 
@@ -89,5 +99,5 @@ def test_a_saved_bus_of_other_models_is_reported_with_the_fix() -> None:
     gimbalctl("--port", "sim://mixed", "status")  # the built-in XM430 gimbal
     bad_input("--config", str(configs["sts3215-so100"]), "--port", "sim://mixed", "status",
               words="the saved bus holds 1:XM430-W350,2:XM430-W350,3:XM430-W350, not the "
-                    "1:STS3215,2:STS3215,3:STS3215 asked for; `gimbalctl sim reset mixed` "
+                    "1:STS3215,2:STS3215,3:STS3215 asked for; `gimbalctl sim reset --forget mixed` "
                     "starts it anew")

@@ -40,6 +40,7 @@ if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none 
     from gimbalctl.keyframes import Keyframe
     from gimbalctl.kinematics import Joints
     from gimbalctl.loop_timing import LoopStats
+    from gimbalctl.motion import PathMove
     from gimbalctl.targets import Euler, JointAngles, LookAt
     from gimbalctl.telemetry import Recorder
     from gimbalctl.trajectory import JointState, Plan
@@ -355,21 +356,17 @@ class Gimbal:
         fraction)`` is called every cycle: pass 0 is the approach, keyframe the index
         of the one the camera heads for, fraction the part of this pass done.
         """
-        from gimbalctl.keyframes import arrivals, default_speed, plan_keyframes
+        from gimbalctl.keyframes import arrivals
 
         if not keyframes:
             raise ValueError("no keyframes to play")
-        first = keyframes[0]
 
         def approach(pass_number: int) -> None:
-            plan = self.plan(first.orientation, duration=first.time,
-                             speed=None if first.time else first.speed or default_speed(
-                                 self.model))
-            self.execute(plan, progress and (lambda f: progress(pass_number, 0, f)))
+            self.execute(self.plan_approach(keyframes),
+                         progress and (lambda f: progress(pass_number, 0, f)))
 
         approach(0)
-        plan = plan_keyframes(self.model, self._control.state.position, keyframes,
-                              self._hold_tolerance)
+        plan = self.plan_pass(keyframes)
         times = arrivals(plan, keyframes)
         for n in range(1, loops + 1):
             def report(fraction: float, n: int = n) -> None:
@@ -382,6 +379,23 @@ class Gimbal:
             if len(keyframes) > 1 and n < loops:
                 approach(n + 1)
         return plan
+
+    def plan_approach(self, keyframes: Sequence[Keyframe]) -> Plan:
+        """The move to the first keyframe that begins a keyframe run (and each pass after
+        the first): at that keyframe's own time or speed, else the keyframes' default pace."""
+        from gimbalctl.keyframes import default_speed
+
+        first = keyframes[0]
+        return self.plan(first.orientation, duration=first.time,
+                         speed=None if first.time else first.speed or default_speed(self.model))
+
+    def plan_pass(self, keyframes: Sequence[Keyframe]) -> PathMove:
+        """One pass of a keyframe run: the spline through ``keyframes`` from the commanded
+        joints (the first keyframe, once the approach is done)."""
+        from gimbalctl.keyframes import plan_keyframes
+
+        return plan_keyframes(self.model, self._control.state.position, keyframes,
+                              self._hold_tolerance)
 
     def torque(self, on: bool) -> None:
         """Switch every servo's torque on or off (on: holding where each joint is)."""

@@ -31,7 +31,6 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.keyframes import plan_keyframes
 from gimbalctl.records import degrees_by_name, plan_record, status_record
 from gimbalctl.serve.controller import Controller, Pose
 from gimbalctl.serve.requests import (
@@ -188,11 +187,8 @@ class Api:
         (a stop, say) ends the run there, answered 409."""
         keyframes, loops = parse_keyframes(await _body(request, ("keyframes", "loops")))
         ctl = self.controller
-        tolerance = math.radians(ctl.gimbal.config.control.singular_tolerance_deg)
-        legs: list[Callable[[Gimbal], Plan]] = [lambda g: g.plan(keyframes[0].orientation),
-                                                 lambda g: plan_keyframes(
-                                                     g.model, g.commanded.position, keyframes,
-                                                     tolerance)]
+        legs: list[Callable[[Gimbal], Plan]] = [lambda g: g.plan_approach(keyframes),
+                                                 lambda g: g.plan_pass(keyframes)]
         spline: Plan | None = None
         loop = asyncio.get_running_loop()
         for _ in range(loops):

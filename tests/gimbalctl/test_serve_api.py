@@ -272,6 +272,18 @@ def test_a_fault_is_409() -> None:
         asyncio.run(main())
 
 
+def test_run_reaches_the_first_keyframe_at_its_own_time_as_a_local_run_does() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        from gimbalctl.quaternion import Quaternion
+
+        first = list(Quaternion.from_euler("ZYX", (30, 0, 0), degrees=True).as_wxyz())
+        start = asyncio.get_running_loop().time()
+        out = await post(client, "/api/run", {"keyframes": [{"quat": first, "time": 2.0}]})
+        assert asyncio.get_running_loop().time() - start >= 2.0  # not the default pace
+        assert out["joints_deg"]["pan"] == pytest.approx(30.0, abs=0.6)
+    run(test)
+
+
 def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
     async def test(ctl: Controller, client: Client) -> None:
         from gimbalctl.quaternion import Quaternion

@@ -356,7 +356,7 @@ class Gimbal:
         fraction)`` is called every cycle: pass 0 is the approach, keyframe the index
         of the one the camera heads for, fraction the part of this pass done.
         """
-        from gimbalctl.keyframes import arrivals
+        from gimbalctl.keyframes import arrivals, heading_for
 
         if not keyframes:
             raise ValueError("no keyframes to play")
@@ -371,9 +371,7 @@ class Gimbal:
         for n in range(1, loops + 1):
             def report(fraction: float, n: int = n) -> None:
                 assert progress is not None
-                now = fraction * plan.duration
-                progress(n, next((i for i, t in enumerate(times) if t >= now),
-                                 len(times) - 1), fraction)
+                progress(n, heading_for(times, fraction * plan.duration), fraction)
 
             self.execute(plan, report if progress else None)
             if len(keyframes) > 1 and n < loops:

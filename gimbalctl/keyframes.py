@@ -101,6 +101,12 @@ def arrivals(plan: PathMove, keyframes: Sequence[Keyframe]) -> tuple[float, ...]
     return tuple(times)
 
 
+def heading_for(times: Sequence[float], t: float) -> int:
+    """The keyframe the camera heads for ``t`` seconds into a pass whose arrivals (as
+    ``arrivals`` gives them) are ``times``."""
+    return next((i for i, arrival in enumerate(times) if arrival >= t), len(times) - 1)
+
+
 def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyframe],
                    hold_tolerance: float) -> PathMove:
     """Plan one pass through ``keyframes`` from joints ``start`` (at the first one)."""

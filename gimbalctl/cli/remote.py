@@ -16,6 +16,7 @@ import math
 import socket
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,6 +30,8 @@ from gimbalctl.records import status_from_record
 from gimbalctl.serve.locate import RunningServe
 from gimbalctl.targets import Euler, LookAt
 from gimbalctl.trajectory import JointState, Plan
+
+_PROGRESS_S = 0.1  # how often a keyframe run's progress is asked for
 
 
 class RefusedError(GimbalError, ValueError):
@@ -234,22 +237,39 @@ class RemoteGimbal(Gimbal):
 
     def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1,
              progress: PlayProgress | None = None) -> Plan:
-        """The serve plays the keyframes; its progress does not come back over the API, so
-        ``progress`` hears only the end of the last pass."""
+        """The serve plays the keyframes; meanwhile ``progress`` hears how far it has got
+        (``GET /api/run``, a few times a second)."""
         body = {"loops": loops, "keyframes": [
             {"quat": list(k.orientation.as_wxyz()), "time": k.time, "dwell": k.dwell,
              "speed_dps": None if k.speed is None else math.degrees(k.speed)}
             for k in keyframes]}
-        try:
-            answer = self.client.request("POST", "/api/run", body, timeout=None)
-        except KeyboardInterrupt:
-            self.stop()
-            raise
+        if progress is not None:
+            progress(0, 0, 0.0)  # every run begins by heading for the first keyframe
+        with ThreadPoolExecutor(1, thread_name_prefix="gimbalctl-run") as pool:
+            played = pool.submit(self.client.request, "POST", "/api/run", body, timeout=None)
+            try:
+                answer = self._await_run(played, progress)
+            except KeyboardInterrupt:
+                self.stop()  # which ends the run, so the request in the pool returns
+                raise
         self._joints = self._joint_tuple(
             {k: math.radians(v) for k, v in answer["joints_deg"].items()})
         if progress is not None:
             progress(loops, len(keyframes) - 1, 1.0)
         return RemotePlan.from_record(self.model, answer["planned"], {})
+
+    def _await_run(self, played: Future[Any], progress: PlayProgress | None) -> Any:
+        """The answer to the run request ``played``; until it comes, ``progress`` hears
+        how far the serve's run has got, every _PROGRESS_S."""
+        while True:
+            try:
+                return played.result(timeout=_PROGRESS_S)
+            except TimeoutError:  # concurrent.futures raises the built-in one
+                if progress is None:
+                    continue
+                run = self.client.request("GET", "/api/run")
+                if run["running"]:
+                    progress(run["pass"], run["keyframe"], run["fraction"])
 
     def record(self, path: object) -> None:
         raise RefusedError(f"--record needs the control loop itself: stop gimbalctl serve "

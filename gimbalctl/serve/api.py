@@ -12,6 +12,7 @@ Routes (degrees and the CLI's conventions; see README: serve):
     POST /api/stop          brake to a standstill
     POST /api/torque        on: true | false
     POST /api/run           keyframes [{quat, time, speed_dps, dwell}], loops -> the plan
+    GET  /api/run           the run under way: pass, passes, keyframe, keyframes, fraction
     WS   /api/stream        ?rate_hz=N: status records out; follow/rate/stop in
 
 Bad input is 400 with ``{"error": ...}`` in the CLI's words and nothing moves;
@@ -23,7 +24,8 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-from collections.abc import Awaitable, Callable, Mapping
+from collections.abc import Awaitable, Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,8 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
+from gimbalctl.keyframes import Keyframe, arrivals, heading_for
+from gimbalctl.motion import PathMove
 from gimbalctl.records import degrees_by_name, plan_record, status_record
 from gimbalctl.serve.controller import Controller, Pose
 from gimbalctl.serve.requests import (
@@ -57,6 +61,35 @@ MAX_STREAM_HZ = 50.0
 _MOVE_KEYS = ("speed", "duration", "path", "wait", "dry_run")
 _FOLLOW_KEYS = (*TARGETS, "order", "rate_dps", "frame", "timeout")
 _RATE_KEYS = ("rate_dps", "frame", "timeout")
+
+
+@dataclass
+class _Playing:
+    """How far a keyframe run has got: the pass (0: heading for the start), when its move
+    under way began (event-loop time) and how long it takes, and the keyframes' arrivals
+    in it (none in an approach, which heads for the first)."""
+
+    passes: int
+    keyframes: int
+    pass_number: int = 0
+    began: float = 0.0
+    duration: float = 0.0
+    arrivals: tuple[float, ...] = ()
+
+    def begin(self, pass_number: int, began: float, duration: float,
+              arrivals: tuple[float, ...]) -> None:
+        """A move of the run has begun."""
+        self.pass_number, self.began, self.duration = pass_number, began, duration
+        self.arrivals = arrivals
+
+    def record(self, now: float) -> dict[str, Any]:
+        """The record of ``GET /api/run`` at event-loop time ``now``."""
+        elapsed = max(0.0, now - self.began)
+        fraction = min(1.0, elapsed / self.duration) if self.duration > 0 else 1.0
+        keyframe = heading_for(self.arrivals, elapsed) if self.arrivals else 0
+        return {"running": True, "pass": self.pass_number, "passes": self.passes,
+                "keyframe": keyframe, "keyframes": self.keyframes,
+                "fraction": round(fraction, 4)}
 
 
 class InterruptedRunError(GimbalError):
@@ -111,6 +144,7 @@ class Api:
     def __init__(self, controller: Controller) -> None:
         self.controller = controller
         self.names = controller.gimbal.model.names
+        self._playing: _Playing | None = None  # the keyframe run under way
 
     async def _run_move(self, plan_of: Callable[[Gimbal], Plan],
                         options: MoveOptions) -> web.Response:
@@ -184,24 +218,43 @@ class Api:
         """Play keyframes: to the first, then the spline through them, ``loops`` times.
 
         Each leg is a move of its own; a command from another client in between
-        (a stop, say) ends the run there, answered 409."""
+        (a stop, say) ends the run there, answered 409.  ``GET /api/run`` says how far
+        it has got meanwhile."""
         keyframes, loops = parse_keyframes(await _body(request, ("keyframes", "loops")))
-        ctl = self.controller
-        legs: list[Callable[[Gimbal], Plan]] = [lambda g: g.plan_approach(keyframes),
-                                                 lambda g: g.plan_pass(keyframes)]
-        spline: Plan | None = None
-        loop = asyncio.get_running_loop()
-        for _ in range(loops):
-            for leg in legs:
-                plan, number = await asyncio.wrap_future(ctl.move(leg))
-                mine = ctl.commands
-                await loop.run_in_executor(None, ctl.wait_move, number)
-                if ctl.commands != mine:
-                    raise InterruptedRunError("the run was interrupted by another command")
-                spline = plan
-        assert spline is not None
+        self._playing = playing = _Playing(loops, len(keyframes))
+        try:
+            for n in range(1, loops + 1):
+                # As a local run reports it: the approach before pass n > 1 is part of it.
+                await self._leg(playing, 0 if n == 1 else n, lambda g: g.plan_approach(keyframes))
+                spline = await self._leg(playing, n, lambda g: g.plan_pass(keyframes),
+                                         keyframes)
+        finally:
+            if self._playing is playing:
+                self._playing = None
         return web.json_response({"planned": plan_record(self.names, spline), "waited": True,
-                                  "joints_deg": degrees_by_name(self.names, ctl.pose.joints)})
+                                  "joints_deg": degrees_by_name(self.names,
+                                                                self.controller.pose.joints)})
+
+    async def _leg(self, playing: _Playing, pass_number: int,
+                   plan_of: Callable[[Gimbal], Plan],
+                   keyframes: Sequence[Keyframe] = ()) -> Plan:
+        """One move of a run, waited for; ``keyframes``: those it flies through."""
+        ctl = self.controller
+        plan, number = await asyncio.wrap_future(ctl.move(plan_of))
+        mine = ctl.commands
+        loop = asyncio.get_running_loop()
+        playing.begin(pass_number, loop.time(), plan.duration,
+                      arrivals(plan, keyframes) if isinstance(plan, PathMove) else ())
+        await loop.run_in_executor(None, ctl.wait_move, number)
+        if ctl.commands != mine:
+            raise InterruptedRunError("the run was interrupted by another command")
+        return plan
+
+    async def run_progress(self, request: web.Request) -> web.Response:
+        """How far the keyframe run under way has got; ``{"running": false}`` if none."""
+        playing = self._playing
+        return web.json_response({"running": False} if playing is None
+                                 else playing.record(asyncio.get_running_loop().time()))
 
     async def torque(self, request: web.Request) -> web.Response:
         on = parse_torque(await _body(request, ("on",)))
@@ -287,6 +340,7 @@ def make_app(controller: Controller) -> web.Application:
         web.post("/api/stop", api.stop),
         web.post("/api/torque", api.torque),
         web.post("/api/run", api.run),
+        web.get("/api/run", api.run_progress),
         web.get("/api/stream", api.stream),
         web.get("/", _index),
     ])

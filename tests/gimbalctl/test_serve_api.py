@@ -284,6 +284,33 @@ def test_run_reaches_the_first_keyframe_at_its_own_time_as_a_local_run_does() ->
     run(test)
 
 
+def test_a_run_under_way_says_how_far_it_has_got() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        from gimbalctl.quaternion import Quaternion
+
+        def quat(pan: float) -> list[float]:
+            return list(Quaternion.from_euler("ZYX", (pan, 0, 0), degrees=True).as_wxyz())
+
+        assert await (await client.get("/api/run")).json() == {"running": False}
+        played = asyncio.create_task(post(client, "/api/run", {"loops": 2, "keyframes": [
+            {"quat": quat(20)}, {"quat": quat(40), "time": 0.6}, {"quat": quat(0),
+                                                                  "time": 0.6}]}))
+        seen = []
+        while not played.done():
+            record = await (await client.get("/api/run")).json()
+            if record["running"]:
+                assert (record["passes"], record["keyframes"]) == (2, 3)
+                assert 0.0 <= record["fraction"] <= 1.0
+                seen.append((record["pass"], record["keyframe"]))
+            await asyncio.sleep(0.05)
+        await played
+        assert seen == sorted(seen)  # never back: pass by pass, keyframe by keyframe
+        assert (1, 1) in seen and (1, 2) in seen and (2, 2) in seen
+        assert {k for p, k in seen if p == 0} <= {0}  # the approach heads for the first
+        assert await (await client.get("/api/run")).json() == {"running": False}
+    run(test)
+
+
 def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
     async def test(ctl: Controller, client: Client) -> None:
         from gimbalctl.quaternion import Quaternion

@@ -279,12 +279,19 @@ def test_mavlink_from_the_config_table_in_mavlink_2(tmp_path: Path,
 
 def test_run_through_the_serve(serve: Serve, tmp_path: Path) -> None:
     moves = tmp_path / "short.toml"
-    moves.write_text("[[keyframe]]\neuler = [0, 0, 0]\n\n[[keyframe]]\neuler = [30, 10, 0]\n"
-                     "time = 0.5\n\n[[keyframe]]\neuler = [-20, 0, 0]\nspeed_dps = 90\n")
+    moves.write_text("[[keyframe]]\nname = 'ahead'\neuler = [0, 0, 0]\n\n"
+                     "[[keyframe]]\nname = 'left'\neuler = [30, 10, 0]\ntime = 0.8\n\n"
+                     "[[keyframe]]\nname = 'right'\neuler = [-20, 0, 0]\nspeed_dps = 60\n")
     direct = gimbalctl("--port", "sim://run-direct?timing=none", "run", str(moves)).stdout
-    # "played 3 keyframes: T s a pass" (the keyframes are named as they come only when
-    # the loop is this process's own)
-    assert on(serve, "run", str(moves)).stdout.splitlines()[-1] == direct.splitlines()[-1]
+    served = on(serve, "run", str(moves)).stdout.splitlines()
+    # Each keyframe named as the camera heads for it, as without a serve, and then
+    # "played 3 keyframes: T s a pass".
+    for line in ("pass 1/1: heading for left (2/3)", "pass 1/1: heading for right (3/3)"):
+        assert line in served and line in direct
+    assert served.index("pass 1/1: heading for left (2/3)") < served.index(
+        "pass 1/1: heading for right (3/3)")
+    assert served[0] == direct.splitlines()[0] == "to the start: heading for ahead (1/3)"
+    assert served[-1] == direct.splitlines()[-1]
     out = json.loads(on(serve, "run", str(moves), "--json").stdout)
     assert out["waited"] is True
     assert out["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)
@@ -292,3 +299,27 @@ def test_run_through_the_serve(serve: Serve, tmp_path: Path) -> None:
     bad_input("--port", serve.port, "run", str(moves), "--record", "x.csv",
               words=f"--record needs the control loop itself: stop gimbalctl serve "
                     f"(pid {serve.process.pid}) first")
+
+
+def test_ctrl_c_during_a_run_through_the_serve_stops_the_run(serve: Serve,
+                                                             tmp_path: Path) -> None:
+    moves = tmp_path / "long.toml"
+    moves.write_text("[[keyframe]]\neuler = [0, 0, 0]\n\n"
+                     "[[keyframe]]\nname = 'far left'\neuler = [150, 0, 0]\ntime = 8.0\n")
+    run = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--port", serve.port, "run",
+                            str(moves)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        assert run.stdout is not None
+        # Ctrl-C once the serve is well into the pass.
+        assert run.stdout.readline().strip() == "to the start: heading for keyframe 1 (1/2)"
+        assert run.stdout.readline().strip() == "pass 1/1: heading for far left (2/2)"
+        time.sleep(1.0)
+    finally:
+        run.send_signal(signal.SIGINT)
+        _, err = run.communicate(timeout=30)
+    assert run.returncode == 130, err
+    first = status(serve)["joints_deg"]["pan"]
+    time.sleep(0.5)
+    assert status(serve)["joints_deg"]["pan"] == pytest.approx(first, abs=0.2)  # stopped
+    assert 0.5 < first < 100.0  # partway, not on to the end

@@ -243,8 +243,6 @@ class RemoteGimbal(Gimbal):
             {"quat": list(k.orientation.as_wxyz()), "time": k.time, "dwell": k.dwell,
              "speed_dps": None if k.speed is None else math.degrees(k.speed)}
             for k in keyframes]}
-        if progress is not None:
-            progress(0, 0, 0.0)  # every run begins by heading for the first keyframe
         with ThreadPoolExecutor(1, thread_name_prefix="gimbalctl-run") as pool:
             played = pool.submit(self.client.request, "POST", "/api/run", body, timeout=None)
             try:

@@ -290,7 +290,6 @@ def test_run_through_the_serve(serve: Serve, tmp_path: Path) -> None:
         assert line in served and line in direct
     assert served.index("pass 1/1: heading for left (2/3)") < served.index(
         "pass 1/1: heading for right (3/3)")
-    assert served[0] == direct.splitlines()[0] == "to the start: heading for ahead (1/3)"
     assert served[-1] == direct.splitlines()[-1]
     out = json.loads(on(serve, "run", str(moves), "--json").stdout)
     assert out["waited"] is True
@@ -311,8 +310,7 @@ def test_ctrl_c_during_a_run_through_the_serve_stops_the_run(serve: Serve,
                            text=True)
     try:
         assert run.stdout is not None
-        # Ctrl-C once the serve is well into the pass.
-        assert run.stdout.readline().strip() == "to the start: heading for keyframe 1 (1/2)"
+        # Ctrl-C once the serve is well into the pass (already at the start: no approach).
         assert run.stdout.readline().strip() == "pass 1/1: heading for far left (2/2)"
         time.sleep(1.0)
     finally:

@@ -10,6 +10,7 @@ itself are refused (see ``refuse_bus_commands``).
 
 from __future__ import annotations
 
+import contextlib
 import http.client
 import json
 import math
@@ -18,6 +19,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from gimbalctl.config import GimbalConfig
@@ -143,10 +145,14 @@ class RemoteGimbal(Gimbal):
         self._joints: Joints = (0.0, 0.0, 0.0)
         self._lapses = 0.0  # when the last setpoint sent lapses (monotonic s)
         self._setpoint: Quaternion | None = None
+        self._recording = False  # the serve records for this gimbal
         self._status = self.status()
 
     def close(self) -> None:
-        """Nothing to close: the serve keeps the bus and the gimbal held."""
+        """The serve keeps the bus and the gimbal held: only a recording ends (nothing to
+        end if the serve has gone)."""
+        with contextlib.suppress(ServeFaultError):
+            self.stop_recording()
 
     def status(self) -> GimbalStatus:
         self._status = status_from_record(self.client.request("GET", "/api/status"))
@@ -269,9 +275,16 @@ class RemoteGimbal(Gimbal):
                 if run["running"]:
                     progress(run["pass"], run["keyframe"], run["fraction"])
 
-    def record(self, path: object) -> None:
-        raise RefusedError(f"--record needs the control loop itself: stop gimbalctl serve "
-                           f"(pid {self.client.serve.pid}) first")
+    def record(self, path: str | Path) -> None:
+        """The serve writes the telemetry of its loop to ``path`` until ``stop_recording``
+        (or this gimbal closes)."""
+        self.client.request("POST", "/api/record", {"path": str(Path(path).resolve())})
+        self._recording = True
+
+    def stop_recording(self) -> None:
+        if self._recording:
+            self._recording = False
+            self.client.request("POST", "/api/record", {"path": None})
 
     def _joint_tuple(self, by_name: dict[str, float]) -> Joints:
         a, b, c = (by_name[n] for n in self.model.names)

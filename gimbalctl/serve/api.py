@@ -11,6 +11,7 @@ Routes (degrees and the CLI's conventions; see README: serve):
     POST /api/rate          rate_dps [x, y, z], frame, timeout (the command lapses)
     POST /api/stop          brake to a standstill
     POST /api/torque        on: true | false
+    POST /api/record        path (absolute; null stops): telemetry per cycle, socket only
     POST /api/run           keyframes [{quat, time, speed_dps, dwell}], loops -> the plan
     GET  /api/run           the run under way: pass, passes, keyframe, keyframes, fraction
     WS   /api/stream        ?rate_hz=N: status records out; follow/rate/stop in
@@ -256,6 +257,29 @@ class Api:
         return web.json_response({"running": False} if playing is None
                                  else playing.record(asyncio.get_running_loop().time()))
 
+    async def record(self, request: web.Request) -> web.Response:
+        """Write a row of telemetry per control cycle to ``path`` (absolute: the serve's
+        file, as ``--record`` writes it), or stop with ``path`` null.  Only over the
+        serve's own socket (yours alone): a loopback port is open to other users."""
+        if not isinstance(request.transport and request.transport.get_extra_info("sockname"),
+                          str):
+            raise RequestError("record: only over the serve's own socket, not over HTTP")
+        path = (await _body(request, ("path",))).get("path")
+        if path is None:
+            await asyncio.wrap_future(self.controller.submit(lambda g: g.stop_recording()))
+            return web.json_response({"recording": None})
+        if not isinstance(path, str) or not Path(path).is_absolute():
+            raise RequestError(f"path: must be an absolute file path, got {path!r}")
+
+        def start(gimbal: Gimbal) -> None:
+            try:
+                gimbal.record(path)
+            except OSError as exc:
+                raise RequestError(f"cannot record to {path}: "
+                                   f"{exc.strerror or type(exc).__name__}") from None
+        await asyncio.wrap_future(self.controller.submit(start))
+        return web.json_response({"recording": path})
+
     async def torque(self, request: web.Request) -> web.Response:
         on = parse_torque(await _body(request, ("on",)))
         await asyncio.wrap_future(self.controller.command(lambda g: g.torque(on), holds=on))
@@ -339,6 +363,7 @@ def make_app(controller: Controller) -> web.Application:
         web.post("/api/rate", api.rate),
         web.post("/api/stop", api.stop),
         web.post("/api/torque", api.torque),
+        web.post("/api/record", api.record),
         web.post("/api/run", api.run),
         web.get("/api/run", api.run_progress),
         web.get("/api/stream", api.stream),

@@ -336,3 +336,10 @@ def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
         pan = (await asyncio.to_thread(still, ctl))[0]
         assert -10.0 < pan < 60.0
     run(test)
+
+
+def test_recording_to_a_file_is_refused_over_http() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        out = await post(client, "/api/record", {"path": "/tmp/x.csv"}, status=400)
+        assert out["error"] == "record: only over the serve's own socket, not over HTTP"
+    run(test)

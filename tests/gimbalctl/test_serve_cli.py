@@ -7,6 +7,7 @@ codes, signals and what the servos did.
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 import os
@@ -295,9 +296,7 @@ def test_run_through_the_serve(serve: Serve, tmp_path: Path) -> None:
     assert out["waited"] is True
     assert out["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)
     assert status(serve)["joints_deg"]["pan"] == pytest.approx(-20.0, abs=0.6)
-    bad_input("--port", serve.port, "run", str(moves), "--record", "x.csv",
-              words=f"--record needs the control loop itself: stop gimbalctl serve "
-                    f"(pid {serve.process.pid}) first")
+
 
 
 def test_ctrl_c_during_a_run_through_the_serve_stops_the_run(serve: Serve,
@@ -321,3 +320,20 @@ def test_ctrl_c_during_a_run_through_the_serve_stops_the_run(serve: Serve,
     time.sleep(0.5)
     assert status(serve)["joints_deg"]["pan"] == pytest.approx(first, abs=0.2)  # stopped
     assert 0.5 < first < 100.0  # partway, not on to the end
+
+
+def test_record_through_the_serve_writes_the_move_and_ends_with_the_command(
+        serve: Serve, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    on(serve, "goto", "--joints", "40,-10,0", "--record", "move.csv")
+    record = tmp_path / "move.csv"  # relative to the command's directory, not the serve's
+    rows = list(csv.DictReader(record.read_text().splitlines()))
+    assert len(rows) > 10
+    assert float(rows[0]["measured_pan_deg"]) < 5.0
+    assert float(rows[-1]["measured_pan_deg"]) == pytest.approx(40.0, abs=0.6)
+    assert float(rows[-1]["goal_tilt_deg"]) == pytest.approx(-10.0, abs=1e-3)
+    size = record.stat().st_size
+    time.sleep(0.5)  # the serve's loop goes on, but the recording ended with the command
+    assert record.stat().st_size == size
+    bad_input("--port", serve.port, "goto", "--joints", "0,0,0", "--record",
+              str(tmp_path / "no" / "such" / "dir.csv"), words="cannot record to")

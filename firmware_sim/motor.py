@@ -6,8 +6,9 @@ Under a fixed drive the motion is a few phases of constant acceleration (a trape
 starting speed, a ramp to a goal velocity, a constant back-driven speed), so ``Motor.run``
 evaluates the state any time later in a handful of steps, whether that is 1 ms or 30 days:
 a reply costs the same however long the servos have moved, and a state of any age loads at
-once. Temperature follows a first-order law, solved exactly within each phase.  Drives and
-phases are named tuples: a few are made for every instruction the bus hears.
+once. Temperature follows a first-order law, solved exactly within each phase.  A drive is
+a named tuple and a phase a plain one: the simulator runs in its host's thread, and a few are
+made for every instruction the bus hears.
 """
 
 from __future__ import annotations
@@ -46,14 +47,10 @@ class Drive(NamedTuple):
     external: float = 0.0
 
 
-class _Phase(NamedTuple):
-    """Constant acceleration ``accel`` for ``duration`` seconds (inf: the last phase)."""
-
-    duration: float
-    accel: float
-    velocity: float  # at the phase's start
-    load: float  # signed fraction of stall torque the motor delivers
-    snap_to: float | None = None  # position reached exactly at the phase's end
+# A phase of constant acceleration: (duration in seconds (inf: the last phase), acceleration,
+# velocity at its start, the signed fraction of stall torque the motor delivers, the
+# position reached exactly at its end or None).
+_Phase = tuple[float, float, float, float, float | None]
 
 
 def _rest_to(target: float, x: float, v: float, vmax: float,
@@ -120,30 +117,32 @@ class Motor:
             excess = max(0.0, abs(ext) - hold)
             speed = math.copysign(excess * drive.free_speed, ext) if excess else 0.0
             load = -math.copysign(1.0, ext) if drive.torque else 0.0
-            return [_Phase(math.inf, 0.0, speed, load)]
+            return [(math.inf, 0.0, speed, load, None)]
         v = self.velocity
-        if drive.velocity is not None:
-            change = drive.velocity - v
+        velocity, target, accel_cap = drive.velocity, drive.target, drive.accel_cap
+        if velocity is not None:
+            change = velocity - v
             steps = [] if abs(change) < _EPS else [
                 (abs(change) / drive.amax, math.copysign(drive.amax, change))]
-            final_v, snap = drive.velocity, None
-        elif drive.target is not None and drive.vmax > 0 and drive.amax > 0:
-            steps = _rest_to(drive.target, self.position, v, drive.vmax, drive.amax)
-            final_v, snap = 0.0, drive.target
-        elif drive.target is not None:  # no speed allowed: the horn holds where it is
+            final_v, snap = velocity, None
+        elif target is not None and drive.vmax > 0 and drive.amax > 0:
+            steps = _rest_to(target, self.position, v, drive.vmax, drive.amax)
+            final_v, snap = 0.0, target
+        elif target is not None:  # no speed allowed: the horn holds where it is
             steps, final_v, snap = [], 0.0, None
         else:
-            steps = [] if abs(v) < _EPS else [(abs(v) / drive.accel_cap,
-                                               -math.copysign(drive.accel_cap, v))]
+            steps = [] if abs(v) < _EPS else [(abs(v) / accel_cap,
+                                               -math.copysign(accel_cap, v))]
             final_v, snap = 0.0, None
         if snap is not None and not steps:  # already there, but for rounding
             steps = [(0.0, 0.0)]
-        phases = []
+        phases: list[_Phase] = []
+        last = len(steps) - 1
         for n, (duration, accel) in enumerate(steps):
-            phases.append(_Phase(duration, accel, v, accel / drive.accel_cap - ext,
-                                 snap if n == len(steps) - 1 else None))
+            phases.append((duration, accel, v, accel / accel_cap - ext,
+                           snap if n == last else None))
             v += accel * duration
-        phases.append(_Phase(math.inf, 0.0, final_v, -ext))
+        phases.append((math.inf, 0.0, final_v, -ext, None))
         return phases
 
     def run(self, dt: float, drive: Drive, temperature_limit: float,
@@ -152,50 +151,54 @@ class Motor:
         not in ``latched`` (an overload held for OVERLOAD_TIME_S, the temperature above
         ``temperature_limit``). Returns the time run and that fault, if any."""
         done = 0.0
+        torque = drive.torque
         for phase in self._phases(drive):
-            span = min(phase.duration, dt - done)
-            event, at = self._first_event(phase, span, drive.torque, temperature_limit, latched)
+            duration, load = phase[0], phase[3]
+            span = min(duration, dt - done)
+            steady = _steady_temperature(load)
+            event, at = self._first_event(load, steady, span, torque, temperature_limit, latched)
             t = at if event else span
-            self._evolve(phase, t, full=event is None and span == phase.duration)
+            self._evolve(phase, steady, t, full=event is None and span == duration)
             done += t
             if event or done >= dt:
                 return done, event
         return done, None
 
-    def _first_event(self, phase: _Phase, span: float, torque: bool, limit: float,
+    def _first_event(self, load: float, steady: float, span: float, torque: bool, limit: float,
                      latched: frozenset[Event]) -> tuple[Event | None, float]:
-        """The first fault within ``span`` of ``phase``, and when."""
-        found: list[tuple[float, Event]] = []
-        if "overload" not in latched and torque and abs(phase.load) >= 1.0:
+        """The first fault within ``span`` of a phase delivering ``load`` (whose temperature
+        tends to ``steady``), and when; at the same time, overheating comes first."""
+        event: Event | None = None
+        first = span
+        if "overload" not in latched and torque and abs(load) >= 1.0:
             at = max(0.0, OVERLOAD_TIME_S - self.overload_s)
             if at < span:
-                found.append((at + _EPS, "overload"))
+                event, first = "overload", at + _EPS
         if "overheating" not in latched:
+            heat: float | None = None
             if self.temperature > limit:
-                found.append((0.0, "overheating"))
-            else:
-                steady = _steady_temperature(phase.load)
-                if steady > limit:
-                    at = -COOL_TAU_S * math.log((limit - steady) / (self.temperature - steady))
-                    if at < span:
-                        found.append((at + _EPS, "overheating"))
-        if not found:
-            return None, span
-        at, event = min(found)
-        return event, min(at, span)
+                heat = 0.0
+            elif steady > limit:
+                at = -COOL_TAU_S * math.log((limit - steady) / (self.temperature - steady))
+                if at < span:
+                    heat = at + _EPS
+            if heat is not None and (event is None or heat <= first):
+                event, first = "overheating", heat
+        return event, min(first, span)
 
-    def _evolve(self, phase: _Phase, t: float, *, full: bool) -> None:
-        """The state ``t`` seconds into ``phase`` (its exact end state if ``full``)."""
+    def _evolve(self, phase: _Phase, steady: float, t: float, *, full: bool) -> None:
+        """The state ``t`` seconds into ``phase`` (its exact end state if ``full``), whose
+        temperature tends to ``steady``."""
+        _, accel, velocity, load, snap_to = phase
         self.clock_s += t
-        if full and phase.snap_to is not None:
-            self.position, self.velocity = phase.snap_to, 0.0
+        if full and snap_to is not None:
+            self.position, self.velocity = snap_to, 0.0
         else:
-            self.position += phase.velocity * t + phase.accel * t * t / 2
-            self.velocity = phase.velocity + phase.accel * t
-        self.load = phase.load
-        steady = _steady_temperature(phase.load)
+            self.position += velocity * t + accel * t * t / 2
+            self.velocity = velocity + accel * t
+        self.load = load
         self.temperature = steady + (self.temperature - steady) * math.exp(-t / COOL_TAU_S)
-        self.overload_s = self.overload_s + t if abs(phase.load) >= 1.0 else 0.0
+        self.overload_s = self.overload_s + t if abs(load) >= 1.0 else 0.0
 
     def stop(self) -> None:
         """The horn stands still at once (power-on, a torque-off horn with no load)."""

@@ -11,6 +11,7 @@ deterministic. Protocol framing lives in ``firmware_sim.protocols`` and dispatch
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Literal, NamedTuple
 
 from firmware_sim.memory import Memory
@@ -52,40 +53,78 @@ _GOAL_LIMITS = {"Goal_Velocity": "Velocity_Limit", "Goal_Current": "Current_Limi
 
 
 class _Table(NamedTuple):
-    """Which items a model's control table has, looked up once per servo: the firmware
-    consults them on every instruction, and item names differ between families."""
+    """What the firmware consults of its model on every instruction, worked out once per
+    model: which items the control table has (names differ between families), the family's
+    rules and the units."""
 
     rules: FamilyRules
+    dxl2: bool  # Protocol 2.0: its status error encoding and Homing Offset rule
+    feetech: bool  # Feetech: a goal position turns torque on
+    modes: Mapping[int, Mode] | None  # Operating Mode values; None: no such item (position)
     velocity: str  # Present_Velocity or Present_Speed
     voltage: str  # Present_Input_Voltage or Present_Voltage
     registered: str  # Registered_Instruction or Registered
     temperature_limit: str
+    goal_velocity: str | None  # Goal_Velocity or Goal_Speed
+    position_limits: tuple[str, str]  # the Goal Position bounds in position mode
+    goal_limits: Mapping[str, str]  # goal item -> the configured limit that bounds it
+    eeprom: frozenset[str]  # names of the EEPROM items
     load: bool  # Present_Load
     current: bool  # Present_Current, with a current unit
     moving_status: bool
     realtime_tick: bool
     drive_mode: bool
     homing_offset: bool
-    phase: bool
-    operating_mode: bool
+    single_turn: bool  # Homing_Offset and Phase (Feetech STS): Phase bit 4 clear wraps
     moving_threshold: bool
     velocity_limit: bool
+    profile: bool  # Profile_Velocity and Profile_Acceleration (X series)
+    moving_speed: bool  # Moving_Speed (AX)
     velocity_unit: float  # ticks/s per unit
     no_load_speed: float  # ticks/s
+    accel_cap: float  # ticks/s² at stall torque
+    accel_unit: float  # ticks/s² per unit of Profile Acceleration (214.577 rev/min², e-Manual)
+    stall_torque: float  # N·m
 
     @classmethod
     def of(cls, model: ModelSpec) -> _Table:
-        first = model.first
+        """The table of ``model``, made once per model."""
+        table = _TABLES.get(model.name)
+        if table is None:
+            table = _TABLES[model.name] = cls._build(model)
+        return table
+
+    @classmethod
+    def _build(cls, model: ModelSpec) -> _Table:
+        first, has = model.first, model.has
+        modes = None if not has("Operating_Mode") else (
+            _DXL2_MODES if model.protocol == "dxl2" else _FEETECH_MODES)
         return cls(
-            model.rules, first("Present_Velocity", "Present_Speed"),
-            first("Present_Input_Voltage", "Present_Voltage"),
-            first("Registered_Instruction", "Registered"),
-            first("Temperature_Limit", "Max_Temperature_Limit"), model.has("Present_Load"),
-            model.has("Present_Current") and bool(model.current_unit_a),
-            model.has("Moving_Status"), model.has("Realtime_Tick"), model.has("Drive_Mode"),
-            model.has("Homing_Offset"), model.has("Phase"), model.has("Operating_Mode"),
-            model.has("Moving_Threshold"), model.has("Velocity_Limit"), model.velocity_unit,
-            model.no_load_speed)
+            rules=model.rules, dxl2=model.protocol == "dxl2",
+            feetech=model.protocol in _FEETECH, modes=modes,
+            velocity=first("Present_Velocity", "Present_Speed"),
+            voltage=first("Present_Input_Voltage", "Present_Voltage"),
+            registered=first("Registered_Instruction", "Registered"),
+            temperature_limit=first("Temperature_Limit", "Max_Temperature_Limit"),
+            goal_velocity=next((n for n in ("Goal_Velocity", "Goal_Speed") if has(n)), None),
+            position_limits=("CW_Angle_Limit", "CCW_Angle_Limit") if has("CW_Angle_Limit")
+            else ("Min_Position_Limit", "Max_Position_Limit"),
+            goal_limits={goal: limit for goal, limit in _GOAL_LIMITS.items() if has(limit)},
+            eeprom=frozenset(name for name, item in model.items.items() if item.eeprom),
+            load=has("Present_Load"),
+            current=has("Present_Current") and bool(model.current_unit_a),
+            moving_status=has("Moving_Status"), realtime_tick=has("Realtime_Tick"),
+            drive_mode=has("Drive_Mode"), homing_offset=has("Homing_Offset"),
+            single_turn=has("Homing_Offset") and has("Phase"),
+            moving_threshold=has("Moving_Threshold"), velocity_limit=has("Velocity_Limit"),
+            profile=has("Profile_Velocity"), moving_speed=has("Moving_Speed"),
+            velocity_unit=model.velocity_unit, no_load_speed=model.no_load_speed,
+            accel_cap=model.no_load_speed / ACCEL_TIME_S,
+            accel_unit=214.577 / 3600.0 * model.ticks_per_rev,
+            stall_torque=model.stall_torque)
+
+
+_TABLES: dict[str, _Table] = {}
 
 
 class SimServo:
@@ -141,7 +180,7 @@ class SimServo:
     def status_error(self, fault: Fault) -> int:
         """The status packet's error byte for ``fault`` in this family's encoding."""
         rules = self._table.rules
-        if self.model.protocol == "dxl2":
+        if self._table.dxl2:
             return int(fault) | (rules.alert_bit if self._hw_errors else 0)
         return rules.fault_bits.get(fault, 0) | self._hw_errors
 
@@ -194,16 +233,17 @@ class SimServo:
         items, fault = self.mem.covered_items(address, data)
         if fault is not Fault.OK:
             return fault
-        values = {item.name: self.mem.decode(item, data[item.address - address :])
-                  for item in items}
+        mem = self.mem
+        values = {item.name: mem.decode(item, data[item.address - address :]) for item in items}
         for item in items:
             fault = self._check(item, values[item.name])
             if fault is not Fault.OK:
                 return fault
-        torque_before = self.mem.get("Torque_Enable")
-        self.mem.write(address, data)
-        if values.get("Torque_Enable") == CALIBRATE_MIDPOINT:
-            self.mem.set("Torque_Enable", torque_before)  # a command, not a torque state
+        calibrate = values.get("Torque_Enable") == CALIBRATE_MIDPOINT
+        torque_before = mem.get("Torque_Enable") if calibrate else 0
+        mem.write(address, data)
+        if calibrate:
+            mem.set("Torque_Enable", torque_before)  # a command, not a torque state
             del values["Torque_Enable"]
             values["Homing_Offset"] = self._calibrate_midpoint()
         self._after_write(values)
@@ -268,12 +308,13 @@ class SimServo:
 
     def raise_hardware_error(self, kind: str) -> None:
         """Latch a hardware error as the firmware would (torque drops if in the shutdown mask)."""
-        bits = self.model.rules.hardware_bits
+        rules = self._table.rules
+        bits = rules.hardware_bits
         if kind not in bits:
             raise ValueError(f"{self.model.name} has no {kind!r} hardware error; it has "
                              f"{', '.join(bits)}")
         self._hw_errors |= bits[kind]
-        if self.mem.get(self.model.rules.shutdown_item) & bits[kind]:
+        if self.mem.get(rules.shutdown_item) & bits[kind]:
             self.mem.set("Torque_Enable", 0)
             self._target = None
         self._publish()
@@ -370,57 +411,65 @@ class SimServo:
 
     def _check(self, item: Item, value: int) -> Fault:
         """The firmware's verdict on writing ``value`` to ``item``."""
-        rules = self.model.rules
+        table, mem, name = self._table, self.mem, item.name
+        rules = table.rules
         if item.access == "R":
             return Fault.ACCESS
-        if rules.eeprom_lock == "torque" and item.eeprom and self.mem.get("Torque_Enable"):
+        if rules.eeprom_lock == "torque" and item.eeprom and mem.get("Torque_Enable"):
             return Fault.ACCESS
-        if (rules.eeprom_lock == "lock" and rules.lock_item and self.mem.get(rules.lock_item)
-                and (item.eeprom or item.name == rules.lock_item)):
+        if (rules.eeprom_lock == "lock" and rules.lock_item and mem.get(rules.lock_item)
+                and (item.eeprom or name == rules.lock_item)):
             return Fault.ACCESS
         if not item.minimum <= value <= item.maximum:
             return Fault.DATA_RANGE
-        if value not in self.model.choices.get(item.name, (value,)):
+        choices = self.model.choices.get(name)
+        if choices is not None and value not in choices:
             return Fault.DATA_RANGE
-        if item.name == "Torque_Enable" and value in (1, 2) and self._shutdown_latched():
+        if name == "Torque_Enable" and value in (1, 2) and self._shutdown_latched():
             return Fault.RESULT_FAIL
-        if item.name == "Goal_Position":
+        if name == "Goal_Position":
             limits = self._position_limits()
             if limits is not None and not limits[0] <= value <= limits[1]:
                 return Fault.DATA_LIMIT
-        limit = _GOAL_LIMITS.get(item.name)
-        if limit is not None and self.model.has(limit) and abs(value) > self.mem.get(limit):
+        limit = table.goal_limits.get(name)
+        if limit is not None and abs(value) > mem.get(limit):
             return Fault.DATA_LIMIT
         return Fault.OK
 
     def _after_write(self, values: dict[str, int]) -> None:
         """Side effects of written items, in the firmware's order."""
-        if "Operating_Mode" in values and self.model.has("Profile_Velocity"):
-            self.mem.set("Profile_Velocity", 0)
-            self.mem.set("Profile_Acceleration", 0)
-        if any(self.model.item(n).eeprom for n in values):
+        table, mem = self._table, self.mem
+        if "Operating_Mode" in values and table.profile:
+            mem.set("Profile_Velocity", 0)
+            mem.set("Profile_Acceleration", 0)
+        if not table.eeprom.isdisjoint(values):
             self._save_eeprom()
-        if ("Goal_Position" in values and self.model.protocol in _FEETECH
-                and not self.mem.get("Torque_Enable") and not self._shutdown_latched()):
-            self.mem.set("Torque_Enable", 1)  # Feetech: a goal turns torque on by itself
-        positioning = self._torque_on() and self._mode() in ("position", "extended")
+        goal = values.get("Goal_Position")
+        if (goal is not None and table.feetech and not mem.get("Torque_Enable")
+                and not self._shutdown_latched()):
+            mem.set("Torque_Enable", 1)  # Feetech: a goal turns torque on by itself
         if "Torque_Enable" in values or "Operating_Mode" in values:
             self._target = None
-            if positioning:
-                self._start_move(self.mem.get("Goal_Position"))
-        elif "Goal_Position" in values and positioning:
-            self._start_move(values["Goal_Position"])
+            if self._positioning():
+                self._start_move(mem.get("Goal_Position"))
+        elif goal is not None and self._positioning():
+            self._start_move(goal)
         # The present values are published when they are read, not here.
 
     def _save_eeprom(self) -> None:
         """Keep the EEPROM over power-off, unless a Feetech Lock register forbids it."""
-        lock = self.model.rules.lock_item
-        if self.model.rules.eeprom_lock != "unsaved" or lock is None or not self.mem.get(lock):
+        rules = self._table.rules
+        lock = rules.lock_item
+        if rules.eeprom_lock != "unsaved" or lock is None or not self.mem.get(lock):
             self.mem.save_eeprom()
 
     def _torque_on(self) -> bool:
         """Whether the motor drives the horn (Feetech 2, damping, lets it turn)."""
         return self.mem.get("Torque_Enable") == 1
+
+    def _positioning(self) -> bool:
+        """Whether the motor drives the horn to the Goal Position."""
+        return self._torque_on() and self._mode() in ("position", "extended")
 
     def _calibrate_midpoint(self) -> int:
         """Feetech Torque_Enable = 128: the Homing Offset that makes the present position
@@ -436,27 +485,27 @@ class SimServo:
 
     def _mode(self) -> Mode:
         """How the servo moves; modes it does not simulate (current, PWM, step) hold still."""
-        if not self._table.operating_mode:
+        modes = self._table.modes
+        if modes is None:
             return "position"
-        modes = _DXL2_MODES if self.model.protocol == "dxl2" else _FEETECH_MODES
         return modes.get(self.mem.get("Operating_Mode"), "none")
 
     def _position_limits(self) -> tuple[int, int] | None:
         if self._mode() != "position":
             return None
-        if self.model.has("CW_Angle_Limit"):
-            return self.mem.get("CW_Angle_Limit"), self.mem.get("CCW_Angle_Limit")
-        return self.mem.get("Min_Position_Limit"), self.mem.get("Max_Position_Limit")
+        low, high = self._table.position_limits
+        return self.mem.get(low), self.mem.get(high)
 
     # ---- position transforms -------------------------------------------------------------
 
     def _offset(self) -> int:
-        if not self._table.homing_offset:
+        table = self._table
+        if not table.homing_offset:
             return 0
         offset = self.mem.get("Homing_Offset")
-        if self.model.protocol == "dxl2" and self._mode() == "position" and abs(offset) > 1024:
+        if table.dxl2 and abs(offset) > 1024 and self._mode() == "position":
             return 0  # e-Manual: ignored outside ±1024 in position mode
-        return self._table.rules.offset_sign * offset
+        return table.rules.offset_sign * offset
 
     def _mirror(self, ticks: float) -> float:
         """Drive Mode bit 0 (reverse): positions mirrored about the middle of one turn."""
@@ -466,8 +515,7 @@ class SimServo:
 
     def _single_turn_wrap(self) -> bool:
         """Feetech STS with Phase bit 4 clear reports positions within one turn, 0..4095."""
-        return self._table.homing_offset and self._table.phase and not (
-            self.mem.get("Phase") & 0x10)
+        return self._table.single_turn and not self.mem.get("Phase") & 0x10
 
     def _present(self) -> int:
         present = round(self._mirror(self.motor.position) + self._offset())
@@ -481,23 +529,22 @@ class SimServo:
 
     def _speed_cap(self) -> float:
         """Ticks/s the servo can reach: datasheet no-load speed and Velocity Limit."""
-        cap = self._table.no_load_speed
-        if self._table.velocity_limit:
-            cap = min(cap, self.mem.get("Velocity_Limit") * self._table.velocity_unit)
+        table = self._table
+        cap = table.no_load_speed
+        if table.velocity_limit:
+            cap = min(cap, self.mem.get("Velocity_Limit") * table.velocity_unit)
         return cap
-
-    def _accel_cap(self) -> float:
-        return self._table.no_load_speed / ACCEL_TIME_S
 
     def _start_move(self, goal: int) -> None:
         """Plan the profile limits of a move to ``goal`` (a present-position value)."""
-        self._target = self._actual_from_present(goal)
-        vmax, amax = self._speed_cap(), self._accel_cap()
-        distance = abs(self._target - self.motor.position)
-        unit = self.model.velocity_unit
-        if self.model.has("Profile_Velocity"):
-            pv, pa = self.mem.get("Profile_Velocity"), self.mem.get("Profile_Acceleration")
-            if self.mem.get("Drive_Mode") & 4:  # time-based: PV = total ms, PA = accel ms
+        table, mem = self._table, self.mem
+        self._target = target = self._actual_from_present(goal)
+        vmax, amax = self._speed_cap(), table.accel_cap
+        distance = abs(target - self.motor.position)
+        unit = table.velocity_unit
+        if table.profile:
+            pv, pa = mem.get("Profile_Velocity"), mem.get("Profile_Acceleration")
+            if mem.get("Drive_Mode") & 4:  # time-based: PV = total ms, PA = accel ms
                 accel_s = min(pa, pv / 2) / 1000.0
                 if pv:
                     vmax = min(vmax, distance / max(pv / 1000.0 - accel_s, 1e-9))
@@ -505,13 +552,13 @@ class SimServo:
                         amax = min(amax, vmax / accel_s)
             else:
                 vmax = min(vmax, pv * unit) if pv else vmax
-                amax = min(amax, pa * self._accel_unit()) if pa else amax
-        elif self.model.has("Moving_Speed"):
-            speed = self.mem.get("Moving_Speed") & 0x3FF  # bit 10 is wheel-mode direction
+                amax = min(amax, pa * table.accel_unit) if pa else amax
+        elif table.moving_speed:
+            speed = mem.get("Moving_Speed") & 0x3FF  # bit 10 is wheel-mode direction
             vmax = min(vmax, speed * unit) if speed else vmax
         else:  # Feetech: Goal_Speed (steps/s), Acceleration (100 steps/s²), Goal_Time (ms)
-            speed, acc, time_ms = (self.mem.get("Goal_Speed"), self.mem.get("Acceleration"),
-                                   self.mem.get("Goal_Time"))
+            speed, acc, time_ms = mem.get("Goal_Speed"), mem.get("Acceleration"), mem.get(
+                "Goal_Time")
             if speed:
                 vmax = min(vmax, abs(speed) * unit)
             elif time_ms:
@@ -519,29 +566,32 @@ class SimServo:
             amax = min(amax, acc * 100.0) if acc else amax
         self._vmax, self._amax = vmax, amax
 
-    def _goal_velocity(self) -> float:
-        """Velocity-mode goal in ticks/s, bounded by the speed the servo can reach."""
-        name = self.mem.first("Goal_Velocity", "Goal_Speed")
-        goal = self.mem.get(name) * self.model.velocity_unit
-        return max(-self._speed_cap(), min(self._speed_cap(), goal))
-
-    def _accel_unit(self) -> float:
-        """Ticks/s² per unit of Profile Acceleration (214.577 rev/min², e-Manual)."""
-        return 214.577 / 3600.0 * self.model.ticks_per_rev
+    def _goal_velocity(self, cap: float) -> float:
+        """Velocity-mode goal in ticks/s, bounded by the speed the servo can reach, ``cap``."""
+        table = self._table
+        if table.goal_velocity is None:
+            raise KeyError(f"{self.model.name} has no goal velocity item")
+        goal = self.mem.get(table.goal_velocity) * table.velocity_unit
+        return max(-cap, min(cap, goal))
 
     def _drive(self) -> Drive:
         """What the firmware asks of the motor now."""
+        table = self._table
         mode = self._mode()
         torque = self._torque_on()
-        common = {"accel_cap": self._accel_cap(), "free_speed": self._table.no_load_speed,
-                  "external": self.external_torque / self.model.stall_torque}
+        external = self.external_torque / table.stall_torque
         if mode == "velocity":
-            amax = self._accel_cap()
-            if self.model.has("Profile_Acceleration") and self.mem.get("Profile_Acceleration"):
-                amax = min(amax, self.mem.get("Profile_Acceleration") * self._accel_unit())
-            return Drive(torque, None, self._goal_velocity(), self._speed_cap(), amax, **common)
+            amax = table.accel_cap
+            if table.profile:
+                pa = self.mem.get("Profile_Acceleration")
+                if pa:
+                    amax = min(amax, pa * table.accel_unit)
+            cap = self._speed_cap()
+            return Drive(torque, None, self._goal_velocity(cap), cap, amax, table.accel_cap,
+                         table.no_load_speed, external)
         target = None if mode == "none" else self._target
-        return Drive(torque, target, None, self._vmax, self._amax, **common)
+        return Drive(torque, target, None, self._vmax, self._amax, table.accel_cap,
+                     table.no_load_speed, external)
 
     def _temperature_limit(self) -> float:
         return float(self.mem.get(self._table.temperature_limit))

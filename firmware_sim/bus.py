@@ -7,7 +7,7 @@ returned in wire order; the transports put them on the wire with each servo's de
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from typing import Literal, NamedTuple
 
 from firmware_sim.models import Fault
@@ -40,6 +40,17 @@ def family_of(servo: SimServo) -> Family:
     return "dxl2" if servo.model.protocol == "dxl2" else "p1"
 
 
+class _Listeners(NamedTuple):
+    """Which servos hear each family at the line's baud, in bus order and by ID, and what
+    that was worked out from: the servos, the baud and each servo's ``link_changes``."""
+
+    servos: list[SimServo]
+    baudrate: int
+    changes: list[int]
+    heard: dict[Family, tuple[SimServo, ...]]
+    by_id: dict[Family, dict[int, tuple[SimServo, ...]]]
+
+
 class SimBus:
     """Simulated servos on one line at ``baudrate``."""
 
@@ -49,6 +60,7 @@ class SimBus:
         self.changes = 0  # instructions heard that may change a servo (not ping or read)
         self._framers: dict[Family, Framer] = {"dxl2": Framer(dxl2.parse),
                                                 "p1": Framer(dxl1.parse)}
+        self._heard: _Listeners | None = None
 
     def servo(self, servo_id: int) -> SimServo | None:
         """The servo with this current ID, powered or not."""
@@ -93,19 +105,35 @@ class SimBus:
 
     # ---- shared ----------------------------------------------------------------------
 
-    def _listeners(self, family: Family) -> list[SimServo]:
-        return [s for s in self.servos if family_of(s) == family and s.hears(self.baudrate)]
+    def _listening(self) -> _Listeners:
+        """Who hears what, as the servos stand when an instruction starts; worked out
+        again only when a servo, the baud or a servo's power, ID or baud has changed
+        (every instruction asks, and these change seldom)."""
+        heard, changes = self._heard, [s.link_changes for s in self.servos]
+        if (heard is not None and heard.changes == changes and heard.baudrate == self.baudrate
+                and heard.servos == self.servos):
+            return heard
+        listeners: dict[Family, tuple[SimServo, ...]] = {}
+        by_id: dict[Family, dict[int, tuple[SimServo, ...]]] = {}
+        for family in ("dxl2", "p1"):
+            found = listeners[family] = tuple(
+                s for s in self.servos if family_of(s) == family and s.hears(self.baudrate))
+            ids = by_id[family] = {}
+            for servo in found:
+                ids[servo.servo_id] = (*ids.get(servo.servo_id, ()), servo)
+        self._heard = _Listeners(list(self.servos), self.baudrate, changes, listeners, by_id)
+        return self._heard
 
-    def _addressed(self, family: Family, servo_id: int) -> list[SimServo]:
-        return [s for s in self._listeners(family) if s.servo_id == servo_id]
+    def _listeners(self, family: Family) -> tuple[SimServo, ...]:
+        return self._listening().heard[family]
 
-    def _by_id(self, family: Family) -> dict[int, list[SimServo]]:
-        """The listening servos by ID, as they stand when an instruction starts: what a
-        group instruction addresses, looked up once for all its IDs."""
-        found: dict[int, list[SimServo]] = {}
-        for servo in self._listeners(family):
-            found.setdefault(servo.servo_id, []).append(servo)
-        return found
+    def _addressed(self, family: Family, servo_id: int) -> tuple[SimServo, ...]:
+        return self._listening().by_id[family].get(servo_id, ())
+
+    def _by_id(self, family: Family) -> dict[int, tuple[SimServo, ...]]:
+        """The listening servos by ID: what a group instruction addresses, looked up once
+        for all its IDs."""
+        return self._listening().by_id[family]
 
     def _chain(self, family: Family, requests: list[tuple[int, int, int]],
                ) -> list[tuple[SimServo, Fault, bytes]]:
@@ -121,7 +149,7 @@ class SimBus:
         return answers
 
     @staticmethod
-    def _unicast(servos: list[SimServo], request: Request,
+    def _unicast(servos: Sequence[SimServo], request: Request,
                  run: Callable[[SimServo], tuple[Fault, bytes]],
                  status: Callable[[int, int, bytes], bytes], *, reply_first: bool = False,
                  ) -> list[Reply]:
@@ -171,7 +199,7 @@ class SimBus:
             self._dxl2_unicast(self._listeners("dxl2"), inst, params, request)
         return []
 
-    def _dxl2_unicast(self, servos: list[SimServo], inst: int, params: bytes,
+    def _dxl2_unicast(self, servos: Sequence[SimServo], inst: int, params: bytes,
                       request: Request) -> list[Reply]:
         status = dxl2.status_packet
         if inst == dxl2.REBOOT:
@@ -252,9 +280,9 @@ class SimBus:
                 return self._unicast(servos, request, lambda s: (s.factory_reset(), b""),
                                      status, reply_first=True)
             return self._unicast(servos, request, lambda s: _p1_execute(s, inst, params), status)
-        feetech_servos = [s for s in self._listeners("p1") if s.model.protocol != "dxl1"]
         if inst == dxl1.PING:  # Feetech servos answer a broadcast ping in ID order
-            ordered = sorted(feetech_servos, key=lambda s: s.servo_id)
+            ordered = sorted((s for s in self._listeners("p1") if s.model.protocol != "dxl1"),
+                             key=lambda s: s.servo_id)
             return self._unicast(ordered, "ping", lambda s: (Fault.OK, b""), status)
         if inst == feetech.SYNC_READ and len(params) >= 2:
             requests = [(servo_id, params[0], params[1]) for servo_id in params[2:]]

@@ -6,6 +6,8 @@ encoding items in the model's byte order, factory defaults, and which items a wr
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from firmware_sim.models import Fault, Item, ModelSpec
 
 # Per item: (address, end, the item, whether its bytes are the value itself).
@@ -39,13 +41,19 @@ class Memory:
 
     Decoded values are kept until their bytes change: the firmware reads its settings on
     every instruction, and changes them seldom.  So every change goes through ``set``,
-    ``write`` or ``load``, never into ``data`` directly.
+    ``write`` or ``load``, never into ``data`` directly.  ``watched_changes`` counts the
+    changes to the ``watched`` items, so what depends on them alone can be kept until then.
     """
 
-    def __init__(self, model: ModelSpec) -> None:
+    def __init__(self, model: ModelSpec, watched: Iterable[str] = ()) -> None:
         self.model = model
         self._fields = _layout(model)
         self._owners = _owners(model)
+        self._watched = frozenset(watched)
+        self._watched_bytes = frozenset(
+            address for name in self._watched
+            for address in range(self._fields[name][0], self._fields[name][1]))
+        self.watched_changes = 0  # changes to the watched items so far (or more: never fewer)
         self._values: dict[str, int] = {}  # decoded items, until their bytes change
         self._order = model.byte_order
         self.data = bytearray(model.table_size)
@@ -78,18 +86,24 @@ class Memory:
         raw = value if plain else item.to_raw(value)
         self.data[address:end] = raw.to_bytes(end - address, self._order)
         self._values[name] = value if plain else item.from_raw(raw)
+        if name in self._watched:
+            self.watched_changes += 1
 
     def write(self, address: int, data: bytes) -> None:
         """Store ``data`` at ``address`` as it is (the caller has checked it)."""
         self.data[address : address + len(data)] = data
-        for byte in range(address, address + len(data)):
+        covered = range(address, address + len(data))
+        for byte in covered:
             if (name := self._owners.get(byte)) is not None:
                 self._values.pop(name, None)
+        if not self._watched_bytes.isdisjoint(covered):
+            self.watched_changes += 1
 
     def load(self, image: bytes | bytearray) -> None:
         """Store ``image`` from address 0 as it is (a saved state)."""
         self.data[: len(image)] = image
         self._values.clear()
+        self.watched_changes += 1
 
     def _unknown(self, name: str) -> KeyError:
         return KeyError(f"{self.model.name} has no control-table item {name!r}")

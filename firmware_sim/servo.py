@@ -133,11 +133,12 @@ class SimServo:
     def __init__(self, model: str, servo_id: int = 1, baudrate: int | None = None) -> None:
         self.model: ModelSpec = model_by_name(model)
         self._table = _Table.of(self.model)
-        self.powered = True
+        self._powered = True
+        self._power_changes = 0
         self.returns_at: float | None = None  # wall-clock time an unpowered servo powers up
         self.external_torque = 0.0  # N·m on the horn
         self.input_voltage = self.model.rated_voltage
-        self.mem = Memory(self.model)
+        self.mem = Memory(self.model, watched=("ID", "Baud_Rate"))
         self.motor = Motor(self.model.ticks_per_rev / 2)
         self._hw_errors = 0  # latched hardware error bits of this family
         self._target: float | None = None  # actual-position target of the current move
@@ -165,6 +166,22 @@ class SimServo:
     def return_delay_s(self) -> float:
         """Return Delay Time in seconds (2 µs per unit on every supported family)."""
         return self.mem.get("Return_Delay_Time") * 2e-6
+
+    @property
+    def powered(self) -> bool:
+        """Whether the servo has power (an unpowered one hears nothing)."""
+        return self._powered
+
+    @powered.setter
+    def powered(self, on: bool) -> None:
+        self._powered = on
+        self._power_changes += 1
+
+    @property
+    def link_changes(self) -> int:
+        """A count that moves whenever the servo's power, ID or baud may have changed: what
+        it hears stays the same until then (a bus keeps its listeners that long)."""
+        return self._power_changes + self.mem.watched_changes
 
     def hears(self, baudrate: int) -> bool:
         """Whether the servo is powered and its UART runs at ``baudrate``."""

@@ -453,6 +453,53 @@ def test_feetech_eeprom_survives_power_off_only_if_written_unlocked() -> None:
     assert servo.servo_id == 4
 
 
+def sts(servo_id: int) -> SimServo:
+    return SimServo("STS3215", servo_id)
+
+
+def answering(bus: SimBus) -> list[int]:
+    """The IDs that answer a ping, asked one by one."""
+    return [r.servo_id for i in range(12) for r in bus.feed(dxl1.packet(i, dxl1.PING))]
+
+
+def expected(bus: SimBus) -> list[int]:
+    """The IDs that should answer: every powered servo at the line's baud."""
+    return sorted(s.servo_id for s in bus.servos if s.hears(bus.baudrate))
+
+
+def test_the_bus_hears_each_servo_as_it_stands_after_every_kind_of_change() -> None:
+    """The bus keeps who hears which ID between instructions; every change of a servo's ID,
+    baud or power, of the line's baud or of the servos on it must show at once."""
+    one, two, three = sts(1), sts(2), sts(3)
+    bus = SimBus([one, two, three])
+    ids = dxl1.packet(0xFE, dxl1.SYNC_WRITE, H("05 01 02 07"))  # Sync Write ID: 2 -> 7
+    swap = dxl1.packet(0xFE, dxl1.SYNC_WRITE, H("05 01 01 03 03 01"))  # ID 1 <-> ID 3
+    steps = [
+        lambda: bus.feed(ids),
+        lambda: bus.feed(swap),  # addressed as they stood when the Sync Write started
+        lambda: two.poke_item("ID", 9),
+        lambda: bus.feed(dxl1.packet(9, dxl1.WRITE, H("37 01"))),  # Lock: ID changes unsaved
+        lambda: bus.feed(dxl1.packet(9, dxl1.WRITE, H("05 0A"))),
+        two.reboot,  # back to its saved ID (poke_item saves)
+        lambda: setattr(one, "powered", False),
+        three.power_off,
+        lambda: setattr(one, "powered", True),
+        three.power_on,
+        lambda: bus.feed(dxl1.packet(0xFE, dxl1.WRITE, H("06 01"))),  # every servo: 500 kbps
+        lambda: setattr(bus, "baudrate", 500_000),
+        lambda: bus.servos.append(SimServo("STS3215", 5, 500_000)),
+        lambda: bus.servos.__setitem__(0, SimServo("STS3215", 11, 500_000)),
+    ]
+    heard = [answering(bus)]
+    for step in steps:
+        step()
+        heard.append(answering(bus))
+        assert heard[-1] == expected(bus)
+    assert heard == [[1, 2, 3], [1, 3, 7], [1, 3, 7], [1, 3, 9], [1, 3, 9], [1, 3, 10],
+                     [1, 3, 9], [1, 9], [9], [3, 9], [1, 3, 9], [], [1, 3, 9], [1, 3, 5, 9],
+                     [1, 5, 9, 11]]
+
+
 # ---- mixed buses and robustness ----------------------------------------------------------
 
 def test_mixed_bus_replies_in_wire_order() -> None:
@@ -516,3 +563,10 @@ def test_bus_state_round_trips() -> None:
     copy.advance(0.5)
     assert copy.to_state() == bus.to_state()
     assert [s.servo_id for s in copy.servos] == [3, 5]
+
+
+def test_a_servo_put_in_place_of_another_is_heard_at_once() -> None:
+    bus = SimBus([sts(2), sts(3)])
+    assert answering(bus) == [2, 3]
+    bus.servos[0] = sts(4)  # a servo just like the one it replaces, but for its ID
+    assert answering(bus) == [3, 4]

@@ -41,3 +41,40 @@ def test_kept_values_are_always_what_the_bytes_say(name: str, data: st.DataObjec
         else:
             memory.load(data.draw(st.binary(min_size=size, max_size=size)))
         assert {item: memory.get(item) for item in items} == decoded(memory)
+
+
+@pytest.mark.parametrize("name", MODELS)
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_a_change_to_a_watched_item_is_always_counted(name: str, data: st.DataObject) -> None:
+    """What a bus keeps (who hears which ID) lasts until this count moves, so no change of
+    the watched bytes may go uncounted, whichever way the bytes changed."""
+    model = model_by_name(name)
+    memory = Memory(model, watched=("ID", "Baud_Rate"))
+    size = len(memory.data)
+    items = sorted(model.items)
+    for _ in range(data.draw(st.integers(1, 12))):
+        before, count = (memory.get("ID"), memory.get("Baud_Rate")), memory.watched_changes
+        change = data.draw(st.sampled_from(("set", "write", "load")))
+        if change == "set":
+            memory.set(data.draw(st.sampled_from([*items, "ID", "Baud_Rate"])),
+                       data.draw(st.integers(0, 255)))
+        elif change == "write":
+            address = data.draw(st.integers(0, size - 1))
+            memory.write(address, data.draw(st.binary(min_size=1,
+                                                      max_size=min(8, size - address))))
+        else:
+            memory.load(data.draw(st.binary(min_size=size, max_size=size)))
+        if (memory.get("ID"), memory.get("Baud_Rate")) != before:
+            assert memory.watched_changes > count
+
+
+def test_changes_to_other_items_leave_the_watched_count() -> None:
+    memory = Memory(model_by_name("STS3215"), watched=("ID", "Baud_Rate"))
+    count = memory.watched_changes
+    memory.set("Goal_Position", 1000)
+    memory.write(42, bytes([0x10, 0x02]))
+    memory.set("ID", memory.get("ID"))  # the same value: the bytes do not change
+    assert memory.watched_changes == count
+    memory.write(5, bytes([9]))
+    assert memory.watched_changes == count + 1 and memory.get("ID") == 9

@@ -152,13 +152,20 @@ class Motor:
         ``temperature_limit``). Returns the time run and that fault, if any."""
         done = 0.0
         torque = drive.torque
-        for phase in self._phases(drive):
-            duration, load = phase[0], phase[3]
+        for duration, accel, velocity, load, snap_to in self._phases(drive):
             span = min(duration, dt - done)
             steady = _steady_temperature(load)
-            event, at = self._first_event(load, steady, span, torque, temperature_limit, latched)
-            t = at if event else span
-            self._evolve(phase, steady, t, full=event is None and span == duration)
+            event, t = self._first_event(load, steady, span, torque, temperature_limit, latched)
+            # The state t seconds into the phase (its exact end state if it ran in full).
+            self.clock_s += t
+            if snap_to is not None and event is None and span == duration:
+                self.position, self.velocity = snap_to, 0.0
+            else:
+                self.position += velocity * t + accel * t * t / 2
+                self.velocity = velocity + accel * t
+            self.load = load
+            self.temperature = steady + (self.temperature - steady) * math.exp(-t / COOL_TAU_S)
+            self.overload_s = self.overload_s + t if abs(load) >= 1.0 else 0.0
             done += t
             if event or done >= dt:
                 return done, event
@@ -167,7 +174,7 @@ class Motor:
     def _first_event(self, load: float, steady: float, span: float, torque: bool, limit: float,
                      latched: frozenset[Event]) -> tuple[Event | None, float]:
         """The first fault within ``span`` of a phase delivering ``load`` (whose temperature
-        tends to ``steady``), and when; at the same time, overheating comes first."""
+        tends to ``steady``) and when, or None and ``span``; overheating wins a tie."""
         event: Event | None = None
         first = span
         if "overload" not in latched and torque and abs(load) >= 1.0:
@@ -186,20 +193,6 @@ class Motor:
                 event, first = "overheating", heat
         return event, min(first, span)
 
-    def _evolve(self, phase: _Phase, steady: float, t: float, *, full: bool) -> None:
-        """The state ``t`` seconds into ``phase`` (its exact end state if ``full``), whose
-        temperature tends to ``steady``."""
-        _, accel, velocity, load, snap_to = phase
-        self.clock_s += t
-        if full and snap_to is not None:
-            self.position, self.velocity = snap_to, 0.0
-        else:
-            self.position += velocity * t + accel * t * t / 2
-            self.velocity = velocity + accel * t
-        self.load = load
-        self.temperature = steady + (self.temperature - steady) * math.exp(-t / COOL_TAU_S)
-        self.overload_s = self.overload_s + t if abs(load) >= 1.0 else 0.0
-
     def stop(self) -> None:
         """The horn stands still at once (power-on, a torque-off horn with no load)."""
         self.velocity = 0.0
@@ -207,5 +200,6 @@ class Motor:
 
 def _steady_temperature(load: float) -> float:
     """Where the winding temperature settles under a constant ``load``."""
-    load = max(-1.0, min(1.0, load))
+    if not -1.0 <= load <= 1.0:  # (most loads are within: no clamping to pay for)
+        load = max(-1.0, min(1.0, load))
     return AMBIENT_C + HEAT_C_PER_S * load * load * COOL_TAU_S

@@ -71,7 +71,8 @@ class SimBus:
         frames: list[tuple[int, Family, Packet]] = []
         for family, framer in self._framers.items():
             frames += [(end, family, packet) for end, packet in framer.feed(data)]
-        frames.sort(key=lambda frame: frame[0])
+        if len(frames) > 1:
+            frames.sort(key=lambda frame: frame[0])
         replies: list[Reply] = []
         for _, family, packet in frames:
             if packet.instruction not in _READS[family]:

@@ -50,10 +50,13 @@ class Memory:
         self._fields = _layout(model)
         self._owners = _owners(model)
         self._watched = frozenset(watched)
-        self._watched_bytes = frozenset(
-            address for name in self._watched
-            for address in range(self._fields[name][0], self._fields[name][1]))
+        # The span from the first watched byte to the last: a write over it counts as a
+        # change (a write between two watched items may count too; never one too few).
+        fields = [self._fields[name] for name in self._watched]
+        self._watched_span = (min((f[0] for f in fields), default=0),
+                              max((f[1] for f in fields), default=0))
         self.watched_changes = 0  # changes to the watched items so far (or more: never fewer)
+        self._covers: dict[tuple[int, int], tuple[Item, ...]] = {}  # (address, size) -> items
         self._values: dict[str, int] = {}  # decoded items, until their bytes change
         self._order = model.byte_order
         self.data = bytearray(model.table_size)
@@ -92,11 +95,12 @@ class Memory:
     def write(self, address: int, data: bytes) -> None:
         """Store ``data`` at ``address`` as it is (the caller has checked it)."""
         self.data[address : address + len(data)] = data
-        covered = range(address, address + len(data))
-        for byte in covered:
+        end = address + len(data)
+        for byte in range(address, end):
             if (name := self._owners.get(byte)) is not None:
                 self._values.pop(name, None)
-        if not self._watched_bytes.isdisjoint(covered):
+        low, high = self._watched_span
+        if address < high and low < end:
             self.watched_changes += 1
 
     def load(self, image: bytes | bytearray) -> None:
@@ -141,18 +145,23 @@ class Memory:
         for name, value in kept.items():
             self.set(name, value)
 
-    def covered_items(self, address: int, data: bytes) -> tuple[list[Item], Fault]:
-        """The items a write covers; Access fault for undefined bytes, Length for partial."""
+    def covered_items(self, address: int, data: bytes) -> tuple[tuple[Item, ...], Fault]:
+        """The items a write covers; Access fault for undefined bytes, Length for partial.
+        The items of a span are worked out once: a control loop writes the same few."""
         if not data or address + len(data) > len(self.data):
-            return [], Fault.ACCESS
-        items: list[Item] = []
+            return (), Fault.ACCESS
+        items = self._covers.get((address, len(data)))
+        if items is not None:
+            return items, Fault.OK
+        found: list[Item] = []
         cursor, end = address, address + len(data)
         while cursor < end:
             item = self.model.item_at(cursor)
             if item is None:
-                return [], Fault.ACCESS
+                return (), Fault.ACCESS
             if cursor + item.size > end:
-                return [], Fault.DATA_LENGTH
-            items.append(item)
+                return (), Fault.DATA_LENGTH
+            found.append(item)
             cursor += item.size
+        items = self._covers[address, len(data)] = tuple(found)
         return items, Fault.OK

@@ -217,9 +217,10 @@ class SimServo:
     def _targets(self, address: int, length: int) -> list[int] | None:
         """The addresses ``length`` bytes from ``address`` stand for, if any of them is an
         Indirect Data byte; None if they all stand for themselves."""
+        banks = self.model.indirect
         end = address + length
-        if not any(address < data + count and data < end
-                   for _, data, count in self.model.indirect):
+        if not banks or not any(address < data + count and data < end
+                                for _, data, count in banks):
             return None
         targets = list(range(address, end))
         for n, a in enumerate(targets):
@@ -247,13 +248,14 @@ class SimServo:
 
     def _write_direct(self, address: int, data: bytes) -> Fault:
         """Write ``data`` at ``address`` itself under the firmware's rules."""
-        items, fault = self.mem.covered_items(address, data)
+        mem = self.mem
+        items, fault = mem.covered_items(address, data)
         if fault is not Fault.OK:
             return fault
-        mem = self.mem
-        values = {item.name: mem.decode(item, data[item.address - address :]) for item in items}
+        values: dict[str, int] = {}
         for item in items:
-            fault = self._check(item, values[item.name])
+            value = values[item.name] = mem.decode(item, data[item.address - address :])
+            fault = self._check(item, value)
             if fault is not Fault.OK:
                 return fault
         calibrate = values.get("Torque_Enable") == CALIBRATE_MIDPOINT
@@ -432,7 +434,7 @@ class SimServo:
         rules = table.rules
         if item.access == "R":
             return Fault.ACCESS
-        if rules.eeprom_lock == "torque" and item.eeprom and mem.get("Torque_Enable"):
+        if item.eeprom and rules.eeprom_lock == "torque" and mem.get("Torque_Enable"):
             return Fault.ACCESS
         if (rules.eeprom_lock == "lock" and rules.lock_item and mem.get(rules.lock_item)
                 and (item.eeprom or name == rules.lock_item)):

@@ -363,11 +363,11 @@ class SimServo:
         """Run the physics for ``dt`` seconds, in closed form: the cost is a few phases of
         motion and the faults that fall in them, however long ``dt`` is. The present-value
         registers are brought up to date when they are read, not here."""
-        remaining = dt
+        remaining, motor = dt, self.motor
+        limit = float(self.mem.get(self._table.temperature_limit))
         while remaining > 0.0:
             self._check_voltage()
-            ran, event = self.motor.run(remaining, self._drive(), self._temperature_limit(),
-                                        self._latched())
+            ran, event = motor.run(remaining, self._drive(), limit, self._latched())
             remaining -= ran
             if event is None:
                 break
@@ -611,9 +611,6 @@ class SimServo:
         target = None if mode == "none" else self._target
         return Drive(torque, target, None, self._vmax, self._amax, table.accel_cap,
                      table.no_load_speed, external)
-
-    def _temperature_limit(self) -> float:
-        return float(self.mem.get(self._table.temperature_limit))
 
     def _latched(self) -> frozenset[Event]:
         if not self._hw_errors:

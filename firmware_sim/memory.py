@@ -40,7 +40,8 @@ class Memory:
     """The bytes of one servo's control table, addressed by item name or address.
 
     Decoded values are kept until their bytes change: the firmware reads its settings on
-    every instruction, and changes them seldom.  So every change goes through ``set``,
+    every instruction, and changes them seldom; and a value ``set`` stores again is not
+    encoded again (most present values stand still).  So every change goes through ``set``,
     ``write`` or ``load``, never into ``data`` directly.  ``watched_changes`` counts the
     changes to the ``watched`` items, so what depends on them alone can be kept until then.
     """
@@ -58,6 +59,7 @@ class Memory:
         self.watched_changes = 0  # changes to the watched items so far (or more: never fewer)
         self._covers: dict[tuple[int, int], tuple[Item, ...]] = {}  # (address, size) -> items
         self._values: dict[str, int] = {}  # decoded items, until their bytes change
+        self._stored: dict[str, int] = {}  # what ``set`` stored in items, until they change
         self._order = model.byte_order
         self.data = bytearray(model.table_size)
         self.eeprom_saved = b""  # what survives a power cycle
@@ -84,11 +86,12 @@ class Memory:
         except KeyError:
             raise self._unknown(name) from None
         value = max(item.minimum, min(item.maximum, value))
-        if plain and self._values.get(name) == value:
+        if self._stored.get(name) == value or (plain and self._values.get(name) == value):
             return  # the bytes hold it already (most present values stand still)
         raw = value if plain else item.to_raw(value)
         self.data[address:end] = raw.to_bytes(end - address, self._order)
         self._values[name] = value if plain else item.from_raw(raw)
+        self._stored[name] = value
         if name in self._watched:
             self.watched_changes += 1
 
@@ -99,6 +102,7 @@ class Memory:
         for byte in range(address, end):
             if (name := self._owners.get(byte)) is not None:
                 self._values.pop(name, None)
+                self._stored.pop(name, None)
         low, high = self._watched_span
         if address < high and low < end:
             self.watched_changes += 1
@@ -107,6 +111,7 @@ class Memory:
         """Store ``image`` from address 0 as it is (a saved state)."""
         self.data[: len(image)] = image
         self._values.clear()
+        self._stored.clear()
         self.watched_changes += 1
 
     def _unknown(self, name: str) -> KeyError:

@@ -78,3 +78,41 @@ def test_changes_to_other_items_leave_the_watched_count() -> None:
     assert memory.watched_changes == count
     memory.write(5, bytes([9]))
     assert memory.watched_changes == count + 1 and memory.get("ID") == 9
+
+
+@pytest.mark.parametrize("name", MODELS)
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_a_value_set_stores_the_same_bytes_whatever_came_before(name: str,
+                                                                 data: st.DataObject) -> None:
+    """``set`` skips a value the bytes hold already: the bytes must then be exactly what
+    storing it afresh would make of them."""
+    model = model_by_name(name)
+    memory = Memory(model)
+    items = sorted(model.items)
+    values = st.integers(-2**17, 2**17)
+    for _ in range(data.draw(st.integers(1, 12))):
+        item = data.draw(st.sampled_from(items))
+        if data.draw(st.booleans()):
+            memory.set(item, data.draw(values))
+        else:
+            field = model.item(item)
+            memory.write(field.address, data.draw(st.binary(min_size=field.size,
+                                                            max_size=field.size)))
+        item, value = data.draw(st.sampled_from(items)), data.draw(values)
+        fresh = Memory(model)
+        fresh.load(bytes(memory.data))
+        memory.set(item, value)
+        fresh.set(item, value)
+        assert memory.data == fresh.data
+
+
+def test_a_write_over_a_set_value_is_stored_again() -> None:
+    """Homing Offset 100 and raw 0xF064 decode alike (bits above the sign bit are not
+    read), but setting 100 again writes the bytes 100 is stored as."""
+    memory = Memory(model_by_name("STS3215"))
+    memory.set("Homing_Offset", 100)
+    memory.write(31, bytes([0x64, 0xF0]))
+    assert memory.get("Homing_Offset") == 100
+    memory.set("Homing_Offset", 100)
+    assert memory.data[31:33] == bytes([0x64, 0x00])

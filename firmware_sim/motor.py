@@ -153,7 +153,8 @@ class Motor:
         done = 0.0
         torque = drive.torque
         for duration, accel, velocity, load, snap_to in self._phases(drive):
-            span = min(duration, dt - done)
+            rest = dt - done
+            span = rest if rest < duration else duration  # min(), without the call
             steady = _steady_temperature(load)
             event, t = self._first_event(load, steady, span, torque, temperature_limit, latched)
             # The state t seconds into the phase (its exact end state if it ran in full).

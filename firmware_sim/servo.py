@@ -231,7 +231,7 @@ class SimServo:
     def write(self, address: int, data: bytes) -> Fault:
         """Write ``data`` at ``address`` under the firmware's rules, all or nothing; bytes
         written to Indirect Data go to the addresses their Indirect Address items name."""
-        targets = self._targets(address, len(data))
+        targets = self._targets(address, len(data)) if self.model.indirect else None
         if targets is None:
             return self._write_direct(address, data)
         runs: list[tuple[int, bytearray]] = []

@@ -63,7 +63,9 @@ def test_stalls_never_make_a_goal_jump(options: str, tmp_path: Path) -> None:
         gimbal.close()
     rows = rows_of(log)
     for k, target in zip(("pan", "tilt", "roll"), TARGET, strict=True):
-        assert max(abs(r) for r in goal_rates(rows, k)) <= SPEED * 1.001
+        for a, b in itertools.pairwise(rows):  # t_s is rounded to the µs: allow that much
+            turned, took = abs(b[f"goal_{k}_deg"] - a[f"goal_{k}_deg"]), b["t_s"] - a["t_s"]
+            assert turned <= SPEED * 1.001 * (took + 1e-6), (a, b)
         assert max(r[f"goal_{k}_deg"] for r in rows) <= target + 1e-6  # never past the target
     assert joints == pytest.approx(TARGET, abs=0.5)
 

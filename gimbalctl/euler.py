@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 _PI = math.pi
@@ -30,8 +30,7 @@ def _levi_civita(i: int, j: int, k: int) -> int:
     return (i - j) * (j - k) * (k - i) // 2
 
 
-@dataclass(frozen=True, slots=True)
-class EulerSequence:
+class EulerSequence(NamedTuple):
     """A validated Euler sequence with the constants its conversions need.
 
     ``axes`` are the axis indices (0 = x, 1 = y, 2 = z) in the order the angles

@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from gimbalctl import limits
 from gimbalctl.errors import UnreachableError
@@ -42,8 +41,7 @@ _LIMIT_SLACK = limits.LIMIT_SLACK_RAD  # the joint-limit rule's tolerance, inlin
 HOLD_BAND = math.radians(5.0)  # rad from the lock inside which an outer joint may be held
 
 
-@dataclass(frozen=True, slots=True)
-class Joint:
+class Joint(NamedTuple):
     """One axis of the mechanism, in radians."""
 
     name: str

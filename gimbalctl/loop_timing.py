@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class LoopStats:
+class LoopStats(NamedTuple):
     """How regularly the control loop ran: periods in seconds over the recent cycles."""
 
     cycles: int

@@ -59,11 +59,11 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
         "sequence": status.sequence,
         "joints_deg": degrees_by_name(names, tuple(status.joints.values())),
         "lock_distance_deg": round(math.degrees(status.lock_distance), 4),
-        "servos": [{**asdict(s), "position_deg": round(math.degrees(s.position_rad), 4),
+        "servos": [{**s._asdict(), "position_deg": round(math.degrees(s.position_rad), 4),
                     "velocity_dps": round(math.degrees(s.velocity_rad_s), 4),
                     "hardware_errors": list(s.hardware_errors)}
                    for s in status.servos],
-        "loop": asdict(status.loop),
+        "loop": status.loop._asdict(),
         "bus": {"total": asdict(status.bus.total),
                 "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()},
                 "counting": PER_SERVO_COUNTING},
@@ -78,7 +78,7 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
     from gimbalctl.quaternion import Quaternion
     from gimbalctl.telemetry import LoopStats
 
-    servo_fields = set(ServoStatus.__dataclass_fields__)
+    servo_fields = set(ServoStatus._fields)
     servos = [ServoStatus(**{**{k: v for k, v in s.items() if k in servo_fields},
                              "hardware_errors": tuple(s["hardware_errors"])})
               for s in record["servos"]]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from types import TracebackType
 from typing import NamedTuple
 
@@ -65,8 +64,7 @@ class _Conversion(NamedTuple):
         return (ticks - self.zero) * self.direction * self.deg_per_tick * _RAD
 
 
-@dataclass(frozen=True, slots=True)
-class ServoStatus:
+class ServoStatus(NamedTuple):
     """One axis servo's state, in SI units and joint sign."""
 
     axis: str

@@ -13,8 +13,8 @@ from __future__ import annotations
 import os
 import re
 import zlib
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 
 def runtime_dir() -> Path:
@@ -38,8 +38,7 @@ def socket_path(port: str) -> Path:
     return runtime_dir() / f"{readable}-{digest}.sock"
 
 
-@dataclass(frozen=True, slots=True)
-class RunningServe:
+class RunningServe(NamedTuple):
     """A serve that answers on its socket."""
 
     path: Path

@@ -149,6 +149,7 @@ class Controller:
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
         self._lag = 0.0  # how long after its cycle began the last write went out
+        self._resumed = False  # the loop (re)started since the last write: see _wait_out_stall
         self._thread: threading.Thread | None = None
         self._halt = threading.Event()
         self.error: BaseException | None = None
@@ -257,7 +258,7 @@ class Controller:
         """Cycle at the loop rate while ``running()``; a controlled stop on any fault."""
         self.timer.restart()
         with self.lock:
-            self._last_write = None
+            self._resumed = True
         next_t = self.clock.monotonic()
         try:
             while running():
@@ -355,23 +356,32 @@ class Controller:
     # -- internals ---------------------------------------------------------------------
 
     def _wait_out_stall(self, now: float) -> None:
-        """After a stall (a retried reply, a lost frame) a planned move or stop goes on from
-        where it was, one usual cycle further, not from where the clock has got to: the
-        servos had no new goal meanwhile, so the plan waits for them instead of leaping
-        ahead.  What is usual follows the link, so a link that is slow throughout still
-        runs on the clock (its cycles are long, not stalled)."""
+        """After a stall (a retried reply, a lost frame, a starved thread, a pause between
+        two runs of the loop) what drives the joints goes on from where it was, one usual
+        cycle further, not from where the clock has got to: the servos had no new goal
+        meanwhile, so a planned move or stop waits for them instead of leaping ahead, and a
+        tracking step covers one usual cycle.  What is usual follows the link, so a link
+        that is slow throughout still runs on the clock (its cycles are long, not stalled);
+        a pause between two runs of the loop says nothing of the link and is not learnt."""
         if self._last_write is None:
             return
-        dt = now - self._last_write
-        usual, self._usual_dt = self._usual_dt, 0.8 * self._usual_dt + 0.2 * dt
         drive = self._drive
-        if dt <= _STALL * usual or not isinstance(drive, _Moving | _Braking):
+        since = self._last_write
+        if isinstance(drive, _Moving | _Braking):
+            since = max(since, drive.t0)  # no goal of a drive is overdue before it began
+        dt, usual = now - since, self._usual_dt
+        if not self._resumed:
+            self._usual_dt = 0.8 * usual + 0.2 * dt
+        self._resumed = False
+        if dt <= _STALL * usual:
             return
         shift = dt - usual
         if isinstance(drive, _Moving):
             self._drive = replace(drive, t0=drive.t0 + shift, deadline=drive.deadline + shift)
-        else:
+        elif isinstance(drive, _Braking):
             self._drive = replace(drive, t0=drive.t0 + shift)
+        self._last_write = now - usual  # a tracking step (``_dt``) covers one usual cycle
+        self._ahead = None  # worked out for the stalled timing
 
     def _planned(self, now: float) -> tuple[float, JointState, Quaternion, SyncWrite | None]:
         """The time of this write and the goals to write then, inside the joint limits: the

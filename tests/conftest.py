@@ -4,7 +4,9 @@ leaked ports or threads."""
 from __future__ import annotations
 
 import os
+import shutil
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -49,11 +51,16 @@ def _new_threads(before: set[threading.Thread], grace_s: float = 2.0) -> list[st
 
 @pytest.fixture(autouse=True)
 def isolated_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
-    """Point XDG_STATE_HOME (and XDG_CONFIG_HOME, so no user config applies) at fresh
-    directories; fail a test that leaves a port open."""
+    """Point XDG_STATE_HOME, XDG_CONFIG_HOME (so no user config applies) and
+    XDG_RUNTIME_DIR (so no serve of the developer's, nor of another test, answers a
+    test's commands) at fresh directories; fail a test that leaves a port open."""
     state_home = tmp_path / "xdg-state"
     monkeypatch.setenv("XDG_STATE_HOME", str(state_home))
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg-config"))
+    # A serve's Unix socket lives here, and a socket's path must stay under 108 bytes:
+    # a short directory of its own, not one under the test's deep tmp_path.
+    runtime = tempfile.mkdtemp(prefix="gimbalctl-rt-")
+    monkeypatch.setenv("XDG_RUNTIME_DIR", runtime)
     for name in ("GIMBALCTL_CONFIG", "GIMBALCTL_PORT"):
         monkeypatch.delenv(name, raising=False)
     threads, ptys = set(threading.enumerate()), _pty_fds()
@@ -65,5 +72,12 @@ def isolated_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[
         leaks.append(f"threads still running: {names}")
     if fds := _pty_fds() - ptys:
         leaks.append(f"pty descriptors still open: {sorted(fds)}")
+    shutil.rmtree(runtime, ignore_errors=True)
     if leaks:
         pytest.fail("; ".join(leaks))
+
+
+@pytest.fixture
+def runtime_dir() -> Path:
+    """The test's own XDG_RUNTIME_DIR (see ``isolated_state``)."""
+    return Path(os.environ["XDG_RUNTIME_DIR"])

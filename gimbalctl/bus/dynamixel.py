@@ -29,6 +29,18 @@ FAST_SYNC_READ_FIRMWARE: Mapping[str, int] = {"XL430-W250": 45, "XM430-W350": 45
                                               "XL330-M288": 46}
 
 
+# What dynamixel_sdk waits (protocol2_packet_handler.broadcastPing, port_handler): for a
+# broadcast ping, the wire time of a 14-byte reply from every ID, plus 3 ms an ID, plus 16 ms;
+# for a ping nobody answers, twice its 16 ms latency timer plus 2 ms, plus the bytes.
+_PING_TIMEOUT_MS = 35.0
+
+
+def _broadcast_wait_ms(baudrate: int) -> float:
+    """How long the SDK waits for the replies to one broadcast ping, ms."""
+    slots = dxl.MAX_ID
+    return 14 * slots * 10_000.0 / baudrate + 3.0 * slots + 16.0
+
+
 class _DynamixelBus(ServoBus):
     """What both Dynamixel protocols share: the SDK and its result codes."""
 
@@ -104,7 +116,13 @@ class Protocol2Bus(_DynamixelBus):
         return data, result, {raw[n + 1]: raw[n] for n in starts}
 
     def _find(self, ids: set[int]) -> dict[int, int]:
-        """One broadcast ping: every servo answers in its own slot of a fixed window."""
+        """A ping each for a few IDs, else one broadcast ping, whichever is over sooner:
+        every servo answers a broadcast in its own slot of a fixed window, which the SDK
+        waits out whole (``_broadcast_wait_ms``), while an ID that does not answer a ping
+        of its own costs one reply timeout (``_PING_TIMEOUT_MS``)."""
+        if len(ids) * _PING_TIMEOUT_MS < _broadcast_wait_ms(self.baudrate):
+            return super()._find(ids)
+
         def attempt() -> Outcome[dict[int, int]]:
             found, result = self._sdk()[1].broadcastPing(self._open_port())
             return {i: int(v[0]) for i, v in found.items() if i in ids}, result, {}

@@ -56,6 +56,22 @@ def test_scan_at_several_bauds_finds_each_servo_at_its_own() -> None:
         assert bus.ping(1) == servo_model("XM430-W350").model_number
 
 
+@pytest.mark.parametrize(("ids", "broadcast"), [([2], False), (range(1, 6), False),
+                                               (range(1, 200), True)])
+def test_a_few_ids_are_pinged_one_by_one_and_many_by_one_broadcast(
+        ids: range | list[int], broadcast: bool, tmp_path: Path) -> None:
+    """The SDK waits out a broadcast ping's whole window (every ID's slot), so a scan of a
+    few IDs pings each of them instead; both find the same servos."""
+    log = tmp_path / "bus.jsonl"
+    config = rig_config("dynamixel2", sim_url("dynamixel2", f"log={log}"))
+    with open_bus(config.bus) as bus:
+        found = [f.servo_id for f in bus.scan(ids)]
+    assert found == [i for i in (1, 2, 3) if i in ids]
+    # Protocol 2.0: FF FF FD 00, the ID at [4], the length, the instruction at [7]
+    pings = [f for f in logged_frames(log) if f[7] == 0x01]
+    assert [f[4] for f in pings] == ([0xFE] if broadcast else list(ids))
+
+
 def test_register_write_read_by_name(joints: JointBus) -> None:
     bus = joints.bus
     bus.write(2, "Return_Delay_Time", 7)

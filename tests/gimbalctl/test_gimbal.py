@@ -298,3 +298,34 @@ def test_rate_jog_brakes_before_a_limit(tmp_path: Path) -> None:
     # fraction of a cycle's braking over.
     over = sorted(abs(a) for a in accels)
     assert over[-2] <= 720 * 1.01 and over[-1] <= 720 * 1.15
+
+
+@pytest.mark.parametrize("kind", ["move", "setpoint"])
+def test_a_pause_between_two_runs_of_the_loop_is_a_stall_not_a_leap(kind: str,
+                                                                      tmp_path: Path) -> None:
+    """The loop driven in chunks (as serve drives it) with a 0.3 s pause between two: the
+    first goal after the pause is one usual cycle's travel from the last before it, as
+    after any stall, so the servos are never left behind (no false following fault)."""
+    g, _ = open_sim()
+    log = tmp_path / "pause.jsonl"
+    target = JointAngles((150, 0, 0), degrees=True)
+    try:
+        g.record(log)
+        if kind == "move":
+            g.start(g.plan(target))
+        else:
+            g.follow(target, timeout=10.0)
+        g.run_for(0.2)
+        g.clock.sleep(0.3)  # the thread that runs the loop is busy elsewhere
+        g.run_for(1.5)
+        g.stop_recording()
+        pan = math.degrees(g.joints[0])
+    finally:
+        g.close()
+    rows = [json.loads(line) for line in log.read_text().splitlines()]
+    gap = max(range(1, len(rows)), key=lambda n: rows[n]["t_s"] - rows[n - 1]["t_s"])
+    assert rows[gap]["t_s"] - rows[gap - 1]["t_s"] >= 0.3
+    step = abs(rows[gap]["goal_pan_deg"] - rows[gap - 1]["goal_pan_deg"])
+    usual_travel = 180.0 / g.config.control.rate_hz  # at the pan's top speed, °
+    assert 0.0 < step <= usual_travel * 1.05
+    assert pan == pytest.approx(150.0, abs=0.5)

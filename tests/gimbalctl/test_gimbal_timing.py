@@ -97,21 +97,28 @@ def test_a_move_started_while_moving_blends_within_the_acceleration_limit(
     assert pan == pytest.approx(-100, abs=0.5)
 
 
+def _pan_goal(log: Path) -> float:
+    """The pan goal of the last whole row recorded so far (0 before the first)."""
+    lines = log.read_text().split("\n")[:-1] if log.exists() else []
+    return float(json.loads(lines[-1])["goal_pan_deg"]) if lines else 0.0
+
+
 def _signalled(signum: int, options: str, tmp_path: Path,
-               after: float = 0.4) -> tuple[int, str, list[dict[str, float]], float]:
-    """Run ``goto --euler=120,50,30`` on a slow simulated link; send ``signum`` ``after``
-    seconds into the move; return the exit code, stderr, the telemetry and where pan
-    came to rest."""
+               ) -> tuple[int, str, list[dict[str, float]], float]:
+    """Run ``goto --euler=120,50,30`` on a slow simulated link; send ``signum`` once pan is
+    at full speed (its goal past 30°, with 67° to go before it would slow down: the
+    trigger is the move's own progress, not the wall clock, so a busy machine cannot make
+    it come late); return the exit code, stderr, the telemetry and where pan came to
+    rest."""
     log = tmp_path / "move.jsonl"
     port = f"sim://slow?{options}"
     proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--port", port, "goto",
                              "--euler=120,50,30", "--record", str(log)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 30
-    while not (log.exists() and log.read_text().count("\n") >= 1):  # the loop has begun
+    deadline = time.monotonic() + 60
+    while _pan_goal(log) < 30.0:
         assert time.monotonic() < deadline and proc.poll() is None, proc.stderr
-        time.sleep(0.01)
-    time.sleep(after)
+        time.sleep(0.005)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
     status = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", port, "status",

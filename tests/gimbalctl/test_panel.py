@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import itertools
 import math
+import re
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -52,9 +53,10 @@ def page(serve: Serve, browser: Any) -> Any:
 
 
 def control(driver: Any, name: str) -> Any:
-    """The control whose accessible name is ``name``."""
+    """The control whose accessible name is ``name``, compared as the accessibility tree
+    gives names (trimmed, runs of whitespace as one space: browsers differ there)."""
     found = [e for e in driver.find_elements("css selector", CONTROLS)
-             if e.accessible_name == name]
+             if " ".join(e.accessible_name.split()) == name]
     assert len(found) == 1, f"{len(found)} controls named {name!r}"
     return found[0]
 
@@ -116,6 +118,14 @@ def test_every_control_has_an_accessible_name(page: Any) -> None:
     assert len(controls) >= 14
     unnamed = [e.get_attribute("outerHTML")[:80] for e in controls if not e.accessible_name]
     assert unnamed == []
+
+
+def test_no_label_ends_its_text_in_whitespace_before_its_control() -> None:
+    """A space between a label's words and its input becomes part of the input's name in
+    some browsers: the page keeps that space in the style sheet instead."""
+    html = (Path(__file__).parents[2] / "gimbalctl/serve/static/index.html").read_text()
+    stray = re.findall(r"<label[^>]*>[^<]*\s<(?:input|select|textarea)", html)
+    assert stray == []
 
 
 def test_home_and_torque_buttons(serve: Serve, page: Any) -> None:

@@ -76,9 +76,8 @@ def test_the_readme_has_the_two_setup_commands_first() -> None:
     assert "pip install" in second and "pytest" in second
 
 
-def test_every_readme_command_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_every_readme_command_runs(tmp_path: Path) -> None:
     os.symlink(ROOT / "configs", tmp_path / "configs")
-    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "run"))  # a serve's socket
     steps = commands()
     assert len(steps) > 20
     for step in steps:

@@ -37,7 +37,7 @@ _PING_TIMEOUT_MS = 35.0
 
 def _broadcast_wait_ms(baudrate: int) -> float:
     """How long the SDK waits for the replies to one broadcast ping, ms."""
-    slots = dxl.MAX_ID
+    slots: int = dxl.MAX_ID
     return 14 * slots * 10_000.0 / baudrate + 3.0 * slots + 16.0
 
 

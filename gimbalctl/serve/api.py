@@ -222,7 +222,7 @@ class Api:
         (a stop, say) ends the run there, answered 409.  ``GET /api/run`` says how far
         it has got meanwhile."""
         keyframes, loops = parse_keyframes(await _body(request, ("keyframes", "loops")))
-        self._playing = playing = _Playing(loops, len(keyframes))
+        playing = _Playing(loops, len(keyframes))
         try:
             for n in range(1, loops + 1):
                 # As a local run reports it: the approach before pass n > 1 is part of it.
@@ -244,8 +244,10 @@ class Api:
         plan, number = await asyncio.wrap_future(ctl.move(plan_of))
         mine = ctl.commands
         loop = asyncio.get_running_loop()
-        playing.begin(pass_number, loop.time(), plan.duration,
-                      arrivals(plan, keyframes) if isinstance(plan, PathMove) else ())
+        if plan.duration > 0 or pass_number > 0:  # an approach to where the camera is: none
+            playing.begin(pass_number, loop.time(), plan.duration,
+                          arrivals(plan, keyframes) if isinstance(plan, PathMove) else ())
+            self._playing = playing  # running, as GET /api/run says, from its first move
         await loop.run_in_executor(None, ctl.wait_move, number)
         if ctl.commands != mine:
             raise InterruptedRunError("the run was interrupted by another command")

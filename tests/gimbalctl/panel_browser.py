@@ -48,12 +48,19 @@ def browser_missing() -> str | None:
 
 
 def wait_for(check: Callable[[], Any], what: str, timeout: float = 20.0) -> Any:
-    """Poll ``check`` until it returns something true; fail naming ``what``."""
+    """Poll ``check`` until it returns something true; fail naming ``what``.  An element
+    not there yet, or gone with the page it was on (a page still loading), is not yet."""
+    from selenium.common.exceptions import NoSuchElementException, StaleElementReferenceException
+
     deadline = time.monotonic() + timeout
     while True:
-        result = check()
-        if result:
-            return result
+        try:
+            result = check()
+        except (NoSuchElementException, StaleElementReferenceException) as exc:
+            result = f"<{exc.__class__.__name__}>"  # shown if it never comes
+        else:
+            if result:
+                return result
         if time.monotonic() > deadline:
             pytest.fail(f"timed out waiting for {what} (last: {result!r})")
         time.sleep(0.05)

@@ -18,18 +18,18 @@ BLOCKS = re.findall(r"```(sh|python)\n(.*?)```", README, flags=re.DOTALL)
 SERVERS = ("--pty", "--listen", "serve")
 
 
-def commands() -> list[str]:
-    """The shell commands of the README, in order, one per `&&`-joined step."""
+SHELL_BLOCKS = [body for kind, body in BLOCKS if kind == "sh"]
+
+
+def commands(block: str) -> list[str]:
+    """The shell commands of one README block, in order, one per `&&`-joined step."""
     found = []
-    for kind, body in BLOCKS:
-        if kind != "sh":
-            continue
-        for line in body.strip().splitlines():
-            for step in line.split("&&"):
-                step = step.strip()
-                if step.startswith(("python3 -m venv", ".venv/bin/pip")):
-                    continue  # installing: what CI and this test run in already
-                found.append(step.removeprefix(".venv/bin/"))
+    for line in block.strip().splitlines():
+        for step in line.split("&&"):
+            step = step.strip()
+            if step.startswith(("python3 -m venv", ".venv/bin/pip")):
+                continue  # installing: what CI and this test run in already
+            found.append(step.removeprefix(".venv/bin/"))
     return found
 
 
@@ -76,11 +76,17 @@ def test_the_readme_has_the_two_setup_commands_first() -> None:
     assert "pip install" in second and "pytest" in second
 
 
-def test_every_readme_command_runs(tmp_path: Path) -> None:
+def test_the_readme_teaches_by_commands() -> None:
+    assert sum(len(commands(block)) for block in SHELL_BLOCKS) > 20
+
+
+@pytest.mark.parametrize("block", SHELL_BLOCKS,
+                         ids=[f"{n}:{block.split()[0]}" for n, block in enumerate(SHELL_BLOCKS)])
+def test_every_readme_command_runs(block: str, tmp_path: Path) -> None:
+    """Each block of commands in order, from a fresh simulator (as a reader may start at
+    any section)."""
     os.symlink(ROOT / "configs", tmp_path / "configs")
-    steps = commands()
-    assert len(steps) > 20
-    for step in steps:
+    for step in commands(block):
         run(step, tmp_path)
 
 

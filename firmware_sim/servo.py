@@ -139,7 +139,10 @@ class SimServo:
         self.external_torque = 0.0  # N·m on the horn
         self.input_voltage = self.model.rated_voltage
         self.mem = Memory(self.model, watched=("ID", "Baud_Rate"))
-        self.motor = Motor(self.model.ticks_per_rev / 2)
+        # A new servo rests at the middle of its factory position range (2048 of 0-4095;
+        # 512 of an AX-12A's 0-1023, whose 300° are not a whole turn).
+        low, high = (self.model.item(n).default for n in self._table.position_limits)
+        self.motor = Motor((low + high + 1) / 2)
         self._hw_errors = 0  # latched hardware error bits of this family
         self._target: float | None = None  # actual-position target of the current move
         self._vmax = self._amax = 0.0

@@ -245,6 +245,8 @@ def reset(name: str, *, forget: bool = False) -> bool:
         if forget:
             existed = path.exists()
             path.unlink(missing_ok=True)
+            # and its lock file: held here, so no other process is using it
+            path.with_suffix(".lock").unlink(missing_ok=True)
             return existed
         bus = load(name)
         if bus is None:

@@ -355,3 +355,15 @@ def test_indirect_data_reads_and_writes_the_addresses_it_names() -> None:
     assert servo.write(224, bytes(1)) is Fault.DATA_LENGTH  # a part of an item
     bank_2 = servo.model.item("Indirect_Address_29")
     assert (bank_2.address, bank_2.default) == (578, 634)  # its own data byte by default
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_a_new_servo_rests_at_the_middle_of_its_position_range(name: str) -> None:
+    """As from the factory: 2048 of 0-4095, 512 of an AX-12A's or SCS's 0-1023."""
+    servo = SimServo(name)
+    limits = [i for i in servo.model.items.values()
+              if i.name in ("CW_Angle_Limit", "CCW_Angle_Limit", "Min_Position_Limit",
+                            "Max_Position_Limit")]
+    low, high = sorted(i.default for i in limits)
+    assert servo.read_item("Present_Position") == (low + high + 1) // 2
+    assert servo.read_item("Present_Position") in (512, 2048)

@@ -162,6 +162,7 @@ def test_reset_power_cycles_and_forget_deletes() -> None:
         state.reset("cycle")
     assert state.reset("cycle", forget=True) is True
     assert not state.state_path("cycle").exists()
+    assert list(state.state_dir().glob("sim-cycle*")) == []  # nothing left, lock file neither
     assert state.status("cycle")["saved"] is False
     assert state.reset("cycle") is False
 

@@ -1,8 +1,9 @@
-"""The command line end to end: real subprocesses on the built-in simulator.
+"""The command line end to end on the built-in simulator.
 
-Every test runs ``gimbalctl`` as a user would, with the simulator's saved
-state in the test's own XDG_STATE_HOME (so commands see each other's moves,
-as powered servos would), and checks exit codes, JSON and error lines.
+Every test runs ``gimbalctl`` as a user would, with the simulator's saved state in the
+test's own XDG_STATE_HOME (so commands see each other's moves, as powered servos would),
+and checks exit codes, JSON and error lines.  The commands run in this process
+(``cli_runner.cli``); Ctrl-C and the interactive pty sessions run real processes.
 """
 
 from __future__ import annotations
@@ -23,39 +24,35 @@ from typing import Any
 
 import pytest
 
+from . import cli_runner
+from .cli_runner import cli, ok, refused, spawn
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def gimbalctl(*args: str, check: bool = True, timeout: float = 60,
               ) -> subprocess.CompletedProcess[str]:
-    """Run the CLI; with ``check``, fail the test on a non-zero exit."""
-    done = subprocess.run([sys.executable, "-m", "gimbalctl", *args], capture_output=True,
-                          text=True, timeout=timeout, check=False)
-    if check and done.returncode != 0:
-        pytest.fail(f"gimbalctl {' '.join(args)} exited {done.returncode}: {done.stderr}")
-    return done
+    """The CLI as a process of its own; with ``check``, fail the test on a non-zero exit.
+    (For test_serve_cli, whose commands go to a serve running in another process.)"""
+    return spawn(*args, check=check, timeout=timeout)
+
+
+def bad_input(*args: str, words: str, code: int = 2) -> None:
+    """The command, as a process of its own, fails with ``code`` and one line on stderr
+    naming the problem (see ``cli_runner.refused``; in this process: ``refused``)."""
+    refused(*args, words=words, code=code, runner=spawn)
 
 
 def as_json(*args: str) -> Any:
-    return json.loads(gimbalctl(*args, "--json").stdout)
+    return json.loads(ok(*args, "--json"))
 
 
 def joints_deg() -> dict[str, float]:
     return as_json("status")["joints_deg"]  # type: ignore[no-any-return]
 
 
-def bad_input(*args: str, words: str, code: int = 2) -> None:
-    """The command fails with ``code`` and one line on stderr naming the problem."""
-    done = gimbalctl(*args, check=False)
-    assert done.returncode == code, done.stderr
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1, done.stderr
-    assert lines[0].startswith("gimbalctl: error:") and words in lines[0], lines[0]
-    assert "Traceback" not in done.stderr
-
-
 def test_help_lists_the_commands() -> None:
-    out = gimbalctl("--help").stdout
+    out = ok("--help")
     for command in ("goto", "jog", "status", "scan", "home", "stop", "torque", "calibrate",
                     "run", "sim", "doctor", "config", "analyze", "servo", "plot"):
         assert f"  {command} " in out
@@ -92,25 +89,25 @@ def test_goto_then_status_sees_the_move() -> None:
 
 
 def test_goto_every_target_kind() -> None:
-    gimbalctl("goto", "--joints", "10,20,-5")
+    ok("goto", "--joints", "10,20,-5")
     assert list(joints_deg().values()) == pytest.approx([10, 20, -5], abs=0.5)
-    gimbalctl("goto", "--quat", "0.9659258,0,0,0.258819")  # 30° of pan
+    ok("goto", "--quat", "0.9659258,0,0,0.258819")  # 30° of pan
     assert joints_deg()["pan"] == pytest.approx(30, abs=0.5)
-    gimbalctl("goto", "--euler", "0,-10,30", "--order", "XYZ", "--path", "joint")
+    ok("goto", "--euler", "0,-10,30", "--order", "XYZ", "--path", "joint")
     status = as_json("status")
     assert status["joints_deg"]["roll"] != pytest.approx(0, abs=1)
-    gimbalctl("goto", "--look-at", "1,1,0")  # 45° to the left, level
+    ok("goto", "--look-at", "1,1,0")  # 45° to the left, level
     assert list(joints_deg().values()) == pytest.approx([45, 0, 0], abs=0.6)
 
 
 def test_jog_home_and_frames() -> None:
-    gimbalctl("jog", "pan", "10")
+    ok("jog", "pan", "10")
     assert joints_deg()["pan"] == pytest.approx(10, abs=0.5)
-    gimbalctl("jog", "tilt", "-5")
+    ok("jog", "tilt", "-5")
     assert joints_deg()["tilt"] == pytest.approx(-5, abs=0.5)
-    gimbalctl("jog", "--axis", "0,0,1", "-10", "--frame", "base")
+    ok("jog", "--axis", "0,0,1", "-10", "--frame", "base")
     assert joints_deg()["pan"] == pytest.approx(0, abs=0.6)
-    gimbalctl("home")
+    ok("home")
     assert list(joints_deg().values()) == pytest.approx([0, 0, 0], abs=0.5)
 
 
@@ -121,42 +118,42 @@ def test_no_wait_returns_and_the_servos_finish_on_their_own() -> None:
     assert joints_deg()["pan"] == pytest.approx(40, abs=0.5)
     # A slow plan stays slow when the servos run it: 20° over 10 s (a loaded machine may
     # take seconds between two commands; the move must still be on its way).
-    gimbalctl("goto", "--joints", "20,0,0", "--no-wait", "--duration", "10")
+    ok("goto", "--joints", "20,0,0", "--no-wait", "--duration", "10")
     time.sleep(1.0)
     # At full speed pan would be back at 20° within half a second.
     assert 22 < joints_deg()["pan"] < 39.9
 
 
 def test_torque_off_and_on() -> None:
-    gimbalctl("torque", "on")
+    ok("torque", "on")
     assert all(s["torque_on"] for s in as_json("status")["servos"])
-    gimbalctl("torque", "off")
+    ok("torque", "off")
     assert not any(s["torque_on"] for s in as_json("status")["servos"])
 
 
 def test_bad_input_is_one_line_exit_2_and_nothing_moves(tmp_path: Path) -> None:
     log = tmp_path / "bus.jsonl"
     port = f"sim://default?log={log}"
-    gimbalctl("--port", port, "status")
+    ok("--port", port, "status")
     sent = len(log.read_text().splitlines())
-    bad_input("--port", port, "goto", "--quat", "0,0,0,0", words="zero quaternion")
-    bad_input("--port", port, "goto", "--quat", "nan,0,0,1", words="not a number")
-    bad_input("--port", port, "goto", "--euler", "1,2", words="needs 3")
-    bad_input("--port", port, "goto", "--euler", "1,2,3", "--order", "XXY", words="adjacent")
-    bad_input("--port", port, "goto", "--path", "fast", "--euler", "1,2,3", words="fast")
-    bad_input("--port", port, "goto", words="exactly one of")
-    bad_input("--port", port, "goto", "--joints", "0,0,100", words="roll")
-    bad_input("--port", port, "goto", "--euler", "0,150,0", words="tilt")
-    bad_input("--port", port, "goto", "--euler", "0,0,0", "--speed", "-3", words="positive")
-    bad_input("--port", port, "jog", "yaw", "10", words="AXIS")
-    bad_input("--port", port, "jog", "pan", "190", words="at most 180°")
-    bad_input("--port", port, "goto", "--joints", "1,2,3", "--path", "orientation",
+    refused("--port", port, "goto", "--quat", "0,0,0,0", words="zero quaternion")
+    refused("--port", port, "goto", "--quat", "nan,0,0,1", words="not a number")
+    refused("--port", port, "goto", "--euler", "1,2", words="needs 3")
+    refused("--port", port, "goto", "--euler", "1,2,3", "--order", "XXY", words="adjacent")
+    refused("--port", port, "goto", "--path", "fast", "--euler", "1,2,3", words="fast")
+    refused("--port", port, "goto", words="exactly one of")
+    refused("--port", port, "goto", "--joints", "0,0,100", words="roll")
+    refused("--port", port, "goto", "--euler", "0,150,0", words="tilt")
+    refused("--port", port, "goto", "--euler", "0,0,0", "--speed", "-3", words="positive")
+    refused("--port", port, "jog", "sideways", "10", words="unknown axis")
+    refused("--port", port, "jog", "pan", "190", words="at most 180°")
+    refused("--port", port, "goto", "--joints", "1,2,3", "--path", "orientation",
               words="--path is for orientation targets")
-    bad_input("--port", port, "goto", "--joints", "10,0,0", "--speed", "1e-300",
+    refused("--port", port, "goto", "--joints", "10,0,0", "--speed", "1e-300",
               words="more than a day")
-    bad_input("--port", port, "scan", "--ids", "3-1", words="runs backwards")
-    bad_input("--port", "", "status", words="must not be empty")
-    bad_input("--port", port, "frobnicate", words="No such command")
+    refused("--port", port, "scan", "--ids", "3-1", words="runs backwards")
+    refused("--port", "", "status", words="must not be empty")
+    refused("--port", port, "frobnicate", words="No such command")
     frames = [json.loads(line) for line in log.read_text().splitlines()[sent:]]
     # Opening reads the servos; no instruction that writes (Write, Sync Write) was sent.
     writes = [f for f in frames if f["dir"] == "tx" and f["hex"].split()[7] in ("03", "83")]
@@ -164,16 +161,16 @@ def test_bad_input_is_one_line_exit_2_and_nothing_moves(tmp_path: Path) -> None:
 
 
 def test_config_and_port_errors(tmp_path: Path) -> None:
-    bad_input("--config", str(tmp_path / "missing.toml"), "status", words="missing.toml")
+    refused("--config", str(tmp_path / "missing.toml"), "status", words="missing.toml")
     broken = tmp_path / "broken.toml"
     broken.write_text((ROOT / "configs" / "sim-xm430-w350.toml").read_text().replace(
         "max_deg = 120.0", "max_deg = -200.0", 1))
-    bad_input("--config", str(broken), "status", words="axes[1]")
-    bad_input("--port", "/dev/ttyGIMBALCTL-NONE", "status", words="/dev/ttyGIMBALCTL-NONE")
+    refused("--config", str(broken), "status", words="axes[1]")
+    refused("--port", "/dev/ttyGIMBALCTL-NONE", "status", words="/dev/ttyGIMBALCTL-NONE")
 
 
 def test_verbose_shows_the_traceback(tmp_path: Path) -> None:
-    done = gimbalctl("-v", "--config", str(tmp_path / "none.toml"), "status", check=False)
+    done = cli("-v", "--config", str(tmp_path / "none.toml"), "status")
     assert done.returncode == 2 and "Traceback" in done.stderr
 
 
@@ -187,7 +184,7 @@ def test_scan_and_doctor() -> None:
 
 def test_doctor_finds_a_baud_mismatch(tmp_path: Path) -> None:
     port = "sim://slowtilt?servos=1:XM430-W350,2:XM430-W350@57600,3:XM430-W350"
-    done = gimbalctl("--port", port, "doctor", check=False)
+    done = cli("--port", port, "doctor")
     assert done.returncode == 3
     assert "servo 2 (tilt) answers at 57600 baud" in done.stdout
 
@@ -197,7 +194,7 @@ def test_config_check_explains_every_example() -> None:
         info = as_json("config", "check", str(path))
         assert len(info["axes"]) == 3 and info["sequence"] == "".join(
             a["axis"] for a in info["axes"]).upper()
-    text = gimbalctl("config", "check", str(ROOT / "configs" / "sim-xm430-w350.toml")).stdout
+    text = ok("config", "check", str(ROOT / "configs" / "sim-xm430-w350.toml"))
     assert "ok" in text and "tilt is at ±90°" in text
 
 
@@ -210,24 +207,24 @@ def test_run_keyframes(tmp_path: Path) -> None:
     assert out["planned"]["duration_s"] >= 1.2
     assert joints_deg()["pan"] == pytest.approx(-20, abs=0.5)
     script.write_text('[[keyframe]]\neuler = [0, 0]\n')
-    bad_input("run", str(script), words="keyframe[0].euler")
+    refused("run", str(script), words="keyframe[0].euler")
 
 
 def test_sim_status_and_reset() -> None:
-    gimbalctl("goto", "--joints", "25,0,0")
-    status = json.loads(gimbalctl("sim", "status", "--json").stdout)
+    ok("goto", "--joints", "25,0,0")
+    status = json.loads(ok("sim", "status", "--json"))
     assert len(status["servos"]) == 3
-    gimbalctl("sim", "reset")  # a power-cycle: the horn stays where it stood
+    ok("sim", "reset")  # a power-cycle: the horn stays where it stood
     assert joints_deg()["pan"] == pytest.approx(25, abs=0.2)
-    gimbalctl("sim", "reset", "--forget")  # a new bus, at the middle
+    ok("sim", "reset", "--forget")  # a new bus, at the middle
     assert joints_deg()["pan"] == pytest.approx(0, abs=0.1)
-    bad_input("--port", "/dev/null", "sim", "status", words="not the simulator")
+    refused("--port", "/dev/null", "sim", "status", words="not the simulator")
 
 
 def test_calibrate_zero_here_writes_the_config(tmp_path: Path) -> None:
-    gimbalctl("goto", "--joints", "10,0,0")
+    ok("goto", "--joints", "10,0,0")
     out = tmp_path / "calibrated.toml"
-    gimbalctl("calibrate", "--zero-here", "--output", str(out))
+    ok("calibrate", "--zero-here", "--output", str(out))
     assert joints_deg()["pan"] == pytest.approx(10, abs=0.5)
     calibrated = as_json("--config", str(out), "status")
     assert calibrated["joints_deg"]["pan"] == pytest.approx(0, abs=0.1)
@@ -241,13 +238,13 @@ def test_analyze_shows_the_trap_and_the_fix() -> None:
     report = as_json("analyze", "--region", "pan=any, tilt=-30..90, roll=-20..20")
     ranking = [entry["sequence"] for entry in report["ranking"]]
     assert ranking[0] == "ZXY" and "ZYX" in ranking[1:]
-    text = gimbalctl("analyze", "--region", "pan=any, tilt=-30..90, roll=-20..20").stdout
+    text = ok("analyze", "--region", "pan=any, tilt=-30..90, roll=-20..20")
     assert "ZXY" in text and "straight down" in text
 
 
 def test_ctrl_c_stops_the_move_and_exits_130() -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "goto", "--joints", "170,0,0",
-                             "--speed", "30"], stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cli_runner.command("goto", "--joints", "170,0,0", "--speed", "30"),
+                            stderr=subprocess.PIPE, text=True)
     time.sleep(2.0)  # well into a move of several seconds
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
@@ -263,7 +260,7 @@ class Terminal:
     def __init__(self, *args: str) -> None:
         self.pid, self.fd = pty.fork()
         if self.pid == 0:  # the child
-            os.execv(sys.executable, [sys.executable, "-m", "gimbalctl", *args])
+            os.execv(sys.executable, cli_runner.command(*args))
         self.output = b""
 
     def read_until(self, text: bytes, timeout: float = 20.0) -> None:
@@ -356,13 +353,13 @@ def test_interactive_calibrate_through_a_pty(tmp_path: Path) -> None:
 def test_analyze_plot_is_a_png(tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
     image = tmp_path / "map.png"
-    gimbalctl("analyze", "--plot", str(image))
+    ok("analyze", "--plot", str(image))
     assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_record_writes_telemetry(tmp_path: Path) -> None:
     log = tmp_path / "move.csv"
-    gimbalctl("goto", "--joints", "30,0,0", "--record", str(log))
+    ok("goto", "--joints", "30,0,0", "--record", str(log))
     rows = list(csv.DictReader(log.read_text().splitlines()))
     assert float(rows[-1]["goal_pan_deg"]) == pytest.approx(30, abs=1e-6)  # the target
     assert float(rows[-1]["measured_pan_deg"]) == pytest.approx(30, abs=0.5)  # got there
@@ -373,12 +370,12 @@ def test_status_reports_a_faulted_servo_and_moves_refuse() -> None:
     port = "sim://faulted?fault=2:overload@0"
     servos = as_json("--port", port, "status")["servos"]
     assert [s["hardware_errors"] for s in servos] == [[], ["overload"], []]
-    done = gimbalctl("--port", port, "goto", "--euler=10,0,0", check=False)
+    done = cli("--port", port, "goto", "--euler=10,0,0")
     assert done.returncode == 3 and "servo 2 (tilt) hardware error: overload" in done.stderr
 
 
 def test_status_watch_refreshes_until_ctrl_c() -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "status", "--watch", "--json"],
+    proc = subprocess.Popen(cli_runner.command("status", "--watch", "--json"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(2.5)
     proc.send_signal(signal.SIGINT)

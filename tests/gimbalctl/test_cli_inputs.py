@@ -1,46 +1,23 @@
-"""The command line's own layer through the console script: every bad input is exit 2 and
-one line naming the option or key, the help and usage a new user sees, the config's axis
-names, the user config under XDG_CONFIG_HOME, -v's log, and Ctrl-C at start-up."""
+"""The command line's own layer: every bad input is exit 2 and one line naming the option or
+key, the help and usage a new user sees, the config's axis names, the user config under
+XDG_CONFIG_HOME, -v's log, and Ctrl-C at start-up.  The commands run in this process
+(``cli_runner.cli``); the console script itself, Ctrl-C and ``--watch`` run real processes."""
 
 from __future__ import annotations
 
 import itertools
 import json
-import os
 import signal
 import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 
+from .cli_runner import cli, command, ok, refused, spawn
+
 ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = str(Path(sys.executable).parent / "gimbalctl")
 YRP = str(ROOT / "configs" / "yaw-roll-pitch.toml")
-
-
-def gimbalctl(*args: str, env: dict[str, str] | None = None, timeout: float = 60,
-              ) -> subprocess.CompletedProcess[str]:
-    """The console script, as a user runs it."""
-    return subprocess.run([SCRIPT, *args], capture_output=True, text=True, timeout=timeout,
-                          check=False, env={**os.environ, **(env or {})})
-
-
-def ok(*args: str, env: dict[str, str] | None = None) -> str:
-    done = gimbalctl(*args, env=env)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
-
-
-def refused(*args: str, words: str, code: int = 2) -> str:
-    """Exit ``code``, one line on stderr that names ``words``, no traceback."""
-    done = gimbalctl(*args)
-    assert done.returncode == code, done.stderr
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1, done.stderr
-    assert lines[0].startswith("gimbalctl: error: ") and words in lines[0], lines[0]
-    return lines[0]
 
 
 def write_config(path: Path, **changes: str) -> Path:
@@ -87,11 +64,11 @@ def test_bad_config_values_name_the_file_and_key(tmp_path: Path) -> None:
     refused("--config", str(huge), "status", words=f"{huge}: larger than 1 MB")
     refused("config", "check", str(huge), words="larger than 1 MB")
     refused("--config", "/dev/zero", "status", words="/dev/zero: larger than 1 MB")
-    refused("run", "/dev/zero", words="/dev/zero: larger than 1 MB: not a keyframe file")
+    refused("run", "/dev/zero", words="/dev/zero: larger than 1 MB: too big for a keyframe file")
 
 
 def test_bare_command_prints_usage_not_an_error() -> None:
-    done = gimbalctl()
+    done = spawn(script=True)  # the console script itself, as a new user first types it
     assert done.returncode == 0
     assert done.stdout.startswith("Usage: gimbalctl")
     assert "error" not in done.stdout + done.stderr
@@ -122,18 +99,21 @@ def test_axis_names_of_the_config_work_wherever_an_axis_is_named() -> None:
     joints = json.loads(ok("--config", YRP, "--port", port, "status", "--json"))["joints_deg"]
     assert abs(joints["pitch"] - 20) < 0.5
     refused("--config", YRP, "--port", port, "jog", "tilt2", "5",
-            words="give AXIS (yaw, roll or pitch)")
+            words="unknown axis 'tilt2': name one of yaw, roll, pitch (or pan, tilt)")
     region = json.loads(ok("--config", YRP, "analyze", "--json", "--region",
                            "yaw=any, pitch=0..90, roll=0"))["region"]
     assert region["tilt"] == [0.0, 90.0] and region["pan"] == [-180.0, 180.0]
     refused("--config", YRP, "analyze", "--region", "yaw=any, pan=any", words="given twice")
-    refused("analyze", "--region", "yaw=any", words="--region: region part 'yaw=any'")
+    refused("analyze", "--region", "heading=any", words="--region: region part 'heading=any'")
+    # yaw and pitch name pan and tilt on any rig, as the README says
+    assert json.loads(ok("analyze", "--json", "--region", "yaw=any, pitch=0..30, roll=0")
+                      )["region"]["tilt"] == [0.0, 30.0]
 
 
 def test_the_readme_analyze_example_for_yaw_roll_pitch_ranks_the_orders() -> None:
     out = ok("--config", YRP, "analyze")
     assert "axis orders for this region, best first:" in out
-    assert "1. yaw-roll-pitch (ZXY)" in out
+    assert "1. yaw-roll-pitch (ZXY, yours)" in out
 
 
 def test_analyze_breaks_ties_on_lock_distance_by_reachability() -> None:
@@ -166,13 +146,13 @@ def test_user_config_under_xdg_config_home_comes_after_flag_and_environment(
 
 
 def test_verbose_logs_retries_and_the_port_on_stderr() -> None:
-    done = gimbalctl("-v", "--port", "sim://lossy?drop=0.3&seed=3", "status", "--json")
+    done = cli("-v", "--port", "sim://lossy?drop=0.3&seed=3", "status", "--json")
     assert done.returncode == 0, done.stderr
     json.loads(done.stdout)  # the log stays off stdout
     assert "gimbalctl: gimbalctl.bus.base: opened sim://lossy" in done.stderr
     assert "timeouts (try 1 of 3)" in done.stderr
     assert "gimbalctl: gimbalctl.config: config <built-in>" in done.stderr
-    quiet = gimbalctl("--port", "sim://lossy?drop=0.3&seed=3", "status")
+    quiet = cli("--port", "sim://lossy?drop=0.3&seed=3", "status")
     assert quiet.returncode == 0 and quiet.stderr == ""
 
 
@@ -206,32 +186,32 @@ def test_ctrl_c_while_the_commands_load_exits_130_without_a_traceback(tmp_path: 
     """))
     for module in ("click", "gimbalctl.cli.app", "gimbalctl.cli.inspect", "gimbalctl.config",
                    "gimbalctl.gimbal"):
-        done = gimbalctl("status", env={"PYTHONPATH": str(tmp_path), "INTERRUPT_AT": module})
+        done = spawn("status", script=True,
+                     env={"PYTHONPATH": str(tmp_path), "INTERRUPT_AT": module})
         assert done.returncode == 130, (module, done.stderr)
         assert "Traceback" not in done.stderr, module
         assert done.stderr.strip().startswith("gimbalctl: interrupted"), done.stderr
 
 
 def test_an_unexpected_exception_is_exit_1_with_a_bug_report_line(
-        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    from gimbalctl.cli import main
+        monkeypatch: pytest.MonkeyPatch) -> None:
     from gimbalctl.cli.session import Session
 
     def broken(self: Session) -> None:
         raise RuntimeError("something the code never expected")
 
     monkeypatch.setattr(Session, "config", broken)
-    with pytest.raises(SystemExit) as done:
-        main(["status"])
-    assert done.value.code == 1
-    err = capsys.readouterr().err.strip().splitlines()
+    done = cli("status")
+    assert done.returncode == 1
+    err = done.stderr.strip().splitlines()
     assert err == ["gimbalctl: error: internal error: RuntimeError: something the code never "
                    "expected (a bug in gimbalctl: please report it with the output of the same "
                    "command run with -v)"]
 
 
 def test_status_watch_json_is_one_object_a_line() -> None:
-    proc = subprocess.Popen([SCRIPT, "--port", "sim://watch", "status", "--watch", "--json"],
+    proc = subprocess.Popen(command("--port", "sim://watch", "status", "--watch", "--json",
+                                    script=True),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     lines = [proc.stdout.readline() for _ in range(2)]

@@ -1,35 +1,31 @@
-"""``gimbalctl plot`` and the recordings it reads, through the console script: a real move
-recorded on the simulator, drawn to a real PNG."""
+"""``gimbalctl plot`` and the recordings it reads: a real move recorded on the simulator,
+drawn to a real PNG (the commands in this process, with no display to open a window on)."""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
-import os
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 from matplotlib.image import imread
 
-SCRIPT = str(Path(sys.executable).parent / "gimbalctl")
+from . import cli_runner
+from .cli_runner import Environment, Outcome, spawn
+
 TAB_BLUE, TAB_RED = (31, 119, 180), (214, 39, 40)  # goal lines, the orientation error
+NO_DISPLAY: Environment = {"DISPLAY": None, "WAYLAND_DISPLAY": None}
 
 
-def gimbalctl(*args: str, env: dict[str, str] | None = None,
-              ) -> subprocess.CompletedProcess[str]:
-    environ = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    return subprocess.run([SCRIPT, *args], capture_output=True, text=True, timeout=120,
-                          check=False, env={**environ, **(env or {})})
+def gimbalctl(*args: str) -> Outcome:
+    """``gimbalctl ARGS`` in this process, without a display (so no window opens)."""
+    return cli_runner.cli(*args, env=NO_DISPLAY)
 
 
-def ok(*args: str, env: dict[str, str] | None = None) -> str:
-    done = gimbalctl(*args, env=env)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
+def ok(*args: str) -> str:
+    return cli_runner.ok(*args, env=NO_DISPLAY)
 
 
 def has_colour(image: object, rgb: tuple[int, int, int]) -> bool:
@@ -100,7 +96,9 @@ def test_without_matplotlib_plot_names_the_extra(tmp_path: Path) -> None:
 
         sys.meta_path.insert(0, NoMatplotlib())
     """))
-    done = gimbalctl("plot", str(record), env={"PYTHONPATH": str(tmp_path)})
+    # A start-up hook hides matplotlib from a process of its own.
+    done = spawn("plot", str(record), script=True, timeout=120,
+                 env={**NO_DISPLAY, "PYTHONPATH": str(tmp_path)})
     assert done.returncode == 2
     assert done.stderr.strip() == ("gimbalctl: error: plot needs matplotlib: pip install "
                                    "'gimbalctl[plot]'")

@@ -1,24 +1,20 @@
-"""``gimbalctl run`` through the console script: the keyframes named as the camera heads
-for each, and the first one reached by a planned move at the keyframes' pace."""
+"""``gimbalctl run``: the keyframes named as the camera heads for each, and the first one
+reached by a planned move at the keyframes' pace."""
 
 from __future__ import annotations
 
 import csv
 import itertools
-import subprocess
-import sys
 from pathlib import Path
 
+from .cli_runner import cli, ok
+
 ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = str(Path(sys.executable).parent / "gimbalctl")
 PORT = "sim://run"
 
 
 def gimbalctl(*args: str) -> str:
-    done = subprocess.run([SCRIPT, "--port", PORT, *args], capture_output=True, text=True,
-                          timeout=120, check=False)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
+    return ok("--port", PORT, *args)
 
 
 def test_run_names_each_keyframe_and_approaches_the_first_at_the_keyframe_pace(
@@ -52,7 +48,6 @@ def test_run_names_each_keyframe_and_approaches_the_first_at_the_keyframe_pace(
 def test_a_keyframe_name_must_be_text(tmp_path: Path) -> None:
     script = tmp_path / "move.toml"
     script.write_text('[[keyframe]]\nname = 3\neuler = [0, 0, 0]\n')
-    done = subprocess.run([SCRIPT, "--port", PORT, "run", str(script)], capture_output=True,
-                          text=True, timeout=60, check=False)
+    done = cli("--port", PORT, "run", str(script))
     assert done.returncode == 2
     assert "keyframe[0].name: must be a line of text" in done.stderr

@@ -3,13 +3,11 @@ command's success and refusal paths (exit codes, one-line errors, nothing writte
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import pty
 import select
 import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,11 +21,11 @@ from firmware_sim.clock import RealClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer
 from firmware_sim.servo import SimServo
-from gimbalctl.cli.app import main
 from gimbalctl.config import config_to_toml
 from gimbalctl.models import WireProtocol
 
 from .bus_rigs import rig_config
+from .cli_runner import Input, cli, command
 from .test_servo_setup import (
     LIMITS,
     config_for,
@@ -48,15 +46,10 @@ def write_config(tmp_path: Path, protocol: WireProtocol = "dynamixel2", port: st
     return path
 
 
-def run(capsys: pytest.CaptureFixture[str], config: Path, *args: str) -> tuple[int, str, str]:
+def run(config: Path, *args: str, stdin: Input = None) -> tuple[int, str, str]:
     """``gimbalctl --config CONFIG servo ARGS`` in this process: (exit code, stdout, stderr)."""
-    try:
-        main(["--config", str(config), "servo", *args])
-        code = 0
-    except SystemExit as done:
-        code = int(done.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
+    done = cli("--config", str(config), "servo", *args, stdin=stdin)
+    return done.returncode, done.stdout, done.stderr
 
 
 def saved() -> list[SimServo]:
@@ -65,12 +58,11 @@ def saved() -> list[SimServo]:
     return bus.servos
 
 
-def refused(capsys: pytest.CaptureFixture[str], config: Path, *args: str, words: str,
-            code: int = 2) -> None:
+def refused(config: Path, *args: str, words: str, code: int = 2) -> None:
     """The command fails with ``code``, one line on stderr naming the problem, and leaves
     every servo's EEPROM and torque as they were."""
     before = [eeprom(s) for s in saved()]
-    got, _, err = run(capsys, config, *args)
+    got, _, err = run(config, *args)
     assert got == code, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("gimbalctl: error: "), err
@@ -99,9 +91,8 @@ def test_setup_end_to_end_on_a_pty(tmp_path: Path) -> None:
     master, slave = pty.openpty()
     server.start()
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--config", str(config),
-                                 "--port", server.path, "servo", "setup"],
-                                stdin=slave, stdout=slave, stderr=slave)
+        proc = subprocess.Popen(command("--config", str(config), "--port", server.path, "servo",
+                                        "setup"), stdin=slave, stdout=slave, stderr=slave)
         os.close(slave)
         output = b""
         asked = 0
@@ -127,9 +118,8 @@ def test_setup_end_to_end_on_a_pty(tmp_path: Path) -> None:
                         + output.decode(errors="replace")[-2000:])
         for servo in servos:
             servo.powered = True
-        scan = subprocess.run([sys.executable, "-m", "gimbalctl", "--config", str(config),
-                               "--port", server.path, "scan", "--ids", "0-9", "--json"],
-                              capture_output=True, text=True, timeout=60, check=True)
+        scan = cli("--config", str(config), "--port", server.path, "scan", "--ids", "0-9",
+                   "--json", check=True)
     finally:
         os.close(master)
         server.stop()
@@ -165,54 +155,48 @@ class Plugging:
         return "\n"
 
 
-def test_setup_json_and_a_second_run(capsys: pytest.CaptureFixture[str], tmp_path: Path,
-                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_setup_json_and_a_second_run(tmp_path: Path) -> None:
     save_rig(PORT, [factory("STS3215") for _ in range(3)])
     config = write_config(tmp_path, "feetech-sts")
-    monkeypatch.setattr(sys, "stdin", Plugging([0, 1, 2]))
-    code, out, err = run(capsys, config, "setup", "--json")
+    code, out, err = run(config, "setup", "--json", stdin=Plugging([0, 1, 2]))
     assert code == 0, err
     report = json.loads(out)["axes"]
     assert [(a["axis"], a["now"]["id"], a["left_alone"]) for a in report] == [
         ("pan", 1, False), ("tilt", 2, False), ("roll", 3, False)]
     assert all(a["settings"]["Return_Delay_Time"] == 0 for a in report)
     assert err.count("connect only the") == 3
-    monkeypatch.setattr(sys, "stdin", Plugging([1]))
-    code, out, _ = run(capsys, config, "setup", "--axis", "tilt")
+    code, out, _ = run(config, "setup", "--axis", "tilt", stdin=Plugging([1]))
     assert code == 0
     assert out.strip() == ("tilt: already set up: servo 2 at 1000000 baud reads "
                            "Return_Delay_Time 0, Min_Position_Limit 1024, Max_Position_Limit "
                            "2730, ID 2, Baud_Rate 0")
 
 
-def test_setup_stops_at_the_end_of_input(capsys: pytest.CaptureFixture[str], tmp_path: Path,
-                                         monkeypatch: pytest.MonkeyPatch) -> None:
+def test_setup_stops_at_the_end_of_input(tmp_path: Path) -> None:
     save_rig(PORT, [factory("XM430-W350")])
     config = write_config(tmp_path)
-    monkeypatch.setattr(sys, "stdin", io.StringIO(""))
-    code, _, err = run(capsys, config, "setup")
+    code, _, err = run(config, "setup", stdin="")
     assert code == 4
     assert err.strip().endswith("gimbalctl: error: setup stopped: no more answers on stdin")
     assert saved()[0].read_item("Return_Delay_Time") == 250
 
 
-def test_setup_refuses_an_unknown_axis_or_baud(capsys: pytest.CaptureFixture[str],
-                                                rig: Path) -> None:
-    refused(capsys, rig, "setup", "--axis", "yaw", words="'yaw' is not an axis")
-    refused(capsys, rig, "setup", "--search-baud", "500000",
+def test_setup_refuses_an_unknown_axis_or_baud(rig: Path) -> None:
+    refused(rig, "setup", "--axis", "yaw", words="'yaw' is not an axis")
+    refused(rig, "setup", "--search-baud", "500000",
             words="XM430-W350 (pan) does not support 500000 baud")
 
 
-def test_set_id(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
-    refused(capsys, rig, "set-id", "1", "2", words="ID 2 is taken at 1000000 baud")
-    refused(capsys, rig, "set-id", "1", "253", words="ID: 253 is outside 0..252")
+def test_set_id(rig: Path) -> None:
+    refused(rig, "set-id", "1", "2", words="ID 2 is taken at 1000000 baud")
+    refused(rig, "set-id", "1", "253", words="ID: 253 is outside 0..252")
     # 253 is a Feetech or AX-12A ID, not a Protocol 2.0 one; 254 is no servo's.
-    refused(capsys, rig, "set-id", "253", "3", words="servo ID 253 is outside 0..252 on "
+    refused(rig, "set-id", "253", "3", words="servo ID 253 is outside 0..252 on "
                                                      "dynamixel2")
-    refused(capsys, rig, "read", "254", "ID", words="254 is outside 0..253")
-    refused(capsys, rig, "set-id", "7", "3", words="servo 7 does not answer at 1000000 baud",
+    refused(rig, "read", "254", "ID", words="254 is outside 0..253")
+    refused(rig, "set-id", "7", "3", words="servo 7 does not answer at 1000000 baud",
             code=3)
-    code, out, err = run(capsys, rig, "set-id", "1", "5", "--json")
+    code, out, err = run(rig, "set-id", "1", "5", "--json")
     assert code == 0, err
     report = json.loads(out)
     assert (report["before"]["id"], report["now"]["id"]) == (1, 5)
@@ -220,113 +204,108 @@ def test_set_id(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
     assert sorted(s.servo_id for s in saved()) == [2, 5]
 
 
-def test_set_baud(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
-    refused(capsys, rig, "set-baud", "1", "500000",
+def test_set_baud(rig: Path) -> None:
+    refused(rig, "set-baud", "1", "500000",
             words="XM430-W350 does not support 500000 baud")
-    code, out, err = run(capsys, rig, "set-baud", "1", "57600")
+    code, out, err = run(rig, "set-baud", "1", "57600")
     assert code == 0, err
     assert out.splitlines() == [
         "servo 1 moved from 1000000 to 57600 baud",
         "now answers as servo 1 (XM430-W350, firmware 52, 57600 baud): "
         "Baud_Rate = 1 (57600 baud)"]
     assert saved()[0].baudrate == 57600
-    code, out, _ = run(capsys, rig, "read", "1", "ID", "--baud", "57600")
+    code, out, _ = run(rig, "read", "1", "ID", "--baud", "57600")
     assert (code, out.split()[-1]) == (0, "1")
 
 
-def test_read_by_name_or_address(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
-    code, out, _ = run(capsys, rig, "read", "2", "Return_Delay_Time")
+def test_read_by_name_or_address(rig: Path) -> None:
+    code, out, _ = run(rig, "read", "2", "Return_Delay_Time")
     assert (code, out.strip()) == (0, "servo 2 (XM430-W350, firmware 52, 1000000 baud) @9:1 "
                                       "Return_Delay_Time = 250 (500 µs)")
-    code, out, _ = run(capsys, rig, "read", "2", "@132:4", "--json")
+    code, out, _ = run(rig, "read", "2", "@132:4", "--json")
     register = json.loads(out)["register"]
     assert (register["name"], register["unit"]) == ("Present_Position", "°")
     assert register["value"] == saved()[1].read_item("Present_Position")
     assert register["physical"] == pytest.approx(register["value"] * 360 / 4096, abs=1e-6)
-    refused(capsys, rig, "read", "2", "@116:2", words="Goal_Position is @116:4")
-    refused(capsys, rig, "read", "2", "Speed", words="XM430-W350 has no register 'Speed'")
+    refused(rig, "read", "2", "@116:2", words="Goal_Position is @116:4")
+    refused(rig, "read", "2", "Speed", words="XM430-W350 has no register 'Speed'")
 
 
-def test_write(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
+def test_write(rig: Path) -> None:
     saved_bus = state.load("rig")
     assert saved_bus is not None
     saved_bus.servos[1].poke_item("Torque_Enable", 1)
     state.save("rig", saved_bus)
-    code, out, err = run(capsys, rig, "write", "2", "Return_Delay_Time", "0", "--json")
+    code, out, err = run(rig, "write", "2", "Return_Delay_Time", "0", "--json")
     assert code == 0, err
     report = json.loads(out)
     assert report["registers"][0]["value"] == 0
     servo = saved()[1]
     assert (servo.read_item("Return_Delay_Time"), servo.read_item("Torque_Enable")) == (0, 1)
-    refused(capsys, rig, "write", "2", "Present_Position", "0", words="is read-only")
-    refused(capsys, rig, "write", "2", "Return_Delay_Time", "255", words="outside 0..254")
-    refused(capsys, rig, "write", "2", "ID", "1", words="ID 1 is taken")
-    refused(capsys, rig, "write", "2", "Baud_Rate", "8", words="outside 0..7")
+    refused(rig, "write", "2", "Present_Position", "0", words="is read-only")
+    refused(rig, "write", "2", "Return_Delay_Time", "255", words="outside 0..254")
+    refused(rig, "write", "2", "ID", "1", words="ID 1 is taken")
+    refused(rig, "write", "2", "Baud_Rate", "8", words="outside 0..7")
 
 
-def test_write_keeps_goals_within_the_joint_limits(capsys: pytest.CaptureFixture[str],
-                                                   rig: Path) -> None:
+def test_write_keeps_goals_within_the_joint_limits(rig: Path) -> None:
     # Servo 1 drives pan (an XM430-W350, -60..90° about 2048 ticks, 4096 per turn).
     # 1365 ticks is -60.029°, just past the lower limit; 3073 is 90.088°, past the upper.
-    refused(capsys, rig, "write", "1", "Goal_Position", "1365",
+    refused(rig, "write", "1", "Goal_Position", "1365",
             words="Goal_Position 1365: pan -60.029° is beyond its limit of -60.0°")
-    refused(capsys, rig, "write", "1", "Goal_Position", "3073",
+    refused(rig, "write", "1", "Goal_Position", "3073",
             words="Goal_Position 3073: pan 90.1° is beyond its limit of 90.0°")
-    code, _, err = run(capsys, rig, "write", "1", "Goal_Position", "3072")
+    code, _, err = run(rig, "write", "1", "Goal_Position", "3072")
     assert code == 0, err
     assert saved()[0].read_item("Goal_Position") == 3072
 
 
-def test_write_baud_rate_moves_the_servo(capsys: pytest.CaptureFixture[str],
-                                         rig: Path) -> None:
-    code, out, err = run(capsys, rig, "write", "2", "@8:1", "4", "--json")
+def test_write_baud_rate_moves_the_servo(rig: Path) -> None:
+    code, out, err = run(rig, "write", "2", "@8:1", "4", "--json")
     assert code == 0, err
     assert json.loads(out)["now"]["baudrate"] == 2_000_000
     assert saved()[1].baudrate == 2_000_000
 
 
-def test_dump(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
-    code, out, _ = run(capsys, rig, "dump", "1", "--json")
+def test_dump(rig: Path) -> None:
+    code, out, _ = run(rig, "dump", "1", "--json")
     assert code == 0
     report: dict[str, Any] = json.loads(out)
     values = {r["name"]: r["value"] for r in report["registers"]}
     servo = saved()[0]
     for name in ("ID", "Baud_Rate", "Return_Delay_Time", "Max_Position_Limit", "Shutdown"):
         assert values[name] == servo.read_item(name)
-    code, out, _ = run(capsys, rig, "dump", "1")
+    code, out, _ = run(rig, "dump", "1")
     lines = out.splitlines()
     assert lines[0] == "servo 1 (XM430-W350, firmware 52, 1000000 baud)"
     assert "   9    1 RW E Return_Delay_Time          250 (500 µs)" in lines
 
 
-def test_reboot(capsys: pytest.CaptureFixture[str], rig: Path, tmp_path: Path) -> None:
+def test_reboot(rig: Path, tmp_path: Path) -> None:
     saved_bus = state.load("rig")
     assert saved_bus is not None
     saved_bus.servos[0].raise_hardware_error("overheating")
     state.save("rig", saved_bus)
-    code, out, err = run(capsys, rig, "reboot", "1")
+    code, out, err = run(rig, "reboot", "1")
     assert code == 0, err
     assert out.splitlines()[-1].endswith("Torque_Enable = 0, Hardware_Error_Status = 0")
     save_rig(PORT, [factory("AX-12A", powered=True)])
     ax = write_config(tmp_path, "dynamixel1")
-    refused(capsys, ax, "reboot", "1", words="dynamixel1 has no reboot instruction")
+    refused(ax, "reboot", "1", words="dynamixel1 has no reboot instruction")
 
 
-def test_factory_reset(capsys: pytest.CaptureFixture[str], rig: Path,
-                       monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    monkeypatch.setattr(sys, "stdin", io.StringIO("n\n"))
+def test_factory_reset(rig: Path, tmp_path: Path) -> None:
     before = [eeprom(s) for s in saved()]
-    code, _, err = run(capsys, rig, "factory-reset", "2")
+    code, _, err = run(rig, "factory-reset", "2", stdin="n\n")
     assert code == 4
     assert err.splitlines() == [
         "reset servo 2 (XM430-W350, firmware 52, 1000000 baud) to factory settings (it will "
         "answer at ID 1, 57600 baud)? [y/N]: ",
         "gimbalctl: error: factory reset not confirmed: nothing written"]
     assert [eeprom(s) for s in saved()] == before
-    refused(capsys, rig, "factory-reset", "2", "--keep-baud", "--yes",
+    refused(rig, "factory-reset", "2", "--keep-baud", "--yes",
             words="Protocol 2.0 cannot keep the baud without the ID: add --keep-id")
-    monkeypatch.setattr(sys, "stdin", io.StringIO("y\n"))
-    code, out, err = run(capsys, rig, "factory-reset", "2", "--keep-id", "--json")
+    code, out, err = run(rig, "factory-reset", "2", "--keep-id", "--json", stdin="y\n")
     assert code == 0, err
     assert "(it will answer at ID 2, 57600 baud)?" in err
     assert json.loads(out)["now"] == {"id": 2, "baudrate": 57600, "model": "XM430-W350",
@@ -334,12 +313,12 @@ def test_factory_reset(capsys: pytest.CaptureFixture[str], rig: Path,
     assert saved()[1].baudrate == 57600
     save_rig(PORT, [factory("STS3215", powered=True)])
     sts = write_config(tmp_path, "feetech-sts")
-    refused(capsys, sts, "factory-reset", "1", "--yes",
+    refused(sts, "factory-reset", "1", "--yes",
             words="feetech-sts servos have no factory reset instruction")
 
 
-def test_write_takes_negative_values(capsys: pytest.CaptureFixture[str], rig: Path) -> None:
-    code, out, err = run(capsys, rig, "write", "2", "Homing_Offset", "-100")
+def test_write_takes_negative_values(rig: Path) -> None:
+    code, out, err = run(rig, "write", "2", "Homing_Offset", "-100")
     assert code == 0, err
     assert out.splitlines()[0] == "servo 2 Homing_Offset = 0 (0 °) -> -100 (-8.78906 °)"
     assert saved()[1].read_item("Homing_Offset") == -100

@@ -1,5 +1,5 @@
 """``--speed`` caps the camera's angular speed and ``--duration`` is the move's time, as
-the recording shows: through the console script on the simulator, on measured time."""
+the recording shows: the command line (in this process) on the simulator, on measured time."""
 
 from __future__ import annotations
 
@@ -7,8 +7,6 @@ import csv
 import itertools
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -17,16 +15,14 @@ from gimbalctl import GimbalModel
 from gimbalctl.config import default_config
 from gimbalctl.quaternion import Quaternion
 
-SCRIPT = str(Path(sys.executable).parent / "gimbalctl")
+from .cli_runner import ok
+
 MODEL = GimbalModel.from_config(default_config())
 NAMES = ("pan", "tilt", "roll")
 
 
 def goto(*args: str) -> dict[str, object]:
-    done = subprocess.run([SCRIPT, "--port", "sim://speed", "goto", *args, "--json"],
-                          capture_output=True, text=True, timeout=120, check=False)
-    assert done.returncode == 0, done.stderr
-    return json.loads(done.stdout)  # type: ignore[no-any-return]
+    return json.loads(ok("--port", "sim://speed", "goto", *args, "--json"))  # type: ignore[no-any-return]
 
 
 def rows(path: Path) -> list[dict[str, str]]:

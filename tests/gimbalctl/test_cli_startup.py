@@ -3,6 +3,7 @@ only what it uses, and the command list cannot drift from the commands themselve
 
 from __future__ import annotations
 
+import copy
 import importlib
 import os
 import pkgutil
@@ -15,6 +16,8 @@ import pytest
 
 import gimbalctl.cli
 from gimbalctl.cli.app import cli, help_width
+
+from . import cli_runner
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -58,11 +61,14 @@ def test_the_command_table_names_every_command_and_where_it_is() -> None:
 
 @pytest.mark.parametrize("width", [50, 80, 120, 200])
 def test_the_help_lists_each_command_as_its_own_help_says(width: int) -> None:
-    """The same text click writes for a group that holds the real commands."""
+    """The same text click writes for a group that holds the real commands, each listed
+    with the whole first paragraph of its help (wrapped, never cut short)."""
     eager = click.Group(cli.name, params=cli.params, help=cli.help, epilog=cli.epilog,
                         context_settings=cli.context_settings)
     for command in command_modules().values():
-        eager.add_command(command)
+        listed = copy.copy(command)
+        listed.short_help = (command.help or "").split("\n\n")[0]
+        eager.add_command(listed)
     def context(group: click.Group) -> click.Context:
         return click.Context(group, info_name="gimbalctl", terminal_width=width,
                              max_content_width=width, **cli.context_settings)
@@ -74,8 +80,7 @@ def test_the_help_lists_each_command_as_its_own_help_says(width: int) -> None:
 
 
 def test_a_mistyped_command_is_matched_against_every_command() -> None:
-    done = subprocess.run([sys.executable, "-m", "gimbalctl", "sta"], capture_output=True,
-                          text=True, timeout=60)
+    done = cli_runner.cli("sta")
     assert done.returncode == 2
     assert done.stderr.strip() == ("gimbalctl: error: No such command 'sta'. Did you mean "
                                    "'status'? (try: gimbalctl --help)")

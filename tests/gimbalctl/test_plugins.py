@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
 import sys
 import textwrap
 from collections.abc import Iterator
@@ -26,6 +24,7 @@ from gimbalctl.errors import ConfigError
 from gimbalctl.models import PROTOCOLS, servo_model, wire_protocols
 
 from .bus_rigs import rig_config, sim_url
+from .cli_runner import cli
 
 TOY_MODULE = '''
 """A toy servo family: Dynamixel Protocol 2.0 under another name."""
@@ -135,10 +134,7 @@ def test_the_command_line_finds_the_toy_family(toy: Path, tmp_path: Path) -> Non
     path = tmp_path / "toy.toml"
     port = sim_url("dynamixel2", models=("XM430-W350",) * 3)
     path.write_text(config_to_toml(parse_config(toy_config(port))))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(toy), *sys.path])}
-    done = subprocess.run([sys.executable, "-m", "gimbalctl", "--config", str(path), "scan",
-                           "--ids", "1-3", "--json"], capture_output=True, text=True,
-                          env=env, timeout=60, check=False)
+    done = cli("--config", str(path), "scan", "--ids", "1-3", "--json")  # toy is on sys.path
     assert done.returncode == 0, done.stderr
     assert [(f["servo_id"], f["model"]) for f in json.loads(done.stdout)] == [
         (1, "TOY-1"), (2, "TOY-1"), (3, "TOY-1")]

@@ -160,10 +160,13 @@ class GimbalConfig:
 
     def attitude_names(self) -> dict[str, str]:
         """Every word that names a turn -> pan, tilt or roll: the attitude words themselves,
-        and the config's other axis names by their axis letter (``yaw`` about z is pan)."""
+        ``yaw`` and ``pitch`` (pan and tilt, as the aircraft words), and the config's other
+        axis names by their axis letter (an axis named ``heading`` about z is pan)."""
         words = {word: word for word in ATTITUDE_WORDS.values()}
         words.update({axis.name: ATTITUDE_WORDS[axis.axis] for axis in self.axes
                       if axis.name not in words})
+        for alias, word in (("yaw", "pan"), ("pitch", "tilt")):
+            words.setdefault(alias, word)
         return words
 
     def with_port(self, port: str) -> GimbalConfig:
@@ -453,8 +456,8 @@ def read_text(path: str | os.PathLike[str], what: str = "config") -> str:
     except OSError as exc:
         raise ConfigError(f"{source}: cannot read {what}: {exc.strerror or exc}") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise ConfigError(f"{source}: larger than {MAX_FILE_BYTES // (1 << 20)} MB: not a "
-                          f"{what} file")
+        raise ConfigError(f"{source}: larger than {MAX_FILE_BYTES // (1 << 20)} MB: too big "
+                          f"for a {what}")
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError:

@@ -47,7 +47,7 @@ class KeyframeScript:
 def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
     """Read and check a keyframe file; orientations are resolved with ``model``."""
     source = str(path)
-    data = read_toml(path, "keyframe")
+    data = read_toml(path, "keyframe file")
     unknown = set(data) - {"loops", "keyframe"}
     if unknown:
         raise ConfigError(f"{source}: unknown key {sorted(unknown)[0]!r} "

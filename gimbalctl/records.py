@@ -16,6 +16,7 @@ if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
     from gimbalctl.gimbal import GimbalStatus
+    from gimbalctl.loop_timing import LoopStats
     from gimbalctl.trajectory import Plan
 
 
@@ -33,6 +34,11 @@ def _plain(value: object) -> object:
     return value
 
 
+def rounded(value: float, digits: int = 4) -> float:
+    """``value`` rounded for a record, a negative that rounds to zero as 0.0 (not -0.0)."""
+    return round(value, digits) + 0.0
+
+
 PER_SERVO_COUNTING = ("total counts each packet on the bus once; per_servo counts every "
                       "packet that addressed the servo, so one sync read of three servos is "
                       "1 in the total and 1 for each of them")
@@ -40,12 +46,12 @@ PER_SERVO_COUNTING = ("total counts each packet on the bus once; per_servo count
 
 def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
     """{axis name: degrees}, rounded."""
-    return {n: round(math.degrees(r), 4) for n, r in zip(names, radians, strict=True)}
+    return {n: rounded(math.degrees(r)) for n, r in zip(names, radians, strict=True)}
 
 
 def plan_record(names: tuple[str, ...], plan: Plan) -> dict[str, Any]:
     """A plan as data: path, duration, peak joint rates, final goal."""
-    return {"path": plan.mode, "duration_s": round(plan.duration, 4),
+    return {"path": plan.mode, "duration_s": rounded(plan.duration),
             "peak_rates_dps": degrees_by_name(names, plan.peak_rates),
             "goal_deg": degrees_by_name(names, plan.final)}
 
@@ -54,16 +60,16 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
     """A status as data (what ``status --json`` prints and ``GET /api/status`` answers)."""
     names = tuple(status.joints)
     return {
-        "quaternion": [round(v, 9) for v in status.orientation.as_wxyz()],
-        "euler_deg": [round(math.degrees(v), 4) for v in status.euler],
+        "quaternion": [rounded(v, 9) for v in status.orientation.as_wxyz()],
+        "euler_deg": [rounded(math.degrees(v)) for v in status.euler],
         "sequence": status.sequence,
         "joints_deg": degrees_by_name(names, tuple(status.joints.values())),
-        "lock_distance_deg": round(math.degrees(status.lock_distance), 4),
-        "servos": [{**s._asdict(), "position_deg": round(math.degrees(s.position_rad), 4),
-                    "velocity_dps": round(math.degrees(s.velocity_rad_s), 4),
+        "lock_distance_deg": rounded(math.degrees(status.lock_distance)),
+        "servos": [{**s._asdict(), "position_deg": rounded(math.degrees(s.position_rad)),
+                    "velocity_dps": rounded(math.degrees(s.velocity_rad_s)),
                     "hardware_errors": list(s.hardware_errors)}
                    for s in status.servos],
-        "loop": status.loop._asdict(),
+        "loop": loop_record(status.loop),
         "bus": {"total": asdict(status.bus.total),
                 "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()},
                 "counting": PER_SERVO_COUNTING},
@@ -76,7 +82,6 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
     from gimbalctl.bus.stats import BusStats, Counts
     from gimbalctl.gimbal import GimbalStatus
     from gimbalctl.quaternion import Quaternion
-    from gimbalctl.telemetry import LoopStats
 
     servo_fields = set(ServoStatus._fields)
     servos = [ServoStatus(**{**{k: v for k, v in s.items() if k in servo_fields},
@@ -90,4 +95,24 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
         euler=(euler[0], euler[1], euler[2]), sequence=record["sequence"],
         joints={k: math.radians(v) for k, v in record["joints_deg"].items()},
         lock_distance=math.radians(record["lock_distance_deg"]), servos=servos,
-        loop=LoopStats(**record["loop"]), bus=bus)
+        loop=_loop_stats(record["loop"]), bus=bus)
+
+
+_PERIODS = ("p50", "p99", "max")
+
+
+def loop_record(loop: LoopStats) -> dict[str, Any]:
+    """The control loop's regularity: the periods between cycles in ms, null until the loop
+    has run two cycles (a one-shot command runs none)."""
+    timed = loop.cycles > 1
+    return {"cycles": loop.cycles, "rate_hz": loop.rate_hz,
+            **{f"period_{k}_ms": rounded(getattr(loop, k) * 1e3, 3) if timed else None
+               for k in _PERIODS},
+            "overruns": loop.overruns}
+
+
+def _loop_stats(record: dict[str, Any]) -> LoopStats:
+    from gimbalctl.loop_timing import LoopStats
+
+    p50, p99, longest = ((record[f"period_{k}_ms"] or 0.0) / 1e3 for k in _PERIODS)
+    return LoopStats(record["cycles"], record["rate_hz"], p50, p99, longest, record["overruns"])

@@ -21,6 +21,7 @@ gimbalctl passes what the simulator needs through the URL and imports none of it
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
@@ -65,7 +66,11 @@ def open_serial(port: str, baudrate: int) -> Any:
         said = f"could not open port {port}: "  # pyserial's words: say them once
         if reason.lower().startswith(said.lower()):
             reason = reason[len(said):]
-        raise PortError(f"cannot open port {port}: {reason}") from None
+        if number == errno.ENOENT and "://" not in port:
+            reason += " (no servos plugged in yet? --port sim://NAME runs it on the simulator)"
+        # a sim:// port as the user named it, without the servos= spec filled in from the config
+        shown = port.split("?", 1)[0] if port.startswith("sim://") else port
+        raise PortError(f"cannot open port {shown}: {reason}") from None
 
 
 class UrlPortMixin:

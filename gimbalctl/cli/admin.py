@@ -32,6 +32,7 @@ def lock_words(config: GimbalConfig) -> str:
 def explain(config: GimbalConfig) -> dict[str, Any]:
     """The config in plain terms, as data."""
     from gimbalctl.euler import EulerSequence
+    from gimbalctl.records import as_dict
 
     return {
         "name": config.name,
@@ -46,13 +47,12 @@ def explain(config: GimbalConfig) -> dict[str, Any]:
                   "model": a.servo.model, "min_deg": a.min_deg, "max_deg": a.max_deg,
                   "zero_ticks": a.zero_ticks, "direction": a.direction,
                   "max_speed_dps": a.max_speed_dps, "max_accel_dps2": a.max_accel_dps2,
+                  "max_jerk_dps3": a.max_jerk_dps3,
                   "multi_turn": a.needs_multi_turn} for a in config.axes],
-        "control": {"rate_hz": config.control.rate_hz,
-                    "tolerance_deg": config.control.tolerance_deg,
-                    "path": config.control.path,
-                    "move_timeout_s": config.control.move_timeout_s,
-                    "following_error_deg": config.control.following_error_deg,
-                    "singular_tolerance_deg": config.control.singular_tolerance_deg},
+        # every table as the config holds it, its defaults filled in
+        "control": as_dict(config.control),
+        "analysis": as_dict(config.analysis),
+        "mavlink": as_dict(config.mavlink),
     }
 
 
@@ -82,7 +82,16 @@ def config_check(file: str, as_json: bool) -> None:
         click.echo(f"axis    {a['name']:<6} about {a['axis']}  servo {a['servo_id']} "
                    f"{a['model']}  {a['min_deg']:g}..{a['max_deg']:g}°  zero at "
                    f"{a['zero_ticks']} ticks{turns}  {a['max_speed_dps']:g}°/s, "
-                   f"{a['max_accel_dps2']:g}°/s²")
+                   f"{a['max_accel_dps2']:g}°/s²"
+                   + (f", {a['max_jerk_dps3']:g}°/s³" if a["max_jerk_dps3"] else ""))
+    click.echo("control " + ", ".join(f"{k} {v}" for k, v in info["control"].items()))
+    region = info["analysis"]["region"]
+    click.echo(f"analyze {region or 'no working region (analyze --region gives one)'}")
+    mavlink = info["mavlink"]
+    click.echo("mavlink " + (f"on {mavlink['connection']} as system {mavlink['system_id']}, "
+                             f"component {mavlink['component_id']}, status at "
+                             f"{mavlink['status_hz']:g} Hz" if mavlink["connection"]
+                             else "off (serve --mavlink CONN turns it on)"))
 
 
 def _sim_name(session: Session, name: str | None) -> str:

@@ -64,6 +64,20 @@ Exit codes: 0 done, 2 bad input (nothing moved), 3 bus or servo fault,
 
 # Commands that talk to servos one by one: refused while a serve holds the port.
 NEEDS_THE_BUS = ("scan", "doctor", "servo", "calibrate")
+# Commands that only look: a signal ends them with nothing to stop.
+LOOK_ONLY = ("analyze", "config", "doctor", "plot", "scan", "sim", "status")
+_VALUED = ("--config", "--port")  # the group's options that take a value
+
+
+def command_of(args: Sequence[str]) -> str | None:
+    """The command word of a command line (None when there is none)."""
+    words = iter(args)
+    for word in words:
+        if word in _VALUED:
+            next(words, None)
+        elif not word.startswith("-"):
+            return word
+    return None
 
 
 @click.group(cls=LazyGroup, epilog=EPILOG,
@@ -177,10 +191,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(done.exit_code)
     except (KeyboardInterrupt, click.exceptions.Abort) as stop:
         signal_ = stop if isinstance(stop, Terminated) else stop.__cause__  # (click wraps it)
+        stopped = "" if command_of(args) in LOOK_ONLY else "; the gimbal was stopped"
         if isinstance(signal_, Terminated):
-            click.echo(f"gimbalctl: {signal_.name}; the gimbal was stopped", err=True)
+            click.echo(f"gimbalctl: {signal_.name}{stopped}", err=True)
             sys.exit(128 + signal_.signum)
-        click.echo("gimbalctl: interrupted; the gimbal was stopped", err=True)
+        click.echo(f"gimbalctl: interrupted{stopped}", err=True)
         sys.exit(INTERRUPTED)
     except click.exceptions.NoArgsIsHelpError as exc:
         click.echo(exc.ctx.get_help() if exc.ctx else "usage: gimbalctl COMMAND ...")

@@ -166,7 +166,7 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
             fail(reader.error)
         gimbal.stop()
     if not as_json:
-        click.echo(f"followed {reader.count} setpoints")
+        click.echo(f"followed {reader.count} setpoint{'' if reader.count == 1 else 's'}")
 
 
 def _status_line(gimbal: Gimbal) -> None:

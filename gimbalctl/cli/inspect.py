@@ -27,12 +27,19 @@ def print_status(status: GimbalStatus) -> None:
     """The status for people."""
     q = status.orientation
     euler = ", ".join(f"{math.degrees(v):.2f}" for v in status.euler)
+    joints = tuple(status.joints.values())
+    # The joints are Euler angles of the sequence too, on one of its two branches (and any
+    # 2π copy): name theirs where it is not the canonical one printed.
+    branch = "" if all(abs(math.remainder(j - e, math.tau)) < 1e-4
+                       for j, e in zip(joints, status.euler, strict=True)) else (
+        f" (joints' branch {', '.join(f'{math.degrees(v):.2f}' for v in joints)})")
     click.echo(f"orientation  q = [{', '.join(f'{v:.5f}' for v in q.as_wxyz())}]  "
-               f"{status.sequence} = ({euler})°")
+               f"{status.sequence} = ({euler})°{branch}")
     click.echo("joints       " + "  ".join(f"{n} {math.degrees(v):.2f}°"
                                            for n, v in status.joints.items()))
+    middle = list(status.joints)[1]
     click.echo(f"gimbal lock  {math.degrees(status.lock_distance):.1f}° away "
-               f"(the middle joint at its singular angle)")
+               f"(how far {middle} is from its singular angle)")
     click.echo(f"{'servo':>5} {'axis':<6} {'model':<11} {'temp':>6} {'volt':>6} {'load':>6} "
                f"{'torque':>6}  errors")
     for s in status.servos:

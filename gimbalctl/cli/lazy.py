@@ -47,9 +47,8 @@ class LazyGroup(click.Group):
                                                  ctx=ctx) from None
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        """The command list, from the summaries alone, laid out and shortened as click does."""
-        limit = formatter.width - 6 - max(map(len, self.lazy))
-        rows = [(name, click.Command(name, help=self.lazy[name][1]).get_short_help_str(limit))
-                for name in self.list_commands(ctx)]
+        """The command list, from the summaries alone: each whole, wrapped as click wraps a
+        definition list (a summary cut short mid-sentence says less than one that wraps)."""
+        rows = [(name, self.lazy[name][1]) for name in self.list_commands(ctx)]
         with formatter.section("Commands"):
             formatter.write_dl(rows)

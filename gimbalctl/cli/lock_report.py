@@ -62,7 +62,11 @@ def _region_lines(analysis: Analysis) -> list[str]:
              *("  " + line for line in score_lines(analysis.in_region)),
              "axis orders for this region, best first:"]
     for rank, score in enumerate(analysis.ranking, 1):
-        lines.append(f"  {rank:2d}. {score.label} ({score.sequence}): "
+        # the mechanism's own order by its joints' names, as above; the others by role
+        mine = score.sequence == analysis.sequence
+        label, order = ((analysis.in_region.label, f"{score.sequence}, yours") if mine
+                        else (score.label, score.sequence))
+        lines.append(f"  {rank:2d}. {label} ({order}): "
                      f"{score.min_distance_deg:.1f}° from lock, {score.rates_words()}"
                      + ("" if score.reachable_fraction is None
                         else f", {score.reachable_fraction:.0%} reachable"))

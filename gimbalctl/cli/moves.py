@@ -21,7 +21,7 @@ from gimbalctl.cli.params import (
     value,
 )
 from gimbalctl.cli.session import Session, emit_json, pass_session, progress_bar
-from gimbalctl.records import degrees_by_name, plan_record
+from gimbalctl.records import degrees_by_name, plan_record, rounded
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal
@@ -71,7 +71,7 @@ def run_move(session: Session, as_json: bool, wait: bool,
         joints = gimbal.joints
         if as_json:
             emit_json({"planned": info, "waited": True,
-                       "quaternion": [round(v, 9) for v in gimbal.orientation.as_wxyz()],
+                       "quaternion": [rounded(v, 9) for v in gimbal.orientation.as_wxyz()],
                        "joints_deg": degrees_by_name(gimbal.model.names, joints)})
         else:
             click.echo("done: " + "  ".join(
@@ -206,10 +206,14 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
         amount = words[0]
     else:
         names = session.config().attitude_names()
-        if len(words) != 2 or words[0] not in names:
-            given = [a.name for a in session.config().axes]
+        given = [a.name for a in session.config().axes]
+        if len(words) != 2:
             raise click.UsageError(f"give AXIS ({', '.join(given[:-1])} or {given[-1]}) and "
                                    f"DEGREES, e.g. jog {given[0]} 10")
+        if words[0] not in names:
+            others = sorted(set(names) - set(given))
+            raise click.UsageError(f"unknown axis {words[0]!r}: name one of "
+                                   f"{', '.join(given)} (or {', '.join(others)})")
         axis, amount = names[words[0]], words[1]
     degrees = value(ANGLE, amount, "DEGREES")
     rad_speed = None if speed is None else math.radians(speed)
@@ -247,11 +251,13 @@ def stop(session: Session, as_json: bool) -> None:
 
 
 @click.command()
-@click.argument("state", type=click.Choice(["on", "off"]))
+@click.argument("state", type=click.Choice(["on", "off"]), metavar="STATE")
 @json_option
 @pass_session
 def torque(session: Session, state: str, as_json: bool) -> None:
-    """Switch the servos' torque on (holding where they are) or off (limp)."""
+    """Switch the servos' torque on (holding where they are) or off (limp).
+
+    STATE is on or off."""
     with session.open_gimbal() as gimbal:
         gimbal.torque(state == "on")
     if as_json:

@@ -193,12 +193,18 @@ class RemoteGimbal(Gimbal):
         return RemotePlan.from_record(self.model, answer["planned"], body)
 
     def execute(self, plan: Plan, progress: Callable[[float], None] | None = None) -> None:
-        try:
-            answer = self.client.request("POST", "/api/goto", {**_body(plan), "wait": True},
-                                         timeout=None)
-        except KeyboardInterrupt:
-            self.stop()
-            raise
+        """The serve carries the move out; meanwhile ``progress`` hears the fraction of its
+        planned time gone, as a local move reports it."""
+        began = time.monotonic()
+
+        def tick() -> None:
+            assert progress is not None
+            progress(min(1.0, (time.monotonic() - began) / max(plan.duration, 1e-9)))
+
+        answer = self._awaited("/api/goto", {**_body(plan), "wait": True},
+                               tick if progress is not None else None)
+        if progress is not None:
+            progress(1.0)  # there
         self._joints = self._joint_tuple(
             {k: math.radians(v) for k, v in answer["joints_deg"].items()})
 
@@ -249,31 +255,36 @@ class RemoteGimbal(Gimbal):
             {"quat": list(k.orientation.as_wxyz()), "time": k.time, "dwell": k.dwell,
              "speed_dps": None if k.speed is None else math.degrees(k.speed)}
             for k in keyframes]}
-        with ThreadPoolExecutor(1, thread_name_prefix="gimbalctl-run") as pool:
-            played = pool.submit(self.client.request, "POST", "/api/run", body, timeout=None)
-            try:
-                answer = self._await_run(played, progress)
-            except KeyboardInterrupt:
-                self.stop()  # which ends the run, so the request in the pool returns
-                raise
+        def tick() -> None:
+            run = self.client.request("GET", "/api/run")
+            if progress is not None and run["running"]:
+                progress(run["pass"], run["keyframe"], run["fraction"])
+
+        answer = self._awaited("/api/run", body, tick if progress is not None else None)
         self._joints = self._joint_tuple(
             {k: math.radians(v) for k, v in answer["joints_deg"].items()})
         if progress is not None:
             progress(loops, len(keyframes) - 1, 1.0)
         return RemotePlan.from_record(self.model, answer["planned"], {})
 
-    def _await_run(self, played: Future[Any], progress: PlayProgress | None) -> Any:
-        """The answer to the run request ``played``; until it comes, ``progress`` hears
-        how far the serve's run has got, every _PROGRESS_S."""
-        while True:
+    def _awaited(self, route: str, body: dict[str, Any],
+                 tick: Callable[[], None] | None) -> Any:
+        """The answer to a ``POST route`` that the serve gives when the motion is over;
+        until it comes, ``tick`` every _PROGRESS_S.  Ctrl-C stops the gimbal, which ends the
+        motion, so the request returns."""
+        with ThreadPoolExecutor(1, thread_name_prefix="gimbalctl-wait") as pool:
+            answer: Future[Any] = pool.submit(self.client.request, "POST", route, body,
+                                              timeout=None)
             try:
-                return played.result(timeout=_PROGRESS_S)
-            except TimeoutError:  # concurrent.futures raises the built-in one
-                if progress is None:
-                    continue
-                run = self.client.request("GET", "/api/run")
-                if run["running"]:
-                    progress(run["pass"], run["keyframe"], run["fraction"])
+                while True:
+                    try:
+                        return answer.result(timeout=_PROGRESS_S)
+                    except TimeoutError:  # concurrent.futures raises the built-in one
+                        if tick is not None:
+                            tick()
+            except KeyboardInterrupt:
+                self.stop()
+                raise
 
     def record(self, path: str | Path) -> None:
         """The serve writes the telemetry of its loop to ``path`` until ``stop_recording``

@@ -30,16 +30,26 @@ def http_address(text: str) -> tuple[str, int]:
 @click.option("--token-file", type=click.Path(dir_okay=False), metavar="FILE",
               help="The token every --http API call must carry (a file of mode 0600). Binding "
                    "beyond loopback without one makes up a token and prints it once.")
+@click.option("--where", is_flag=True,
+              help="Print the path of the port's API socket (for curl --unix-socket) and exit; "
+                   "exit 1 if no serve answers there.")
 @pass_session
 def serve(session: Session, connection: str | None, http: str | None,
-          token_file: str | None) -> None:
+          token_file: str | None, where: bool) -> None:
     """Hold the bus and run the control loop until Ctrl-C or SIGTERM.
 
     \b
     The local API listens on a Unix socket under $XDG_RUNTIME_DIR/gimbalctl/
-    (the user only); while it runs, status, goto, jog, home, stop, torque,
-    run and follow go through it.  When ready it prints one line: what it serves, where.
+    (/tmp/gimbalctl-UID/ without it; the user only); while it runs, status, goto,
+    jog, home, stop, torque, run and follow go through it.  When ready it prints
+    one line: what it serves, where.
     """
+    if where:
+        from gimbalctl.serve.locate import find_serve, socket_path
+
+        port = session.config().bus.port
+        click.echo(socket_path(port))
+        sys.exit(0 if find_serve(port) is not None else 1)
     try:
         import aiohttp  # noqa: F401
         import pymavlink  # noqa: F401

@@ -169,6 +169,11 @@ def test_bad_input_is_refused_in_the_apis_words_and_nothing_moves(serve: Serve,
                                                                   page: Any) -> None:
     box = control(page, "Euler (°)")
     box.clear()
+    box.send_keys("0, 0, 0")  # where it is: a plan of no time, and nothing moves
+    control(page, "Go to Euler").click()
+    plan = page.find_element("id", "plan")
+    wait_for(lambda: plan.text.endswith("path"), "the plan")
+    box.clear()
     box.send_keys("40, x, 0")
     control(page, "Go to Euler").click()
     error = page.find_element("id", "error")
@@ -176,6 +181,7 @@ def test_bad_input_is_refused_in_the_apis_words_and_nothing_moves(serve: Serve,
     code, answer = serve.call("goto", {"euler": [40, "x", 0]})
     assert code == 400
     assert error.text == f"gimbalctl: error: {answer['error']}"
+    assert plan.text == "–"  # the refused target planned nothing: no old plan beside it
     assert near(serve.still(), [0, 0, 0], 0.05)
 
 

@@ -11,6 +11,7 @@ import csv
 import itertools
 import json
 import os
+import re
 import select
 import signal
 import stat
@@ -25,7 +26,7 @@ from typing import Any
 
 import pytest
 
-from .test_cli import bad_input, gimbalctl, pan_left_twice_interactively
+from .test_cli import Terminal, bad_input, gimbalctl, pan_left_twice_interactively
 
 _names = itertools.count()
 
@@ -326,3 +327,17 @@ def test_record_through_the_serve_writes_the_move_and_ends_with_the_command(
     assert record.stat().st_size == size
     bad_input("--port", serve.port, "goto", "--joints", "0,0,0", "--record",
               str(tmp_path / "no" / "such" / "dir.csv"), words="cannot record to")
+
+
+def test_goto_through_the_serve_shows_its_progress_on_a_terminal(serve: Serve) -> None:
+    """As a local goto does: the bar fills while the serve carries the move out."""
+    term = Terminal("--port", serve.port, "goto", "--joints", "90,0,0", "--speed", "90")
+    try:
+        term.read_until(b"done: pan 90.")
+    finally:
+        code = term.exit_code()
+    shown = term.output.decode(errors="replace")
+    assert code == 0, shown
+    bars = re.findall(r"\] +(\d+)%", shown)
+    assert len(bars) >= 3 and bars[-1] == "100", shown  # it moved on while it waited
+    assert int(bars[0]) < 100

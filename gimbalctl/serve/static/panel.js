@@ -157,10 +157,11 @@ function numbersIn(text) {
   return text.split(",").map((s) => s.trim()).map((s) => (s !== "" && Number.isFinite(Number(s)) ? Number(s) : s));
 }
 
+/** Show the plan of a goto's answer; a refused goto (no answer) planned nothing. */
 function showPlan(answer) {
   const plan = answer && (answer.planned || answer);
-  if (!plan || plan.duration_s === undefined) return;
-  $("plan").textContent = `${plan.duration_s.toFixed(2)} s on the ${plan.path} path`;
+  $("plan").textContent = plan && plan.duration_s !== undefined
+    ? `${plan.duration_s.toFixed(2)} s on the ${plan.path} path` : "–";
 }
 
 for (const form of document.querySelectorAll("#goto form")) {

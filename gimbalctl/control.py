@@ -55,11 +55,16 @@ _AHEAD_TICKS = 0.1
 
 
 class Clock(Protocol):
-    """What the control loop needs of a clock (the simulator's clocks fit)."""
+    """What the control loop and the serve need of a clock (the simulator's clocks fit)."""
 
     def monotonic(self) -> float: ...
 
     def sleep(self, dt: float) -> None: ...
+
+    def wait(self, event: threading.Event, timeout: float) -> bool:
+        """Until ``event`` is set or ``timeout`` s of this clock's time have passed; whether
+        it is set."""
+        ...
 
 
 class SystemClock:
@@ -71,6 +76,9 @@ class SystemClock:
     def sleep(self, dt: float) -> None:
         if dt > 0:
             time.sleep(dt)
+
+    def wait(self, event: threading.Event, timeout: float) -> bool:
+        return event.wait(timeout) if timeout > 0 else event.is_set()
 
 
 @dataclass(frozen=True, slots=True)
@@ -341,9 +349,10 @@ class Controller:
         if thread is None:
             return
         self.brake()
-        deadline = time.monotonic() + 10.0
-        while self.moving and thread.is_alive() and time.monotonic() < deadline:
-            time.sleep(0.005)
+        clock = self.clock  # the loop's time: a simulated stop takes simulated seconds
+        deadline = clock.monotonic() + 10.0
+        while self.moving and thread.is_alive() and clock.monotonic() < deadline:
+            clock.sleep(0.005)
         self._halt.set()
         thread.join()
         self._thread = None

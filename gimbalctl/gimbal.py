@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import math
 import threading
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeAlias
@@ -521,7 +520,7 @@ class Gimbal:
         control = self._control
         if control.in_background:
             while control.moving and control.in_background:
-                time.sleep(control.period)
+                control.clock.sleep(control.period)  # a look per cycle, on the loop's clock
             self._raise_loop_error()
             return
         self._engage()
@@ -576,7 +575,7 @@ class Gimbal:
         if control.in_background:
             control.brake()
             while control.moving and control.in_background:
-                time.sleep(control.period)
+                control.clock.sleep(control.period)
             self._raise_loop_error()
             return
         if self._servo_run and not control.busy:

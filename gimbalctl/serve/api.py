@@ -67,8 +67,8 @@ _RATE_KEYS = ("rate_dps", "frame", "timeout")
 @dataclass
 class _Playing:
     """How far a keyframe run has got: the pass (0: heading for the start), when its move
-    under way began (event-loop time) and how long it takes, and the keyframes' arrivals
-    in it (none in an approach, which heads for the first)."""
+    under way began (on the control loop's clock) and how long it takes, and the keyframes'
+    arrivals in it (none in an approach, which heads for the first)."""
 
     passes: int
     keyframes: int
@@ -84,7 +84,7 @@ class _Playing:
         self.arrivals = arrivals
 
     def record(self, now: float) -> dict[str, Any]:
-        """The record of ``GET /api/run`` at event-loop time ``now``."""
+        """The record of ``GET /api/run`` at time ``now`` (the control loop's clock)."""
         elapsed = max(0.0, now - self.began)
         fraction = min(1.0, elapsed / self.duration) if self.duration > 0 else 1.0
         keyframe = heading_for(self.arrivals, elapsed) if self.arrivals else 0
@@ -243,12 +243,11 @@ class Api:
         ctl = self.controller
         plan, number = await asyncio.wrap_future(ctl.move(plan_of))
         mine = ctl.commands
-        loop = asyncio.get_running_loop()
         if plan.duration > 0 or pass_number > 0:  # an approach to where the camera is: none
-            playing.begin(pass_number, loop.time(), plan.duration,
+            playing.begin(pass_number, ctl.clock.monotonic(), plan.duration,
                           arrivals(plan, keyframes) if isinstance(plan, PathMove) else ())
             self._playing = playing  # running, as GET /api/run says, from its first move
-        await loop.run_in_executor(None, ctl.wait_move, number)
+        await asyncio.get_running_loop().run_in_executor(None, ctl.wait_move, number)
         if ctl.commands != mine:
             raise InterruptedRunError("the run was interrupted by another command")
         return plan
@@ -257,7 +256,7 @@ class Api:
         """How far the keyframe run under way has got; ``{"running": false}`` if none."""
         playing = self._playing
         return web.json_response({"running": False} if playing is None
-                                 else playing.record(asyncio.get_running_loop().time()))
+                                 else playing.record(self.controller.clock.monotonic()))
 
     async def record(self, request: web.Request) -> web.Response:
         """Write a row of telemetry per control cycle to ``path`` (absolute: the serve's

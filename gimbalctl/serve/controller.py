@@ -7,6 +7,10 @@ jobs the loop streams whatever drives the joints (a move, a setpoint, a rate
 command whose lapse brakes it) or holds where they are, and keeps a status
 snapshot for the streams.  A fault brakes (the Gimbal does that), is kept for
 the reports, and stops the cycling until the next command.
+
+Every time it keeps (the poses' times, when the status is next read, how long
+it idles waiting for a job) is on the Gimbal's clock: real time for users, a
+simulator's stepped time under test (``Clock.wait`` waits for a job on it).
 """
 
 from __future__ import annotations
@@ -14,12 +18,12 @@ from __future__ import annotations
 import logging
 import queue
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import TypeVar
 
+from gimbalctl.control import Clock
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable
 from gimbalctl.kinematics import Joints
@@ -40,7 +44,7 @@ class Pose:
 
     joints: Joints  # measured
     goals: Joints  # commanded
-    t: float  # monotonic seconds
+    t: float  # seconds on the loop's clock
     moving: bool
 
 
@@ -53,7 +57,7 @@ class Controller:
             queue.SimpleQueue()
         self._status_period = 1.0 / status_hz
         self._snapshot = gimbal.status()
-        self._pose = Pose(gimbal.joints, gimbal.joints, time.monotonic(), False)
+        self._pose = Pose(gimbal.joints, gimbal.joints, self.clock.monotonic(), False)
         self._holding = all(s.torque_on for s in self._snapshot.servos)
         self._fault: str | None = None
         self._moves = 0  # moves started
@@ -80,10 +84,16 @@ class Controller:
             except GimbalError as exc:
                 log.warning("braking on close: %s", exc)
         self._closing.set()
+        self._work.set()  # an idle loop looks up at once
         if self._thread.is_alive():
             self._thread.join()
 
     # -- reading --------------------------------------------------------------------
+
+    @property
+    def clock(self) -> Clock:
+        """The clock the loop runs on: the Gimbal's (real time, or a simulator's)."""
+        return self.gimbal.clock
 
     @property
     def pose(self) -> Pose:
@@ -180,7 +190,7 @@ class Controller:
     # -- the loop ---------------------------------------------------------------------
 
     def _run(self) -> None:
-        last_status = time.monotonic()
+        last_status = self.clock.monotonic()
         while not self._closing.is_set():
             self._run_jobs()
             try:
@@ -190,9 +200,9 @@ class Controller:
                     self._wait_for_job(_CHUNK_S)
                 self._moved()
                 period = _MOVING_STATUS_S if self.gimbal.moving else self._status_period
-                if time.monotonic() >= last_status + period:
+                if self.clock.monotonic() >= last_status + period:
                     self._snapshot = self.gimbal.status()
-                    last_status = time.monotonic()
+                    last_status = self.clock.monotonic()
             except (BusError, MoveTimeoutError) as exc:  # the gimbal has braked
                 self._failed_with(exc)
         self._run_jobs()
@@ -213,13 +223,13 @@ class Controller:
             self._moved()
 
     def _wait_for_job(self, timeout: float) -> None:
-        self._work.wait(timeout)
+        self.clock.wait(self._work, timeout)
 
     def _moved(self) -> None:
         """Publish the pose; note moves that have ended."""
         moving = self.gimbal.moving
-        self._pose = Pose(self.gimbal.joints, self.gimbal.commanded.position, time.monotonic(),
-                          moving)
+        self._pose = Pose(self.gimbal.joints, self.gimbal.commanded.position,
+                          self.clock.monotonic(), moving)
         if not moving and self._settled < self._moves:
             with self._changed:
                 self._settled = self._moves

@@ -1,15 +1,17 @@
 """MAVLink Gimbal Protocol v2 with pymavlink: the serve as gimbal device and gimbal manager.
 
 Always MAVLink 2 (the gimbal messages have ids above 255), whatever the
-environment says.  One thread reads messages and sends the streams:
-HEARTBEAT at 1 Hz (MAV_TYPE_GIMBAL), GIMBAL_DEVICE_ATTITUDE_STATUS and
+environment says.  One thread reads messages and acts on them: the
+informations on MAV_CMD_REQUEST_MESSAGE, a COMMAND_ACK for every command
+addressed to it.  Another sends the streams, each when it is due on the
+Gimbal's clock (real time, or a simulator's stepped time under test): HEARTBEAT
+at 1 Hz (MAV_TYPE_GIMBAL), GIMBAL_DEVICE_ATTITUDE_STATUS and
 GIMBAL_MANAGER_STATUS at the status rate (MAV_CMD_SET_MESSAGE_INTERVAL changes
-it); the informations on MAV_CMD_REQUEST_MESSAGE; a COMMAND_ACK for every
-command addressed to it.  Any controller is obeyed until one takes primary
-control with MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE; then only the primary and
-secondary ones.  Setpoints that are NaN throughout, zero quaternions and
-messages for another component move nothing.  Frames: see
-:mod:`gimbalctl.serve.frames`.
+it), so they keep their rate while a command waits for the control loop.
+Any controller is obeyed until one takes primary control with
+MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE; then only the primary and secondary ones.
+Setpoints that are NaN throughout, zero quaternions and messages for another
+component move nothing.  Frames: see :mod:`gimbalctl.serve.frames`.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ import logging
 import math
 import os
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any, ClassVar
@@ -44,6 +45,8 @@ DEVICE_INFORMATION, ATTITUDE_STATUS = 283, 285
 STREAMS = (HEARTBEAT, MANAGER_STATUS, ATTITUDE_STATUS)
 MAX_STREAM_HZ = 50.0
 RATE_LAPSE_S = 1.0  # ground stations re-send rate commands every 0.5 s
+_RECEIVE_S = 0.05  # the longest wait for a message: how soon a close is noticed
+_IDLE_S = 1.0  # how long the streams sleep with every one of them off (a change wakes them)
 
 # Capabilities: retract, neutral, every axis following the vehicle, earth-frame yaw
 # (with the autopilot's heading), pointing at a location.
@@ -80,19 +83,31 @@ class MavlinkEndpoint:
             settings.connection, source_system=settings.system_id,
             source_component=settings.component_id, autoreconnect=True)
         self.mav: Any = self.link.mav
-        self._t0 = time.monotonic()
+        self._sending = threading.Lock()  # one frame at a time: the streams' and the replies'
+        send = self.mav.send
+
+        def send_one(*args: Any, **kwargs: Any) -> Any:
+            with self._sending:
+                return send(*args, **kwargs)
+        self.mav.send = send_one
+        self.clock = controller.clock
+        self._t0 = self.clock.monotonic()
         default = 1.0 / settings.status_hz
         self._default = {HEARTBEAT: 1.0, MANAGER_STATUS: default, ATTITUDE_STATUS: default}
         self._interval: dict[int, float | None] = dict(self._default)
-        self._due = dict.fromkeys(STREAMS, 0.0)
+        self._due = dict.fromkeys(STREAMS, self._t0)
+        self._schedule = threading.Lock()  # the intervals and due times
+        self._rescheduled = threading.Event()  # an interval changed (or closing): look again
         self.primary = (0, 0)
         self.secondary = (0, 0)
         self.heading = 0.0
         self._heading_known = False
         self._flags = frames.YAW_IN_VEHICLE_FRAME
         self._closing = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="gimbalctl-serve-mavlink",
-                                        daemon=True)
+        self._threads = (
+            threading.Thread(target=self._receive, name="gimbalctl-serve-mavlink", daemon=True),
+            threading.Thread(target=self._stream, name="gimbalctl-serve-mavlink-streams",
+                             daemon=True))
         model = controller.gimbal.model
         self._limits = frames.limits(controller.gimbal.config.axes)
         yaw_axes = [j for j, a in zip(model.joints, controller.gimbal.config.axes, strict=True)
@@ -107,36 +122,51 @@ class MavlinkEndpoint:
                 f"component {self.component_id}")
 
     def start(self) -> None:
-        """Start the thread that reads and streams."""
-        self._thread.start()
+        """Start the threads that read and stream."""
+        for thread in self._threads:
+            thread.start()
 
     def close(self) -> None:
-        """Stop the thread and close the connection (idempotent)."""
+        """Stop the threads and close the connection (idempotent)."""
         self._closing.set()
-        if self._thread.is_alive():
-            self._thread.join()
+        self._rescheduled.set()
+        for thread in self._threads:
+            if thread.is_alive():
+                thread.join()
         self.link.close()
 
-    # -- the loop -------------------------------------------------------------------
+    # -- the threads ------------------------------------------------------------------
 
-    def _run(self) -> None:
+    def _receive(self) -> None:
+        """Read messages and act on them until closed."""
         while not self._closing.is_set():
-            now = time.monotonic()
-            for message_id in STREAMS:
-                interval = self._interval[message_id]
-                if interval is not None and now >= self._due[message_id]:
-                    self._send(message_id)
-                    self._due[message_id] = max(self._due[message_id] + interval, now)
-            wait = min((self._due[m] for m in STREAMS if self._interval[m] is not None),
-                       default=now + 0.05) - time.monotonic()
             try:
-                message = self.link.recv_match(blocking=True,
-                                               timeout=min(max(wait, 0.001), 0.05))
+                message = self.link.recv_match(blocking=True, timeout=_RECEIVE_S)
             except OSError as exc:  # a peer that went away: keep listening
                 log.debug("mavlink receive: %s", exc)
                 continue
             if message is not None:
                 self.handle(message)
+
+    def _stream(self) -> None:
+        """Send each stream when it is due on the clock, and sleep until the next is; a
+        late one is sent once, not caught up in a burst."""
+        clock = self.clock
+        while not self._closing.is_set():
+            self._rescheduled.clear()
+            now = clock.monotonic()
+            with self._schedule:
+                due = [m for m in STREAMS
+                       if self._interval[m] is not None and now >= self._due[m]]
+                for message_id in due:
+                    interval = self._interval[message_id]
+                    assert interval is not None
+                    self._due[message_id] = max(self._due[message_id] + interval, now)
+                upcoming = min((self._due[m] for m in STREAMS if self._interval[m] is not None),
+                               default=now + _IDLE_S)
+            for message_id in due:
+                self._send(message_id)
+            clock.wait(self._rescheduled, upcoming - clock.monotonic())
 
     def handle(self, message: Any) -> None:
         """Act on one received message (what is not for this gimbal is ignored)."""
@@ -165,7 +195,7 @@ class MavlinkEndpoint:
     # -- sending ----------------------------------------------------------------------
 
     def _ms(self) -> int:
-        return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
+        return int((self.clock.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
 
     def _send(self, message_id: int) -> None:
         try:
@@ -333,12 +363,14 @@ class MavlinkEndpoint:
         if message_id not in STREAMS or not _valid(micros):
             return int(ML.MAV_RESULT_UNSUPPORTED if message_id not in STREAMS
                        else ML.MAV_RESULT_DENIED)
-        if micros < 0:
-            self._interval[message_id] = None
-        else:
-            self._interval[message_id] = (self._default[message_id] if micros == 0 else
-                                          max(micros / 1e6, 1.0 / MAX_STREAM_HZ))
-            self._due[message_id] = time.monotonic()
+        with self._schedule:
+            if micros < 0:
+                self._interval[message_id] = None
+            else:
+                self._interval[message_id] = (self._default[message_id] if micros == 0 else
+                                              max(micros / 1e6, 1.0 / MAX_STREAM_HZ))
+                self._due[message_id] = self.clock.monotonic()
+        self._rescheduled.set()
         return int(ML.MAV_RESULT_ACCEPTED)
 
     def _manager_pitchyaw(self, p: tuple[float, ...], source: tuple[int, int]) -> int:

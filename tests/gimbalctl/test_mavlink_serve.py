@@ -2,7 +2,10 @@
 
 A pymavlink peer on loopback UDP plays ground station and autopilot: every
 message and command the serve handles, checked through the frame conversion
-against where the joints went; bad and foreign messages move nothing.
+against where the joints went; bad and foreign messages move nothing.  The
+serve runs on stepped simulated time (see serve_rigs): the streams' intervals,
+lapsing rate setpoints and moves all keep to it, and it moves only as the test
+lets it (``pass_time``, ``still``, a peer waiting for a stream's message).
 """
 
 from __future__ import annotations
@@ -11,9 +14,9 @@ import itertools
 import math
 import socket
 import statistics
-import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Any
@@ -21,13 +24,14 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from firmware_sim.clock import GatedClock
 from gimbalctl import default_config
 from gimbalctl.config import MavlinkConfig
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.mavlink import ML, MavlinkEndpoint
 
-from .serve_rigs import joints_deg, running_controller, still
+from .serve_rigs import STEP_S, bus_name, gated, joints_deg, pass_time, running_controller, still
 
 NAN = math.nan
 GIMBAL = 154
@@ -41,14 +45,22 @@ def free_udp_port() -> int:
         return port
 
 
-class Peer:
-    """A ground station / autopilot: pymavlink on udpin, as ground stations listen."""
+_LATE_S = 0.2  # wall seconds a message already sent may still take to arrive
 
-    def __init__(self, port: int, system: int = 255, component: int = 190) -> None:
+
+class Peer:
+    """A ground station / autopilot: pymavlink on udpin, as ground stations listen.
+
+    With ``clock`` (a stepped serve's), waiting for a stream's message lets the serve's
+    simulated time run on, a step at a time, until it comes."""
+
+    def __init__(self, port: int, system: int = 255, component: int = 190,
+                 clock: GatedClock | None = None) -> None:
         self.conn: Any = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}",
                                                     source_system=system,
                                                     source_component=component)
         self.mav: Any = self.conn.mav
+        self.clock = clock
 
     def close(self) -> None:
         self.conn.close()
@@ -59,24 +71,41 @@ class Peer:
             pass
 
     def receive(self, kind: str, timeout: float = 10.0, component: int = GIMBAL) -> Any:
-        """The next ``kind`` message from ``component``; None after ``timeout``."""
+        """The next ``kind`` message from ``component``; None after ``timeout`` seconds: of
+        the serve's simulated time with a ``clock``, else of wall time."""
+        clock = self.clock
+        if clock is None:
+            return self._arrived(kind, timeout, component)
+        end = clock.monotonic() + timeout
+        while (message := self._arrived(kind, 0.0, component)) is None:
+            if clock.monotonic() >= end:  # what was sent by then may still be on its way
+                return self._arrived(kind, _LATE_S, component)
+            clock.run_to(min(clock.monotonic() + STEP_S, end))
+        return message
+
+    def _arrived(self, kind: str, timeout: float, component: int) -> Any:
+        """The next ``kind`` message from ``component`` within ``timeout`` wall seconds
+        (0: of those already arrived); None if none."""
         deadline = time.monotonic() + timeout
-        while (left := deadline - time.monotonic()) > 0:
-            message = self.conn.recv_match(type=kind, blocking=True, timeout=left)
-            if message is not None and message.get_srcComponent() == component:
+        while True:
+            left = deadline - time.monotonic()
+            message = self.conn.recv_match(type=kind, blocking=left > 0,
+                                           timeout=max(left, 0.0))
+            if message is None or message.get_srcComponent() == component:
                 return message
-        return None
 
     def command(self, command: int, *params: float, component: int = GIMBAL,
-                source: int | None = None) -> int | None:
-        """Send COMMAND_LONG; the result of its ACK (None: no ACK within 2 s)."""
+                source: int | None = None, timeout: float = 10.0) -> int | None:
+        """Send COMMAND_LONG; the result of its ACK (None: no ACK within ``timeout`` wall
+        seconds: the serve answers as soon as its loop has taken a command up, and a
+        stepped serve's time runs on for that by itself, see serve_rigs._Handover)."""
         if source is not None:
             self.mav.srcComponent = source
         p = [*params, *([0.0] * (7 - len(params)))]
         self.mav.command_long_send(1, component, command, 0, *p)
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + timeout
         while (left := deadline - time.monotonic()) > 0:
-            ack = self.receive("COMMAND_ACK", left, component)
+            ack = self._arrived("COMMAND_ACK", left, component)
             if ack is not None and ack.command == command:
                 assert (ack.target_system, ack.target_component) == (255, self.mav.srcComponent)
                 return int(ack.result)
@@ -96,8 +125,9 @@ def mavlink_rig(home: tuple[float, float, float] | None = None,
                 component: int = GIMBAL) -> Iterator[Rig]:
     port = free_udp_port()
     settings = MavlinkConfig(f"udpout:127.0.0.1:{port}", component_id=component, home=home)
-    with running_controller(replace(default_config(), mavlink=settings)) as controller:
-        peer = Peer(port)
+    with running_controller(replace(default_config(), mavlink=settings),
+                            stepped=True) as controller:
+        peer = Peer(port, clock=gated(controller))
         endpoint = MavlinkEndpoint(controller, settings)
         endpoint.start()
         try:
@@ -144,7 +174,14 @@ def test_informations_on_request_carry_the_limits(rig: Rig) -> None:
     assert rig.peer.command(ML.MAV_CMD_DO_SET_SERVO, 1, 1500) == ML.MAV_RESULT_UNSUPPORTED
 
 
+def sync(rig: Rig) -> None:
+    """Once this returns, the serve has acted on every message sent before: they are read
+    and acted on in order, and this one's ACK comes after."""
+    assert rig.peer.command(ML.MAV_CMD_REQUEST_MESSAGE, 33) == ML.MAV_RESULT_UNSUPPORTED
+
+
 def settle(rig: Rig) -> tuple[float, float, float]:
+    sync(rig)
     return still(rig.controller)
 
 
@@ -204,14 +241,16 @@ def test_nothing_moves_for_nan_zero_or_foreign_setpoints(rig: Rig) -> None:
     assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 150, 0, NAN, NAN
                         ) == ML.MAV_RESULT_DENIED
     # A command for another component gets no answer from this one.
-    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 10, 10, component=171) is None
+    assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 10, 10, component=171,
+                        timeout=2.0) is None
     assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
 
 
 def test_rate_setpoints_turn_then_lapse(rig: Rig) -> None:
     # Yaw right at 0.5 rad/s: pan turns negative, then the command lapses and it brakes.
     rig.peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, NAN, NAN, NAN, 0.5)
-    time.sleep(0.3)
+    sync(rig)
+    pass_time(rig.controller, 0.3)
     assert joints_deg(rig.controller)[0] < -1.0
     pan = settle(rig)[0]
     assert -60.0 < pan < -10.0
@@ -260,7 +299,7 @@ def test_message_intervals_are_honoured(rig: Rig) -> None:
     fast = intervals_ms(peer, 21)
     assert min(fast) >= 0 and statistics.median(fast) < 300
     assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 285, -1) == ML.MAV_RESULT_ACCEPTED
-    time.sleep(0.2)
+    pass_time(rig.controller, 0.2)
     peer.drain()  # what was already on its way
     assert peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS", timeout=1.5) is None
     assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 285, 0) == ML.MAV_RESULT_ACCEPTED
@@ -280,7 +319,8 @@ def test_region_of_interest_then_neutral_then_retract(rig: Rig) -> None:
     assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.6)
     q = list(frames.pitch_yaw(R(-30), 0.0).as_wxyz())
     rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, frames.RETRACT, q, NAN, NAN, NAN)
-    time.sleep(0.5)
+    sync(rig)
+    pass_time(rig.controller, 0.5)
     assert not any(s.torque_on for s in rig.controller.status().servos)
     rig.peer.drain()
     status = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS")
@@ -301,7 +341,8 @@ def test_earth_frame_yaw_uses_the_autopilot_heading(rig: Rig) -> None:
     vehicle = frames.pitch_yaw(0.0, R(30))  # heading 30° east of north
     rig.peer.mav.autopilot_state_for_gimbal_device_send(
         1, GIMBAL, 0, list(vehicle.as_wxyz()), 0, NAN, NAN, NAN, 0, NAN, 0, 0)
-    time.sleep(0.3)
+    sync(rig)
+    pass_time(rig.controller, 0.3)
     q = list(frames.pitch_yaw(0.0, R(50)).as_wxyz())  # 50° east of north
     rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, frames.YAW_IN_EARTH_FRAME, q,
                                                  NAN, NAN, NAN)
@@ -319,8 +360,8 @@ def test_earth_frame_yaw_uses_the_autopilot_heading(rig: Rig) -> None:
 
 def test_a_restarted_peer_is_served_again(rig: Rig) -> None:
     rig.peer.close()
-    time.sleep(0.5)  # the serve keeps sending into the void meanwhile
-    rig.peer = Peer(rig.port)
+    pass_time(rig.controller, 0.5)  # the serve keeps sending into the void meanwhile
+    rig.peer = Peer(rig.port, clock=rig.peer.clock)
     assert rig.peer.receive("HEARTBEAT") is not None
     assert rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, -45, NAN, NAN
                             ) == ML.MAV_RESULT_ACCEPTED
@@ -336,7 +377,7 @@ def test_two_gimbals_on_one_port_steered_by_component() -> None:
     encoder: Any = ML.MAVLink(None, srcSystem=255, srcComponent=190)
     decoder: Any = ML.MAVLink(None)
     decoder.robust_parsing = True
-    with running_controller() as first, running_controller() as second:
+    with running_controller(stepped=True) as first, running_controller(stepped=True) as second:
         endpoints = [MavlinkEndpoint(ctl, MavlinkConfig(f"udpout:127.0.0.1:{port}",
                                                         component_id=component))
                      for ctl, component in ((first, 154), (second, 171))]
@@ -346,9 +387,11 @@ def test_two_gimbals_on_one_port_steered_by_component() -> None:
             senders: dict[int, tuple[str, int]] = {}
             acks: list[int] = []
 
-            def pump(seconds: float) -> None:
-                end = time.monotonic() + seconds
-                while time.monotonic() < end:
+            def pump(seconds: float, until: Callable[[], bool]) -> None:
+                """Read what comes for ``seconds`` and until ``until()``, at most 10 s."""
+                start = time.monotonic()
+                while (time.monotonic() < start + seconds or not until()) and \
+                        time.monotonic() < start + 10.0:
                     try:
                         data, address = peer.recvfrom(4096)
                     except TimeoutError:
@@ -358,12 +401,13 @@ def test_two_gimbals_on_one_port_steered_by_component() -> None:
                         if message.get_type() == "COMMAND_ACK":
                             acks.append(message.get_srcComponent())
 
-            pump(1.5)
+            # Their first messages go out at once; no more come while their time stands still.
+            pump(0.0, lambda: set(senders) == {154, 171})
             assert set(senders) == {154, 171}
             command = encoder.command_long_encode(1, 171, 1000, 0, -30, 0, NAN, NAN, 0, 0, 0)
             for address in senders.values():  # as a router forwards to every endpoint
                 peer.sendto(command.pack(encoder), address)
-            pump(0.5)
+            pump(0.5, lambda: 171 in acks)
             assert acks == [171]
             assert still(second) == pytest.approx((0.0, 30.0, 0.0), abs=0.6)
             assert still(first) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
@@ -373,43 +417,28 @@ def test_two_gimbals_on_one_port_steered_by_component() -> None:
             peer.close()
 
 
-class GatedClock:
-    """The simulator's manual clock, let run only as far as the test allows: the loop and
-    the test's setpoints then keep in step however busy the machine is."""
+class _HandingOver(MavlinkEndpoint):
+    """An endpoint whose wait for the loop to carry a command out is the test's: it hands
+    the command over and returns; ``carried_out`` then judges it as the endpoint would."""
 
-    def __init__(self, inner: Any) -> None:
-        self.inner = inner
-        self.allowed = inner.monotonic()
-        self.changed = threading.Condition()
+    handed: Future[Any] | None = None
 
-    def monotonic(self) -> float:
-        return float(self.inner.monotonic())
+    def _wait(self, future: Future[Any]) -> bool:
+        self.handed = future
+        return True
 
-    def sleep(self, dt: float) -> None:
-        with self.changed:
-            self.changed.wait_for(lambda: self.inner.monotonic() + dt <= self.allowed)
-            self.inner.sleep(dt)
-            self.changed.notify_all()
-
-    def run_to(self, t: float, period: float) -> None:
-        """Let simulated time run to ``t`` (at least); return once the loop is within a
-        cycle of it."""
-        with self.changed:
-            self.allowed = max(self.allowed, t)
-            self.changed.notify_all()
-            assert self.changed.wait_for(lambda: self.inner.monotonic() >= t - period, 60), \
-                "the control loop stopped running"
-
-    def release(self) -> None:
-        with self.changed:
-            self.allowed = math.inf
-            self.changed.notify_all()
+    def carried_out(self) -> bool:
+        future, self.handed = self.handed, None
+        assert future is not None and future.done(), "the loop did not take the command up"
+        return super()._wait(future)
 
 
 @pytest.mark.timeout(600)  # simulated time runs as fast as the machine lets it
 def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
     """A ground station re-sends a slow yaw rate every 0.5 s for an hour of simulated time
-    (the loop at 4 Hz): the pan ends where the rate says, to within the tolerance."""
+    (the loop at 4 Hz): the pan ends where the rate says, to within the tolerance.  Each
+    command is handed in at its time, while simulated time stands still, and carried out
+    before the next (this thread sends them all; no thread to start and wait for each)."""
     from firmware_sim import state
     from gimbalctl.gimbal import Gimbal
     from gimbalctl.targets import JointAngles
@@ -421,9 +450,11 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
     with Gimbal.open(config) as gimbal:
         clock = GatedClock(state.open_link(name).clock)
         gimbal.clock = clock
-        controller = Controller(gimbal)
+        # The servos' health read once a minute, not at every cycle of 4 Hz: reading it
+        # takes no simulated time, so it cannot change where the pan goes, only the cost.
+        controller = Controller(gimbal, status_hz=1 / 60)
         controller.start()
-        endpoint = MavlinkEndpoint(controller, MavlinkConfig(
+        endpoint = _HandingOver(controller, MavlinkConfig(
             f"udpout:127.0.0.1:{free_udp_port()}"))  # messages are handed in directly
         encoder: Any = ML.MAVLink(None, srcSystem=255, srcComponent=190)
         decoder: Any = ML.MAVLink(None)
@@ -431,32 +462,19 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
             moved = controller.move(lambda g: g.plan(JointAngles((-90.0, 0.0, 0.0),
                                                                  degrees=True)))
             t0 = clock.monotonic()
-            clock.run_to(t0 + 10.0, 0.25)
+            clock.run_to(t0 + 10.0)
             moved.result()
             assert joints_deg(controller)[0] == pytest.approx(-90.0, abs=0.6)
             yaw_rate = R(-0.05)  # yaw left at 0.05°/s: pan turns +180° in the hour
             start = clock.monotonic()
-            queued = threading.Event()
-            submit = controller.submit
-
-            def noted(job: Any) -> Any:
-                future = submit(job)
-                queued.set()
-                return future
-
-            controller.submit = noted  # type: ignore[method-assign]
+            message = decoder.decode(bytearray(encoder.gimbal_manager_set_pitchyaw_encode(
+                1, GIMBAL, 0, 0, NAN, NAN, NAN, yaw_rate).pack(encoder)))
             for k in range(7200):
-                message = encoder.gimbal_manager_set_pitchyaw_encode(
-                    1, GIMBAL, 0, 0, NAN, NAN, NAN, yaw_rate)
-                queued.clear()
-                sender = threading.Thread(target=endpoint.handle, args=(
-                    decoder.decode(bytearray(message.pack(encoder))),))
-                sender.start()
-                assert queued.wait(60)  # the command waits for the loop: now let it run
-                clock.run_to(start + 0.5 * (k + 1), 0.25)
-                sender.join()
+                endpoint.handle(message)  # the command waits for the loop: now let it run
+                clock.run_to(start + 0.5 * (k + 1))
+                assert endpoint.carried_out()
             turned = clock.monotonic() - start
-            clock.run_to(clock.monotonic() + 10.0, 0.25)  # the last command lapses, brakes
+            clock.run_to(clock.monotonic() + 10.0)  # the last command lapses, brakes
             pan = joints_deg(controller)[0]
             # Where the rate says (the lapse adds at most a second at the end).
             assert -90.0 + 0.05 * turned - 0.5 < pan < -90.0 + 0.05 * (turned + 1.0) + 0.5
@@ -476,11 +494,10 @@ def test_failure_and_limit_flags_in_the_attitude_status(rig: Rig) -> None:
     rig.peer.drain()
     flags = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").failure_flags
     assert flags == ML.GIMBAL_DEVICE_ERROR_FLAGS_AT_YAW_LIMIT
-    name = rig.controller.gimbal.config.bus.port.split("://")[1].split("?")[0]
-    tilt = state.open_link(name).bus.servo(2)
+    tilt = state.open_link(bus_name(rig.controller.gimbal)).bus.servo(2)
     assert tilt is not None
     tilt.raise_hardware_error("overheating")
-    time.sleep(0.5)
+    pass_time(rig.controller, 0.5)  # the servos' health is read at the status rate
     rig.peer.drain()
     flags = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").failure_flags
     assert flags & ML.GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR

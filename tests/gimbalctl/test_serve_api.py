@@ -1,7 +1,10 @@
 """The serve's API on a real aiohttp server, over a controller on the simulated bus.
 
 Requests go through aiohttp's own client to a real listening server, and the
-answers are checked against what the servos then do.
+answers are checked against what the servos then do.  The controller runs on
+stepped simulated time (see serve_rigs): time moves only as the test lets it
+(``pass_time``, ``during``, ``still``), so no setpoint lapses, nor a move ends,
+because the machine is busy.
 """
 
 from __future__ import annotations
@@ -20,7 +23,15 @@ from aiohttp.test_utils import TestClient, TestServer
 from gimbalctl.serve.api import make_app
 from gimbalctl.serve.controller import Controller
 
-from .serve_rigs import joints_deg, running_controller, still
+from .serve_rigs import (
+    bus_name,
+    during,
+    joints_deg,
+    pass_time,
+    running_controller,
+    still,
+    until,
+)
 
 Client = TestClient[Any, Any]
 
@@ -32,8 +43,8 @@ async def api(controller: Controller) -> AsyncIterator[Client]:
 
 
 def run(test: Callable[[Controller, Client], Awaitable[None]]) -> None:
-    """Run an async test against a fresh controller and API."""
-    with running_controller() as controller:
+    """Run an async test against a fresh controller, on stepped time, and API."""
+    with running_controller(stepped=True) as controller:
         async def main() -> None:
             async with api(controller) as client:
                 await test(controller, client)
@@ -62,7 +73,8 @@ def test_status_is_the_cli_record() -> None:
 
 def test_goto_waits_and_reports_where_it_went() -> None:
     async def test(ctl: Controller, client: Client) -> None:
-        out = await post(client, "/api/goto", {"euler": [30, 20, -10], "wait": True})
+        out = await during(ctl, post(client, "/api/goto", {"euler": [30, 20, -10],
+                                                           "wait": True}))
         assert out["waited"] is True
         assert out["planned"]["goal_deg"] == pytest.approx(
             {"pan": 30.0, "tilt": 20.0, "roll": -10.0}, abs=1e-3)
@@ -114,11 +126,11 @@ def test_body_that_is_not_json_is_400() -> None:
 
 def test_jog_home_stop_and_torque() -> None:
     async def test(ctl: Controller, client: Client) -> None:
-        await post(client, "/api/jog", {"axis": "pan", "degrees": 25, "frame": "base",
-                                        "wait": True})
+        await during(ctl, post(client, "/api/jog", {"axis": "pan", "degrees": 25,
+                                                    "frame": "base", "wait": True}))
         assert joints_deg(ctl)[0] == pytest.approx(25.0, abs=0.6)
         await post(client, "/api/jog", {"axis": "sideways", "degrees": 5}, status=400)
-        await post(client, "/api/home", {"wait": True})
+        await during(ctl, post(client, "/api/home", {"wait": True}))
         assert joints_deg(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.6)
         assert await post(client, "/api/torque", {"on": False}) == {"torque": "off"}
         record = await (await client.get("/api/status")).json()
@@ -129,7 +141,7 @@ def test_jog_home_stop_and_torque() -> None:
         assert [s["torque_on"] for s in record["servos"]] == [True, True, True]
         # A long move braked halfway stops short of its goal, within the joint limits.
         await post(client, "/api/goto", {"joints": [170, 0, 0], "speed": 20})  # 8.5 s
-        await asyncio.sleep(0.5)
+        await asyncio.to_thread(pass_time, ctl, 0.5)
         assert await post(client, "/api/stop") == {"stopped": True}
         stopped = await asyncio.to_thread(still, ctl)
         assert 2.0 < stopped[0] < 120.0
@@ -151,7 +163,7 @@ def test_rate_command_turns_then_lapses() -> None:
 def test_follow_heads_for_each_new_setpoint() -> None:
     async def test(ctl: Controller, client: Client) -> None:
         assert await post(client, "/api/follow", {"euler": [40, 0, 0]}) == {"following": True}
-        await asyncio.sleep(0.2)
+        await asyncio.to_thread(pass_time, ctl, 0.2)
         await post(client, "/api/follow", {"euler": [-20, 10, 0]})
         assert await asyncio.to_thread(still, ctl) == pytest.approx((-20.0, 10.0, 0.0),
                                                                     abs=0.6)
@@ -182,6 +194,7 @@ def test_stream_sends_status_and_takes_setpoints() -> None:
                 led = led or goals["pan"] > joints["pan"] + 0.1
                 if joints["pan"] > 14.95 and not message["moving"]:
                     break
+                await asyncio.to_thread(pass_time, ctl, 0.02)  # a status or two per step
             else:
                 pytest.fail("the stream never showed the move done")
             assert led, "no status showed the goal ahead of the moving pan"
@@ -214,7 +227,8 @@ def test_a_client_dropping_mid_stream_leaves_the_others_served() -> None:
         dropped._response.connection.transport.abort()  # type: ignore[union-attr]
         async with client.ws_connect("/api/stream?rate_hz=20") as other:
             assert (await other.receive_json(timeout=10))["type"] == "status"
-            out = await post(client, "/api/goto", {"joints": [0, 20, 0], "wait": True})
+            out = await during(ctl, post(client, "/api/goto", {"joints": [0, 20, 0],
+                                                               "wait": True}))
             assert out["joints_deg"]["tilt"] == pytest.approx(20.0, abs=0.6)
             assert (await other.receive_json(timeout=10))["type"] == "status"
         # The rate command lapsed: the pan stopped, it did not turn on.
@@ -232,6 +246,8 @@ def test_concurrent_clients_watch_goto_and_follow() -> None:
                 while len(seen) < 30:
                     message = await _next(ws, "status")
                     seen.append(message["status"]["joints_deg"]["pan"])
+                    # The watcher sets the pace: the goto takes a dozen of its statuses.
+                    await asyncio.to_thread(pass_time, ctl, 0.05)
 
         async def mover() -> None:
             await post(client, "/api/goto", {"joints": [60, 0, 0], "wait": True})
@@ -241,7 +257,9 @@ def test_concurrent_clients_watch_goto_and_follow() -> None:
             for _ in range(20):
                 assert (await client.get("/api/status")).status == 200
 
-        await asyncio.gather(watch(), mover(), poller())
+        moved = asyncio.ensure_future(mover())
+        await asyncio.gather(watch(), poller())
+        await during(ctl, moved)  # what is left of it, if anything
         assert max(seen) > 30.0  # the watcher saw the goto while it ran
         assert await asyncio.to_thread(still, ctl) == pytest.approx((-30.0, 0.0, 0.0), abs=0.6)
     run(test)
@@ -249,26 +267,26 @@ def test_concurrent_clients_watch_goto_and_follow() -> None:
 
 def test_a_fault_is_409() -> None:
     # The tilt servo stops answering mid-move: the move fails with a bus fault.
-    with running_controller(options="timing=none") as ctl:
+    with running_controller(options="timing=none", stepped=True) as ctl:
         async def main() -> None:
             async with api(ctl) as client:
                 from firmware_sim import state
 
-                name = ctl.gimbal.config.bus.port.split("://")[1].split("?")[0]
-                bus = state.open_link(name).bus
+                bus = state.open_link(bus_name(ctl.gimbal)).bus
                 task = asyncio.create_task(post(client, "/api/goto",
                                                 {"joints": [150, 0, 0], "wait": True},
                                                 status=409))
-                await asyncio.sleep(0.3)
+                await until(ctl, lambda: ctl.pose.moving)
+                await asyncio.to_thread(pass_time, ctl, 0.3)
                 servo = bus.servo(2)
                 assert servo is not None
                 servo.powered = False
-                out = await task
+                out = await during(ctl, task)
                 assert "servo 2" in out["error"] or "tilt" in out["error"]
                 assert ctl.fault is not None
                 # A bus fault again on the next command: still 409, not 400.
-                await post(client, "/api/goto", {"joints": [0, 0, 0], "wait": True},
-                           status=409)
+                await during(ctl, post(client, "/api/goto", {"joints": [0, 0, 0], "wait": True},
+                                       status=409))
         asyncio.run(main())
 
 
@@ -277,9 +295,10 @@ def test_run_reaches_the_first_keyframe_at_its_own_time_as_a_local_run_does() ->
         from gimbalctl.quaternion import Quaternion
 
         first = list(Quaternion.from_euler("ZYX", (30, 0, 0), degrees=True).as_wxyz())
-        start = asyncio.get_running_loop().time()
-        out = await post(client, "/api/run", {"keyframes": [{"quat": first, "time": 2.0}]})
-        assert asyncio.get_running_loop().time() - start >= 2.0  # not the default pace
+        start = ctl.clock.monotonic()
+        out = await during(ctl, post(client, "/api/run", {"keyframes": [{"quat": first,
+                                                                         "time": 2.0}]}))
+        assert ctl.clock.monotonic() - start >= 2.0  # not the default pace
         assert out["joints_deg"]["pan"] == pytest.approx(30.0, abs=0.6)
     run(test)
 
@@ -302,7 +321,7 @@ def test_a_run_under_way_says_how_far_it_has_got() -> None:
                 assert (record["passes"], record["keyframes"]) == (2, 3)
                 assert 0.0 <= record["fraction"] <= 1.0
                 seen.append((record["pass"], record["keyframe"]))
-            await asyncio.sleep(0.05)
+            await asyncio.to_thread(pass_time, ctl, 0.05)
         await played
         assert seen == sorted(seen)  # never back: pass by pass, keyframe by keyframe
         assert (1, 1) in seen and (1, 2) in seen and (2, 2) in seen
@@ -318,9 +337,9 @@ def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
         def quat(pan: float) -> list[float]:
             return list(Quaternion.from_euler("ZYX", (pan, 0, 0), degrees=True).as_wxyz())
 
-        out = await post(client, "/api/run", {"keyframes": [
+        out = await during(ctl, post(client, "/api/run", {"keyframes": [
             {"quat": quat(0)}, {"quat": quat(40), "time": 0.5}, {"quat": quat(-10),
-                                                                  "dwell": 0.2}]})
+                                                                  "dwell": 0.2}]}))
         assert out["waited"] is True and out["planned"]["duration_s"] > 0.5
         assert out["joints_deg"]["pan"] == pytest.approx(-10.0, abs=0.6)
         for body, words in (({"keyframes": []}, "at least one keyframe"),
@@ -330,9 +349,10 @@ def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
             assert words in (await post(client, "/api/run", body, status=400))["error"]
         slow = asyncio.create_task(post(client, "/api/run", {"keyframes": [
             {"quat": quat(-10)}, {"quat": quat(90), "time": 8.0}]}, status=409))
-        await asyncio.sleep(1.0)
+        await until(ctl, lambda: ctl.pose.moving)  # under way
+        await asyncio.to_thread(pass_time, ctl, 1.0)
         await post(client, "/api/stop")
-        assert "interrupted" in (await slow)["error"]
+        assert "interrupted" in (await during(ctl, slow))["error"]
         pan = (await asyncio.to_thread(still, ctl))[0]
         assert -10.0 < pan < 60.0
     run(test)

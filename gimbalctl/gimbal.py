@@ -122,8 +122,10 @@ class Gimbal:
         servos = self.bus.telemetry()  # a faulted gimbal can still report
         self._torque_on = all(servo.torque_on for servo in servos)
         self._servo_run = any(servo.velocity_rad_s != 0.0 for servo in servos)
-        return Controller(self.model, self.bus, self.config.control,
-                          self._clock or SystemClock(), JointState(_joints(servos)))
+        # A port in simulated time brings its clock: moves then take no wall time.
+        clock = self._clock or self.bus.bus.port_clock or SystemClock()
+        return Controller(self.model, self.bus, self.config.control, clock,
+                          JointState(_joints(servos)))
 
     @classmethod
     def open(cls, config: GimbalConfig | str | Path | None = None, *, port: str | None = None,

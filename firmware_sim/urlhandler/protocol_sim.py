@@ -106,6 +106,13 @@ class Serial(SerialBase):
     _lock: state.PortLock | None = None
     _writer: state.StateWriter | None = None
 
+    @property
+    def clock(self) -> ManualClock | None:
+        """The bus's stepped clock (``clock=manual``), for a controller to run on, so that
+        motion takes simulated time, not wall time; None on real time."""
+        link = self._link
+        return link.clock if link is not None and isinstance(link.clock, ManualClock) else None
+
     def open(self) -> None:
         if self.is_open:
             raise SerialException("Port is already open.")

@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 from types import TracebackType
-from typing import ClassVar, NamedTuple, TypeVar
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 from gimbalctl import plugins
 from gimbalctl.config import BusConfig
@@ -297,6 +297,11 @@ class ServoBus(ABC):
     @timeout_ms.setter
     def timeout_ms(self, timeout_ms: float) -> None:
         self._open_port().timeout_ms = float(timeout_ms)
+
+    @property
+    def port_clock(self) -> Any:
+        """The clock of a port that keeps simulated time (see UrlPortMixin.clock), else None."""
+        return self._open_port().clock
 
     @property
     def sdk_port(self) -> PortHandler:

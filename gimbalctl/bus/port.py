@@ -84,6 +84,12 @@ class UrlPortMixin:
     tx_time_per_byte: float
     timeout_ms: float = 50.0
 
+    @property
+    def clock(self) -> Any:
+        """The port's own clock where it keeps simulated time (``sim://NAME?clock=manual``),
+        else None: a control loop on this port runs on it."""
+        return getattr(self.ser, "clock", None)
+
     def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 (the SDK's name)
         """Open the port (the SDK calls this from ``setBaudRate`` while closed)."""
         self.ser = open_serial(self.port_name, self.baudrate)

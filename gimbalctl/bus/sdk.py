@@ -53,6 +53,9 @@ class PortHandler(PacketSink, Protocol):
     baudrate: int
     timeout_ms: float
 
+    @property
+    def clock(self) -> Any: ...
+
     def setupPort(self, cflag_baud: int) -> bool: ...  # noqa: N802 (the SDK's names)
     def setBaudRate(self, baudrate: int) -> bool: ...  # noqa: N802
     def closePort(self) -> None: ...  # noqa: N802

@@ -36,7 +36,7 @@ def has_colour(image: object, rgb: tuple[int, int, int]) -> bool:
 @pytest.mark.parametrize("suffix", [".csv", ".jsonl"])
 def test_a_recorded_move_is_drawn_to_a_png(tmp_path: Path, suffix: str) -> None:
     record = tmp_path / f"move{suffix}"
-    ok("--port", "sim://plot", "goto", "--euler=-30,10,0", "--record", str(record))
+    ok("--port", "sim://plot?clock=manual", "goto", "--euler=-30,10,0", "--record", str(record))
     summary = json.loads(ok("plot", str(record), "--json"))
     png = Path(summary["png"])
     assert png == record.with_suffix(".png")
@@ -54,7 +54,7 @@ def test_a_recorded_move_is_drawn_to_a_png(tmp_path: Path, suffix: str) -> None:
 
 def test_recordings_name_columns_by_axis_with_units_and_carry_health(tmp_path: Path) -> None:
     record = tmp_path / "move.csv"
-    ok("--port", "sim://plot-health", "goto", "--joints=20,0,0", "--record", str(record))
+    ok("--port", "sim://plot-health?clock=manual", "goto", "--joints=20,0,0", "--record", str(record))
     rows = list(csv.DictReader(record.read_text().splitlines()))
     assert list(rows[0])[:7] == ["t_s", "target_w", "target_x", "target_y", "target_z",
                                  "goal_pan_deg", "measured_pan_deg"]

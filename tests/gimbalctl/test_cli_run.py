@@ -10,7 +10,7 @@ from pathlib import Path
 from .cli_runner import cli, ok
 
 ROOT = Path(__file__).resolve().parents[2]
-PORT = "sim://run"
+PORT = "sim://run?clock=manual"  # simulated time: the keyframes take no wall time
 
 
 def gimbalctl(*args: str) -> str:

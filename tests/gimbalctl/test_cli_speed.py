@@ -22,7 +22,8 @@ NAMES = ("pan", "tilt", "roll")
 
 
 def goto(*args: str) -> dict[str, object]:
-    return json.loads(ok("--port", "sim://speed", "goto", *args, "--json"))  # type: ignore[no-any-return]
+    port = "sim://speed?clock=manual"  # simulated time: the moves take no wall time
+    return json.loads(ok("--port", port, "goto", *args, "--json"))  # type: ignore[no-any-return]
 
 
 def rows(path: Path) -> list[dict[str, str]]:

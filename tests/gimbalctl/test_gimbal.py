@@ -41,8 +41,7 @@ def open_sim(options: str = "", config: GimbalConfig | None = None) -> tuple[Gim
     name = f"gimbal{next(_names)}"
     cfg = (config or default_config()).with_port(
         f"sim://{name}?state=none&clock=manual{'&' + options if options else ''}")
-    gimbal = Gimbal.open(cfg)
-    gimbal.clock = state.open_link(name).clock  # the simulator's clock drives the loop
+    gimbal = Gimbal.open(cfg)  # the port's stepped clock drives the loop
     return gimbal, name
 
 
@@ -329,3 +328,21 @@ def test_a_pause_between_two_runs_of_the_loop_is_a_stall_not_a_leap(kind: str,
     usual_travel = 180.0 / g.config.control.rate_hz  # at the pan's top speed, °
     assert 0.0 < step <= usual_travel * 1.05
     assert pan == pytest.approx(150.0, abs=0.5)
+
+
+def test_a_port_in_simulated_time_lends_the_loop_its_clock() -> None:
+    """sim://NAME?clock=manual: the control loop runs on the simulator's stepped clock, so
+    a move takes simulated seconds, not wall time; on real time the loop keeps real time."""
+    g, name = open_sim()
+    try:
+        assert g.clock is state.open_link(name).clock
+        before = g.clock.monotonic()
+        plan = g.goto(JointAngles((90, 0, 0), degrees=True))
+        assert g.clock.monotonic() - before >= plan.duration  # the move's time passed on it
+    finally:
+        g.close()
+    real = Gimbal.open(default_config().with_port("sim://realtime?state=none&timing=none"))
+    try:
+        assert type(real.clock).__name__ == "SystemClock"
+    finally:
+        real.close()

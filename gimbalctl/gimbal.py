@@ -84,6 +84,7 @@ class GimbalStatus:
     servos: list[ServoStatus]
     loop: LoopStats
     bus: BusStats
+    name: str = ""  # the rig's, as its config names it
 
 
 class Gimbal:
@@ -218,7 +219,7 @@ class Gimbal:
             sequence=self.model.sequence.text,
             joints=dict(zip(self.model.names, joints, strict=True)),
             lock_distance=self.model.lock_distance(joints),
-            servos=servos, loop=loop, bus=self.bus.stats)
+            servos=servos, loop=loop, bus=self.bus.stats, name=self.config.name)
 
     # -- planning ------------------------------------------------------------------
 

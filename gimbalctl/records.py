@@ -60,6 +60,7 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
     """A status as data (what ``status --json`` prints and ``GET /api/status`` answers)."""
     names = tuple(status.joints)
     return {
+        "name": status.name,
         "quaternion": [rounded(v, 9) for v in status.orientation.as_wxyz()],
         "euler_deg": [rounded(math.degrees(v)) for v in status.euler],
         "sequence": status.sequence,
@@ -95,7 +96,7 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
         euler=(euler[0], euler[1], euler[2]), sequence=record["sequence"],
         joints={k: math.radians(v) for k, v in record["joints_deg"].items()},
         lock_distance=math.radians(record["lock_distance_deg"]), servos=servos,
-        loop=_loop_stats(record["loop"]), bus=bus)
+        loop=_loop_stats(record["loop"]), bus=bus, name=record.get("name", ""))
 
 
 _PERIODS = ("p50", "p99", "max")

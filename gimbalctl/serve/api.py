@@ -119,6 +119,21 @@ async def _errors(request: web.Request,
         return web.json_response({"error": str(exc) or type(exc).__name__}, status=status)
 
 
+async def _no_route(request: web.Request) -> web.Response:
+    """Any /api/ request no route takes (the panel's files would answer it otherwise): 404
+    in the API's own words for a path it does not have; 405, with the methods it takes,
+    for one it has but not with this method."""
+    methods = sorted({route.method for route in request.app.router.routes()
+                      if route.resource is not None
+                      and route.resource.canonical == request.path} - {"HEAD"})
+    if methods:
+        return web.json_response(
+            {"error": f"{request.path} takes {' or '.join(methods)}, not {request.method}"},
+            status=405, headers={"Allow": ", ".join(methods)})
+    return web.json_response({"error": f"no such route: {request.method} {request.path}"},
+                             status=404)
+
+
 async def _body(request: web.Request, known: tuple[str, ...]) -> Mapping[str, Any]:
     if not request.can_read_body:
         body: Mapping[str, Any] = {}
@@ -368,6 +383,7 @@ def make_app(controller: Controller) -> web.Application:
         web.post("/api/run", api.run),
         web.get("/api/run", api.run_progress),
         web.get("/api/stream", api.stream),
+        web.route("*", "/api/{rest:.*}", _no_route),
         web.get("/", _index),
     ])
     if STATIC.is_dir():

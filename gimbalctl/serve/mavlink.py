@@ -25,7 +25,7 @@ from concurrent.futures import Future
 from typing import Any, ClassVar
 
 from gimbalctl import __version__
-from gimbalctl.config import MavlinkConfig
+from gimbalctl.config import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.quaternion import Quaternion
@@ -58,6 +58,22 @@ _FAILURES = {"overheating": 32, "input voltage": 16, "overload": 32, "overcurren
 _AT_LIMIT = {"x": 1, "y": 2, "z": 4}
 _COMMS, _SOFTWARE = 128, 64
 _LIMIT_MARGIN = math.radians(0.5)
+
+
+MODEL_NAME_BYTES = 32  # GIMBAL_DEVICE_INFORMATION.model_name is char[32]
+
+
+def model_name(config: GimbalConfig) -> bytes:
+    """The rig's name as MAVLink's 32 bytes carry it: the config's name where it fits; else
+    what it is built of (the axis order and the servo models, "ZYX, 3x XM430-W350"), not a
+    name cut off mid-word."""
+    name = config.name.encode()
+    if len(name) <= MODEL_NAME_BYTES:
+        return name
+    models = sorted({axis.servo.model for axis in config.axes})
+    built = ", ".join([config.sequence, *(
+        f"{sum(a.servo.model == m for a in config.axes)}x {m}" for m in models)])
+    return built.encode()[:MODEL_NAME_BYTES]
 
 
 def _version(text: str) -> int:
@@ -239,7 +255,7 @@ class MavlinkEndpoint:
     def _device_information(self) -> None:
         lim = self._limits
         self.mav.gimbal_device_information_send(
-            self._ms(), b"gimbalctl", self.controller.gimbal.config.name.encode()[:32], b"",
+            self._ms(), b"gimbalctl", model_name(self.controller.gimbal.config), b"",
             _version(__version__), 0, 0, self._caps & 0xFFFF, 0,
             lim["roll_min"], lim["roll_max"], lim["pitch_min"], lim["pitch_max"],
             lim["yaw_min"], lim["yaw_max"], gimbal_device_id=0, cap_flags2=self._caps)

@@ -156,7 +156,9 @@ def test_informations_on_request_carry_the_limits(rig: Rig) -> None:
     assert rig.peer.command(ML.MAV_CMD_REQUEST_MESSAGE, 283) == ML.MAV_RESULT_ACCEPTED
     info = rig.peer.receive("GIMBAL_DEVICE_INFORMATION")
     assert info.vendor_name == "gimbalctl"
-    assert info.model_name == default_config().name[:32]
+    # the config's name (35 bytes) does not fit MAVLink's 32: what the rig is built of
+    assert len(default_config().name.encode()) > 32
+    assert info.model_name == "ZYX, 3x XM430-W350"
     # pan ±180° is yaw ±180°; tilt -120..120 mirrored; roll -90..90.
     assert (info.yaw_min, info.yaw_max) == pytest.approx((-math.pi, math.pi))
     assert (info.pitch_min, info.pitch_max) == pytest.approx((R(-120), R(120)))
@@ -501,3 +503,12 @@ def test_failure_and_limit_flags_in_the_attitude_status(rig: Rig) -> None:
     rig.peer.drain()
     flags = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").failure_flags
     assert flags & ML.GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR
+
+
+@pytest.mark.parametrize(("name", "shown"), [
+    ("tripod head", b"tripod head"), ("x" * 32, b"x" * 32),
+    ("a name well past the thirty-two bytes", b"ZYX, 3x XM430-W350")])
+def test_the_model_name_is_the_configs_where_it_fits(name: str, shown: bytes) -> None:
+    from gimbalctl.serve.mavlink import model_name
+
+    assert model_name(replace(default_config(), name=name)) == shown

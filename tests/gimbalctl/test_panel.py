@@ -86,6 +86,7 @@ def test_the_page_loads_clean_and_shows_what_the_api_reports(serve: Serve, page:
     record = wait_for(shows_the_record, "the page to show /api/status")
     assert near(record["euler_deg"], [35, -25, 10], 0.2)
     assert page.find_element("id", "sequence").text == record["sequence"]
+    assert page.find_element("id", "name").text == record["name"] != ""  # the rig's name
     lock = float(page.find_element("id", "lock").get_attribute("value"))
     assert lock == pytest.approx(record["lock_distance_deg"], abs=0.01)
     assert page.find_element("id", "lock-warning").is_displayed() is False

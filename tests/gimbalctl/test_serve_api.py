@@ -64,8 +64,9 @@ def test_status_is_the_cli_record() -> None:
         response = await client.get("/api/status")
         assert response.status == 200
         record = await response.json()
-        assert set(record) == {"quaternion", "euler_deg", "sequence", "joints_deg",
+        assert set(record) == {"name", "quaternion", "euler_deg", "sequence", "joints_deg",
                                "lock_distance_deg", "servos", "loop", "bus"}
+        assert record["name"] == ctl.gimbal.config.name != ""
         assert [s["servo_id"] for s in record["servos"]] == [1, 2, 3]
         assert math.isclose(math.fsum(v * v for v in record["quaternion"]), 1.0, rel_tol=1e-6)
     run(test)
@@ -121,6 +122,20 @@ def test_body_that_is_not_json_is_400() -> None:
                                      headers={"Content-Type": "application/json"})
         assert response.status == 400
         assert (await response.json())["error"] == "the request body is not JSON"
+    run(test)
+
+
+def test_an_unknown_route_is_404_and_a_wrong_method_405_in_json() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        response = await client.get("/api/nonsense")
+        assert response.status == 404
+        assert await response.json() == {"error": "no such route: GET /api/nonsense"}
+        response = await client.post("/api/status", json={})
+        assert response.status == 405 and response.headers["Allow"] == "GET"
+        assert await response.json() == {"error": "/api/status takes GET, not POST"}
+        response = await client.put("/api/run", json={})
+        assert response.status == 405 and response.headers["Allow"] == "GET, POST"
+        assert (await client.get("/api/status")).status == 200  # the routes themselves
     run(test)
 
 

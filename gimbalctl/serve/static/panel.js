@@ -75,6 +75,7 @@ function showStatus(status) {
   latest = status;
   const names = Object.keys(status.joints_deg);
   const joints = names.map((n) => status.joints_deg[n]);
+  $("name").textContent = status.name;
   $("quaternion").textContent = fixed(status.quaternion, 4);
   $("sequence").textContent = status.sequence;
   $("euler").textContent = `${fixed(status.euler_deg, 2)} °`;

@@ -54,7 +54,8 @@ def test_a_recorded_move_is_drawn_to_a_png(tmp_path: Path, suffix: str) -> None:
 
 def test_recordings_name_columns_by_axis_with_units_and_carry_health(tmp_path: Path) -> None:
     record = tmp_path / "move.csv"
-    ok("--port", "sim://plot-health?clock=manual", "goto", "--joints=20,0,0", "--record", str(record))
+    ok("--port", "sim://plot-health?clock=manual", "goto", "--joints=20,0,0", "--record",
+       str(record))
     rows = list(csv.DictReader(record.read_text().splitlines()))
     assert list(rows[0])[:7] == ["t_s", "target_w", "target_x", "target_y", "target_z",
                                  "goal_pan_deg", "measured_pan_deg"]

@@ -34,6 +34,11 @@ class MotionError(GimbalError, ValueError):
     """A move cannot be made as asked (say, in less time than the joint limits allow)."""
 
 
+class StreamStoppedError(GimbalError):
+    """A stop ended the stream of setpoints this one belongs to: a stop is not undone by
+    the next setpoint of a stream begun before it; a new stream is followed."""
+
+
 class MoveTimeoutError(GimbalError, TimeoutError):
     """The servos did not reach a move's goal within the move timeout."""
 

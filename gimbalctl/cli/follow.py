@@ -26,6 +26,7 @@ import click
 
 from gimbalctl.cli.params import DURATION
 from gimbalctl.cli.session import Session, fail, pass_session
+from gimbalctl.errors import StreamStoppedError
 from gimbalctl.records import degrees_by_name
 
 if TYPE_CHECKING:
@@ -102,6 +103,7 @@ class _Reader:
     frame: str
     timeout: float
     error: str | None = None
+    stopped: bool = False  # a stop (another command, through a serve) ended the stream
     count: int = 0
     done: threading.Event = field(default_factory=threading.Event)
 
@@ -115,6 +117,9 @@ class _Reader:
                     self.gimbal.follow(target, rate, frame or self.frame, timeout=self.timeout)
                 except ValueError as exc:
                     self.error = f"stdin line {number}: {exc}"
+                    return
+                except StreamStoppedError:
+                    self.stopped = True
                     return
                 self.count += 1
         finally:
@@ -147,7 +152,9 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
     The latest setpoint is tracked with every joint inside its limits; one not
     renewed within --timeout lapses and the gimbal slows to a stop. At the end
     of input the last setpoint is followed until it lapses. A bad line stops
-    the gimbal and exits 2 naming the line.
+    the gimbal and exits 2 naming the line. Through a serve, a stop from any
+    client ends the stream: follow exits 0 then, and the gimbal stays stopped
+    until a new follow (or another command) starts.
     """
     with session.open_gimbal() as gimbal:
         lapse = gimbal.config.control.follow_timeout_s if timeout is None else timeout
@@ -164,9 +171,11 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
         if reader.error is not None:
             gimbal.stop()
             fail(reader.error)
-        gimbal.stop()
+        if not reader.stopped:  # (else it is stopped already)
+            gimbal.stop()
     if not as_json:
-        click.echo(f"followed {reader.count} setpoint{'' if reader.count == 1 else 's'}")
+        click.echo(f"followed {reader.count} setpoint{'' if reader.count == 1 else 's'}"
+                   + ("; then a stop ended the stream" if reader.stopped else ""))
 
 
 def _status_line(gimbal: Gimbal) -> None:

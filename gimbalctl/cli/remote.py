@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from gimbalctl.config import GimbalConfig
-from gimbalctl.errors import BusError, GimbalError
+from gimbalctl.errors import BusError, GimbalError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, PlayProgress, Setpointable, Target
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel, Joints
@@ -80,6 +80,8 @@ class ServeClient:
         if response.status == 400:
             raise RefusedError(data["error"])
         if response.status == 409:
+            if data.get("stream_stopped"):
+                raise StreamStoppedError(data["error"])
             raise ServeFaultError(data["error"])
         if response.status != 200:
             raise GimbalError(f"the serve (pid {self.serve.pid}) answered {route} with "
@@ -144,6 +146,7 @@ class RemoteGimbal(Gimbal):
         self.client = ServeClient(serve)
         self._joints: Joints = (0.0, 0.0, 0.0)
         self._lapses = 0.0  # when the last setpoint sent lapses (monotonic s)
+        self._stream: int | None = None  # the stream its setpoints belong to, once named
         self._setpoint: Quaternion | None = None
         self._recording = False  # the serve records for this gimbal
         self._status = self.status()
@@ -228,7 +231,13 @@ class RemoteGimbal(Gimbal):
         body = {**target_body(target), "frame": frame, "timeout": lapse}
         if angular_velocity is not None:
             body["rate_dps"] = [math.degrees(v) for v in angular_velocity]
-        self.client.request("POST", "/api/follow", body)
+        if self._stream is not None:  # the setpoints this gimbal sends are one stream
+            body["stream"] = self._stream
+        try:
+            self._stream = self.client.request("POST", "/api/follow", body)["stream"]
+        except StreamStoppedError:
+            self._lapses = 0.0  # a stop ended the stream: nothing is followed any more
+            raise
         self._setpoint = (target.quaternion(self.model.sequence.text)
                           if isinstance(target, Euler) else
                           target if isinstance(target, Quaternion) else None)

@@ -32,7 +32,7 @@ from typing import Any
 
 from aiohttp import WSMsgType, web
 
-from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.keyframes import Keyframe, arrivals, heading_for
 from gimbalctl.motion import PathMove
@@ -51,6 +51,7 @@ from gimbalctl.serve.requests import (
     parse_keyframes,
     parse_move,
     parse_rate,
+    parse_stream,
     parse_torque,
     parse_turning,
 )
@@ -60,7 +61,7 @@ from gimbalctl.trajectory import Plan
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_STREAM_HZ = 50.0
 _MOVE_KEYS = ("speed", "duration", "path", "wait", "dry_run")
-_FOLLOW_KEYS = (*TARGETS, "order", "rate_dps", "frame", "timeout")
+_FOLLOW_KEYS = (*TARGETS, "order", "rate_dps", "frame", "timeout", "stream")
 _RATE_KEYS = ("rate_dps", "frame", "timeout")
 
 
@@ -99,7 +100,7 @@ class InterruptedRunError(GimbalError):
 
 def error_status(exc: BaseException) -> int | None:
     """409 for a fault, 400 for bad input, None for anything else (a bug: 500)."""
-    if isinstance(exc, BusError | MoveTimeoutError | InterruptedRunError):
+    if isinstance(exc, BusError | MoveTimeoutError | InterruptedRunError | StreamStoppedError):
         return 409
     if isinstance(exc, GimbalError | ValueError):
         return 400
@@ -116,7 +117,9 @@ async def _errors(request: web.Request,
         status = error_status(exc)
         if status is None:
             raise
-        return web.json_response({"error": str(exc) or type(exc).__name__}, status=status)
+        stopped = {"stream_stopped": True} if isinstance(exc, StreamStoppedError) else {}
+        return web.json_response({"error": str(exc) or type(exc).__name__, **stopped},
+                                 status=status)
 
 
 async def _no_route(request: web.Request) -> web.Response:
@@ -208,8 +211,10 @@ class Api:
         target = aim.target if aim.look_at is None else LookAt(aim.look_at)
         assert target is not None
         spin, frame, timeout = parse_turning(body)
-        await asyncio.wrap_future(self.controller.follow(target, spin, frame, timeout))
-        return {"following": True}
+        stream = parse_stream(body)
+        stops = await asyncio.wrap_future(self.controller.follow(target, spin, frame, timeout,
+                                                                 stream))
+        return {"following": True, "stream": stops}
 
     async def rate(self, request: web.Request) -> web.Response:
         return web.json_response(await self._rate(await _body(request, _RATE_KEYS)))
@@ -227,7 +232,7 @@ class Api:
         return web.json_response(await self._stop())
 
     async def _stop(self) -> dict[str, Any]:
-        await asyncio.wrap_future(self.controller.command(lambda g: g.stop()))
+        await asyncio.wrap_future(self.controller.stop())
         return {"stopped": True}
 
     async def run(self, request: web.Request) -> web.Response:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 from typing import TypeVar
 
 from gimbalctl.control import Clock
-from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
+from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable
 from gimbalctl.kinematics import Joints
 from gimbalctl.targets import Euler, JointAngles, LookAt
@@ -63,6 +63,7 @@ class Controller:
         self._moves = 0  # moves started
         self._settled = 0  # moves that ended (settled, superseded or failed)
         self._commands = 0  # commands carried out, moves included
+        self._stops = 0  # stops carried out: a stream begun before the last one has ended
         self._failed: dict[int, GimbalError] = {}
         self._changed = threading.Condition()
         self._closing = threading.Event()
@@ -162,14 +163,30 @@ class Controller:
 
     def follow(self, target: Setpointable,
                angular_velocity: tuple[float, float, float] | None = None,
-               frame: str = "base", timeout: float | None = None) -> Future[None]:
+               frame: str = "base", timeout: float | None = None,
+               stream: int | None = None) -> Future[int]:
         """Track a new setpoint (turning at ``angular_velocity``, rad/s about the
         ``frame``'s axes, if given); it lapses unless renewed within ``timeout`` s
         (default: the config's follow_timeout_s).  One out of reach is refused
-        (UnreachableError) before anything moves."""
-        def job(gimbal: Gimbal) -> None:
+        (UnreachableError) before anything moves.
+
+        ``stream``: the stream it belongs to, as the answer to its first setpoint named it
+        (the number of stops so far, which the future gives); a stop since then has ended
+        that stream, and its setpoints are refused (StreamStoppedError)."""
+        def job(gimbal: Gimbal) -> int:
+            if stream is not None and stream != self._stops:
+                raise StreamStoppedError("a stop ended this stream of setpoints: start a new "
+                                         "stream to follow again")
             _check_reachable(gimbal, target)
             gimbal.follow(target, angular_velocity, frame, timeout=timeout)
+            return self._stops
+        return self.command(job)
+
+    def stop(self) -> Future[None]:
+        """Brake every joint to a standstill; it ends every stream of setpoints under way."""
+        def job(gimbal: Gimbal) -> None:
+            gimbal.stop()
+            self._stops += 1
         return self.command(job)
 
     @property

@@ -198,6 +198,16 @@ def parse_turning(body: Mapping[str, Any]) -> tuple[tuple[float, float, float] |
     return spin, frame, number(body, "timeout", positive=True)
 
 
+def parse_stream(body: Mapping[str, Any]) -> int | None:
+    """stream: the stream a setpoint belongs to, as the answer to its first one named it
+    (a whole number from 0), or None for a setpoint of its own."""
+    stream = body.get("stream")
+    if stream is not None and (isinstance(stream, bool) or not isinstance(stream, int)
+                               or stream < 0):
+        raise RequestError(f"stream: must be a whole number from 0, got {stream!r}")
+    return stream
+
+
 def parse_keyframes(body: Mapping[str, Any]) -> tuple[list[Keyframe], int]:
     """(keyframes, loops) of a run: each keyframe ``quat``, and ``time``, ``speed_dps``,
     ``dwell`` as in a keyframe file."""

@@ -139,6 +139,27 @@ def test_an_unknown_route_is_404_and_a_wrong_method_405_in_json() -> None:
     run(test)
 
 
+def test_a_stop_ends_a_stream_of_setpoints_and_a_new_stream_is_followed() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        first = await post(client, "/api/follow", {"euler": [10, 0, 0], "timeout": 5})
+        stream = first["stream"]
+        assert await post(client, "/api/follow", {"euler": [12, 0, 0], "timeout": 5,
+                                                  "stream": stream}) == first
+        await post(client, "/api/stop")
+        refused = await post(client, "/api/follow", {"euler": [60, 0, 0], "stream": stream},
+                             status=409)
+        assert refused == {"error": "a stop ended this stream of setpoints: start a new "
+                                    "stream to follow again", "stream_stopped": True}
+        assert not ctl.gimbal.following  # nothing followed after the stop
+        again = await post(client, "/api/follow", {"euler": [20, 0, 0]})
+        assert again["stream"] == stream + 1
+        for bad in (-1, 1.5, True, "0"):
+            answer = await post(client, "/api/follow", {"euler": [0, 0, 0], "stream": bad},
+                                status=400)
+            assert answer["error"].startswith("stream: must be a whole number from 0")
+    run(test)
+
+
 def test_jog_home_stop_and_torque() -> None:
     async def test(ctl: Controller, client: Client) -> None:
         await during(ctl, post(client, "/api/jog", {"axis": "pan", "degrees": 25,

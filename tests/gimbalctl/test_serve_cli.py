@@ -7,6 +7,7 @@ codes, signals and what the servos did.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import itertools
 import json
@@ -341,3 +342,43 @@ def test_goto_through_the_serve_shows_its_progress_on_a_terminal(serve: Serve) -
     bars = re.findall(r"\] +(\d+)%", shown)
     assert len(bars) >= 3 and bars[-1] == "100", shown  # it moved on while it waited
     assert int(bars[0]) < 100
+
+
+def test_a_stop_ends_a_follow_stream_and_its_later_setpoints_do_not_undo_it(
+        serve: Serve) -> None:
+    """follow through the serve, then `gimbalctl stop` from another terminal: the stream is
+    over (follow exits 0 saying so), and the setpoints it still had do not move the camera."""
+    follow = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--port", serve.port,
+                               "follow", "--timeout", "5"], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert follow.stdin is not None
+
+    def send(pan: float) -> None:
+        assert follow.stdin is not None
+        follow.stdin.write(json.dumps({"euler": [pan, 0, 0]}) + "\n")
+        follow.stdin.flush()
+
+    try:
+        send(20.0)
+        deadline = time.monotonic() + 30
+        while status(serve)["joints_deg"]["pan"] < 19.5:  # followed
+            assert time.monotonic() < deadline and follow.poll() is None, follow.stderr
+            time.sleep(0.05)
+        on(serve, "stop")
+        held = status(serve)["joints_deg"]["pan"]
+        with contextlib.suppress(BrokenPipeError):  # follow ends at the first of them
+            for _ in range(3):  # the stream goes on sending; the stop is not undone
+                send(80.0)
+                time.sleep(0.1)
+    finally:
+        out, err = follow.communicate(timeout=30)
+    assert follow.returncode == 0, err
+    assert out == "followed 1 setpoint; then a stop ended the stream\n"
+    time.sleep(0.3)
+    assert status(serve)["joints_deg"]["pan"] == pytest.approx(held, abs=0.2)
+    # A new stream is followed again.
+    again = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", serve.port, "follow",
+                            "--timeout", "1"], input=json.dumps({"euler": [40, 0, 0]}) + "\n",
+                           capture_output=True, text=True, timeout=60, check=False)
+    assert again.returncode == 0 and again.stdout == "followed 1 setpoint\n", again.stderr
+    assert status(serve)["joints_deg"]["pan"] == pytest.approx(40.0, abs=0.6)

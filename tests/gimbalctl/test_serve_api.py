@@ -198,7 +198,8 @@ def test_rate_command_turns_then_lapses() -> None:
 
 def test_follow_heads_for_each_new_setpoint() -> None:
     async def test(ctl: Controller, client: Client) -> None:
-        assert await post(client, "/api/follow", {"euler": [40, 0, 0]}) == {"following": True}
+        answer = await post(client, "/api/follow", {"euler": [40, 0, 0]})
+        assert answer == {"following": True, "stream": 0}  # no stop yet
         await asyncio.to_thread(pass_time, ctl, 0.2)
         await post(client, "/api/follow", {"euler": [-20, 10, 0]})
         assert await asyncio.to_thread(still, ctl) == pytest.approx((-20.0, 10.0, 0.0),
@@ -214,7 +215,8 @@ def test_stream_sends_status_and_takes_setpoints() -> None:
             assert first["type"] == "status" and first["fault"] is None
             assert set(first["status"]["joints_deg"]) == {"pan", "tilt", "roll"}
             await ws.send_str(json.dumps({"type": "follow", "joints": [15, -10, 5]}))
-            assert await _next(ws, "follow") == {"type": "follow", "following": True}
+            assert await _next(ws, "follow") == {"type": "follow", "following": True,
+                                                 "stream": 0}
             await ws.send_str(json.dumps({"type": "follow", "joints": [500, 0, 0]}))
             assert "beyond its limit" in (await _next(ws, "error"))["error"]
             await ws.send_str("not json")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import pytest
@@ -175,16 +176,20 @@ def test_goal_outside_limits_is_refused_before_sending(protocol: WireProtocol,
 @pytest.mark.parametrize(("protocol", "model"), [("feetech-sts", "STS3215"),
                                                ("dynamixel2", "XM430-W350")])
 def test_stale_reply_is_never_taken_for_the_next(protocol: WireProtocol, model: str) -> None:
-    url = sim_url(protocol, "delay_ms=30")
+    # The reply comes 300 ms late, long after the 20 ms wait: a busy machine that wakes the
+    # waiting reader late cannot make it see the reply in time.
+    url = sim_url(protocol, "delay_ms=300")
     with open_bus(rig_config(protocol, url, retries=0).bus) as bus:
         bus.attach(2, model)
         link = state.open_link(url.removeprefix("sim://").partition("?")[0])
         sim_servo(link, 2).poke_item("Present_Position", 2000)
         with pytest.raises(BusTimeoutError):
-            bus.read(2, "Present_Position")  # answered 30 ms later, after the 20 ms wait
+            bus.read(2, "Present_Position")
+        deadline = time.monotonic() + 30.0
         while not link.in_waiting:  # the late reply has now arrived, unread
-            pass
-        bus.timeout_ms = 200
+            assert time.monotonic() < deadline, "the late reply never arrived"
+            time.sleep(0.001)
+        bus.timeout_ms = 1000  # long enough for the next reply, late as it is
         assert bus.read(2, "Goal_Position") == 2048  # not the stale 2000
 
 

@@ -8,7 +8,9 @@
 Serving prints the port alone as its first stdout line (the pty path, or a socket:// URL) and
 runs until SIGINT or SIGTERM, then exits 0. The servos are the config's axes at its baud.
 Errors are one line on stderr: exit 2 for bad input (a bad name, a corrupt state), 3 when
-the bus is held by another process.
+the bus is held by another process. On a pty, the first time the host discards its output
+after writing (tcflush(TCOFLUSH), as pypot does before every packet) a one-line warning on
+stderr says that this can lose writes on a pty and to serve with --listen instead.
 """
 
 from __future__ import annotations
@@ -34,7 +36,9 @@ def _parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", help="gimbalctl config TOML: the servos to simulate")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal")
+    where.add_argument("--pty", action="store_true",
+                       help="serve on a new pseudo-terminal (a host that flushes its output right "
+                            "after writing, as pypot does, can lose writes: use --listen)")
     where.add_argument("--listen", metavar="[HOST:]PORT",
                        help="serve on TCP, for a socket:// URL (HOST defaults to 127.0.0.1)")
     parser.add_argument("--log", metavar="FILE", help="append the bus log (JSON lines)")
@@ -59,6 +63,19 @@ def _listen_address(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", int(port)
 
 
+OUTPUT_FLUSH_WARNING = (
+    "firmware_sim: warning: the host discards its output after writing (tcflush TCOFLUSH); "
+    "on a pty that can lose the bytes it wrote just before (on a USB adapter they are already "
+    "on the wire): serve with --listen 127.0.0.1:PORT and open the socket:// URL instead")
+
+
+def _warn_of_flushes(server: PtyServer) -> None:
+    """Say on stderr, at the host's first output flush after writing, that a pty can lose
+    writes to such flushes."""
+    if server.output_flushes == 1:
+        print(OUTPUT_FLUSH_WARNING, file=sys.stderr, flush=True)
+
+
 def serve(args: argparse.Namespace) -> int:
     """Serve the config's servos until SIGINT or SIGTERM."""
     servos, baudrate = rig.rig_from_config(args.config)
@@ -67,7 +84,7 @@ def serve(args: argparse.Namespace) -> int:
                 log=log)
     server: StreamServer
     if args.pty:
-        pty_server = PtyServer(link)
+        pty_server = PtyServer(link, on_output_flush=lambda: _warn_of_flushes(pty_server))
         server, port = pty_server, pty_server.path
     else:
         tcp_server = TcpServer(link, *_listen_address(args.listen))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import threading
@@ -14,6 +15,12 @@ from pathlib import Path
 
 import pytest
 from hypothesis import settings
+
+# A suite started with SIGINT ignored (under nohup, or as `cmd &` in a script) would hand
+# that on to every gimbalctl process it starts, which Ctrl-C then could not stop: the tests
+# take Python's own handler instead, which a started process does not inherit.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # Hypothesis runs derandomized, so the suite gives the same verdict on every run.
 settings.register_profile("deterministic", derandomize=True, deadline=None, database=None,

@@ -334,6 +334,8 @@ class Api:
                                     "fault": ctl.fault})
             except ConnectionError:  # the client went away mid-stream
                 return
+            # Paced for its client, on the event loop's (wall) time: each message is the
+            # loop's latest snapshot, whatever clock the loop keeps.
             await asyncio.sleep(period)
 
     def _goals(self, pose: Pose) -> dict[str, Any]:

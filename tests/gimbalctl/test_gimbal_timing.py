@@ -121,8 +121,11 @@ def _signalled(signum: int, options: str, tmp_path: Path,
         time.sleep(0.005)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
-    status = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", port, "status",
-                             "--json"], capture_output=True, text=True, check=True, timeout=60)
+    # Where it came to rest, read over a prompt link (the same bus, saved by name): replies
+    # 45 ms late against a 50 ms wait are the move's test, not this look's.
+    status = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", "sim://slow",
+                             "status", "--json"], capture_output=True, text=True, check=True,
+                            timeout=60)
     return proc.returncode, err, rows_of(log), json.loads(status.stdout)["joints_deg"]["pan"]
 
 

@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -26,6 +27,7 @@ from firmware_sim.link import Link
 from firmware_sim.rig import default_rig
 from firmware_sim.tcp import TcpServer
 from gimbalctl import BusError, Quaternion, default_config
+from gimbalctl.config import config_to_toml
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.targets import Euler, JointAngles
 from tests.gimbalctl.test_gimbal import open_sim
@@ -109,11 +111,15 @@ def _signalled(signum: int, options: str, tmp_path: Path,
     at full speed (its goal past 30°, with 67° to go before it would slow down: the
     trigger is the move's own progress, not the wall clock, so a busy machine cannot make
     it come late); return the exit code, stderr, the telemetry and where pan came to
-    rest."""
+    rest.  The built-in gimbal waits 200 ms for a reply here, not 50: a reply 45 ms late is
+    a slow link, and a busy machine must not turn it into a lost servo."""
     log = tmp_path / "move.jsonl"
     port = f"sim://slow?{options}"
-    proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--port", port, "goto",
-                             "--euler=120,50,30", "--record", str(log)],
+    base = default_config()
+    config = tmp_path / "patient.toml"
+    config.write_text(config_to_toml(replace(base, bus=replace(base.bus, timeout_ms=200))))
+    proc = subprocess.Popen([sys.executable, "-m", "gimbalctl", "--config", str(config),
+                             "--port", port, "goto", "--euler=120,50,30", "--record", str(log)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while _pan_goal(log) < 30.0:
@@ -121,8 +127,7 @@ def _signalled(signum: int, options: str, tmp_path: Path,
         time.sleep(0.005)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
-    # Where it came to rest, read over a prompt link (the same bus, saved by name): replies
-    # 45 ms late against a 50 ms wait are the move's test, not this look's.
+    # Where it came to rest, read over a prompt link (the same bus, saved by name).
     status = subprocess.run([sys.executable, "-m", "gimbalctl", "--port", "sim://slow",
                              "status", "--json"], capture_output=True, text=True, check=True,
                             timeout=60)

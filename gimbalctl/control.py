@@ -245,7 +245,11 @@ class Controller:
             began = self.clock.monotonic()
             measured = self.bus.read_joints(meanwhile=lambda: self._on_the_wire(began))
             with self.lock:
+                # Never before the last write's time: goals worked out ahead may have put it
+                # up to their slack past the clock (see _planned and _slack).
                 written = self.clock.monotonic()
+                if self._last_write is not None and written < self._last_write:
+                    written = self._last_write
                 self._wait_out_stall(written)
                 now, want, meant, goals = self._planned(written)
             self.bus.write_joints(want.position if goals is None else goals)

@@ -64,6 +64,8 @@ def test_stalls_never_make_a_goal_jump(options: str, tmp_path: Path) -> None:
     finally:
         gimbal.close()
     rows = rows_of(log)
+    times = [r["t_s"] for r in rows]
+    assert times == sorted(times)  # the goals' times never run backwards
     for k, target in zip(("pan", "tilt", "roll"), TARGET, strict=True):
         for a, b in itertools.pairwise(rows):  # t_s is rounded to the µs: allow that much
             turned, took = abs(b[f"goal_{k}_deg"] - a[f"goal_{k}_deg"]), b["t_s"] - a["t_s"]

@@ -146,7 +146,10 @@ def _assert_braked_within_v2_over_2a(rows: list[dict[str, float]], pan: float) -
     assert v > 0.9 * SPEED  # the signal came at full speed
     cycle = max(b["t_s"] - a["t_s"] for a, b in itertools.pairwise(rows))
     start = rows[brake]["goal_pan_deg"]
-    assert rows[-1]["goal_pan_deg"] - start <= v * v / (2 * ACCEL) + v * cycle + 1e-6
+    # The speed the brake began from: a cycle's mean rate can be a hair under it while the
+    # joint still accelerated to its top speed, which the commanded speed never exceeds.
+    top = min(SPEED, v + ACCEL * cycle)
+    assert rows[-1]["goal_pan_deg"] - start <= top * top / (2 * ACCEL) + top * cycle + 1e-6
     assert rows[-1]["goal_pan_deg"] < TARGET[0] - 1.0  # stopped on the way
     assert pan == pytest.approx(rows[-1]["goal_pan_deg"], abs=1.0)  # and the servo stayed there
 

@@ -265,8 +265,9 @@ class RemoteGimbal(Gimbal):
              "speed_dps": None if k.speed is None else math.degrees(k.speed)}
             for k in keyframes]}
         def tick() -> None:
+            assert progress is not None
             run = self.client.request("GET", "/api/run")
-            if progress is not None and run["running"]:
+            if run["running"]:
                 progress(run["pass"], run["keyframe"], run["fraction"])
 
         answer = self._awaited("/api/run", body, tick if progress is not None else None)

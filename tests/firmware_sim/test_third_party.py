@@ -62,10 +62,14 @@ def _sync_write_goals(first: int, second: int) -> bytes:
     return dxl1.packet(0xFE, dxl1.SYNC_WRITE, params)
 
 
+def _ax_link() -> Link:
+    """Three AX-12As on a bus in real time."""
+    return Link(SimBus(rig.parse_servos("1:AX-12A,2:AX-12A,3:AX-12A")), RealClock())
+
+
 @pytest.fixture
 def ax_tcp() -> Iterator[TcpServer]:
-    server = TcpServer(Link(SimBus(rig.parse_servos("1:AX-12A,2:AX-12A,3:AX-12A")),
-                            RealClock()))
+    server = TcpServer(_ax_link())
     server.start()
     yield server
     server.stop()
@@ -73,8 +77,7 @@ def ax_tcp() -> Iterator[TcpServer]:
 
 @pytest.fixture
 def ax_pty() -> Iterator[PtyServer]:
-    server = PtyServer(Link(SimBus(rig.parse_servos("1:AX-12A,2:AX-12A,3:AX-12A")),
-                            RealClock()))
+    server = PtyServer(_ax_link())
     server.start()
     yield server
     server.stop()

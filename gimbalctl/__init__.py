@@ -7,7 +7,8 @@ first use, so ``import gimbalctl`` and ``gimbalctl --help`` stay fast.
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+
+TYPE_CHECKING = False  # (typing's own costs an import on every start; mypy reads this one)
 
 _HOMES = {
     "gimbalctl.config": ("GimbalConfig", "default_config", "load_config", "resolve_config"),
@@ -65,6 +66,8 @@ def __getattr__(name: str) -> Any:
 
 
 if TYPE_CHECKING:
+    from typing import Any
+
     from gimbalctl.config import GimbalConfig, default_config, load_config, resolve_config
     from gimbalctl.errors import (
         BusError,

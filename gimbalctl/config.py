@@ -13,6 +13,7 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 
+from .config_source import builtin_text, chosen_config_file, chosen_port, read_text
 from .debuglog import DebugLog
 from .errors import ConfigError
 from .models import ServoModel, WireProtocol, servo_model, wire_protocols
@@ -23,8 +24,6 @@ AXIS_LETTERS = ("x", "y", "z")
 ATTITUDE_WORDS = {"z": "pan", "y": "tilt", "x": "roll"}
 """What a turn about each base axis is called in camera attitude (and in jog)."""
 PATHS = ("auto", "orientation", "joint")
-ENV_CONFIG = "GIMBALCTL_CONFIG"
-ENV_PORT = "GIMBALCTL_PORT"
 BUILTIN_SOURCE = "<built-in>"
 SANE_RANGES = {
     "max_speed_dps": (0.1, 1e4), "max_accel_dps2": (0.1, 1e6), "max_jerk_dps3": (0.1, 1e9),
@@ -33,8 +32,6 @@ SANE_RANGES = {
     "follow_timeout_s": (1e-2, 3600.0), "status_hz": (0.1, 1000.0),
 }
 """(low, high) of each positive number a config holds: outside is a typo, not a rig."""
-MAX_FILE_BYTES = 1 << 20
-"""A config or keyframe file is text a person wrote: refuse anything bigger than 1 MB."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -446,24 +443,6 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     return replace(config, analysis=analysis)
 
 
-def read_text(path: str | os.PathLike[str], what: str = "config") -> str:
-    """The text of the file at ``path``, read at most MAX_FILE_BYTES (so /dev/zero cannot
-    hang us); ConfigError naming the file if it cannot be read or is too big."""
-    source = os.fspath(path)
-    try:
-        with open(source, "rb") as file:
-            raw = file.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"{source}: cannot read {what}: {exc.strerror or exc}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ConfigError(f"{source}: larger than {MAX_FILE_BYTES // (1 << 20)} MB: too big "
-                          f"for a {what}")
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(f"{source}: not UTF-8 text") from None
-
-
 def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, object]:
     """The TOML file at ``path`` (see read_text)."""
     text = read_text(path, what)
@@ -483,23 +462,6 @@ def default_config() -> GimbalConfig:
     return parse_config(tomllib.loads(builtin_text()), BUILTIN_SOURCE)
 
 
-def builtin_text() -> str:
-    """The built-in config's TOML text, read beside this module.
-
-    gimbalctl is installed as files, so the path is enough: importlib.resources would
-    import tempfile, shutil and zipfile on every start for the same bytes.
-    """
-    with open(os.path.join(os.path.dirname(__file__), "builtin.toml"), encoding="utf-8") as f:
-        return f.read()
-
-
-def user_config_path(environ: Mapping[str, str] | None = None) -> str:
-    """``$XDG_CONFIG_HOME/gimbalctl/config.toml`` (``~/.config`` when XDG_CONFIG_HOME is unset)."""
-    env = os.environ if environ is None else environ
-    home = env.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
-    return os.path.join(home, "gimbalctl", "config.toml")
-
-
 def resolve_config(path: str | None = None, port: str | None = None,
                    environ: Mapping[str, str] | None = None) -> GimbalConfig:
     """The config to use: flag > environment (GIMBALCTL_CONFIG, GIMBALCTL_PORT) > the
@@ -507,12 +469,10 @@ def resolve_config(path: str | None = None, port: str | None = None,
     flag or the environment replaces bus.port.
     """
     env = os.environ if environ is None else environ
-    config_path = path or env.get(ENV_CONFIG)
-    if not config_path and os.path.exists(user_path := user_config_path(env)):
-        config_path = user_path
+    config_path = chosen_config_file(path, env)
     config = load_config(config_path) if config_path else default_config()
     log.debug("config %s (%s)", config.source, config.name)
-    port = port or env.get(ENV_PORT)
+    port = chosen_port(port, env)
     if port:
         log.debug("port %s replaces bus.port %s", port, config.bus.port)
     return config.with_port(port) if port else config

@@ -16,10 +16,9 @@ from gimbalctl.config import (
     BUILTIN_SOURCE,
     AxisConfig,
     GimbalConfig,
-    builtin_text,
     parse_config,
-    read_text,
 )
+from gimbalctl.config_source import builtin_text, read_text
 
 _AXIS_NUMBERS = tuple(f.name for f in fields(AxisConfig) if f.name not in ("name", "axis",
                                                                              "servo"))

@@ -1,6 +1,7 @@
 """The ``gimbalctl`` command line (see ``gimbalctl --help``).
 
-``main`` is the console script.  It imports the commands itself, inside the guard
+``main`` is the console script.  A plain ``status`` through a running serve takes the
+lean path (``lean``: no click); otherwise it imports the commands itself, inside the guard
 that turns Ctrl-C into exit 130, so an interrupt during start-up is as quiet as one
 during a move, and with the garbage collector off until the command begins (``startup``).
 """
@@ -9,9 +10,12 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+
+TYPE_CHECKING = False  # (typing's own costs an import on every start; mypy reads this one)
 
 if TYPE_CHECKING:
+    from typing import Any
+
     from gimbalctl.cli.app import cli
 
 __all__ = ["cli", "main"]
@@ -23,6 +27,10 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     startup.begin(program=argv is None)
     try:
+        from gimbalctl.cli.lean import status_through_serve
+
+        if status_through_serve(sys.argv[1:] if argv is None else argv):
+            return
         from gimbalctl.cli.app import main as run
 
         run(argv)

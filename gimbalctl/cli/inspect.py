@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import sys
@@ -15,37 +14,12 @@ import click
 from gimbalctl.cli.exit_codes import BAD_INPUT, FAULT
 from gimbalctl.cli.params import BAUD, json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+from gimbalctl.cli.status_view import status_lines
+from gimbalctl.records import status_record
 
 if TYPE_CHECKING:
     from gimbalctl.bus import ServoBus
     from gimbalctl.config import GimbalConfig
-    from gimbalctl.gimbal import GimbalStatus
-
-
-
-def print_status(status: GimbalStatus) -> None:
-    """The status for people."""
-    q = status.orientation
-    euler = ", ".join(f"{math.degrees(v):.2f}" for v in status.euler)
-    joints = tuple(status.joints.values())
-    # The joints are Euler angles of the sequence too, on one of its two branches (and any
-    # 2π copy): name theirs where it is not the canonical one printed.
-    branch = "" if all(abs(math.remainder(j - e, math.tau)) < 1e-4
-                       for j, e in zip(joints, status.euler, strict=True)) else (
-        f" (joints' branch {', '.join(f'{math.degrees(v):.2f}' for v in joints)})")
-    click.echo(f"orientation  q = [{', '.join(f'{v:.5f}' for v in q.as_wxyz())}]  "
-               f"{status.sequence} = ({euler})°{branch}")
-    click.echo("joints       " + "  ".join(f"{n} {math.degrees(v):.2f}°"
-                                           for n, v in status.joints.items()))
-    middle = list(status.joints)[1]
-    click.echo(f"gimbal lock  {math.degrees(status.lock_distance):.1f}° away "
-               f"(how far {middle} is from its singular angle)")
-    click.echo(f"{'servo':>5} {'axis':<6} {'model':<11} {'temp':>6} {'volt':>6} {'load':>6} "
-               f"{'torque':>6}  errors")
-    for s in status.servos:
-        click.echo(f"{s.servo_id:>5} {s.axis:<6} {s.model:<11} {s.temperature_c:>4.0f}°C "
-                   f"{s.voltage_v:>5.1f}V {s.load_pct:>5.1f}% {'on' if s.torque_on else 'off':>6}"
-                   f"  {', '.join(s.hardware_errors) or '-'}")
 
 
 @click.command()
@@ -56,15 +30,13 @@ def status(session: Session, watch: bool, as_json: bool) -> None:
     """Where the camera points, the joints, each servo's health, distance to gimbal lock."""
     with session.open_gimbal() as gimbal:
         while True:
-            current = gimbal.status()
+            record = status_record(gimbal.status())
             if as_json:
-                from gimbalctl.records import status_record  # (only JSON needs it)
-
-                emit_json(status_record(current), line=watch)
+                emit_json(record, line=watch)
             else:
                 if watch:
                     click.clear()
-                print_status(current)
+                click.echo("\n".join(status_lines(record)))
             if not watch:
                 return
             time.sleep(0.5)

@@ -11,10 +11,7 @@ itself are refused (see ``refuse_bus_commands``).
 from __future__ import annotations
 
 import contextlib
-import http.client
-import json
 import math
-import socket
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -22,8 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gimbalctl.cli.serve_client import ServeClient, ServeFaultError
 from gimbalctl.config import GimbalConfig
-from gimbalctl.errors import BusError, GimbalError, StreamStoppedError
+from gimbalctl.errors import StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, PlayProgress, Setpointable, Target
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel, Joints
@@ -34,59 +32,6 @@ from gimbalctl.targets import Euler, LookAt
 from gimbalctl.trajectory import JointState, Plan
 
 _PROGRESS_S = 0.1  # how often a keyframe run's progress is asked for
-
-
-class RefusedError(GimbalError, ValueError):
-    """The serve refused the request as bad input (its 400): nothing moved."""
-
-
-class ServeFaultError(BusError):
-    """The serve reported a fault (its 409), or went away mid-request."""
-
-
-class _UnixConnection(http.client.HTTPConnection):
-    """HTTP over a Unix socket."""
-
-    def __init__(self, path: str, timeout: float | None) -> None:
-        super().__init__("localhost", timeout=timeout)
-        self._path = path
-
-    def connect(self) -> None:
-        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        self.sock.settimeout(self.timeout)
-        self.sock.connect(self._path)
-
-
-class ServeClient:
-    """JSON requests to one running serve."""
-
-    def __init__(self, serve: RunningServe) -> None:
-        self.serve = serve
-
-    def request(self, method: str, route: str, body: dict[str, Any] | None = None,
-                timeout: float | None = 30.0) -> Any:
-        """The answer's JSON; a 400 raises RefusedError, a 409 ServeFaultError."""
-        conn = _UnixConnection(str(self.serve.path), timeout)
-        try:
-            conn.request(method, route, body=None if body is None else json.dumps(body),
-                         headers={"Content-Type": "application/json"})
-            response = conn.getresponse()
-            data = json.loads(response.read() or b"null")
-        except (OSError, http.client.HTTPException, json.JSONDecodeError) as exc:
-            raise ServeFaultError(f"lost the serve (pid {self.serve.pid}) on "
-                                  f"{self.serve.path}: {exc}") from None
-        finally:
-            conn.close()
-        if response.status == 400:
-            raise RefusedError(data["error"])
-        if response.status == 409:
-            if data.get("stream_stopped"):
-                raise StreamStoppedError(data["error"])
-            raise ServeFaultError(data["error"])
-        if response.status != 200:
-            raise GimbalError(f"the serve (pid {self.serve.pid}) answered {route} with "
-                              f"HTTP {response.status}")
-        return data
 
 
 def target_body(target: Setpointable) -> dict[str, Any]:

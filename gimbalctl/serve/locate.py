@@ -13,16 +13,14 @@ from __future__ import annotations
 import os
 import re
 import zlib
-from pathlib import Path
-from typing import NamedTuple
 
 
-def runtime_dir() -> Path:
+def runtime_dir() -> str:
     """``$XDG_RUNTIME_DIR/gimbalctl``, else a per-user directory under /tmp."""
     base = os.environ.get("XDG_RUNTIME_DIR")
     if base:
-        return Path(base) / "gimbalctl"
-    return Path("/tmp") / f"gimbalctl-{os.getuid()}"
+        return os.path.join(base, "gimbalctl")
+    return f"/tmp/gimbalctl-{os.getuid()}"
 
 
 def bus_name(port: str) -> str:
@@ -30,32 +28,39 @@ def bus_name(port: str) -> str:
     return port.split("?", 1)[0] if port.startswith("sim://") else port
 
 
-def socket_path(port: str) -> Path:
+def socket_path(port: str) -> str:
     """The serve socket for ``port``: readable, and short enough for AF_UNIX."""
     name = bus_name(port)
     readable = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_")[:40]
     digest = f"{zlib.crc32(name.encode()):08x}"
-    return runtime_dir() / f"{readable}-{digest}.sock"
+    return os.path.join(runtime_dir(), f"{readable}-{digest}.sock")
 
 
-class RunningServe(NamedTuple):
-    """A serve that answers on its socket."""
+class RunningServe:
+    """A serve that answers on its socket.
 
-    path: Path
-    pid: int
+    A plain class: typing's NamedTuple would import typing, most of what the lean
+    ``status`` through a serve would otherwise import.
+    """
+
+    __slots__ = ("path", "pid")
+
+    def __init__(self, path: str, pid: int) -> None:
+        self.path = path
+        self.pid = pid
 
 
 def find_serve(port: str) -> RunningServe | None:
     """The serve holding ``port``, if one is running (a socket nobody answers is stale)."""
     path = socket_path(port)
-    if not path.exists():
+    if not os.path.exists(path):
         return None
     import socket
     import struct
 
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
         try:
-            sock.connect(str(path))
+            sock.connect(path)
         except OSError:
             return None
         creds = sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))

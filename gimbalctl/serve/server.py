@@ -14,7 +14,6 @@ import signal
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 
 from aiohttp import web
 
@@ -47,15 +46,16 @@ def _umask(mask: int) -> Iterator[None]:
         os.umask(old)
 
 
-def claim_socket(port: str) -> Path:
+def claim_socket(port: str) -> str:
     """The socket path for ``port``, free to bind: a stale one is removed, a live one refused."""
     path = socket_path(port)
     if running := find_serve(port):
         raise PortError(f"{port} is already served by gimbalctl serve (pid {running.pid})")
-    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-    path.parent.chmod(0o700)
+    folder = os.path.dirname(path)
+    os.makedirs(folder, mode=0o700, exist_ok=True)
+    os.chmod(folder, 0o700)
     with contextlib.suppress(FileNotFoundError):
-        path.unlink()
+        os.unlink(path)
     return path
 
 
@@ -70,13 +70,13 @@ def serve(config: GimbalConfig, options: ServeOptions) -> int:
         finally:
             controller.close()
             with contextlib.suppress(FileNotFoundError):
-                path.unlink()
+                os.unlink(path)
     how = "interrupted" if code == 130 else "terminated"
     print(f"gimbalctl: serve {how}; the gimbal was stopped", file=sys.stderr, flush=True)
     return code
 
 
-async def _serve(controller: Controller, path: Path, options: ServeOptions) -> int:
+async def _serve(controller: Controller, path: str, options: ServeOptions) -> int:
     loop = asyncio.get_running_loop()
     stopped: asyncio.Future[int] = loop.create_future()
 
@@ -96,8 +96,8 @@ async def _serve(controller: Controller, path: Path, options: ServeOptions) -> i
     endpoint = None
     try:
         with _umask(0o177):
-            await web.UnixSite(runner, str(path)).start()
-        where = [str(path)]
+            await web.UnixSite(runner, path).start()
+        where = [path]
         if options.http is not None:
             site = web.TCPSite(runner, *options.http)
             await site.start()

@@ -3,12 +3,15 @@ and the whole bus over a pty and TCP served by ``python -m firmware_sim``."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -72,10 +75,10 @@ def test_loop_url_opens_and_its_echo_is_no_answer() -> None:
 
 
 @contextmanager
-def served(config_file: Path, *where: str) -> Iterator[str]:
+def served(config_file: Path, *where: str, timing: str = "none") -> Iterator[str]:
     """``python -m firmware_sim`` serving ``config_file``; yields the port it prints."""
     proc = subprocess.Popen([sys.executable, "-m", "firmware_sim", "--config", str(config_file),
-                             *where, "--timing", "none"],
+                             *where, "--timing", timing],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None
@@ -104,6 +107,30 @@ def test_joint_bus_through_a_served_port(protocol: WireProtocol, where: tuple[st
                 a.servo.id: round(a.ticks(math.degrees(g)))
                 for a, g in zip(config.axes, goals, strict=True)}
             joints.torque(False)
+
+
+@pytest.mark.parametrize("where", ["sim", "pty"])
+def test_waiting_for_a_reply_leaves_the_core_free(where: str, tmp_path: Path) -> None:
+    """At 57,600 baud a ping and its reply take 4 ms on the wire; the SDKs poll the port
+    all that time, so the port adapter waits for input instead (the simulator's own wait,
+    or select on the pty): the host's CPU time stays a fraction of the wall time."""
+    models = ("XM430-W350@57600",) * 3
+    config = rig_config("dynamixel2", "unused", models=models, timeout_ms=200)
+    config_file = tmp_path / "gimbal.toml"
+    config_file.write_text(config_to_toml(config))
+    with contextlib.ExitStack() as stack:
+        if where == "pty":
+            port = stack.enter_context(served(config_file, "--pty", timing="wire"))
+        else:
+            port = sim_url("dynamixel2", models=models).replace("timing=none", "timing=wire")
+        bus = stack.enter_context(open_bus(replace(config.bus, port=port, baudrate=57600)))
+        assert bus.ping(1) == 1020
+        wall, cpu = time.perf_counter(), time.process_time()
+        for _ in range(20):
+            assert bus.ping(2) == 1020
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    assert wall > 20 * 0.004  # the wire's own time: the replies were paced
+    assert cpu < 0.5 * wall
 
 
 def test_importing_the_bus_layer_loads_no_sdk_or_serial() -> None:

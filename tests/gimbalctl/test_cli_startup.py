@@ -102,7 +102,7 @@ def test_help_imports_no_command_nor_what_the_commands_use() -> None:
     assert loaded & HELP_NEEDS_NONE_OF == set()
     assert not {m for m in loaded if m.startswith("gimbalctl.cli.")} - {
         "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes",
-        "gimbalctl.cli.startup"}
+        "gimbalctl.cli.startup", "gimbalctl.cli.lean"}  # (lean: is it a plain status?)
 
 
 @pytest.mark.parametrize("columns", [None, "40", "60", "100", "0", "wide"])
@@ -121,7 +121,7 @@ STATUS_NEEDS_NONE_OF = {
     # the logging package, the control loop, motion planning, recording, serve, other
     # protocols' SDKs
     "logging", "gimbalctl.control", "gimbalctl.braking", "gimbalctl.tracking",
-    "gimbalctl.trajectory", "gimbalctl.targets", "gimbalctl.telemetry", "gimbalctl.records",
+    "gimbalctl.trajectory", "gimbalctl.targets", "gimbalctl.telemetry",
     "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
     "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",

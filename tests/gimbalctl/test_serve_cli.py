@@ -27,6 +27,7 @@ from typing import Any
 
 import pytest
 
+from .cli_runner import spawn
 from .test_cli import Terminal, bad_input, gimbalctl, pan_left_twice_interactively
 
 _names = itertools.count()
@@ -382,3 +383,52 @@ def test_a_stop_ends_a_follow_stream_and_its_later_setpoints_do_not_undo_it(
                            capture_output=True, text=True, timeout=60, check=False)
     assert again.returncode == 0 and again.stdout == "followed 1 setpoint\n", again.stderr
     assert status(serve)["joints_deg"]["pan"] == pytest.approx(40.0, abs=0.6)
+
+
+def test_a_plain_status_through_the_serve_takes_the_lean_path_and_says_the_same(
+        serve: Serve, tmp_path: Path) -> None:
+    on(serve, "goto", "--euler", "0,95,0")  # on the second branch: the status names it
+    lean = {"text": on(serve, "status").stdout, "json": status(serve)}
+    # -v is not a plain status: the full command line (click, RemoteGimbal) answers it.
+    full = {"text": on(serve, "-v", "status").stdout,
+            "json": json.loads(on(serve, "-v", "status", "--json").stdout)}
+    assert lean["text"] == full["text"]
+    assert "(joints' branch 0.00, 95.0" in lean["text"]
+    assert lean["json"]["joints_deg"] == full["json"]["joints_deg"]
+    assert lean["json"]["quaternion"] == pytest.approx(full["json"]["quaternion"], abs=1e-8)
+    # The port from a config file, and from the environment, lead to the same serve.
+    config = tmp_path / "rig.toml"
+    from gimbalctl.config_source import builtin_text
+
+    config.write_text(builtin_text().replace('port = "sim://default"',
+                                             f'port = "{serve.port}"'))
+    assert gimbalctl("--config", str(config), "status").stdout == lean["text"]
+    assert spawn("status", env={"GIMBALCTL_PORT": serve.port}).stdout == lean["text"]
+    # The lean path imports neither click nor the gimbal's classes.
+    probe = ("import sys; from gimbalctl.cli import main; "
+             f"main(['--port={serve.port}', 'status', '--json']); "
+             "print(sorted(m for m in ('click', 'gimbalctl.gimbal', 'gimbalctl.config', "
+             "'dynamixel_sdk') if m in sys.modules), file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=60, check=True)
+    assert done.stderr.strip() == "[]"
+    assert json.loads(done.stdout)["joints_deg"] == lean["json"]["joints_deg"]
+
+
+@pytest.mark.parametrize(("args", "plain"), [
+    (["status"], ({}, False)),
+    (["--port", "sim://a", "status", "--json"], ({"--port": "sim://a"}, True)),
+    (["--config=rig.toml", "--port=sim://a", "status"],
+     ({"--config": "rig.toml", "--port": "sim://a"}, False)),
+    (["status", "--watch"], None),
+    (["status", "--json", "--json"], None),
+    (["-v", "status"], None),
+    (["--port", "", "status"], None),  # the full path says it must not be empty
+    (["--port"], None),
+    (["goto", "status"], None),
+    (["--port", "status"], None),  # "status" is the port's value: no command follows
+])
+def test_which_command_lines_the_lean_status_reads(args: list[str], plain: object) -> None:
+    from gimbalctl.cli.lean import _plain_status
+
+    assert _plain_status(args) == plain

@@ -1,0 +1,48 @@
+"""The status for people: the lines ``gimbalctl status`` prints, from a status record.
+
+One view for every way a status arrives (read from the bus, or a serve's ``GET
+/api/status``): the record is what ``status --json`` prints.  Only math, so the lean
+status through a serve (``cli.lean``) can print it without the gimbal's classes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+TYPE_CHECKING = False  # (no typing import: see cli.lean)
+if TYPE_CHECKING:
+    from typing import Any
+
+# A joint this close to its Euler angle (a 2π copy of it) is on the canonical branch.
+_SAME_DEG = math.degrees(1e-4)
+
+
+def status_lines(record: dict[str, Any]) -> list[str]:
+    """The status record ``record`` (see ``records.status_record``) as text lines."""
+    joints = record["joints_deg"]
+    euler = record["euler_deg"]
+    # The joints are Euler angles of the sequence too, on one of its two branches (and any
+    # 2π copy): name theirs where it is not the canonical one printed.
+    off_branch = any(abs(math.remainder(j - e, 360.0)) > _SAME_DEG
+                     for j, e in zip(joints.values(), euler, strict=True))
+    branch = f" (joints' branch {_degrees(joints.values())})" if off_branch else ""
+    quaternion = ", ".join(f"{v:.5f}" for v in record["quaternion"])
+    middle = list(joints)[1]
+    lines = [
+        f"orientation  q = [{quaternion}]  {record['sequence']} = ({_degrees(euler)})°{branch}",
+        "joints       " + "  ".join(f"{n} {v:.2f}°" for n, v in joints.items()),
+        f"gimbal lock  {record['lock_distance_deg']:.1f}° away "
+        f"(how far {middle} is from its singular angle)",
+        f"{'servo':>5} {'axis':<6} {'model':<11} {'temp':>6} {'volt':>6} {'load':>6} "
+        f"{'torque':>6}  errors",
+    ]
+    lines += [f"{s['servo_id']:>5} {s['axis']:<6} {s['model']:<11} {s['temperature_c']:>4.0f}°C "
+              f"{s['voltage_v']:>5.1f}V {s['load_pct']:>5.1f}% "
+              f"{'on' if s['torque_on'] else 'off':>6}  {', '.join(s['hardware_errors']) or '-'}"
+              for s in record["servos"]]
+    return lines
+
+
+def _degrees(values: Iterable[float]) -> str:
+    return ", ".join(f"{v:.2f}" for v in values)

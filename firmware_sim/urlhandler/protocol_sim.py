@@ -36,6 +36,7 @@ from firmware_sim.link import Link
 from firmware_sim.servo import SimServo
 
 _POLL_S = 0.001  # how long a blocking read sleeps between looks at a real-time wire
+_EARLY_S = 0.0001  # how much sooner than a reply is due ``wait_for_input`` wakes
 
 
 class SimUrlError(SerialException, ValueError):
@@ -196,6 +197,20 @@ class Serial(SerialBase):
             time.sleep(_POLL_S)
             data += link.read(size - len(data))
         return bytes(data)
+
+    def wait_for_input(self, timeout: float) -> None:
+        """Sleep until a reply's bytes have arrived, at most ``timeout`` seconds: what
+        ``select`` on a device's descriptor does, so a host waiting for a reply need not
+        poll.  It wakes ``_EARLY_S`` before the reply is due (a sleep can overshoot by
+        about that); nothing on the wire sleeps the whole ``timeout``.  A stepped clock
+        does not wait: its reads move it to the reply's arrival."""
+        link = self._open_link()
+        if not link.timing or isinstance(link.clock, ManualClock):
+            return
+        due = link.next_arrival()
+        left = timeout if due is None else min(timeout, due - link.clock.now() - _EARLY_S)
+        if left > 0:
+            time.sleep(left)
 
     def write(self, b: bytes | bytearray | memoryview) -> int:  # type: ignore[override]
         data = bytes(b)

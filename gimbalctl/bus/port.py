@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 from gimbalctl.errors import BusError, PortError
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     from gimbalctl.config import BusConfig, GimbalConfig
 
@@ -73,6 +73,20 @@ def open_serial(port: str, baudrate: int) -> Any:
         raise PortError(f"cannot open port {shown}: {reason}") from None
 
 
+def input_waiter(ser: Any) -> Callable[[float], object] | None:
+    """How to wait up to a time (s) for input on ``ser``: the simulator's own wait, else
+    ``select`` on a device's descriptor (a serial adapter, a pty); None where there is
+    neither (a socket:// or rfc2217:// port is polled, as the SDKs do)."""
+    if (wait := getattr(ser, "wait_for_input", None)) is not None:
+        return wait  # type: ignore[no-any-return]
+    fd = getattr(ser, "fd", None)
+    if not isinstance(fd, int):
+        return None
+    import select
+
+    return lambda timeout: select.select((fd,), (), (), timeout)
+
+
 class UrlPortMixin:
     """Overrides of the SDK ``PortHandler`` methods; the attributes are the SDK's own."""
 
@@ -82,7 +96,10 @@ class UrlPortMixin:
     is_using: bool
     ser: Any
     tx_time_per_byte: float
+    packet_start_time: float
+    packet_timeout: float
     timeout_ms: float = 50.0
+    _wait_for_input: Callable[[float], object] | None = None
 
     @property
     def clock(self) -> Any:
@@ -93,6 +110,7 @@ class UrlPortMixin:
     def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 (the SDK's name)
         """Open the port (the SDK calls this from ``setBaudRate`` while closed)."""
         self.ser = open_serial(self.port_name, self.baudrate)
+        self._wait_for_input = input_waiter(self.ser)
         self.is_open = True
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = 10_000.0 / self.baudrate
@@ -117,9 +135,20 @@ class UrlPortMixin:
             self.ser.reset_input_buffer()
 
     def readPort(self, length: int) -> bytes:  # noqa: N802 (the SDK's name)
-        """Up to ``length`` waiting bytes; BusError naming the port if it is gone."""
+        """Up to ``length`` waiting bytes; BusError naming the port if it is gone.
+
+        The SDKs call this in a loop until the reply is in or the packet's time is up.
+        When nothing has arrived it waits for input (up to that time) where the port can
+        (``input_waiter``) before it looks again, instead of returning at once: the loop
+        would otherwise keep a core busy for every reply's time on the wire.
+        """
         try:
             data: bytes = self.ser.read(length)  # pyserial's ports all return bytes
+            if not data and self._wait_for_input is not None:
+                left_ms = self.packet_timeout - (self.getCurrentTime() - self.packet_start_time)
+                if left_ms > 0:
+                    self._wait_for_input(left_ms / 1000.0)
+                    data = self.ser.read(length)
         except OSError as e:  # pyserial's SerialException is an OSError
             raise self._lost(e) from None
         return data
@@ -153,3 +182,6 @@ class UrlPortMixin:
     if TYPE_CHECKING:
         def setPacketTimeoutMillis(self, msec: float) -> None:  # noqa: N802 (the SDK's)
             """Supplied by the SDK's PortHandler."""
+
+        def getCurrentTime(self) -> float:  # noqa: N802 (the SDK's)
+            """Supplied by the SDK's PortHandler: milliseconds."""

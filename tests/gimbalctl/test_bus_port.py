@@ -114,16 +114,17 @@ def test_waiting_for_a_reply_leaves_the_core_free(where: str, tmp_path: Path) ->
     """At 57,600 baud a ping and its reply take 4 ms on the wire; the SDKs poll the port
     all that time, so the port adapter waits for input instead (the simulator's own wait,
     or select on the pty): the host's CPU time stays a fraction of the wall time."""
-    models = ("XM430-W350@57600",) * 3
-    config = rig_config("dynamixel2", "unused", models=models, timeout_ms=200)
+    config = rig_config("dynamixel2", "unused", models=("XM430-W350",) * 3, timeout_ms=200)
+    config = replace(config, bus=replace(config.bus, baudrate=57600))
     config_file = tmp_path / "gimbal.toml"
     config_file.write_text(config_to_toml(config))
     with contextlib.ExitStack() as stack:
         if where == "pty":
             port = stack.enter_context(served(config_file, "--pty", timing="wire"))
         else:
-            port = sim_url("dynamixel2", models=models).replace("timing=none", "timing=wire")
-        bus = stack.enter_context(open_bus(replace(config.bus, port=port, baudrate=57600)))
+            port = sim_url("dynamixel2", models=("XM430-W350@57600",) * 3).replace(
+                "timing=none", "timing=wire")
+        bus = stack.enter_context(open_bus(replace(config.bus, port=port)))
         assert bus.ping(1) == 1020
         wall, cpu = time.perf_counter(), time.process_time()
         for _ in range(20):

@@ -1,7 +1,8 @@
 """Start-up time of the command line, against a bare Python start.
 
-Runs ``gimbalctl --help``, ``gimbalctl config check`` (no servo touched) and a
-one-shot ``gimbalctl status`` on a fresh sim:// bus as subprocesses, and
+Runs ``gimbalctl --help``, ``gimbalctl config check`` (no servo touched), a
+one-shot ``gimbalctl status`` on a fresh sim:// bus, and ``gimbalctl status`` through a
+serve running beside them (the lean path: no click), as subprocesses, and
 ``python -c pass`` as the reference, alternately, and prints each median wall
 and CPU time and their ratios to the reference.  ``python -c "import click"`` is
 the floor any click command line starts from.
@@ -21,14 +22,17 @@ Run: ``python bench/bench_cli.py [--n 20] [--cold]``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
+import signal
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +46,26 @@ CASES = {
                                str(ROOT / "configs" / "sim-xm430-w350.toml")],
     "gimbalctl status (sim://)": [sys.executable, "-m", "gimbalctl", "--port",
                                   "sim://bench-cli?state=none", "status"],
+    "gimbalctl status (serve)": [sys.executable, "-m", "gimbalctl", "--port",
+                                 "sim://bench-cli-serve", "status"],
 }
+SERVE = [sys.executable, "-m", "gimbalctl", "--port", "sim://bench-cli-serve?state=none",
+         "serve"]
+
+
+@contextlib.contextmanager
+def serving() -> Iterator[None]:
+    """A serve for the ``status (serve)`` case, running until the block ends."""
+    process = subprocess.Popen(SERVE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                               text=True)
+    try:
+        assert process.stdout is not None
+        if not process.stdout.readline().startswith("serving "):
+            raise SystemExit("the serve for the status (serve) case did not start")
+        yield
+    finally:
+        process.send_signal(signal.SIGTERM)
+        process.wait(timeout=30)
 
 
 def measure(n: int, cold: bool = False) -> dict[str, tuple[float, float]]:
@@ -55,7 +78,7 @@ def measure(n: int, cold: bool = False) -> dict[str, tuple[float, float]]:
            if k != "PYTHONDONTWRITEBYTECODE" and not k.startswith("GIMBALCTL_")}
     wall: dict[str, list[float]] = {name: [] for name in CASES}
     cpu: dict[str, list[float]] = {name: [] for name in CASES}
-    with tempfile.TemporaryDirectory(prefix="bench-cli-pyc-") as cache:
+    with tempfile.TemporaryDirectory(prefix="bench-cli-pyc-") as cache, serving():
         if cold:
             env["PYTHONDONTWRITEBYTECODE"] = "1"
         else:

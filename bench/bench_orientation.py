@@ -1,7 +1,8 @@
 """Single-call cost of the joint solver and Euler conversion, against scipy.
 
-Times, in one process and on the same random unit quaternions, each call on
-its own (perf_counter_ns around one call):
+Times, in one process and on the same random unit quaternions, the calls in batches
+of ``BATCH`` (perf_counter_ns around each batch: one clock read costs about a tenth of
+a solve, so around every call it would be counted in the figure):
 
 - ``GimbalModel.solve`` (both branches, 2π copies, limits, speed weighting),
 - ``Quaternion.as_euler``,
@@ -39,14 +40,31 @@ from gimbalctl.trajectory import rest_to_rest_time
 T = TypeVar("T")
 
 
-def median_us(call: Callable[[T], object], inputs: Sequence[T]) -> float:
+BATCH = 20  # calls per timed sample
+
+
+def interleaved_us(calls: Sequence[tuple[Callable[[T], object], Sequence[T]]],
+                   ) -> tuple[list[float], list[float]]:
+    """Per call, the median time (µs) over batches of ``BATCH`` consecutive inputs; and per
+    call after the first, the median ratio of the first's batch time to its own.
+
+    The calls take their batches in turn (ours, then the reference, on the same inputs),
+    so the ratio of each pair is measured at the same moment: on a shared machine whose
+    speed drifts, the medians of separate runs would compare different machines.
+    """
     clock = time.perf_counter_ns
-    samples = []
-    for item in inputs:
-        start = clock()
-        call(item)
-        samples.append(clock() - start)
-    return statistics.median(samples) / 1000.0
+    times: list[list[float]] = [[] for _ in calls]
+    count = min(len(inputs) for _, inputs in calls)
+    for first in range(0, count - BATCH + 1, BATCH):
+        for (call, inputs), samples in zip(calls, times, strict=True):
+            batch = inputs[first:first + BATCH]
+            start = clock()
+            for item in batch:
+                call(item)
+            samples.append((clock() - start) / BATCH / 1000.0)
+    ratios = [statistics.median(ref / ours for ref, ours in zip(times[0], mine, strict=True))
+              for mine in times[1:]]
+    return [statistics.median(samples) for samples in times], ratios
 
 
 def main() -> None:
@@ -60,7 +78,9 @@ def main() -> None:
 
     rng = random.Random(args.seed)
     quats = [Quaternion(*(rng.gauss(0, 1) for _ in range(4))).normalized() for _ in range(args.n)]
-    print(f"{args.n} random unit quaternions, one call timed at a time; medians in µs")
+    print(f"{args.n} random unit quaternions, timed in batches of {BATCH}, ours and scipy's "
+          "in turn; medians per call in µs, "
+          "ratios pair by pair")
     print(f"gimbalctl imported without numpy or scipy: {core_is_light}")
     print(f"{'sequence':8} {'solve':>8} {'as_euler':>9} {'scipy':>8} {'scipy/solve':>12} "
           f"{'scipy/as_euler':>15}")
@@ -69,10 +89,10 @@ def main() -> None:
                  for _ in range(args.n)]
     for seq, targets, on in (("ZYX", quats, None), ("ZXY", quats, None), ("ZYZ", quats, None),
                              ("ZYX rig", reachable, model)):
-        solve, euler, ref = bench_sequence(seq[:3], targets, [q.as_xyzw() for q in targets],
-                                           Rotation, on)
-        print(f"{seq:8} {solve:8.2f} {euler:9.2f} {ref:8.2f} {ref / solve:12.1f} "
-              f"{ref / euler:15.1f}")
+        solve, euler, ref, over_solve, over_euler = bench_sequence(
+            seq[:3], targets, [q.as_xyzw() for q in targets], Rotation, on)
+        print(f"{seq:8} {solve:8.2f} {euler:9.2f} {ref:8.2f} {over_solve:12.1f} "
+              f"{over_euler:15.1f}")
     plan_ratios(args.moves, args.seed)
 
 
@@ -142,18 +162,21 @@ def plan_ratios(moves: int, seed: int) -> None:
 def bench_sequence(seq: str, quats: Sequence[Quaternion],
                    xyzw: Sequence[tuple[float, float, float, float]],
                    rotation: type, model: GimbalModel | None = None,
-                   ) -> tuple[float, float, float]:
+                   ) -> tuple[float, float, float, float, float]:
     """Medians (µs) of solve, as_euler and scipy's conversion for one sequence, on
-    ``model`` (by default every joint free to turn ±180°)."""
+    ``model`` (by default every joint free to turn ±180°), and the median ratios of
+    scipy's to solve's and to as_euler's, pair by pair."""
     if model is None:
         model = GimbalModel([Joint(f"j{n}", axis.lower(), -math.pi, math.pi)
                              for n, axis in enumerate(seq)])
     current = (0.1, 0.2, 0.3)
-    median_us(lambda q: model.solve(q, current), quats[:1000])  # warm up
-    solve = median_us(lambda q: model.solve(q, current), quats)
-    euler = median_us(lambda q: q.as_euler(seq), quats)
-    ref = median_us(lambda v: rotation.from_quat(v).as_euler(seq), xyzw)
-    return solve, euler, ref
+    interleaved_us([(lambda q: model.solve(q, current), quats[:1000])])  # warm up
+    (ref, solve, euler), (over_solve, over_euler) = interleaved_us([
+        (lambda v: rotation.from_quat(v).as_euler(seq), xyzw),
+        (lambda q: model.solve(q, current), quats),
+        (lambda q: q.as_euler(seq), quats)])
+    return solve, euler, ref, over_solve, over_euler
+
 
 if __name__ == "__main__":
     main()

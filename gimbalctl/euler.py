@@ -181,25 +181,34 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsi
     """
     atan2, hypot, quarter_turn = math.atan2, math.hypot, 0.5 * _PI
     s = float(sign)  # float * float is the interpreter's fast path; float * int is not
-    negate_third = not proper and sign < 0
+    # The third angle's sign, as a factor (a multiply is cheaper than a branch here).
+    third_sign = -1.0 if not proper and sign < 0 else 1.0
 
-    def angles(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    def proper_euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
+            raise ValueError("the zero quaternion is not an orientation")
+        q = (x, y, z)
+        b, c, d = q[i], q[j], q[k] * s
+        middle = 2.0 * atan2(hypot(c, d), hypot(w, b))
+        half_sum = atan2(b, w)
+        half_diff = atan2(d, c)
+        if intrinsic:
+            return half_sum + half_diff, middle, half_sum - half_diff
+        return half_sum - half_diff, middle, half_sum + half_diff
+
+    def tait_bryan(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
         if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
             raise ValueError("the zero quaternion is not an orientation")
         q = (x, y, z)
         qi, qj, qk = q[i], q[j], q[k] * s
-        if proper:
-            a, b, c, d = w, qi, qj, qk
-        else:  # the quaternion turned so the sequence reads as a proper Euler one
-            a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
-        middle = 2.0 * atan2(hypot(c, d), hypot(a, b))
-        if not proper:  # Tait-Bryan: the proper-Euler formula's angle less a quarter turn
-            middle -= quarter_turn
+        # The quaternion turned so the sequence reads as a proper Euler one; the middle
+        # angle is then the proper-Euler formula's less a quarter turn.
+        a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
+        middle = 2.0 * atan2(hypot(c, d), hypot(a, b)) - quarter_turn
         half_sum = atan2(b, a)
         half_diff = atan2(d, c)
-        third = -half_sum - half_diff if negate_third else half_sum + half_diff
         if intrinsic:
-            return third, middle, half_sum - half_diff
-        return half_sum - half_diff, middle, third
+            return third_sign * (half_sum + half_diff), middle, half_sum - half_diff
+        return half_sum - half_diff, middle, third_sign * (half_sum + half_diff)
 
-    return angles
+    return proper_euler if proper else tait_bryan

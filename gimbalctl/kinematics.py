@@ -110,6 +110,7 @@ class GimbalModel:
         # Per joint the seconds per radian; for the outer ones also a half turn's seconds.
         w1, w2, w3 = self._inv_speed
         self._time_factors = (w1, w2, w3, _PI * w1, _PI * w3)
+        self._shortest_half_turn = _PI * min(w1, w2, w3)
         self._angles = self.sequence.angles_of
         self._proper = self.sequence.proper
         # The second branch's middle joint is this minus the first's.
@@ -212,7 +213,36 @@ class GimbalModel:
             lo1, hi1, lo2, hi2, lo3, hi3 = self._bounds
             if lo1 <= j1 <= hi1 and lo2 <= j2 <= hi2 and lo3 <= j3 <= hi3:
                 return j1, j2, j3
+            if (other := self._other_branch_if_fastest(j1, j2, j3, c1, c2, c3)) is not None:
+                return other
         return self._solve_among_all(a1, a2, a3, c1, c2, c3, tolerance)
+
+    def _other_branch_if_fastest(self, j1: float, j2: float, j3: float, c1: float,
+                                 c2: float, c3: float) -> Joints | None:
+        """The other exact branch of (j1, j2, j3), each joint at its 2π copy nearest
+        (c1, c2, c3), when (j1, j2, j3) is outside the limits and that branch the fastest
+        candidate left; else None, for the general search to decide.
+
+        Any other candidate turns some joint at least half a turn (the nearest copy of a
+        joint within ±π is outside, so the next one is π or more away): the other branch
+        is the answer when it lies inside the limits and takes less than the shortest
+        half turn.  (The common case of a rig whose roll or tilt limits rule a branch out.)
+        """
+        pi = _PI
+        d1, d3 = j1 - c1, j3 - c3
+        e1 = d1 - pi if d1 >= 0.0 else d1 + pi
+        e3 = d3 - pi if d3 >= 0.0 else d3 + pi
+        e2 = self._mirror - j2 - c2
+        if not _NEG_PI <= e2 < pi:
+            e2 = (e2 + pi) % _TWO_PI - pi
+        k1, k2, k3 = c1 + e1, c2 + e2, c3 + e3
+        lo1, hi1, lo2, hi2, lo3, hi3 = self._bounds
+        if not (lo1 <= k1 <= hi1 and lo2 <= k2 <= hi2 and lo3 <= k3 <= hi3):
+            return None
+        w1, w2, w3 = self._inv_speed
+        if max(abs(e1) * w1, abs(e2) * w2, abs(e3) * w3) < self._shortest_half_turn:
+            return k1, k2, k3
+        return None
 
     def _solve_among_all(self, a1: float, a2: float, a3: float, c1: float, c2: float,
                          c3: float, tolerance: float) -> Joints:

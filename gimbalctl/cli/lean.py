@@ -38,7 +38,7 @@ def status_through_serve(args: Sequence[str]) -> bool:
     running = find_serve(port)
     if running is None:
         return False
-    from gimbalctl.cli.serve_client import ServeClient
+    from gimbalctl.serve.client import ServeClient
 
     try:
         record = ServeClient(running).request("GET", "/api/status")

@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gimbalctl.cli.serve_client import ServeClient, ServeFaultError
 from gimbalctl.config import GimbalConfig
 from gimbalctl.errors import StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, PlayProgress, Setpointable, Target
@@ -27,6 +26,7 @@ from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.records import status_from_record
+from gimbalctl.serve.client import ServeClient, ServeFaultError
 from gimbalctl.serve.locate import RunningServe
 from gimbalctl.targets import Euler, LookAt
 from gimbalctl.trajectory import JointState, Plan

@@ -58,6 +58,9 @@ _FAILURES = {"overheating": 32, "input voltage": 16, "overload": 32, "overcurren
 _AT_LIMIT = {"x": 1, "y": 2, "z": 4}
 _COMMS, _SOFTWARE = 128, 64
 _LIMIT_MARGIN = math.radians(0.5)
+_LOCATION_COMMANDS = (195,)  # MAV_CMD_DO_SET_ROI_LOCATION: x, y, z are a location
+_ABOVE_SEA_LEVEL = (0, 5)  # MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_INT
+_ABOVE_HOME = (3, 6)  # MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
 
 MODEL_NAME_BYTES = 32  # GIMBAL_DEVICE_INFORMATION.model_name is char[32]
@@ -196,6 +199,8 @@ class MavlinkEndpoint:
                 handler(self, message, source)
             except OSError as exc:
                 log.debug("mavlink send: %s", exc)
+            except Exception as exc:  # a field no handler foresaw: MAVLink keeps running
+                log.warning("mavlink %s from %s ignored: %s", kind, source, exc)
 
     def _for_me(self, message: Any) -> bool:
         target_system = getattr(message, "target_system", 0)
@@ -218,6 +223,8 @@ class MavlinkEndpoint:
             self._SENDERS[message_id](self)
         except OSError as exc:  # nobody listening yet (udpout, tcp): try again next time
             log.debug("mavlink send: %s", exc)
+        except Exception as exc:  # never the end of the streams (the heartbeat among them)
+            log.warning("mavlink message %d not sent: %s", message_id, exc)
 
     def _heartbeat(self) -> None:
         state = ML.MAV_STATE_CRITICAL if self.controller.fault else ML.MAV_STATE_ACTIVE
@@ -359,12 +366,37 @@ class MavlinkEndpoint:
         self._command(m.command, params, source)
 
     def _on_command_int(self, m: Any, source: tuple[int, int]) -> None:
-        params = (m.param1, m.param2, m.param3, m.param4, m.x / 1e7, m.y / 1e7, m.z)
-        self._command(m.command, params, source)
+        """COMMAND_INT as the definitions read it: x and y are a location (degrees × 1e7)
+        and z an altitude in ``frame`` only for a command with a location; for any other
+        command they are its fifth to seventh parameters as they are."""
+        if m.command not in _LOCATION_COMMANDS:
+            self._command(m.command, (m.param1, m.param2, m.param3, m.param4, float(m.x),
+                                      float(m.y), m.z), source)
+            return
+        altitude = self._altitude(m.frame, m.z)
+        if altitude is None:  # terrain frames: no elevation data here
+            self.mav.command_ack_send(m.command, ML.MAV_RESULT_DENIED, 0, 0, *source)
+            return
+        self._command(m.command, (m.param1, m.param2, m.param3, m.param4, m.x / 1e7,
+                                  m.y / 1e7, altitude), source)
+
+    def _altitude(self, frame: int, z: float) -> float | None:
+        """The altitude above mean sea level of ``z`` in a global ``frame`` (relative-alt
+        frames count from home); None for terrain and non-global frames."""
+        if frame in _ABOVE_SEA_LEVEL:
+            return z
+        if frame in _ABOVE_HOME:
+            home = self.settings.home
+            return None if home is None else home[2] + z
+        return None
 
     def _command(self, command: int, p: tuple[float, ...], source: tuple[int, int]) -> None:
         handler = self._COMMANDS.get(command)
-        result = ML.MAV_RESULT_UNSUPPORTED if handler is None else handler(self, p, source)
+        try:
+            result = ML.MAV_RESULT_UNSUPPORTED if handler is None else handler(self, p, source)
+        except (ValueError, OverflowError) as exc:  # NaN, ±Inf or out of range: nothing done
+            log.info("mavlink command %d denied: %s", command, exc)
+            result = ML.MAV_RESULT_DENIED
         self.mav.command_ack_send(command, result, 0, 0, *source)
         if command == ML.MAV_CMD_REQUEST_MESSAGE and result == ML.MAV_RESULT_ACCEPTED:
             self._send(int(p[0]))
@@ -458,11 +490,15 @@ def _retract(gimbal: Gimbal) -> None:
 def _control(now: tuple[int, int], sysid: float, compid: float,
              sender: tuple[int, int]) -> tuple[int, int]:
     """Who is in control after a CONFIGURE: -1 unchanged, -2 the sender, -3 release if it
-    is the sender, else the ids given (0: nobody)."""
+    is the sender, else the ids given (0: nobody); ValueError for ids that are not MAVLink
+    ids (0 to 255)."""
     if not (_valid(sysid) and _valid(compid)) or sysid == -1:
         return now
     if sysid == -2:
         return sender
     if sysid == -3:
         return (0, 0) if now == sender else now
+    if not (sysid == int(sysid) and compid == int(compid)
+            and 0 <= sysid <= 255 and 0 <= compid <= 255):
+        raise ValueError(f"control by {sysid:g}/{compid:g}: not MAVLink ids (0 to 255)")
     return int(sysid), int(compid)

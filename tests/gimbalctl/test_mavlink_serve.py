@@ -111,6 +111,17 @@ class Peer:
                 return int(ack.result)
         return None
 
+    def command_int(self, command: int, frame: int, params: tuple[float, ...], x: int, y: int,
+                    z: float, timeout: float = 10.0) -> int | None:
+        """Send COMMAND_INT (params: its first four); the result of its ACK, as ``command``."""
+        self.mav.command_int_send(1, GIMBAL, frame, command, 0, 0, *params, x, y, z)
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            ack = self._arrived("COMMAND_ACK", left, GIMBAL)
+            if ack is not None and ack.command == command:
+                return int(ack.result)
+        return None
+
 
 @dataclass
 class Rig:
@@ -512,3 +523,60 @@ def test_the_model_name_is_the_configs_where_it_fits(name: str, shown: bytes) ->
     from gimbalctl.serve.mavlink import model_name
 
     assert model_name(replace(default_config(), name=name)) == shown
+
+
+@pytest.mark.parametrize("params", [
+    (ML.MAV_CMD_SET_MESSAGE_INTERVAL, NAN, 1e5),
+    (ML.MAV_CMD_SET_MESSAGE_INTERVAL, ATTITUDE_STATUS := 285, math.inf),
+    (ML.MAV_CMD_REQUEST_MESSAGE, math.inf),
+    (ML.MAV_CMD_REQUEST_MESSAGE, -math.inf),
+    (ML.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 300, 1, -1, -1),
+    (ML.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -5, 1, -1, -1),
+    (ML.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 1.5, 1, -1, -1),
+    (ML.MAV_CMD_DO_SET_ROI_LOCATION, math.inf, 0, 0, 0, 47.0, 8.0, 500.0),
+])
+def test_a_malformed_command_is_denied_and_mavlink_keeps_running(
+        rig: Rig, params: tuple[float, ...]) -> None:
+    command, *values = params
+    assert rig.peer.command(int(command), *values) == ML.MAV_RESULT_DENIED
+    rig.peer.drain()
+    assert rig.peer.receive("HEARTBEAT") is not None
+    assert rig.peer.receive("GIMBAL_MANAGER_STATUS") is not None
+    assert rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, -45, NAN, NAN
+                            ) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((45.0, 0.0, 0.0), abs=0.6)
+
+
+def test_command_int_reads_a_location_in_its_frame() -> None:
+    """DO_SET_ROI_LOCATION in COMMAND_INT: the altitude in its frame (relative to home, as
+    MAVSDK sends it, or above sea level); terrain frames are denied (no elevation data)."""
+    home = (47.0, 8.0, 500.0)
+    east = math.degrees(100.0 * math.sqrt(2) / (frames.EARTH_RADIUS_M * math.cos(R(home[0]))))
+    lat, lon = round(home[0] * 1e7), round((home[1] + east) * 1e7)
+    with mavlink_rig(home=home) as rig:
+        # 141 m east and 100 m below the gimbal: pan -90°, 35.3° down (atan(1/√2)).
+        down = math.degrees(math.atan(1 / math.sqrt(2)))
+        for frame, z in ((ML.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -100.0),
+                         (ML.MAV_FRAME_GLOBAL_RELATIVE_ALT, -100.0),
+                         (ML.MAV_FRAME_GLOBAL_INT, 400.0)):
+            rig.controller.move(lambda g: g.plan(frames.pitch_yaw(0.0, 0.0))).result()
+            assert rig.peer.command_int(ML.MAV_CMD_DO_SET_ROI_LOCATION, frame, (0, 0, 0, 0),
+                                        lat, lon, z) == ML.MAV_RESULT_ACCEPTED
+            assert settle(rig) == pytest.approx((-90.0, down, 0.0), abs=0.6)
+        for frame in (ML.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, ML.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                      ML.MAV_FRAME_LOCAL_NED):
+            assert rig.peer.command_int(ML.MAV_CMD_DO_SET_ROI_LOCATION, frame, (0, 0, 0, 0),
+                                        lat, lon, 50.0) == ML.MAV_RESULT_DENIED
+
+
+def test_command_int_reads_a_command_without_location_unscaled(rig: Rig) -> None:
+    """DO_GIMBAL_MANAGER_PITCHYAW's flags travel in x: read as they are (ArduPilot does),
+    not divided by 1e7 as a latitude would be."""
+    vehicle = frames.pitch_yaw(0.0, R(30))  # heading 30° east of north
+    rig.peer.mav.autopilot_state_for_gimbal_device_send(
+        1, GIMBAL, 0, list(vehicle.as_wxyz()), 0, NAN, NAN, NAN, 0, NAN, 0, 0)
+    sync(rig)
+    assert rig.peer.command_int(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, ML.MAV_FRAME_MISSION,
+                                (0, 50, NAN, NAN), frames.YAW_IN_EARTH_FRAME, 0, 0
+                                ) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((-20.0, 0.0, 0.0), abs=0.6)

@@ -35,7 +35,10 @@ def status_through_serve(args: Sequence[str]) -> bool:
         return False
     from gimbalctl.serve.locate import find_serve
 
-    running = find_serve(port)
+    try:
+        running = find_serve(port)
+    except GimbalError:  # not your serve: the full path refuses it, in its words
+        return False
     if running is None:
         return False
     from gimbalctl.serve.client import ServeClient

@@ -6,13 +6,21 @@ name's digest is a CRC (hashlib's import alone costs milliseconds).  The
 socket's name comes from the port (a ``sim://`` port without its options, which
 change how the simulator behaves but not which bus it is); the serve's pid comes
 from the kernel (``SO_PEERCRED``), never from a file that could be stale.
+
+Only your own serve is talked to: the directory must be yours and closed to everyone
+else (mode 0700), and the process answering on the socket must run as you.  Otherwise
+another user could put a socket where the CLI looks (``/tmp/gimbalctl-UID`` is anyone's
+to create first) and answer for your gimbal: that is refused, in one line naming why.
 """
 
 from __future__ import annotations
 
 import os
 import re
+import stat
 import zlib
+
+from gimbalctl.errors import PortError
 
 
 def runtime_dir() -> str:
@@ -50,11 +58,27 @@ class RunningServe:
         self.pid = pid
 
 
+def check_private(folder: str) -> None:
+    """PortError unless ``folder`` is a directory of yours that no one else may enter."""
+    info = os.lstat(folder)
+    advice = "remove it, or set XDG_RUNTIME_DIR to a directory of your own"
+    if not stat.S_ISDIR(info.st_mode):
+        raise PortError(f"{folder} is not a directory: not a place for serve sockets ({advice})")
+    if info.st_uid != os.getuid():
+        raise PortError(f"{folder} belongs to uid {info.st_uid}, not to you: its serve "
+                        f"sockets are not yours to trust ({advice})")
+    if info.st_mode & 0o077:
+        raise PortError(f"{folder} is open to others (mode {info.st_mode & 0o777:04o}, not "
+                        f"0700): a serve socket there could be anyone's ({advice})")
+
+
 def find_serve(port: str) -> RunningServe | None:
-    """The serve holding ``port``, if one is running (a socket nobody answers is stale)."""
+    """The serve holding ``port``, if one is running (a socket nobody answers is stale);
+    PortError if the socket's directory or the process answering on it is not yours."""
     path = socket_path(port)
     if not os.path.exists(path):
         return None
+    check_private(os.path.dirname(path))
     import socket
     import struct
 
@@ -64,5 +88,8 @@ def find_serve(port: str) -> RunningServe | None:
         except OSError:
             return None
         creds = sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))
-    pid, _, _ = struct.unpack("3i", creds)
+    pid, uid, _ = struct.unpack("3i", creds)
+    if uid != os.getuid():
+        raise PortError(f"{path} is answered by uid {uid} (pid {pid}), not by you: not your "
+                        "serve, so nothing is sent to it")
     return RunningServe(path, pid)

@@ -22,7 +22,7 @@ from gimbalctl.errors import PortError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.serve.api import make_app
 from gimbalctl.serve.controller import Controller
-from gimbalctl.serve.locate import find_serve, socket_path
+from gimbalctl.serve.locate import check_private, find_serve, socket_path
 from gimbalctl.serve.security import Access, protect
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 0}
@@ -49,11 +49,13 @@ def _umask(mask: int) -> Iterator[None]:
 def claim_socket(port: str) -> str:
     """The socket path for ``port``, free to bind: a stale one is removed, a live one refused."""
     path = socket_path(port)
-    if running := find_serve(port):
-        raise PortError(f"{port} is already served by gimbalctl serve (pid {running.pid})")
     folder = os.path.dirname(path)
     os.makedirs(folder, mode=0o700, exist_ok=True)
-    os.chmod(folder, 0o700)
+    if os.lstat(folder).st_uid == os.getuid():
+        os.chmod(folder, 0o700)  # yours: closed to others, whatever made it
+    check_private(folder)
+    if running := find_serve(port):
+        raise PortError(f"{port} is already served by gimbalctl serve (pid {running.pid})")
     with contextlib.suppress(FileNotFoundError):
         os.unlink(path)
     return path

@@ -432,3 +432,65 @@ def test_which_command_lines_the_lean_status_reads(args: list[str], plain: objec
     from gimbalctl.cli.lean import _plain_status
 
     assert _plain_status(args) == plain
+
+
+NOBODY = 65534
+
+
+def _sockets_dir(runtime_dir: Path) -> Path:
+    folder = runtime_dir / "gimbalctl"
+    folder.mkdir(mode=0o700, exist_ok=True)
+    return folder
+
+
+@pytest.mark.skipif(os.getuid() != 0, reason="making a directory another user's needs root")
+def test_a_sockets_directory_that_is_not_yours_is_refused(runtime_dir: Path) -> None:
+    port = "sim://theirs?timing=none"
+    folder = _sockets_dir(runtime_dir)
+    from gimbalctl.serve.locate import socket_path
+
+    Path(socket_path(port)).touch()  # a socket file someone left to be found
+    os.chown(folder, NOBODY, NOBODY)
+    for args in (("status",), ("status", "--json"), ("goto", "--joints", "10,0,0"),
+                 ("serve",)):
+        bad_input("--port", port, *args, words=f"{folder} belongs to uid {NOBODY}, not to you")
+
+
+def test_a_sockets_directory_open_to_others_is_refused(runtime_dir: Path) -> None:
+    port = "sim://open?timing=none"
+    folder = _sockets_dir(runtime_dir)
+    from gimbalctl.serve.locate import socket_path
+
+    Path(socket_path(port)).touch()
+    folder.chmod(0o777)
+    bad_input("--port", port, "status", words=f"{folder} is open to others (mode 0777")
+    # Its own serve closes a directory of yours again (and may then be found).
+    running = start_serve(port)
+    try:
+        assert stat.S_IMODE(folder.stat().st_mode) == 0o700
+        assert "orientation  q = [" in on(running, "status").stdout
+    finally:
+        running.stop()
+
+
+@pytest.mark.skipif(os.getuid() != 0, reason="answering as another user needs root")
+def test_a_socket_answered_by_another_user_is_not_talked_to(runtime_dir: Path) -> None:
+    """Whoever listens on a socket in your directory (here a process that dropped to
+    nobody before listening: SO_PEERCRED reports that) is not your serve."""
+    port = "sim://spoofed?timing=none"
+    _sockets_dir(runtime_dir)
+    from gimbalctl.serve.locate import socket_path
+
+    listener = subprocess.Popen(
+        [sys.executable, "-c", "import os, socket, sys, time; "
+         "s = socket.socket(socket.AF_UNIX); s.bind(sys.argv[1]); "
+         f"os.setuid({NOBODY}); s.listen(); print('ready', flush=True); time.sleep(60)",
+         socket_path(port)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert listener.stdout is not None and listener.stdout.readline() == "ready\n"
+        for args in (("status",), ("status", "--json"), ("stop",)):
+            bad_input("--port", port, *args,
+                      words=f"is answered by uid {NOBODY} (pid {listener.pid}), not by you")
+    finally:
+        listener.kill()
+        listener.wait()

@@ -22,9 +22,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from gimbalctl.bounds import MAX_ANGLE_DEG, MAX_COORDINATE, MAX_DURATION_S, MAX_SPEED_DPS
+from gimbalctl.bounds import MAX_LOOPS
 from gimbalctl.config import read_toml
 from gimbalctl.errors import ConfigError
+from gimbalctl.inputs import LEAST, MAX_KEYFRAMES, InputError, checked
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.kinematics import GimbalModel
 from gimbalctl.quaternion import Quaternion
@@ -53,11 +54,14 @@ def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
         raise ConfigError(f"{source}: unknown key {sorted(unknown)[0]!r} "
                           "(expected loops and [[keyframe]] tables)")
     loops = data.get("loops", 1)
-    if not isinstance(loops, int) or isinstance(loops, bool) or loops < 1:
-        raise ConfigError(f"{source}: loops: must be a whole number of at least 1")
+    if not isinstance(loops, int) or isinstance(loops, bool) or not 1 <= loops <= MAX_LOOPS:
+        raise ConfigError(f"{source}: loops: must be a whole number from 1 to {MAX_LOOPS}")
     frames = data.get("keyframe")
     if not isinstance(frames, list) or not frames:
         raise ConfigError(f"{source}: keyframe: give at least one [[keyframe]] table")
+    if len(frames) > MAX_KEYFRAMES:
+        raise ConfigError(f"{source}: keyframe: {len(frames)} keyframes, a run takes at most "
+                          f"{MAX_KEYFRAMES}")
     keyframes: list[Keyframe] = []
     names: list[str] = []
     for n, table in enumerate(frames):
@@ -71,23 +75,23 @@ def load_keyframes(path: str | Path, model: GimbalModel) -> KeyframeScript:
     return KeyframeScript(tuple(keyframes), loops, tuple(names))
 
 
-_LIMITS = {"euler": MAX_ANGLE_DEG, "joints": MAX_ANGLE_DEG, "quat": MAX_COORDINATE,
-           "look_at": MAX_COORDINATE, "time": MAX_DURATION_S, "dwell": MAX_DURATION_S,
-           "speed_dps": MAX_SPEED_DPS}
-
-
 def _checked(value: object, key: str, where: str) -> float:
-    """A finite number within the key's bound (see gimbalctl.bounds)."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where}.{key}: {value!r} is not a finite number")
-    if abs(value) > _LIMITS[key]:
-        raise ConfigError(f"{where}.{key}: {value:g} is outside ±{_LIMITS[key]:g}")
-    return float(value)
+    """A finite number within the key's bound (see gimbalctl.inputs)."""
+    try:
+        return checked(value, key)
+    except InputError as exc:
+        raise ConfigError(f"{where}.{key}: {exc.reason}") from None
 
 
 def _number(table: dict[str, object], key: str, where: str) -> float | None:
     value = table.get(key)
-    return None if value is None else _checked(value, key, where)
+    if value is None:
+        return None
+    number = _checked(value, key, where)
+    least = LEAST.get(key)
+    if least is not None and number < least:
+        raise ConfigError(f"{where}.{key}: {number:g} is below the least of {least:g}")
+    return number
 
 
 def _numbers(table: dict[str, object], key: str, count: int, where: str) -> list[float]:

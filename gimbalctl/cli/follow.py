@@ -5,6 +5,7 @@ per setpoint::
 
     {"quat": [w, x, y, z]}
     {"euler": [pan, tilt, roll], "order": "ZYX"}     (degrees; order optional)
+    {"joints": [pan, tilt, roll]}                    (degrees)
     {"look_at": [x, y, z]}
     ... with an optional "rate": [x, y, z] (deg/s, how the target turns)
 
@@ -20,7 +21,7 @@ import math
 import sys
 import threading
 from dataclasses import dataclass, field
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING
 
 import click
 
@@ -32,66 +33,19 @@ from gimbalctl.records import degrees_by_name
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal, Setpointable
 
-_KINDS = ("quat", "euler", "look_at")
-
-
-def _numbers(record: dict[str, Any], key: str, count: int) -> tuple[float, ...]:
-    value = record[key]
-    if not (isinstance(value, list) and len(value) == count
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
-        raise ValueError(f'"{key}" must be a list of {count} numbers, not {json.dumps(value)}')
-    numbers = tuple(float(v) for v in value)
-    if not all(math.isfinite(v) for v in numbers):
-        raise ValueError(f'"{key}" has a value that is not finite')
-    return numbers
-
 
 def parse_setpoint(line: str) -> tuple[Setpointable, tuple[float, float, float] | None,
                                        str | None]:
     """One JSON line as (target, rate in rad/s or None, frame or None); ValueError naming
-    what is wrong."""
-    from gimbalctl.quaternion import Quaternion
-    from gimbalctl.targets import Euler, LookAt
+    what is wrong (the API's words: see ``gimbalctl.inputs``)."""
+    from gimbalctl.inputs import parse_setpoint as parse
+    from gimbalctl.targets import LookAt
 
-    try:
-        record = json.loads(line)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"not JSON ({exc.msg})") from None
-    if not isinstance(record, dict):
-        raise ValueError("a setpoint is a JSON object, e.g. {\"euler\": [30, 0, 0]}")
-    unknown = sorted(set(record) - {*_KINDS, "order", "rate", "frame"})
-    if unknown:
-        raise ValueError(f"unknown key {unknown[0]!r}: use quat, euler (with order), "
-                         "look_at, rate, frame")
-    kinds = [k for k in _KINDS if k in record]
-    if len(kinds) != 1:
-        raise ValueError("give exactly one of quat, euler, look_at")
-    target: Setpointable
-    if kinds[0] == "quat":
-        w, x, y, z = _numbers(record, "quat", 4)
-        if w == x == y == z == 0:
-            raise ValueError("the zero quaternion is not an orientation")
-        target = Quaternion(w, x, y, z).normalized()
-    elif kinds[0] == "euler":
-        order = record.get("order")
-        if order is not None and not isinstance(order, str):
-            raise ValueError('"order" must be a sequence such as "ZYX"')
-        a, b, c = _numbers(record, "euler", 3)
-        target = Euler((a, b, c), order, degrees=True)
-        target.quaternion("ZYX")  # a bad order is an error here, not in the loop
-    else:
-        point = _numbers(record, "look_at", 3)
-        if not any(point):
-            raise ValueError("the look-at point is where the camera is")
-        target = LookAt((point[0], point[1], point[2]))
-    rate = None
-    if "rate" in record:
-        rx, ry, rz = _numbers(record, "rate", 3)
-        rate = (math.radians(rx), math.radians(ry), math.radians(rz))
-    frame = record.get("frame")
-    if frame is not None and frame not in ("base", "camera"):
-        raise ValueError(f'"frame" must be "base" or "camera", not {json.dumps(frame)}')
-    return target, rate, frame
+    aim, rate, frame = parse(line)
+    if aim.look_at is not None:
+        return LookAt(aim.look_at), rate, frame
+    assert aim.target is not None
+    return aim.target, rate, frame
 
 
 @dataclass

@@ -16,7 +16,14 @@ from typing import Any, TypeVar
 
 import click
 
-from gimbalctl.bounds import MAX_ANGLE_DEG, MAX_BAUD, MAX_COORDINATE, MAX_DURATION_S, MAX_SPEED_DPS
+from gimbalctl.bounds import (
+    MAX_ANGLE_DEG,
+    MAX_BAUD,
+    MAX_COORDINATE,
+    MAX_DURATION_S,
+    MAX_LOOPS,
+    MAX_SPEED_DPS,
+)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -133,7 +140,7 @@ ANGLE = Number(-MAX_ANGLE_DEG, MAX_ANGLE_DEG)
 SPEED = Number(0.0, MAX_SPEED_DPS, positive=True)
 DURATION = Number(0.0, MAX_DURATION_S, positive=True)
 BAUD = Integer(1, MAX_BAUD)
-LOOPS = Integer(1, 10_000)
+LOOPS = Integer(1, MAX_LOOPS)
 SERVO_ID = ServoID()
 REGISTER_VALUE = Integer(-(1 << 31), (1 << 32) - 1)
 """A raw register value: the widest register is four bytes, signed or not."""

@@ -23,7 +23,6 @@ a bus or servo fault is 409.
 from __future__ import annotations
 
 import asyncio
-import json
 import math
 from collections.abc import Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -34,18 +33,16 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.keyframes import Keyframe, arrivals, heading_for
-from gimbalctl.motion import PathMove
-from gimbalctl.records import degrees_by_name, plan_record, status_record
-from gimbalctl.serve.controller import Controller, Pose
-from gimbalctl.serve.requests import (
+from gimbalctl.inputs import (
+    MAX_TEXT_BYTES,
     TARGETS,
     Aim,
+    InputError,
     MoveOptions,
-    RequestError,
     Target,
     body_of,
     check_keys,
+    loads,
     parse_aim,
     parse_jog,
     parse_keyframes,
@@ -55,6 +52,10 @@ from gimbalctl.serve.requests import (
     parse_torque,
     parse_turning,
 )
+from gimbalctl.keyframes import Keyframe, arrivals, heading_for, plan_keyframes
+from gimbalctl.motion import PathMove
+from gimbalctl.records import degrees_by_name, plan_record, status_record
+from gimbalctl.serve.controller import Controller, Pose
 from gimbalctl.targets import JointAngles, LookAt, look_at_orientation
 from gimbalctl.trajectory import Plan
 
@@ -141,10 +142,7 @@ async def _body(request: web.Request, known: tuple[str, ...]) -> Mapping[str, An
     if not request.can_read_body:
         body: Mapping[str, Any] = {}
     else:
-        try:
-            body = body_of(await request.json())
-        except json.JSONDecodeError:
-            raise RequestError("the request body is not JSON") from None
+        body = body_of(loads(await request.read()))
     check_keys(body, known)
     return body
 
@@ -212,8 +210,8 @@ class Api:
         assert target is not None
         spin, frame, timeout = parse_turning(body)
         stream = parse_stream(body)
-        stops = await asyncio.wrap_future(self.controller.follow(target, spin, frame, timeout,
-                                                                 stream))
+        stops = await asyncio.wrap_future(self.controller.follow(target, spin, frame or "base",
+                                                                 timeout, stream))
         return {"following": True, "stream": stops}
 
     async def rate(self, request: web.Request) -> web.Response:
@@ -242,13 +240,33 @@ class Api:
         (a stop, say) ends the run there, answered 409.  ``GET /api/run`` says how far
         it has got meanwhile."""
         keyframes, loops = parse_keyframes(await _body(request, ("keyframes", "loops")))
+        ctl = self.controller
+        before = ctl.commands
+        # The whole run is planned before anything moves: the approach in the loop (one
+        # joint move), the pass through the keyframes beside it (it takes a while).
+        approach, _ = await asyncio.wrap_future(ctl.move(lambda g: g.plan_approach(keyframes),
+                                                         dry_run=True))
+        gimbal = ctl.gimbal
+        hold = math.radians(gimbal.config.control.singular_tolerance_deg)
+        planned = await asyncio.get_running_loop().run_in_executor(
+            None, plan_keyframes, gimbal.model, approach.final, keyframes, hold)
+        if ctl.commands != before:
+            raise InterruptedRunError("the run was interrupted by another command while it "
+                                      "was planned")
+
+        def the_pass(g: Gimbal) -> Plan:
+            """The pass planned above when the approach ended where it was planned to."""
+            start = planned.sample(0.0)
+            if max(abs(a - b) for a, b in zip(g.commanded.position, start, strict=True)) < 1e-9:
+                return planned
+            return g.plan_pass(keyframes)
+
         playing = _Playing(loops, len(keyframes))
         try:
             for n in range(1, loops + 1):
                 # As a local run reports it: the approach before pass n > 1 is part of it.
                 await self._leg(playing, 0 if n == 1 else n, lambda g: g.plan_approach(keyframes))
-                spline = await self._leg(playing, n, lambda g: g.plan_pass(keyframes),
-                                         keyframes)
+                spline = await self._leg(playing, n, the_pass, keyframes)
         finally:
             if self._playing is playing:
                 self._playing = None
@@ -284,20 +302,20 @@ class Api:
         serve's own socket (yours alone): a loopback port is open to other users."""
         if not isinstance(request.transport and request.transport.get_extra_info("sockname"),
                           str):
-            raise RequestError("record: only over the serve's own socket, not over HTTP")
+            raise InputError("record", "only over the serve's own socket, not over HTTP")
         path = (await _body(request, ("path",))).get("path")
         if path is None:
             await asyncio.wrap_future(self.controller.submit(lambda g: g.stop_recording()))
             return web.json_response({"recording": None})
         if not isinstance(path, str) or not Path(path).is_absolute():
-            raise RequestError(f"path: must be an absolute file path, got {path!r}")
+            raise InputError("path", f"must be an absolute file path, got {path!r}")
 
         def start(gimbal: Gimbal) -> None:
             try:
                 gimbal.record(path)
             except OSError as exc:
-                raise RequestError(f"cannot record to {path}: "
-                                   f"{exc.strerror or type(exc).__name__}") from None
+                raise InputError("path", f"cannot record to {path}: "
+                                         f"{exc.strerror or type(exc).__name__}") from None
         await asyncio.wrap_future(self.controller.submit(start))
         return web.json_response({"recording": path})
 
@@ -312,9 +330,9 @@ class Api:
         except ValueError:
             rate = math.nan
         if not 0 < rate <= MAX_STREAM_HZ:
-            raise RequestError(f"rate_hz: must be above 0 and at most {MAX_STREAM_HZ:g}, "
-                             f"got {request.query.get('rate_hz')!r}")
-        ws = web.WebSocketResponse(heartbeat=10.0)
+            raise InputError("rate_hz", f"must be above 0 and at most {MAX_STREAM_HZ:g}, "
+                                        f"got {request.query.get('rate_hz')!r}")
+        ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=MAX_TEXT_BYTES)
         await ws.prepare(request)
         sender = asyncio.create_task(self._send_status(ws, 1.0 / rate))
         try:
@@ -348,7 +366,7 @@ class Api:
     async def _stream_command(self, text: str) -> dict[str, Any]:
         """One setpoint from the stream; the answer (or the error) goes back on it."""
         try:
-            body = dict(body_of(json.loads(text)))
+            body = dict(body_of(loads(text)))
             kind = body.pop("type", None)
             if kind == "follow":
                 return {"type": "follow", **await self._follow(body)}
@@ -357,9 +375,7 @@ class Api:
             if kind == "stop":
                 check_keys(body, ())
                 return {"type": "stop", **await self._stop()}
-            raise RequestError(f"type: {kind!r} is not follow, rate or stop")
-        except json.JSONDecodeError:
-            return {"type": "error", "error": "the message is not JSON"}
+            raise InputError("type", f"{kind!r} is not follow, rate or stop")
         except Exception as exc:
             if error_status(exc) is None:
                 raise
@@ -376,7 +392,7 @@ async def _index(request: web.Request) -> web.StreamResponse:
 def make_app(controller: Controller) -> web.Application:
     """The aiohttp application for ``controller``: the API, and the panel's files at /."""
     api = Api(controller)
-    app = web.Application(middlewares=[_errors])
+    app = web.Application(middlewares=[_errors], client_max_size=MAX_TEXT_BYTES)
     app.add_routes([
         web.get("/api/status", api.status),
         web.post("/api/goto", api.goto),

@@ -207,7 +207,7 @@ def test_follow_refuses_a_bad_line_naming_it() -> None:
     done = follow_cli(['{"euler": [20, 10]}'])
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and "stdin line 1" in lines[0] and '"euler"' in lines[0]
+    assert len(lines) == 1 and "stdin line 1: euler: needs 3 numbers" in lines[0]
     done = follow_cli(['{"euler": [0, 0, 0]}', "not json"])
     assert done.returncode == 2 and "stdin line 2: not JSON" in done.stderr
 

@@ -105,7 +105,15 @@ def test_dry_run_plans_and_moves_nothing() -> None:
     ({"joints": [1, 2, 3], "path": "orientation"}, "path is for orientation targets"),
     ({"look_at": [0, 0, 0]}, "the point is where the camera is"),
     ({"euler": [1, 2, 3], "sped": 4}, "unknown field 'sped'"),
-    ({"euler": ["a", 2, 3]}, "is not 3 numbers"),
+    ({"euler": ["a", 2, 3]}, "euler: 'a' is not a number"),
+    # The command line's bounds, on every field (gimbalctl.inputs):
+    ({"euler": [1e308, 0, 0]}, "euler: 1e+308 is outside ±3600"),
+    ({"joints": [-4000, 0, 0]}, "joints: -4000 is outside ±3600"),
+    ({"quat": [1e308] * 4}, "quat: 1e+308 is outside ±1e+06"),
+    ({"look_at": [1, 2, 1e7]}, "look_at: 1e+07 is outside ±1e+06"),
+    ({"euler": [1, 2, 3], "speed": 1e308}, "speed: 1e+308 is outside ±3600"),
+    ({"euler": [1, 2, 3], "speed": 1e-300}, "speed: 1e-300 is below the least of 0.001"),
+    ({"euler": [1, 2, 3], "duration": 1e-300}, "duration: 1e-300 is below the least"),
 ])
 def test_bad_goto_is_400_in_the_cli_words_and_nothing_moves(body: dict[str, Any],
                                                              words: str) -> None:
@@ -121,7 +129,7 @@ def test_body_that_is_not_json_is_400() -> None:
         response = await client.post("/api/goto", data=b"{nope",
                                      headers={"Content-Type": "application/json"})
         assert response.status == 400
-        assert (await response.json())["error"] == "the request body is not JSON"
+        assert (await response.json())["error"].startswith("not JSON (")
     run(test)
 
 
@@ -220,7 +228,7 @@ def test_stream_sends_status_and_takes_setpoints() -> None:
             await ws.send_str(json.dumps({"type": "follow", "joints": [500, 0, 0]}))
             assert "beyond its limit" in (await _next(ws, "error"))["error"]
             await ws.send_str("not json")
-            assert (await _next(ws, "error"))["error"] == "the message is not JSON"
+            assert (await _next(ws, "error"))["error"].startswith("not JSON (")
             await ws.send_str(json.dumps({"type": "spin"}))
             assert "not follow, rate or stop" in (await _next(ws, "error"))["error"]
             # The stream's status catches up with the move; the goals lead the joints on the way.
@@ -400,4 +408,73 @@ def test_recording_to_a_file_is_refused_over_http() -> None:
     async def test(ctl: Controller, client: Client) -> None:
         out = await post(client, "/api/record", {"path": "/tmp/x.csv"}, status=400)
         assert out["error"] == "record: only over the serve's own socket, not over HTTP"
+    run(test)
+
+
+
+@pytest.mark.parametrize(("route", "body", "words"), [
+    ("/api/jog", {"axis": [1e308, 1e308, 0], "degrees": 5}, "axis: 1e+308 is outside ±1e+06"),
+    ("/api/jog", {"axis": "pan", "degrees": 1e308}, "degrees: 1e+308 is outside ±3600"),
+    ("/api/follow", {"euler": [0, 0, 0], "timeout": 1e308},
+     "timeout: 1e+308 is outside ±3600"),
+    ("/api/follow", {"euler": [0, 0, 0], "rate_dps": [0, 0, 1e9]},
+     "rate_dps: 1e+09 is outside ±3600"),
+    ("/api/rate", {"rate_dps": [math.inf, 0, 0]}, "rate_dps: inf is not finite"),
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0], "time": 1e308}]},
+     "keyframe 1 time: 1e+308 is outside ±86400"),
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0]}, {"quat": [1, 0, 0, 0],
+                                                          "time": 1e-300}]},
+     "keyframe 2 time: 1e-300 is below the least of 0.001"),
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0], "speed_dps": 1e-300}]},
+     "keyframe 1 speed_dps: 1e-300 is below the least"),
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0], "dwell": -1}]},
+     "keyframe 1 dwell: must not be negative"),
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0]}] * 10_000},
+     "keyframes: 10000 keyframes: a run takes at most 200"),
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0]}], "loops": 10**12},
+     "loops: must be a whole number from 1 to 10000"),
+])
+def test_every_route_keeps_the_command_lines_bounds(route: str, body: dict[str, Any],
+                                                    words: str) -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        out = await post(client, route, body, status=400)
+        assert words in out["error"]
+        assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+    run(test)
+
+
+def test_json_nested_too_deep_is_400_and_the_stream_stays_open() -> None:
+    deep = "[" * 100_000 + "]" * 100_000
+    async def test(ctl: Controller, client: Client) -> None:
+        response = await client.post("/api/goto", data=deep,
+                                     headers={"Content-Type": "application/json"})
+        assert response.status == 400
+        assert "nested more than 32 deep" in (await response.json())["error"]
+        nested = {"euler": [0, 0, 0], "speed": 10}
+        for _ in range(40):
+            nested = {"euler": [0, 0, 0], "wait": nested}  # type: ignore[dict-item]
+        assert "nested more than 32 deep" in (await post(client, "/api/goto", nested,
+                                                         status=400))["error"]
+        async with client.ws_connect("/api/stream?rate_hz=20") as ws:
+            await ws.send_str(deep)
+            assert "nested more than 32 deep" in (await _next(ws, "error"))["error"]
+            await ws.send_str(json.dumps({"type": "follow", "joints": [15, -10, 5]}))
+            assert (await _next(ws, "follow"))["following"] is True
+        too_big = await client.post("/api/goto", data=b" " * (2 << 20),
+                                    headers={"Content-Type": "application/json"})
+        assert too_big.status == 413
+    run(test)
+
+
+def test_a_run_is_planned_whole_before_anything_moves() -> None:
+    """A keyframe out of reach halfway through a run is refused before the camera heads for
+    the first keyframe (it used to move there first)."""
+    reachable = [1.0, 0.0, 0.0, 0.0]
+    away = [math.cos(math.radians(30)), 0.0, 0.0, math.sin(math.radians(30))]  # pan 60°
+    beyond = [0.0, 1.0, 0.0, 0.0]  # roll 180°: beyond roll's ±90°
+    async def test(ctl: Controller, client: Client) -> None:
+        body = {"keyframes": [{"quat": away}, {"quat": reachable}, {"quat": beyond}]}
+        out = await post(client, "/api/run", body, status=400)
+        assert "beyond its limit" in out["error"]
+        assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
     run(test)

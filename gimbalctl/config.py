@@ -340,7 +340,8 @@ def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
     for key, limit in (("min_deg", min_deg), ("max_deg", max_deg)):
         ticks = axis.ticks(limit)
         if not low - 1e-6 <= ticks <= high + 1e-6:
-            raise table.error(key, f"{limit:g}° is servo position {ticks:.1f}, outside "
+            shown = f"{ticks:.1f}" if abs(ticks) < 1e9 else f"{ticks:.6g}"  # (1e300: 300 digits)
+            raise table.error(key, f"{limit:g}° is servo position {shown}, outside "
                                    f"{model.name}'s {mode} range {low}..{high}")
     return axis
 
@@ -408,6 +409,9 @@ def _parse_analysis(table: _Table, names: Mapping[str, str]) -> AnalysisConfig:
     return AnalysisConfig(region)
 
 
+_HOME_BOUNDS = (90.0, 180.0, 1e5)  # latitude, longitude (degrees), altitude (m, ±100 km)
+
+
 def _parse_mavlink(table: _Table) -> MavlinkConfig:
     """The optional [mavlink] table."""
     home = None
@@ -418,6 +422,11 @@ def _parse_mavlink(table: _Table) -> MavlinkConfig:
                 for v in raw)):
             raise table.error("home", "must be [latitude_deg, longitude_deg, altitude_m]")
         home = (float(raw[0]), float(raw[1]), float(raw[2]))
+        for value, what, bound in zip(home, ("latitude", "longitude", "altitude"),
+                                      _HOME_BOUNDS, strict=True):
+            if abs(value) > bound:
+                raise table.error("home", f"{what} {value:g} is outside ±{bound:g}"
+                                          f"{'°' if what != 'altitude' else ' m'}")
     ids = {}
     for key in ("system_id", "component_id"):
         ids[key] = table.integer(key, _default(MavlinkConfig, key))

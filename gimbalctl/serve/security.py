@@ -99,7 +99,8 @@ class Access:
             return True
         scheme, _, value = request.headers.get("Authorization", "").partition(" ")
         given = value if scheme.lower() == "bearer" else request.query.get("token", "")
-        return hmac.compare_digest(given.encode(), self.token.encode())
+        # (A header of bytes that are not text compares as wrong, not as an error.)
+        return hmac.compare_digest(given.encode(errors="replace"), self.token.encode())
 
     def refusal(self, request: web.Request) -> web.Response | None:
         """The answer that refuses ``request``, or None to let it through."""

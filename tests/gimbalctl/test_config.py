@@ -156,7 +156,11 @@ def test_single_turn_servo_limits() -> None:
         _edit(_data(STS), "axes[2].max_deg", 180.0))
     # A reversed servo maps the joint's upper limit to the low end of its ticks.
     reversed_roll = _edit(_edit(_data(STS), "axes[2].direction", -1), "axes[2].min_deg", -180.0)
-    assert "axes[2].min_deg: -180° is servo position 4096.0" in _error(reversed_roll)
+    assert "axes[2].min_deg: -180° is servo position 4096.0, outside" in _error(reversed_roll)
+    # A huge limit is named in a line a person reads, not a 300-digit tick count.
+    huge = _error(_edit(_data(), "axes[0].min_deg", -1e300))
+    assert "axes[0].min_deg: -1e+300° is servo position -1.13778e+301, outside" in huge
+    assert len(huge) < 160
 
 
 def test_multi_turn_servo_allows_wide_ranges() -> None:

@@ -131,6 +131,24 @@ def test_the_api_needs_the_token(headers: dict[str, str]) -> None:
     assert "access token" in body["error"]
 
 
+@pytest.mark.parametrize("value", [b"Bearer \xff\xfe\xfd", "Bearer ☃".encode(),
+                                   b"Bearer \x80" + TOKEN.encode()])
+def test_an_authorization_header_of_bytes_that_are_not_ascii_is_401(value: bytes) -> None:
+    """Sent as raw bytes (aiohttp's own client would not): refused, never a 500."""
+    async def probe(session: aiohttp.ClientSession, base: str) -> bytes:
+        host, port = base.removeprefix("http://").split(":")
+        reader, writer = await asyncio.open_connection(host, int(port))
+        writer.write(b"GET /api/status HTTP/1.1\r\nHost: " + host.encode()
+                     + b"\r\nAuthorization: " + value + b"\r\nConnection: close\r\n\r\n")
+        await writer.drain()
+        answer = await reader.read()
+        writer.close()
+        return answer
+
+    answer = _against("0.0.0.0", TOKEN, probe)
+    assert answer.startswith(b"HTTP/1.1 401 "), answer[:200]
+
+
 def test_the_token_opens_the_api_and_the_page_needs_none() -> None:
     assert _against("0.0.0.0", TOKEN, _get("/api/status", Authorization=f"Bearer {TOKEN}")) \
         == (200, {"ok": True})

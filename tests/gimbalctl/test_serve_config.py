@@ -36,6 +36,9 @@ def test_every_key_and_the_round_trip() -> None:
     ({"status_hz": 0}, "mavlink.status_hz: must be greater than 0"),
     ({"home": [47, 8]}, "mavlink.home: must be [latitude_deg, longitude_deg, altitude_m]"),
     ({"home": [47, 8, "high"]}, "mavlink.home: must be"),
+    ({"home": [95, 0, 10]}, "mavlink.home: latitude 95 is outside ±90°"),
+    ({"home": [47, -181, 10]}, "mavlink.home: longitude -181 is outside ±180°"),
+    ({"home": [47, 8, 1e9]}, "mavlink.home: altitude 1e\\+09 is outside ±100000 m"),
     ({"connection": ""}, "mavlink.connection: must not be empty"),
     ({"conection": "udpin:0.0.0.0:14550"}, "did you mean 'connection'?"),
 ])

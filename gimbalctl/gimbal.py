@@ -85,6 +85,8 @@ class GimbalStatus:
     loop: LoopStats
     bus: BusStats
     name: str = ""  # the rig's, as its config names it
+    recording: str | None = None  # the file the loop's telemetry is written to
+    recording_error: str | None = None  # why the last recording stopped by itself
 
 
 class Gimbal:
@@ -96,6 +98,7 @@ class Gimbal:
         self.model = GimbalModel.from_config(config)
         self._hold_tolerance = math.radians(config.control.singular_tolerance_deg)
         self._recorder: Recorder | None = None
+        self._recording_error: str | None = None  # the last recording's failure
         self._record_t0 = 0.0
         self._clock = clock
         self._controller: Controller | None = None  # made on first use: see _control
@@ -219,7 +222,17 @@ class Gimbal:
             sequence=self.model.sequence.text,
             joints=dict(zip(self.model.names, joints, strict=True)),
             lock_distance=self.model.lock_distance(joints),
-            servos=servos, loop=loop, bus=self.bus.stats, name=self.config.name)
+            servos=servos, loop=loop, bus=self.bus.stats, name=self.config.name,
+            **self._recording_state())
+
+    def _recording_state(self) -> dict[str, str | None]:
+        """The status's ``recording`` and ``recording_error``."""
+        recorder = self._recorder
+        if recorder is None:
+            return {"recording": None, "recording_error": self._recording_error}
+        if recorder.error is not None:
+            return {"recording": None, "recording_error": recorder.error}
+        return {"recording": str(recorder.path), "recording_error": None}
 
     # -- planning ------------------------------------------------------------------
 
@@ -591,10 +604,13 @@ class Gimbal:
     # -- telemetry ---------------------------------------------------------------------
 
     def record(self, path: str | Path) -> None:
-        """Write one row per control cycle to ``path`` (.csv, or JSON lines)."""
+        """Write one row per control cycle to ``path`` (.csv, or JSON lines; a regular
+        file only: OSError otherwise).  A recording that fails stops itself; the status
+        says why (``recording_error``)."""
         from gimbalctl.telemetry import Recorder
 
         self.stop_recording()
+        self._recording_error = None
         recorder = self._recorder = Recorder(path, self.model.names, self.bus.health)
         t0 = self._record_t0 = self.clock.monotonic()
         model = self.model
@@ -612,6 +628,7 @@ class Gimbal:
             self._controller.record = None
         if self._recorder is not None:
             self._recorder.close()
+            self._recording_error = self._recorder.error
             self._recorder = None
 
     # -- internals ---------------------------------------------------------------------

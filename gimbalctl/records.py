@@ -74,6 +74,8 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
         "bus": {"total": asdict(status.bus.total),
                 "per_servo": {str(k): asdict(v) for k, v in status.bus.per_servo.items()},
                 "counting": PER_SERVO_COUNTING},
+        "recording": status.recording,
+        "recording_error": status.recording_error,
     }
 
 
@@ -96,7 +98,8 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
         euler=(euler[0], euler[1], euler[2]), sequence=record["sequence"],
         joints={k: math.radians(v) for k, v in record["joints_deg"].items()},
         lock_distance=math.radians(record["lock_distance_deg"]), servos=servos,
-        loop=_loop_stats(record["loop"]), bus=bus, name=record.get("name", ""))
+        loop=_loop_stats(record["loop"]), bus=bus, name=record.get("name", ""),
+        recording=record.get("recording"), recording_error=record.get("recording_error"))
 
 
 _PERIODS = ("p50", "p99", "max")

@@ -7,8 +7,15 @@ csv is imported where it is used.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
+import logging
 import math
+import os
+import queue
+import stat
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +23,8 @@ from typing import IO
 
 from gimbalctl.loop_timing import LoopStats, LoopTimer
 from gimbalctl.quaternion import Quaternion
+
+log = logging.getLogger(__name__)
 
 __all__ = ["LoopStats", "LoopTimer", "Recorder", "Recording", "axis_column", "fields",
            "read_recording"]
@@ -53,7 +62,16 @@ class Recorder:
     load and temperature (read one servo every HEALTH_EVERY cycles; a row holds the last
     values read), the angle between the orientation the move means at that instant and
     the one the measured joints give, and how far the joints are from gimbal lock.
+
+    The control loop only hands each row over: a thread of the recorder's own formats
+    and writes them, so a slow disk never holds up a cycle.  Only a regular file is
+    written (a FIFO or a device is refused when opened).  A recording that fails (the
+    disk full, a file that takes no writes, rows ``BACKLOG`` behind) stops itself and
+    keeps the reason in ``error``; the loop runs on.
     """
+
+    BACKLOG = 3000
+    """Rows waiting to be written before the recording gives up (30 s at 100 Hz)."""
 
     def __init__(self, path: str | Path, names: Sequence[str],
                  health: Health | None = None) -> None:
@@ -65,17 +83,28 @@ class Recorder:
         self._temperatures = [math.nan] * self._axes
         self._cycles = 0
         self._last: tuple[float, Sequence[float]] | None = None
-        # Line-buffered: each cycle's row is in the file at once (for ``tail -f``).
-        self._file: IO[str] = self.path.open("w", newline="", encoding="utf-8", buffering=1)
+        self.error: str | None = None
+        self._file = _open_regular(self.path)
+        self._rows: queue.Queue[list[float] | None] = queue.Queue(self.BACKLOG)
         import csv
 
         self._csv = csv.writer(self._file) if self.path.suffix.lower() == ".csv" else None
-        if self._csv is not None:
-            self._csv.writerow(self.fields)
+        try:
+            if self._csv is not None:
+                self._csv.writerow(self.fields)
+            self._file.flush()
+        except OSError:
+            self._file.close()
+            raise
+        self._writer = threading.Thread(target=self._write_rows, daemon=True,
+                                        name="gimbalctl-recorder")
+        self._writer.start()
 
     def write(self, t: float, target: Quaternion, goal: Sequence[float],
               measured: Sequence[float], error: float, lock_distance: float) -> None:
-        """Append one cycle (radians in, degrees out)."""
+        """Hand over one cycle (radians in, degrees out); nothing once it has failed."""
+        if self.error is not None:
+            return
         if self._health is not None and self._cycles % HEALTH_EVERY == 0:
             n = (self._cycles // HEALTH_EVERY) % self._axes
             self._loads[n], self._temperatures[n] = self._health(n)
@@ -88,19 +117,56 @@ class Recorder:
         per_axis = [v for n in range(self._axes) for v in (
             math.degrees(goal[n]), math.degrees(measured[n]), math.degrees(speeds[n]),
             self._loads[n], self._temperatures[n])]
-        row = [round(t, 6), *target.as_wxyz(), *per_axis, math.degrees(error),
-               math.degrees(lock_distance)]
-        if self._csv is not None:
-            self._csv.writerow(["" if math.isnan(v) else v for v in row])
-        else:
-            self._file.write(json.dumps({k: None if math.isnan(v) else v
-                                         for k, v in zip(self.fields, row, strict=True)})
-                             + "\n")
+        try:
+            self._rows.put_nowait([round(t, 6), *target.as_wxyz(), *per_axis,
+                                   math.degrees(error), math.degrees(lock_distance)])
+        except queue.Full:
+            self._failed(f"the file took no rows for {self.BACKLOG} cycles")
+
+    def _write_rows(self) -> None:
+        """The writer thread: each row to the file as it comes (line by line, for
+        ``tail -f``), until the end of the recording or a failure."""
+        while (row := self._rows.get()) is not None:
+            try:
+                if self._csv is not None:
+                    self._csv.writerow(["" if math.isnan(v) else v for v in row])
+                else:
+                    self._file.write(json.dumps({k: None if math.isnan(v) else v
+                                                 for k, v in zip(self.fields, row,
+                                                                 strict=True)}) + "\n")
+                self._file.flush()
+            except (OSError, ValueError) as exc:  # (ValueError: written after a close)
+                self._failed(getattr(exc, "strerror", None) or str(exc))
+                return
+
+    def _failed(self, reason: str) -> None:
+        if self.error is None:
+            self.error = f"recording to {self.path} stopped: {reason}"
+            log.warning("%s", self.error)
 
     def close(self) -> None:
-        """Flush and close the file (idempotent)."""
-        if not self._file.closed:
+        """Write what is waiting, then close the file (idempotent)."""
+        if self._writer.is_alive():
+            with contextlib.suppress(queue.Full):
+                self._rows.put(None, timeout=5.0)
+            self._writer.join(timeout=5.0)
+        with contextlib.suppress(OSError):
             self._file.close()
+
+
+def _open_regular(path: Path) -> IO[str]:
+    """``path`` opened to write text, line-buffered; OSError unless it is a regular file
+    (a FIFO would block the opener, a device or /proc entry take writes that fail)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NONBLOCK | os.O_CLOEXEC,
+                 0o644)
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OSError(errno.EINVAL, "not a regular file")
+        os.set_blocking(fd, True)
+        return open(fd, "w", newline="", encoding="utf-8", buffering=1)
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 MAX_RECORDING_BYTES = 256 << 20

@@ -41,6 +41,10 @@ def status_lines(record: dict[str, Any]) -> list[str]:
               f"{s['voltage_v']:>5.1f}V {s['load_pct']:>5.1f}% "
               f"{'on' if s['torque_on'] else 'off':>6}  {', '.join(s['hardware_errors']) or '-'}"
               for s in record["servos"]]
+    if record.get("recording"):
+        lines.append(f"recording    {record['recording']}")
+    if record.get("recording_error"):
+        lines.append(f"recording    {record['recording_error']}")
     return lines
 
 

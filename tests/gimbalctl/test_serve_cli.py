@@ -329,6 +329,13 @@ def test_record_through_the_serve_writes_the_move_and_ends_with_the_command(
     assert record.stat().st_size == size
     bad_input("--port", serve.port, "goto", "--joints", "0,0,0", "--record",
               str(tmp_path / "no" / "such" / "dir.csv"), words="cannot record to")
+    # Only regular files: a device or a FIFO nobody reads would stop the serve's loop.
+    os.mkfifo(tmp_path / "fifo")
+    for path, why in (("/dev/full", "not a regular file"),
+                      (str(tmp_path / "fifo"), "No such device or address")):
+        bad_input("--port", serve.port, "goto", "--joints", "0,0,0", "--record", path,
+                  words=f"cannot record to {path}: {why}")
+    assert on(serve, "goto", "--joints", "5,0,0").returncode == 0  # the loop is still there
 
 
 def test_goto_through_the_serve_shows_its_progress_on_a_terminal(serve: Serve) -> None:

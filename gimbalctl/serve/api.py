@@ -178,6 +178,10 @@ class Api:
         return web.json_response(record)
 
     async def status(self, request: web.Request) -> web.Response:
+        """The status, or 409 with the error a status without a serve would fail with
+        (the servos could not be read: one is lost, say)."""
+        if (error := self.controller.status_error) is not None:
+            raise error
         return web.json_response(status_record(self.controller.status()))
 
     async def goto(self, request: web.Request) -> web.Response:

@@ -60,6 +60,7 @@ class Controller:
         self._pose = Pose(gimbal.joints, gimbal.joints, self.clock.monotonic(), False)
         self._holding = all(s.torque_on for s in self._snapshot.servos)
         self._fault: str | None = None
+        self._status_error: BusError | None = None  # why the last status read failed
         self._moves = 0  # moves started
         self._settled = 0  # moves that ended (settled, superseded or failed)
         self._commands = 0  # commands carried out, moves included
@@ -106,6 +107,13 @@ class Controller:
         """The last fault, until a command succeeds after it."""
         return self._fault
 
+    @property
+    def status_error(self) -> BusError | None:
+        """Why the servos could not be read at the last try (a servo lost, say), or None:
+        then the status is not to be trusted, and a status without a serve would fail
+        with this error."""
+        return self._status_error
+
     def status(self) -> GimbalStatus:
         """The status at the last control cycle: the servos' health as last read (at the
         status rate when still, once a second while moving: reading it pauses the loop)."""
@@ -141,7 +149,7 @@ class Controller:
             self._fault = None
             self._commands += 1
             if not gimbal.moving:  # what it changed shows in the next status at once
-                self._snapshot = gimbal.status()
+                self._read_status()
             return result
         return self.submit(run)
 
@@ -218,11 +226,21 @@ class Controller:
                 self._moved()
                 period = _MOVING_STATUS_S if self.gimbal.moving else self._status_period
                 if self.clock.monotonic() >= last_status + period:
-                    self._snapshot = self.gimbal.status()
                     last_status = self.clock.monotonic()
+                    self._read_status()
             except (BusError, MoveTimeoutError) as exc:  # the gimbal has braked
                 self._failed_with(exc)
         self._run_jobs()
+
+    def _read_status(self) -> None:
+        """A new status snapshot from the servos; a read that fails is kept as the
+        status's error (and raised: a fault), the snapshot before it left as it was."""
+        try:
+            self._snapshot = self.gimbal.status()
+        except BusError as exc:
+            self._status_error = exc
+            raise
+        self._status_error = None
 
     def _run_jobs(self) -> None:
         self._work.clear()

@@ -501,3 +501,24 @@ def test_a_socket_answered_by_another_user_is_not_talked_to(runtime_dir: Path) -
     finally:
         listener.kill()
         listener.wait()
+
+
+def test_status_through_a_serve_fails_on_a_lost_servo_as_without_one() -> None:
+    """Servo 2 goes silent 1 s after the serve opened its bus: a status through the serve
+    exits 3 naming it, as a status without a serve does (it used to print the last rows
+    read, and exit 0)."""
+    direct = gimbalctl("--port", "sim://lost-direct?timing=none&vanish=2@0-1000", "status",
+                       check=False)
+    assert direct.returncode == 3 and "servo 2" in direct.stderr
+    running = start_serve("sim://lost-served?timing=none&vanish=2@1-1000")
+    try:
+        deadline = time.monotonic() + 30
+        while (through := on(running, "status", check=False)).returncode == 0:
+            assert time.monotonic() < deadline, "the serve never noticed the lost servo"
+            time.sleep(0.2)
+        assert through.returncode == 3
+        assert through.stdout == "" and "servo 2" in through.stderr
+        assert len(through.stderr.strip().splitlines()) == 1
+        assert on(running, "status", "--json", check=False).returncode == 3
+    finally:
+        running.stop()

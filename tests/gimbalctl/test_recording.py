@@ -4,7 +4,6 @@ recording that fails stops itself without stopping the loop."""
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -33,11 +32,12 @@ def test_only_a_regular_file_is_recorded_to(tmp_path: Path) -> None:
     os.mkfifo(fifo)
     with pytest.raises(OSError, match="No such device or address"):
         Recorder(fifo, NAMES)  # nobody reads it: opening it would block
-    reader = threading.Thread(target=lambda: fifo.open("rb").close())
-    reader.start()  # now somebody does: still not a file
-    with pytest.raises(OSError, match="not a regular file"):
-        Recorder(fifo, NAMES)
-    reader.join()
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # now somebody does: still no file
+    try:
+        with pytest.raises(OSError, match="not a regular file"):
+            Recorder(fifo, NAMES)
+    finally:
+        os.close(reader)
     with pytest.raises(OSError, match="not a regular file"):
         Recorder("/dev/full", NAMES)
     with pytest.raises(IsADirectoryError):

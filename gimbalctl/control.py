@@ -266,9 +266,15 @@ class Controller:
             return measured
 
     def run(self, running: Callable[[], bool],
-            progress: Callable[[float], None] | None = None) -> None:
-        """Cycle at the loop rate while ``running()``; a controlled stop on any fault."""
-        self.timer.restart()
+            progress: Callable[[float], None] | None = None, *,
+            continuing: bool = False) -> None:
+        """Cycle at the loop rate while ``running()``; a controlled stop on any fault.
+
+        ``continuing``: this run goes on from the last one (the loop driven in stretches,
+        ``Gimbal.run_for``), so the time between them counts in the loop's periods; else
+        the loop paused between moves, and that pause is no period."""
+        if not continuing:
+            self.timer.restart()
         with self.lock:
             self._resumed = True
         next_t = self.clock.monotonic()

@@ -546,13 +546,15 @@ class Gimbal:
         """Run the control loop for ``seconds``: a move, a setpoint, a rate command, or holding.
 
         Call it repeatedly from one thread to drive the gimbal; commands
-        (``follow``, ``jog_rate``, ``stop``...) may come from other threads.
+        (``follow``, ``jog_rate``, ``stop``...) may come from other threads.  The time
+        between two calls counts in the loop's periods (``status().loop``): the servos
+        get no goal meanwhile.
         """
         if self._control.in_background:
             raise RuntimeError("the control loop runs in the background (start_loop)")
         self._engage()
         end = self.clock.monotonic() + seconds
-        self._control.run(lambda: self.clock.monotonic() < end)
+        self._control.run(lambda: self.clock.monotonic() < end, continuing=True)
 
     def start_loop(self) -> None:
         """Run the control loop in a background thread until ``stop_loop`` or ``close``.

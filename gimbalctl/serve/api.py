@@ -55,7 +55,7 @@ from gimbalctl.inputs import (
 from gimbalctl.keyframes import Keyframe, arrivals, heading_for, plan_keyframes
 from gimbalctl.motion import PathMove
 from gimbalctl.records import degrees_by_name, plan_record, status_record
-from gimbalctl.serve.controller import Controller, Pose
+from gimbalctl.serve.controller import CancelledByStopError, Controller, Pose, ServeBusyError
 from gimbalctl.targets import JointAngles, LookAt, look_at_orientation
 from gimbalctl.trajectory import Plan
 
@@ -100,8 +100,12 @@ class InterruptedRunError(GimbalError):
 
 
 def error_status(exc: BaseException) -> int | None:
-    """409 for a fault, 400 for bad input, None for anything else (a bug: 500)."""
-    if isinstance(exc, BusError | MoveTimeoutError | InterruptedRunError | StreamStoppedError):
+    """409 for a fault or a command a stop cancelled, 503 when the loop's inbox is full,
+    400 for bad input, None for anything else (a bug: 500)."""
+    if isinstance(exc, ServeBusyError):
+        return 503
+    if isinstance(exc, BusError | MoveTimeoutError | InterruptedRunError | StreamStoppedError
+                  | CancelledByStopError):
         return 409
     if isinstance(exc, GimbalError | ValueError):
         return 400
@@ -225,7 +229,7 @@ class Api:
         check_keys(body, _RATE_KEYS)
         rates, frame, timeout = parse_rate(body)
         await asyncio.wrap_future(self.controller.command(
-            lambda g: g.jog_rate(rates, frame=frame, timeout=timeout)))
+            lambda g: g.jog_rate(rates, frame=frame, timeout=timeout), kind="setpoint"))
         return {"rate_dps": [round(math.degrees(v), 4) for v in rates], "frame": frame,
                 "lapses_in_s": timeout}
 

@@ -2,7 +2,11 @@
 
 The Gimbal is not thread-safe, so nothing but the loop thread touches it: the
 API and the MAVLink endpoint hand it jobs (functions of the Gimbal) that run
-between two control cycles, and wait for their results as futures.  Between
+between two control cycles, and wait for their results as futures.  They wait in
+a bounded inbox (``MAX_QUEUED``; beyond it a command is refused, ServeBusyError)
+where the newest setpoint replaces one not yet taken (its future gets the newer
+one's outcome), and a stop goes first and cancels the moves and setpoints queued
+before it (CancelledByStopError); what comes after a stop is kept.  Between
 jobs the loop streams whatever drives the joints (a move, a setpoint, a rate
 command whose lapse brakes it) or holds where they are, and keeps a status
 snapshot for the streams.  A fault brakes (the Gimbal does that), is kept for
@@ -16,8 +20,8 @@ simulator's stepped time under test (``Clock.wait`` waits for a job on it).
 from __future__ import annotations
 
 import logging
-import queue
 import threading
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, replace
@@ -34,6 +38,62 @@ T = TypeVar("T")
 log = logging.getLogger(__name__)
 
 _CHUNK_S = 0.02  # loop time between two looks at the job queue
+MAX_QUEUED = 64  # commands waiting for the loop at most
+
+
+class ServeBusyError(GimbalError):
+    """The loop's inbox is full: the command was not taken (nothing moved)."""
+
+
+class CancelledByStopError(GimbalError):
+    """A stop came before the loop took this move or setpoint up: it was dropped."""
+
+
+@dataclass
+class _Job:
+    """A function of the Gimbal for the loop to run, the futures waiting for its outcome,
+    and what kind of command it is: a "setpoint" (the newest replaces one queued), a
+    "move", a "stop", or any other command."""
+
+    run: Callable[[Gimbal], object]
+    futures: list[Future[object]]
+    kind: str
+
+
+class _Inbox:
+    """The jobs waiting for the loop, in the order they are to run (see the module)."""
+
+    def __init__(self, limit: int) -> None:
+        self._jobs: deque[_Job] = deque()
+        self._lock = threading.Lock()
+        self._limit = limit
+
+    def put(self, job: _Job) -> None:
+        """Queue ``job``; ServeBusyError when the inbox is full."""
+        with self._lock:
+            if job.kind == "stop":
+                dropped = [j for j in self._jobs if j.kind in ("move", "setpoint")]
+                self._jobs = deque(j for j in self._jobs if j.kind not in ("move", "setpoint"))
+                self._jobs.appendleft(job)
+                for old in dropped:
+                    for future in old.futures:
+                        future.set_exception(CancelledByStopError(
+                            "a stop came before the loop took this command up"))
+                return
+            if job.kind == "setpoint":
+                older = next((j for j in self._jobs if j.kind == "setpoint"), None)
+                if older is not None:
+                    self._jobs.remove(older)
+                    job.futures[:0] = older.futures
+            if len(self._jobs) >= self._limit:
+                raise ServeBusyError(f"the serve is busy: {self._limit} commands are "
+                                     "waiting for its control loop")
+            self._jobs.append(job)
+
+    def get(self) -> _Job | None:
+        """The next job, or None."""
+        with self._lock:
+            return self._jobs.popleft() if self._jobs else None
 _MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
 
 
@@ -53,8 +113,7 @@ class Controller:
 
     def __init__(self, gimbal: Gimbal, *, status_hz: float = 10.0) -> None:
         self.gimbal = gimbal
-        self._jobs: queue.SimpleQueue[tuple[Callable[[Gimbal], object], Future[object]]] = \
-            queue.SimpleQueue()
+        self._jobs = _Inbox(MAX_QUEUED)
         self._status_period = 1.0 / status_hz
         self._snapshot = gimbal.status()
         self._pose = Pose(gimbal.joints, gimbal.joints, self.clock.monotonic(), False)
@@ -82,7 +141,7 @@ class Controller:
         """Brake every joint to a standstill, then end the loop thread (idempotent)."""
         if self._thread.is_alive() and not self._closing.is_set():
             try:
-                self.call(lambda g: g.stop())
+                self.submit(lambda g: g.stop(), kind="stop").result()
             except GimbalError as exc:
                 log.warning("braking on close: %s", exc)
         self._closing.set()
@@ -126,21 +185,26 @@ class Controller:
 
     # -- commanding -----------------------------------------------------------------
 
-    def submit(self, job: Callable[[Gimbal], T]) -> Future[T]:
-        """Run ``job(gimbal)`` in the loop thread between two cycles."""
+    def submit(self, job: Callable[[Gimbal], T], *, kind: str = "other") -> Future[T]:
+        """Run ``job(gimbal)`` in the loop thread between two cycles; ``kind``: see
+        ``_Job`` (how it queues)."""
         future: Future[T] = Future()
         if self._closing.is_set():
             future.set_exception(GimbalError("the serve is shutting down"))
-        else:
-            self._jobs.put((job, future))  # type: ignore[arg-type]
-            self._work.set()
+            return future
+        try:
+            self._jobs.put(_Job(job, [future], kind))  # type: ignore[list-item]
+        except ServeBusyError as exc:
+            future.set_exception(exc)
+        self._work.set()
         return future
 
     def call(self, job: Callable[[Gimbal], T]) -> T:
         """Run ``job(gimbal)`` in the loop thread and return its result (or raise its error)."""
         return self.submit(job).result()
 
-    def command(self, job: Callable[[Gimbal], T], *, holds: bool = True) -> Future[T]:
+    def command(self, job: Callable[[Gimbal], T], *, holds: bool = True,
+                kind: str = "other") -> Future[T]:
         """Run ``job`` as a command: it clears the last fault and leaves the loop
         holding (``holds``) or idle, as with torque off (``holds=False``)."""
         def run(gimbal: Gimbal) -> T:
@@ -151,7 +215,7 @@ class Controller:
             if not gimbal.moving:  # what it changed shows in the next status at once
                 self._read_status()
             return result
-        return self.submit(run)
+        return self.submit(run, kind=kind)
 
     def move(self, plan_of: Callable[[Gimbal], Plan], *,
              dry_run: bool = False) -> Future[tuple[Plan, int]]:
@@ -167,7 +231,7 @@ class Controller:
             self._moves += 1
             self._commands += 1
             return plan, self._moves
-        return self.submit(run)
+        return self.submit(run, kind="move" if not dry_run else "other")
 
     def follow(self, target: Setpointable,
                angular_velocity: tuple[float, float, float] | None = None,
@@ -188,14 +252,14 @@ class Controller:
             _check_reachable(gimbal, target)
             gimbal.follow(target, angular_velocity, frame, timeout=timeout)
             return self._stops
-        return self.command(job)
+        return self.command(job, kind="setpoint")
 
     def stop(self) -> Future[None]:
         """Brake every joint to a standstill; it ends every stream of setpoints under way."""
         def job(gimbal: Gimbal) -> None:
             gimbal.stop()
             self._stops += 1
-        return self.command(job)
+        return self.command(job, kind="stop")
 
     @property
     def commands(self) -> int:
@@ -244,17 +308,18 @@ class Controller:
 
     def _run_jobs(self) -> None:
         self._work.clear()
-        while True:
-            try:
-                job, future = self._jobs.get_nowait()
-            except queue.Empty:
-                return
-            if not future.set_running_or_notify_cancel():
+        while (job := self._jobs.get()) is not None:
+            waiting = [f for f in job.futures if f.set_running_or_notify_cancel()]
+            if not waiting:
                 continue
             try:
-                future.set_result(job(self.gimbal))
-            except BaseException as exc:  # handed to the caller, whatever it is
-                future.set_exception(exc)
+                result = job.run(self.gimbal)
+            except BaseException as exc:  # handed to the callers, whatever it is
+                for future in waiting:
+                    future.set_exception(exc)
+            else:
+                for future in waiting:
+                    future.set_result(result)
             self._moved()
 
     def _wait_for_job(self, timeout: float) -> None:

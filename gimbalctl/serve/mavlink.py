@@ -292,6 +292,16 @@ class MavlinkEndpoint:
             return False
         return True
 
+    def _sent(self, future: Future[Any]) -> bool:
+        """A streamed setpoint handed to the loop, not waited for: the next message is
+        read at once (a newer setpoint replaces it if the loop has not taken it up yet),
+        and how it went is logged when it is known."""
+        def outcome(done: Future[Any]) -> None:
+            if (exc := done.exception()) is not None:
+                log.info("mavlink setpoint not followed: %s", exc)
+        future.add_done_callback(outcome)
+        return True
+
     def _aim(self, target: Quaternion | JointAngles, flags: int, *, once: bool,
              angular_velocity: tuple[float, float, float] | None = None) -> bool:
         """Head for ``target``: a move for a one-off command (``once``), else a setpoint
@@ -301,7 +311,7 @@ class MavlinkEndpoint:
                                                               frames.YAW_LOCK))
         if once:
             return self._wait(self.controller.move(lambda g: g.plan(target)))
-        return self._wait(self.controller.follow(target, angular_velocity))
+        return self._sent(self.controller.follow(target, angular_velocity))
 
     def _attitude_setpoint(self, flags: int, q: list[float],
                            rates: tuple[float, float, float], *, once: bool = False) -> bool:
@@ -321,8 +331,10 @@ class MavlinkEndpoint:
                                   heading=self.heading)
             return self._aim(base, flags, once=once, angular_velocity=spin)
         if spin is not None:
-            return self._wait(self.controller.command(
-                lambda g: g.jog_rate(spin, frame="base", timeout=RATE_LAPSE_S)))
+            rate = self.controller.command(
+                lambda g: g.jog_rate(spin, frame="base", timeout=RATE_LAPSE_S),
+                kind="setpoint")
+            return self._wait(rate) if once else self._sent(rate)
         return False
 
     def _pitch_yaw(self, flags: int, pitch: float, yaw: float, pitch_rate: float,
@@ -339,7 +351,7 @@ class MavlinkEndpoint:
         if _valid(pitch_rate) or _valid(yaw_rate):
             return self._attitude_setpoint(0, [math.nan] * 4, (
                 0.0, pitch_rate if _valid(pitch_rate) else 0.0,
-                yaw_rate if _valid(yaw_rate) else 0.0))
+                yaw_rate if _valid(yaw_rate) else 0.0), once=once)
         return False
 
     def _on_device_set_attitude(self, m: Any, source: tuple[int, int]) -> None:

@@ -83,8 +83,8 @@ class _Handover:
         self._changed = threading.Condition()
         submit = controller.submit
 
-        def counted(job: Callable[[Gimbal], T]) -> Future[T]:
-            future = submit(job)
+        def counted(job: Callable[[Gimbal], T], *, kind: str = "other") -> Future[T]:
+            future = submit(job, kind=kind)
             with self._changed:
                 self._waiting += 1
                 self._changed.notify_all()

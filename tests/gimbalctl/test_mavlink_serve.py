@@ -432,13 +432,16 @@ def test_two_gimbals_on_one_port_steered_by_component() -> None:
 
 class _HandingOver(MavlinkEndpoint):
     """An endpoint whose wait for the loop to carry a command out is the test's: it hands
-    the command over and returns; ``carried_out`` then judges it as the endpoint would."""
+    the command over and returns (as it does a streamed setpoint); ``carried_out`` then
+    judges it as the endpoint would."""
 
     handed: Future[Any] | None = None
 
     def _wait(self, future: Future[Any]) -> bool:
         self.handed = future
         return True
+
+    _sent = _wait
 
     def carried_out(self) -> bool:
         future, self.handed = self.handed, None

@@ -1,0 +1,107 @@
+"""The serve's inbox: what waits for the control loop, and in what order.
+
+The newest setpoint replaces one the loop has not taken up (its sender gets the newer
+one's outcome), a stop goes first and cancels the moves and setpoints before it, what
+comes after a stop is kept, and a full inbox refuses more.  First the inbox itself, then
+a controller whose loop is held up by a job until the test lets it go.
+"""
+
+from __future__ import annotations
+
+import threading
+from concurrent.futures import Future
+from typing import Any
+
+import pytest
+
+from gimbalctl.serve.controller import (
+    MAX_QUEUED,
+    CancelledByStopError,
+    ServeBusyError,
+    _Inbox,
+    _Job,
+)
+from gimbalctl.targets import JointAngles
+
+from .serve_rigs import joints_deg, running_controller, still
+
+
+def job(name: str, kind: str, ran: list[str]) -> _Job:
+    return _Job(lambda g: ran.append(name) or name, [Future()], kind)
+
+
+def drain(inbox: _Inbox) -> list[_Job]:
+    taken = []
+    while (j := inbox.get()) is not None:
+        taken.append(j)
+    return taken
+
+
+def test_the_newest_setpoint_replaces_one_not_taken_up_and_keeps_its_sender() -> None:
+    inbox, ran = _Inbox(MAX_QUEUED), []
+    first, move, second = job("s1", "setpoint", ran), job("m", "move", ran), \
+        job("s2", "setpoint", ran)
+    senders = [*first.futures, *second.futures]
+    for j in (first, move, second):
+        inbox.put(j)
+    taken = drain(inbox)
+    # In the order sent, s1 folded into s2 (which came after the move, so it wins).
+    assert [j.run(None) for j in taken] == ["m", "s2"]  # type: ignore[arg-type]
+    assert taken[1].futures == senders
+
+
+def test_a_stop_goes_first_and_cancels_the_moves_and_setpoints_before_it() -> None:
+    inbox, ran = _Inbox(MAX_QUEUED), []
+    move, torque, point = job("m", "move", ran), job("t", "other", ran), \
+        job("s", "setpoint", ran)
+    stop, after = job("stop", "stop", ran), job("m2", "move", ran)
+    for j in (move, torque, point, stop, after):
+        inbox.put(j)
+    assert [j.run(None) for j in drain(inbox)] == ["stop", "t", "m2"]  # type: ignore[arg-type]
+    for cancelled in (move, point):
+        with pytest.raises(CancelledByStopError):
+            cancelled.futures[0].result(timeout=0)
+
+
+def test_a_full_inbox_refuses_more_but_a_setpoint_or_a_stop_still_gets_in() -> None:
+    inbox, ran = _Inbox(4), []
+    for n in range(3):
+        inbox.put(job(f"m{n}", "move", ran))
+    inbox.put(job("s", "setpoint", ran))
+    with pytest.raises(ServeBusyError, match="4 commands are waiting"):
+        inbox.put(job("m3", "move", ran))
+    inbox.put(job("s2", "setpoint", ran))  # replaces the queued one: no more room taken
+    inbox.put(job("stop", "stop", ran))  # cancels the rest: always room
+    assert [j.run(None) for j in drain(inbox)] == ["stop"]  # type: ignore[arg-type]
+
+
+def test_setpoints_sent_while_the_loop_is_busy_are_followed_newest_only() -> None:
+    """A thousand setpoints while the loop is held up by a job: it follows the last one
+    and never runs the others; every sender gets the answer."""
+    with running_controller() as ctl:
+        release = threading.Event()
+        held = ctl.submit(lambda g: release.wait(30))
+        followed: list[Future[Any]] = [
+            ctl.follow(JointAngles((float(n % 40), 0.0, 0.0), degrees=True), timeout=30.0)
+            for n in range(1000)]
+        move = ctl.move(lambda g: g.plan(JointAngles((60.0, 0.0, 0.0), degrees=True)))
+        stop = ctl.stop()
+        release.set()
+        held.result(timeout=30)
+        stop.result(timeout=30)
+        for future in followed:
+            with pytest.raises(CancelledByStopError):
+                future.result(timeout=30)  # the stop came before the loop took them up
+        with pytest.raises(CancelledByStopError):
+            move.result(timeout=30)
+        assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
+        # Without a stop: the last of them is what the loop follows.
+        release.clear()
+        held = ctl.submit(lambda g: release.wait(30))
+        followed = [ctl.follow(JointAngles((float(n % 40), 0.0, 0.0), degrees=True),
+                               timeout=30.0) for n in range(1000)]
+        release.set()
+        assert {f.result(timeout=30) for f in followed} == {1}  # the stream after one stop
+        assert ctl.commands < 10  # one follow run, not a thousand
+        assert still(ctl) == pytest.approx((39.0, 0.0, 0.0), abs=0.6)
+        assert joints_deg(ctl)[0] == pytest.approx(39.0, abs=0.6)

@@ -475,6 +475,20 @@ class Gimbal:
         self._start_streaming()
         self._control.follow(setpoint, integrate=True)
 
+    def renew_rate(self, rate: Sequence[float], *, frame: str = "camera",
+                   timeout: float = 0.3) -> bool:
+        """Let the running rate command turn on for ``timeout`` s from now, if it is still
+        ``rate`` in ``frame`` (its sender is still there, though it sends no new rate).
+        False, and nothing changes, when it lapsed, was stopped or was replaced."""
+        running = self._control.rate_reference()
+        asked = tuple(float(r) for r in rate)
+        if running is None or running.frame != frame or running.rate != asked:
+            return False
+        if running.lapses >= self.clock.monotonic() + timeout:
+            return True
+        self.jog_rate(rate, frame=frame, timeout=timeout)
+        return True
+
     @property
     def following(self) -> bool:
         """True while a setpoint or a rate command is tracked (not yet lapsed)."""

@@ -8,6 +8,8 @@ Gimbal's clock (real time, or a simulator's stepped time under test): HEARTBEAT
 at 1 Hz (MAV_TYPE_GIMBAL), GIMBAL_DEVICE_ATTITUDE_STATUS and
 GIMBAL_MANAGER_STATUS at the status rate (MAV_CMD_SET_MESSAGE_INTERVAL changes
 it), so they keep their rate while a command waits for the control loop.
+A rate alone turns on while its sender's HEARTBEAT comes, and lapses
+RATE_LAPSE_S after the last rate or heartbeat from it.
 Any controller is obeyed until one takes primary control with
 MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE; then only the primary and secondary ones.
 Setpoints that are NaN throughout, zero quaternions and messages for another
@@ -44,7 +46,10 @@ HEARTBEAT, MANAGER_INFORMATION, MANAGER_STATUS = 0, 280, 281
 DEVICE_INFORMATION, ATTITUDE_STATUS = 283, 285
 STREAMS = (HEARTBEAT, MANAGER_STATUS, ATTITUDE_STATUS)
 MAX_STREAM_HZ = 50.0
-RATE_LAPSE_S = 1.0  # ground stations re-send rate commands every 0.5 s
+# A rate alone turns on (common.xml) until RATE_LAPSE_S after the last word from its
+# sender, a rate or a HEARTBEAT (ArduPilot zeroes a rate after 3 s without an update): a
+# lost client cannot leave the gimbal turning, a live one need not repeat itself.
+RATE_LAPSE_S = 3.0
 _RECEIVE_S = 0.05  # the longest wait for a message: how soon a close is noticed
 _IDLE_S = 1.0  # how long the streams sleep with every one of them off (a change wakes them)
 
@@ -122,6 +127,7 @@ class MavlinkEndpoint:
         self.heading = 0.0
         self._heading_known = False
         self._flags = frames.YAW_IN_VEHICLE_FRAME
+        self._rate: tuple[tuple[int, int], tuple[float, float, float]] | None = None
         self._closing = threading.Event()
         self._threads = (
             threading.Thread(target=self._receive, name="gimbalctl-serve-mavlink", daemon=True),
@@ -309,12 +315,14 @@ class MavlinkEndpoint:
         self._flags = frames.YAW_IN_VEHICLE_FRAME | (flags & (frames.ROLL_LOCK |
                                                               frames.PITCH_LOCK |
                                                               frames.YAW_LOCK))
+        self._rate = None
         if once:
             return self._wait(self.controller.move(lambda g: g.plan(target)))
         return self._sent(self.controller.follow(target, angular_velocity))
 
     def _attitude_setpoint(self, flags: int, q: list[float],
-                           rates: tuple[float, float, float], *, once: bool = False) -> bool:
+                           rates: tuple[float, float, float], source: tuple[int, int], *,
+                           once: bool = False) -> bool:
         """An attitude and/or angular velocity setpoint (284, 282); False: nothing moved."""
         if flags & frames.RETRACT:
             self._flags = frames.RETRACT
@@ -331,6 +339,7 @@ class MavlinkEndpoint:
                                   heading=self.heading)
             return self._aim(base, flags, once=once, angular_velocity=spin)
         if spin is not None:
+            self._rate = (source, spin)
             rate = self.controller.command(
                 lambda g: g.jog_rate(spin, frame="base", timeout=RATE_LAPSE_S),
                 kind="setpoint")
@@ -338,7 +347,7 @@ class MavlinkEndpoint:
         return False
 
     def _pitch_yaw(self, flags: int, pitch: float, yaw: float, pitch_rate: float,
-                   yaw_rate: float, *, once: bool) -> bool:
+                   yaw_rate: float, source: tuple[int, int], *, once: bool) -> bool:
         """Pitch and/or yaw (rad) or their rates (rad/s); a NaN angle keeps where it is."""
         if _valid(pitch) or _valid(yaw):
             now_pitch, now_yaw = frames.pitch_yaw_of(self.attitude())
@@ -351,21 +360,29 @@ class MavlinkEndpoint:
         if _valid(pitch_rate) or _valid(yaw_rate):
             return self._attitude_setpoint(0, [math.nan] * 4, (
                 0.0, pitch_rate if _valid(pitch_rate) else 0.0,
-                yaw_rate if _valid(yaw_rate) else 0.0), once=once)
+                yaw_rate if _valid(yaw_rate) else 0.0), source, once=once)
         return False
 
     def _on_device_set_attitude(self, m: Any, source: tuple[int, int]) -> None:
         if self._in_control(source):
             self._attitude_setpoint(m.flags, list(m.q), (m.angular_velocity_x,
                                                          m.angular_velocity_y,
-                                                         m.angular_velocity_z))
+                                                         m.angular_velocity_z), source)
 
     def _on_manager_set_attitude(self, m: Any, source: tuple[int, int]) -> None:
         self._on_device_set_attitude(m, source)
 
     def _on_set_pitchyaw(self, m: Any, source: tuple[int, int]) -> None:
         if self._in_control(source):
-            self._pitch_yaw(m.flags, m.pitch, m.yaw, m.pitch_rate, m.yaw_rate, once=False)
+            self._pitch_yaw(m.flags, m.pitch, m.yaw, m.pitch_rate, m.yaw_rate, source,
+                            once=False)
+
+    def _on_heartbeat(self, m: Any, source: tuple[int, int]) -> None:
+        """The sender of the running rate is still there: the rate turns on."""
+        if self._rate is not None and self._rate[0] == source:
+            spin = self._rate[1]
+            self.controller.submit(lambda g: g.renew_rate(spin, frame="base",
+                                                          timeout=RATE_LAPSE_S))
 
     def _on_autopilot_state(self, m: Any, source: tuple[int, int]) -> None:
         vehicle = frames.setpoint(list(m.q))
@@ -440,7 +457,7 @@ class MavlinkEndpoint:
             return int(ML.MAV_RESULT_DENIED)
         pitch, yaw, pitch_rate, yaw_rate = (math.radians(v) for v in p[:4])
         moved = self._pitch_yaw(int(p[4]) if _valid(p[4]) else 0, pitch, yaw, pitch_rate,
-                                yaw_rate, once=True)
+                                yaw_rate, source, once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_DENIED)
 
     def _configure(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
@@ -467,7 +484,7 @@ class MavlinkEndpoint:
         if not self._device(p[0]) or not self._in_control(source):
             return int(ML.MAV_RESULT_DENIED)
         moved = self._attitude_setpoint(frames.NEUTRAL, [math.nan] * 4, (math.nan,) * 3,
-                                        once=True)
+                                        source, once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
 
     def _device(self, value: float) -> bool:
@@ -479,6 +496,7 @@ class MavlinkEndpoint:
         "GIMBAL_MANAGER_SET_ATTITUDE": _on_manager_set_attitude,
         "GIMBAL_MANAGER_SET_PITCHYAW": _on_set_pitchyaw,
         "AUTOPILOT_STATE_FOR_GIMBAL_DEVICE": _on_autopilot_state,
+        "HEARTBEAT": _on_heartbeat,
         "COMMAND_LONG": _on_command_long,
         "COMMAND_INT": _on_command_int,
     }

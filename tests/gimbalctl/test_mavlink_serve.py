@@ -29,7 +29,7 @@ from gimbalctl import default_config
 from gimbalctl.config import MavlinkConfig
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import Controller
-from gimbalctl.serve.mavlink import ML, MavlinkEndpoint
+from gimbalctl.serve.mavlink import ML, RATE_LAPSE_S, MavlinkEndpoint
 
 from .serve_rigs import STEP_S, bus_name, gated, joints_deg, pass_time, running_controller, still
 
@@ -265,11 +265,51 @@ def test_rate_setpoints_turn_then_lapse(rig: Rig) -> None:
     sync(rig)
     pass_time(rig.controller, 0.3)
     assert joints_deg(rig.controller)[0] < -1.0
-    pan = settle(rig)[0]
-    assert -60.0 < pan < -10.0
+    turned = math.degrees(0.5 * RATE_LAPSE_S)  # its sender sends no heartbeat
+    assert settle(rig)[0] == pytest.approx(-turned, abs=3.0)
     # Angular velocity in GIMBAL_DEVICE_SET_ATTITUDE: pitch up, so tilt goes negative.
-    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, [NAN] * 4, NAN, 0.4, NAN)
-    assert -50.0 < settle(rig)[1] < -5.0
+    assert rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 0, NAN, NAN
+                            ) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.6)
+    rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, [NAN] * 4, NAN, 0.2, NAN)
+    assert settle(rig)[1] == pytest.approx(-math.degrees(0.2 * RATE_LAPSE_S), abs=3.0)
+
+
+def heartbeat(rig: Rig, component: int = 190) -> None:
+    rig.peer.mav.srcComponent = component
+    rig.peer.mav.heartbeat_send(ML.MAV_TYPE_GCS, ML.MAV_AUTOPILOT_INVALID, 0, 0,
+                                ML.MAV_STATE_ACTIVE)
+    rig.peer.mav.srcComponent = 190
+
+
+def test_a_rate_turns_on_while_its_senders_heartbeat_comes(rig: Rig) -> None:
+    # One rate message, then only the sender's heartbeat at 1 Hz: it turns on for 6 s.
+    rate = R(10.0)
+    rig.peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, NAN, NAN, NAN, rate)
+    sync(rig)
+    start = joints_deg(rig.controller)[0]
+    for _ in range(6):
+        pass_time(rig.controller, 1.0)
+        heartbeat(rig)
+        sync(rig)
+    assert start - joints_deg(rig.controller)[0] == pytest.approx(60.0, abs=1.5)
+    # Heartbeats from someone else do not keep it: it lapses RATE_LAPSE_S after the last.
+    for _ in range(5):
+        pass_time(rig.controller, 1.0)
+        heartbeat(rig, component=191)
+        sync(rig)
+    pan = settle(rig)[0]
+    assert start - pan == pytest.approx(60.0 + 10.0 * RATE_LAPSE_S, abs=2.0)
+    # A stop is not undone by the sender's next heartbeat.
+    rig.peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, NAN, NAN, NAN, -rate)
+    sync(rig)
+    pass_time(rig.controller, 0.5)
+    rig.controller.stop().result()
+    stopped = settle(rig)[0]
+    heartbeat(rig)
+    sync(rig)
+    pass_time(rig.controller, 1.0)
+    assert settle(rig)[0] == pytest.approx(stopped, abs=0.05)
 
 
 def test_primary_control_locks_out_the_others(rig: Rig) -> None:
@@ -492,8 +532,9 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
             turned = clock.monotonic() - start
             clock.run_to(clock.monotonic() + 10.0)  # the last command lapses, brakes
             pan = joints_deg(controller)[0]
-            # Where the rate says (the lapse adds at most a second at the end).
-            assert -90.0 + 0.05 * turned - 0.5 < pan < -90.0 + 0.05 * (turned + 1.0) + 0.5
+            # Where the rate says (the lapse adds at most RATE_LAPSE_S at the end).
+            assert (-90.0 + 0.05 * turned - 0.5 < pan
+                    < -90.0 + 0.05 * (turned + RATE_LAPSE_S) + 0.5)
             assert controller.fault is None
         finally:
             clock.release()

@@ -52,6 +52,9 @@ _STALL = 3.0  # a gap between writes this many usual cycles long is a stall
 # worked out for that no joint can have moved more than this fraction of a servo tick from
 # them in between; otherwise they are worked out again.
 _AHEAD_TICKS = 0.1
+# A joint's goal this far from its last went round the back of a limit (a turn that meets
+# the pan's -180° comes out at +180°): a rate command stops at the limit instead.
+_WRAP = 1.5 * math.pi
 
 
 class Clock(Protocol):
@@ -480,6 +483,8 @@ class Controller:
         setpoint = drive.setpoint.advanced(now) if drive.integrate else drive.setpoint
         try:
             goal, rate = joint_target(self.model, setpoint, now, self.state.position, self._hold)
+            if drive.integrate and _round_the_back(goal, drive.last):
+                raise UnreachableError("the turn meets a joint limit")
             self._drive = _Following(setpoint, drive.integrate, goal)
         except UnreachableError:
             # Beyond a limit: stay at the last reachable target; a rate command stops
@@ -502,10 +507,14 @@ class Controller:
         for _ in range(6):
             mid = 0.5 * (lo + hi)
             try:
-                known = self.model.solve(reference.at(mid), known, tolerance=self._hold)
-                lo = mid
+                solved = self.model.solve(reference.at(mid), known, tolerance=self._hold)
             except UnreachableError:
                 hi = mid
+                continue
+            if _round_the_back(solved, known):
+                hi = mid
+            else:
+                known, lo = solved, mid
         return known
 
     def _check_following(self, measured: Joints) -> None:
@@ -545,3 +554,8 @@ class Controller:
                 f"{self.model.names[worst]} did not reach its goal within "
                 f"{self._control.move_timeout_s:g} s after the move "
                 f"(off by {math.degrees(off):.2f}°)")
+
+
+def _round_the_back(goal: Joints, last: Joints | None) -> bool:
+    """Whether a joint of ``goal`` is most of a turn from where it was (see _WRAP)."""
+    return last is not None and any(abs(g - w) > _WRAP for g, w in zip(goal, last, strict=True))

@@ -78,6 +78,14 @@ def pitch_yaw(pitch: float, yaw: float) -> Quaternion:
     return Quaternion.from_euler("ZYX", (yaw, pitch, 0.0))
 
 
+def pitch_yaw_rates(pitch_rate: float, yaw_rate: float, yaw: float) -> tuple[float, float,
+                                                                                float]:
+    """The angular velocity (vehicle frame) of pitch and yaw changing at these rates (rad/s)
+    from ``yaw``: the yaw about the vertical, the pitch about the camera's level horizontal
+    axis, which the yaw has turned away from the vehicle's y."""
+    return -pitch_rate * math.sin(yaw), pitch_rate * math.cos(yaw), yaw_rate
+
+
 def pitch_yaw_of(q: Quaternion) -> tuple[float, float]:
     """(pitch, yaw) of a vehicle-frame attitude (rad)."""
     yaw, pitch, _ = q.as_euler("ZYX")

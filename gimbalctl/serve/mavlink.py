@@ -54,9 +54,9 @@ _RECEIVE_S = 0.05  # the longest wait for a message: how soon a close is noticed
 _IDLE_S = 1.0  # how long the streams sleep with every one of them off (a change wakes them)
 
 # Capabilities: retract, neutral, every axis following the vehicle, earth-frame yaw
-# (with the autopilot's heading), pointing at a location.
+# (with the autopilot's heading), pointing at a location.  Never SUPPORTS_INFINITE_YAW
+# (2048): every joint has limits, and a yaw rate stops at the pan's.
 CAP_FLAGS = (1 | 2 | 4 | 8 | 32 | 64 | 256 | 512 | 1024 | 4096 | 131072)
-INFINITE_YAW = 2048
 # Failure flags from the servos' hardware errors.
 _FAILURES = {"overheating": 32, "input voltage": 16, "overload": 32, "overcurrent": 32,
              "electrical shock": 16, "encoder": 8}  # MOTOR 32, POWER 16, ENCODER 8
@@ -133,13 +133,7 @@ class MavlinkEndpoint:
             threading.Thread(target=self._receive, name="gimbalctl-serve-mavlink", daemon=True),
             threading.Thread(target=self._stream, name="gimbalctl-serve-mavlink-streams",
                              daemon=True))
-        model = controller.gimbal.model
         self._limits = frames.limits(controller.gimbal.config.axes)
-        yaw_axes = [j for j, a in zip(model.joints, controller.gimbal.config.axes, strict=True)
-                    if a.axis == "z"]
-        self._caps = CAP_FLAGS | (INFINITE_YAW if yaw_axes and
-                                  yaw_axes[0].max_rad - yaw_axes[0].min_rad >= 2 * math.pi
-                                  else 0)
 
     def describe(self) -> str:
         """Where and as whom it speaks, for the serve's ready line."""
@@ -269,14 +263,14 @@ class MavlinkEndpoint:
         lim = self._limits
         self.mav.gimbal_device_information_send(
             self._ms(), b"gimbalctl", model_name(self.controller.gimbal.config), b"",
-            _version(__version__), 0, 0, self._caps & 0xFFFF, 0,
+            _version(__version__), 0, 0, CAP_FLAGS & 0xFFFF, 0,
             lim["roll_min"], lim["roll_max"], lim["pitch_min"], lim["pitch_max"],
-            lim["yaw_min"], lim["yaw_max"], gimbal_device_id=0, cap_flags2=self._caps)
+            lim["yaw_min"], lim["yaw_max"], gimbal_device_id=0, cap_flags2=CAP_FLAGS)
 
     def _manager_information(self) -> None:
         lim = self._limits
         self.mav.gimbal_manager_information_send(
-            self._ms(), self._caps, self.component_id, lim["roll_min"], lim["roll_max"],
+            self._ms(), CAP_FLAGS, self.component_id, lim["roll_min"], lim["roll_max"],
             lim["pitch_min"], lim["pitch_max"], lim["yaw_min"], lim["yaw_max"])
 
     _SENDERS: ClassVar[dict[int, Callable[[MavlinkEndpoint], None]]] = {
@@ -358,9 +352,10 @@ class MavlinkEndpoint:
             return self._aim(frames.to_base(target, earth=False, heading=0.0), flags,
                              once=once)
         if _valid(pitch_rate) or _valid(yaw_rate):
-            return self._attitude_setpoint(0, [math.nan] * 4, (
-                0.0, pitch_rate if _valid(pitch_rate) else 0.0,
-                yaw_rate if _valid(yaw_rate) else 0.0), source, once=once)
+            _, now_yaw = frames.pitch_yaw_of(self.attitude())
+            return self._attitude_setpoint(0, [math.nan] * 4, frames.pitch_yaw_rates(
+                pitch_rate if _valid(pitch_rate) else 0.0,
+                yaw_rate if _valid(yaw_rate) else 0.0, now_yaw), source, once=once)
         return False
 
     def _on_device_set_attitude(self, m: Any, source: tuple[int, int]) -> None:

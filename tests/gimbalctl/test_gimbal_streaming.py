@@ -185,6 +185,23 @@ def test_rate_jog_stops_at_a_limit_and_turns_back_at_once(rig: Gimbal) -> None:
     assert math.degrees(rig.joints[2]) < 80
 
 
+@pytest.mark.parametrize("pan_rate", [-60.0, 60.0])
+def test_a_pan_rate_stops_at_the_pan_limit_instead_of_going_round_the_back(
+        rig: Gimbal, pan_rate: float) -> None:
+    # Pan ±180°: past -180° the same orientation is at +180°, inside the limits, but the
+    # turn asked for goes on the other way: the pan stops at its limit, and stays.
+    edge = math.copysign(180.0, pan_rate)
+    rig.goto(JointAngles((edge - math.copysign(15.0, pan_rate), 0, 0), degrees=True))
+    pans = []
+    for _ in range(20):
+        rig.jog_rate((0.0, 0.0, R(pan_rate)), frame="base", timeout=0.3)  # renewed
+        rig.run_for(0.1)
+        pans.append(math.degrees(rig.commanded.position[0]))
+    assert all(abs(p) <= 180.0 + 1e-9 and p * edge > 0 for p in pans)
+    assert pans[-1] == pytest.approx(edge, abs=0.5)
+    assert math.degrees(rig.joints[0]) == pytest.approx(edge, abs=0.6)
+
+
 def follow_cli(lines: list[str], *args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "gimbalctl", "follow", *args],
                           input="".join(line + "\n" for line in lines), capture_output=True,

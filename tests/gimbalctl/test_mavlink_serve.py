@@ -174,9 +174,10 @@ def test_informations_on_request_carry_the_limits(rig: Rig) -> None:
     assert (info.yaw_min, info.yaw_max) == pytest.approx((-math.pi, math.pi))
     assert (info.pitch_min, info.pitch_max) == pytest.approx((R(-120), R(120)))
     assert (info.roll_min, info.roll_max) == pytest.approx((R(-90), R(90)))
-    for cap in (ML.GIMBAL_DEVICE_CAP_FLAGS_HAS_NEUTRAL, ML.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS,
-                ML.GIMBAL_DEVICE_CAP_FLAGS_SUPPORTS_INFINITE_YAW):
+    for cap in (ML.GIMBAL_DEVICE_CAP_FLAGS_HAS_NEUTRAL, ML.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS):
         assert info.cap_flags & cap
+    # A pan of ±180° turns no further: a yaw rate stops at its limit, it never winds on.
+    assert not info.cap_flags & ML.GIMBAL_DEVICE_CAP_FLAGS_SUPPORTS_INFINITE_YAW
     assert info.cap_flags2 & 0xFFFF == info.cap_flags
     assert info.gimbal_device_id == 0
     assert rig.peer.command(ML.MAV_CMD_REQUEST_MESSAGE, 280) == ML.MAV_RESULT_ACCEPTED
@@ -273,6 +274,18 @@ def test_rate_setpoints_turn_then_lapse(rig: Rig) -> None:
     assert settle(rig) == pytest.approx((0.0, 0.0, 0.0), abs=0.6)
     rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, [NAN] * 4, NAN, 0.2, NAN)
     assert settle(rig)[1] == pytest.approx(-math.degrees(0.2 * RATE_LAPSE_S), abs=3.0)
+
+
+def test_a_pitch_rate_pitches_whichever_way_the_camera_yaws(rig: Rig) -> None:
+    # Yawed 90° right (pan -90°), pitch up at 0.2 rad/s: tilt goes negative and the camera
+    # stays level (about the base's y it would roll instead).
+    assert rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 90, NAN, NAN
+                            ) == ML.MAV_RESULT_ACCEPTED
+    assert settle(rig) == pytest.approx((-90.0, 0.0, 0.0), abs=0.6)
+    rig.peer.mav.gimbal_manager_set_pitchyaw_send(1, GIMBAL, 0, 0, NAN, NAN, 0.2, NAN)
+    pan, tilt, roll = settle(rig)
+    assert tilt == pytest.approx(-math.degrees(0.2 * RATE_LAPSE_S), abs=3.0)
+    assert (pan, roll) == pytest.approx((-90.0, 0.0), abs=0.6)
 
 
 def heartbeat(rig: Rig, component: int = 190) -> None:

@@ -159,6 +159,7 @@ class Controller:
                                for axis in bus.config.axes)
         self._last_write: float | None = None
         self._usual_dt = self.period  # seconds between writes, smoothed: see _wait_out_stall
+        self._due: float | None = None  # when the next cycle was due as the last run ended
         self._lag = 0.0  # how long after its cycle began the last write went out
         self._resumed = False  # the loop (re)started since the last write: see _wait_out_stall
         self._thread: threading.Thread | None = None
@@ -281,6 +282,8 @@ class Controller:
         with self.lock:
             self._resumed = True
         next_t = self.clock.monotonic()
+        if continuing and self._due is not None and next_t - self._due < self.period:
+            next_t = self._due  # on the last run's schedule: what ran between is no drift
         try:
             while running():
                 self.cycle()
@@ -291,6 +294,7 @@ class Controller:
                 if next_t < now - self.period:
                     next_t = now  # late (a stall): carry on from now, no burst
                 self.clock.sleep(next_t - now)
+            self._due = next_t
         except KeyboardInterrupt:
             self.bus.recover()  # the interrupt may have cut a transaction short
             try:

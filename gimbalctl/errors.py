@@ -29,6 +29,10 @@ class UnreachableError(GimbalError, ValueError):
         self.angle_deg = angle_deg
         self.limit_deg = limit_deg
 
+    def __reduce__(self) -> tuple[type[UnreachableError], tuple[str, str, float, float]]:
+        """Pickled whole (a plan made in another process may raise it)."""
+        return type(self), (str(self), self.axis, self.angle_deg, self.limit_deg)
+
 
 class MotionError(GimbalError, ValueError):
     """A move cannot be made as asked (say, in less time than the joint limits allow)."""

@@ -22,7 +22,7 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypeAlias
+from typing import TYPE_CHECKING, Any
 
 from gimbalctl.bus.joints import JointBus
 from gimbalctl.config import GimbalConfig, load_config, resolve_config
@@ -40,7 +40,7 @@ if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none 
     from gimbalctl.kinematics import Joints
     from gimbalctl.loop_timing import LoopStats
     from gimbalctl.motion import PathMove
-    from gimbalctl.targets import Euler, JointAngles, LookAt
+    from gimbalctl.targets import Setpointable, Target
     from gimbalctl.telemetry import Recorder
     from gimbalctl.trajectory import JointState, Plan
 
@@ -49,17 +49,15 @@ log = DebugLog(__name__)
 PlayProgress = Callable[[int, int, float], None]
 """(pass, keyframe index, fraction of the pass): see ``Gimbal.play``."""
 
-Target: TypeAlias = "Quaternion | Euler | JointAngles"
-Setpointable: TypeAlias = "Quaternion | Euler | JointAngles | LookAt"
-
-__all__ = ["Clock", "Gimbal", "GimbalStatus", "Plan", "SystemClock", "Target"]
+__all__ = ["Clock", "Gimbal", "GimbalStatus", "Plan", "Setpointable", "SystemClock", "Target"]
 _ELSEWHERE = {"Clock": "gimbalctl.control", "SystemClock": "gimbalctl.control",
-              "Plan": "gimbalctl.trajectory"}
+              "Plan": "gimbalctl.trajectory", "Target": "gimbalctl.targets",
+              "Setpointable": "gimbalctl.targets"}
 
 
 def __getattr__(name: str) -> Any:
-    """The loop's names this module hands on (``Clock``, ``SystemClock``, ``Plan``), imported
-    when first asked for: opening a gimbal for a status needs none of the control loop."""
+    """The names this module hands on (``Clock``, ``SystemClock``, ``Plan``, ``Target``...),
+    imported when first asked for: opening a gimbal for a status needs none of them."""
     if name not in _ELSEWHERE:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     import importlib
@@ -246,29 +244,27 @@ class Gimbal:
         move planned while the joints move starts from their motion and
         blends (on the joint path: the geodesic starts from rest).
         """
-        from gimbalctl.motion import plan_joint_move, plan_move
-        from gimbalctl.targets import Euler, JointAngles
-
         now = self.clock.monotonic()
-        start = self._start_state(now)
-        plan: Plan
-        if isinstance(target, JointAngles):
-            plan = plan_joint_move(self.model, start, target.radians, speed=speed,
-                                   duration=duration)
-        else:
-            q = target.quaternion(self.model.sequence.text) if isinstance(target, Euler) \
-                else target
-            plan = plan_move(self.model, start, q, mode=path or self.config.control.path,
-                             speed=speed, duration=duration,
-                             hold_tolerance=self._hold_tolerance)
+        plan = self.plan_from(self.start_state(), target, speed=speed, duration=duration,
+                              path=path)
         self._planned = (plan, now)
         return plan
 
-    def _start_state(self, now: float) -> JointState:
-        """Where a move starts: the commanded motion, or the servos as measured."""
+    def plan_from(self, start: JointState, target: Target, *, speed: float | None = None,
+                  duration: float | None = None, path: str | None = None) -> Plan:
+        """Plan as ``plan`` does, from ``start`` (a state ``start_state`` gave): nothing is
+        read or changed, so it can be done in any thread."""
+        from gimbalctl.motion import plan_to
+
+        return plan_to(self.model, start, target, mode=path or self.config.control.path,
+                       hold_tolerance=self._hold_tolerance, speed=speed, duration=duration)
+
+    def start_state(self) -> JointState:
+        """Where a move planned now starts: the commanded motion, or the servos as
+        measured (read from the bus when at rest)."""
         control = self._control
         if control.busy or not control.state.at_rest:
-            return control.current(now)
+            return control.current(self.clock.monotonic())
         with control.bus_lock:
             if self._servo_run:  # the servos run a move of their own: take their motion
                 servos = self.bus.telemetry()
@@ -340,7 +336,7 @@ class Gimbal:
                              f"{math.degrees(angle):g}°: jog in steps, or goto --joints")
         from gimbalctl.jog_frames import turned
 
-        now = self.model.forward(self._start_state(self.clock.monotonic()).position)
+        now = self.model.forward(self.start_state().position)
         return turned(now, angle, axis, frame)
 
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
@@ -348,7 +344,7 @@ class Gimbal:
         """Point the optical axis at ``point`` (base frame, any unit), horizon level."""
         from gimbalctl.targets import LookAt
 
-        now = self.model.forward(self._start_state(self.clock.monotonic()).position)
+        now = self.model.forward(self.start_state().position)
         return self.goto(LookAt((point[0], point[1], point[2])).quaternion(now), speed=speed,
                          duration=duration, wait=wait)
 
@@ -513,7 +509,7 @@ class Gimbal:
         """Before tracking: the servos' own move (if any) taken over, servos set to stream."""
         self._raise_loop_error()
         if not self._control.busy:
-            self._start_state(self.clock.monotonic())
+            self.start_state()
         self._engage()
 
     # -- the control loop ------------------------------------------------------------
@@ -556,19 +552,28 @@ class Gimbal:
         self._engage()
         control.run(lambda: control.moving, progress)
 
-    def run_for(self, seconds: float) -> None:
+    def run_for(self, seconds: float, interrupt: threading.Event | None = None) -> None:
         """Run the control loop for ``seconds``: a move, a setpoint, a rate command, or holding.
 
         Call it repeatedly from one thread to drive the gimbal; commands
         (``follow``, ``jog_rate``, ``stop``...) may come from other threads.  The time
         between two calls counts in the loop's periods (``status().loop``): the servos
-        get no goal meanwhile.
+        get no goal meanwhile.  ``interrupt``: return sooner, once it is set, when the
+        next cycle is due, after one cycle at least (the caller has work to do between
+        two cycles, and work that keeps coming must not keep the loop from them).
         """
-        if self._control.in_background:
+        control = self._control
+        if control.in_background:
             raise RuntimeError("the control loop runs in the background (start_loop)")
         self._engage()
         end = self.clock.monotonic() + seconds
-        self._control.run(lambda: self.clock.monotonic() < end, continuing=True)
+        first = control.timer.cycles + 1
+
+        def running() -> bool:
+            if interrupt is not None and interrupt.is_set() and control.timer.cycles >= first:
+                return False
+            return self.clock.monotonic() < end
+        control.run(running, continuing=True)
 
     def start_loop(self) -> None:
         """Run the control loop in a background thread until ``stop_loop`` or ``close``.
@@ -611,7 +616,7 @@ class Gimbal:
             self._raise_loop_error()
             return
         if self._servo_run and not control.busy:
-            self._start_state(self.clock.monotonic())
+            self.start_state()
         if control.current().at_rest and not control.busy:
             return
         self._engage()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -31,7 +32,7 @@ from gimbalctl.bounds import (
 from gimbalctl.euler import EulerSequence
 from gimbalctl.keyframes import Keyframe
 from gimbalctl.quaternion import Quaternion
-from gimbalctl.targets import Euler, JointAngles
+from gimbalctl.targets import Euler, JointAngles, Target
 
 MAX_TEXT_BYTES = 1 << 20
 MAX_JSON_DEPTH = 32
@@ -81,6 +82,8 @@ def loads(text: str | bytes) -> object:
         data = None  # deeper than the parser goes: deeper than the limit too
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError("", f"not JSON ({getattr(exc, 'msg', exc)})") from None
+    except ValueError:  # an integer of more digits than Python reads (4300)
+        raise InputError("", "not JSON (a number has too many digits)") from None
     if data is None or _deeper_than(data, MAX_JSON_DEPTH):
         if data is None and text.strip() in ("null", b"null"):
             return None
@@ -97,9 +100,6 @@ def _deeper_than(data: object, depth: int) -> bool:
         if not level:
             return False
     return True
-
-
-Target = Quaternion | Euler | JointAngles
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,6 +139,8 @@ def checked(value: object, name: str) -> float:
     """``value`` as the field ``name`` holds it: a finite number within ``BOUNDS``."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(name, f"{value!r} is not a number")
+    if isinstance(value, int) and abs(value) > sys.float_info.max:  # JSON has ints of any size
+        raise InputError(name, f"{_shown(value)} is too large a number")
     if not math.isfinite(value):
         raise InputError(name, f"{value!r} is not finite")
     bound = BOUNDS.get(name, math.inf)

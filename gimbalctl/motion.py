@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from gimbalctl.errors import MotionError, UnreachableError
 from gimbalctl.kinematics import GimbalModel, Joints
 from gimbalctl.quaternion import Quaternion
+from gimbalctl.targets import Euler, JointAngles, Target
 from gimbalctl.trajectory import JointState, Plan, capped_joint_move
 
 PATH_MODES = ("auto", "orientation", "joint")
@@ -194,6 +195,18 @@ def plan_move(model: GimbalModel, start: Sequence[float] | JointState, target: Q
         plan = time_path(model, "orientation", samples, quats, speed=speed)
         return _stretched(plan, duration) if duration is not None else plan
     return plan_joint_move(model, state, final, speed=speed, duration=duration)
+
+
+def plan_to(model: GimbalModel, start: JointState, target: Target, *, mode: str,
+            hold_tolerance: float, speed: float | None = None,
+            duration: float | None = None) -> Plan:
+    """A move from ``start`` to any target: joint angles on the joint path, an
+    orientation (a quaternion, Euler angles in the mechanism's order) by ``mode``."""
+    if isinstance(target, JointAngles):
+        return plan_joint_move(model, start, target.radians, speed=speed, duration=duration)
+    q = target.quaternion(model.sequence.text) if isinstance(target, Euler) else target
+    return plan_move(model, start, q, mode=mode, speed=speed, duration=duration,
+                     hold_tolerance=hold_tolerance)
 
 
 def plan_joint_move(model: GimbalModel, start: Sequence[float] | JointState,

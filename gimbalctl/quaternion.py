@@ -50,6 +50,10 @@ class Quaternion:
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("Quaternion is immutable")
 
+    def __reduce__(self) -> tuple[type[Quaternion], tuple[float, float, float, float]]:
+        """Pickled as its components (it cannot be filled in after it is made)."""
+        return Quaternion, (self.w, self.x, self.y, self.z)
+
     # -- construction -------------------------------------------------------
 
     @classmethod

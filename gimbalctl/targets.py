@@ -97,3 +97,9 @@ class LookAt:
     def quaternion(self, current: Quaternion) -> Quaternion:
         """The orientation that looks at the point (``current`` settles straight up/down)."""
         return look_at_orientation(self.point, current)
+
+
+Target = Quaternion | Euler | JointAngles
+"""What a move goes to."""
+Setpointable = Quaternion | Euler | JointAngles | LookAt
+"""What a streamed setpoint is: a target, or a point to look at."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -162,8 +163,11 @@ class RemoteGimbal(Gimbal):
     def start(self, plan: Plan) -> None:
         self.send(plan)
 
-    def run_for(self, seconds: float) -> None:
-        time.sleep(seconds)
+    def run_for(self, seconds: float, interrupt: threading.Event | None = None) -> None:
+        if interrupt is None:
+            time.sleep(seconds)
+        else:
+            interrupt.wait(seconds)
         self.refresh()
 
     def stop(self) -> None:

@@ -23,8 +23,10 @@ a bus or servo fault is 409.
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 from collections.abc import Awaitable, Callable, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,14 +34,13 @@ from typing import Any
 from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
-from gimbalctl.gimbal import Gimbal
+from gimbalctl.gimbal import Gimbal, GimbalStatus
 from gimbalctl.inputs import (
     MAX_TEXT_BYTES,
     TARGETS,
     Aim,
     InputError,
     MoveOptions,
-    Target,
     body_of,
     check_keys,
     loads,
@@ -56,7 +57,8 @@ from gimbalctl.keyframes import Keyframe, arrivals, heading_for, plan_keyframes
 from gimbalctl.motion import PathMove
 from gimbalctl.records import degrees_by_name, plan_record, status_record
 from gimbalctl.serve.controller import CancelledByStopError, Controller, Pose, ServeBusyError
-from gimbalctl.targets import JointAngles, LookAt, look_at_orientation
+from gimbalctl.serve.planner import Planner
+from gimbalctl.targets import JointAngles, LookAt, Target, look_at_orientation
 from gimbalctl.trajectory import Plan
 
 STATIC = Path(__file__).resolve().parent / "static"
@@ -118,6 +120,9 @@ async def _errors(request: web.Request,
                   ) -> web.StreamResponse:
     try:
         return await handler(request)
+    except web.HTTPRequestEntityTooLarge:  # aiohttp's own answer would be text, not JSON
+        return web.json_response({"error": f"the request body is larger than "
+                                           f"{MAX_TEXT_BYTES // 1024} KiB"}, status=413)
     except Exception as exc:
         status = error_status(exc)
         if status is None:
@@ -162,17 +167,32 @@ def aim_at(aim: Aim, gimbal: Gimbal) -> Target:
 class Api:
     """The route handlers over one controller."""
 
-    def __init__(self, controller: Controller) -> None:
+    def __init__(self, controller: Controller, planner: Planner) -> None:
         self.controller = controller
+        self.planner = planner
         self.names = controller.gimbal.model.names
         self._playing: _Playing | None = None  # the keyframe run under way
+        self._status_json: tuple[GimbalStatus | None, str] = (None, "")
+        self._stream_json: tuple[GimbalStatus | None, str | None, str] = (None, None, "")
 
-    async def _run_move(self, plan_of: Callable[[Gimbal], Plan],
-                        options: MoveOptions) -> web.Response:
+    async def _run_move(self, target_of: Callable[[Gimbal], Target], options: MoveOptions,
+                        **how: Any) -> web.Response:
+        """Plan a move to ``target_of(gimbal)`` (with ``how``: speed, duration, path) and
+        start it; a dry run is planned by the planner's process, from the state the loop
+        gave."""
         ctl = self.controller
-        plan, number = await asyncio.wrap_future(ctl.move(plan_of, dry_run=options.dry_run))
+        if options.dry_run:
+            target, start = await asyncio.wrap_future(
+                ctl.submit(lambda g: (target_of(g), g.start_state())))
+            try:
+                planned = await asyncio.wrap_future(self.planner.record(start, target, **how))
+            except BrokenProcessPool:
+                raise ServeBusyError("the planner's process ended; the next dry run starts "
+                                     "it again") from None
+            return web.json_response({"planned": planned, "waited": False})
+        plan, number = await asyncio.wrap_future(ctl.move(lambda g: g.plan(target_of(g), **how)))
         record: dict[str, Any] = {"planned": plan_record(self.names, plan),
-                                  "waited": options.wait and not options.dry_run}
+                                  "waited": options.wait}
         if record["waited"]:
             await asyncio.get_running_loop().run_in_executor(None, ctl.wait_move, number)
             joints = ctl.pose.joints
@@ -186,27 +206,26 @@ class Api:
         (the servos could not be read: one is lost, say)."""
         if (error := self.controller.status_error) is not None:
             raise error
-        return web.json_response(status_record(self.controller.status()))
+        return web.Response(text=self._status_text(), content_type="application/json")
 
     async def goto(self, request: web.Request) -> web.Response:
         body = await _body(request, (*TARGETS, "order", *_MOVE_KEYS))
         aim, options = parse_aim(body), parse_move(body)
-        return await self._run_move(
-            lambda g: g.plan(aim_at(aim, g), speed=options.speed, duration=options.duration,
-                             path=options.path), options)
+        return await self._run_move(lambda g: aim_at(aim, g), options, speed=options.speed,
+                                    duration=options.duration, path=options.path)
 
     async def jog(self, request: web.Request) -> web.Response:
         body = await _body(request, ("axis", "degrees", "frame", "speed", "wait", "dry_run"))
         angle, axis, frame = parse_jog(body)
         options = parse_move(body)
-        return await self._run_move(
-            lambda g: g.plan(g.turned(angle, axis, frame=frame), speed=options.speed), options)
+        return await self._run_move(lambda g: g.turned(angle, axis, frame=frame), options,
+                                    speed=options.speed)
 
     async def home(self, request: web.Request) -> web.Response:
         body = await _body(request, ("speed", "wait", "dry_run"))
         options = parse_move(body)
-        return await self._run_move(
-            lambda g: g.plan(JointAngles((0.0, 0.0, 0.0)), speed=options.speed), options)
+        return await self._run_move(lambda g: JointAngles((0.0, 0.0, 0.0)), options,
+                                    speed=options.speed)
 
     async def follow(self, request: web.Request) -> web.Response:
         return web.json_response(await self._follow(await _body(request, _FOLLOW_KEYS)))
@@ -347,22 +366,44 @@ class Api:
             async for message in ws:
                 if message.type == WSMsgType.TEXT:
                     await ws.send_json(await self._stream_command(message.data))
+                elif message.type == WSMsgType.BINARY:  # refused, as bad text is: not unheard
+                    await ws.send_json({"type": "error", "error": "the stream takes JSON text "
+                                                                  "messages, not binary ones"})
         finally:
             sender.cancel()
         return ws
 
     async def _send_status(self, ws: web.WebSocketResponse, period: float) -> None:
-        ctl = self.controller
+        """The loop's latest snapshot every ``period`` s of the event loop's (wall) time,
+        whatever clock the loop keeps: on a fixed schedule, so the rate is the one asked
+        for; one that comes late is sent at once and the schedule goes on from it."""
+        clock = asyncio.get_running_loop()
+        due = clock.time()
         while not ws.closed:
             try:
-                await ws.send_json({"type": "status", "status": status_record(ctl.status()),
-                                    **self._goals(ctl.pose), "moving": ctl.pose.moving,
-                                    "fault": ctl.fault})
+                await ws.send_str(self._stream_text())
             except ConnectionError:  # the client went away mid-stream
                 return
-            # Paced for its client, on the event loop's (wall) time: each message is the
-            # loop's latest snapshot, whatever clock the loop keeps.
-            await asyncio.sleep(period)
+            due = max(due + period, clock.time())
+            await asyncio.sleep(due - clock.time())
+
+    def _status_text(self) -> str:
+        """GET /api/status's body: encoded once per status snapshot, however many ask."""
+        status = self.controller.status()
+        if self._status_json[0] is not status:
+            self._status_json = (status, json.dumps(status_record(status)))
+        return self._status_json[1]
+
+    def _stream_text(self) -> str:
+        """A status message of the stream: encoded once per snapshot, as the status is."""
+        ctl = self.controller
+        status, fault = ctl.status(), ctl.fault
+        if self._stream_json[0] is not status or self._stream_json[1] != fault:
+            pose = ctl.pose
+            self._stream_json = (status, fault, json.dumps({
+                "type": "status", "status": status_record(status), **self._goals(pose),
+                "moving": pose.moving, "fault": fault}))
+        return self._stream_json[2]
 
     def _goals(self, pose: Pose) -> dict[str, Any]:
         """The goals last written and how far the camera is from where they point."""
@@ -397,10 +438,19 @@ async def _index(request: web.Request) -> web.StreamResponse:
     return web.FileResponse(index)
 
 
+PLANNER = web.AppKey("planner", Planner)  # the app's planner, for the serve to start early
+
+
 def make_app(controller: Controller) -> web.Application:
     """The aiohttp application for ``controller``: the API, and the panel's files at /."""
-    api = Api(controller)
+    planner = Planner(controller.gimbal.config)
+    api = Api(controller, planner)
     app = web.Application(middlewares=[_errors], client_max_size=MAX_TEXT_BYTES)
+    app[PLANNER] = planner
+
+    async def close_planner(app: web.Application) -> None:
+        await asyncio.get_running_loop().run_in_executor(None, planner.close)
+    app.on_cleanup.append(close_planner)
     app.add_routes([
         web.get("/api/status", api.status),
         web.post("/api/goto", api.goto),

@@ -37,7 +37,8 @@ from gimbalctl.trajectory import Plan
 T = TypeVar("T")
 log = logging.getLogger(__name__)
 
-_CHUNK_S = 0.02  # loop time between two looks at the job queue
+_CHUNK_S = 0.02  # the longest the loop runs between two looks at the job queue (a job
+# that comes ends the stretch when the next cycle is due)
 MAX_QUEUED = 64  # commands waiting for the loop at most
 
 
@@ -94,6 +95,9 @@ class _Inbox:
         """The next job, or None."""
         with self._lock:
             return self._jobs.popleft() if self._jobs else None
+
+    def __len__(self) -> int:
+        return len(self._jobs)
 _MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
 
 
@@ -117,6 +121,8 @@ class Controller:
         self._status_period = 1.0 / status_hz
         self._snapshot = gimbal.status()
         self._pose = Pose(gimbal.joints, gimbal.joints, self.clock.monotonic(), False)
+        self._status: tuple[GimbalStatus | None, Pose | None, GimbalStatus | None] = (
+            None, None, None)
         self._holding = all(s.torque_on for s in self._snapshot.servos)
         self._fault: str | None = None
         self._status_error: BusError | None = None  # why the last status read failed
@@ -176,12 +182,17 @@ class Controller:
     def status(self) -> GimbalStatus:
         """The status at the last control cycle: the servos' health as last read (at the
         status rate when still, once a second while moving: reading it pauses the loop)."""
-        snapshot, joints = self._snapshot, self._pose.joints
+        snapshot, pose = self._snapshot, self._pose
+        made = self._status
+        if made[0] is snapshot and made[1] is pose and made[2] is not None:
+            return made[2]  # the same cycle's: made once, however many clients ask
         model = self.gimbal.model
-        q = model.forward(joints)
-        return replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
-                       joints=dict(zip(model.names, joints, strict=True)),
-                       lock_distance=model.lock_distance(joints))
+        q = model.forward(pose.joints)
+        status = replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
+                         joints=dict(zip(model.names, pose.joints, strict=True)),
+                         lock_distance=model.lock_distance(pose.joints))
+        self._status = (snapshot, pose, status)
+        return status
 
     # -- commanding -----------------------------------------------------------------
 
@@ -212,8 +223,8 @@ class Controller:
             self._holding = holds
             self._fault = None
             self._commands += 1
-            if not gimbal.moving:  # what it changed shows in the next status at once
-                self._read_status()
+            if kind != "setpoint" and not gimbal.moving:  # what it changed (torque, say)
+                self._read_status()  # shows in the next status at once
             return result
         return self.submit(run, kind=kind)
 
@@ -284,7 +295,7 @@ class Controller:
             self._run_jobs()
             try:
                 if self._holding:
-                    self.gimbal.run_for(_CHUNK_S)
+                    self.gimbal.run_for(_CHUNK_S, self._work)
                 else:
                     self._wait_for_job(_CHUNK_S)
                 self._moved()
@@ -308,7 +319,12 @@ class Controller:
 
     def _run_jobs(self) -> None:
         self._work.clear()
-        while (job := self._jobs.get()) is not None:
+        # Those waiting now, one at a time (a stop that comes meanwhile still overtakes the
+        # rest); what comes after waits for the next look: a stream of setpoints faster
+        # than the jobs run cannot keep the loop from its cycles.
+        for _ in range(len(self._jobs)):
+            if (job := self._jobs.get()) is None:
+                break
             waiting = [f for f in job.futures if f.set_running_or_notify_cancel()]
             if not waiting:
                 continue

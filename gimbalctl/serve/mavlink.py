@@ -51,6 +51,10 @@ MAX_STREAM_HZ = 50.0
 # lost client cannot leave the gimbal turning, a live one need not repeat itself.
 RATE_LAPSE_S = 3.0
 _RECEIVE_S = 0.05  # the longest wait for a message: how soon a close is noticed
+_BATCH = 500  # the most messages read before they are acted on
+# Streams of which only the newest matters: setpoints and the vehicle's attitude.
+_SUPERSEDED = ("GIMBAL_DEVICE_SET_ATTITUDE", "GIMBAL_MANAGER_SET_ATTITUDE",
+               "GIMBAL_MANAGER_SET_PITCHYAW", "AUTOPILOT_STATE_FOR_GIMBAL_DEVICE")
 _IDLE_S = 1.0  # how long the streams sleep with every one of them off (a change wakes them)
 
 # Capabilities: retract, neutral, every axis following the vehicle, earth-frame yaw
@@ -157,14 +161,18 @@ class MavlinkEndpoint:
     # -- the threads ------------------------------------------------------------------
 
     def _receive(self) -> None:
-        """Read messages and act on them until closed."""
+        """Read messages and act on them until closed: all that have arrived at once, of
+        which a streamed setpoint a newer one of the same kind from the same sender
+        replaces is passed over (it would be replaced before the loop took it up)."""
         while not self._closing.is_set():
             try:
-                message = self.link.recv_match(blocking=True, timeout=_RECEIVE_S)
+                batch = [self.link.recv_match(blocking=True, timeout=_RECEIVE_S)]
+                while batch[-1] is not None and len(batch) < _BATCH:
+                    batch.append(self.link.recv_match(blocking=False))
             except OSError as exc:  # a peer that went away: keep listening
                 log.debug("mavlink receive: %s", exc)
                 continue
-            if message is not None:
+            for message in _newest_setpoints([m for m in batch if m is not None]):
                 self.handle(message)
 
     def _stream(self) -> None:
@@ -504,6 +512,23 @@ class MavlinkEndpoint:
         195: _roi_location,  # MAV_CMD_DO_SET_ROI_LOCATION
         197: _roi_none,  # MAV_CMD_DO_SET_ROI_NONE
     }
+
+
+def _newest_setpoints(batch: list[Any]) -> list[Any]:
+    """``batch`` in order, less each streamed message that a later one of the same kind
+    from the same sender supersedes."""
+    seen: set[tuple[str, int, int]] = set()
+    kept = []
+    for message in reversed(batch):
+        kind = message.get_type()
+        if kind in _SUPERSEDED:
+            key = (kind, message.get_srcSystem(), message.get_srcComponent())
+            if key in seen:
+                continue
+            seen.add(key)
+        kept.append(message)
+    kept.reverse()
+    return kept
 
 
 def _retract(gimbal: Gimbal) -> None:

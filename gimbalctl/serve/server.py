@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import os
 import signal
 import sys
@@ -20,12 +21,16 @@ from aiohttp import web
 from gimbalctl.config import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import PortError
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.serve.api import make_app
+from gimbalctl.serve.api import PLANNER, make_app
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.locate import check_private, find_serve, socket_path
 from gimbalctl.serve.security import Access, protect
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 0}
+# Python runs one thread at a time: the control loop, back from a wait on the bus, waits
+# for its turn as long as this (5 ms by default, half a period at 100 Hz) while the
+# clients' threads are busy, and it waits several times a cycle.
+SWITCH_INTERVAL_S = 0.001
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +69,7 @@ def claim_socket(port: str) -> str:
 def serve(config: GimbalConfig, options: ServeOptions) -> int:
     """Serve the gimbal of ``config`` until SIGINT or SIGTERM; the exit code."""
     path = claim_socket(config.bus.port)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     with Gimbal.open(config) as gimbal:
         controller = Controller(gimbal, status_hz=20.0)
         controller.start()
@@ -89,6 +95,7 @@ async def _serve(controller: Controller, path: str, options: ServeOptions) -> in
     for signum, code in EXIT_CODES.items():
         loop.add_signal_handler(signum, stop, code)
     app = make_app(controller)
+    app[PLANNER].start()
     access = options.access
     if options.http is not None:
         access = access or Access.for_bind(options.http[0], None)
@@ -114,9 +121,11 @@ async def _serve(controller: Controller, path: str, options: ServeOptions) -> in
             endpoint.start()
             where.append(endpoint.describe())
         port_name = controller.gimbal.config.bus.port
+        gc.freeze()  # what start-up made is kept: collections need not look at it again
         print(f"serving {port_name} on {', '.join(where)} (pid {os.getpid()})", flush=True)
         code = await stopped
     finally:
+        gc.unfreeze()  # so that what start-up made is let go of as the process ends
         if endpoint is not None:
             endpoint.close()
         await runner.cleanup()

@@ -202,6 +202,23 @@ def test_a_pan_rate_stops_at_the_pan_limit_instead_of_going_round_the_back(
     assert math.degrees(rig.joints[0]) == pytest.approx(edge, abs=0.6)
 
 
+def test_run_for_interrupted_each_cycle_keeps_the_loops_schedule(rig: Gimbal) -> None:
+    # The serve's way: a stretch of loop until work comes, the work (3 ms of it), again.
+    # Each stretch runs a cycle at least, and the work between is no drift: 100 cycles
+    # still take 100 periods (they took 130 when each stretch began the schedule anew).
+    rig.jog_rate((0.0, 0.0, R(10)), frame="base", timeout=5.0)
+    work = threading.Event()
+    work.set()  # always some: each stretch ends after its first cycle
+    rig.run_for(0.05, work)
+    cycles, t0 = rig.status().loop.cycles, rig.clock.monotonic()
+    for _ in range(100):
+        rig.run_for(0.05, work)
+        rig.clock.sleep(0.003)
+    elapsed = rig.clock.monotonic() - t0
+    assert rig.status().loop.cycles - cycles == 100
+    assert elapsed == pytest.approx(100 / rig.config.control.rate_hz, abs=0.02)
+
+
 def follow_cli(lines: list[str], *args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "gimbalctl", "follow", *args],
                           input="".join(line + "\n" for line in lines), capture_output=True,

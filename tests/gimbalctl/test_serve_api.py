@@ -12,6 +12,9 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import os
+import signal
+import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from typing import Any
@@ -20,7 +23,7 @@ import pytest
 from aiohttp import WSMsgType
 from aiohttp.test_utils import TestClient, TestServer
 
-from gimbalctl.serve.api import make_app
+from gimbalctl.serve.api import PLANNER, make_app
 from gimbalctl.serve.controller import Controller
 
 from .serve_rigs import (
@@ -93,6 +96,34 @@ def test_dry_run_plans_and_moves_nothing() -> None:
         assert out["planned"]["duration_s"] > 0.3
         assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
     run(test)
+
+
+def test_a_dry_run_is_planned_in_a_process_of_its_own_as_the_move_would_be() -> None:
+    async def test(ctl: Controller, client: Client) -> None:
+        ask = {"euler": [30, 20, -10], "speed": 40}
+        dry = await post(client, "/api/goto", {**ask, "dry_run": True})
+        planner = client.app[PLANNER]
+        worker = await asyncio.to_thread(planner.worker_pid)
+        assert worker != os.getpid()
+        real = await post(client, "/api/goto", ask)
+        assert dry["planned"] == real["planned"]
+        assert dry["waited"] is False
+        # A worker that dies is replaced by the next dry run.
+        os.kill(worker, signal.SIGKILL)
+        await asyncio.to_thread(_gone, worker)
+        again = await post(client, "/api/goto", {"joints": [0, 0, 0], "dry_run": True})
+        assert again["planned"]["goal_deg"] == {"pan": 0.0, "tilt": 0.0, "roll": 0.0}
+        assert await asyncio.to_thread(planner.worker_pid) != worker
+    run(test)
+
+
+def _gone(pid: int) -> None:
+    for _ in range(500):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.01)
 
 
 @pytest.mark.parametrize(("body", "words"), [

@@ -9,6 +9,7 @@ a controller whose loop is held up by a job until the test lets it go.
 from __future__ import annotations
 
 import threading
+import time
 from concurrent.futures import Future
 from typing import Any
 
@@ -105,3 +106,20 @@ def test_setpoints_sent_while_the_loop_is_busy_are_followed_newest_only() -> Non
         assert ctl.commands < 10  # one follow run, not a thousand
         assert still(ctl) == pytest.approx((39.0, 0.0, 0.0), abs=0.6)
         assert joints_deg(ctl)[0] == pytest.approx(39.0, abs=0.6)
+
+
+def test_a_stream_of_setpoints_faster_than_the_loop_leaves_it_its_cycles() -> None:
+    # Setpoints that take the loop a millisecond each, sent every half millisecond for
+    # half a second of wall time: the loop takes the newest between two cycles and keeps
+    # cycling (it used to take job after job while any waited: no cycle while they came).
+    with running_controller(options="timing=none") as controller:
+        controller.follow(JointAngles((0.0, 0.0, 0.0)), timeout=30.0).result()  # holding
+        before = controller.status().loop.cycles
+        sent, end = 0, time.monotonic() + 0.5
+        while time.monotonic() < end:
+            controller.submit(lambda g: time.sleep(0.001), kind="setpoint")
+            sent += 1
+            time.sleep(0.0005)
+        cycles = controller.status().loop.cycles - before
+        assert sent > 300
+        assert cycles >= 10  # at 100 Hz, 50 on an idle machine

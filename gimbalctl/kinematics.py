@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from gimbalctl import limits
 from gimbalctl.errors import UnreachableError
 from gimbalctl.euler import EulerSequence
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.quaternion import AXES, Quaternion, cross, dot
 
 if TYPE_CHECKING:
     from gimbalctl.config import GimbalConfig
@@ -216,6 +216,50 @@ class GimbalModel:
             if (other := self._other_branch_if_fastest(j1, j2, j3, c1, c2, c3)) is not None:
                 return other
         return self._solve_among_all(a1, a2, a3, c1, c2, c3, tolerance)
+
+    def held(self, target: Quaternion, current: Sequence[float]) -> Joints | None:
+        """The joints nearest ``target`` with the first joint held at ``current``'s: the
+        middle joint turns the camera's last axis as near the target's as it can go, the
+        third joint takes up the twist about it.  None when they are outside the limits.
+
+        Next to the lock this leaves the camera off the target by about the lock
+        distance, with no swing of the outer joints, and the middle joint goes on
+        smoothly through the lock as the target passes it (the exact branches turn
+        back at the closest approach, then jump to the other side)."""
+        c1, c2, c3 = current
+        e1, e2, e3 = (AXES[i] for i in self.sequence.axes)
+        rest = Quaternion.from_axis_angle(e1, -c1) * target
+        u = rest.rotate(e3)
+        side = cross(e2, e3)
+        middle = math.atan2(dot(u, side), dot(u, e3))
+        twist = Quaternion.from_axis_angle(e2, -middle) * rest
+        third = 2.0 * math.atan2(dot((twist.x, twist.y, twist.z), e3), twist.w)
+        (lo2, hi2), (lo3, hi3) = self._limits[1], self._limits[2]
+        j2 = _nearest_copy(middle, c2, lo2, hi2)
+        j3 = _nearest_copy(third, c3, lo3, hi3)
+        return None if j2 is None or j3 is None else (c1, j2, j3)
+
+    def across(self, plane: Sequence[float], current: float) -> float | None:
+        """The first joint's angle, nearest ``current``, at which the middle joint turns
+        the camera's last axis in the plane whose normal is ``plane`` (base frame), as
+        near as it can (None: that plane is square to the first joint's axis).
+
+        A target passing the lock along a great circle is then followed through it
+        with the first joint still, off only by how far the circle misses the lock."""
+        e1, e2, _ = (AXES[i] for i in self.sequence.axes)
+        along = dot(plane, e1)
+        n = tuple(p - along * a for p, a in zip(plane, e1, strict=True))
+        if dot(n, n) < 1e-12:
+            return None
+        # The first joint turns e2 about e1: the angle from e2 to n, or to -n.
+        angle = math.atan2(dot(cross(e2, n), e1), dot(e2, n))
+        lo, hi = self._limits[0]
+        best = None
+        for candidate in (angle, angle + _PI):
+            copy = _nearest_copy(candidate, current, lo, hi)
+            if copy is not None and (best is None or abs(copy - current) < abs(best - current)):
+                best = copy
+        return best
 
     def _other_branch_if_fastest(self, j1: float, j2: float, j3: float, c1: float,
                                  c2: float, c3: float) -> Joints | None:

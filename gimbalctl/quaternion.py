@@ -20,6 +20,18 @@ from collections.abc import Iterable, Iterator, Sequence
 from gimbalctl.euler import EulerSequence
 
 Vector = tuple[float, float, float]
+AXES: tuple[Vector, Vector, Vector] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+"""The unit vectors x, y, z, by axis index (as ``EulerSequence.axes`` counts them)."""
+
+
+def dot(a: Sequence[float], b: Sequence[float]) -> float:
+    """The dot product of two 3-vectors."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def cross(a: Sequence[float], b: Sequence[float]) -> Vector:
+    """The cross product a × b of two 3-vectors."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def _finite(values: Iterable[float], what: str) -> None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.kinematics import HOLD_BAND, GimbalModel, Joints
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.quaternion import AXES, Quaternion, cross
 
 FRAMES = ("base", "camera")
 _LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from the solver
@@ -96,6 +96,26 @@ def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints) -> 
     return 4.0 * math.sin(0.5 * delta) * taper
 
 
+def _nearest_target(model: GimbalModel, setpoint: Setpoint, target: Quaternion,
+                    solved: Joints, near: Joints) -> Joints:
+    """Next to the lock: ``solved``, or the first joint held (``GimbalModel.held``) where
+    it is or across the target's path (when the setpoint says how it turns), where that
+    leaves the camera nearer ``target``."""
+    best, best_error = solved, model.forward(solved).angle_to(target)
+    firsts = [near[0]]
+    if setpoint.rate != (0.0, 0.0, 0.0):
+        axis = target.rotate(AXES[model.sequence.axes[2]])
+        spin = setpoint.rate if setpoint.frame == "base" else target.rotate(setpoint.rate)
+        path_normal = cross(axis, cross(spin, axis))
+        if (first := model.across(path_normal, near[0])) is not None:
+            firsts.append(first)
+    for first in firsts:
+        held = model.held(target, (first, near[1], near[2]))
+        if held is not None and (error := model.forward(held).angle_to(target)) < best_error:
+            best, best_error = held, error
+    return best
+
+
 def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
                  hold_tolerance: float) -> tuple[Joints, Joints]:
     """The joints that put the camera on ``setpoint`` at ``t``, and their velocity.
@@ -105,12 +125,18 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
     of the setpoint's own turning.  UnreachableError when outside the limits.
     """
     target = setpoint.at(t)
-    tolerance = max(hold_tolerance, _passing_allowance(model, target, near))
-    position = model.solve(target, near, tolerance=tolerance)
+    allowance = _passing_allowance(model, target, near)
+    tolerance = max(hold_tolerance, allowance)
+
+    def solved(target: Quaternion, near: Joints) -> Joints:
+        position = model.solve(target, near, tolerance=tolerance)
+        return position if allowance == 0.0 else _nearest_target(model, setpoint, target,
+                                                                 position, near)
+    position = solved(target, near)
     if setpoint.rate == (0.0, 0.0, 0.0):
         return position, (0.0, 0.0, 0.0)
     try:
-        ahead = model.solve(setpoint.at(t + _LOOKAHEAD), position, tolerance=tolerance)
+        ahead = solved(setpoint.at(t + _LOOKAHEAD), position)
     except UnreachableError:
         return position, (0.0, 0.0, 0.0)  # about to meet a limit: arrive there at rest
     return position, ((ahead[0] - position[0]) / _LOOKAHEAD,

@@ -96,9 +96,10 @@ def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(distance: f
         joints = gimbal.joints
     finally:
         gimbal.close()
-    # About 4.4× the least error any controller could keep (bench/bench_track.py): it
-    # passes through the lock holding pan, instead of lagging behind a half-turn swing.
-    assert worst < {1.0: 5.0, 0.1: 1.0}[distance]
+    # About 1.6× the least error any controller could keep (bench/bench_track.py): tilt
+    # crosses the lock as the target passes it, with pan held across the target's path,
+    # instead of lagging behind a half-turn swing (4.4× when tilt turned back first).
+    assert worst < {1.0: 2.0, 0.1: 0.6}[distance]
     assert last < 0.5
     assert gimbal.model.within_limits(joints)
 

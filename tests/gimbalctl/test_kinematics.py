@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError, default_config
 from gimbalctl.kinematics import HOLD_BAND
+from gimbalctl.quaternion import AXES, cross
 from tests.gimbalctl.strategies import INTRINSIC, scipy_xyzw, unit_quaternions
 
 TAU = 2 * math.pi
@@ -351,3 +352,53 @@ def test_with_an_allowance_a_path_skimming_the_lock_never_steps() -> None:
     exact = m.solve(target, current)
     assert step(exact, current) < math.radians(0.5)
     assert m.forward(exact).angle_to(target) <= 1e-9
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@given(a=joint_values, b=joint_values, c=joint_values, near=joint_values)
+def test_held_is_exact_where_the_held_first_joint_can_reach(seq: str, a: float, b: float,
+                                                            c: float, near: float) -> None:
+    # Whatever the middle and third joints are now, with the first held where it puts
+    # the target in reach, the other two get it there exactly.
+    m = model(seq)
+    target = m.forward((a, b, c))
+    held = m.held(target, (a, near, -near))
+    assert held is not None and held[0] == a
+    assert m.forward(held).angle_to(target) <= 1e-9
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@given(a=joint_values, b=joint_values, c=joint_values, off=st.floats(-0.3, 0.3))
+def test_held_is_no_worse_than_any_middle_and_third(seq: str, a: float, b: float, c: float,
+                                                    off: float) -> None:
+    # The first joint held off where the target needs it: no other middle or third angle
+    # does better than held's (it takes the best turn of the last axis, then its twist).
+    m = model(seq)
+    target = m.forward((a, b, c))
+    held = m.held(target, (a + off, b, c))
+    assert held is not None
+    error = m.forward(held).angle_to(target)
+    for db, dc in itertools.product((-0.05, 0.0, 0.05), repeat=2):
+        assert error <= m.forward((a + off, held[1] + db, held[2] + dc)).angle_to(target) + 1e-9
+
+
+@pytest.mark.parametrize("seq", INTRINSIC)
+@given(first=st.floats(-3.0, 3.0), miss=st.floats(-0.02, 0.02))
+def test_across_a_path_by_the_lock_held_misses_it_by_its_distance(seq: str, first: float,
+                                                                  miss: float) -> None:
+    # The camera turning about the middle joint's axis (as set by the first joint at
+    # `first`) passes through the lock; tipped by `miss` towards the first joint's axis, it
+    # passes about that far from it.  Across that turn, held follows it all along, off by
+    # no more than the miss.
+    m = model(seq)
+    e1, e2, _ = (AXES[i] for i in m.sequence.axes)
+    start = m.forward((first, m.sequence.lock_middle[0] - 0.3, 0.0))
+    middle_axis = m.forward((first, 0.0, 0.0)).rotate(e2)
+    spin = Quaternion.from_axis_angle(cross(middle_axis, e1), miss).rotate(middle_axis)
+    pan = m.across(spin, first + 0.2)
+    assert pan is not None
+    for k in range(13):
+        q = Quaternion.from_axis_angle(spin, 0.05 * k) * start
+        held = m.held(q, (pan, 0.0, 0.0))
+        assert held is not None
+        assert m.forward(held).angle_to(q) <= 2.0 * abs(miss) + 1e-7

@@ -25,9 +25,13 @@ Run: ``python bench/bench_track.py``.
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import math
+import random
+import statistics
 from collections.abc import Callable
+from typing import NamedTuple
 
 from firmware_sim import state
 from gimbalctl import Quaternion, default_config
@@ -40,6 +44,7 @@ RATE = R(30.0)
 SETPOINT_HZ = 20.0
 DT = 0.01
 _names = itertools.count()
+LEAD_S = 0.5  # a passage's lead-in, before its errors count
 
 Path = Callable[[float], Quaternion]
 
@@ -63,8 +68,9 @@ def scenarios() -> list[tuple[str, Path, tuple[float, float, float], float]]:
     return out
 
 
-def ours(path: Path, omega: tuple[float, float, float], seconds: float) -> tuple[float, float]:
-    """Worst (commanded, measured) error in degrees, after the first second."""
+def ours(path: Path, omega: tuple[float, float, float] | None, seconds: float,
+         setpoint_hz: float = SETPOINT_HZ, settle: float = 1.0) -> tuple[float, float]:
+    """Worst (commanded, measured) error in degrees, after ``settle`` seconds."""
     name = f"bench-track{next(_names)}"
     config = default_config().with_port(f"sim://{name}?state=none&clock=manual")
     with Gimbal.open(config) as gimbal:
@@ -73,12 +79,12 @@ def ours(path: Path, omega: tuple[float, float, float], seconds: float) -> tuple
         t0 = gimbal.clock.monotonic()
         last, worst_c, worst_m = -math.inf, 0.0, 0.0
         while (t := gimbal.clock.monotonic() - t0) < seconds:
-            if t >= last + 1 / SETPOINT_HZ - 1e-9:
+            if t >= last + 1 / setpoint_hz - 1e-9:
                 gimbal.follow(path(t), omega, "base")
                 last = t
             gimbal.run_for(DT)
             t = gimbal.clock.monotonic() - t0
-            if t > 1.0:
+            if t > settle:
                 target = path(t)
                 commanded = gimbal.model.forward(gimbal.commanded.position)
                 worst_c = max(worst_c, commanded.angle_to(target))
@@ -86,8 +92,9 @@ def ours(path: Path, omega: tuple[float, float, float], seconds: float) -> tuple
     return math.degrees(worst_c), math.degrees(worst_m)
 
 
-def naive(model: GimbalModel, path: Path, seconds: float) -> float:
-    """Worst error (degrees, after the first second) tracking as_euler of the target."""
+def naive(model: GimbalModel, path: Path, seconds: float, setpoint_hz: float = SETPOINT_HZ,
+          settle: float = 1.0) -> float:
+    """Worst error (degrees, after ``settle`` s) tracking as_euler of the target."""
     seq = model.sequence.text
 
     def goal(t: float) -> tuple[float, float, float]:
@@ -99,12 +106,13 @@ def naive(model: GimbalModel, path: Path, seconds: float) -> float:
     worst = 0.0
     for k in range(1, round(seconds / DT) + 1):
         t = k * DT
-        held = math.floor(t * SETPOINT_HZ) / SETPOINT_HZ  # the latest setpoint
+        held = math.floor(t * setpoint_hz) / setpoint_hz  # the latest setpoint
         p, ahead = goal(held), goal(held + DT)
-        v = tuple((b - a) / DT for a, b in zip(p, ahead, strict=True))
+        v = tuple(max(-j.max_speed, min(j.max_speed, (b - a) / DT))  # a flip: at most
+                  for a, b, j in zip(p, ahead, model.joints, strict=True))  # full speed
         p_now = tuple(a + w * (t - held) for a, w in zip(p, v, strict=True))
         current = track(model, current, p_now, v, DT)
-        if t > 1.0:
+        if t > settle:
             worst = max(worst, model.forward(current.position).angle_to(path(t)))
     return math.degrees(worst)
 
@@ -157,7 +165,90 @@ def _within(angle: float, lo: float, hi: float) -> bool:
     return any(lo <= angle + k * 2 * math.pi <= hi for k in (-2, -1, 0, 1, 2))
 
 
+class Passage(NamedTuple):
+    """A target whose optical axis crosses the lock's neighbourhood along a great circle."""
+
+    miss_deg: float  # closest approach to the lock
+    speed_dps: float
+    heading_deg: float  # the direction of travel (the pan that would follow it)
+    roll_deg: float  # the camera's roll about its optical axis
+    feed_forward: bool
+    setpoint_hz: float
+
+    def path(self) -> tuple[Path, tuple[float, float, float], float]:
+        """The target over time, its angular velocity, and how long it runs.
+
+        Seen along its heading, the optical axis turns about the horizontal axis square
+        to it from 25° before straight down to 25° after (tilt 65° to 115°), offset
+        sideways by the miss, after a lead-in of LEAD_S at the same speed (the gimbal is
+        under way when the passage begins; the errors count from then)."""
+        half = R(25.0) + R(self.speed_dps) * LEAD_S
+        omega = R(self.speed_dps)
+        turn = Quaternion.from_axis_angle((0, 0, 1), R(self.heading_deg))
+        across = turn.rotate((0.0, 1.0, 0.0))
+        mid = turn * Quaternion.from_axis_angle((1, 0, 0), R(self.miss_deg)) * \
+            Quaternion.from_euler("ZYX", (0.0, 90.0, self.roll_deg), degrees=True)
+
+        def path(t: float) -> Quaternion:
+            return Quaternion.from_axis_angle(across, omega * t - half) * mid
+        return (path, (omega * across[0], omega * across[1], omega * across[2]),
+                LEAD_S + 2 * R(25.0) / omega)
+
+
+def family(n: int, seed: int) -> list[Passage]:
+    """``n`` seeded passages: misses 0.05°-10° (log-uniform), 5-90°/s, any heading and
+    roll, with and without feed-forward, setpoints at 10, 20 or 50 Hz."""
+    rng = random.Random(seed)
+    return [Passage(math.exp(rng.uniform(math.log(0.05), math.log(10.0))),
+                    rng.uniform(5.0, 90.0), rng.uniform(-180.0, 180.0), rng.uniform(-80.0, 80.0),
+                    rng.random() < 0.5, rng.choice((10.0, 20.0, 50.0)))
+            for _ in range(n)]
+
+
+def run_family(n: int, seed: int) -> None:
+    """Our worst errors against the lower bound and naive decomposition, passage by
+    passage, then their distribution."""
+    model = GimbalModel.from_config(default_config())
+    rows = []
+    for passage in family(n, seed):
+        path, omega, seconds = passage.path()
+        commanded, measured = ours(path, omega if passage.feed_forward else None, seconds,
+                                   passage.setpoint_hz, settle=LEAD_S)
+        rows.append((passage, commanded, measured, bound(model, path, seconds),
+                     naive(model, path, seconds, passage.setpoint_hz, settle=LEAD_S)))
+    print(f"{n} passages (seed {seed}); worst orientation error over each, degrees")
+    ratios = sorted((c / max(b, 0.02), m / max(b, 0.02), p, c, m, b, nv)
+                    for p, c, m, b, nv in rows)
+    for name, k in (("commanded / bound", 0), ("measured / bound", 1)):
+        values = sorted(r[k] for r in ratios)
+        print(f"  {name:18} median {statistics.median(values):5.2f}  p90 "
+              f"{values[int(0.9 * (len(values) - 1))]:5.2f}  max {values[-1]:6.2f}")
+    for ff in (True, False):
+        some = sorted(c / max(b, 0.02) for p, c, _, b, _ in rows if p.feed_forward == ff)
+        within = sum(1 for p, c, _, b, _ in rows if p.feed_forward == ff and c <= 1.25 * b + 0.02)
+        if some:
+            print(f"  {'with' if ff else 'without'} feed-forward ({len(some)}): commanded / "
+                  f"bound median {statistics.median(some):5.2f}, within 1.25x + 0.02°: "
+                  f"{within} of {len(some)}")
+    worse = sum(1 for _, c, _, _, nv in rows if c > nv + 0.05)
+    print(f"  commanded worse than naive decomposition by > 0.05°: {worse} of {n}")
+    print("  the worst five:")
+    for cr, _, p, c, m, b, nv in ratios[-5:]:
+        print(f"    miss {p.miss_deg:5.2f}° {p.speed_dps:4.0f}°/s heading {p.heading_deg:6.1f}° "
+              f"roll {p.roll_deg:5.1f}° ff {'y' if p.feed_forward else 'n'} "
+              f"{p.setpoint_hz:2.0f} Hz: commanded {c:6.2f}  measured {m:6.2f}  bound {b:5.2f}"
+              f"  naive {nv:6.2f}  ({cr:.1f}x)")
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--family", type=int, default=0,
+                        help="also run a seeded family of this many passages")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    if args.family:
+        run_family(args.family, args.seed)
+        return
     model = GimbalModel.from_config(default_config())
     print(f"target turning 30°/s, streamed at {SETPOINT_HZ:g} Hz with feed-forward; worst "
           "orientation error after the first second, degrees")

@@ -21,6 +21,7 @@ from gimbalctl.quaternion import AXES, Quaternion, cross
 
 FRAMES = ("base", "camera")
 _LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from the solver
+_WRAP_HOLD = math.radians(30.0)  # a target this far past the first joint's limit: go round
 
 
 Vector = tuple[float, float, float]
@@ -116,6 +117,18 @@ def _nearest_target(model: GimbalModel, setpoint: Setpoint, target: Quaternion,
     return best
 
 
+def _waiting_at_the_limit(model: GimbalModel, target: Quaternion, solved: Joints,
+                         near: Joints) -> Joints:
+    """``solved`` turns the first joint the long way round (the short way crosses its
+    limit): unless the target is more than _WRAP_HOLD past it, the first joint waits where
+    it is, the others as near the target as they come (``GimbalModel.held``); a target
+    passing close by the limit is met there, not after a whole turn."""
+    held = model.held(target, near)
+    if held is not None and model.forward(held).angle_to(target) <= _WRAP_HOLD:
+        return held
+    return solved
+
+
 def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
                  hold_tolerance: float) -> tuple[Joints, Joints]:
     """The joints that put the camera on ``setpoint`` at ``t``, and their velocity.
@@ -130,6 +143,8 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
 
     def solved(target: Quaternion, near: Joints) -> Joints:
         position = model.solve(target, near, tolerance=tolerance)
+        if abs(position[0] - near[0]) > math.pi:
+            return _waiting_at_the_limit(model, target, position, near)
         return position if allowance == 0.0 else _nearest_target(model, setpoint, target,
                                                                  position, near)
     position = solved(target, near)

@@ -203,6 +203,18 @@ def test_a_pan_rate_stops_at_the_pan_limit_instead_of_going_round_the_back(
     assert math.degrees(rig.joints[0]) == pytest.approx(edge, abs=0.6)
 
 
+def test_a_target_just_past_the_pan_limit_is_waited_for_not_gone_round_to(rig: Gimbal) -> None:
+    # Pan ±180°: a target turning from pan 165° to 190° (-170°) is met with pan at its
+    # limit, 10° off at the end, not by a whole turn the other way (180° off on the way).
+    start = Quaternion.from_euler("ZYX", (165, 30, 0), degrees=True)
+    rig.goto(start)
+    commanded, _, last = stream(rig, pan_path(start, R(10)), (0.0, 0.0, R(10)), 2.5,
+                                settle=0.0)
+    assert commanded < 11.0
+    assert last < 11.5
+    assert math.degrees(rig.commanded.position[0]) == pytest.approx(180.0, abs=0.5)
+
+
 def test_run_for_interrupted_each_cycle_keeps_the_loops_schedule(rig: Gimbal) -> None:
     # The serve's way: a stretch of loop until work comes, the work (3 ms of it), again.
     # Each stretch runs a cycle at least, and the work between is no drift: 100 cycles

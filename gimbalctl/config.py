@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -259,6 +260,8 @@ class _Table:
         value = self.get(name, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(name, f"must be a number, not {_kind(value)}")
+        if isinstance(value, int) and abs(value) > sys.float_info.max:  # TOML ints of any size
+            raise self.error(name, "is too large a number")
         if not math.isfinite(value):
             raise self.error(name, f"must be finite, not {value}")
         return float(value)
@@ -459,6 +462,8 @@ def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, o
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{os.fspath(path)}: TOML syntax error: {exc}") from None
+    except ValueError:  # an integer of more digits than Python reads (4300)
+        raise ConfigError(f"{os.fspath(path)}: a number has too many digits") from None
 
 
 def load_config(path: str | os.PathLike[str]) -> GimbalConfig:

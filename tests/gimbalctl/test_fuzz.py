@@ -1,0 +1,850 @@
+"""Seeded fuzzing of every way input reaches gimbalctl: the serve's HTTP API and WebSocket,
+its MAVLink endpoint, and the config loader.
+
+The other tests pin the words of each refusal, one case at a time; this one throws many
+malformed inputs at each entry point, mutated from valid ones (NaN and ±Infinity, huge
+and negative numbers, integers past any float, wrong types, missing and unknown fields,
+deep nesting, bytes that are no JSON or TOML at all), and checks the contract they all
+share: a refusal in the project's words (400 and an ``error`` naming the problem, an
+error message on a WebSocket that stays open, a DENIED/UNSUPPORTED/FAILED COMMAND_ACK
+from a MAVLink endpoint that keeps its heartbeat, a one-line ConfigError and exit
+status 2), never a 500, a traceback or silence, and nothing moved by input refused.
+
+Hypothesis runs derandomized (the same examples on every run) with a hundred or so
+examples per entry point, each entry point against one controller on stepped simulated
+time (see serve_rigs), so the whole module takes some ten seconds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import copy
+import datetime
+import json
+import math
+import re
+from collections import Counter
+from collections.abc import Awaitable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, TypeVar
+
+import pytest
+from aiohttp import ClientResponse, ClientWebSocketResponse, WSMsgType
+from aiohttp.test_utils import TestClient, TestServer
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from firmware_sim import state
+from gimbalctl import default_config
+from gimbalctl.config import MavlinkConfig, load_config, parse_config
+from gimbalctl.errors import ConfigError
+from gimbalctl.serve import frames
+from gimbalctl.serve.api import make_app
+from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.mavlink import ML, MavlinkEndpoint
+
+from .cli_runner import cli
+from .serve_rigs import bus_name, gated, pass_time, running_controller
+from .test_mavlink_serve import GIMBAL, Peer, free_udp_port
+
+T = TypeVar("T")
+Client = TestClient[Any, Any]
+Key = str | int
+Hints = frozenset[str]
+
+NAN, INF = math.nan, math.inf
+HUGE_INT = 10**400  # past any float: float(HUGE_INT) overflows
+MANY_DIGITS = "<a number of 5000 digits>"  # written out as its digits (json can't: 4300)
+DEEP: list[Any] = [0]
+for _ in range(40):
+    DEEP = [DEEP]  # deeper than inputs.MAX_JSON_DEPTH
+BAD_VALUES: tuple[object, ...] = (
+    NAN, INF, -INF, 1e308, -1e308, HUGE_INT, -HUGE_INT, MANY_DIGITS, -1, -1e6, 0, 4000,
+    1e7, 1e-300, "5", "NaN", "", True, False, None, [], {}, [1, 2, 3], {"x": 1}, DEEP)
+UNKNOWN_KEYS = ("sped", "Euler", "", "x y", "é", "__proto__")
+EDITS = ("replace",) * 4 + ("nudge",) * 2 + ("delete", "unknown", "grow")
+"""The ways to change a valid input: most break it, a nudge (a number halved, or its sign
+turned) mostly keeps it valid, so that inputs obeyed are fuzzed too."""
+FUZZ = settings(max_examples=60, derandomize=True, database=None, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow])
+STATEFUL = settings(FUZZ, phases=[Phase.explicit, Phase.generate])
+"""For the serve's fuzzing, one controller for all the examples of a test: each example
+starts where the one before left the camera (and the MAVLink endpoint's settings), so a
+shrunk example would not fail alone.  The first failing one is reported as it is."""
+
+
+# -- mutating JSON -----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Payload:
+    """What is sent (a body, a message, a file's bytes), the words one of which its refusal
+    must contain (none: any words), where it goes (an API route), and the values put in
+    that a message may echo (a config's); shown short when an example fails."""
+
+    data: str | bytes
+    hints: Hints = frozenset()
+    route: str = ""
+    echoed: tuple[str, ...] = ()
+
+    def __repr__(self) -> str:
+        shown = re.sub(r"(.)\1{39,}", lambda run: f"{run[1]}×{len(run[0])}", repr(self.data))
+        return f"Payload({self.route!r}, {shown}, hints={sorted(self.hints)})"
+
+    def _repr_pretty_(self, printer: Any, cycle: bool) -> None:
+        printer.text(repr(self))  # (hypothesis would show every field in full)
+
+
+def encoded(value: object) -> bytes:
+    """``value`` as JSON text with NaN, Infinity and -Infinity tokens (which Python's json
+    reads) and ``MANY_DIGITS`` as its digits."""
+    text = json.dumps(value, allow_nan=True)
+    return text.replace(json.dumps(MANY_DIGITS), "1" + "0" * 5000).encode()
+
+
+def paths(value: object, prefix: tuple[Key, ...] = ()) -> list[tuple[Key, ...]]:
+    """The path of every item nested in ``value`` (dict keys and list indices)."""
+    if isinstance(value, dict):
+        items: Sequence[tuple[Key, object]] = list(value.items())
+    elif isinstance(value, list):
+        items = list(enumerate(value))
+    else:
+        return []
+    found = []
+    for key, child in items:
+        found += [(*prefix, key), *paths(child, (*prefix, key))]
+    return found
+
+
+def node(value: Any, path: Sequence[Key]) -> Any:
+    """The item of ``value`` at ``path``."""
+    for key in path:
+        value = value[key]
+    return value
+
+
+def named(path: Sequence[Key]) -> set[str]:
+    """The words a refusal of the item at ``path`` may use: its keys (``keyframes`` is
+    ``keyframe 2`` in a message, so the singular too)."""
+    words = {key for key in path if isinstance(key, str) and key}
+    return words | {word.removesuffix("s") for word in words}
+
+
+def _nudgeable(value: object) -> bool:
+    """Whether ``value`` is a number that can be halved (not a bool, not past floats)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and abs(value) < 1e300
+
+
+def _refused_whole(value: object) -> set[str]:
+    """The words for a value that makes the whole text unreadable, wherever it is."""
+    return {"nested"} if value is DEEP else {"JSON"} if value is MANY_DIGITS else set()
+
+
+@st.composite
+def mutated(draw: st.DrawFn, base: dict[str, Any], joints: Sequence[str]) -> Payload:
+    """``base`` edited once or twice (a value replaced by a bad one, an item deleted,
+    an unknown key added, a list grown), as JSON; and the words one of which a refusal of
+    it must contain."""
+    body = copy.deepcopy(base)
+    hints: set[str] = set()
+    for _ in range(draw(st.integers(1, 2))):
+        edit = draw(st.sampled_from(EDITS))
+        every = paths(body)
+        lists = [p for p in every if isinstance(node(body, p), list)]
+        if edit == "unknown" or not every:
+            where = draw(st.sampled_from([(), *[p for p in every
+                                                if isinstance(node(body, p), dict)]]))
+            key, value = draw(st.sampled_from(UNKNOWN_KEYS)), draw(st.sampled_from(BAD_VALUES))
+            node(body, where)[key] = copy.deepcopy(value)
+            hints |= {repr(key), *_refused_whole(value)}
+        elif edit == "grow" and lists:
+            where = draw(st.sampled_from(lists))
+            items = node(body, where)
+            items.append(copy.deepcopy(items[-1]) if items else 1)
+            hints |= named(where)
+        elif edit == "nudge" and (numbers := [p for p in every if _nudgeable(node(body, p))]):
+            path = draw(st.sampled_from(numbers))
+            node(body, path[:-1])[path[-1]] *= draw(st.sampled_from((0.5, -1)))
+            hints |= named(path) | set(joints)
+        else:
+            path = draw(st.sampled_from(every))
+            parent = node(body, path[:-1])
+            if edit == "delete":
+                del parent[path[-1]]
+            else:
+                value = draw(st.sampled_from(BAD_VALUES))
+                parent[path[-1]] = copy.deepcopy(value)  # (edits after this one change it)
+                hints |= _refused_whole(value)
+            hints |= named(path) | set(joints)  # or the joint it would take out of reach
+    return Payload(encoded(body), frozenset(hints))
+
+
+@st.composite
+def malformed(draw: st.DrawFn, base: dict[str, Any], joints: Sequence[str]
+              ) -> Payload:
+    """A body mutated from ``base``, mostly; else one that is no JSON object at all."""
+    how = draw(st.sampled_from(("edit",) * 6 + ("whole", "bytes")))
+    if how == "edit":
+        return draw(mutated(base, joints))
+    if how == "whole":
+        whole = draw(st.sampled_from(([], [base], "text", 5, None, True, DEEP)))
+        return Payload(encoded(whole), frozenset({"JSON", "nested"}))
+    raw = draw(st.binary(max_size=64))
+    if not raw:  # no body at all: the API reads it as {} (by design), refused in any words
+        return Payload(raw)
+    try:
+        as_json = json.loads(raw)
+    except ValueError:
+        return Payload(raw, frozenset({"JSON"}))
+    return Payload(raw, frozenset() if isinstance(as_json, dict) else frozenset({"JSON"}))
+
+
+def assert_refusal(error: object, hints: Hints) -> None:
+    """``error`` is a refusal in the project's words: one line, naming the problem (one of
+    ``hints``; none given: any words)."""
+    assert isinstance(error, str) and error.strip(), f"no error message: {error!r}"
+    assert "\n" not in error and "Traceback" not in error, error
+    assert not hints or any(word in error for word in hints), (
+        f"{error!r} names none of {sorted(hints)}")
+
+
+# -- the serve's API on one controller ------------------------------------------------------
+
+class Serve:
+    """One stepped controller on the simulator, its API on a test server, and an event loop
+    of its own that the (synchronous) hypothesis examples run their requests on."""
+
+    def __init__(self, controller: Controller) -> None:
+        self.controller = controller
+        self.loop = asyncio.new_event_loop()
+        self.client: Client = self.run(self._started())
+        bus = state.open_link(bus_name(controller.gimbal)).bus
+        self.servos = [bus.servo(axis.servo.id) for axis in controller.gimbal.config.axes]
+
+    async def _started(self) -> Client:
+        client: Client = TestClient(TestServer(make_app(self.controller)))
+        await client.start_server()
+        return client
+
+    def run(self, awaitable: Awaitable[T]) -> T:
+        """``awaitable``'s result, on the serve's event loop."""
+        return self.loop.run_until_complete(awaitable)
+
+    def close(self) -> None:
+        self.run(self.client.close())
+        self.run(self.loop.shutdown_default_executor())  # asyncio.to_thread's threads
+        self.loop.close()
+
+    def goals(self) -> list[int]:
+        """The goal positions the simulated servos hold (ticks)."""
+        return [servo.mem.get("Goal_Position") for servo in self.servos if servo is not None]
+
+    async def answer(self, request: Awaitable[T], limit_s: float = 5.0) -> tuple[T, bool]:
+        """``request``'s answer while simulated time runs on, and whether it had to be cut
+        short: a valid request that would wait longer than ``limit_s`` (a move of a day,
+        say) is ended with a stop."""
+        task = asyncio.ensure_future(request)
+        clock = gated(self.controller)
+        end = clock.monotonic() + limit_s
+        stopped = False
+        while not task.done():
+            if not stopped and clock.monotonic() > end:
+                stopped = True
+                await self.post("/api/stop", b"{}")
+            assert clock.monotonic() < end + 60.0, "not answered within a minute after a stop"
+            await asyncio.to_thread(clock.run, 0.01)
+        return task.result(), stopped
+
+    async def post(self, route: str, body: str | bytes) -> tuple[int, Any]:
+        """POST ``body`` to ``route``: the status and the JSON answer (it must be JSON)."""
+        response = await self.client.post(route, data=body,
+                                          headers={"Content-Type": "application/json"})
+        return response.status, await json_of(response)
+
+    async def rest(self) -> None:
+        """Back to rest, torque on, whatever the request before did (a move, a followed
+        setpoint or a rate command, all small); home again once it strays."""
+        away = max(abs(v) for v in self.controller.pose.joints) > math.radians(20)
+        for route, body in (("/api/stop", {}), ("/api/torque", {"on": True}),
+                            *[("/api/home", {"wait": True})] * away):
+            (status, answer), _ = await self.answer(self.post(route, encoded(body)))
+            assert status == 200, (route, answer)
+        await asyncio.to_thread(pass_time, self.controller, 0.3)  # the brake
+
+
+async def json_of(response: ClientResponse) -> Any:
+    """The JSON of an answer (an answer that is not JSON fails the test, showing it)."""
+    text = await response.text()
+    try:
+        return json.loads(text)
+    except ValueError:
+        raise AssertionError(f"{response.status} answered with no JSON: {text[:300]!r}"
+                             ) from None
+
+
+@contextmanager
+def serve() -> Iterator[Serve]:
+    with running_controller(stepped=True) as controller:
+        rig = Serve(controller)
+        try:
+            yield rig
+        finally:
+            rig.close()
+
+
+# Every POST route with a valid body to mutate (GET routes and the stream: see below).
+BODIES: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("/api/goto", {"euler": [5, -3, 2], "order": "ZYX", "speed": 90, "duration": 2.0,
+                   "path": "auto", "wait": False, "dry_run": False}),
+    ("/api/goto", {"quat": [1, 0, 0, 0.05]}),
+    ("/api/goto", {"joints": [4, 2, -1], "speed": 60}),
+    ("/api/goto", {"look_at": [10, 1, 0.5], "path": "orientation"}),
+    ("/api/jog", {"axis": "pan", "degrees": 3, "frame": "base", "speed": 60}),
+    ("/api/jog", {"axis": [0, 0, 1], "degrees": 2, "frame": "camera", "dry_run": False}),
+    ("/api/home", {"speed": 60, "wait": False}),
+    ("/api/follow", {"euler": [3, 2, 1], "rate_dps": [0, 0, 1], "frame": "base",
+                     "timeout": 0.5}),
+    ("/api/rate", {"rate_dps": [0, 0, 5], "frame": "camera", "timeout": 0.2}),
+    ("/api/stop", {}),
+    ("/api/torque", {"on": True}),
+    ("/api/record", {"path": "/tmp/gimbalctl-fuzz.csv"}),
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0.03], "time": 0.2, "speed_dps": 90,
+                                 "dwell": 0}], "loops": 1}),
+)
+JOINT_NAMES = tuple(axis.name for axis in default_config().axes)
+
+
+@st.composite
+def http_requests(draw: st.DrawFn) -> Payload:
+    """A malformed body for a POST route, and the words its refusal may name: the field,
+    the joint out of reach, or the route's own refusal (record: not over TCP)."""
+    route, base = draw(st.sampled_from(BODIES))
+    body = draw(malformed(base, JOINT_NAMES))
+    hints = (body.hints | {route.rsplit("/", 1)[1]}) if body.hints else body.hints
+    return replace(body, hints=hints, route=route)
+
+
+def test_http_api_refuses_malformed_bodies_in_words_and_nothing_moves() -> None:
+    outcomes: Counter[str] = Counter()
+    with serve() as rig:
+        ctl = rig.controller
+
+        @settings(STATEFUL, max_examples=100)
+        @given(http_requests())
+        def example(request: Payload) -> None:
+            goals, commands = rig.goals(), ctl.commands
+            (status, answer), stopped = rig.run(rig.answer(rig.post(request.route,
+                                                                    request.data)))
+            assert status < 500, answer
+            if status >= 400 and not stopped:
+                assert_refusal(answer.get("error"), request.hints)
+                assert rig.goals() == goals, "a refused request moved the servos"
+                assert ctl.commands == commands, "a refused request was carried out"
+            else:
+                rig.run(rig.rest())
+            assert ctl.fault is None
+            outcomes["refused" if status >= 400 else "done"] += 1
+
+        example()
+    assert outcomes["refused"] > 50 and outcomes["done"] > 5, outcomes  # both were tried
+
+
+def test_the_bodies_and_messages_fuzzed_are_valid() -> None:
+    """Each mutation starts from a valid body or message (record's is refused over TCP
+    whatever it holds): else every example would be refused anyway."""
+    with serve() as rig:
+        async def all_valid() -> None:
+            for route, body in BODIES:
+                (status, answer), _ = await rig.answer(rig.post(route, encoded(body)))
+                assert status == (400 if route == "/api/record" else 200), (route, answer)
+                await rig.rest()
+            async with rig.client.ws_connect("/api/stream?rate_hz=1") as ws:
+                for message in MESSAGES:
+                    await ws.send_json(message)
+                    assert (await next_reply(ws))["type"] == message["type"]
+        rig.run(all_valid())
+
+
+@pytest.mark.parametrize(("method", "route", "status"), [
+    ("GET", "/api/status?x=NaN&rate_hz=-1", 200),
+    ("GET", "/api/run?loops=1e308", 200),
+    ("GET", "/api/stream?rate_hz=NaN", 400),
+    ("GET", "/api/stream?rate_hz=inf", 400),
+    ("GET", "/api/stream?rate_hz=-1", 400),
+    ("GET", "/api/stream?rate_hz=1e308", 400),
+    ("GET", "/api/stream?rate_hz=ten", 400),
+    ("GET", "/api/stream?rate_hz=", 400),
+    ("GET", "/api/goto", 405),
+    ("DELETE", "/api/stop", 405),
+    ("POST", "/api/status", 405),
+    ("POST", "/api/%00", 404),
+    ("POST", "/api/goto/extra", 404),
+])
+def test_other_routes_methods_and_queries_answer_json(method: str, route: str,
+                                                      status: int) -> None:
+    with serve() as rig:
+        async def request() -> tuple[int, Any]:
+            response = await rig.client.request(method, route, data=b"\xff{NaN")
+            return response.status, await json_of(response)
+        got, answer = rig.run(request())
+        assert got == status, answer
+        if status >= 400:
+            assert_refusal(answer.get("error"), frozenset())
+
+
+def test_a_body_too_large_is_refused_in_json() -> None:
+    with serve() as rig:
+        status, answer = rig.run(rig.post("/api/goto", b'{"euler": [' + b"0, " * 400_000
+                                          + b"0]}"))
+        assert status == 413
+        assert_refusal(answer.get("error"), frozenset({"large", "KiB", "MB"}))
+
+
+# -- the WebSocket -------------------------------------------------------------------------
+
+MESSAGES: tuple[dict[str, Any], ...] = (
+    {"type": "follow", "euler": [3, 2, 1], "timeout": 0.5},
+    {"type": "follow", "joints": [2, 1, 0], "rate_dps": [0, 0, 1], "frame": "base"},
+    {"type": "follow", "euler": [1, -1, 0], "order": "zyx", "rate_dps": [1, 0, 0]},
+    {"type": "follow", "look_at": [10, -1, 1], "timeout": 0.3},
+    {"type": "rate", "rate_dps": [0, 0, 5], "frame": "camera", "timeout": 0.2},
+    {"type": "stop"},
+)
+
+
+@st.composite
+def stream_messages(draw: st.DrawFn) -> Payload:
+    """A malformed WebSocket message (text, or a binary frame) and the words its error may
+    name: as for the API's bodies, or the type of message."""
+    how = draw(st.sampled_from(("edit", "edit", "edit", "text", "binary")))
+    if how == "text":
+        return Payload(draw(st.text(st.characters(blacklist_categories=("Cs",)), max_size=40)))
+    if how == "binary":
+        return Payload(draw(st.binary(max_size=40)))
+    body = draw(malformed(draw(st.sampled_from(MESSAGES)), JOINT_NAMES))
+    assert isinstance(body.data, bytes)
+    hints = (body.hints | {"type"}) if body.hints else body.hints
+    return Payload(body.data.decode(errors="replace"), hints)
+
+
+async def next_reply(ws: ClientWebSocketResponse) -> dict[str, Any]:
+    """The next answer on the stream that is not a status (those interleave)."""
+    while True:
+        try:
+            message = await ws.receive(timeout=5)
+        except TimeoutError:  # (pytest.fail's BaseException would break the event loop)
+            raise AssertionError("no answer on the stream within 5 s") from None
+        assert message.type == WSMsgType.TEXT, f"the stream closed or failed: {message}"
+        data: dict[str, Any] = json.loads(message.data)
+        if data.get("type") != "status":
+            return data
+
+
+class Stream:
+    """One WebSocket to the serve's stream for all the examples; a new one after a failed
+    example (the next example, or hypothesis's replay of it, starts clean)."""
+
+    def __init__(self, rig: Serve) -> None:
+        self.rig = rig
+        self.ws: ClientWebSocketResponse = rig.run(self._opened())
+
+    async def _opened(self) -> ClientWebSocketResponse:
+        return await self.rig.client.ws_connect("/api/stream?rate_hz=1")
+
+    def exchange(self, message: str | bytes) -> dict[str, Any]:
+        """Send ``message``; the answer to it."""
+        async def exchange() -> dict[str, Any]:
+            ws = self.ws
+            await (ws.send_str(message) if isinstance(message, str) else ws.send_bytes(message))
+            return await next_reply(ws)
+        return self.rig.run(exchange())
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):  # (a stream that failed may not close cleanly)
+            self.rig.run(asyncio.wait_for(self.ws.close(), 2.0))
+
+    def reopen(self) -> None:
+        self.close()
+        self.ws = self.rig.run(self._opened())
+
+
+def test_stream_answers_every_bad_message_and_stays_open() -> None:
+    outcomes: Counter[bool] = Counter()  # refused or not
+    with serve() as rig:
+        ctl = rig.controller
+        stream = Stream(rig)
+
+        @settings(STATEFUL, max_examples=60)
+        @given(stream_messages())
+        def example(message: Payload) -> None:
+            goals, commands = rig.goals(), ctl.commands
+            try:
+                reply = stream.exchange(message.data)
+                refused = reply.get("type") == "error"
+                if refused:
+                    assert_refusal(reply.get("error"), message.hints)
+                    assert rig.goals() == goals, "a refused message moved the servos"
+                    assert ctl.commands == commands, "a refused message was carried out"
+                else:
+                    assert reply.get("type") in ("follow", "rate", "stop"), reply
+                # The stream is still open and obeyed; what the message started is stopped.
+                assert stream.exchange('{"type": "stop"}') == {"type": "stop", "stopped": True}
+            except BaseException:
+                stream.reopen()
+                raise
+            if not refused:
+                pass_time(ctl, 0.3)  # the brake
+            outcomes[refused] += 1
+
+        try:
+            example()
+        finally:
+            stream.close()
+    assert outcomes[True] > 40 and outcomes[False] > 5, outcomes  # refused, obeyed
+
+
+# -- MAVLink -------------------------------------------------------------------------------
+
+F32 = (NAN, INF, -INF, 3.4e38, -3.4e38, 1e30, -1e30, 1e-40, 0.0, -0.0, 0.5, -1.0, -2.0,
+       -3.0, 150.0, 154.0, 255.0, 256.0, 1e5, -1e5)
+"""MAVLink floats (float32) worth a try: those that mean nothing or too much, and the
+ids and angles the handlers look for."""
+f32 = st.one_of(st.sampled_from(F32), st.floats(width=32))
+int32 = st.sampled_from((0, 1, -1, 2**31 - 1, -2**31, 470_000_000, 80_000_000))
+R = math.radians
+VALID_PARAMS = {  # a valid COMMAND_LONG of every command mavlink.py handles
+    511: (285, 100_000, 0, 0, 0, 0, 0),  # the attitude status at 10 Hz
+    512: (283, 0, 0, 0, 0, 0, 0),  # GIMBAL_DEVICE_INFORMATION, once
+    1000: (-10, 20, NAN, NAN, 0, 0, 0),  # pitch 10° down, yaw 20° right
+    1001: (-1, -1, -1, -1, 0, 0, 0),  # who is in control: unchanged
+    195: (0, 0, 0, 0, 47.001, 8.001, 480),  # a point 111 m north, 20 m below
+    197: (0, 0, 0, 0, 0, 0, 0),  # no region of interest: neutral
+}
+HANDLED = tuple(VALID_PARAMS)
+READ = {511: (0, 1), 512: (0,), 1000: (0, 1, 2, 3, 4, 6), 1001: (0, 1, 2, 3, 6),
+        195: (0, 4, 5, 6), 197: (0,)}  # the parameters each reads (the others: ignored)
+UNKNOWN_COMMANDS = (0, 176, 205, 65535)  # none it handles: UNSUPPORTED
+VALID_PARAMS.update(dict.fromkeys(UNKNOWN_COMMANDS, (0, 0, 0, 0, 0, 0, 0)))
+LOOK = list(frames.pitch_yaw(R(-10), R(20)).as_wxyz())  # a valid attitude setpoint
+
+
+@dataclass(frozen=True)
+class Mav:
+    """One MAVLink message to send: its pymavlink ``*_send`` name and arguments after the
+    target, whether it is a command (answered by an ACK), and whether it may move the
+    camera (one that means nothing must not)."""
+
+    kind: str
+    args: tuple[Any, ...]
+    command: int | None = None
+    may_move: bool = True
+
+
+def _no_setpoint(flags: int, q: Sequence[float], spin: Sequence[float]) -> bool:
+    """Whether an attitude setpoint means nothing: no retract or neutral, a quaternion
+    with a NaN or zero, and no finite rate (mavlink.py's docstring: it moves nothing)."""
+    return (not flags & (frames.RETRACT | frames.NEUTRAL) and frames.setpoint(q) is None
+            and not any(math.isfinite(v) for v in spin))
+
+
+def _edited(draw: st.DrawFn, fields: Sequence[Any],
+            choices: Sequence[tuple[int, st.SearchStrategy[Any]]]) -> list[Any]:
+    """``fields`` with none to three of them drawn anew: (index, what from) in ``choices``."""
+    edited = list(fields)
+    for _ in range(draw(st.sampled_from((0, 1, 2, 2, 3, 3)))):
+        index, values = draw(st.sampled_from(choices))
+        edited[index] = draw(values)
+    return edited
+
+
+def _int32(value: float) -> int:
+    """``value`` as COMMAND_INT's x and y carry it: rounded and clamped (NaN: 0)."""
+    if math.isnan(value):
+        return 0
+    return max(-2**31, min(2**31 - 1, round(value) if math.isfinite(value) else
+                           int(math.copysign(2**31, value))))
+
+
+@st.composite
+def mavlink_messages(draw: st.DrawFn) -> Mav:
+    """A message of every kind the endpoint handles, valid or with fields that mean nothing
+    or too much: NaN, ±Inf, float32's largest, negative and out-of-range values."""
+    kind = draw(st.sampled_from(("command_long", "command_long", "command_int",
+                                 "gimbal_device_set_attitude", "gimbal_manager_set_attitude",
+                                 "gimbal_manager_set_pitchyaw",
+                                 "autopilot_state_for_gimbal_device")))
+    flags = st.integers(0, 0xFFFF)
+    devices = st.sampled_from((0, GIMBAL, 1, 171, 255))
+    if kind in ("command_long", "command_int"):
+        command = draw(st.sampled_from((*HANDLED, *HANDLED, *UNKNOWN_COMMANDS)))
+        read = READ.get(command, range(7))
+        p = _edited(draw, VALID_PARAMS[command], [(i, f32) for i in (*read, *read, *range(7))])
+        if kind == "command_long":
+            return Mav(kind, (command, 0, *p), command)
+        # x, y: the location in degrees × 1e7 (a command without: p5, p6 as they are)
+        scale = 1e7 if command == 195 else 1
+        x, y, frame = _edited(draw, (_int32(p[4] * scale), _int32(p[5] * scale), 0),
+                              [(0, int32), (1, int32), (2, st.integers(0, 255))])
+        return Mav(kind, (frame, command, 0, 0, *p[:4], x, y, p[6]), command)
+    if kind == "autopilot_state_for_gimbal_device":
+        q = _edited(draw, LOOK, [(i, f32) for i in range(4)])
+        return Mav(kind, (0, q, 0, NAN, NAN, NAN, 0, draw(f32), 0, 0), may_move=False)
+    if kind == "gimbal_manager_set_pitchyaw":
+        f, device, *angles = _edited(draw, (0, GIMBAL, R(-10), R(20), NAN, NAN),
+                                     [(0, flags), (1, devices),
+                                      *((i, f32) for i in range(2, 6))])
+        mine = device in (0, GIMBAL)
+        return Mav(kind, (f, device, *angles),
+                   may_move=mine and any(math.isfinite(v) for v in angles))
+    f, device, *q, x, y, z = _edited(draw, (0, GIMBAL, *LOOK, NAN, NAN, NAN),
+                                     [(0, flags), (1, devices),
+                                      *((i, f32) for i in range(2, 9))])
+    mine = kind == "gimbal_device_set_attitude" or device in (0, GIMBAL)
+    head = (f,) if kind == "gimbal_device_set_attitude" else (f, device)
+    return Mav(kind, (*head, q, x, y, z), may_move=mine and not _no_setpoint(f, q, (x, y, z)))
+
+
+ANSWERS = (ML.MAV_RESULT_ACCEPTED, ML.MAV_RESULT_DENIED, ML.MAV_RESULT_UNSUPPORTED,
+           ML.MAV_RESULT_FAILED)
+
+
+@contextmanager
+def mavlink_serve() -> Iterator[tuple[Controller, Peer]]:
+    """A stepped controller with a MAVLink endpoint (a home, for regions of interest) and
+    a peer, the heartbeat at 50 Hz so that looking for one costs little simulated time."""
+    port = free_udp_port()
+    settings_ = MavlinkConfig(f"udpout:127.0.0.1:{port}", home=(47.0, 8.0, 500.0))
+    with running_controller(replace(default_config(), mavlink=settings_),
+                            stepped=True) as controller:
+        peer = Peer(port, clock=gated(controller))
+        endpoint = MavlinkEndpoint(controller, settings_)
+        endpoint.start()
+        try:
+            assert peer.receive("HEARTBEAT") is not None
+            yield controller, peer
+        finally:
+            endpoint.close()
+            peer.close()
+
+
+def keeps_running(controller: Controller, peer: Peer) -> None:
+    """The endpoint answers a valid command and still sends its heartbeat (the command
+    sets the heartbeat's rate back to 50 Hz, if a fuzzed one changed it); meanwhile a
+    setpoint handed to the loop before is taken up."""
+    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 20_000, timeout=3.0
+                        ) == ML.MAV_RESULT_ACCEPTED, "no ACK for a valid command"
+    peer.drain()
+    pass_time(controller, 0.03)
+    assert peer.receive("HEARTBEAT", timeout=1.0) is not None, "no heartbeat"
+
+
+def assert_within_limits(controller: Controller) -> None:
+    """The joints, measured and commanded, within their configured limits."""
+    pose = controller.pose
+    for joint, angle, goal in zip(controller.gimbal.model.joints, pose.joints, pose.goals,
+                                  strict=True):
+        for value, margin in ((goal, 1e-6), (angle, math.radians(1.0))):
+            assert joint.min_rad - margin <= value <= joint.max_rad + margin, (
+                f"{joint.name} at {math.degrees(value):g}° beyond its limits "
+                f"{math.degrees(joint.min_rad):g}..{math.degrees(joint.max_rad):g}°")
+
+
+def send(peer: Peer, message: Mav) -> int | None:
+    """Send ``message`` to the gimbal; a command's ACK result (None: no ACK in 3 s)."""
+    if message.kind == "command_long":
+        command, _, *params = message.args
+        return peer.command(command, *params, timeout=3.0)
+    if message.kind == "command_int":
+        frame, command, _, _, *params, x, y, z = message.args
+        return peer.command_int(command, frame, tuple(params), x, y, z, timeout=3.0)
+    getattr(peer.mav, f"{message.kind}_send")(1, GIMBAL, *message.args)
+    return None
+
+
+def test_mavlink_refuses_nonsense_and_keeps_running_within_the_limits() -> None:
+    outcomes: Counter[int | None] = Counter()  # the ACKs' results (None: no ACK due)
+    with mavlink_serve() as (ctl, peer):
+        @settings(STATEFUL, max_examples=80)
+        @given(mavlink_messages())
+        def example(message: Mav) -> None:
+            peer.drain()
+            commands = ctl.commands
+            result = send(peer, message)
+            if message.command is not None:
+                assert result in ANSWERS, f"{message}: answered {result} (None: silence)"
+            keeps_running(ctl, peer)
+            refused = message.command is not None and result != ML.MAV_RESULT_ACCEPTED
+            if refused or not message.may_move:
+                assert ctl.commands == commands, f"{message} moved the camera"
+            assert_within_limits(ctl)
+            outcomes[result] += 1
+
+        example()
+        # Whoever the fuzzing left in control, and wherever: a plain command still moves it.
+        assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0, 0, 0, 0
+                            ) == ML.MAV_RESULT_ACCEPTED
+        assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, -45, NAN, NAN
+                            ) == ML.MAV_RESULT_ACCEPTED
+        pass_time(ctl, 2.0)
+        assert math.degrees(ctl.pose.joints[0]) == pytest.approx(45.0, abs=0.6)
+    # Commands refused and obeyed, and messages that have no answer, all were tried.
+    assert min(outcomes[ML.MAV_RESULT_ACCEPTED], outcomes[ML.MAV_RESULT_DENIED],
+               outcomes[ML.MAV_RESULT_UNSUPPORTED], outcomes[None]) >= 3, outcomes
+
+
+# -- config files ----------------------------------------------------------------------------
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG_FILES = (REPO / "gimbalctl" / "builtin.toml", *sorted((REPO / "configs").glob("*.toml")))
+EVERY_KEY = """
+[mavlink]
+connection = "udpout:127.0.0.1:14550"
+system_id = 1
+component_id = 154
+status_hz = 10.0
+home = [47.0, 8.0, 500.0]
+"""
+CONFIG_VALUES: tuple[object, ...] = (
+    NAN, INF, -INF, 1e308, -1e308, HUGE_INT, -HUGE_INT, MANY_DIGITS, 2**63, -1, 0, -0.0,
+    0.5, 1e-300, "", " ", "x", "nan", "dynamixel2", True, False, [], [1, 2, 3], {},
+    {"x": 1}, datetime.date(1979, 5, 27), datetime.time(7, 32))
+
+
+def toml_key(key: str) -> str:
+    bare = key and all(c.isascii() and (c.isalnum() or c in "_-") for c in key)
+    return key if bare else json.dumps(key)
+
+
+def toml_value(value: object) -> str:
+    """``value`` as a TOML literal (inline tables and arrays nest)."""
+    if value is MANY_DIGITS:
+        return "1" + "0" * 5000
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else "inf" if value > 0 else "-inf"
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value).replace("\x7f", "\\u007f")
+    if isinstance(value, datetime.date | datetime.time):
+        return value.isoformat()
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    assert isinstance(value, dict)
+    return "{ " + ", ".join(f"{toml_key(k)} = {toml_value(v)}" for k, v in value.items()) + " }"
+
+
+def toml_text(data: dict[str, Any]) -> str:
+    """``data`` as a TOML document: its tables and arrays of tables as sections."""
+    lines, sections = [], []
+    for key, value in data.items():
+        if isinstance(value, dict) or (isinstance(value, list) and value
+                                       and all(isinstance(v, dict) for v in value)):
+            sections.append((key, value))
+        else:
+            lines.append(f"{toml_key(key)} = {toml_value(value)}")
+    for key, value in sections:
+        for table in [value] if isinstance(value, dict) else value:
+            header = f"[{toml_key(key)}]" if isinstance(value, dict) else f"[[{toml_key(key)}]]"
+            lines += ["", header, *(f"{toml_key(k)} = {toml_value(v)}" for k, v in table.items())]
+    return "\n".join(lines) + "\n"
+
+
+def _config_bases() -> list[dict[str, Any]]:
+    import tomllib
+
+    bases = [tomllib.loads(path.read_text()) for path in CONFIG_FILES]
+    every = tomllib.loads(CONFIG_FILES[0].read_text() + EVERY_KEY)
+    every["axes"][0]["max_jerk_dps3"] = 7200.0
+    every["control"]["follow_timeout_s"] = 1.0
+    return [*bases, every]
+
+
+CONFIG_BASES = _config_bases()
+
+
+@st.composite
+def config_texts(draw: st.DrawFn) -> Payload:
+    """A config file's bytes, mutated from a valid one: values replaced (wrong types, NaN,
+    huge, negative), keys deleted or unknown ones added, axes dropped or repeated; or the
+    text itself cut short, a line doubled, bytes that are no text put in.  And the values
+    put in, which a message may echo (and so be longer)."""
+    data = copy.deepcopy(draw(st.sampled_from(CONFIG_BASES)))
+    echoed = []
+    for _ in range(draw(st.integers(1, 3))):
+        every = paths(data)
+        path = draw(st.sampled_from(every))
+        parent = node(data, path[:-1])
+        edit = draw(st.sampled_from(EDITS))
+        if edit == "replace":
+            value = draw(st.sampled_from(CONFIG_VALUES))
+            parent[path[-1]] = copy.deepcopy(value)
+            echoed.append(toml_value(value).strip('"'))
+        elif edit == "delete":
+            del parent[path[-1]]
+        elif edit == "unknown":
+            tables = [p for p in [(), *every] if isinstance(node(data, p), dict)]
+            key = draw(st.sampled_from((*UNKNOWN_KEYS, "Name", "max_speed", "servos")))
+            node(data, draw(st.sampled_from(tables)))[key] = 1
+        elif edit == "nudge" and _nudgeable(node(data, path)):
+            parent[path[-1]] *= draw(st.sampled_from((0.5, -1)))
+        elif edit == "grow" and isinstance(node(data, path), list):
+            items = node(data, path)
+            items.append(copy.deepcopy(items[-1]) if items else 1)
+    text = toml_text(data).encode()
+    how = draw(st.sampled_from(("as is",) * 6 + ("cut", "double", "bytes")))
+    at = draw(st.integers(0, len(text)))
+    if how == "cut":
+        text = text[:at]
+    elif how == "double":
+        start = text.rfind(b"\n", 0, at) + 1
+        end = text.find(b"\n", at) + 1 or len(text)
+        text = text[:end] + text[start:end] + text[end:]
+    elif how == "bytes":
+        text = text[:at] + draw(st.binary(min_size=1, max_size=8)) + text[at:]
+    return Payload(text, echoed=tuple(echoed))
+
+
+def test_config_mutations_load_or_fail_in_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "rig.toml"
+    loads: Counter[bool] = Counter()
+
+    @settings(FUZZ, max_examples=150)
+    @given(config_texts())
+    def example(mutant: Payload) -> None:
+        assert isinstance(mutant.data, bytes)
+        path.write_bytes(mutant.data)
+        try:
+            load_config(path)
+        except ConfigError as exc:
+            message = str(exc)
+            assert message.startswith(f"{path}: "), message
+            assert "\n" not in message and "Traceback" not in message, message
+            own = message.replace(str(path), "rig.toml")
+            for value in mutant.echoed:
+                own = own.replace(value, "…")
+            assert len(own) < 200, f"{len(own)} characters: {message}"
+            loaded = False
+        else:
+            loaded = True
+        # The command line's words for the same file: exit 2 and one line, or it is fine.
+        done = cli("config", "check", str(path))
+        assert done.returncode == (0 if loaded else 2), done
+        if not loaded:
+            assert done.stderr.count("\n") == 1 and done.stderr.startswith("gimbalctl: error:"), (
+                done.stderr)
+        loads[loaded] += 1
+
+    example()
+    assert loads[False] > 50 and loads[True] > 5, loads  # refused and loaded, both tried
+
+
+def test_the_configs_fuzzed_are_valid() -> None:
+    """Each mutation starts from a config that loads: else every example would be refused
+    anyway, and the fuzzing would test little."""
+    for data in CONFIG_BASES:
+        parse_config(data)
+    assert len(CONFIG_BASES) == len(CONFIG_FILES) + 1 >= 3

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.kinematics import HOLD_BAND, GimbalModel, Joints
-from gimbalctl.quaternion import AXES, Quaternion, cross
+from gimbalctl.quaternion import AXES, Quaternion, cross, dot
 
 FRAMES = ("base", "camera")
 _LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from the solver
@@ -80,41 +80,44 @@ class Setpoint:
         return Setpoint(self.at(now), self.rate, self.frame, now, self.lapses)
 
 
-def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints) -> float:
+def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints,
+                       spin: float) -> float:
     """The orientation error (rad) a streamed target passing next to the lock may be missed by.
 
-    A target passing a distance δ from the lock needs the outer joints to swing
-    half a turn at about ω/sin δ, faster than they can; holding one of them
-    instead costs at most 4 sin(δ/2) ≈ 2δ.  Allowed up to half the hold band,
-    tapering to nothing at its edge, so the joints meet the exact solution
+    A target turning at ``spin`` (rad/s) and passing a distance δ from the lock needs
+    the outer joints to swing half a turn at about spin/sin δ, faster than they can
+    nearer than asin(spin / their speed); holding one of them instead costs at most
+    4 sin(δ/2) ≈ 2δ.  Allowed within twice that distance (the hold band at least),
+    tapering to nothing over the outer half, so the joints meet the exact solution
     without a step as the target moves away.
     """
     delta = model.lock_distance(model.solve(target, near))
-    edge = 0.5 * HOLD_BAND
-    if delta >= HOLD_BAND:
+    band = max(HOLD_BAND, 2.0 * math.asin(min(1.0, spin / model.joints[0].max_speed)))
+    edge = 0.5 * band
+    if delta >= band:
         return 0.0
-    taper = 1.0 if delta <= edge else (HOLD_BAND - delta) / edge
+    taper = 1.0 if delta <= edge else (band - delta) / edge
     return 4.0 * math.sin(0.5 * delta) * taper
 
 
 def _nearest_target(model: GimbalModel, setpoint: Setpoint, target: Quaternion,
-                    solved: Joints, near: Joints) -> Joints:
-    """Next to the lock: ``solved``, or the first joint held (``GimbalModel.held``) where
-    it is or across the target's path (when the setpoint says how it turns), where that
-    leaves the camera nearer ``target``."""
-    best, best_error = solved, model.forward(solved).angle_to(target)
-    firsts = [near[0]]
+                    solved: Joints, near: Joints, allowance: float) -> Joints:
+    """Next to the lock: the first joint held across the target's path (when the setpoint
+    says how it turns) while that misses it by no more than ``allowance``, the target
+    passing by faster than the first joint could swing round; else ``solved``, or the
+    first joint held where it is where that leaves the camera nearer ``target``."""
     if setpoint.rate != (0.0, 0.0, 0.0):
         axis = target.rotate(AXES[model.sequence.axes[2]])
         spin = setpoint.rate if setpoint.frame == "base" else target.rotate(setpoint.rate)
-        path_normal = cross(axis, cross(spin, axis))
-        if (first := model.across(path_normal, near[0])) is not None:
-            firsts.append(first)
-    for first in firsts:
-        held = model.held(target, (first, near[1], near[2]))
-        if held is not None and (error := model.forward(held).angle_to(target)) < best_error:
-            best, best_error = held, error
-    return best
+        first = model.across(cross(axis, cross(spin, axis)), near[0])
+        held = None if first is None else model.held(target, (first, near[1], near[2]))
+        if held is not None and model.forward(held).angle_to(target) <= allowance:
+            return held
+    held = model.held(target, near)
+    if held is not None and (model.forward(held).angle_to(target)
+                             < model.forward(solved).angle_to(target)):
+        return held
+    return solved
 
 
 def _waiting_at_the_limit(model: GimbalModel, target: Quaternion, solved: Joints,
@@ -138,7 +141,8 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
     of the setpoint's own turning.  UnreachableError when outside the limits.
     """
     target = setpoint.at(t)
-    allowance = _passing_allowance(model, target, near)
+    allowance = _passing_allowance(model, target, near, math.sqrt(dot(setpoint.rate,
+                                                                      setpoint.rate)))
     tolerance = max(hold_tolerance, allowance)
 
     def solved(target: Quaternion, near: Joints) -> Joints:
@@ -146,7 +150,7 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
         if abs(position[0] - near[0]) > math.pi:
             return _waiting_at_the_limit(model, target, position, near)
         return position if allowance == 0.0 else _nearest_target(model, setpoint, target,
-                                                                 position, near)
+                                                                 position, near, allowance)
     position = solved(target, near)
     if setpoint.rate == (0.0, 0.0, 0.0):
         return position, (0.0, 0.0, 0.0)

@@ -96,11 +96,36 @@ def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(distance: f
         joints = gimbal.joints
     finally:
         gimbal.close()
-    # About 1.6× the least error any controller could keep (bench/bench_track.py): tilt
-    # crosses the lock as the target passes it, with pan held across the target's path,
-    # instead of lagging behind a half-turn swing (4.4× when tilt turned back first).
-    assert worst < {1.0: 2.0, 0.1: 0.6}[distance]
+    # The least error any controller could keep is 0.965° and 0.0964° (bench_track's
+    # bound): tilt crosses the lock as the target passes it, with pan held across the
+    # target's path, instead of lagging behind a half-turn swing (4.4× the bound when tilt
+    # turned back first, 1.6× with pan held where it was).
+    assert worst < {1.0: 1.3, 0.1: 0.5}[distance]
     assert last < 0.5
+    assert gimbal.model.within_limits(joints)
+
+
+@pytest.mark.parametrize("heading", [0.0, 135.0, -100.0])
+def test_a_fast_target_passing_wide_of_the_lock_is_passed_with_pan_across_its_path(
+        heading: float) -> None:
+    # 60°/s, 5° from straight down, heading any way: following it exactly needs pan at
+    # about 60/sin 5° = 690°/s; no controller keeps nearer than about 5° (the miss) with
+    # pan at 180°/s, and gimbalctl keeps about that (30° off with a fixed band of 5°).
+    gimbal, _ = open_sim()
+    turn = Quaternion.from_axis_angle((0, 0, 1), R(heading))
+    across = turn.rotate((0.0, 1.0, 0.0))
+    mid = turn * Quaternion.from_axis_angle((1, 0, 0), R(5.0)) * Quaternion.from_euler(
+        "ZYX", (0, 90, 0), degrees=True)
+    path: Path_ = lambda t: Quaternion.from_axis_angle(across, R(60) * t - R(55)) * mid  # noqa: E731
+    try:
+        gimbal.goto(path(0.0))
+        commanded, measured, _ = stream(gimbal, path, tuple(R(60) * a for a in across),  # type: ignore[arg-type]
+                                        1.33, settle=0.5)  # tilt 65° to 115°
+        joints = gimbal.joints
+    finally:
+        gimbal.close()
+    assert commanded < 5.0 * 1.1
+    assert measured < 5.0 * 1.1 + 0.4
     assert gimbal.model.within_limits(joints)
 
 

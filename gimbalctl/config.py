@@ -421,8 +421,8 @@ def _parse_mavlink(table: _Table) -> MavlinkConfig:
     if "home" in table.data:
         raw = table.data["home"]
         if not (isinstance(raw, list) and len(raw) == 3 and all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                for v in raw)):
+                isinstance(v, int | float) and not isinstance(v, bool)
+                and abs(v) <= sys.float_info.max for v in raw)):  # finite: no NaN, no 1e400
             raise table.error("home", "must be [latitude_deg, longitude_deg, altitude_m]")
         home = (float(raw[0]), float(raw[1]), float(raw[2]))
         for value, what, bound in zip(home, ("latitude", "longitude", "altitude"),

@@ -187,8 +187,10 @@ def flag(body: Mapping[str, Any], name: str) -> bool:
 
 def choice(body: Mapping[str, Any], name: str, choices: tuple[str, ...],
            default: str | None) -> str | None:
-    """An optional string from ``choices``."""
-    value = body.get(name, default)
+    """An optional string from ``choices`` (null: not given, as for a number)."""
+    value = body.get(name)
+    if value is None:
+        value = default
     if value is not None and value not in choices:
         raise InputError(name, f"{value!r} is not one of {', '.join(choices)}")
     return str(value) if value is not None else None
@@ -241,10 +243,9 @@ def parse_move(body: Mapping[str, Any]) -> MoveOptions:
 
 def parse_jog(body: Mapping[str, Any]) -> tuple[float, str | tuple[float, ...], str]:
     """(angle in rad, axis name or vector, frame) of a jog."""
-    if "degrees" not in body:
-        raise InputError("degrees", "missing (how far to turn)")
     degrees = number(body, "degrees")
-    assert degrees is not None
+    if degrees is None:  # absent, or null
+        raise InputError("degrees", "missing (how far to turn)")
     axis: str | tuple[float, ...]
     raw = body.get("axis", "pan")
     if isinstance(raw, list):

@@ -91,7 +91,11 @@ class Access:
         loopback name (any port: an SSH tunnel or a relay may forward another one)."""
         if not is_loopback(self.host):
             return True  # reachable by any name: the token guards it
-        return is_loopback(urlsplit(f"//{header}").hostname or "")
+        try:
+            hostname = urlsplit(f"//{header}").hostname
+        except ValueError:  # no host name at all ("[::1"): not a loopback one
+            return False
+        return is_loopback(hostname or "")
 
     def token_given(self, request: web.Request) -> bool:
         """Whether ``request`` carries the token (always true when none is needed)."""
@@ -142,7 +146,10 @@ def _cross_origin(request: web.Request) -> bool:
     origin = request.headers.get("Origin")
     if origin is None:
         return False
-    parts = urlsplit(origin)
+    try:
+        parts = urlsplit(origin)
+    except ValueError:  # no URL at all ("http://[::1"): not this page's origin
+        return True
     return parts.scheme not in ("http", "https") or parts.netloc != request.host
 
 

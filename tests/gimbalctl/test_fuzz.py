@@ -1,5 +1,5 @@
-"""Seeded fuzzing of every way input reaches gimbalctl: the serve's HTTP API and WebSocket,
-its MAVLink endpoint, and the config loader.
+"""Seeded fuzzing of every way input reaches gimbalctl: the serve's HTTP API (and its TCP
+guard) and WebSocket, its MAVLink endpoint, and the config loader.
 
 The other tests pin the words of each refusal, one case at a time; this one throws many
 malformed inputs at each entry point, mutated from valid ones (NaN and ±Infinity, huge
@@ -8,11 +8,14 @@ deep nesting, bytes that are no JSON or TOML at all), and checks the contract th
 share: a refusal in the project's words (400 and an ``error`` naming the problem, an
 error message on a WebSocket that stays open, a DENIED/UNSUPPORTED/FAILED COMMAND_ACK
 from a MAVLink endpoint that keeps its heartbeat, a one-line ConfigError and exit
-status 2), never a 500, a traceback or silence, and nothing moved by input refused.
+status 2), never a 500, a traceback or silence, nothing moved by input refused, and
+the joints within their limits whatever MAVLink asks.
 
-Hypothesis runs derandomized (the same examples on every run) with a hundred or so
-examples per entry point, each entry point against one controller on stepped simulated
-time (see serve_rigs), so the whole module takes some ten seconds.
+Each entry point gets a sweep (every field of a valid input, one at a time, set to each
+kind of wrong value) and then random edits of one or two fields at once.  Hypothesis runs
+derandomized (the same examples on every run, so the same verdict), each entry point
+against one controller on stepped simulated time (see serve_rigs), so that the whole
+module takes some ten seconds, twice that on a busy machine.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from gimbalctl.serve import frames
 from gimbalctl.serve.api import make_app
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.mavlink import ML, MavlinkEndpoint
+from gimbalctl.serve.security import Access, protect
 
 from .cli_runner import cli
 from .serve_rigs import bus_name, gated, pass_time, running_controller
@@ -68,6 +72,7 @@ UNKNOWN_KEYS = ("sped", "Euler", "", "x y", "é", "__proto__")
 EDITS = ("replace",) * 4 + ("nudge",) * 2 + ("delete", "unknown", "grow")
 """The ways to change a valid input: most break it, a nudge (a number halved, or its sign
 turned) mostly keeps it valid, so that inputs obeyed are fuzzed too."""
+ACK_S = ANSWER_S = 10.0  # wall seconds an answer may take on a busy machine (none: a bug)
 FUZZ = settings(max_examples=60, derandomize=True, database=None, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow])
 STATEFUL = settings(FUZZ, phases=[Phase.explicit, Phase.generate])
@@ -81,13 +86,12 @@ shrunk example would not fail alone.  The first failing one is reported as it is
 @dataclass(frozen=True)
 class Payload:
     """What is sent (a body, a message, a file's bytes), the words one of which its refusal
-    must contain (none: any words), where it goes (an API route), and the values put in
-    that a message may echo (a config's); shown short when an example fails."""
+    must contain (none: any words), and where it goes (an API route); shown short when an
+    example fails."""
 
     data: str | bytes
     hints: Hints = frozenset()
     route: str = ""
-    echoed: tuple[str, ...] = ()
 
     def __repr__(self) -> str:
         shown = re.sub(r"(.)\1{39,}", lambda run: f"{run[1]}×{len(run[0])}", repr(self.data))
@@ -213,18 +217,22 @@ def assert_refusal(error: object, hints: Hints) -> None:
 # -- the serve's API on one controller ------------------------------------------------------
 
 class Serve:
-    """One stepped controller on the simulator, its API on a test server, and an event loop
-    of its own that the (synchronous) hypothesis examples run their requests on."""
+    """One stepped controller on the simulator, its API on a test server (behind the TCP
+    guard with ``access``), and an event loop of its own that the (synchronous) hypothesis
+    examples run their requests on."""
 
-    def __init__(self, controller: Controller) -> None:
+    def __init__(self, controller: Controller, access: Access | None = None) -> None:
         self.controller = controller
         self.loop = asyncio.new_event_loop()
-        self.client: Client = self.run(self._started())
+        self.client: Client = self.run(self._started(access))
         bus = state.open_link(bus_name(controller.gimbal)).bus
         self.servos = [bus.servo(axis.servo.id) for axis in controller.gimbal.config.axes]
 
-    async def _started(self) -> Client:
-        client: Client = TestClient(TestServer(make_app(self.controller)))
+    async def _started(self, access: Access | None) -> Client:
+        app = make_app(self.controller)
+        if access is not None:
+            protect(app, access)
+        client: Client = TestClient(TestServer(app))
         await client.start_server()
         return client
 
@@ -246,6 +254,7 @@ class Serve:
         short: a valid request that would wait longer than ``limit_s`` (a move of a day,
         say) is ended with a stop."""
         task = asyncio.ensure_future(request)
+        await asyncio.wait([task], timeout=0.05)  # most are answered at once, in no time
         clock = gated(self.controller)
         end = clock.monotonic() + limit_s
         stopped = False
@@ -285,9 +294,9 @@ async def json_of(response: ClientResponse) -> Any:
 
 
 @contextmanager
-def serve() -> Iterator[Serve]:
+def serve(access: Access | None = None) -> Iterator[Serve]:
     with running_controller(stepped=True) as controller:
-        rig = Serve(controller)
+        rig = Serve(controller, access)
         try:
             yield rig
         finally:
@@ -310,10 +319,14 @@ BODIES: tuple[tuple[str, dict[str, Any]], ...] = (
     ("/api/stop", {}),
     ("/api/torque", {"on": True}),
     ("/api/record", {"path": "/tmp/gimbalctl-fuzz.csv"}),
-    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0.03], "time": 0.2, "speed_dps": 90,
+    ("/api/run", {"keyframes": [{"quat": [1, 0, 0, 0.03], "time": 1.0, "speed_dps": 90,
                                  "dwell": 0}], "loops": 1}),
 )
 JOINT_NAMES = tuple(axis.name for axis in default_config().axes)
+TIMED = ("cannot finish in",)
+"""A move that cannot be made in the time given (a duration, a keyframe's time) is refused
+in motion.py's words, which give the seconds but not the field: "cannot finish in 0.2 s:
+the joint limits need at least 0.24 s" (a wording gap in motion.py, taken as it is)."""
 
 
 @st.composite
@@ -322,33 +335,72 @@ def http_requests(draw: st.DrawFn) -> Payload:
     the joint out of reach, or the route's own refusal (record: not over TCP)."""
     route, base = draw(st.sampled_from(BODIES))
     body = draw(malformed(base, JOINT_NAMES))
-    hints = (body.hints | {route.rsplit("/", 1)[1]}) if body.hints else body.hints
+    hints = (body.hints | {route.rsplit("/", 1)[1], *TIMED}) if body.hints else body.hints
     return replace(body, hints=hints, route=route)
+
+
+SWEPT: tuple[object, ...] = (NAN, 1e308, HUGE_INT, "5", None, True, {})
+"""The values the sweep puts in every field: one of each kind of wrong."""
+
+
+def swept(base: dict[str, Any], route: str = "", *words: str) -> Iterator[Payload]:
+    """``base`` with one field replaced by each of ``SWEPT``: every key, and the first item
+    of every list (standing for the others); a refusal names the field, a joint out of
+    reach, or one of ``words``."""
+    for path in paths(base):
+        if isinstance(path[-1], int) and path[-1] > 0:
+            continue
+        for value in SWEPT:
+            body = copy.deepcopy(base)
+            node(body, path[:-1])[path[-1]] = value
+            hints = {*named(path), *JOINT_NAMES, *TIMED, *words, *_refused_whole(value)}
+            yield Payload(encoded(body), frozenset(hints), route)
+
+
+def sweep() -> list[Payload]:
+    """Every route's valid body swept (the route's own refusals name the route: record)."""
+    return [case for route, base in BODIES
+            for case in swept(base, route, route.rsplit("/", 1)[1])]
+
+
+def check_request(rig: Serve, request: Payload) -> bool:
+    """Send ``request``: a 2xx, or a refusal in words that moved nothing (the serve is put
+    back to rest after a request obeyed).  Whether it was refused."""
+    ctl = rig.controller
+    goals, commands = rig.goals(), ctl.commands
+    (status, answer), stopped = rig.run(rig.answer(rig.post(request.route, request.data)))
+    assert status < 500, answer
+    refused = status >= 400 and not stopped
+    if refused:
+        assert_refusal(answer.get("error"), request.hints)
+        assert rig.goals() == goals, "a refused request moved the servos"
+        assert ctl.commands == commands, "a refused request was carried out"
+    else:
+        rig.run(rig.rest())
+    assert ctl.fault is None
+    return refused
+
+
+def test_every_field_of_every_route_takes_each_kind_of_wrong_value() -> None:
+    """The sweep, one field at a time, for what the fuzzing's random picks may miss."""
+    with serve() as rig:
+        for request in sweep():
+            try:
+                check_request(rig, request)
+            except AssertionError as exc:
+                raise AssertionError(f"{request}: {exc}") from exc
 
 
 def test_http_api_refuses_malformed_bodies_in_words_and_nothing_moves() -> None:
     outcomes: Counter[str] = Counter()
     with serve() as rig:
-        ctl = rig.controller
-
-        @settings(STATEFUL, max_examples=100)
+        @settings(STATEFUL, max_examples=80)
         @given(http_requests())
         def example(request: Payload) -> None:
-            goals, commands = rig.goals(), ctl.commands
-            (status, answer), stopped = rig.run(rig.answer(rig.post(request.route,
-                                                                    request.data)))
-            assert status < 500, answer
-            if status >= 400 and not stopped:
-                assert_refusal(answer.get("error"), request.hints)
-                assert rig.goals() == goals, "a refused request moved the servos"
-                assert ctl.commands == commands, "a refused request was carried out"
-            else:
-                rig.run(rig.rest())
-            assert ctl.fault is None
-            outcomes["refused" if status >= 400 else "done"] += 1
+            outcomes["refused" if check_request(rig, request) else "done"] += 1
 
         example()
-    assert outcomes["refused"] > 50 and outcomes["done"] > 5, outcomes  # both were tried
+    assert outcomes["refused"] > 40 and outcomes["done"] > 2, outcomes  # both were tried
 
 
 def test_the_bodies_and_messages_fuzzed_are_valid() -> None:
@@ -367,7 +419,7 @@ def test_the_bodies_and_messages_fuzzed_are_valid() -> None:
         rig.run(all_valid())
 
 
-@pytest.mark.parametrize(("method", "route", "status"), [
+OTHER_REQUESTS = (  # the GET routes, the stream's query, routes and methods it has not
     ("GET", "/api/status?x=NaN&rate_hz=-1", 200),
     ("GET", "/api/run?loops=1e308", 200),
     ("GET", "/api/stream?rate_hz=NaN", 400),
@@ -381,25 +433,73 @@ def test_the_bodies_and_messages_fuzzed_are_valid() -> None:
     ("POST", "/api/status", 405),
     ("POST", "/api/%00", 404),
     ("POST", "/api/goto/extra", 404),
-])
-def test_other_routes_methods_and_queries_answer_json(method: str, route: str,
-                                                      status: int) -> None:
+)
+
+
+def test_other_routes_methods_queries_and_sizes_answer_json() -> None:
     with serve() as rig:
-        async def request() -> tuple[int, Any]:
-            response = await rig.client.request(method, route, data=b"\xff{NaN")
+        async def request(method: str, route: str, body: bytes) -> tuple[int, Any]:
+            response = await rig.client.request(method, route, data=body)
             return response.status, await json_of(response)
-        got, answer = rig.run(request())
-        assert got == status, answer
-        if status >= 400:
-            assert_refusal(answer.get("error"), frozenset())
 
-
-def test_a_body_too_large_is_refused_in_json() -> None:
-    with serve() as rig:
-        status, answer = rig.run(rig.post("/api/goto", b'{"euler": [' + b"0, " * 400_000
-                                          + b"0]}"))
-        assert status == 413
+        for method, route, status in OTHER_REQUESTS:
+            got, answer = rig.run(request(method, route, b"\xff{NaN"))
+            assert got == status, (method, route, answer)
+            if status >= 400:
+                assert_refusal(answer.get("error"), frozenset())
+        got, answer = rig.run(request("POST", "/api/goto", b'{"euler": [' + b"0, " * 400_000
+                                      + b"0]}"))
+        assert got == 413
         assert_refusal(answer.get("error"), frozenset({"large", "KiB", "MB"}))
+
+
+TOKEN = "a-token-for-the-fuzzing-0123456789"
+header_text = st.text(st.characters(min_codepoint=0x20, max_codepoint=0xFF,
+                                    blacklist_characters="\x7f"), max_size=30)
+HOSTS = ("127.0.0.1", "localhost", "[::1]", "[::1", "x]", "[zz]", "::1", "localhost:99999",
+         "evil.example", "127.0.0.1:8080", "", "[", "]")
+
+
+@st.composite
+def guarded_requests(draw: st.DrawFn) -> tuple[str, dict[str, str]]:
+    """A request past serve's TCP guard (security.py): its route and query, and headers
+    of text that mean nothing or too much (Host, Origin, Sec-Fetch-Site, the token's)."""
+    headers: dict[str, str] = {}
+    for name, values in (("Host", st.one_of(st.sampled_from(HOSTS), header_text)),
+                         ("Origin", st.one_of(st.sampled_from(("http://127.0.0.1", "null",
+                                                               "http://[::1", "http://")),
+                                              header_text)),
+                         ("Sec-Fetch-Site", st.one_of(st.sampled_from(("same-origin",
+                                                                       "cross-site")),
+                                                      header_text)),
+                         ("Authorization", st.one_of(st.just(f"Bearer {TOKEN}"),
+                                                     header_text))):
+        if draw(st.booleans()):
+            headers[name] = draw(values)
+    query = draw(st.sampled_from(("", f"?token={TOKEN}", "?token=", "?token=%ff%00")))
+    return draw(st.sampled_from(("/api/status", "/api/nothing", "/"))) + query, headers
+
+
+def test_the_tcp_guard_refuses_odd_headers_in_json() -> None:
+    """Serve's API on TCP, guarded as ``serve --http`` guards it (a token, so every rule
+    applies): whatever the headers say, an answer or a refusal in JSON, never a 500."""
+    with serve(Access("127.0.0.1", TOKEN)) as rig:
+        async def request(route: str, headers: dict[str, str]) -> tuple[int, str]:
+            response = await rig.client.get(route, headers=headers)
+            return response.status, await response.text()
+
+        @settings(FUZZ, max_examples=80)
+        @given(guarded_requests())
+        def example(sent: tuple[str, dict[str, str]]) -> None:
+            route, headers = sent
+            status, text = rig.run(request(route, headers))
+            assert status < 500, (status, text[:200])
+            if route.startswith("/api/") or status in (401, 403, 421):  # (/: the panel's)
+                answer = json.loads(text)
+                if status >= 400:
+                    assert_refusal(answer.get("error"), frozenset())
+
+        example()
 
 
 # -- the WebSocket -------------------------------------------------------------------------
@@ -420,7 +520,7 @@ def stream_messages(draw: st.DrawFn) -> Payload:
     name: as for the API's bodies, or the type of message."""
     how = draw(st.sampled_from(("edit", "edit", "edit", "text", "binary")))
     if how == "text":
-        return Payload(draw(st.text(st.characters(blacklist_categories=("Cs",)), max_size=40)))
+        return Payload(draw(st.text(st.characters(exclude_categories=["Cs"]), max_size=40)))
     if how == "binary":
         return Payload(draw(st.binary(max_size=40)))
     body = draw(malformed(draw(st.sampled_from(MESSAGES)), JOINT_NAMES))
@@ -431,15 +531,16 @@ def stream_messages(draw: st.DrawFn) -> Payload:
 
 async def next_reply(ws: ClientWebSocketResponse) -> dict[str, Any]:
     """The next answer on the stream that is not a status (those interleave)."""
-    while True:
-        try:
-            message = await ws.receive(timeout=5)
-        except TimeoutError:  # (pytest.fail's BaseException would break the event loop)
-            raise AssertionError("no answer on the stream within 5 s") from None
-        assert message.type == WSMsgType.TEXT, f"the stream closed or failed: {message}"
-        data: dict[str, Any] = json.loads(message.data)
-        if data.get("type") != "status":
-            return data
+    try:
+        async with asyncio.timeout(ANSWER_S):
+            while True:
+                message = await ws.receive()
+                assert message.type == WSMsgType.TEXT, f"the stream closed or failed: {message}"
+                data: dict[str, Any] = json.loads(message.data)
+                if data.get("type") != "status":
+                    return data
+    except TimeoutError:  # (pytest.fail's BaseException would break the event loop)
+        raise AssertionError(f"no answer on the stream within {ANSWER_S:g} s") from None
 
 
 class Stream:
@@ -470,39 +571,50 @@ class Stream:
         self.ws = self.rig.run(self._opened())
 
 
+def check_stream_message(rig: Serve, stream: Stream, message: Payload) -> bool:
+    """Send ``message`` on ``stream``: an answer, or an error in words that moved nothing;
+    then the stream is still open and obeys a stop (which ends what the message started).
+    Whether it was refused."""
+    ctl = rig.controller
+    goals, commands = rig.goals(), ctl.commands
+    try:
+        reply = stream.exchange(message.data)
+        refused = reply.get("type") == "error"
+        if refused:
+            assert_refusal(reply.get("error"), message.hints)
+            assert rig.goals() == goals, "a refused message moved the servos"
+            assert ctl.commands == commands, "a refused message was carried out"
+        else:
+            assert reply.get("type") in ("follow", "rate", "stop"), reply
+        assert stream.exchange('{"type": "stop"}') == {"type": "stop", "stopped": True}
+    except BaseException:
+        stream.reopen()
+        raise
+    if not refused:
+        pass_time(ctl, 0.3)  # the brake
+    return refused
+
+
 def test_stream_answers_every_bad_message_and_stays_open() -> None:
     outcomes: Counter[bool] = Counter()  # refused or not
     with serve() as rig:
-        ctl = rig.controller
         stream = Stream(rig)
-
-        @settings(STATEFUL, max_examples=60)
-        @given(stream_messages())
-        def example(message: Payload) -> None:
-            goals, commands = rig.goals(), ctl.commands
-            try:
-                reply = stream.exchange(message.data)
-                refused = reply.get("type") == "error"
-                if refused:
-                    assert_refusal(reply.get("error"), message.hints)
-                    assert rig.goals() == goals, "a refused message moved the servos"
-                    assert ctl.commands == commands, "a refused message was carried out"
-                else:
-                    assert reply.get("type") in ("follow", "rate", "stop"), reply
-                # The stream is still open and obeyed; what the message started is stopped.
-                assert stream.exchange('{"type": "stop"}') == {"type": "stop", "stopped": True}
-            except BaseException:
-                stream.reopen()
-                raise
-            if not refused:
-                pass_time(ctl, 0.3)  # the brake
-            outcomes[refused] += 1
-
         try:
+            for base in MESSAGES:
+                for message in swept(base, "", "type"):
+                    assert isinstance(message.data, bytes)
+                    message = replace(message, data=message.data.decode())
+                    outcomes[check_stream_message(rig, stream, message)] += 1
+
+            @settings(STATEFUL, max_examples=60)
+            @given(stream_messages())
+            def example(message: Payload) -> None:
+                outcomes[check_stream_message(rig, stream, message)] += 1
+
             example()
         finally:
             stream.close()
-    assert outcomes[True] > 40 and outcomes[False] > 5, outcomes  # refused, obeyed
+    assert outcomes[True] > 80 and outcomes[False] > 10, outcomes  # refused, obeyed
 
 
 # -- MAVLink -------------------------------------------------------------------------------
@@ -567,6 +679,39 @@ def _int32(value: float) -> int:
                            int(math.copysign(2**31, value))))
 
 
+def command_long(command: int, p: Sequence[float]) -> Mav:
+    return Mav("command_long", (command, 0, *p), command)
+
+
+def command_int(command: int, p: Sequence[float], x: int, y: int, frame: int) -> Mav:
+    """COMMAND_INT: p's 1st to 4th and 7th, x and y for the 5th and 6th."""
+    return Mav("command_int", (frame, command, 0, 0, *p[:4], x, y, p[6]), command)
+
+
+def set_attitude(kind: str, flags: int, device: int, q: Sequence[float],
+                 spin: Sequence[float]) -> Mav:
+    """GIMBAL_DEVICE_SET_ATTITUDE (no device field) or GIMBAL_MANAGER_SET_ATTITUDE."""
+    head = (flags,) if kind == "gimbal_device_set_attitude" else (flags, device)
+    mine = kind == "gimbal_device_set_attitude" or device in (0, GIMBAL)
+    return Mav(kind, (*head, list(q), *spin), may_move=mine and not _no_setpoint(flags, q, spin))
+
+
+def set_pitchyaw(flags: int, device: int, angles: Sequence[float]) -> Mav:
+    """GIMBAL_MANAGER_SET_PITCHYAW: pitch, yaw (rad), their rates (rad/s)."""
+    return Mav("gimbal_manager_set_pitchyaw", (flags, device, *angles),
+               may_move=device in (0, GIMBAL) and any(math.isfinite(v) for v in angles))
+
+
+def autopilot_state(q: Sequence[float], yaw_rate: float) -> Mav:
+    """AUTOPILOT_STATE_FOR_GIMBAL_DEVICE: the vehicle's attitude; it moves nothing itself."""
+    return Mav("autopilot_state_for_gimbal_device",
+               (0, list(q), 0, NAN, NAN, NAN, 0, yaw_rate, 0, 0), may_move=False)
+
+
+VALID_PITCHYAW = (R(-10), R(20), NAN, NAN)
+SET_ATTITUDES = ("gimbal_device_set_attitude", "gimbal_manager_set_attitude")
+
+
 @st.composite
 def mavlink_messages(draw: st.DrawFn) -> Mav:
     """A message of every kind the endpoint handles, valid or with fields that mean nothing
@@ -582,28 +727,51 @@ def mavlink_messages(draw: st.DrawFn) -> Mav:
         read = READ.get(command, range(7))
         p = _edited(draw, VALID_PARAMS[command], [(i, f32) for i in (*read, *read, *range(7))])
         if kind == "command_long":
-            return Mav(kind, (command, 0, *p), command)
+            return command_long(command, p)
         # x, y: the location in degrees × 1e7 (a command without: p5, p6 as they are)
         scale = 1e7 if command == 195 else 1
         x, y, frame = _edited(draw, (_int32(p[4] * scale), _int32(p[5] * scale), 0),
                               [(0, int32), (1, int32), (2, st.integers(0, 255))])
-        return Mav(kind, (frame, command, 0, 0, *p[:4], x, y, p[6]), command)
+        return command_int(command, p, x, y, frame)
     if kind == "autopilot_state_for_gimbal_device":
-        q = _edited(draw, LOOK, [(i, f32) for i in range(4)])
-        return Mav(kind, (0, q, 0, NAN, NAN, NAN, 0, draw(f32), 0, 0), may_move=False)
+        return autopilot_state(_edited(draw, LOOK, [(i, f32) for i in range(4)]), draw(f32))
     if kind == "gimbal_manager_set_pitchyaw":
-        f, device, *angles = _edited(draw, (0, GIMBAL, R(-10), R(20), NAN, NAN),
+        f, device, *angles = _edited(draw, (0, GIMBAL, *VALID_PITCHYAW),
                                      [(0, flags), (1, devices),
                                       *((i, f32) for i in range(2, 6))])
-        mine = device in (0, GIMBAL)
-        return Mav(kind, (f, device, *angles),
-                   may_move=mine and any(math.isfinite(v) for v in angles))
+        return set_pitchyaw(f, device, angles)
     f, device, *q, x, y, z = _edited(draw, (0, GIMBAL, *LOOK, NAN, NAN, NAN),
                                      [(0, flags), (1, devices),
                                       *((i, f32) for i in range(2, 9))])
-    mine = kind == "gimbal_device_set_attitude" or device in (0, GIMBAL)
-    head = (f,) if kind == "gimbal_device_set_attitude" else (f, device)
-    return Mav(kind, (*head, q, x, y, z), may_move=mine and not _no_setpoint(f, q, (x, y, z)))
+    return set_attitude(kind, f, device, q, (x, y, z))
+
+
+SWEPT_F32 = (NAN, INF, 3.4e38)
+
+
+def mavlink_sweep() -> list[Mav]:
+    """Every parameter each command reads, and every field of each message, replaced by
+    each of ``SWEPT_F32`` (one at a time); DO_SET_ROI_LOCATION in every frame."""
+    def each(fields: Sequence[float], indices: Sequence[int]) -> Iterator[list[float]]:
+        for i in indices:
+            for value in SWEPT_F32:
+                yield [*fields[:i], value, *fields[i + 1:]]
+
+    sweep = [command_long(c, p) for c in HANDLED for p in each(VALID_PARAMS[c], READ[c])]
+    sweep += [command_long(c, VALID_PARAMS[c]) for c in UNKNOWN_COMMANDS]
+    roi = VALID_PARAMS[195]
+    sweep += [command_int(195, roi, round(roi[4] * 1e7), round(roi[5] * 1e7), frame)
+              for frame in (0, 1, 2, 3, 5, 6, 10, 11, 255)]
+    sweep += [command_int(195, roi, x, y, 6) for x, y in ((2**31 - 1, 0), (0, -2**31))]
+    # (The quaternion's components all go the same way: two stand for the four.)
+    sweep += [set_attitude(kind, 0, GIMBAL, q, (NAN, NAN, NAN)) for kind in SET_ATTITUDES
+              for q in each(LOOK, (0, 1))]
+    sweep += [set_attitude(SET_ATTITUDES[1], 0, 1, LOOK, (NAN, NAN, NAN))]  # another gimbal
+    sweep += [set_attitude(SET_ATTITUDES[0], 0, GIMBAL, [NAN] * 4, spin)
+              for spin in each((NAN, NAN, NAN), range(3))]
+    sweep += [set_pitchyaw(0, GIMBAL, angles) for angles in each(VALID_PITCHYAW, range(4))]
+    sweep += [autopilot_state(q, NAN) for q in each(LOOK, (0, 1))]
+    return sweep
 
 
 ANSWERS = (ML.MAV_RESULT_ACCEPTED, ML.MAV_RESULT_DENIED, ML.MAV_RESULT_UNSUPPORTED,
@@ -629,15 +797,16 @@ def mavlink_serve() -> Iterator[tuple[Controller, Peer]]:
             peer.close()
 
 
-def keeps_running(controller: Controller, peer: Peer) -> None:
-    """The endpoint answers a valid command and still sends its heartbeat (the command
-    sets the heartbeat's rate back to 50 Hz, if a fuzzed one changed it); meanwhile a
-    setpoint handed to the loop before is taken up."""
-    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 20_000, timeout=3.0
+def keeps_running(controller: Controller, peer: Peer, *, heartbeat: bool) -> None:
+    """The endpoint answers a valid command and (``heartbeat``) still sends its heartbeat
+    (the command sets the heartbeat's rate back to 50 Hz, if a fuzzed one changed it);
+    meanwhile a setpoint handed to the loop before is taken up."""
+    assert peer.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 20_000, timeout=ACK_S
                         ) == ML.MAV_RESULT_ACCEPTED, "no ACK for a valid command"
     peer.drain()
     pass_time(controller, 0.03)
-    assert peer.receive("HEARTBEAT", timeout=1.0) is not None, "no heartbeat"
+    if heartbeat:
+        assert peer.receive("HEARTBEAT", timeout=1.0) is not None, "no heartbeat"
 
 
 def assert_within_limits(controller: Controller) -> None:
@@ -652,36 +821,55 @@ def assert_within_limits(controller: Controller) -> None:
 
 
 def send(peer: Peer, message: Mav) -> int | None:
-    """Send ``message`` to the gimbal; a command's ACK result (None: no ACK in 3 s)."""
+    """Send ``message`` to the gimbal; a command's ACK result (None: no ACK in 10 s)."""
     if message.kind == "command_long":
         command, _, *params = message.args
-        return peer.command(command, *params, timeout=3.0)
+        return peer.command(command, *params, timeout=ACK_S)
     if message.kind == "command_int":
         frame, command, _, _, *params, x, y, z = message.args
-        return peer.command_int(command, frame, tuple(params), x, y, z, timeout=3.0)
+        return peer.command_int(command, frame, tuple(params), x, y, z, timeout=ACK_S)
     getattr(peer.mav, f"{message.kind}_send")(1, GIMBAL, *message.args)
     return None
+
+
+STREAM_COMMANDS = (511, 512)  # those that change what the streams' thread sends
+
+
+def check_message(controller: Controller, peer: Peer, message: Mav, count: int) -> int | None:
+    """Send ``message`` (the ``count``-th): an ACK for a command (the result, else None);
+    after it the endpoint keeps running, nothing moved for a command refused or a message
+    that means nothing, and the joints are within their limits.
+
+    The heartbeat is looked for after every command to the streams' thread, whose state
+    (intervals, due times) only they change, and after every eighth message: waiting for
+    one is what costs most on a busy machine."""
+    peer.drain()
+    commands = controller.commands
+    result = send(peer, message)
+    if message.command is not None:
+        assert result in ANSWERS, f"{message}: answered {result} (None: silence)"
+    keeps_running(controller, peer,
+                  heartbeat=message.command in STREAM_COMMANDS or count % 8 == 0)
+    refused = message.command is not None and result != ML.MAV_RESULT_ACCEPTED
+    if refused or not message.may_move:
+        assert controller.commands == commands, f"{message} moved the camera"
+    assert_within_limits(controller)
+    return result
 
 
 def test_mavlink_refuses_nonsense_and_keeps_running_within_the_limits() -> None:
     outcomes: Counter[int | None] = Counter()  # the ACKs' results (None: no ACK due)
     with mavlink_serve() as (ctl, peer):
-        @settings(STATEFUL, max_examples=80)
+        for message in mavlink_sweep():
+            outcomes[check_message(ctl, peer, message, outcomes.total())] += 1
+
+        @settings(STATEFUL, max_examples=50)
         @given(mavlink_messages())
         def example(message: Mav) -> None:
-            peer.drain()
-            commands = ctl.commands
-            result = send(peer, message)
-            if message.command is not None:
-                assert result in ANSWERS, f"{message}: answered {result} (None: silence)"
-            keeps_running(ctl, peer)
-            refused = message.command is not None and result != ML.MAV_RESULT_ACCEPTED
-            if refused or not message.may_move:
-                assert ctl.commands == commands, f"{message} moved the camera"
-            assert_within_limits(ctl)
-            outcomes[result] += 1
+            outcomes[check_message(ctl, peer, message, outcomes.total())] += 1
 
         example()
+        keeps_running(ctl, peer, heartbeat=True)
         # Whoever the fuzzing left in control, and wherever: a plain command still moves it.
         assert peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0, 0, 0, 0
                             ) == ML.MAV_RESULT_ACCEPTED
@@ -691,7 +879,7 @@ def test_mavlink_refuses_nonsense_and_keeps_running_within_the_limits() -> None:
         assert math.degrees(ctl.pose.joints[0]) == pytest.approx(45.0, abs=0.6)
     # Commands refused and obeyed, and messages that have no answer, all were tried.
     assert min(outcomes[ML.MAV_RESULT_ACCEPTED], outcomes[ML.MAV_RESULT_DENIED],
-               outcomes[ML.MAV_RESULT_UNSUPPORTED], outcomes[None]) >= 3, outcomes
+               outcomes[ML.MAV_RESULT_UNSUPPORTED], outcomes[None]) >= 5, outcomes
 
 
 # -- config files ----------------------------------------------------------------------------
@@ -770,19 +958,15 @@ CONFIG_BASES = _config_bases()
 def config_texts(draw: st.DrawFn) -> Payload:
     """A config file's bytes, mutated from a valid one: values replaced (wrong types, NaN,
     huge, negative), keys deleted or unknown ones added, axes dropped or repeated; or the
-    text itself cut short, a line doubled, bytes that are no text put in.  And the values
-    put in, which a message may echo (and so be longer)."""
+    text itself cut short, a line doubled, bytes that are no text put in."""
     data = copy.deepcopy(draw(st.sampled_from(CONFIG_BASES)))
-    echoed = []
     for _ in range(draw(st.integers(1, 3))):
         every = paths(data)
         path = draw(st.sampled_from(every))
         parent = node(data, path[:-1])
         edit = draw(st.sampled_from(EDITS))
         if edit == "replace":
-            value = draw(st.sampled_from(CONFIG_VALUES))
-            parent[path[-1]] = copy.deepcopy(value)
-            echoed.append(toml_value(value).strip('"'))
+            parent[path[-1]] = copy.deepcopy(draw(st.sampled_from(CONFIG_VALUES)))
         elif edit == "delete":
             del parent[path[-1]]
         elif edit == "unknown":
@@ -805,14 +989,20 @@ def config_texts(draw: st.DrawFn) -> Payload:
         text = text[:end] + text[start:end] + text[end:]
     elif how == "bytes":
         text = text[:at] + draw(st.binary(min_size=1, max_size=8)) + text[at:]
-    return Payload(text, echoed=tuple(echoed))
+    return Payload(text)
+
+
+def own_words(message: str, path: str) -> str:
+    """A config error's message without the file's name nor the digits of a huge number
+    it echoes (10**400 is the user's own): what its length is judged by."""
+    return re.sub(r"\d{20,}", "…", message.replace(path, "rig.toml"))
 
 
 def test_config_mutations_load_or_fail_in_one_line(tmp_path: Path) -> None:
     path = tmp_path / "rig.toml"
     loads: Counter[bool] = Counter()
 
-    @settings(FUZZ, max_examples=150)
+    @settings(FUZZ, max_examples=120)
     @given(config_texts())
     def example(mutant: Payload) -> None:
         assert isinstance(mutant.data, bytes)
@@ -823,10 +1013,7 @@ def test_config_mutations_load_or_fail_in_one_line(tmp_path: Path) -> None:
             message = str(exc)
             assert message.startswith(f"{path}: "), message
             assert "\n" not in message and "Traceback" not in message, message
-            own = message.replace(str(path), "rig.toml")
-            for value in mutant.echoed:
-                own = own.replace(value, "…")
-            assert len(own) < 200, f"{len(own)} characters: {message}"
+            assert len(own_words(message, str(path))) < 200, message
             loaded = False
         else:
             loaded = True
@@ -840,6 +1027,30 @@ def test_config_mutations_load_or_fail_in_one_line(tmp_path: Path) -> None:
 
     example()
     assert loads[False] > 50 and loads[True] > 5, loads  # refused and loaded, both tried
+
+
+CONFIG_SWEPT: tuple[object, ...] = (NAN, HUGE_INT, -1, "x", [], None)  # None: deleted
+
+
+def test_every_key_of_every_config_takes_each_kind_of_wrong_value() -> None:
+    """The sweep, one key at a time (every key and list item of every config fuzzed), for
+    what the random picks may miss; parsed, not written and loaded, to be quick."""
+    for base in CONFIG_BASES:
+        for path in paths(base):
+            for value in CONFIG_SWEPT:
+                data = copy.deepcopy(base)
+                if value is None:
+                    del node(data, path[:-1])[path[-1]]
+                else:
+                    node(data, path[:-1])[path[-1]] = value
+                try:
+                    parse_config(data, "rig.toml")
+                except ConfigError as exc:
+                    message = str(exc)
+                    assert message.startswith("rig.toml: ") and "\n" not in message, message
+                    assert len(own_words(message, "rig.toml")) < 200, message
+                except Exception as exc:
+                    raise AssertionError(f"{path} = {value!r}: {exc!r}") from exc
 
 
 def test_the_configs_fuzzed_are_valid() -> None:

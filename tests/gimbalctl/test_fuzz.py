@@ -42,17 +42,17 @@ from hypothesis import strategies as st
 
 from firmware_sim import state
 from gimbalctl import default_config
-from gimbalctl.config import MavlinkConfig, load_config, parse_config
+from gimbalctl.config import load_config, parse_config
 from gimbalctl.errors import ConfigError
 from gimbalctl.serve import frames
 from gimbalctl.serve.api import make_app
 from gimbalctl.serve.controller import Controller
-from gimbalctl.serve.mavlink import ML, MavlinkEndpoint
+from gimbalctl.serve.mavlink import ML
 from gimbalctl.serve.security import Access, protect
 
 from .cli_runner import cli
 from .serve_rigs import bus_name, gated, pass_time, running_controller
-from .test_mavlink_serve import GIMBAL, Peer, free_udp_port
+from .test_mavlink_serve import GIMBAL, Peer, mavlink_rig
 
 T = TypeVar("T")
 Client = TestClient[Any, Any]
@@ -778,25 +778,6 @@ ANSWERS = (ML.MAV_RESULT_ACCEPTED, ML.MAV_RESULT_DENIED, ML.MAV_RESULT_UNSUPPORT
            ML.MAV_RESULT_FAILED)
 
 
-@contextmanager
-def mavlink_serve() -> Iterator[tuple[Controller, Peer]]:
-    """A stepped controller with a MAVLink endpoint (a home, for regions of interest) and
-    a peer, the heartbeat at 50 Hz so that looking for one costs little simulated time."""
-    port = free_udp_port()
-    settings_ = MavlinkConfig(f"udpout:127.0.0.1:{port}", home=(47.0, 8.0, 500.0))
-    with running_controller(replace(default_config(), mavlink=settings_),
-                            stepped=True) as controller:
-        peer = Peer(port, clock=gated(controller))
-        endpoint = MavlinkEndpoint(controller, settings_)
-        endpoint.start()
-        try:
-            assert peer.receive("HEARTBEAT") is not None
-            yield controller, peer
-        finally:
-            endpoint.close()
-            peer.close()
-
-
 def keeps_running(controller: Controller, peer: Peer, *, heartbeat: bool) -> None:
     """The endpoint answers a valid command and (``heartbeat``) still sends its heartbeat
     (the command sets the heartbeat's rate back to 50 Hz, if a fuzzed one changed it);
@@ -859,7 +840,8 @@ def check_message(controller: Controller, peer: Peer, message: Mav, count: int) 
 
 def test_mavlink_refuses_nonsense_and_keeps_running_within_the_limits() -> None:
     outcomes: Counter[int | None] = Counter()  # the ACKs' results (None: no ACK due)
-    with mavlink_serve() as (ctl, peer):
+    with mavlink_rig(home=(47.0, 8.0, 500.0)) as rig:
+        ctl, peer = rig.controller, rig.peer
         for message in mavlink_sweep():
             outcomes[check_message(ctl, peer, message, outcomes.total())] += 1
 

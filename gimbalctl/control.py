@@ -486,7 +486,8 @@ class Controller:
             return self._next(now)
         setpoint = drive.setpoint.advanced(now) if drive.integrate else drive.setpoint
         try:
-            goal, rate = joint_target(self.model, setpoint, now, self.state.position, self._hold)
+            goal, rate = joint_target(self.model, setpoint, now, self.state.position, self._hold,
+                                      waits_at_limits=not drive.integrate)
             if drive.integrate and _round_the_back(goal, drive.last):
                 raise UnreachableError("the turn meets a joint limit")
             self._drive = _Following(setpoint, drive.integrate, goal)

@@ -133,12 +133,15 @@ def _waiting_at_the_limit(model: GimbalModel, target: Quaternion, solved: Joints
 
 
 def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
-                 hold_tolerance: float) -> tuple[Joints, Joints]:
+                 hold_tolerance: float, *, waits_at_limits: bool = True
+                 ) -> tuple[Joints, Joints]:
     """The joints that put the camera on ``setpoint`` at ``t``, and their velocity.
 
     Solved near ``near`` (the commanded joints), so the joints never flip; the
     velocity is the solver's change over a short look-ahead, the joints' share
     of the setpoint's own turning.  UnreachableError when outside the limits.
+    ``waits_at_limits``: a target just past the first joint's limit is waited for
+    there (not for a rate command, whose turn stops at the limit instead).
     """
     target = setpoint.at(t)
     allowance = _passing_allowance(model, target, near, math.sqrt(dot(setpoint.rate,
@@ -147,7 +150,7 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
 
     def solved(target: Quaternion, near: Joints) -> Joints:
         position = model.solve(target, near, tolerance=tolerance)
-        if abs(position[0] - near[0]) > math.pi:
+        if waits_at_limits and abs(position[0] - near[0]) > math.pi:
             return _waiting_at_the_limit(model, target, position, near)
         return position if allowance == 0.0 else _nearest_target(model, setpoint, target,
                                                                  position, near, allowance)

@@ -40,6 +40,7 @@ log = logging.getLogger(__name__)
 _CHUNK_S = 0.02  # the longest the loop runs between two looks at the job queue (a job
 # that comes ends the stretch when the next cycle is due)
 MAX_QUEUED = 64  # commands waiting for the loop at most
+_MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
 
 
 class ServeBusyError(GimbalError):
@@ -98,7 +99,6 @@ class _Inbox:
 
     def __len__(self) -> int:
         return len(self._jobs)
-_MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
 
 
 @dataclass(frozen=True, slots=True)

@@ -226,6 +226,10 @@ def test_a_pan_rate_stops_at_the_pan_limit_instead_of_going_round_the_back(
     assert all(abs(p) <= 180.0 + 1e-9 and p * edge > 0 for p in pans)
     assert pans[-1] == pytest.approx(edge, abs=0.5)
     assert math.degrees(rig.joints[0]) == pytest.approx(edge, abs=0.6)
+    # Nothing wound up past the limit: turned the other way, it comes back at once.
+    rig.jog_rate((0.0, 0.0, -R(pan_rate)), frame="base", timeout=0.3)
+    rig.run_for(0.2)
+    assert abs(math.degrees(rig.commanded.position[0]) - edge) > 5.0
 
 
 def test_a_target_just_past_the_pan_limit_is_waited_for_not_gone_round_to(rig: Gimbal) -> None:

@@ -24,8 +24,8 @@ from pathlib import Path
 
 from gimbalctl.bus import JointBus
 from gimbalctl.bus.dynamixel import Protocol2Bus
-from gimbalctl.config import GimbalConfig, parse_config
-from gimbalctl.models import servo_model
+from gimbalctl.config.models import servo_model
+from gimbalctl.config.rig import GimbalConfig, parse_config
 
 BAUD = 1_000_000
 RIGS = {  # name: (protocol, model, fast sync read)

@@ -33,7 +33,7 @@ from pathlib import Path
 from bench_sim import simulator
 
 from gimbalctl.bus import JointBus
-from gimbalctl.config import load_config
+from gimbalctl.config.rig import load_config
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "sts3215-so100.toml"
 NAMES = ("pan", "tilt", "roll")

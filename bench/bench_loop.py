@@ -35,9 +35,9 @@ from pathlib import Path
 from typing import NamedTuple
 
 from gimbalctl import Gimbal, GimbalModel, JointAngles, Quaternion, default_config
-from gimbalctl.config import max_rate_hz
-from gimbalctl.telemetry import axis_column
-from gimbalctl.trajectory import JointState, track
+from gimbalctl.config.rig import max_rate_hz
+from gimbalctl.control.telemetry import axis_column
+from gimbalctl.motion.trajectory import JointState, track
 
 
 def cycle_wire_time(log: Path, baud: int) -> float:

@@ -32,10 +32,10 @@ from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError
-from gimbalctl.keyframe_file import load_keyframes
-from gimbalctl.keyframes import Keyframe, plan_keyframes
-from gimbalctl.motion import plan_move
-from gimbalctl.trajectory import rest_to_rest_time
+from gimbalctl.motion.keyframe_file import load_keyframes
+from gimbalctl.motion.keyframes import Keyframe, plan_keyframes
+from gimbalctl.motion.planning import plan_move
+from gimbalctl.motion.trajectory import rest_to_rest_time
 
 T = TypeVar("T")
 

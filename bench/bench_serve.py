@@ -56,13 +56,13 @@ from aiohttp import web
 
 import gimbalctl
 from gimbalctl import default_config
-from gimbalctl.config import MavlinkConfig
+from gimbalctl.config.rig import MavlinkConfig
 from gimbalctl.gimbal import Gimbal
+from gimbalctl.orientation.targets import Euler, JointAngles
 from gimbalctl.serve import frames
 from gimbalctl.serve.api import make_app
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.mavlink import MavlinkEndpoint, mavutil
-from gimbalctl.targets import Euler, JointAngles
 
 
 def sync_writes(log: Path) -> list[tuple[float, str]]:

@@ -36,8 +36,8 @@ from typing import NamedTuple
 from firmware_sim import state
 from gimbalctl import Quaternion, default_config
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.kinematics import GimbalModel
-from gimbalctl.trajectory import JointState, track
+from gimbalctl.mechanism.kinematics import GimbalModel
+from gimbalctl.motion.trajectory import JointState, track
 
 R = math.radians
 RATE = R(30.0)

@@ -11,16 +11,16 @@ import importlib
 TYPE_CHECKING = False  # (typing's own costs an import on every start; mypy reads this one)
 
 _HOMES = {
-    "gimbalctl.config": ("GimbalConfig", "default_config", "load_config", "resolve_config"),
+    "gimbalctl.config.rig": ("GimbalConfig", "default_config", "load_config", "resolve_config"),
     "gimbalctl.errors": ("BusError", "BusTimeoutError", "ConfigError", "GimbalError",
                          "MotionError", "MoveTimeoutError", "PortError", "ServoFaultError",
                          "UnreachableError"),
-    "gimbalctl.euler": ("EulerSequence",),
+    "gimbalctl.orientation.euler": ("EulerSequence",),
     "gimbalctl.gimbal": ("Gimbal", "GimbalStatus"),
-    "gimbalctl.keyframes": ("Keyframe",),
-    "gimbalctl.kinematics": ("GimbalModel", "Joint"),
-    "gimbalctl.quaternion": ("Quaternion",),
-    "gimbalctl.targets": ("Euler", "JointAngles"),
+    "gimbalctl.motion.keyframes": ("Keyframe",),
+    "gimbalctl.mechanism.kinematics": ("GimbalModel", "Joint"),
+    "gimbalctl.orientation.quaternion": ("Quaternion",),
+    "gimbalctl.orientation.targets": ("Euler", "JointAngles"),
 }
 _WHERE = {name: module for module, names in _HOMES.items() for name in names}
 __all__ = [
@@ -68,7 +68,7 @@ def __getattr__(name: str) -> Any:
 if TYPE_CHECKING:
     from typing import Any
 
-    from gimbalctl.config import GimbalConfig, default_config, load_config, resolve_config
+    from gimbalctl.config.rig import GimbalConfig, default_config, load_config, resolve_config
     from gimbalctl.errors import (
         BusError,
         BusTimeoutError,
@@ -80,9 +80,9 @@ if TYPE_CHECKING:
         ServoFaultError,
         UnreachableError,
     )
-    from gimbalctl.euler import EulerSequence
     from gimbalctl.gimbal import Gimbal, GimbalStatus
-    from gimbalctl.keyframes import Keyframe
-    from gimbalctl.kinematics import GimbalModel, Joint
-    from gimbalctl.quaternion import Quaternion
-    from gimbalctl.targets import Euler, JointAngles
+    from gimbalctl.mechanism.kinematics import GimbalModel, Joint
+    from gimbalctl.motion.keyframes import Keyframe
+    from gimbalctl.orientation.euler import EulerSequence
+    from gimbalctl.orientation.quaternion import Quaternion
+    from gimbalctl.orientation.targets import Euler, JointAngles

@@ -4,7 +4,7 @@
 joints are; nothing moves until told.  Moves are planned first (the plan says
 how long it takes and how fast each joint turns) from the joints' current
 state, moving or not, then carried out by the control loop
-(gimbalctl.control): one sync read of the positions, then one sync write of
+(gimbalctl.control.loop): one sync read of the positions, then one sync write of
 the goals, per cycle, every goal taken at the measured time.  A streamed
 setpoint (``follow``) or a rate command (``jog_rate``) is tracked by the same
 loop, run for a while (``run_for``) or in the background (``start_loop``).
@@ -25,24 +25,24 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from gimbalctl.bus.joints import JointBus
-from gimbalctl.config import GimbalConfig, load_config, resolve_config
+from gimbalctl.config.rig import GimbalConfig, load_config, resolve_config
 from gimbalctl.debuglog import DebugLog
-from gimbalctl.kinematics import GimbalModel
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.mechanism.kinematics import GimbalModel
+from gimbalctl.orientation.quaternion import Quaternion
 
 if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none of it
     from pathlib import Path
 
     from gimbalctl.bus.joints import ServoStatus
     from gimbalctl.bus.stats import BusStats
-    from gimbalctl.control import Clock, Controller, SystemClock
-    from gimbalctl.keyframes import Keyframe
-    from gimbalctl.kinematics import Joints
-    from gimbalctl.loop_timing import LoopStats
-    from gimbalctl.motion import PathMove
-    from gimbalctl.targets import Setpointable, Target
-    from gimbalctl.telemetry import Recorder
-    from gimbalctl.trajectory import JointState, Plan
+    from gimbalctl.control.loop import Clock, Controller, SystemClock
+    from gimbalctl.control.telemetry import Recorder
+    from gimbalctl.control.timing import LoopStats
+    from gimbalctl.mechanism.kinematics import Joints
+    from gimbalctl.motion.keyframes import Keyframe
+    from gimbalctl.motion.planning import PathMove
+    from gimbalctl.motion.trajectory import JointState, Plan
+    from gimbalctl.orientation.targets import Setpointable, Target
 
 log = DebugLog(__name__)
 
@@ -50,9 +50,9 @@ PlayProgress = Callable[[int, int, float], None]
 """(pass, keyframe index, fraction of the pass): see ``Gimbal.play``."""
 
 __all__ = ["Clock", "Gimbal", "GimbalStatus", "Plan", "Setpointable", "SystemClock", "Target"]
-_ELSEWHERE = {"Clock": "gimbalctl.control", "SystemClock": "gimbalctl.control",
-              "Plan": "gimbalctl.trajectory", "Target": "gimbalctl.targets",
-              "Setpointable": "gimbalctl.targets"}
+_ELSEWHERE = {"Clock": "gimbalctl.control.loop", "SystemClock": "gimbalctl.control.loop",
+              "Plan": "gimbalctl.motion.trajectory", "Target": "gimbalctl.orientation.targets",
+              "Setpointable": "gimbalctl.orientation.targets"}
 
 
 def __getattr__(name: str) -> Any:
@@ -118,8 +118,8 @@ class Gimbal:
         return self._controller
 
     def _make_controller(self) -> Controller:
-        from gimbalctl.control import Controller, SystemClock
-        from gimbalctl.trajectory import JointState
+        from gimbalctl.control.loop import Controller, SystemClock
+        from gimbalctl.motion.trajectory import JointState
 
         servos = self.bus.telemetry()  # a faulted gimbal can still report
         self._torque_on = all(servo.torque_on for servo in servos)
@@ -211,7 +211,7 @@ class Gimbal:
         if control is not None:
             loop = control.timer.stats()
         else:
-            from gimbalctl.loop_timing import LoopTimer
+            from gimbalctl.control.timing import LoopTimer
 
             loop = LoopTimer(self.config.control.rate_hz).stats()
         q = self.model.forward(joints)
@@ -254,7 +254,7 @@ class Gimbal:
                   duration: float | None = None, path: str | None = None) -> Plan:
         """Plan as ``plan`` does, from ``start`` (a state ``start_state`` gave): nothing is
         read or changed, so it can be done in any thread."""
-        from gimbalctl.motion import plan_to
+        from gimbalctl.motion.planning import plan_to
 
         return plan_to(self.model, start, target, mode=path or self.config.control.path,
                        hold_tolerance=self._hold_tolerance, speed=speed, duration=duration)
@@ -334,7 +334,7 @@ class Gimbal:
         if not abs(angle) <= math.pi:
             raise ValueError(f"a jog turns at most 180° at a time, not "
                              f"{math.degrees(angle):g}°: jog in steps, or goto --joints")
-        from gimbalctl.jog_frames import turned
+        from gimbalctl.orientation.frames import turned
 
         now = self.model.forward(self.start_state().position)
         return turned(now, angle, axis, frame)
@@ -342,7 +342,7 @@ class Gimbal:
     def look_at(self, point: Sequence[float], *, speed: float | None = None,
                 duration: float | None = None, wait: bool = True) -> Plan:
         """Point the optical axis at ``point`` (base frame, any unit), horizon level."""
-        from gimbalctl.targets import LookAt
+        from gimbalctl.orientation.targets import LookAt
 
         now = self.model.forward(self.start_state().position)
         return self.goto(LookAt((point[0], point[1], point[2])).quaternion(now), speed=speed,
@@ -351,7 +351,7 @@ class Gimbal:
     def home(self, *, speed: float | None = None, wait: bool = True,
              progress: Callable[[float], None] | None = None) -> Plan:
         """All joints to zero: the camera looks along the base's x axis."""
-        from gimbalctl.targets import JointAngles
+        from gimbalctl.orientation.targets import JointAngles
 
         return self.goto(JointAngles((0.0, 0.0, 0.0)), speed=speed, wait=wait,
                          progress=progress)
@@ -367,7 +367,7 @@ class Gimbal:
         fraction)`` is called every cycle: pass 0 is the approach, keyframe the index
         of the one the camera heads for, fraction the part of this pass done.
         """
-        from gimbalctl.keyframes import arrivals, heading_for
+        from gimbalctl.motion.keyframes import arrivals, heading_for
 
         if not keyframes:
             raise ValueError("no keyframes to play")
@@ -392,7 +392,7 @@ class Gimbal:
     def plan_approach(self, keyframes: Sequence[Keyframe]) -> Plan:
         """The move to the first keyframe that begins a keyframe run (and each pass after
         the first): at that keyframe's own time or speed, else the keyframes' default pace."""
-        from gimbalctl.keyframes import default_speed
+        from gimbalctl.motion.keyframes import default_speed
 
         first = keyframes[0]
         return self.plan(first.orientation, duration=first.time,
@@ -401,7 +401,7 @@ class Gimbal:
     def plan_pass(self, keyframes: Sequence[Keyframe]) -> PathMove:
         """One pass of a keyframe run: the spline through ``keyframes`` from the commanded
         joints (the first keyframe, once the approach is done)."""
-        from gimbalctl.keyframes import plan_keyframes
+        from gimbalctl.motion.keyframes import plan_keyframes
 
         return plan_keyframes(self.model, self._control.state.position, keyframes,
                               self._hold_tolerance)
@@ -431,8 +431,8 @@ class Gimbal:
         ``timeout`` s (default: the config's follow_timeout_s) without a new
         one the gimbal slows to a stop and holds.
         """
-        from gimbalctl.targets import Euler, JointAngles, LookAt
-        from gimbalctl.tracking import Setpoint
+        from gimbalctl.motion.tracking import Setpoint
+        from gimbalctl.orientation.targets import Euler, JointAngles, LookAt
 
         now = self.clock.monotonic()
         if isinstance(target, LookAt):
@@ -458,7 +458,7 @@ class Gimbal:
         was given (the joints then slow to a stop), so a lost client cannot
         leave the gimbal turning; a joint limit stops the turn without winding up.
         """
-        from gimbalctl.tracking import Setpoint, check_frame
+        from gimbalctl.motion.tracking import Setpoint, check_frame
 
         check_frame(frame)
         now = self.clock.monotonic()
@@ -628,7 +628,7 @@ class Gimbal:
         """Write one row per control cycle to ``path`` (.csv, or JSON lines; a regular
         file only: OSError otherwise).  A recording that fails stops itself; the status
         says why (``recording_error``)."""
-        from gimbalctl.telemetry import Recorder
+        from gimbalctl.control.telemetry import Recorder
 
         self.stop_recording()
         self._recording_error = None

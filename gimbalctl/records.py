@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
+    from gimbalctl.control.timing import LoopStats
     from gimbalctl.gimbal import GimbalStatus
-    from gimbalctl.loop_timing import LoopStats
-    from gimbalctl.trajectory import Plan
+    from gimbalctl.motion.trajectory import Plan
 
 
 def as_dict(record: DataclassInstance) -> dict[str, object]:
@@ -84,7 +84,7 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
     from gimbalctl.bus.joints import ServoStatus
     from gimbalctl.bus.stats import BusStats, Counts
     from gimbalctl.gimbal import GimbalStatus
-    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.orientation.quaternion import Quaternion
 
     servo_fields = set(ServoStatus._fields)
     servos = [ServoStatus(**{**{k: v for k, v in s.items() if k in servo_fields},
@@ -116,7 +116,7 @@ def loop_record(loop: LoopStats) -> dict[str, Any]:
 
 
 def _loop_stats(record: dict[str, Any]) -> LoopStats:
-    from gimbalctl.loop_timing import LoopStats
+    from gimbalctl.control.timing import LoopStats
 
     p50, p99, longest = ((record[f"period_{k}_ms"] or 0.0) / 1e3 for k in _PERIODS)
     return LoopStats(record["cycles"], record["rate_hz"], p50, p99, longest, record["overruns"])

@@ -21,11 +21,11 @@ from functools import partial
 from types import TracebackType
 from typing import Any, ClassVar, NamedTuple, TypeVar
 
-from gimbalctl import plugins
-from gimbalctl.config import BusConfig
+from gimbalctl.config import plugins
+from gimbalctl.config.models import SERVO_MODELS, Register, ServoModel, WireProtocol, servo_model
+from gimbalctl.config.rig import BusConfig
 from gimbalctl.debuglog import DebugLog
 from gimbalctl.errors import BusError, BusTimeoutError, ConfigError, ServoFaultError
-from gimbalctl.models import SERVO_MODELS, Register, ServoModel, WireProtocol, servo_model
 
 from .sdk import PacketHandler, PacketRecorder, PortHandler, SdkResults
 from .stats import BusStats

@@ -13,7 +13,7 @@ from typing import ClassVar
 
 import dynamixel_sdk as dxl
 
-from gimbalctl.models import WireProtocol
+from gimbalctl.config.models import WireProtocol
 
 from .base import Outcome, ServoBus, bits_of
 from .port import UrlPortMixin

@@ -14,8 +14,8 @@ from typing import ClassVar
 
 import scservo_sdk as scs
 
+from gimbalctl.config.models import WireProtocol
 from gimbalctl.errors import BusError
-from gimbalctl.models import WireProtocol
 
 from .base import Outcome, ServoBus
 from .port import UrlPortMixin

@@ -13,9 +13,9 @@ from collections.abc import Callable, Sequence
 from types import TracebackType
 from typing import NamedTuple
 
-from gimbalctl import limits
-from gimbalctl.config import AxisConfig, GimbalConfig
+from gimbalctl.config.rig import AxisConfig, GimbalConfig
 from gimbalctl.errors import ConfigError, ServoFaultError
+from gimbalctl.mechanism import limits
 
 from .base import ServoBus, SyncWrite, open_bus
 from .port import sim_bus_config

@@ -31,7 +31,7 @@ from gimbalctl.errors import BusError, PortError
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
-    from gimbalctl.config import BusConfig, GimbalConfig
+    from gimbalctl.config.rig import BusConfig, GimbalConfig
 
 SIM_HANDLER_PACKAGE = "firmware_sim.urlhandler"
 

@@ -14,14 +14,14 @@ from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
     from gimbalctl.cli.interactive import Keys
-    from gimbalctl.config import GimbalConfig
+    from gimbalctl.config.rig import GimbalConfig
     from gimbalctl.gimbal import Gimbal
 
 
 
 def lock_words(config: GimbalConfig) -> str:
     """Where the mechanism's gimbal lock lies, from its middle axis."""
-    from gimbalctl.euler import EulerSequence
+    from gimbalctl.orientation.euler import EulerSequence
 
     seq = EulerSequence.parse(config.sequence)
     middle = config.axes[1].name
@@ -31,7 +31,7 @@ def lock_words(config: GimbalConfig) -> str:
 
 def explain(config: GimbalConfig) -> dict[str, Any]:
     """The config in plain terms, as data."""
-    from gimbalctl.euler import EulerSequence
+    from gimbalctl.orientation.euler import EulerSequence
     from gimbalctl.records import as_dict
 
     return {
@@ -66,7 +66,7 @@ def config_group() -> None:
 @json_option
 def config_check(file: str, as_json: bool) -> None:
     """Validate FILE and explain what it describes."""
-    from gimbalctl.config import load_config
+    from gimbalctl.config.rig import load_config
 
     info = explain(load_config(file))
     if as_json:
@@ -158,10 +158,10 @@ def sim_status(session: Session, name: str | None, as_json: bool) -> None:
 
 def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
     """Jog one joint with the keys until Enter; its angle in degrees then."""
-    from gimbalctl.calibration import nudged
     from gimbalctl.cli.interactive import STEPS
     from gimbalctl.errors import ServoFaultError
-    from gimbalctl.targets import JointAngles
+    from gimbalctl.mechanism.calibration import nudged
+    from gimbalctl.orientation.targets import JointAngles
 
     click.echo(f"{prompt}: left/right move, 1-4 step, Enter marks, q aborts", err=True)
     step = 1.0
@@ -205,9 +205,9 @@ def calibrate(session: Session, output: str, zero_here: bool, as_json: bool) -> 
     limit, pressing Enter at each.  While calibrating, an axis may move over
     its servo's whole range, slowly: watch the mechanism.
     """
-    from gimbalctl.calibration import calibrated, full_range
-    from gimbalctl.config_edit import source_text, with_axes
+    from gimbalctl.config.edit import source_text, with_axes
     from gimbalctl.gimbal import Gimbal
+    from gimbalctl.mechanism.calibration import calibrated, full_range
 
     config = session.config()
     text = source_text(config)  # the user's file, comments and all, is what gets rewritten

@@ -21,9 +21,9 @@ from gimbalctl.cli.session import Session, emit_json, pass_session
 def analyze(session: Session, region: str | None, step_deg: float, plot: str | None,
             as_json: bool) -> None:
     """Show where the mechanism's gimbal lock lies and rank the axis orders for a region."""
-    from gimbalctl.analysis import analyze as run_analysis
+    from gimbalctl.analysis.report import analyze as run_analysis
     from gimbalctl.cli.lock_report import report_lines
-    from gimbalctl.region import Region
+    from gimbalctl.orientation.region import Region
 
     config = session.config()
     try:
@@ -36,7 +36,7 @@ def analyze(session: Session, region: str | None, step_deg: float, plot: str | N
     result = run_analysis(config, parsed, step_deg=step_deg)
     if plot:
         try:
-            from gimbalctl.analysis_plot import plot_map
+            from gimbalctl.plot.lock_map import plot_map
         except ImportError:
             raise click.UsageError(
                 "--plot needs matplotlib: pip install 'gimbalctl[plot]'") from None

@@ -37,9 +37,9 @@ if TYPE_CHECKING:
 def parse_setpoint(line: str) -> tuple[Setpointable, tuple[float, float, float] | None,
                                        str | None]:
     """One JSON line as (target, rate in rad/s or None, frame or None); ValueError naming
-    what is wrong (the API's words: see ``gimbalctl.inputs``)."""
-    from gimbalctl.inputs import parse_setpoint as parse
-    from gimbalctl.targets import LookAt
+    what is wrong (the API's words: see ``gimbalctl.motion.inputs``)."""
+    from gimbalctl.motion.inputs import parse_setpoint as parse
+    from gimbalctl.orientation.targets import LookAt
 
     aim, rate, frame = parse(line)
     if aim.look_at is not None:

@@ -19,7 +19,7 @@ from gimbalctl.records import status_record
 
 if TYPE_CHECKING:
     from gimbalctl.bus import ServoBus
-    from gimbalctl.config import GimbalConfig
+    from gimbalctl.config.rig import GimbalConfig
 
 
 @click.command()

@@ -1,7 +1,7 @@
 """Interactive jog from the keyboard, with a live status line.
 
 Keys turn in the camera operator's frame, as ``gimbalctl jog`` does (see
-``gimbalctl.jog_frames``): left/right pan about the base's vertical, up/down tilt about
+``gimbalctl.orientation.frames``): left/right pan about the base's vertical, up/down tilt about
 the camera's horizontal axis (up looks up, the horizon stays level, even with the
 camera rolled), ``[``/``]`` roll about the optical axis; ``1``-``4`` pick the step
 (0.5, 1, 5, 15°), space stops, ``h`` homes, ``q`` (or Ctrl-C) quits.  Key presses
@@ -24,9 +24,9 @@ import click
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.jog_frames import turned
-from gimbalctl.quaternion import Quaternion
-from gimbalctl.targets import JointAngles
+from gimbalctl.orientation.frames import turned
+from gimbalctl.orientation.quaternion import Quaternion
+from gimbalctl.orientation.targets import JointAngles
 
 STEPS = {"1": 0.5, "2": 1.0, "3": 5.0, "4": 15.0}
 _ESCAPES = {b"\x1b[A": "up", b"\x1b[B": "down", b"\x1b[C": "right", b"\x1b[D": "left"}

@@ -16,7 +16,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from gimbalctl.config_source import builtin_text, chosen_config_file, chosen_port, read_text
+from gimbalctl.config.source import builtin_text, chosen_config_file, chosen_port, read_text
 from gimbalctl.errors import GimbalError
 
 _OPTIONS = ("--config", "--port")  # the global options this path reads

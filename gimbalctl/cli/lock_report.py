@@ -5,14 +5,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from gimbalctl.analysis import Analysis
-    from gimbalctl.gimbal_lock import LockSet
-    from gimbalctl.ranking import OrderScore
+    from gimbalctl.analysis.lock import LockSet
+    from gimbalctl.analysis.ranking import OrderScore
+    from gimbalctl.analysis.report import Analysis
 
 
 def lock_lines(lock: LockSet, middle_name: str = "its middle joint") -> list[str]:
     """Where one axis order locks; ``middle_name`` names the middle joint."""
-    from gimbalctl.gimbal_lock import angle_values
+    from gimbalctl.analysis.lock import angle_values
 
     return [f"{lock.sequence}: locks with {middle_name} ({lock.middle_axis}) at "
             f"{angle_values(lock.lock_deg)}: {lock.text} ({lock.attitude})"]
@@ -20,7 +20,7 @@ def lock_lines(lock: LockSet, middle_name: str = "its middle joint") -> list[str
 
 def score_lines(score: OrderScore) -> list[str]:
     """How one axis order fares over a region."""
-    from gimbalctl.gimbal_lock import attitude_words
+    from gimbalctl.analysis.lock import attitude_words
 
     lines = [f"{score.label} ({score.sequence}): nearest the lock "
              f"{score.min_distance_deg:.1f}° {attitude_words(score.worst_attitude_deg)}; "
@@ -34,8 +34,8 @@ def score_lines(score: OrderScore) -> list[str]:
 
 def report_lines(analysis: Analysis) -> list[str]:
     """The whole analysis: the lock, the reach, and the region's ranking and advice."""
-    from gimbalctl.gimbal_lock import order_label
-    from gimbalctl.region import deg_text
+    from gimbalctl.analysis.lock import order_label
+    from gimbalctl.orientation.region import deg_text
 
     label = order_label(analysis.sequence, analysis.joints)
     lines = [f"{analysis.name + ': ' if analysis.name else ''}{label} ({analysis.sequence})",

@@ -25,7 +25,7 @@ from gimbalctl.records import degrees_by_name, plan_record, rounded
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import Gimbal
-    from gimbalctl.trajectory import Plan
+    from gimbalctl.motion.trajectory import Plan
 
 record_option = click.option(
     "--record", metavar="FILE", type=click.Path(dir_okay=False),
@@ -107,9 +107,9 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
          duration: float | None, path: str | None, no_wait: bool, record: str | None,
          as_json: bool) -> None:
     """Move the camera to an orientation, joint angles or a point to look at."""
-    from gimbalctl.euler import EulerSequence
-    from gimbalctl.quaternion import Quaternion
-    from gimbalctl.targets import Euler, JointAngles
+    from gimbalctl.orientation.euler import EulerSequence
+    from gimbalctl.orientation.quaternion import Quaternion
+    from gimbalctl.orientation.targets import Euler, JointAngles
 
     given = [name for name, value in (("--quat", quat), ("--euler", euler),
                                       ("--joints", joints), ("--look-at", look_at))
@@ -150,7 +150,7 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
     def make(gimbal: Gimbal) -> Plan:
         aim = target
         if point is not None:
-            from gimbalctl.targets import look_at_orientation
+            from gimbalctl.orientation.targets import look_at_orientation
 
             aim = look_at_orientation(point, gimbal.orientation)
         return gimbal.plan(aim, speed=rad_speed, duration=duration, path=path)
@@ -230,7 +230,7 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
 def home(session: Session, speed: float | None, as_json: bool) -> None:
     """Move every joint to zero: the camera looks straight ahead along the base's x axis."""
     rad_speed = None if speed is None else math.radians(speed)
-    from gimbalctl.targets import JointAngles
+    from gimbalctl.orientation.targets import JointAngles
 
     run_move(session, as_json, True,
              lambda g: g.plan(JointAngles((0.0, 0.0, 0.0)), speed=rad_speed))
@@ -281,8 +281,8 @@ def run(session: Session, file: str, loops: int | None, record: str | None,
     speed), then flies through them all; each keyframe is named as the camera
     heads for it, with a progress bar on a terminal.
     """
-    from gimbalctl.keyframe_file import load_keyframes
-    from gimbalctl.kinematics import GimbalModel
+    from gimbalctl.mechanism.kinematics import GimbalModel
+    from gimbalctl.motion.keyframe_file import load_keyframes
 
     model = GimbalModel.from_config(session.config())
     script = load_keyframes(file, model)  # checked before any servo is touched

@@ -128,7 +128,7 @@ class ServoID(Checked):
     kind = int
 
     def parse(self, text: str) -> int:
-        from gimbalctl.models import MAX_SERVO_ID
+        from gimbalctl.config.models import MAX_SERVO_ID
 
         return parse_integer(text, 0, MAX_SERVO_ID)
 

@@ -42,7 +42,7 @@ def plot(file: str, output: str | None, show: bool | None, as_json: bool) -> Non
     """
     from pathlib import Path
 
-    from gimbalctl.telemetry import read_recording
+    from gimbalctl.control.telemetry import read_recording
 
     try:
         recording = read_recording(file)  # checked before matplotlib is even looked for
@@ -52,7 +52,7 @@ def plot(file: str, output: str | None, show: bool | None, as_json: bool) -> Non
     if Path(png).resolve() == Path(file).resolve():
         raise click.BadParameter("would overwrite the recording", param_hint="--output")
     try:
-        from gimbalctl.telemetry_plot import plot_recording
+        from gimbalctl.plot.telemetry import plot_recording
     except ImportError:
         fail(f"plot needs matplotlib: {PLOT_EXTRA}", code=BAD_INPUT)
     window = _has_display() if show is None else show

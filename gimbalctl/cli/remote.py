@@ -20,17 +20,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gimbalctl.config import GimbalConfig
+from gimbalctl.config.rig import GimbalConfig
 from gimbalctl.errors import StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, PlayProgress, Setpointable, Target
-from gimbalctl.keyframes import Keyframe
-from gimbalctl.kinematics import GimbalModel, Joints
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.mechanism.kinematics import GimbalModel, Joints
+from gimbalctl.motion.keyframes import Keyframe
+from gimbalctl.motion.trajectory import JointState, Plan
+from gimbalctl.orientation.quaternion import Quaternion
+from gimbalctl.orientation.targets import Euler, LookAt
 from gimbalctl.records import status_from_record
 from gimbalctl.serve.client import ServeClient, ServeFaultError
 from gimbalctl.serve.locate import RunningServe
-from gimbalctl.targets import Euler, LookAt
-from gimbalctl.trajectory import JointState, Plan
 
 _PROGRESS_S = 0.1  # how often a keyframe run's progress is asked for
 

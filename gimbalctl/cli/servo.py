@@ -2,7 +2,7 @@
 
 The servo commands talk to whatever servo answers at an ID (its model comes from its model
 number), at the config's bus protocol and baud unless ``--baud`` says otherwise; the logic is
-in ``gimbalctl.servo_registers``, ``servo_identity`` and ``servo_setup``.  ``setup`` asks its
+in ``gimbalctl.servo.registers``, ``servo_identity`` and ``servo_setup``.  ``setup`` asks its
 questions on stderr and reads the answers from stdin line by line, so it runs in a terminal,
 a pty or a pipe alike.
 """
@@ -22,7 +22,7 @@ from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 if TYPE_CHECKING:
     from gimbalctl.bus import Found, ServoBus
-    from gimbalctl.servo_registers import Reading
+    from gimbalctl.servo.registers import Reading
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -39,7 +39,7 @@ def open_servo(session: Session, baud: int | None, servo_id: int,
     """The bus at ``baud`` (default the config's) and the servo answering at ``servo_id``."""
     from gimbalctl.bus import open_bus
     from gimbalctl.bus.port import sim_bus_config
-    from gimbalctl.servo_identity import identify
+    from gimbalctl.servo.identity import identify
 
     with open_bus(sim_bus_config(session.config(), baud)) as bus:
         yield bus, identify(bus, servo_id)
@@ -54,7 +54,7 @@ def where(found: Found) -> str:
 def report(as_json: bool, message: str, before: Found, now: Found,
            readings: Sequence[Reading]) -> None:
     """What a change did: where the servo was, where it answers now, what it reads back."""
-    from gimbalctl.servo_identity import found_dict
+    from gimbalctl.servo.identity import found_dict
 
     if as_json:
         emit_json({"before": found_dict(before), "now": found_dict(now),
@@ -113,7 +113,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
     """
     from gimbalctl.bus import open_bus
     from gimbalctl.bus.port import sim_bus_config
-    from gimbalctl.servo_setup import setup_axes
+    from gimbalctl.servo.setup import setup_axes
 
     config = session.config()
     names = [a.name for a in config.axes]
@@ -151,8 +151,8 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
 def set_id_command(session: Session, old: int, new: int, baud: int | None,
                    as_json: bool) -> None:
     """Give servo OLD the ID NEW (refused if NEW already answers)."""
-    from gimbalctl.servo_identity import set_id
-    from gimbalctl.servo_registers import read_register
+    from gimbalctl.servo.identity import set_id
+    from gimbalctl.servo.registers import read_register
 
     with open_servo(session, baud, old) as (bus, before):
         now = set_id(bus, old, new)
@@ -169,8 +169,8 @@ def set_id_command(session: Session, old: int, new: int, baud: int | None,
 def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int | None,
                      as_json: bool) -> None:
     """Switch servo ID to BAUD and check that it answers there."""
-    from gimbalctl.servo_identity import set_baud
-    from gimbalctl.servo_registers import read_register
+    from gimbalctl.servo.identity import set_baud
+    from gimbalctl.servo.registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         now = set_baud(bus, servo_id, new_baud)
@@ -185,8 +185,8 @@ def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int |
 @pass_session
 def reboot_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
     """Restart servo ID's firmware (Protocol 2.0), which clears a latched hardware error."""
-    from gimbalctl.servo_identity import reboot
-    from gimbalctl.servo_registers import read_register
+    from gimbalctl.servo.identity import reboot
+    from gimbalctl.servo.registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         now = reboot(bus, servo_id)
@@ -212,8 +212,8 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
     the ID and baud (--keep-id --keep-baud).  Protocol 1.0 always resets the ID to 1 and
     the baud to 1000000.  Feetech servos have no factory reset.
     """
-    from gimbalctl.servo_identity import factory_reset, reset_target
-    from gimbalctl.servo_registers import read_register
+    from gimbalctl.servo.identity import factory_reset, reset_target
+    from gimbalctl.servo.registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         new_id, new_baud = reset_target(bus, servo_id, keep_id, keep_baud)
@@ -242,8 +242,8 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
 def read_command(session: Session, servo_id: int, register: str, baud: int | None,
                  as_json: bool) -> None:
     """Read REGISTER of servo ID: a control-table name (Present_Position) or @ADDRESS:SIZE."""
-    from gimbalctl.servo_identity import found_dict
-    from gimbalctl.servo_registers import read_register
+    from gimbalctl.servo.identity import found_dict
+    from gimbalctl.servo.registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, found):
         reading = read_register(bus, servo_id, register)
@@ -268,7 +268,7 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
     Baud_Rate moves the servo, with the checks of set-id and set-baud.  A
     Goal_Position for the servo of a configured axis must be within its joint limits.
     """
-    from gimbalctl.servo_identity import write_register
+    from gimbalctl.servo.identity import write_register
 
     with open_servo(session, baud, servo_id) as (bus, before):
         axis = next((a for a in session.config().axes
@@ -285,8 +285,8 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
 @pass_session
 def dump_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
     """Print servo ID's whole control table, raw and in units (E: EEPROM)."""
-    from gimbalctl.servo_identity import found_dict
-    from gimbalctl.servo_registers import dump
+    from gimbalctl.servo.identity import found_dict
+    from gimbalctl.servo.registers import dump
 
     with open_servo(session, baud, servo_id) as (bus, found):
         readings, refused = dump(bus, servo_id)

@@ -16,7 +16,7 @@ import click
 from gimbalctl.cli import startup
 
 if TYPE_CHECKING:
-    from gimbalctl.config import GimbalConfig
+    from gimbalctl.config.rig import GimbalConfig
     from gimbalctl.gimbal import Gimbal
 
 
@@ -33,7 +33,7 @@ class Session:
     def config(self) -> GimbalConfig:
         """The config: --config, else $GIMBALCTL_CONFIG, else the built-in simulated rig."""
         if self._config is None:
-            from gimbalctl.config import resolve_config
+            from gimbalctl.config.rig import resolve_config
 
             self._config = resolve_config(self.config_path, self.port)
         return self._config

@@ -35,7 +35,7 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
-from gimbalctl.inputs import (
+from gimbalctl.motion.inputs import (
     MAX_TEXT_BYTES,
     TARGETS,
     Aim,
@@ -53,13 +53,13 @@ from gimbalctl.inputs import (
     parse_torque,
     parse_turning,
 )
-from gimbalctl.keyframes import Keyframe, arrivals, heading_for, plan_keyframes
-from gimbalctl.motion import PathMove
+from gimbalctl.motion.keyframes import Keyframe, arrivals, heading_for, plan_keyframes
+from gimbalctl.motion.planning import PathMove
+from gimbalctl.motion.trajectory import Plan
+from gimbalctl.orientation.targets import JointAngles, LookAt, Target, look_at_orientation
 from gimbalctl.records import degrees_by_name, plan_record, status_record
 from gimbalctl.serve.controller import CancelledByStopError, Controller, Pose, ServeBusyError
 from gimbalctl.serve.planner import Planner
-from gimbalctl.targets import JointAngles, LookAt, Target, look_at_orientation
-from gimbalctl.trajectory import Plan
 
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_STREAM_HZ = 50.0

@@ -27,12 +27,12 @@ from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import TypeVar
 
-from gimbalctl.control import Clock
+from gimbalctl.control.loop import Clock
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable
-from gimbalctl.kinematics import Joints
-from gimbalctl.targets import Euler, JointAngles, LookAt
-from gimbalctl.trajectory import Plan
+from gimbalctl.mechanism.kinematics import Joints
+from gimbalctl.motion.trajectory import Plan
+from gimbalctl.orientation.targets import Euler, JointAngles, LookAt
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)

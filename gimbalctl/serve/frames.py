@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from gimbalctl.config import AxisConfig
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.config.rig import AxisConfig
+from gimbalctl.orientation.quaternion import Quaternion
 
 RETRACT, NEUTRAL, ROLL_LOCK, PITCH_LOCK, YAW_LOCK = 1, 2, 4, 8, 16
 YAW_IN_VEHICLE_FRAME, YAW_IN_EARTH_FRAME = 32, 64

@@ -27,13 +27,13 @@ from concurrent.futures import Future
 from typing import Any, ClassVar
 
 from gimbalctl import __version__
-from gimbalctl.config import GimbalConfig, MavlinkConfig
+from gimbalctl.config.rig import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.orientation.quaternion import Quaternion
+from gimbalctl.orientation.targets import JointAngles, look_at_orientation
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import Controller
-from gimbalctl.targets import JointAngles, look_at_orientation
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: its v1 dialect has no gimbals
 from pymavlink import mavutil

@@ -21,12 +21,12 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from gimbalctl.config import GimbalConfig
-from gimbalctl.kinematics import GimbalModel
-from gimbalctl.motion import plan_to
+from gimbalctl.config.rig import GimbalConfig
+from gimbalctl.mechanism.kinematics import GimbalModel
+from gimbalctl.motion.planning import plan_to
+from gimbalctl.motion.trajectory import JointState
+from gimbalctl.orientation.targets import Target
 from gimbalctl.records import plan_record
-from gimbalctl.targets import Target
-from gimbalctl.trajectory import JointState
 
 
 class Planner:

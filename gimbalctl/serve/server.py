@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from aiohttp import web
 
-from gimbalctl.config import GimbalConfig, MavlinkConfig
+from gimbalctl.config.rig import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import PortError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.serve.api import PLANNER, make_app

@@ -13,7 +13,7 @@ from __future__ import annotations
 import pytest
 
 from firmware_sim.models import MODELS
-from gimbalctl.models import SERVO_MODELS
+from gimbalctl.config.models import SERVO_MODELS
 
 _UNBOUNDED = "the driver bounds only the byte (0..255); the memory table gives the firmware's range"
 _FEETECH_BYTES = (14, 15, 21, 22, 23, 38)  # voltage limits, PID, protection time: 0..254

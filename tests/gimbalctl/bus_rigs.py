@@ -7,8 +7,8 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from gimbalctl.config import GimbalConfig, parse_config
-from gimbalctl.models import WireProtocol, servo_model
+from gimbalctl.config.models import WireProtocol, servo_model
+from gimbalctl.config.rig import GimbalConfig, parse_config
 
 RIGS: dict[WireProtocol, tuple[str, str, str]] = {
     "dynamixel2": ("XM430-W350", "XL430-W250", "XL330-M288"),

@@ -19,10 +19,7 @@ from pathlib import Path
 import pytest
 
 from gimbalctl import GimbalModel, Joint, Quaternion, default_config, load_config
-from gimbalctl.analysis import analyze
-from gimbalctl.cli.lock_report import lock_lines, report_lines
-from gimbalctl.euler import EulerSequence
-from gimbalctl.gimbal_lock import (
+from gimbalctl.analysis.lock import (
     AMPLIFICATION_CAP,
     attitude_quaternion,
     lock_set,
@@ -30,8 +27,11 @@ from gimbalctl.gimbal_lock import (
     rate_amplification,
     sphere_near_lock,
 )
-from gimbalctl.ranking import ORDERS, compare_orders, score_order
-from gimbalctl.region import Region
+from gimbalctl.analysis.ranking import ORDERS, compare_orders, score_order
+from gimbalctl.analysis.report import analyze
+from gimbalctl.cli.lock_report import lock_lines, report_lines
+from gimbalctl.orientation.euler import EulerSequence
+from gimbalctl.orientation.region import Region
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 UNIT = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -300,7 +300,7 @@ def test_analysis_round_trips_through_json() -> None:
 
 
 def test_core_analysis_imports_no_plotting_or_numerics() -> None:
-    code = ("import sys, json, gimbalctl.analysis; "
+    code = ("import sys, json, gimbalctl.analysis.report; "
             "print(json.dumps(sorted(m.split('.')[0] for m in sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
@@ -308,19 +308,20 @@ def test_core_analysis_imports_no_plotting_or_numerics() -> None:
 
 
 def test_region_stands_alone_and_the_config_needs_no_analysis() -> None:
-    code = ("import sys, json, gimbalctl.region; a = sorted(m for m in sys.modules "
-            "if m.startswith('gimbalctl')); import gimbalctl.config; "
-            "print(json.dumps([a, 'gimbalctl.analysis' in sys.modules]))")
+    code = ("import sys, json, gimbalctl.orientation.region; a = sorted(m for m in sys.modules "
+            "if m.startswith('gimbalctl')); import gimbalctl.config.rig; "
+            "print(json.dumps([a, 'gimbalctl.analysis.report' in sys.modules]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert json.loads(out) == [["gimbalctl", "gimbalctl.region"], False]
+    assert json.loads(out) == [["gimbalctl", "gimbalctl.orientation", "gimbalctl.orientation.region"],
+                                 False]
 
 
 def test_plot_map_writes_a_png(tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
     from matplotlib.image import imread
 
-    from gimbalctl.analysis_plot import plot_map
+    from gimbalctl.plot.lock_map import plot_map
 
     analysis = analyze(default_config(), Region.parse(LOOK_DOWN_REGION))
     for quantity in ("distance", "amplification"):

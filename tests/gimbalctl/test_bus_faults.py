@@ -13,6 +13,7 @@ from firmware_sim.clock import ManualClock
 from firmware_sim.link import Link
 from firmware_sim.servo import SimServo
 from gimbalctl.bus import JointBus, open_bus
+from gimbalctl.config.models import WireProtocol
 from gimbalctl.errors import (
     BusError,
     BusTimeoutError,
@@ -20,7 +21,6 @@ from gimbalctl.errors import (
     ServoFaultError,
     UnreachableError,
 )
-from gimbalctl.models import WireProtocol
 
 from .bus_rigs import PROTOCOLS, logged_frames, rig_config, sim_url
 

@@ -8,8 +8,8 @@ import os
 import pytest
 
 from gimbalctl.bus import open_bus
-from gimbalctl.config import BusConfig
-from gimbalctl.models import PROTOCOLS
+from gimbalctl.config.models import PROTOCOLS
+from gimbalctl.config.rig import BusConfig
 
 PORT = os.environ.get("GIMBALCTL_TEST_PORT", "")
 pytestmark = pytest.mark.skipif(not PORT, reason="GIMBALCTL_TEST_PORT is not set")

@@ -14,8 +14,8 @@ from firmware_sim.protocols import dxl2
 from firmware_sim.servo import SimServo
 from gimbalctl.bus import JointBus, backend_class, open_bus
 from gimbalctl.bus.dynamixel import Protocol2Bus
+from gimbalctl.config.models import WireProtocol, servo_model
 from gimbalctl.errors import BusError
-from gimbalctl.models import WireProtocol, servo_model
 
 from .bus_rigs import PROTOCOLS, RIGS, logged_frames, rig_config, sim_url
 

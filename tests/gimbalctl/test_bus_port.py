@@ -18,9 +18,9 @@ import pytest
 
 from firmware_sim import state
 from gimbalctl.bus import JointBus, open_bus
-from gimbalctl.config import config_to_toml
+from gimbalctl.config.models import WireProtocol
+from gimbalctl.config.rig import config_to_toml
 from gimbalctl.errors import BusError, PortError
-from gimbalctl.models import WireProtocol
 
 from .bus_rigs import rig_config, sim_url
 

@@ -9,8 +9,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gimbalctl import GimbalModel
-from gimbalctl.calibration import calibrated, full_range, nudged
-from gimbalctl.config import default_config
+from gimbalctl.config.rig import default_config
+from gimbalctl.mechanism.calibration import calibrated, full_range, nudged
 
 
 def test_full_range_is_the_servos_single_turn() -> None:

@@ -151,7 +151,7 @@ def test_verbose_logs_retries_and_the_port_on_stderr() -> None:
     json.loads(done.stdout)  # the log stays off stdout
     assert "gimbalctl: gimbalctl.bus.base: opened sim://lossy" in done.stderr
     assert "timeouts (try 1 of 3)" in done.stderr
-    assert "gimbalctl: gimbalctl.config: config <built-in>" in done.stderr
+    assert "gimbalctl: gimbalctl.config.rig: config <built-in>" in done.stderr
     quiet = cli("--port", "sim://lossy?drop=0.3&seed=3", "status")
     assert quiet.returncode == 0 and quiet.stderr == ""
 
@@ -184,7 +184,7 @@ def test_ctrl_c_while_the_commands_load_exits_130_without_a_traceback(tmp_path: 
 
         sys.meta_path.insert(0, Interrupt())
     """))
-    for module in ("click", "gimbalctl.cli.app", "gimbalctl.cli.inspect", "gimbalctl.config",
+    for module in ("click", "gimbalctl.cli.app", "gimbalctl.cli.inspect", "gimbalctl.config.rig",
                    "gimbalctl.gimbal"):
         done = spawn("status", script=True,
                      env={"PYTHONPATH": str(tmp_path), "INTERRUPT_AT": module})

@@ -21,8 +21,8 @@ from firmware_sim.clock import RealClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer
 from firmware_sim.servo import SimServo
-from gimbalctl.config import config_to_toml
-from gimbalctl.models import WireProtocol
+from gimbalctl.config.models import WireProtocol
+from gimbalctl.config.rig import config_to_toml
 
 from .bus_rigs import rig_config
 from .cli_runner import Input, cli, command

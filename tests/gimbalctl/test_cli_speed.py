@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from gimbalctl import GimbalModel
-from gimbalctl.config import default_config
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.config.rig import default_config
+from gimbalctl.orientation.quaternion import Quaternion
 
 from .cli_runner import ok
 

@@ -89,7 +89,7 @@ def test_a_mistyped_command_is_matched_against_every_command() -> None:
 HELP_NEEDS_NONE_OF = {
     "logging", "json", "serial", "dynamixel_sdk", "scservo_sdk", "ruckig", "firmware_sim",
     "aiohttp", "tomlkit", "pymavlink", "numpy", "matplotlib", "tomllib", "socket",
-    "gimbalctl.config", "gimbalctl.gimbal", "gimbalctl.control", "gimbalctl.cli.session",
+    "gimbalctl.config.rig", "gimbalctl.gimbal", "gimbalctl.control.loop", "gimbalctl.cli.session",
     # click sizes help with shutil, which imports bz2, lzma and zlib; the signal handlers
     # are for commands
     "shutil", "bz2", "lzma", "zlib", "signal",
@@ -120,9 +120,10 @@ def test_the_help_is_as_wide_as_click_would_make_it(monkeypatch: pytest.MonkeyPa
 STATUS_NEEDS_NONE_OF = {
     # the logging package, the control loop, motion planning, recording, serve, other
     # protocols' SDKs
-    "logging", "gimbalctl.control", "gimbalctl.braking", "gimbalctl.tracking",
-    "gimbalctl.trajectory", "gimbalctl.targets", "gimbalctl.telemetry",
-    "ruckig", "gimbalctl.motion", "gimbalctl.keyframes", "gimbalctl.jog_frames",
+    "logging", "gimbalctl.control.loop", "gimbalctl.motion.braking", "gimbalctl.motion.tracking",
+    "gimbalctl.motion.trajectory", "gimbalctl.orientation.targets", "gimbalctl.control.telemetry",
+    "ruckig", "gimbalctl.motion.planning", "gimbalctl.motion.keyframes",
+    "gimbalctl.orientation.frames",
     "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
     "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.cli.remote",
@@ -133,7 +134,7 @@ STATUS_NEEDS_NONE_OF = {
 def test_a_status_on_sim_imports_only_what_it_uses() -> None:
     loaded = imported("--port", "sim://startup?state=none", "status")
     assert {"dynamixel_sdk", "serial", "firmware_sim.urlhandler.protocol_sim",
-            "gimbalctl.gimbal", "gimbalctl.kinematics"} <= loaded
+            "gimbalctl.gimbal", "gimbalctl.mechanism.kinematics"} <= loaded
     assert loaded & STATUS_NEEDS_NONE_OF == set()
 
 
@@ -157,11 +158,11 @@ def test_a_status_on_a_device_path_does_not_import_the_simulator() -> None:
 def test_debug_records_reach_logging_once_it_is_set_up(caplog: pytest.LogCaptureFixture) -> None:
     import logging
 
-    from gimbalctl.config import resolve_config
+    from gimbalctl.config.rig import resolve_config
 
     with caplog.at_level(logging.DEBUG, logger="gimbalctl"):
         resolve_config(None, "sim://debuglog", environ={})
-    (config, port) = [r for r in caplog.records if r.name == "gimbalctl.config"]
+    (config, port) = [r for r in caplog.records if r.name == "gimbalctl.config.rig"]
     assert config.getMessage().startswith("config <built-in> (")
     assert port.getMessage() == "port sim://debuglog replaces bus.port sim://default"
     assert config.funcName == port.funcName == "resolve_config"  # the caller, not DebugLog

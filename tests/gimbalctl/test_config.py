@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gimbalctl.config import (
+from gimbalctl.config.rig import (
     SANE_RANGES,
     AxisConfig,
     BusConfig,

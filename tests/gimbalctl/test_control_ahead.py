@@ -10,7 +10,7 @@ import pytest
 
 from firmware_sim import state
 from gimbalctl import JointAngles
-from gimbalctl.control import Controller
+from gimbalctl.control.loop import Controller
 from gimbalctl.gimbal import Gimbal
 
 from .test_gimbal import open_sim

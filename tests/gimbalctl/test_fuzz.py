@@ -42,7 +42,7 @@ from hypothesis import strategies as st
 
 from firmware_sim import state
 from gimbalctl import default_config
-from gimbalctl.config import load_config, parse_config
+from gimbalctl.config.rig import load_config, parse_config
 from gimbalctl.errors import ConfigError
 from gimbalctl.serve import frames
 from gimbalctl.serve.api import make_app
@@ -867,7 +867,7 @@ def test_mavlink_refuses_nonsense_and_keeps_running_within_the_limits() -> None:
 # -- config files ----------------------------------------------------------------------------
 
 REPO = Path(__file__).resolve().parents[2]
-CONFIG_FILES = (REPO / "gimbalctl" / "builtin.toml", *sorted((REPO / "configs").glob("*.toml")))
+CONFIG_FILES = (REPO / "gimbalctl" / "config" / "builtin.toml", *sorted((REPO / "configs").glob("*.toml")))
 EVERY_KEY = """
 [mavlink]
 connection = "udpout:127.0.0.1:14550"

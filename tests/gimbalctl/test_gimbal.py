@@ -29,8 +29,8 @@ from gimbalctl import (
     default_config,
 )
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.keyframes import Keyframe
-from gimbalctl.targets import Euler, JointAngles
+from gimbalctl.motion.keyframes import Keyframe
+from gimbalctl.orientation.targets import Euler, JointAngles
 
 R = math.radians
 _names = itertools.count()

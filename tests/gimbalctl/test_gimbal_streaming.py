@@ -14,7 +14,7 @@ import pytest
 
 from gimbalctl import Quaternion
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.targets import Euler, JointAngles, LookAt
+from gimbalctl.orientation.targets import Euler, JointAngles, LookAt
 from tests.gimbalctl.test_gimbal import open_sim
 
 R = math.radians

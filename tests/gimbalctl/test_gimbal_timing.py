@@ -27,9 +27,9 @@ from firmware_sim.link import Link
 from firmware_sim.rig import default_rig
 from firmware_sim.tcp import TcpServer
 from gimbalctl import BusError, Quaternion, default_config
-from gimbalctl.config import config_to_toml
+from gimbalctl.config.rig import config_to_toml
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.targets import Euler, JointAngles
+from gimbalctl.orientation.targets import Euler, JointAngles
 from tests.gimbalctl.test_gimbal import open_sim
 
 R = math.radians

@@ -20,8 +20,8 @@ def test_import_gimbalctl_loads_no_heavy_modules() -> None:
 
 
 def test_the_version_is_the_installed_packages_and_read_only_when_asked() -> None:
-    code = ("import sys, json, gimbalctl, gimbalctl.cli.app, gimbalctl.config; "
-            "gimbalctl.config.default_config(); before = 'importlib.metadata' in sys.modules; "
+    code = ("import sys, json, gimbalctl, gimbalctl.cli.app, gimbalctl.config.rig; "
+            "gimbalctl.config.rig.default_config(); before = 'importlib.metadata' in sys.modules; "
             "from importlib.metadata import version; "
             "print(json.dumps([before, gimbalctl.__version__, version('gimbalctl')]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gimbalctl.jog_frames import horizontal_axis, turned
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.orientation.frames import horizontal_axis, turned
+from gimbalctl.orientation.quaternion import Quaternion
 
 pans = st.floats(-180, 180)
 tilts = st.floats(-80, 80)

@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError, default_config
-from gimbalctl.kinematics import HOLD_BAND
-from gimbalctl.quaternion import AXES, cross
+from gimbalctl.mechanism.kinematics import HOLD_BAND
+from gimbalctl.orientation.quaternion import AXES, cross
 from tests.gimbalctl.strategies import INTRINSIC, scipy_xyzw, unit_quaternions
 
 TAU = 2 * math.pi

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gimbalctl import limits
-from gimbalctl.config import AxisConfig
+from gimbalctl.config.rig import AxisConfig
 from gimbalctl.errors import UnreachableError
+from gimbalctl.mechanism import limits
 
 from .bus_rigs import RIGS, rig_config, sim_url
 

@@ -50,7 +50,7 @@ import pytest
 from pymavlink import mavutil
 
 from gimbalctl import default_config
-from gimbalctl.config import MavlinkConfig, config_to_toml
+from gimbalctl.config.rig import MavlinkConfig, config_to_toml
 from gimbalctl.serve.client import ServeClient
 from gimbalctl.serve.locate import RunningServe, socket_path
 from gimbalctl.serve.mavlink import ML, model_name  # (which makes pymavlink's MAVLink 2)

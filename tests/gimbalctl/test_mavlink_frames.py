@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import default_config
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.serve import frames
 
 from .strategies import angles, scipy_xyzw, unit_quaternions

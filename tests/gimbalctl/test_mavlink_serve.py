@@ -26,7 +26,7 @@ from pymavlink import mavutil
 
 from firmware_sim.clock import GatedClock
 from gimbalctl import default_config
-from gimbalctl.config import MavlinkConfig
+from gimbalctl.config.rig import MavlinkConfig
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import Controller
 from gimbalctl.serve.mavlink import ML, RATE_LAPSE_S, MavlinkEndpoint
@@ -510,7 +510,7 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
     before the next (this thread sends them all; no thread to start and wait for each)."""
     from firmware_sim import state
     from gimbalctl.gimbal import Gimbal
-    from gimbalctl.targets import JointAngles
+    from gimbalctl.orientation.targets import JointAngles
 
     base = default_config()
     name = f"soak{free_udp_port()}"

@@ -10,7 +10,7 @@ import scservo_sdk
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gimbalctl.models import (
+from gimbalctl.config.models import (
     MAX_SERVO_ID,
     PROTOCOLS,
     SERVO_MODELS,

@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gimbalctl import GimbalModel, Joint, MotionError, Quaternion, UnreachableError
-from gimbalctl.keyframes import Keyframe, plan_keyframes, squad, squad_controls
-from gimbalctl.motion import PathMove, plan_joint_move, plan_move, time_path
-from gimbalctl.trajectory import JointState, Plan, camera_speed, rest_to_rest_time
+from gimbalctl.motion.keyframes import Keyframe, plan_keyframes, squad, squad_controls
+from gimbalctl.motion.planning import PathMove, plan_joint_move, plan_move, time_path
+from gimbalctl.motion.trajectory import JointState, Plan, camera_speed, rest_to_rest_time
 
 R = math.radians
 SPEED, ACCEL = R(180), R(720)

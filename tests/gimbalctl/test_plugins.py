@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from gimbalctl import plugins
 from gimbalctl.bus import JointBus, backend_class, open_bus
-from gimbalctl.config import BusConfig, config_to_toml, parse_config
+from gimbalctl.config import plugins
+from gimbalctl.config.models import PROTOCOLS, servo_model, wire_protocols
+from gimbalctl.config.rig import BusConfig, config_to_toml, parse_config
 from gimbalctl.errors import ConfigError
-from gimbalctl.models import PROTOCOLS, servo_model, wire_protocols
 
 from .bus_rigs import rig_config, sim_url
 from .cli_runner import cli
@@ -33,7 +33,7 @@ from dataclasses import replace
 
 from gimbalctl.bus.dynamixel import Protocol2Bus
 from gimbalctl.bus.sdk import PacketHandler
-from gimbalctl.models import servo_model
+from gimbalctl.config.models import servo_model
 
 
 class ToyBus(Protocol2Bus):

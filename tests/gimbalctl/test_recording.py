@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from gimbalctl.cli.status_view import status_lines
+from gimbalctl.control.telemetry import Recorder, read_recording
 from gimbalctl.gimbal import Gimbal
+from gimbalctl.orientation.targets import JointAngles
 from gimbalctl.records import status_record
-from gimbalctl.targets import JointAngles
-from gimbalctl.telemetry import Recorder, read_recording
 
 from .test_gimbal import open_sim
 

@@ -139,7 +139,7 @@ def _gone(pid: int) -> None:
     ({"look_at": [0, 0, 0]}, "the point is where the camera is"),
     ({"euler": [1, 2, 3], "sped": 4}, "unknown field 'sped'"),
     ({"euler": ["a", 2, 3]}, "euler: 'a' is not a number"),
-    # The command line's bounds, on every field (gimbalctl.inputs):
+    # The command line's bounds, on every field (gimbalctl.motion.inputs):
     ({"euler": [1e308, 0, 0]}, "euler: 1e+308 is outside ±3600"),
     ({"joints": [-4000, 0, 0]}, "joints: -4000 is outside ±3600"),
     ({"quat": [1e308] * 4}, "quat: 1e+308 is outside ±1e+06"),
@@ -371,7 +371,7 @@ def test_a_fault_is_409() -> None:
 
 def test_run_reaches_the_first_keyframe_at_its_own_time_as_a_local_run_does() -> None:
     async def test(ctl: Controller, client: Client) -> None:
-        from gimbalctl.quaternion import Quaternion
+        from gimbalctl.orientation.quaternion import Quaternion
 
         first = list(Quaternion.from_euler("ZYX", (30, 0, 0), degrees=True).as_wxyz())
         start = ctl.clock.monotonic()
@@ -384,7 +384,7 @@ def test_run_reaches_the_first_keyframe_at_its_own_time_as_a_local_run_does() ->
 
 def test_a_run_under_way_says_how_far_it_has_got() -> None:
     async def test(ctl: Controller, client: Client) -> None:
-        from gimbalctl.quaternion import Quaternion
+        from gimbalctl.orientation.quaternion import Quaternion
 
         def quat(pan: float) -> list[float]:
             return list(Quaternion.from_euler("ZYX", (pan, 0, 0), degrees=True).as_wxyz())
@@ -411,7 +411,7 @@ def test_a_run_under_way_says_how_far_it_has_got() -> None:
 
 def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
     async def test(ctl: Controller, client: Client) -> None:
-        from gimbalctl.quaternion import Quaternion
+        from gimbalctl.orientation.quaternion import Quaternion
 
         def quat(pan: float) -> list[float]:
             return list(Quaternion.from_euler("ZYX", (pan, 0, 0), degrees=True).as_wxyz())

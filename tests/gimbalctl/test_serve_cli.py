@@ -236,7 +236,7 @@ def test_mavlink_from_the_config_table_in_mavlink_2(tmp_path: Path,
     import socket
 
     from gimbalctl import default_config
-    from gimbalctl.config import config_to_toml
+    from gimbalctl.config.rig import config_to_toml
 
     monkeypatch.delenv("MAVLINK20", raising=False)  # MAVLink 2 whatever the environment says
     monkeypatch.setenv("MAVLINK_DIALECT", "minimal")
@@ -405,7 +405,7 @@ def test_a_plain_status_through_the_serve_takes_the_lean_path_and_says_the_same(
     assert lean["json"]["quaternion"] == pytest.approx(full["json"]["quaternion"], abs=1e-8)
     # The port from a config file, and from the environment, lead to the same serve.
     config = tmp_path / "rig.toml"
-    from gimbalctl.config_source import builtin_text
+    from gimbalctl.config.source import builtin_text
 
     config.write_text(builtin_text().replace('port = "sim://default"',
                                              f'port = "{serve.port}"'))
@@ -414,7 +414,7 @@ def test_a_plain_status_through_the_serve_takes_the_lean_path_and_says_the_same(
     # The lean path imports neither click nor the gimbal's classes.
     probe = ("import sys; from gimbalctl.cli import main; "
              f"main(['--port={serve.port}', 'status', '--json']); "
-             "print(sorted(m for m in ('click', 'gimbalctl.gimbal', 'gimbalctl.config', "
+             "print(sorted(m for m in ('click', 'gimbalctl.gimbal', 'gimbalctl.config.rig', "
              "'dynamixel_sdk') if m in sys.modules), file=sys.stderr)")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=60, check=True)

@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from gimbalctl import ConfigError, default_config
-from gimbalctl.config import MavlinkConfig, config_to_toml, parse_config
+from gimbalctl.config.rig import MavlinkConfig, config_to_toml, parse_config
 
 BUILTIN = tomllib.loads(config_to_toml(default_config()))
 

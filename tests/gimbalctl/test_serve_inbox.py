@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 
+from gimbalctl.orientation.targets import JointAngles
 from gimbalctl.serve.controller import (
     MAX_QUEUED,
     CancelledByStopError,
@@ -22,7 +23,6 @@ from gimbalctl.serve.controller import (
     _Inbox,
     _Job,
 )
-from gimbalctl.targets import JointAngles
 
 from .serve_rigs import joints_deg, running_controller, still
 

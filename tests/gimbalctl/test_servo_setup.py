@@ -15,9 +15,9 @@ from firmware_sim import state
 from firmware_sim.bus import SimBus
 from firmware_sim.servo import SimServo
 from gimbalctl.bus import ServoBus, open_bus
-from gimbalctl.config import GimbalConfig
-from gimbalctl.models import WireProtocol, servo_model
-from gimbalctl.servo_identity import (
+from gimbalctl.config.models import WireProtocol, servo_model
+from gimbalctl.config.rig import GimbalConfig
+from gimbalctl.servo.identity import (
     factory_reset,
     find_servo,
     identify,
@@ -26,8 +26,8 @@ from gimbalctl.servo_identity import (
     set_id,
     write_register,
 )
-from gimbalctl.servo_registers import Reading, Unlocked, dump, read_register, resolve_register
-from gimbalctl.servo_setup import AxisSetup, setup_axes
+from gimbalctl.servo.registers import Reading, Unlocked, dump, read_register, resolve_register
+from gimbalctl.servo.setup import AxisSetup, setup_axes
 
 from .bus_rigs import RIGS, logged_frames, rig_config
 

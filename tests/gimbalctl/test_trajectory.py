@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gimbalctl import GimbalModel, Joint
-from gimbalctl.braking import braking_rate, short_of, stopping_distance, within_limits
-from gimbalctl.trajectory import JointState, braking, joint_move, rest_to_rest_time, track
+from gimbalctl.motion.braking import braking_rate, short_of, stopping_distance, within_limits
+from gimbalctl.motion.trajectory import JointState, braking, joint_move, rest_to_rest_time, track
 
 R = math.radians
 SPEED, ACCEL = R(180), R(720)
@@ -94,7 +94,7 @@ def test_tracking_intercepts_a_moving_target_and_rides_along() -> None:
 
 
 def test_a_step_ruckig_cannot_plan_is_still_a_bounded_step_onto_the_target() -> None:
-    from gimbalctl.trajectory import _step_towards
+    from gimbalctl.motion.trajectory import _step_towards
 
     model = rig()
     state = JointState((0.0, 0.0, 0.0), (SPEED, 0.0, 0.0))

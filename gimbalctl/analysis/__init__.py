@@ -1,0 +1,1 @@
+"""Gimbal-lock analysis of a mechanism: where it locks, how the axis orders rank."""

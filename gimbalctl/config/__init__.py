@@ -1,0 +1,1 @@
+"""The config: the data a rig is made of (its TOML, the servo models, the servo families)."""

@@ -1,0 +1,1 @@
+"""The control loop: its cycle on measured time, its timing, its telemetry."""

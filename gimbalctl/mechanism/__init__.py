@@ -1,0 +1,1 @@
+"""The mechanism: kinematics, the joint-limit rule, calibration."""

@@ -1,0 +1,1 @@
+"""Motion: trajectories, planned moves, keyframes, braking, streamed setpoints, inputs."""

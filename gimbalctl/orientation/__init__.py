@@ -1,0 +1,1 @@
+"""Orientations: quaternions, Euler sequences, targets, frames, regions of attitudes."""

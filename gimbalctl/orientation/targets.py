@@ -1,0 +1,105 @@
+"""What a move can aim at, besides a Quaternion: Euler angles, joint angles, a point.
+
+Each target turns into an orientation (or, for joint angles, joint goals)
+through the gimbal's model, so every kind of target goes through the same
+solver and the same planner.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from gimbalctl.orientation.quaternion import Quaternion
+
+
+def _three(values: Sequence[float], what: str) -> tuple[float, float, float]:
+    if len(values) != 3:
+        raise ValueError(f"{what} takes 3 values, got {len(values)}")
+    a, b, c = (float(v) for v in values)
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        raise ValueError(f"{what} must be finite, got {tuple(values)}")
+    return a, b, c
+
+
+@dataclass(frozen=True, slots=True)
+class Euler:
+    """Euler angles in sequence ``seq`` (None: the mechanism's own axis order)."""
+
+    angles: tuple[float, float, float]
+    seq: str | None = None
+    degrees: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "angles", _three(self.angles, "Euler angles"))
+
+    def quaternion(self, mechanism_seq: str) -> Quaternion:
+        """The orientation these angles describe."""
+        return Quaternion.from_euler(self.seq or mechanism_seq, self.angles, degrees=self.degrees)
+
+
+@dataclass(frozen=True, slots=True)
+class JointAngles:
+    """Joint angles in axis order, base to camera."""
+
+    angles: tuple[float, float, float]
+    degrees: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "angles", _three(self.angles, "joint angles"))
+
+    @property
+    def radians(self) -> tuple[float, float, float]:
+        """The angles in radians."""
+        if not self.degrees:
+            return self.angles
+        a, b, c = self.angles
+        return math.radians(a), math.radians(b), math.radians(c)
+
+
+def look_at_orientation(point: Sequence[float], current: Quaternion) -> Quaternion:
+    """The orientation whose optical axis (+x) points at ``point``, horizon level.
+
+    The camera's y axis (left) is kept horizontal.  Looking straight up or
+    down the horizon is undefined, so the current camera's left direction is
+    kept instead.
+    """
+    dx, dy, dz = _three(point, "a look-at point")
+    n = math.hypot(dx, dy, dz)
+    if n == 0.0:
+        raise ValueError("the look-at point is the camera's own position")
+    dx, dy, dz = dx / n, dy / n, dz / n
+    # Left = up x forward, horizontal; fall back to the current left near vertical.
+    lx, ly, lz = -dy, dx, 0.0
+    ln = math.hypot(lx, ly)
+    if ln < 1e-9:
+        cx, cy, cz = current.rotate((0.0, 1.0, 0.0))
+        # Remove the part along the view direction.
+        dot = cx * dx + cy * dy + cz * dz
+        lx, ly, lz = cx - dot * dx, cy - dot * dy, cz - dot * dz
+        ln = math.sqrt(lx * lx + ly * ly + lz * lz)
+    lx, ly, lz = lx / ln, ly / ln, lz / ln
+    # Up completes the right-handed frame: up = forward x left.
+    ux, uy, uz = dy * lz - dz * ly, dz * lx - dx * lz, dx * ly - dy * lx
+    return Quaternion.from_matrix(((dx, lx, ux), (dy, ly, uy), (dz, lz, uz)))
+
+
+@dataclass(frozen=True, slots=True)
+class LookAt:
+    """A point for the optical axis to point at (base frame, any unit), horizon level."""
+
+    point: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "point", _three(self.point, "a look-at point"))
+
+    def quaternion(self, current: Quaternion) -> Quaternion:
+        """The orientation that looks at the point (``current`` settles straight up/down)."""
+        return look_at_orientation(self.point, current)
+
+
+Target = Quaternion | Euler | JointAngles
+"""What a move goes to."""
+Setpointable = Quaternion | Euler | JointAngles | LookAt
+"""What a streamed setpoint is: a target, or a point to look at."""

@@ -1,0 +1,1 @@
+"""Pictures (the ``plot`` extra, matplotlib): the lock map, a recorded move."""

@@ -105,11 +105,13 @@ def _sim_name(session: Session, name: str | None) -> str:
     return rest.partition("?")[0]
 
 
-def _firmware_sim(*args: str) -> str:
-    """Run ``python -m firmware_sim ARGS`` isolated (``-I``: no module from the working
-    directory or PYTHONPATH can stand in for it); its output, or its error as ours."""
+def _firmware_sim(session: Session, name: str | None, command: str, *flags: str) -> str:
+    """Run ``python -m firmware_sim COMMAND FLAGS -- NAME`` (NAME as ``_sim_name`` gives it)
+    isolated (``-I``: no module from the working directory or PYTHONPATH can stand in for
+    it); its output, or its error as ours."""
     import subprocess
 
+    args = [command, *flags, "--", _sim_name(session, name)]
     done = subprocess.run([sys.executable, "-I", "-m", "firmware_sim", *args],
                           capture_output=True, text=True, check=False)
     if done.returncode != 0:
@@ -138,8 +140,7 @@ def sim_group() -> None:
 def sim_reset(session: Session, name: str | None, forget: bool, as_json: bool) -> None:
     """Power-cycle the simulated servos: RAM settings back to their defaults (torque off),
     EEPROM settings and positions kept, as switching a real gimbal off and on."""
-    said = _firmware_sim("reset", *(["--forget"] if forget else []), "--",
-                         _sim_name(session, name))
+    said = _firmware_sim(session, name, "reset", *(["--forget"] if forget else []))
     if as_json:
         emit_json({"reset": said})
     else:
@@ -152,8 +153,7 @@ def sim_reset(session: Session, name: str | None, forget: bool, as_json: bool) -
 @pass_session
 def sim_status(session: Session, name: str | None, as_json: bool) -> None:
     """What the simulator has saved: its servos, their positions."""
-    click.echo(_firmware_sim("status", *(["--json"] if as_json else []), "--",
-                             _sim_name(session, name)))
+    click.echo(_firmware_sim(session, name, "status", *(["--json"] if as_json else [])))
 
 
 def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:

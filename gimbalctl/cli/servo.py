@@ -64,6 +64,20 @@ def report(as_json: bool, message: str, before: Found, now: Found,
     click.echo(f"now answers as {where(now)}: " + ", ".join(r.text() for r in readings))
 
 
+def change_servo(session: Session, baud: int | None, servo_id: int, as_json: bool,
+                 change: Callable[[ServoBus, Found], Found], message: Callable[[Found], str],
+                 registers: Sequence[str]) -> None:
+    """Find servo ``servo_id``, ``change`` it (which returns where it answers now) and
+    report that: ``message`` of the servo as it was, ``registers`` read back where it is
+    now.  The one path of set-id, set-baud, reboot and factory-reset."""
+    from gimbalctl.servo.registers import read_register
+
+    with open_servo(session, baud, servo_id) as (bus, before):
+        now = change(bus, before)
+        report(as_json, message(before), before, now,
+               [read_register(bus, now.servo_id, name) for name in registers])
+
+
 @click.group("servo")
 def servo_group() -> None:
     """Set servos up: IDs, baud rates, registers, reboot, factory reset.
@@ -152,12 +166,9 @@ def set_id_command(session: Session, old: int, new: int, baud: int | None,
                    as_json: bool) -> None:
     """Give servo OLD the ID NEW (refused if NEW already answers)."""
     from gimbalctl.servo.identity import set_id
-    from gimbalctl.servo.registers import read_register
 
-    with open_servo(session, baud, old) as (bus, before):
-        now = set_id(bus, old, new)
-        report(as_json, f"servo {old} is now servo {new}", before, now,
-               [read_register(bus, new, "ID")])
+    change_servo(session, baud, old, as_json, lambda bus, _: set_id(bus, old, new),
+                 lambda _: f"servo {old} is now servo {new}", ("ID",))
 
 
 @servo_group.command("set-baud")
@@ -170,12 +181,11 @@ def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int |
                      as_json: bool) -> None:
     """Switch servo ID to BAUD and check that it answers there."""
     from gimbalctl.servo.identity import set_baud
-    from gimbalctl.servo.registers import read_register
 
-    with open_servo(session, baud, servo_id) as (bus, before):
-        now = set_baud(bus, servo_id, new_baud)
-        report(as_json, f"servo {servo_id} moved from {before.baudrate} to {new_baud} baud",
-               before, now, [read_register(bus, servo_id, "Baud_Rate")])
+    change_servo(session, baud, servo_id, as_json,
+                 lambda bus, _: set_baud(bus, servo_id, new_baud),
+                 lambda before: f"servo {servo_id} moved from {before.baudrate} to "
+                                f"{new_baud} baud", ("Baud_Rate",))
 
 
 @servo_group.command("reboot")
@@ -186,13 +196,30 @@ def set_baud_command(session: Session, servo_id: int, new_baud: int, baud: int |
 def reboot_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
     """Restart servo ID's firmware (Protocol 2.0), which clears a latched hardware error."""
     from gimbalctl.servo.identity import reboot
-    from gimbalctl.servo.registers import read_register
 
-    with open_servo(session, baud, servo_id) as (bus, before):
-        now = reboot(bus, servo_id)
-        report(as_json, f"servo {servo_id} rebooted", before, now,
-               [read_register(bus, servo_id, n) for n in ("Torque_Enable",
-                                                           "Hardware_Error_Status")])
+    change_servo(session, baud, servo_id, as_json, lambda bus, _: reboot(bus, servo_id),
+                 lambda _: f"servo {servo_id} rebooted",
+                 ("Torque_Enable", "Hardware_Error_Status"))
+
+
+def _confirmed_reset(bus: ServoBus, before: Found, keep_id: bool, keep_baud: bool,
+                     yes: bool) -> Found:
+    """Factory-reset the servo found as ``before``, once the user says yes (or ``yes``
+    does): the question names where it will answer, so nobody loses a servo unawares."""
+    from gimbalctl.servo.identity import factory_reset, reset_target
+
+    new_id, new_baud = reset_target(bus, before.servo_id, keep_id, keep_baud)
+    if not yes:
+        question = (f"reset {where(before)} to factory settings (it will answer at ID "
+                    f"{new_id}, {new_baud} baud)?")
+        try:
+            confirmed = click.confirm(question, err=True)
+        except click.Abort:
+            confirmed = False
+        _end_answer()
+        if not confirmed:
+            fail("factory reset not confirmed: nothing written", code=DECLINED)
+    return factory_reset(bus, before.servo_id, keep_id=keep_id, keep_baud=keep_baud)
 
 
 @servo_group.command("factory-reset")
@@ -212,25 +239,10 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
     the ID and baud (--keep-id --keep-baud).  Protocol 1.0 always resets the ID to 1 and
     the baud to 1000000.  Feetech servos have no factory reset.
     """
-    from gimbalctl.servo.identity import factory_reset, reset_target
-    from gimbalctl.servo.registers import read_register
-
-    with open_servo(session, baud, servo_id) as (bus, before):
-        new_id, new_baud = reset_target(bus, servo_id, keep_id, keep_baud)
-        if not yes:
-            question = (f"reset {where(before)} to factory settings (it will answer at ID "
-                        f"{new_id}, {new_baud} baud)?")
-            try:
-                confirmed = click.confirm(question, err=True)
-            except click.Abort:
-                confirmed = False
-            _end_answer()
-            if not confirmed:
-                fail("factory reset not confirmed: nothing written", code=DECLINED)
-        now = factory_reset(bus, servo_id, keep_id=keep_id, keep_baud=keep_baud)
-        report(as_json, f"servo {servo_id} reset to factory settings", before, now,
-               [read_register(bus, now.servo_id, n) for n in ("ID", "Baud_Rate",
-                                                               "Return_Delay_Time")])
+    change_servo(session, baud, servo_id, as_json,
+                 lambda bus, before: _confirmed_reset(bus, before, keep_id, keep_baud, yes),
+                 lambda _: f"servo {servo_id} reset to factory settings",
+                 ("ID", "Baud_Rate", "Return_Delay_Time"))
 
 
 @servo_group.command("read")

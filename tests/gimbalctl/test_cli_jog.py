@@ -3,22 +3,17 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
+from tests.gimbalctl.cli_runner import spawn
 from tests.gimbalctl.test_cli import Terminal
-
-SCRIPT = str(Path(sys.executable).parent / "gimbalctl")
 
 
 def attitude(*args: str) -> list[float]:
     """Run the console script (which must succeed), then the camera's (pan, tilt, roll)."""
     for command in (args, ("status",)):
-        done = subprocess.run([SCRIPT, *command, "--json"], capture_output=True, text=True,
-                              timeout=60, check=False)
+        done = spawn(*command, "--json", script=True)
         assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)["euler_deg"]  # type: ignore[no-any-return]
 

@@ -6,7 +6,6 @@ import itertools
 import json
 import math
 import subprocess
-import sys
 import threading
 from collections.abc import Callable, Iterator
 
@@ -15,6 +14,7 @@ import pytest
 from gimbalctl import Quaternion
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.orientation.targets import Euler, JointAngles, LookAt
+from tests.gimbalctl.cli_runner import spawn
 from tests.gimbalctl.test_gimbal import open_sim
 
 R = math.radians
@@ -262,9 +262,7 @@ def test_run_for_interrupted_each_cycle_keeps_the_loops_schedule(rig: Gimbal) ->
 
 
 def follow_cli(lines: list[str], *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "gimbalctl", "follow", *args],
-                          input="".join(line + "\n" for line in lines), capture_output=True,
-                          text=True, timeout=60, check=False)
+    return spawn("follow", *args, stdin="".join(line + "\n" for line in lines))
 
 
 def test_follow_reads_json_lines_and_reports_with_json() -> None:

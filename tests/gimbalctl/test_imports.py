@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+from .cli_runner import spawn
+
 
 def test_import_gimbalctl_loads_no_heavy_modules() -> None:
     code = ("import sys, json, gimbalctl; "
@@ -29,6 +31,5 @@ def test_the_version_is_the_installed_packages_and_read_only_when_asked() -> Non
     before, ours, installed = json.loads(out)
     assert before is False  # start-up does not pay for importlib.metadata
     assert ours == installed
-    shown = subprocess.run([sys.executable, "-m", "gimbalctl", "--version"],
-                           capture_output=True, text=True, check=True).stdout
+    shown = spawn("--version", check=True).stdout
     assert shown.strip() == f"gimbalctl, version {installed}"

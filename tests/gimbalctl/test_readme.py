@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from .cli_runner import command
+
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 BLOCKS = re.findall(r"```(sh|python)\n(.*?)```", README, flags=re.DOTALL)
@@ -36,7 +38,7 @@ def commands(block: str) -> list[str]:
 def run(step: str, cwd: Path) -> None:
     words = shlex.split(step)
     if words[0] == "gimbalctl":
-        argv = [sys.executable, "-m", "gimbalctl", *words[1:]]
+        argv = command(*words[1:])
     elif words[:3] == ["python", "-m", "pytest"]:
         return  # the test suite itself: this is it
     elif words[:2] == ["python", "-m"]:

@@ -47,6 +47,14 @@ _MIN_SEGMENTS = 32  # a path gets at least this many segments to time
 # the corners of the sampled path (its direction changes at each sample).
 _ACCEL_SHARE = 0.97
 _CHECKS = 30  # rounds of local slow-downs where the curve between samples bends more
+# Where in each segment's time the timed curve is checked against the joint limits: its
+# ends and four points between, since next to the lock it bends more than the samples show.
+_CHECK_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+# The share of a segment's time its last check stops short of its end: at the end itself the
+# plan is on the next segment already (or at rest, after the last).
+_END_SHORT = 1e-9
+_OVER_TOLERANCE = 1e-9  # a ratio to a limit this little over 1 is rounding, not an overshoot
+_SLOWDOWN = 0.98  # a segment over a limit slows 2% more than its overshoot asks: a margin
 _LONGEST = 86400.0  # s: a move longer than a day is an input mistake
 
 
@@ -171,6 +179,12 @@ def _length(a: Joints, b: Joints) -> float:
     return math.sqrt((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2 + (b[2] - a[2]) ** 2)
 
 
+def _joint_state(start: Sequence[float] | JointState) -> JointState:
+    """``start`` as a joint state: joints alone are at rest."""
+    return start if isinstance(start, JointState) else JointState(
+        (float(start[0]), float(start[1]), float(start[2])))
+
+
 def plan_move(model: GimbalModel, start: Sequence[float] | JointState, target: Quaternion, *,
               mode: str = "auto", speed: float | None = None, duration: float | None = None,
               hold_tolerance: float = 1e-9) -> Plan:
@@ -187,8 +201,7 @@ def plan_move(model: GimbalModel, start: Sequence[float] | JointState, target: Q
     """
     if mode not in PATH_MODES:
         raise ValueError(f"path mode {mode!r}: expected one of {', '.join(PATH_MODES)}")
-    state = start if isinstance(start, JointState) else JointState(
-        (float(start[0]), float(start[1]), float(start[2])))
+    state = _joint_state(start)
     final = model.solve(target, state.position)  # out of reach: say so before any path
     if mode == "orientation" and state.at_rest:
         samples, quats = orientation_path(model, state.position, target, hold_tolerance)
@@ -213,8 +226,7 @@ def plan_joint_move(model: GimbalModel, start: Sequence[float] | JointState,
                     goal: Sequence[float], *, speed: float | None = None,
                     duration: float | None = None) -> Plan:
     """The time-optimal synchronised joint move to explicit joint goals (radians)."""
-    state = start if isinstance(start, JointState) else JointState(
-        (float(start[0]), float(start[1]), float(start[2])))
+    state = _joint_state(start)
     goal_j = (float(goal[0]), float(goal[1]), float(goal[2]))
     model.check_limits(goal_j)
     plan = capped_joint_move(model, state, goal_j, speed=speed)
@@ -230,7 +242,12 @@ def _check_duration(plan: Plan, duration: float) -> None:
     if duration < plan.duration * (1 - 1e-9):
         raise MotionError(f"cannot finish in {duration:g} s: the joint limits need at least "
                           f"{plan.duration:.2f} s")
-    if duration > _LONGEST:
+    _check_within_a_day(duration)
+
+
+def _check_within_a_day(duration: float) -> None:
+    """MotionError for a move longer than ``_LONGEST`` seconds (or not a number of them)."""
+    if not duration <= _LONGEST:
         raise MotionError(f"the move would take {duration:.3g} s: more than a day "
                           "(is --speed or --duration what you meant?)")
 
@@ -296,119 +313,194 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     segment's own cap in ``speeds``), and the acceleration its curvature
     needs at that speed; then a backward pass (so it can always stop in time)
     and a forward pass (it starts from rest) bound how fast ṡ² may change,
-    by the joints' acceleration limits.  Repeated samples are dropped;
+    by the joints' acceleration limits.  The timed curve is then checked
+    between the samples, and the segments it takes over a limit slowed, until
+    none is (at most ``_CHECKS`` rounds).  Repeated samples are dropped;
     ``pauses[i]`` > 0 stops at sample i and stays that long (a dwell).
     """
-    pts, qs, caps, waits = _distinct(joints, quats, speeds, pauses, speed)
-    pts, qs, caps, waits = _refined(pts, qs, caps, waits)
-    n = len(pts) - 1
-    if n == 0:  # already there: at most a pause
-        wait = waits[0]
-        count = 2 if wait > 0 else 1
-        return PathMove(mode, (0.0, wait)[:count], (pts[0],) * count, (qs[0],) * count,
-                        (0.0,) * count, ((0.0, 0.0, 0.0),) * count)
-    vmax = [j.max_speed for j in model.joints]
+    pts, qs, caps, waits = _refined(*_distinct(joints, quats, speeds, pauses, speed))
+    if len(pts) == 1:  # already there: at most a pause
+        return _standstill(mode, pts[0], qs[0], waits[0])
+    path = _Path.through(pts, qs, caps, waits)
     amax = [j.max_accel * _ACCEL_SHARE for j in model.joints]
-    lengths = [_length(pts[i], pts[i + 1]) for i in range(n)]
-    dirs = [tuple((pts[i + 1][k] - pts[i][k]) / lengths[i] for k in range(3)) for i in range(n)]
-    # At each sample: the path's direction (tangent) and curvature in joint space.
-    tangent, bend = [], []
-    for i in range(n + 1):
-        before, after = dirs[max(i - 1, 0)], dirs[min(i, n - 1)]
-        span = 0.5 * (lengths[max(i - 1, 0)] + lengths[min(i, n - 1)]) if 0 < i < n else 1.0
-        tangent.append(tuple(0.5 * (a + b) for a, b in zip(before, after, strict=True)))
-        bend.append(tuple((b - a) / span if 0 < i < n else 0.0
-                          for a, b in zip(before, after, strict=True)))
-    top = []
-    for i in range(n + 1):
-        x = math.inf  # x = ṡ²
-        for k in range(3):
-            if tangent[i][k]:
-                r = vmax[k] / tangent[i][k]  # r * r: inf, not OverflowError, for a tiny tangent
-                x = min(x, r * r)
-            if bend[i][k]:
-                x = min(x, amax[k] / abs(bend[i][k]))
-        for seg in (i - 1, i):
-            if 0 <= seg < n and caps[seg] is not None:
-                turn = qs[seg].angle_to(qs[seg + 1]) / lengths[seg]
-                if turn > 0:
-                    x = min(x, (caps[seg] / turn) ** 2)  # type: ignore[operator]
-        top.append(0.0 if i in (0, n) or waits[i] > 0 else x)
-
-    def push(seg: int, x: float, sign: float) -> float:
-        """The largest change of ṡ² per unit length on segment ``seg`` at ṡ² = x (sign:
-        speeding up or slowing down): joint acceleration = direction·s̈ + curvature·ṡ²."""
-        best = math.inf
-        for k in range(3):
-            t = dirs[seg][k]
-            c = 0.5 * (bend[seg][k] + bend[seg + 1][k])
-            if t:
-                room = amax[k] - sign * math.copysign(1.0, t) * c * x
-                best = min(best, max(room, 0.0) / abs(t))
-        return 2.0 * best
-
-    def passes(top: list[float]) -> list[float]:
-        sq = list(top)  # ṡ² at each sample
-        for i in range(n - 1, -1, -1):  # backward: able to slow down for what comes
-            sq[i] = min(sq[i], sq[i + 1] + push(i, sq[i + 1], -1.0) * lengths[i])
-        sq[0] = 0.0
-        for i in range(n):  # forward: from rest, accelerating within the limits
-            sq[i + 1] = min(sq[i + 1], sq[i] + push(i, sq[i], 1.0) * lengths[i])
-        return sq
-
-    def build(sq: list[float]) -> tuple[PathMove, list[tuple[float, float]]]:
-        """The plan, and when it is on each segment of the path."""
-        rates = [math.sqrt(max(v, 0.0)) for v in sq]
-        times = [0.0]
-        spans = []
-        out_pts, out_q, out_r, out_s = [pts[0]], [qs[0]], [0.0], [_unit(tangent[0])]
-
-        def pause(i: int) -> None:  # a dwell at sample i: a zero-length segment
-            times.append(times[-1] + waits[i])
-            out_pts.append(pts[i])
-            out_q.append(qs[i])
-            out_r.append(0.0)
-            out_s.append(_unit(tangent[i]))
-
-        for i in range(n):
-            if waits[i] > 0:
-                pause(i)
-            times.append(times[-1] + 2.0 * lengths[i] / (rates[i] + rates[i + 1]))
-            spans.append((times[-2], times[-1]))
-            out_pts.append(pts[i + 1])
-            out_q.append(qs[i + 1])
-            out_r.append(rates[i + 1])
-            out_s.append(_unit(tangent[i + 1]))
-        if waits[n] > 0:
-            pause(n)
-        plan = PathMove(mode, tuple(times), tuple(out_pts), tuple(out_q), tuple(out_r),
-                        tuple(out_s))
-        if not plan.duration <= _LONGEST:
-            raise MotionError(f"the move would take {plan.duration:.3g} s: more than a day "
-                              "(is --speed or --duration what you meant?)")
-        return plan, spans
-
-    # The curve between samples bends more than the samples show next to the lock:
-    # check each segment, and slow down locally where a joint would go over a limit.
+    top = _ceilings(path, [j.max_speed for j in model.joints], amax)
     limits = [(j.max_speed, j.max_accel) for j in model.joints]
     for _ in range(_CHECKS):
-        sq = passes(top)
-        plan, spans = build(sq)
-        slowed = False
-        for i, (t0, t1) in enumerate(spans):
-            over = 1.0
-            for f in (0.0, 0.2, 0.4, 0.6, 0.8, 1.0):
-                state = plan.state(t0 + f * (t1 - t0) * (1 - 1e-9))
-                for k, (v, a) in enumerate(limits):
-                    over = max(over, (state.velocity[k] / v) ** 2,
-                               abs(state.acceleration[k]) / a)
-            if over > 1.0 + 1e-9:
-                top[i] = min(top[i], sq[i] * 0.98 / over)
-                top[i + 1] = min(top[i + 1], sq[i + 1] * 0.98 / over)
-                slowed = True
-        if not slowed:
+        sq = _swept(path, amax, top)
+        plan, spans = _timed(mode, path, sq)
+        overs = _overshoots(plan, spans, limits)
+        if not overs:
             break
+        top = _lowered(top, sq, overs)
     return plan
+
+
+def _standstill(mode: str, point: Joints, quat: Quaternion, wait: float) -> PathMove:
+    """The plan of a path with nothing to move: the one sample, held ``wait`` s if > 0."""
+    count = 2 if wait > 0 else 1
+    return PathMove(mode, (0.0, wait)[:count], (point,) * count, (quat,) * count,
+                    (0.0,) * count, ((0.0, 0.0, 0.0),) * count)
+
+
+@dataclass(frozen=True, slots=True)
+class _Path:
+    """A path to time: its distinct samples, what is asked at each, and its shape.
+
+    ``caps[i]`` is the camera's speed cap on segment i (None: no cap) and
+    ``waits[i]`` the dwell at sample i; ``lengths[i]`` and ``dirs[i]`` are
+    segment i's joint-space length and unit direction, ``tangents[i]`` and
+    ``bends[i]`` the path's direction and curvature at sample i.
+    """
+
+    points: Sequence[Joints]
+    quats: Sequence[Quaternion]
+    caps: Sequence[float | None]
+    waits: Sequence[float]
+    lengths: Sequence[float]
+    dirs: Sequence[tuple[float, ...]]
+    tangents: Sequence[tuple[float, ...]]
+    bends: Sequence[tuple[float, ...]]
+
+    @classmethod
+    def through(cls, points: Sequence[Joints], quats: Sequence[Quaternion],
+                caps: Sequence[float | None], waits: Sequence[float]) -> _Path:
+        """The path through ``points`` (at least two, none repeated), its shape measured."""
+        n = len(points) - 1
+        lengths = [_length(points[i], points[i + 1]) for i in range(n)]
+        dirs = [tuple((points[i + 1][k] - points[i][k]) / lengths[i] for k in range(3))
+                for i in range(n)]
+        turns = [_turn_at(dirs, lengths, i) for i in range(n + 1)]
+        return cls(points, quats, caps, waits, lengths, dirs, [t for t, _ in turns],
+                   [b for _, b in turns])
+
+    @property
+    def segments(self) -> int:
+        """How many segments the path has (one fewer than samples)."""
+        return len(self.points) - 1
+
+
+def _turn_at(dirs: Sequence[tuple[float, ...]], lengths: Sequence[float],
+             i: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The path's tangent and curvature at sample ``i`` of a path of segments ``dirs``.
+
+    The tangent is the mean of the directions either side, the curvature their
+    change over the mean length of the two segments; at an end the path is
+    straight (its end segment's direction, no curvature).
+    """
+    n = len(dirs)
+    before, after = dirs[max(i - 1, 0)], dirs[min(i, n - 1)]
+    inside = 0 < i < n
+    span = 0.5 * (lengths[i - 1] + lengths[i]) if inside else 1.0
+    tangent = tuple(0.5 * (a + b) for a, b in zip(before, after, strict=True))
+    bend = tuple((b - a) / span if inside else 0.0 for a, b in zip(before, after, strict=True))
+    return tangent, bend
+
+
+def _ceilings(path: _Path, vmax: Sequence[float], amax: Sequence[float]) -> list[float]:
+    """The largest ṡ² at each sample; zero where the path stops (its ends and its dwells)."""
+    n = path.segments
+    return [0.0 if i in (0, n) or path.waits[i] > 0 else _ceiling(path, i, vmax, amax)
+            for i in range(n + 1)]
+
+
+def _ceiling(path: _Path, i: int, vmax: Sequence[float], amax: Sequence[float]) -> float:
+    """The largest ṡ² at inner sample ``i``: within every joint's speed limit, within its
+    (planning share of the) acceleration limit on the curvature alone, and within the camera
+    speed caps of the segments either side."""
+    x = math.inf
+    for k in range(3):
+        if path.tangents[i][k]:
+            r = vmax[k] / path.tangents[i][k]  # r * r: inf, not OverflowError, for a tiny tangent
+            x = min(x, r * r)
+        if path.bends[i][k]:
+            x = min(x, amax[k] / abs(path.bends[i][k]))
+    for seg in (i - 1, i):
+        cap = path.caps[seg]
+        if cap is not None:
+            turn = path.quats[seg].angle_to(path.quats[seg + 1]) / path.lengths[seg]
+            if turn > 0:
+                x = min(x, (cap / turn) ** 2)
+    return x
+
+
+def _swept(path: _Path, amax: Sequence[float], top: Sequence[float]) -> list[float]:
+    """ṡ² at each sample: at most ``top``, able to slow down for what comes (the backward
+    pass), from rest and accelerating within the joint limits (the forward pass)."""
+    n = path.segments
+    sq = list(top)
+    for i in range(n - 1, -1, -1):
+        sq[i] = min(sq[i], sq[i + 1] + _sq_room(path, amax, i, sq[i + 1], -1.0) * path.lengths[i])
+    sq[0] = 0.0
+    for i in range(n):
+        sq[i + 1] = min(sq[i + 1], sq[i] + _sq_room(path, amax, i, sq[i], 1.0) * path.lengths[i])
+    return sq
+
+
+def _sq_room(path: _Path, amax: Sequence[float], seg: int, x: float, sign: float) -> float:
+    """The largest change of ṡ² per unit length on segment ``seg`` at ṡ² = x (sign: +1
+    speeding up, -1 slowing down): joint acceleration = direction·s̈ + curvature·ṡ²."""
+    best = math.inf
+    for k in range(3):
+        t = path.dirs[seg][k]
+        if t:
+            c = 0.5 * (path.bends[seg][k] + path.bends[seg + 1][k])
+            room = amax[k] - sign * math.copysign(1.0, t) * c * x
+            best = min(best, max(room, 0.0) / abs(t))
+    return 2.0 * best
+
+
+def _timed(mode: str, path: _Path,
+           sq: Sequence[float]) -> tuple[PathMove, list[tuple[float, float]]]:
+    """The plan of ṡ² ``sq`` at the samples, and when it moves on each segment.
+
+    A dwell is a zero-length segment at its sample, before the move on.
+    MotionError if the plan would take more than ``_LONGEST``.
+    """
+    rates = [math.sqrt(max(v, 0.0)) for v in sq]
+    times, samples, speeds = [0.0], [0], [0.0]
+    spans = []
+    for i in range(path.segments + 1):
+        if path.waits[i] > 0:
+            times.append(times[-1] + path.waits[i])
+            samples.append(i)
+            speeds.append(0.0)
+        if i < path.segments:
+            times.append(times[-1] + 2.0 * path.lengths[i] / (rates[i] + rates[i + 1]))
+            spans.append((times[-2], times[-1]))
+            samples.append(i + 1)
+            speeds.append(rates[i + 1])
+    plan = PathMove(mode, tuple(times), tuple(path.points[i] for i in samples),
+                    tuple(path.quats[i] for i in samples), tuple(speeds),
+                    tuple(_unit(path.tangents[i]) for i in samples))
+    _check_within_a_day(plan.duration)
+    return plan, spans
+
+
+def _overshoots(plan: PathMove, spans: Sequence[tuple[float, float]],
+                limits: Sequence[tuple[float, float]]) -> dict[int, float]:
+    """The segments on which ``plan`` goes over a joint limit, each with how far: the
+    largest ratio of a joint's speed² or acceleration to its limit's, checked at
+    ``_CHECK_FRACTIONS`` of the segment's time ``spans[i]``."""
+    overs = {}
+    for i, (t0, t1) in enumerate(spans):
+        over = 1.0
+        for f in _CHECK_FRACTIONS:
+            state = plan.state(t0 + f * (t1 - t0) * (1 - _END_SHORT))
+            for k, (v, a) in enumerate(limits):
+                over = max(over, (state.velocity[k] / v) ** 2, abs(state.acceleration[k]) / a)
+        if over > 1.0 + _OVER_TOLERANCE:
+            overs[i] = over
+    return overs
+
+
+def _lowered(top: Sequence[float], sq: Sequence[float], overs: dict[int, float]) -> list[float]:
+    """The ceilings ``top`` lowered at both ends of each segment in ``overs``: below the
+    ṡ² ``sq`` it was timed at by its overshoot and ``_SLOWDOWN``."""
+    lowered = list(top)
+    for i, over in overs.items():
+        lowered[i] = min(lowered[i], sq[i] * _SLOWDOWN / over)
+        lowered[i + 1] = min(lowered[i + 1], sq[i + 1] * _SLOWDOWN / over)
+    return lowered
 
 
 def _distinct(joints: Sequence[Joints], quats: Sequence[Quaternion],

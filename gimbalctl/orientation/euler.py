@@ -91,12 +91,6 @@ class EulerSequence(NamedTuple):
             return abs(math.asin(max(-1.0, min(1.0, math.sin(middle)))))
         return abs(math.asin(max(-1.0, min(1.0, math.cos(middle)))))
 
-    def other_branch(self, a1: float, a2: float, a3: float) -> tuple[float, float, float]:
-        """The second solution for the same rotation, unwrapped later by the caller."""
-        if self.proper:
-            return a1 + _PI, -a2, a3 + _PI
-        return a1 + _PI, _PI - a2, a3 + _PI
-
 
 def _half_turn_wrapped(angle: float) -> float:
     """An angle within ±2π brought to (-π, π] in one step."""

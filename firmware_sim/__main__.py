@@ -24,7 +24,7 @@ from types import FrameType
 from firmware_sim import rig, state
 from firmware_sim.bus import SimBus
 from firmware_sim.buslog import BusLog
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer
 from firmware_sim.server import StreamServer
@@ -80,7 +80,7 @@ def serve(args: argparse.Namespace) -> int:
     """Serve the config's servos until SIGINT or SIGTERM."""
     servos, baudrate = rig.rig_from_config(args.config)
     log = BusLog(args.log) if args.log else None
-    link = Link(SimBus(servos, baudrate=baudrate), RealClock(), timing=args.timing == "wire",
+    link = Link(SimBus(servos, baudrate=baudrate), WallClock(), timing=args.timing == "wire",
                 log=log)
     server: StreamServer
     if args.pty:

@@ -11,10 +11,10 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Literal, NamedTuple
 
 from firmware_sim.models import Fault
-from firmware_sim.protocols import BROADCAST_ID, Framer, Packet, dxl1, dxl2, feetech
+from firmware_sim.protocols import BROADCAST_ID, Framer, Packet, dynamixel1, dynamixel2, feetech
 from firmware_sim.servo import Request, SimServo
 
-Family = Literal["dxl2", "p1"]  # p1: Dynamixel Protocol 1.0 and Feetech share framing
+Family = Literal["dynamixel2", "p1"]  # p1: Dynamixel Protocol 1.0 and Feetech share framing
 
 
 class Reply(NamedTuple):
@@ -26,18 +26,19 @@ class Reply(NamedTuple):
 
 
 # What each unicast instruction counts as for Status Return Level.
-_DXL2_REQUEST: dict[int, Request] = {dxl2.PING: "ping", dxl2.READ: "read"}
-_P1_REQUEST: dict[int, Request] = {dxl1.PING: "ping", dxl1.READ: "read"}
+_DYNAMIXEL2_REQUEST: dict[int, Request] = {dynamixel2.PING: "ping", dynamixel2.READ: "read"}
+_P1_REQUEST: dict[int, Request] = {dynamixel1.PING: "ping", dynamixel1.READ: "read"}
 _READS: dict[str, frozenset[int]] = {
-    "dxl2": frozenset({dxl2.PING, dxl2.READ, dxl2.SYNC_READ, dxl2.FAST_SYNC_READ, dxl2.BULK_READ,
-                       dxl2.FAST_BULK_READ}),
-    "p1": frozenset({dxl1.PING, dxl1.READ, feetech.SYNC_READ, dxl1.BULK_READ}),
+    "dynamixel2": frozenset({dynamixel2.PING, dynamixel2.READ, dynamixel2.SYNC_READ,
+                             dynamixel2.FAST_SYNC_READ, dynamixel2.BULK_READ,
+                             dynamixel2.FAST_BULK_READ}),
+    "p1": frozenset({dynamixel1.PING, dynamixel1.READ, feetech.SYNC_READ, dynamixel1.BULK_READ}),
 }
 
 
 def family_of(servo: SimServo) -> Family:
     """The framing family a servo listens with."""
-    return "dxl2" if servo.model.protocol == "dxl2" else "p1"
+    return "dynamixel2" if servo.model.protocol == "dynamixel2" else "p1"
 
 
 class _Listeners(NamedTuple):
@@ -58,8 +59,8 @@ class SimBus:
         self.servos: list[SimServo] = list(servos)
         self.baudrate = baudrate
         self.changes = 0  # instructions heard that may change a servo (not ping or read)
-        self._framers: dict[Family, Framer] = {"dxl2": Framer(dxl2.parse),
-                                                "p1": Framer(dxl1.parse)}
+        self._framers: dict[Family, Framer] = {"dynamixel2": Framer(dynamixel2.parse),
+                                                "p1": Framer(dynamixel1.parse)}
         self._heard: _Listeners | None = None
 
     def servo(self, servo_id: int) -> SimServo | None:
@@ -77,7 +78,8 @@ class SimBus:
         for _, family, packet in frames:
             if packet.instruction not in _READS[family]:
                 self.changes += 1
-            replies += (self._dispatch_dxl2 if family == "dxl2" else self._dispatch_p1)(packet)
+            dispatch = self._dispatch_dynamixel2 if family == "dynamixel2" else self._dispatch_p1
+            replies += dispatch(packet)
         return replies
 
     def line_idle(self) -> None:
@@ -116,7 +118,7 @@ class SimBus:
             return heard
         listeners: dict[Family, tuple[SimServo, ...]] = {}
         by_id: dict[Family, dict[int, tuple[SimServo, ...]]] = {}
-        for family in ("dxl2", "p1"):
+        for family in ("dynamixel2", "p1"):
             found = listeners[family] = tuple(
                 s for s in self.servos if family_of(s) == family and s.hears(self.baudrate))
             ids = by_id[family] = {}
@@ -175,46 +177,49 @@ class SimBus:
 
     # ---- Protocol 2.0 ------------------------------------------------------------------
 
-    def _dispatch_dxl2(self, packet: Packet) -> list[Reply]:
+    def _dispatch_dynamixel2(self, packet: Packet) -> list[Reply]:
         inst, params, target = packet.instruction, packet.params, packet.servo_id
-        request = _DXL2_REQUEST.get(inst, "other")
+        request = _DYNAMIXEL2_REQUEST.get(inst, "other")
         if not packet.intact:
             if target == BROADCAST_ID:
                 return []
-            return self._unicast(self._addressed("dxl2", target), request,
-                                 lambda s: (Fault.CRC, b""), dxl2.status_packet)
+            return self._unicast(self._addressed("dynamixel2", target), request,
+                                 lambda s: (Fault.CRC, b""), dynamixel2.status_packet)
         if target != BROADCAST_ID:
-            return self._dxl2_unicast(self._addressed("dxl2", target), inst, params, request)
-        if inst == dxl2.PING:
-            ordered = sorted(self._listeners("dxl2"), key=lambda s: s.servo_id)
-            return self._dxl2_unicast(ordered, inst, params, "ping")
-        if inst in (dxl2.SYNC_READ, dxl2.FAST_SYNC_READ, dxl2.BULK_READ, dxl2.FAST_BULK_READ):
-            return self._dxl2_group_read(inst, params)
-        if inst == dxl2.SYNC_WRITE:
-            self._sync_write("dxl2", params, 2)
-        elif inst == dxl2.BULK_WRITE:
-            self._dxl2_bulk_write(params)
-        elif inst == dxl2.FACTORY_RESET and params[:1] in (b"", b"\xff"):
+            return self._dynamixel2_unicast(self._addressed("dynamixel2", target), inst, params,
+                                            request)
+        if inst == dynamixel2.PING:
+            ordered = sorted(self._listeners("dynamixel2"), key=lambda s: s.servo_id)
+            return self._dynamixel2_unicast(ordered, inst, params, "ping")
+        if inst in (dynamixel2.SYNC_READ, dynamixel2.FAST_SYNC_READ, dynamixel2.BULK_READ,
+                    dynamixel2.FAST_BULK_READ):
+            return self._dynamixel2_group_read(inst, params)
+        if inst == dynamixel2.SYNC_WRITE:
+            self._sync_write("dynamixel2", params, 2)
+        elif inst == dynamixel2.BULK_WRITE:
+            self._dynamixel2_bulk_write(params)
+        elif inst == dynamixel2.FACTORY_RESET and params[:1] in (b"", b"\xff"):
             pass  # broadcast Reset All is refused (firmware 42 and later)
-        elif inst != dxl2.READ:
-            self._dxl2_unicast(self._listeners("dxl2"), inst, params, request)
+        elif inst != dynamixel2.READ:
+            self._dynamixel2_unicast(self._listeners("dynamixel2"), inst, params, request)
         return []
 
-    def _dxl2_unicast(self, servos: Sequence[SimServo], inst: int, params: bytes,
-                      request: Request) -> list[Reply]:
-        status = dxl2.status_packet
-        if inst == dxl2.REBOOT:
+    def _dynamixel2_unicast(self, servos: Sequence[SimServo], inst: int, params: bytes,
+                            request: Request) -> list[Reply]:
+        status = dynamixel2.status_packet
+        if inst == dynamixel2.REBOOT:
             return self._unicast(servos, request, _reboot, status, reply_first=True)
-        if inst == dxl2.FACTORY_RESET:
+        if inst == dynamixel2.FACTORY_RESET:
             option = params[0] if params else 0xFF
             if option not in (0xFF, 0x01, 0x02):
                 return self._unicast(servos, request, lambda s: (Fault.DATA_RANGE, b""), status)
             return self._unicast(servos, request, lambda s: (s.factory_reset(option), b""),
                                  status, reply_first=True)
-        return self._unicast(servos, request, lambda s: _dxl2_execute(s, inst, params), status)
+        return self._unicast(servos, request, lambda s: _dynamixel2_execute(s, inst, params),
+                             status)
 
-    def _dxl2_group_read(self, inst: int, params: bytes) -> list[Reply]:
-        if inst in (dxl2.SYNC_READ, dxl2.FAST_SYNC_READ):
+    def _dynamixel2_group_read(self, inst: int, params: bytes) -> list[Reply]:
+        if inst in (dynamixel2.SYNC_READ, dynamixel2.FAST_SYNC_READ):
             if len(params) < 5:
                 return []
             address, length = _le(params[0:2]), _le(params[2:4])
@@ -222,26 +227,26 @@ class SimBus:
         else:
             requests = [(params[i], _le(params[i + 1 : i + 3]), _le(params[i + 3 : i + 5]))
                         for i in range(0, len(params) - 4, 5)]
-        answers = self._chain("dxl2", requests)
-        if inst in (dxl2.SYNC_READ, dxl2.BULK_READ):
-            return [Reply(s.servo_id, dxl2.status_packet(s.servo_id, s.status_error(f), data),
+        answers = self._chain("dynamixel2", requests)
+        if inst in (dynamixel2.SYNC_READ, dynamixel2.BULK_READ):
+            return [Reply(s.servo_id, dynamixel2.status_packet(s.servo_id, s.status_error(f), data),
                           s.return_delay_s) for s, f, data in answers]
         if not answers:
             return []
         # A servo that cannot read what is asked sends its error with no data.
         parts = [(s.status_error(f), s.servo_id, data.ljust(length, b"\0") if data else b"")
                  for (s, f, data), (_, _, length) in zip(answers, requests, strict=False)]
-        parts += [(0, servo_id, bytes(length if length <= dxl2.MAX_LENGTH else 0))
+        parts += [(0, servo_id, bytes(length if length <= dynamixel2.MAX_LENGTH else 0))
                   for servo_id, _, length in requests[len(answers):]]
         if sum(len(data) + 4 for _, _, data in parts) >= 0xFFFF:
             return []  # no Length field can announce it: the servos stay silent
-        frame = dxl2.fast_status_packet(parts)
+        frame = dynamixel2.fast_status_packet(parts)
         # Each servo sends its own part (header + instruction come with the first); the
         # first silent one leaves the packet unfinished.
         sent = 8 + sum(len(data) + 4 for _, _, data in parts[: len(answers)])
         return [Reply(BROADCAST_ID, frame[:sent], answers[0][0].return_delay_s)]
 
-    def _dxl2_bulk_write(self, params: bytes) -> None:
+    def _dynamixel2_bulk_write(self, params: bytes) -> None:
         i = 0
         while i + 5 <= len(params):
             servo_id, address, length = params[i], _le(params[i + 1 : i + 3]), _le(
@@ -249,7 +254,7 @@ class SimBus:
             data = params[i + 5 : i + 5 + length]
             if len(data) < length:
                 return
-            for servo in self._addressed("dxl2", servo_id):
+            for servo in self._addressed("dynamixel2", servo_id):
                 servo.write(address, data)
             i += 5 + length
 
@@ -270,44 +275,45 @@ class SimBus:
     def _dispatch_p1(self, packet: Packet) -> list[Reply]:
         inst, params, target = packet.instruction, packet.params, packet.servo_id
         request = _P1_REQUEST.get(inst, "other")
-        status = dxl1.packet
+        status = dynamixel1.packet
         if not packet.intact:  # only Dynamixel answers a bad checksum (error bit 4)
-            dxl = [s for s in self._addressed("p1", target) if s.model.protocol == "dxl1"]
+            dynamixel = [s for s in self._addressed("p1", target)
+                         if s.model.protocol == "dynamixel1"]
             return [] if target == BROADCAST_ID else self._unicast(
-                dxl, request, lambda s: (Fault.CRC, b""), status)
+                dynamixel, request, lambda s: (Fault.CRC, b""), status)
         if target != BROADCAST_ID:
             servos = self._addressed("p1", target)
-            if inst == dxl1.RESET:
+            if inst == dynamixel1.RESET:
                 return self._unicast(servos, request, lambda s: (s.factory_reset(), b""),
                                      status, reply_first=True)
             return self._unicast(servos, request, lambda s: _p1_execute(s, inst, params), status)
-        if inst == dxl1.PING:  # Feetech servos answer a broadcast ping in ID order
-            ordered = sorted((s for s in self._listeners("p1") if s.model.protocol != "dxl1"),
+        if inst == dynamixel1.PING:  # Feetech servos answer a broadcast ping in ID order
+            ordered = sorted((s for s in self._listeners("p1") if s.model.protocol != "dynamixel1"),
                              key=lambda s: s.servo_id)
             return self._unicast(ordered, "ping", lambda s: (Fault.OK, b""), status)
         if inst == feetech.SYNC_READ and len(params) >= 2:
             requests = [(servo_id, params[0], params[1]) for servo_id in params[2:]]
             return self._p1_replies(self._chain("p1", requests), "feetech")
-        if inst == dxl1.BULK_READ and params[:1] == b"\x00":
+        if inst == dynamixel1.BULK_READ and params[:1] == b"\x00":
             requests = [(params[i + 1], params[i + 2], params[i]) for i in
                         range(1, len(params) - 2, 3)]
-            return self._p1_replies(self._chain("p1", requests), "dxl1")
-        if inst == dxl1.SYNC_WRITE:
+            return self._p1_replies(self._chain("p1", requests), "dynamixel1")
+        if inst == dynamixel1.SYNC_WRITE:
             self._sync_write("p1", params, 1)
-        elif inst != dxl1.READ:
+        elif inst != dynamixel1.READ:
             for servo in self._listeners("p1"):
                 _p1_execute(servo, inst, params)
         return []
 
     @staticmethod
     def _p1_replies(answers: list[tuple[SimServo, Fault, bytes]],
-                    kind: Literal["dxl1", "feetech"]) -> list[Reply]:
+                    kind: Literal["dynamixel1", "feetech"]) -> list[Reply]:
         """Status replies of a Sync/Bulk Read chain; only ``kind`` servos take part in it."""
         replies: list[Reply] = []
         for servo, fault, data in answers:
-            if (servo.model.protocol == "dxl1") != (kind == "dxl1"):
+            if (servo.model.protocol == "dynamixel1") != (kind == "dynamixel1"):
                 break
-            frame = dxl1.packet(servo.servo_id, servo.status_error(fault), data)
+            frame = dynamixel1.packet(servo.servo_id, servo.status_error(fault), data)
             replies.append(Reply(servo.servo_id, frame, servo.return_delay_s))
         return replies
 
@@ -321,41 +327,41 @@ def _le(data: bytes) -> int:
     return int.from_bytes(data, "little")
 
 
-def _dxl2_execute(servo: SimServo, inst: int, params: bytes) -> tuple[Fault, bytes]:
+def _dynamixel2_execute(servo: SimServo, inst: int, params: bytes) -> tuple[Fault, bytes]:
     """One Protocol 2.0 instruction on one servo (reboot and reset are handled by the bus)."""
-    if inst == dxl2.PING:
+    if inst == dynamixel2.PING:
         model = servo.model
         return Fault.OK, model.model_number.to_bytes(2, "little") + bytes(
             [model.firmware_version])
-    if inst == dxl2.READ:
+    if inst == dynamixel2.READ:
         if len(params) != 4:
             return Fault.DATA_LENGTH, b""
         return servo.read(_le(params[:2]), _le(params[2:]))
-    if inst in (dxl2.WRITE, dxl2.REG_WRITE):
+    if inst in (dynamixel2.WRITE, dynamixel2.REG_WRITE):
         if len(params) < 3:
             return Fault.DATA_LENGTH, b""
-        write = servo.write if inst == dxl2.WRITE else servo.reg_write
+        write = servo.write if inst == dynamixel2.WRITE else servo.reg_write
         return write(_le(params[:2]), params[2:]), b""
-    if inst == dxl2.ACTION:
+    if inst == dynamixel2.ACTION:
         return servo.action(), b""
-    if inst == dxl2.CLEAR:
+    if inst == dynamixel2.CLEAR:
         return servo.clear(params), b""
     return Fault.INSTRUCTION, b""
 
 
 def _p1_execute(servo: SimServo, inst: int, params: bytes) -> tuple[Fault, bytes]:
     """One Protocol 1.0 / Feetech instruction on one servo (1-byte addresses and lengths)."""
-    if inst == dxl1.PING:
+    if inst == dynamixel1.PING:
         return Fault.OK, b""
-    if inst == dxl1.READ:
+    if inst == dynamixel1.READ:
         if len(params) != 2:
             return Fault.DATA_LENGTH, b""
         return servo.read(params[0], params[1])
-    if inst in (dxl1.WRITE, dxl1.REG_WRITE):
+    if inst in (dynamixel1.WRITE, dynamixel1.REG_WRITE):
         if len(params) < 2:
             return Fault.DATA_LENGTH, b""
-        write = servo.write if inst == dxl1.WRITE else servo.reg_write
+        write = servo.write if inst == dynamixel1.WRITE else servo.reg_write
         return write(params[0], params[1:]), b""
-    if inst == dxl1.ACTION:
+    if inst == dynamixel1.ACTION:
         return servo.action(), b""
     return Fault.INSTRUCTION, b""

@@ -14,22 +14,24 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from firmware_sim.protocols import dxl2
+from firmware_sim.protocols import dynamixel2
 
 # Protocol 2.0's codes; Protocol 1.0 and Feetech use the same codes for what they share.
 INSTRUCTION_NAMES = {
-    dxl2.PING: "ping", dxl2.READ: "read", dxl2.WRITE: "write", dxl2.REG_WRITE: "reg_write",
-    dxl2.ACTION: "action", dxl2.FACTORY_RESET: "factory_reset", dxl2.REBOOT: "reboot",
-    dxl2.CLEAR: "clear", dxl2.SYNC_READ: "sync_read", dxl2.SYNC_WRITE: "sync_write",
-    dxl2.FAST_SYNC_READ: "fast_sync_read", dxl2.BULK_READ: "bulk_read",
-    dxl2.BULK_WRITE: "bulk_write", dxl2.FAST_BULK_READ: "fast_bulk_read",
+    dynamixel2.PING: "ping", dynamixel2.READ: "read", dynamixel2.WRITE: "write",
+    dynamixel2.REG_WRITE: "reg_write", dynamixel2.ACTION: "action",
+    dynamixel2.FACTORY_RESET: "factory_reset", dynamixel2.REBOOT: "reboot",
+    dynamixel2.CLEAR: "clear", dynamixel2.SYNC_READ: "sync_read",
+    dynamixel2.SYNC_WRITE: "sync_write", dynamixel2.FAST_SYNC_READ: "fast_sync_read",
+    dynamixel2.BULK_READ: "bulk_read", dynamixel2.BULK_WRITE: "bulk_write",
+    dynamixel2.FAST_BULK_READ: "fast_bulk_read",
 }
-_DXL2_HEADER = dxl2.HEADER + b"\x00"
+_DYNAMIXEL2_HEADER = dynamixel2.HEADER + b"\x00"
 
 
 def describe(frame: bytes, direction: str) -> dict[str, object]:
     """Decoded fields of a frame: servo id, and instruction name (tx) or error byte (rx)."""
-    if frame.startswith(_DXL2_HEADER) and len(frame) >= 9:
+    if frame.startswith(_DYNAMIXEL2_HEADER) and len(frame) >= 9:
         ident, code, error = frame[4], frame[7], frame[8]
     elif frame.startswith(b"\xff\xff") and len(frame) >= 5:
         ident, code, error = frame[2], frame[4], frame[4]

@@ -1,9 +1,11 @@
-"""Clocks for the simulated bus: real time, or stepped simulated time.
+"""Clocks for the simulated bus: ``WallClock`` (real time) or ``ManualClock`` (stepped
+simulated time), both a ``SimBusClock``.
 
 Both offer ``now()``/``monotonic()`` (seconds) and ``sleep(dt)``, the interface a control loop
 needs, ``wait(event, timeout)`` for a thread that must also wake when something happens, plus
 ``jump_to(t)``, which lets a reader that waits on the wire skip ahead when time is simulated
-instead of spinning.
+instead of spinning.  The names are the simulator's own: gimbalctl keeps its own clock
+Protocol and wall clock, and the two packages share no code.
 
 ``GatedClock`` is simulated time for a program of several threads (a serve: its control loop,
 its streams), let run only as far as a test allows; it wraps a ``ManualClock``.
@@ -19,8 +21,8 @@ from typing import Protocol
 _POLL_S = 0.005  # how often a GatedClock sleeper with an event (or a stepping test) looks again
 
 
-class Clock(Protocol):
-    """What the bus link needs of a clock."""
+class SimBusClock(Protocol):
+    """What a simulated bus's link needs of a clock: wall time or stepped time."""
 
     def now(self) -> float: ...
 
@@ -31,8 +33,8 @@ class Clock(Protocol):
     def jump_to(self, t: float) -> bool: ...
 
 
-class RealClock:
-    """Wall time from ``time.monotonic``; cannot be moved."""
+class WallClock:
+    """Wall time from ``time.monotonic`` (``sim://NAME?clock=real``); cannot be moved."""
 
     def now(self) -> float:
         return time.monotonic()

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from firmware_sim.buslog import BusLog
-from firmware_sim.clock import Clock
+from firmware_sim.clock import SimBusClock
 from firmware_sim.faults import NO_FAULTS, FaultInjector, FaultPlan
 
 if TYPE_CHECKING:
@@ -60,7 +60,7 @@ class Link:
     def __init__(
         self,
         bus: SimBus,
-        clock: Clock,
+        clock: SimBusClock,
         *,
         timing: bool = True,
         faults: FaultPlan = NO_FAULTS,

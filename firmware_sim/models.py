@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import TYPE_CHECKING, Literal, NamedTuple
 
-from firmware_sim.protocols import dxl1, feetech, from_sign_magnitude, to_sign_magnitude
+from firmware_sim.protocols import dynamixel1, feetech, from_sign_magnitude, to_sign_magnitude
 
-Protocol = Literal["dxl2", "dxl1", "feetech-sts", "feetech-scs"]
+Protocol = Literal["dynamixel2", "dynamixel1", "feetech-sts", "feetech-scs"]
 Encoding = Literal["unsigned", "twos", "sign_magnitude"]
 
 
@@ -87,7 +87,7 @@ class FamilyRules(NamedTuple):
     offset_sign: int  # present = actual + sign * Homing_Offset
 
 
-DXL2_RULES = FamilyRules(
+DYNAMIXEL2_RULES = FamilyRules(
     status_return_level="Status_Return_Level",
     srl_read_min=1,
     srl_all_min=2,
@@ -103,7 +103,7 @@ DXL2_RULES = FamilyRules(
     offset_sign=+1,
 )
 
-DXL1_RULES = FamilyRules(
+DYNAMIXEL1_RULES = FamilyRules(
     status_return_level="Status_Return_Level",
     srl_read_min=1,
     srl_all_min=2,
@@ -111,12 +111,12 @@ DXL1_RULES = FamilyRules(
     lock_item="Lock",
     hardware_error_item=None,
     shutdown_item="Shutdown",
-    hardware_bits={"voltage": dxl1.ERR_VOLTAGE, "overheating": dxl1.ERR_OVERHEATING,
-                   "overload": dxl1.ERR_OVERLOAD},
+    hardware_bits={"voltage": dynamixel1.ERR_VOLTAGE, "overheating": dynamixel1.ERR_OVERHEATING,
+                   "overload": dynamixel1.ERR_OVERLOAD},
     # Protocol 1.0 has no access or length errors: the firmware reports them as Range.
-    fault_bits={Fault.INSTRUCTION: dxl1.ERR_INSTRUCTION, Fault.CRC: dxl1.ERR_CHECKSUM,
-                Fault.DATA_RANGE: dxl1.ERR_RANGE, Fault.DATA_LENGTH: dxl1.ERR_RANGE,
-                Fault.ACCESS: dxl1.ERR_RANGE, Fault.DATA_LIMIT: dxl1.ERR_ANGLE_LIMIT},
+    fault_bits={Fault.INSTRUCTION: dynamixel1.ERR_INSTRUCTION, Fault.CRC: dynamixel1.ERR_CHECKSUM,
+                Fault.DATA_RANGE: dynamixel1.ERR_RANGE, Fault.DATA_LENGTH: dynamixel1.ERR_RANGE,
+                Fault.ACCESS: dynamixel1.ERR_RANGE, Fault.DATA_LIMIT: dynamixel1.ERR_ANGLE_LIMIT},
     alert_bit=0,
     offset_sign=+1,
 )
@@ -137,7 +137,7 @@ FEETECH_RULES = FamilyRules(
     offset_sign=-1,
 )
 
-_FAMILY_RULES = {"dxl2": DXL2_RULES, "dxl1": DXL1_RULES}
+_FAMILY_RULES = {"dynamixel2": DYNAMIXEL2_RULES, "dynamixel1": DYNAMIXEL1_RULES}
 
 
 @dataclass(frozen=True)
@@ -360,7 +360,7 @@ _X_CURRENT_MODES = frozenset({0, 1, 3, 4, 5, 16})
 def _xl430_w250() -> ModelSpec:
     """ROBOTIS XL430-W250."""
     return ModelSpec(
-        name="XL430-W250", model_number=1060, firmware_version=52, protocol="dxl2",
+        name="XL430-W250", model_number=1060, firmware_version=52, protocol="dynamixel2",
         source="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
         items=_x_series(volts=(60, 60, 140), temp=72, vel_limit=(415, 1023), shutdown=52,
                         gains=(1000, 100, 4000, 0, 640), current=None, load_name="Present_Load",
@@ -375,7 +375,7 @@ def _xl430_w250() -> ModelSpec:
 def _xm430_w350() -> ModelSpec:
     """ROBOTIS XM430-W350."""
     return ModelSpec(
-        name="XM430-W350", model_number=1020, firmware_version=52, protocol="dxl2",
+        name="XM430-W350", model_number=1020, firmware_version=52, protocol="dynamixel2",
         source="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
         items=_x_series(volts=(95, 95, 160), temp=80, vel_limit=(350, 1023), shutdown=52,
                         gains=(1920, 100, 0, 0, 800), current=("Current_Limit", 1193),
@@ -391,7 +391,7 @@ def _xm430_w350() -> ModelSpec:
 def _xl330_m288() -> ModelSpec:
     """ROBOTIS XL330-M288."""
     return ModelSpec(
-        name="XL330-M288", model_number=1200, firmware_version=52, protocol="dxl2",
+        name="XL330-M288", model_number=1200, firmware_version=52, protocol="dynamixel2",
         source="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
         # Protocol Type: 2 (Protocol 2.0), 20 S.BUS, 21 iBUS, 22 RC-PWM; no Protocol 1.0.
         items=_x_series(volts=(31, 35, 70), temp=70, vel_limit=(445, 2047), shutdown=53,
@@ -410,7 +410,7 @@ def _xl330_m288() -> ModelSpec:
 def _ax_12a() -> ModelSpec:
     """ROBOTIS AX-12A (Protocol 1.0)."""
     return ModelSpec(
-        name="AX-12A", model_number=12, firmware_version=24, protocol="dxl1",
+        name="AX-12A", model_number=12, firmware_version=24, protocol="dynamixel1",
         source="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
         items=_table([
             (0, 2, "Model_Number", "R", 0, 0, 65535),

@@ -44,7 +44,7 @@ _FEETECH = ("feetech-sts", "feetech-scs")
 Request = Literal["ping", "read", "other"]
 Mode = Literal["position", "extended", "velocity", "none"]
 # Operating Mode register values (e-Manual X series "Operating Mode (11)"; Feetech "Mode (33)").
-_DXL2_MODES: dict[int, Mode] = {3: "position", 4: "extended", 5: "extended", 1: "velocity"}
+_DYNAMIXEL2_MODES: dict[int, Mode] = {3: "position", 4: "extended", 5: "extended", 1: "velocity"}
 _FEETECH_MODES: dict[int, Mode] = {0: "position", 1: "velocity"}
 _NONE_LATCHED: frozenset[Event] = frozenset()
 # Goals bounded by a configured limit: outside it, Data Limit (e-Manual X series).
@@ -58,7 +58,7 @@ class _Table(NamedTuple):
     rules and the units."""
 
     rules: FamilyRules
-    dxl2: bool  # Protocol 2.0: its status error encoding and Homing Offset rule
+    dynamixel2: bool  # Protocol 2.0: its status error encoding and Homing Offset rule
     feetech: bool  # Feetech: a goal position turns torque on
     modes: Mapping[int, Mode] | None  # Operating Mode values; None: no such item (position)
     velocity: str  # Present_Velocity or Present_Speed
@@ -98,9 +98,9 @@ class _Table(NamedTuple):
     def _build(cls, model: ModelSpec) -> _Table:
         first, has = model.first, model.has
         modes = None if not has("Operating_Mode") else (
-            _DXL2_MODES if model.protocol == "dxl2" else _FEETECH_MODES)
+            _DYNAMIXEL2_MODES if model.protocol == "dynamixel2" else _FEETECH_MODES)
         return cls(
-            rules=model.rules, dxl2=model.protocol == "dxl2",
+            rules=model.rules, dynamixel2=model.protocol == "dynamixel2",
             feetech=model.protocol in _FEETECH, modes=modes,
             velocity=first("Present_Velocity", "Present_Speed"),
             voltage=first("Present_Input_Voltage", "Present_Voltage"),
@@ -200,7 +200,7 @@ class SimServo:
     def status_error(self, fault: Fault) -> int:
         """The status packet's error byte for ``fault`` in this family's encoding."""
         rules = self._table.rules
-        if self._table.dxl2:
+        if self._table.dynamixel2:
             return int(fault) | (rules.alert_bit if self._hw_errors else 0)
         return rules.fault_bits.get(fault, 0) | self._hw_errors
 
@@ -525,7 +525,7 @@ class SimServo:
         if not table.homing_offset:
             return 0
         offset = self.mem.get("Homing_Offset")
-        if table.dxl2 and abs(offset) > 1024 and self._mode() == "position":
+        if table.dynamixel2 and abs(offset) > 1024 and self._mode() == "position":
             return 0  # e-Manual: ignored outside ±1024 in position mode
         return table.rules.offset_sign * offset
 

@@ -8,7 +8,7 @@ negative values are sign-magnitude.  Sources: scservo_sdk 1.0.0 ``scservo_def.py
 
 from __future__ import annotations
 
-from firmware_sim.protocols.dxl1 import (
+from firmware_sim.protocols.dynamixel1 import (
     ACTION,
     PING,
     READ,

@@ -30,7 +30,7 @@ from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 from firmware_sim import rig, state
 from firmware_sim.bus import SimBus
 from firmware_sim.buslog import BusLog
-from firmware_sim.clock import Clock, ManualClock, RealClock
+from firmware_sim.clock import ManualClock, SimBusClock, WallClock
 from firmware_sim.faults import NO_FAULTS, FaultPlan, parse_faults
 from firmware_sim.link import Link
 from firmware_sim.servo import SimServo
@@ -129,7 +129,7 @@ class Serial(SerialBase):
             if saved is not None and url.servos:
                 _check_saved(url, saved)
             bus = saved or self._new_bus(url)
-            clock: Clock = ManualClock() if url.manual_clock else RealClock()
+            clock: SimBusClock = ManualClock() if url.manual_clock else WallClock()
             log = BusLog(url.log) if url.log else None
             self._link = Link(bus, clock, timing=url.timing, faults=url.faults, log=log)
             state.register(url.name, self._link)

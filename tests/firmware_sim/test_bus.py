@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from firmware_sim.bus import Reply, SimBus
-from firmware_sim.protocols import dxl1, dxl2
+from firmware_sim.protocols import dynamixel1, dynamixel2
 from firmware_sim.servo import SimServo
 from tests.firmware_sim.test_codecs import sent_by
 
@@ -28,13 +28,13 @@ def frames(bus: SimBus, wire: bytes) -> list[bytes]:
 
 
 def inst(servo_id: int, instruction: int, params: str | bytes = b"") -> bytes:
-    return dxl2.instruction_packet(servo_id, instruction,
-                                   H(params) if isinstance(params, str) else params)
+    return dynamixel2.instruction_packet(servo_id, instruction,
+                                         H(params) if isinstance(params, str) else params)
 
 
 def write(servo_id: int, address: int, value: int, size: int) -> bytes:
     data = value.to_bytes(size, "little", signed=value < 0)
-    return inst(servo_id, dxl2.WRITE, address.to_bytes(2, "little") + data)
+    return inst(servo_id, dynamixel2.WRITE, address.to_bytes(2, "little") + data)
 
 
 def error_of(frame: bytes) -> int:
@@ -107,7 +107,7 @@ def test_fast_bulk_read_matches_the_emanual() -> None:
     four.poke_item("Present_Temperature", 31)
     # The e-Manual prints this instruction with the Fast Sync Read example's CRC; the
     # params are its, the CRC is computed.
-    wire = inst(0xFE, dxl2.FAST_BULK_READ, "03 84 00 04 00 07 7C 00 02 00 04 92 00 01 00")
+    wire = inst(0xFE, dynamixel2.FAST_BULK_READ, "03 84 00 04 00 07 7C 00 02 00 04 92 00 01 00")
     assert frames(SimBus([three, seven, four]), wire) == [H(
         "FF FF FD 00 FE 14 00 55 00 03 A6 00 00 00 67 A4 00 07 A5 01 24 74 00 04 1F D9 C1")]
 
@@ -142,15 +142,15 @@ def test_eeprom_write_with_torque_on_is_an_access_error() -> None:
 
 
 @pytest.mark.parametrize(("wire", "error"), [
-    (inst(1, dxl2.READ, "94 02 04 00"), 0x07),  # 660..663 runs past the table
+    (inst(1, dynamixel2.READ, "94 02 04 00"), 0x07),  # 660..663 runs past the table
     (write(1, 132, 0, 4), 0x07),  # Present Position is read-only
     (write(1, 14, 0, 1), 0x07),  # no item at 14
     (write(1, 116, 100, 2), 0x05),  # half of Goal Position
     (write(1, 64, 2, 1), 0x04),  # Torque Enable is 0..1
     (write(1, 11, 2, 1), 0x04),  # Operating Mode 2 does not exist
     (inst(1, 0x7F), 0x02),  # no such instruction
-    (inst(1, dxl2.ACTION), 0x02),  # Action with nothing registered
-    (inst(1, dxl2.FACTORY_RESET, "05"), 0x04),  # no such reset option
+    (inst(1, dynamixel2.ACTION), 0x02),  # Action with nothing registered
+    (inst(1, dynamixel2.FACTORY_RESET, "05"), 0x04),  # no such reset option
     (write(1, 104, 400, 4), 0x06),  # Goal Velocity above Velocity Limit 350
     (write(1, 0xFFFE, 0, 1), 0x07),  # far past the table
 ])
@@ -199,26 +199,26 @@ def test_crc_error_is_answered_only_to_unicast() -> None:
 def test_id_change_answers_from_the_old_id_then_only_the_new() -> None:
     bus = SimBus([xm()])
     assert frames(bus, write(1, 7, 5, 1)) == [H("FF FF FD 00 01 04 00 55 00 A1 0C")]
-    assert frames(bus, inst(1, dxl2.PING)) == []
-    assert [r.servo_id for r in bus.feed(inst(5, dxl2.PING))] == [5]
+    assert frames(bus, inst(1, dynamixel2.PING)) == []
+    assert [r.servo_id for r in bus.feed(inst(5, dynamixel2.PING))] == [5]
 
 
 def test_baud_change_takes_effect_after_the_reply() -> None:
     bus = SimBus([xm()])
     assert len(frames(bus, write(1, 8, 1, 1))) == 1  # index 1 = 57600
-    assert frames(bus, inst(1, dxl2.PING)) == []
+    assert frames(bus, inst(1, dynamixel2.PING)) == []
     bus.baudrate = 57_600
-    assert len(frames(bus, inst(1, dxl2.PING))) == 1
+    assert len(frames(bus, inst(1, dynamixel2.PING))) == 1
 
 
 def test_status_return_level_gates_unicast_replies() -> None:
     bus = SimBus([xm()])
     bus.feed(write(1, 68, 1, 1))
-    read = inst(1, dxl2.READ, "84 00 04 00")
-    assert (len(frames(bus, inst(1, dxl2.PING))), len(frames(bus, read)),
+    read = inst(1, dynamixel2.READ, "84 00 04 00")
+    assert (len(frames(bus, inst(1, dynamixel2.PING))), len(frames(bus, read)),
             len(frames(bus, write(1, 116, 10, 4)))) == (1, 1, 0)
     bus.feed(write(1, 68, 0, 1))
-    assert (len(frames(bus, inst(1, dxl2.PING))), len(frames(bus, read))) == (1, 0)
+    assert (len(frames(bus, inst(1, dynamixel2.PING))), len(frames(bus, read))) == (1, 0)
 
 
 def test_broadcast_and_group_writes_are_never_answered_but_applied() -> None:
@@ -243,7 +243,7 @@ def test_reg_write_waits_for_action() -> None:
     assert [error_of(f) for f in frames(bus, H(
         "FF FF FD 00 01 09 00 04 68 00 C8 00 00 00 AE 8E"))] == [0]
     assert (servo.read_item("Goal_Velocity"), servo.read_item("Registered_Instruction")) == (0, 1)
-    assert frames(bus, inst(0xFE, dxl2.ACTION)) == []
+    assert frames(bus, inst(0xFE, dynamixel2.ACTION)) == []
     assert (servo.read_item("Goal_Velocity"), servo.read_item("Registered_Instruction")) == (200, 0)
 
 
@@ -257,15 +257,15 @@ def _configured(servo_id: int = 7) -> tuple[SimServo, SimBus]:
     (0x02, (7, MBPS, 250)), (0x01, (7, 57_600, 250)), (0xFF, (1, 57_600, 250))])
 def test_factory_reset_modes(option: int, expected: tuple[int, int, int]) -> None:
     servo, bus = _configured()
-    assert [r.servo_id for r in bus.feed(inst(7, dxl2.FACTORY_RESET, bytes([option])))] == [7]
+    assert [r.servo_id for r in bus.feed(inst(7, dynamixel2.FACTORY_RESET, bytes([option])))] == [7]
     assert (servo.servo_id, servo.baudrate, servo.read_item("Return_Delay_Time")) == expected
 
 
 def test_broadcast_factory_reset_all_is_refused() -> None:
     servo, bus = _configured()
-    assert frames(bus, inst(0xFE, dxl2.FACTORY_RESET, "FF")) == []
+    assert frames(bus, inst(0xFE, dynamixel2.FACTORY_RESET, "FF")) == []
     assert (servo.servo_id, servo.baudrate, servo.read_item("Return_Delay_Time")) == (7, MBPS, 0)
-    bus.feed(inst(0xFE, dxl2.FACTORY_RESET, "02"))
+    bus.feed(inst(0xFE, dynamixel2.FACTORY_RESET, "02"))
     assert (servo.servo_id, servo.read_item("Return_Delay_Time")) == (7, 250)
 
 
@@ -275,7 +275,7 @@ def test_shutdown_sets_alert_drops_torque_until_reboot() -> None:
     bus.feed(write(1, 64, 1, 1))
     servo.raise_hardware_error("overload")
     assert (servo.read_item("Torque_Enable"), servo.read_item("Hardware_Error_Status")) == (0, 0x20)
-    assert error_of(frames(bus, inst(1, dxl2.PING))[0]) == 0x80
+    assert error_of(frames(bus, inst(1, dynamixel2.PING))[0]) == 0x80
     assert error_of(frames(bus, write(1, 64, 1, 1))[0]) == 0x81  # Result Fail + Alert
     assert servo.read_item("Torque_Enable") == 0
     assert [error_of(f) for f in frames(bus, H("FF FF FD 00 01 03 00 08 2F 4E"))] == [0x80]
@@ -289,7 +289,7 @@ def test_error_outside_the_shutdown_mask_keeps_torque() -> None:
     bus.feed(write(1, 64, 1, 1))
     servo.raise_hardware_error("voltage")  # bit 0 is not in the default Shutdown 52
     assert servo.read_item("Torque_Enable") == 1
-    assert error_of(frames(bus, inst(1, dxl2.PING))[0]) == 0x80
+    assert error_of(frames(bus, inst(1, dynamixel2.PING))[0]) == 0x80
 
 
 def test_clear_brings_multi_turn_back_within_one_turn() -> None:
@@ -297,21 +297,21 @@ def test_clear_brings_multi_turn_back_within_one_turn() -> None:
     bus = SimBus([servo])
     bus.feed(write(1, 11, 4, 1) + write(1, 64, 1, 1) + write(1, 116, 5000, 4))
     bus.advance(0.1)
-    assert error_of(frames(bus, inst(1, dxl2.CLEAR, "01 44 58 4C 22"))[0]) == 0x01  # moving
+    assert error_of(frames(bus, inst(1, dynamixel2.CLEAR, "01 44 58 4C 22"))[0]) == 0x01  # moving
     bus.advance(3.0)
     assert servo.read_item("Present_Position") == 5000
-    assert error_of(frames(bus, inst(1, dxl2.CLEAR, "01 44 58 4C 22"))[0]) == 0
+    assert error_of(frames(bus, inst(1, dynamixel2.CLEAR, "01 44 58 4C 22"))[0]) == 0
     assert servo.read_item("Present_Position") == 5000 - 4096
 
 
-@pytest.mark.parametrize("instruction", [dxl2.SYNC_READ, dxl2.FAST_SYNC_READ])
+@pytest.mark.parametrize("instruction", [dynamixel2.SYNC_READ, dynamixel2.FAST_SYNC_READ])
 def test_missing_servo_breaks_the_read_chain(instruction: int) -> None:
     servos = [xm(1), xm(2), xm(3)]
     bus = SimBus(servos)
     full = frames(bus, inst(0xFE, instruction, "84 00 04 00 01 02 03"))
     servos[1].powered = False
     broken = frames(bus, inst(0xFE, instruction, "84 00 04 00 01 02 03"))
-    if instruction == dxl2.SYNC_READ:
+    if instruction == dynamixel2.SYNC_READ:
         assert broken == full[:1]
     else:  # ID 1 sent its part; the packet stops where ID 2's part should start
         assert broken == [full[0][: 8 + 8]]
@@ -353,20 +353,21 @@ def test_protocol1_sync_write_and_bulk_read() -> None:
         (0x010, 0x150), (0x220, 0x360)]
     two.poke_item("Present_Position", 0x123)
     assert frames(bus, H("FF FF FE 09 92 00 02 01 1E 02 02 24 1D")) == [
-        dxl1.packet(1, 0, H("20 02")), dxl1.packet(2, 0, H("23 01"))]
+        dynamixel1.packet(1, 0, H("20 02")), dynamixel1.packet(2, 0, H("23 01"))]
 
 
 def test_protocol1_bulk_read_chain_stops_at_a_missing_servo() -> None:
     bus = SimBus([ax(1), ax(3)])
-    assert [r.servo_id for r in bus.feed(dxl1.packet(0xFE, dxl1.BULK_READ, H(
+    assert [r.servo_id for r in bus.feed(dynamixel1.packet(0xFE, dynamixel1.BULK_READ, H(
         "00 02 01 24 02 02 24 02 03 24")))] == [1]
 
 
 @pytest.mark.parametrize(("wire", "error"), [
     (H("FF FF 01 02 01 FA"), 0x10),  # bad checksum
-    (dxl1.packet(1, 0x7F), 0x40),  # undefined instruction
-    (dxl1.packet(1, dxl1.WRITE, H("1E FF 03")), 0x02),  # goal 1023 > CCW Angle Limit 800
-    (dxl1.packet(1, dxl1.WRITE, H("18 05")), 0x08),  # Torque Enable 5 is out of range
+    (dynamixel1.packet(1, 0x7F), 0x40),  # undefined instruction
+    # goal 1023 > CCW Angle Limit 800
+    (dynamixel1.packet(1, dynamixel1.WRITE, H("1E FF 03")), 0x02),
+    (dynamixel1.packet(1, dynamixel1.WRITE, H("18 05")), 0x08),  # Torque Enable 5 is out of range
 ])
 def test_protocol1_error_bits(wire: bytes, error: int) -> None:
     servo = ax()
@@ -378,11 +379,11 @@ def test_protocol1_error_bits(wire: bytes, error: int) -> None:
 def test_protocol1_lock_protects_the_eeprom_until_power_off() -> None:
     servo = ax()
     bus = SimBus([servo])
-    bus.feed(dxl1.packet(1, dxl1.WRITE, H("2F 01")))  # Lock = 1
-    assert frames(bus, dxl1.packet(1, dxl1.WRITE, H("03 05")))[0][4] == 0x08
-    assert frames(bus, dxl1.packet(1, dxl1.WRITE, H("2F 00")))[0][4] == 0x08
+    bus.feed(dynamixel1.packet(1, dynamixel1.WRITE, H("2F 01")))  # Lock = 1
+    assert frames(bus, dynamixel1.packet(1, dynamixel1.WRITE, H("03 05")))[0][4] == 0x08
+    assert frames(bus, dynamixel1.packet(1, dynamixel1.WRITE, H("2F 00")))[0][4] == 0x08
     servo.reboot()
-    assert frames(bus, dxl1.packet(1, dxl1.WRITE, H("03 05")))[0][4] == 0
+    assert frames(bus, dynamixel1.packet(1, dynamixel1.WRITE, H("03 05")))[0][4] == 0
     assert servo.servo_id == 5
 
 
@@ -391,13 +392,16 @@ def test_protocol1_lock_protects_the_eeprom_until_power_off() -> None:
 def test_feetech_ping_and_model_number() -> None:
     bus = SimBus([SimServo("STS3215"), SimServo("SCS0009", 2)])
     assert frames(bus, H("FF FF 01 02 01 FB")) == [H("FF FF 01 02 00 FC")]
-    assert frames(bus, dxl1.packet(1, dxl1.READ, H("03 02"))) == [H("FF FF 01 04 00 09 03 EE")]
-    assert frames(bus, dxl1.packet(2, dxl1.READ, H("03 02")))[0][5:7] == H("05 04")  # big-endian
+    assert frames(bus, dynamixel1.packet(1, dynamixel1.READ, H("03 02"))) == [
+        H("FF FF 01 04 00 09 03 EE")]
+    big_endian = frames(bus, dynamixel1.packet(2, dynamixel1.READ, H("03 02")))[0][5:7]
+    assert big_endian == H("05 04")
 
 
 def test_feetech_broadcast_ping_answers_in_id_order_and_ax_stays_silent() -> None:
     bus = SimBus([SimServo("STS3215", 9), SimServo("SCS0009", 4), ax(2)])
-    assert frames(bus, dxl1.packet(0xFE, dxl1.PING)) == [dxl1.packet(4, 0), dxl1.packet(9, 0)]
+    assert frames(bus, dynamixel1.packet(0xFE, dynamixel1.PING)) == [dynamixel1.packet(4, 0),
+                                                                     dynamixel1.packet(9, 0)]
 
 
 def test_feetech_sync_read_and_write_through_sdk_packets() -> None:
@@ -409,17 +413,19 @@ def test_feetech_sync_read_and_write_through_sdk_packets() -> None:
     assert [s.read_item("Goal_Position") for s in servos[:2]] == [2048, 1024]
     servos[1].poke_item("Present_Position", 1000)
     wire = sent_by(handler.syncReadTx, 56, 2, [2, 1, 3], 3)
-    assert frames(bus, wire) == [dxl1.packet(2, 0, H("E8 03")), dxl1.packet(1, 0, H("00 08")),
-                                 dxl1.packet(3, 0, H("00 08"))]
+    assert frames(bus, wire) == [dynamixel1.packet(2, 0, H("E8 03")),
+                                 dynamixel1.packet(1, 0, H("00 08")),
+                                 dynamixel1.packet(3, 0, H("00 08"))]
     servos[0].powered = False
-    assert frames(bus, wire) == [dxl1.packet(2, 0, H("E8 03"))]
+    assert frames(bus, wire) == [dynamixel1.packet(2, 0, H("E8 03"))]
 
 
 def test_feetech_write_pos_ex_spans_acceleration_goal_and_speed() -> None:
     servo = SimServo("STS3215")
     bus = SimBus([servo])
-    bus.feed(dxl1.packet(1, dxl1.WRITE, H("28 01")))  # torque on
-    wire = dxl1.packet(1, dxl1.WRITE, H("29 32 00 0C 00 00 60 09"))  # acc 50, 3072, 2400 step/s
+    bus.feed(dynamixel1.packet(1, dynamixel1.WRITE, H("28 01")))  # torque on
+    # acc 50, 3072, 2400 step/s
+    wire = dynamixel1.packet(1, dynamixel1.WRITE, H("29 32 00 0C 00 00 60 09"))
     assert frames(bus, wire) == [H("FF FF 01 02 00 FC")]
     assert (servo.read_item("Acceleration"), servo.read_item("Goal_Position"),
             servo.read_item("Goal_Speed")) == (50, 3072, 2400)
@@ -428,27 +434,29 @@ def test_feetech_write_pos_ex_spans_acceleration_goal_and_speed() -> None:
 def test_feetech_negative_values_are_sign_magnitude_on_the_wire() -> None:
     servo = SimServo("STS3215")
     bus = SimBus([servo])
-    bus.feed(dxl1.packet(1, dxl1.WRITE, H("1F 64 08")))  # Homing Offset: 100 with bit 11 set
+    # Homing Offset: 100 with bit 11 set
+    bus.feed(dynamixel1.packet(1, dynamixel1.WRITE, H("1F 64 08")))
     assert servo.read_item("Homing_Offset") == -100
     assert servo.read_item("Present_Position") == 2048 + 100  # present = actual - offset
 
 
 def test_feetech_response_status_level_zero_answers_only_ping_and_read() -> None:
     bus = SimBus([SimServo("STS3215")])
-    bus.feed(dxl1.packet(1, dxl1.WRITE, H("08 00")))
-    assert frames(bus, dxl1.packet(1, dxl1.WRITE, H("29 0A"))) == []
-    assert len(frames(bus, dxl1.packet(1, dxl1.READ, H("29 01")))) == 1
+    bus.feed(dynamixel1.packet(1, dynamixel1.WRITE, H("08 00")))
+    assert frames(bus, dynamixel1.packet(1, dynamixel1.WRITE, H("29 0A"))) == []
+    assert len(frames(bus, dynamixel1.packet(1, dynamixel1.READ, H("29 01")))) == 1
     assert len(frames(bus, H("FF FF 01 02 01 FB"))) == 1
 
 
 def test_feetech_eeprom_survives_power_off_only_if_written_unlocked() -> None:
     servo = SimServo("STS3215")
     bus = SimBus([servo])
-    bus.feed(dxl1.packet(1, dxl1.WRITE, H("37 01")) + dxl1.packet(1, dxl1.WRITE, H("05 04")))
+    bus.feed(dynamixel1.packet(1, dynamixel1.WRITE, H("37 01"))
+             + dynamixel1.packet(1, dynamixel1.WRITE, H("05 04")))
     assert servo.servo_id == 4  # takes effect at once
     servo.reboot()
     assert servo.servo_id == 1
-    bus.feed(dxl1.packet(1, dxl1.WRITE, H("05 04")))  # Lock = 0 after the power cycle
+    bus.feed(dynamixel1.packet(1, dynamixel1.WRITE, H("05 04")))  # Lock = 0 after the power cycle
     servo.reboot()
     assert servo.servo_id == 4
 
@@ -459,7 +467,7 @@ def sts(servo_id: int) -> SimServo:
 
 def answering(bus: SimBus) -> list[int]:
     """The IDs that answer a ping, asked one by one."""
-    return [r.servo_id for i in range(12) for r in bus.feed(dxl1.packet(i, dxl1.PING))]
+    return [r.servo_id for i in range(12) for r in bus.feed(dynamixel1.packet(i, dynamixel1.PING))]
 
 
 def expected(bus: SimBus) -> list[int]:
@@ -472,20 +480,22 @@ def test_the_bus_hears_each_servo_as_it_stands_after_every_kind_of_change() -> N
     baud or power, of the line's baud or of the servos on it must show at once."""
     one, two, three = sts(1), sts(2), sts(3)
     bus = SimBus([one, two, three])
-    ids = dxl1.packet(0xFE, dxl1.SYNC_WRITE, H("05 01 02 07"))  # Sync Write ID: 2 -> 7
-    swap = dxl1.packet(0xFE, dxl1.SYNC_WRITE, H("05 01 01 03 03 01"))  # ID 1 <-> ID 3
+    ids = dynamixel1.packet(0xFE, dynamixel1.SYNC_WRITE, H("05 01 02 07"))  # Sync Write ID: 2 -> 7
+    swap = dynamixel1.packet(0xFE, dynamixel1.SYNC_WRITE, H("05 01 01 03 03 01"))  # ID 1 <-> ID 3
     steps = [
         lambda: bus.feed(ids),
         lambda: bus.feed(swap),  # addressed as they stood when the Sync Write started
         lambda: two.poke_item("ID", 9),
-        lambda: bus.feed(dxl1.packet(9, dxl1.WRITE, H("37 01"))),  # Lock: ID changes unsaved
-        lambda: bus.feed(dxl1.packet(9, dxl1.WRITE, H("05 0A"))),
+        # Lock: ID changes unsaved
+        lambda: bus.feed(dynamixel1.packet(9, dynamixel1.WRITE, H("37 01"))),
+        lambda: bus.feed(dynamixel1.packet(9, dynamixel1.WRITE, H("05 0A"))),
         two.reboot,  # back to its saved ID (poke_item saves)
         lambda: setattr(one, "powered", False),
         three.power_off,
         lambda: setattr(one, "powered", True),
         three.power_on,
-        lambda: bus.feed(dxl1.packet(0xFE, dxl1.WRITE, H("06 01"))),  # every servo: 500 kbps
+        # every servo: 500 kbps
+        lambda: bus.feed(dynamixel1.packet(0xFE, dynamixel1.WRITE, H("06 01"))),
         lambda: setattr(bus, "baudrate", 500_000),
         lambda: bus.servos.append(SimServo("STS3215", 5, 500_000)),
         lambda: bus.servos.__setitem__(0, SimServo("STS3215", 11, 500_000)),
@@ -504,9 +514,10 @@ def test_the_bus_hears_each_servo_as_it_stands_after_every_kind_of_change() -> N
 
 def test_mixed_bus_replies_in_wire_order() -> None:
     bus = SimBus([xm(1), SimServo("STS3215", 2), ax(3)])
-    dxl_ping, sts_ping, ax_ping = inst(1, dxl2.PING), dxl1.packet(2, 1), dxl1.packet(3, 1)
-    assert [r.servo_id for r in bus.feed(sts_ping + dxl_ping + ax_ping)] == [2, 1, 3]
-    assert [r.servo_id for r in bus.feed(dxl_ping + ax_ping + sts_ping)] == [1, 3, 2]
+    xm_ping = inst(1, dynamixel2.PING)
+    sts_ping, ax_ping = dynamixel1.packet(2, 1), dynamixel1.packet(3, 1)
+    assert [r.servo_id for r in bus.feed(sts_ping + xm_ping + ax_ping)] == [2, 1, 3]
+    assert [r.servo_id for r in bus.feed(xm_ping + ax_ping + sts_ping)] == [1, 3, 2]
 
 
 def test_replies_carry_the_return_delay() -> None:
@@ -514,16 +525,18 @@ def test_replies_carry_the_return_delay() -> None:
     bus = SimBus([servo])
     bus.feed(write(1, 9, 0, 1))
     servo.poke_item("Return_Delay_Time", 0)
-    assert bus.feed(inst(1, dxl2.PING))[0].delay_s == 0.0
+    assert bus.feed(inst(1, dynamixel2.PING))[0].delay_s == 0.0
     servo.poke_item("Return_Delay_Time", 100)
-    assert bus.feed(inst(1, dxl2.PING))[0].delay_s == pytest.approx(200e-6)
+    assert bus.feed(inst(1, dynamixel2.PING))[0].delay_s == pytest.approx(200e-6)
 
 
 def test_random_and_truncated_frames_never_raise_and_a_ping_still_works() -> None:
     rng = random.Random(20261212)
     bus = SimBus([xm(1), SimServo("STS3215", 7)])
-    valid = [inst(1, dxl2.READ, "84 00 04 00"), inst(0xFE, dxl2.SYNC_READ, "84 00 04 00 01 07"),
-             dxl1.packet(7, dxl1.READ, H("38 02")), inst(1, dxl2.PING), dxl1.packet(7, 1)]
+    valid = [inst(1, dynamixel2.READ, "84 00 04 00"),
+             inst(0xFE, dynamixel2.SYNC_READ, "84 00 04 00 01 07"),
+             dynamixel1.packet(7, dynamixel1.READ, H("38 02")), inst(1, dynamixel2.PING),
+             dynamixel1.packet(7, 1)]
     for _ in range(2000):
         kind = rng.randrange(4)
         frame = rng.choice(valid)
@@ -541,7 +554,7 @@ def test_random_and_truncated_frames_never_raise_and_a_ping_still_works() -> Non
     bus.line_idle()
     assert bus.feed(H("FF FF FD 00 01 03 00 01 19 4E")) == [
         Reply(1, sdk_status(1, 0, bytes([0xFC, 0x03, 52])), 500e-6)]
-    assert frames(bus, dxl1.packet(7, 1)) == [dxl1.packet(7, 0)]
+    assert frames(bus, dynamixel1.packet(7, 1)) == [dynamixel1.packet(7, 0)]
 
 
 @given(st.lists(st.binary(max_size=64), max_size=8))

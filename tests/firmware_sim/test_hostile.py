@@ -22,9 +22,9 @@ from hypothesis import strategies as st
 
 from firmware_sim import rig
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
-from firmware_sim.protocols import dxl1, dxl2
+from firmware_sim.protocols import dynamixel1, dynamixel2
 from firmware_sim.pty import PtyServer
 from firmware_sim.server import MAX_PENDING
 from firmware_sim.tcp import TcpServer
@@ -32,40 +32,40 @@ from firmware_sim.tcp import TcpServer
 MIXED = "1:XM430-W350,2:AX-12A,3:STS3215,4:SCS0009"
 # The frame of the finding: a valid Fast Sync Read of 32768 bytes from IDs 1-3.
 FAST_SYNC_READ_32K = bytes.fromhex("ff ff fd 00 fe 0a 00 8a 84 00 00 80 01 02 03 c6 ed")
-PING_1 = dxl2.instruction_packet(1, dxl2.PING)
+PING_1 = dynamixel2.instruction_packet(1, dynamixel2.PING)
 # A pause well past the 1.5 ms inter-byte timeout, so that even on a loaded machine the
 # server reads what came before it apart from what follows.
 PAUSE_S = 0.05
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim-xm430-w350.toml"
 
 
-def _dxl2_frame(draw: st.DrawFn) -> bytes:
+def _dynamixel2_frame(draw: st.DrawFn) -> bytes:
     ident = draw(st.integers(0, 0xFF))
     inst = draw(st.sampled_from([1, 2, 3, 4, 5, 6, 8, 0x10, 0x82, 0x83, 0x8A, 0x92, 0x93,
                                  0x9A, draw(st.integers(0, 255))]))
     params = draw(st.binary(max_size=40))
-    return dxl2.instruction_packet(ident, inst, params)
+    return dynamixel2.instruction_packet(ident, inst, params)
 
 
 def _p1_frame(draw: st.DrawFn) -> bytes:
     ident = draw(st.integers(0, 0xFF))
     inst = draw(st.sampled_from([1, 2, 3, 4, 5, 6, 0x82, 0x83, 0x92, draw(st.integers(0, 255))]))
-    return dxl1.packet(ident, inst, draw(st.binary(max_size=40)))
+    return dynamixel1.packet(ident, inst, draw(st.binary(max_size=40)))
 
 
 @st.composite
 def hostile_frames(draw: st.DrawFn) -> bytes:
     """A frame of either grammar: valid, truncated, oversized (a huge length field or a
     group read asking for more than fits), with a bad CRC, or random bytes."""
-    frame = _dxl2_frame(draw) if draw(st.booleans()) else _p1_frame(draw)
+    frame = _dynamixel2_frame(draw) if draw(st.booleans()) else _p1_frame(draw)
     kind = draw(st.sampled_from(["valid", "truncated", "oversized", "bad crc", "random"]))
     if kind == "truncated":
         return frame[: draw(st.integers(0, len(frame) - 1))]
     if kind == "oversized":
         length = draw(st.integers(0, 0xFFFF)).to_bytes(2, "little")
         ids = bytes(draw(st.lists(st.integers(0, 253), min_size=1, max_size=20)))
-        inst = draw(st.sampled_from([dxl2.SYNC_READ, dxl2.FAST_SYNC_READ]))
-        return dxl2.instruction_packet(0xFE, inst, b"\x00\x00" + length + ids)
+        inst = draw(st.sampled_from([dynamixel2.SYNC_READ, dynamixel2.FAST_SYNC_READ]))
+        return dynamixel2.instruction_packet(0xFE, inst, b"\x00\x00" + length + ids)
     if kind == "bad crc":
         return frame[:-1] + bytes([frame[-1] ^ draw(st.integers(1, 255))])
     if kind == "random":
@@ -105,7 +105,7 @@ def test_the_32k_fast_sync_read_gets_errors_not_a_crash() -> None:
 
 @pytest.fixture
 def tcp_server() -> Iterator[TcpServer]:
-    server = TcpServer(Link(SimBus(rig.parse_servos(MIXED)), RealClock(), timing=False))
+    server = TcpServer(Link(SimBus(rig.parse_servos(MIXED)), WallClock(), timing=False))
     server.start()
     yield server
     server.stop()
@@ -113,7 +113,7 @@ def tcp_server() -> Iterator[TcpServer]:
 
 @pytest.fixture
 def pty_server() -> Iterator[PtyServer]:
-    server = PtyServer(Link(SimBus(rig.parse_servos(MIXED)), RealClock(), timing=False))
+    server = PtyServer(Link(SimBus(rig.parse_servos(MIXED)), WallClock(), timing=False))
     server.start()
     yield server
     server.stop()
@@ -171,7 +171,8 @@ def test_a_host_that_never_reads_is_dropped_and_the_next_is_served(tcp_server: T
                                                                    ) -> None:
     stalled = socket.create_connection((tcp_server.host, tcp_server.port), timeout=5)
     stalled.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-    burst = dxl2.instruction_packet(0xFE, dxl2.SYNC_READ, b"\x00\x00\x93\x00\x01")  # 158 B
+    burst = dynamixel2.instruction_packet(0xFE, dynamixel2.SYNC_READ,
+                                          b"\x00\x00\x93\x00\x01")  # 158 B
     deadline = time.monotonic() + 30
     dropped = False
     try:
@@ -206,7 +207,7 @@ def test_bytes_leave_the_pty_while_the_bus_is_busy(pty_server: PtyServer) -> Non
     """A host that flushes its output after writing (tcflush(TCOFLUSH)) loses only what
     the kernel had not yet handed to the simulator's end; bytes that reached it are kept,
     even while the serving loop is stuck on the bus with the bytes before them."""
-    ping_2 = dxl1.packet(2, dxl1.PING)  # servo 2 is an AX-12A: Protocol 1.0
+    ping_2 = dynamixel1.packet(2, dynamixel1.PING)  # servo 2 is an AX-12A: Protocol 1.0
     with serial.Serial(pty_server.path, 1_000_000, timeout=5) as host:
         with pty_server.link._lock:  # the bus is busy: the loop blocks on the first ping
             host.write(PING_1)
@@ -216,7 +217,7 @@ def test_bytes_leave_the_pty_while_the_bus_is_busy(pty_server: PtyServer) -> Non
             termios.tcflush(host.fileno(), termios.TCOFLUSH)
         replies = host.read(14 + 6)  # the XM430's status, then the AX-12A's
     assert replies[:5] == bytes.fromhex("ff ff fd 00 01")
-    assert replies[14:] == dxl1.packet(2, 0)  # the ping written before the flush
+    assert replies[14:] == dynamixel1.packet(2, 0)  # the ping written before the flush
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
@@ -229,7 +230,8 @@ def test_a_signal_ends_a_server_flooded_by_a_host_that_never_reads(signum: int) 
         host, _, port = proc.stdout.readline().strip().removeprefix("socket://").rpartition(":")
         with socket.create_connection((host, int(port)), timeout=5) as flood:
             flood.setblocking(False)
-            burst = dxl2.instruction_packet(0xFE, dxl2.SYNC_READ, b"\x00\x00\x93\x00\x01\x02\x03")
+            burst = dynamixel2.instruction_packet(0xFE, dynamixel2.SYNC_READ,
+                                                  b"\x00\x00\x93\x00\x01\x02\x03")
             end = time.monotonic() + 1.0
             while time.monotonic() < end:
                 try:

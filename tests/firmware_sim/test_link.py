@@ -12,7 +12,7 @@ from firmware_sim.buslog import BusLog
 from firmware_sim.clock import ManualClock
 from firmware_sim.faults import FaultPlan, TimedFault
 from firmware_sim.link import Link
-from firmware_sim.protocols import dxl2
+from firmware_sim.protocols import dynamixel2
 from firmware_sim.servo import SimServo
 
 # e-Manual Protocol 2.0 examples.
@@ -24,7 +24,7 @@ READ4_STATUS_LEN = 15  # 11 + 4 data bytes
 
 def sync_read(address: int, length: int, ids: list[int]) -> bytes:
     params = address.to_bytes(2, "little") + length.to_bytes(2, "little") + bytes(ids)
-    return dxl2.instruction_packet(0xFE, dxl2.SYNC_READ, params)
+    return dynamixel2.instruction_packet(0xFE, dynamixel2.SYNC_READ, params)
 
 
 def make_link(delays_units: list[int], *, baud: int = 1_000_000, timing: bool = True,
@@ -61,8 +61,9 @@ def test_a_sync_read_chain_arrives_at_wire_time() -> None:
 def test_host_bytes_written_back_to_back_leave_in_turn() -> None:
     bt = 10 / 1_000_000
     link, _, _ = make_link([0])
-    goal = dxl2.instruction_packet(0xFE, dxl2.SYNC_WRITE, GOAL_POSITION.to_bytes(2, "little")
-                                   + (4).to_bytes(2, "little") + bytes([1]) + bytes(4))
+    goal = dynamixel2.instruction_packet(0xFE, dynamixel2.SYNC_WRITE,
+                                         GOAL_POSITION.to_bytes(2, "little")
+                                         + (4).to_bytes(2, "little") + bytes([1]) + bytes(4))
     link.write(goal)  # no reply; still going out when the ping follows at once
     link.write(PING_1)
     # The ping leaves after the sync write's last byte, and the status after the ping's.
@@ -142,7 +143,7 @@ def test_timed_faults_fire_at_their_simulated_time() -> None:
     servo = bus.servos[1]
     servo.poke_item("Torque_Enable", 1)
     clock.advance(0.15)
-    link.write(dxl2.instruction_packet(2, dxl2.PING))
+    link.write(dynamixel2.instruction_packet(2, dynamixel2.PING))
     assert servo.powered is False and link.read(100) == b""
     clock.advance(0.1)
     link.settle()

@@ -15,7 +15,7 @@ import pytest
 import serial
 
 from firmware_sim import urlhandler
-from firmware_sim.protocols import dxl2
+from firmware_sim.protocols import dynamixel2
 from tests.firmware_sim.sdk_ports import DxlPort, DxlUrlPort, opened
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -80,7 +80,8 @@ def test_status_and_reset() -> None:
     urlhandler.register()
     port = serial.serial_for_url("sim://cli?timing=none", baudrate=1_000_000, timeout=0)
     try:
-        port.write(dxl2.instruction_packet(2, dxl2.WRITE, bytes([64, 0, 1])))  # Torque Enable
+        # Torque Enable
+        port.write(dynamixel2.instruction_packet(2, dynamixel2.WRITE, bytes([64, 0, 1])))
     finally:
         port.close()
     report = json.loads(run("status", "cli", "--json").stdout)

@@ -12,7 +12,7 @@ import serial
 
 from firmware_sim import rig
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer, pty_baudrate
 from firmware_sim.tcp import TcpServer
@@ -25,7 +25,7 @@ GOAL_POSITION, HOMING_OFFSET = 116, 20
 @pytest.fixture
 def pty_server(request: pytest.FixtureRequest) -> Iterator[PtyServer]:
     spec = getattr(request, "param", rig.DEFAULT_SERVOS)
-    server = PtyServer(Link(SimBus(rig.parse_servos(spec)), RealClock()))
+    server = PtyServer(Link(SimBus(rig.parse_servos(spec)), WallClock()))
     server.start()
     yield server
     server.stop()
@@ -50,7 +50,7 @@ def test_a_baud_without_a_termios_constant(pty_server: PtyServer) -> None:
 
 
 def test_pty_baudrate_reads_the_termios() -> None:
-    server = PtyServer(Link(SimBus(), RealClock()))
+    server = PtyServer(Link(SimBus(), WallClock()))
     try:
         with serial.Serial(server.path, baudrate=230400) as host:
             assert pty_baudrate(host.fileno()) == 230400
@@ -70,7 +70,7 @@ def test_raw_bytes_and_reconnects(pty_server: PtyServer) -> None:
 
 
 def test_tcp_serves_one_host_at_a_time() -> None:
-    server = TcpServer(Link(SimBus(rig.default_rig()), RealClock()))
+    server = TcpServer(Link(SimBus(rig.default_rig()), WallClock()))
     assert server.url.startswith("socket://127.0.0.1:")
     server.start()
     packets = dxl.PacketHandler(2.0)

@@ -13,7 +13,7 @@ import pytest
 
 from firmware_sim import rig, state
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer
 from tests.firmware_sim.sdk_ports import DxlPort, DxlUrlPort, opened
@@ -34,7 +34,7 @@ Rig = tuple[dxl.PortHandler, SimBus]
 def bus_port(request: pytest.FixtureRequest) -> Iterator[Rig]:
     """The default rig (three XM430-W350, 1 Mbps) and an open SDK port onto it."""
     if request.param == "pty":
-        server = PtyServer(Link(SimBus(rig.default_rig()), RealClock()))
+        server = PtyServer(Link(SimBus(rig.default_rig()), WallClock()))
         server.start()
         port = DxlPort(server.path)
         assert port.openPort()

@@ -15,7 +15,7 @@ import scservo_sdk as scs
 
 from firmware_sim import rig, state
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer
 from firmware_sim.servo import SimServo
@@ -33,7 +33,7 @@ Rig = tuple[scs.PortHandler, SimBus]
 def sts_port(request: pytest.FixtureRequest) -> Iterator[Rig]:
     """Three STS3215 at 1 Mbps, and an open SDK port onto them."""
     if request.param == "pty":
-        server = PtyServer(Link(SimBus(rig.parse_servos(STS_SERVOS)), RealClock()))
+        server = PtyServer(Link(SimBus(rig.parse_servos(STS_SERVOS)), WallClock()))
         server.start()
         with opened(ScsPort, server.path) as port:
             yield port, server.link.bus

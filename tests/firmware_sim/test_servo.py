@@ -263,7 +263,7 @@ def test_factory_defaults(name: str) -> None:
     assert servo.servo_id == 1
     assert servo.read_item("Model_Number") == spec.model_number
     assert servo.return_delay_s == pytest.approx(500e-6)
-    factory_baud = {"dxl2": 57_600, "dxl1": 1_000_000}.get(spec.protocol, 1_000_000)
+    factory_baud = {"dynamixel2": 57_600, "dynamixel1": 1_000_000}.get(spec.protocol, 1_000_000)
     assert servo.baudrate == factory_baud
 
 

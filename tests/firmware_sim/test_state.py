@@ -16,7 +16,7 @@ import pytest
 import serial
 
 from firmware_sim import state, urlhandler
-from firmware_sim.protocols import dxl2
+from firmware_sim.protocols import dynamixel2
 from firmware_sim.urlhandler.protocol_sim import Serial
 
 TORQUE_ENABLE, RETURN_DELAY, GOAL_POSITION = 64, 9, 116  # XM430-W350 addresses
@@ -34,8 +34,8 @@ def sim(name: str, options: str = "clock=manual&timing=none") -> Iterator[Serial
 
 
 def write(port: Serial, servo_id: int, address: int, value: bytes) -> None:
-    port.write(dxl2.instruction_packet(servo_id, dxl2.WRITE,
-                                       address.to_bytes(2, "little") + value))
+    port.write(dynamixel2.instruction_packet(servo_id, dynamixel2.WRITE,
+                                             address.to_bytes(2, "little") + value))
     assert port.read(100)[8] == 0  # status error byte
 
 
@@ -80,11 +80,12 @@ def test_servos_move_on_between_two_opens() -> None:
 def test_a_goal_written_by_another_process_is_reached_here() -> None:
     writer = (
         "import serial, firmware_sim.urlhandler as u\n"
-        "from firmware_sim.protocols import dxl2\n"
+        "from firmware_sim.protocols import dynamixel2\n"
         "u.register()\n"
         "port = serial.serial_for_url('sim://shared?timing=none', baudrate=1000000)\n"
-        "port.write(dxl2.instruction_packet(3, dxl2.WRITE, bytes([64, 0, 1])))\n"
-        "port.write(dxl2.instruction_packet(3, dxl2.WRITE, bytes([116, 0, 0x10, 0x04, 0, 0])))\n"
+        "port.write(dynamixel2.instruction_packet(3, dynamixel2.WRITE, bytes([64, 0, 1])))\n"
+        "port.write(dynamixel2.instruction_packet(3, dynamixel2.WRITE,\n"
+        "                                         bytes([116, 0, 0x10, 0x04, 0, 0])))\n"
         "port.close()\n"
     )
     subprocess.run([sys.executable, "-c", writer], check=True, timeout=60)
@@ -171,11 +172,12 @@ def test_reset_power_cycles_and_forget_deletes() -> None:
 
 KILLED_WRITER = (
     "import os, signal, time, serial, firmware_sim.urlhandler as u\n"
-    "from firmware_sim.protocols import dxl2\n"
+    "from firmware_sim.protocols import dynamixel2\n"
     "u.register()\n"
     "port = serial.serial_for_url('sim://killed?timing=none', baudrate=1000000)\n"
-    "port.write(dxl2.instruction_packet(2, dxl2.WRITE, bytes([64, 0, 1])))\n"
-    "port.write(dxl2.instruction_packet(2, dxl2.WRITE, bytes([116, 0, 0xB8, 0x0B, 0, 0])))\n"
+    "port.write(dynamixel2.instruction_packet(2, dynamixel2.WRITE, bytes([64, 0, 1])))\n"
+    "port.write(dynamixel2.instruction_packet(2, dynamixel2.WRITE,\n"
+    "                                         bytes([116, 0, 0xB8, 0x0B, 0, 0])))\n"
     "print('sent', flush=True)\n"
     "time.sleep(60)\n"
 )
@@ -225,7 +227,7 @@ def test_a_window_that_ends_while_the_next_process_runs_ends_there() -> None:
         link = state.open_link("later")
         assert not link.bus.servos[0].powered
         time.sleep(0.3)
-        port.write(dxl2.instruction_packet(1, dxl2.PING))
+        port.write(dynamixel2.instruction_packet(1, dynamixel2.PING))
         assert link.bus.servos[0].powered
 
 

@@ -29,17 +29,17 @@ import serial
 from firmware_sim import rig, state, urlhandler
 from firmware_sim.__main__ import OUTPUT_FLUSH_WARNING
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import ManualClock, RealClock
+from firmware_sim.clock import ManualClock, WallClock
 from firmware_sim.link import Link
-from firmware_sim.protocols import dxl1
+from firmware_sim.protocols import dynamixel1
 from firmware_sim.pty import PtyServer
 from firmware_sim.tcp import TcpServer
 from tests.firmware_sim.sdk_ports import ScsUrlPort, opened
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 AX_GOAL_POSITION = 30
-PING_1 = dxl1.packet(1, dxl1.PING)
-PING_1_REPLY = dxl1.packet(1, 0)
+PING_1 = dynamixel1.packet(1, dynamixel1.PING)
+PING_1_REPLY = dynamixel1.packet(1, 0)
 _names = itertools.count()
 
 # STS3215 control table (reference/feetech-sts-memory-table.md).
@@ -59,12 +59,12 @@ def _sync_write_goals(first: int, second: int) -> bytes:
     """A Protocol 1.0 SYNC_WRITE of Goal Position to AX-12As 1 and 2, as pypot sends it."""
     params = bytes([AX_GOAL_POSITION, 2, 1, first & 0xFF, first >> 8, 2, second & 0xFF,
                     second >> 8])
-    return dxl1.packet(0xFE, dxl1.SYNC_WRITE, params)
+    return dynamixel1.packet(0xFE, dynamixel1.SYNC_WRITE, params)
 
 
 def _ax_link() -> Link:
     """Three AX-12As on a bus in real time."""
-    return Link(SimBus(rig.parse_servos("1:AX-12A,2:AX-12A,3:AX-12A")), RealClock())
+    return Link(SimBus(rig.parse_servos("1:AX-12A,2:AX-12A,3:AX-12A")), WallClock())
 
 
 @pytest.fixture

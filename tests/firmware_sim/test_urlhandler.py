@@ -10,7 +10,7 @@ import serial
 
 from firmware_sim import state, urlhandler
 from firmware_sim.clock import ManualClock
-from firmware_sim.protocols import dxl2
+from firmware_sim.protocols import dynamixel2
 from firmware_sim.urlhandler.protocol_sim import Serial, parse_url
 
 PING_1 = bytes.fromhex("ff ff fd 00 01 03 00 01 19 4e")  # e-Manual
@@ -69,7 +69,7 @@ def test_port_behaviour() -> None:
         assert port.write(PING_1) == len(PING_1)
         port.flush()
         assert port.in_waiting == PING_STATUS_LEN
-        assert port.read(4) == dxl2.HEADER + b"\x00"
+        assert port.read(4) == dynamixel2.HEADER + b"\x00"
         port.reset_input_buffer()
         assert port.in_waiting == 0
         port.baudrate = 57600
@@ -101,7 +101,7 @@ def replies(url: str, n: int) -> list[bool]:
             port.write(PING_1)
             status = port.read(100)
             assert len(status) in (0, PING_STATUS_LEN)
-            out.append(status[:-2] != b"" and dxl2.crc16(status[:-2]).to_bytes(2, "little")
+            out.append(status[:-2] != b"" and dynamixel2.crc16(status[:-2]).to_bytes(2, "little")
                        == status[-2:])
         return out
     finally:
@@ -155,9 +155,10 @@ def test_manual_clock_moves_the_servos() -> None:
         link = state.open_link("steps")
         assert isinstance(link.clock, ManualClock)
         servo = link.bus.servos[0]
-        port.write(dxl2.instruction_packet(1, dxl2.WRITE, bytes([64, 0, 1])))  # Torque Enable
-        port.write(dxl2.instruction_packet(1, dxl2.WRITE, bytes([116, 0]) + (3000).to_bytes(4,
-                                                                                  "little")))
+        # Torque Enable
+        port.write(dynamixel2.instruction_packet(1, dynamixel2.WRITE, bytes([64, 0, 1])))
+        port.write(dynamixel2.instruction_packet(1, dynamixel2.WRITE,
+                                                 bytes([116, 0]) + (3000).to_bytes(4, "little")))
         assert servo.read_item("Present_Position") == 2048
         link.clock.advance(2.0)
         link.settle()
@@ -168,7 +169,7 @@ def test_manual_clock_moves_the_servos() -> None:
 
 def test_a_servo_vanishes_and_comes_back() -> None:
     port = open_url("sim://flaky?state=none&clock=manual&timing=none&vanish=2@1-2")
-    ping_2 = dxl2.instruction_packet(2, dxl2.PING)
+    ping_2 = dynamixel2.instruction_packet(2, dynamixel2.PING)
     try:
         clock = state.open_link("flaky").clock
         assert isinstance(clock, ManualClock)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from firmware_sim import state
-from firmware_sim.protocols import dxl2
+from firmware_sim.protocols import dynamixel2
 from firmware_sim.servo import SimServo
 from gimbalctl.bus import JointBus, backend_class, open_bus
 from gimbalctl.bus.dynamixel import Protocol2Bus
@@ -305,7 +305,7 @@ def test_a_prepared_sync_write_is_sent_only_by_send_and_as_built(tmp_path: Path)
     # -1) 90 ticks below the middle; the CRC is the simulator's own, worked out apart.
     body = bytes.fromhex("ff ff fd 00 fe 16 00 83 74 00 04 00"
                          "01 00 08 00 00  02 a6 07 00 00  03 00 08 00 00")
-    assert sent == [ready.packet] == [body + dxl2.crc16(body).to_bytes(2, "little")]
+    assert sent == [ready.packet] == [body + dynamixel2.crc16(body).to_bytes(2, "little")]
 
 
 @pytest.mark.parametrize("protocol", PROTOCOLS)

@@ -17,7 +17,7 @@ import pytest
 
 from firmware_sim import state
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
 from firmware_sim.pty import PtyServer
 from firmware_sim.servo import SimServo
@@ -87,7 +87,7 @@ def test_setup_end_to_end_on_a_pty(tmp_path: Path) -> None:
                        retries=1)
     config = tmp_path / "gimbal.toml"
     config.write_text(config_to_toml(check), encoding="utf-8")
-    server = PtyServer(Link(SimBus(servos, baudrate=57600), RealClock()))
+    server = PtyServer(Link(SimBus(servos, baudrate=57600), WallClock()))
     master, slave = pty.openpty()
     server.start()
     try:

@@ -11,7 +11,7 @@ import pytest
 
 from firmware_sim import state
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
 from firmware_sim.rig import default_rig
 from firmware_sim.tcp import TcpServer
@@ -80,7 +80,7 @@ def test_stop_right_after_a_servo_run_move_brakes_from_where_it_is() -> None:
 
 @pytest.fixture
 def tcp_bus() -> Iterator[TcpServer]:
-    server = TcpServer(Link(SimBus(default_rig()), RealClock(), timing=False))
+    server = TcpServer(Link(SimBus(default_rig()), WallClock(), timing=False))
     server.start()
     yield server
     server.stop()

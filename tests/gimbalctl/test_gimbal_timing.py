@@ -22,7 +22,7 @@ import pytest
 
 from firmware_sim import state
 from firmware_sim.bus import SimBus
-from firmware_sim.clock import RealClock
+from firmware_sim.clock import WallClock
 from firmware_sim.link import Link
 from firmware_sim.rig import default_rig
 from firmware_sim.tcp import TcpServer
@@ -202,7 +202,7 @@ def test_a_background_loop_takes_setpoints_from_another_thread() -> None:
 
 
 def test_a_fault_in_the_background_loop_stops_it_and_is_raised() -> None:
-    server = TcpServer(Link(SimBus(default_rig()), RealClock(), timing=False))
+    server = TcpServer(Link(SimBus(default_rig()), WallClock(), timing=False))
     server.start()
     try:
         gimbal = Gimbal.open(default_config().with_port(server.url))

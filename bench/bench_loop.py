@@ -34,7 +34,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
-from gimbalctl import Gimbal, GimbalModel, JointAngles, Quaternion, default_config
+from gimbalctl import Gimbal, GimbalModel, JointAngles, Quaternion, Rate, default_config
 from gimbalctl.config.rig import max_rate_hz
 from gimbalctl.control.telemetry import axis_column
 from gimbalctl.motion.trajectory import JointState, track
@@ -71,12 +71,12 @@ def loop_at(rate_hz: float, seconds: float) -> LoopRun:
         "sim://bench-loop?state=none")
     with Gimbal.open(config) as gimbal:
         gimbal.goto(JointAngles((0.0, 0.0, 0.0)))
-        gimbal.jog_rate((0.0, 0.0, math.radians(20)), timeout=seconds + 1)
+        gimbal.follow(Rate((0.0, 0.0, math.radians(20)), timeout=seconds + 1))
         first = gimbal.status().loop.cycles
         rates, elapsed = [], 0.0
         for _ in range(max(1, round(seconds / WINDOW_S))):
             before, start = gimbal.status().loop.cycles, gimbal.clock.monotonic()
-            gimbal.run_for(WINDOW_S)
+            gimbal.step(WINDOW_S)
             took = gimbal.clock.monotonic() - start
             rates.append((gimbal.status().loop.cycles - before) / took)
             elapsed += took
@@ -92,10 +92,10 @@ def move_through_lock() -> tuple[float, float, float, float]:
         record = Path(tmp) / "move.jsonl"
         with Gimbal.open(default_config().with_port("sim://bench-lock?state=none")) as g:
             g.goto(JointAngles((20, 60, 10), degrees=True))
-            g.record(record)
+            recording = g.record(record)
             target = g.model.forward((math.radians(20), math.radians(119), math.radians(10)))
             g.goto(target, path="orientation")
-            g.stop_recording()
+            recording.stop()
             rows = [json.loads(line) for line in record.read_text().splitlines()]
             goal_errors = []
             for r in rows:
@@ -114,8 +114,8 @@ def rate_jog() -> tuple[float, float, float]:
         start = g.orientation
         t0 = g.clock.monotonic()
         while g.clock.monotonic() - t0 < 5.0:
-            g.jog_rate((0.0, 0.0, math.radians(20)), frame="base", timeout=0.3)
-            g.run_for(0.1)
+            g.follow(Rate((0.0, 0.0, math.radians(20)), frame="base", timeout=0.3))
+            g.step(0.1)
         turned = g.clock.monotonic() - t0
         ideal = Quaternion.from_axis_angle((0, 0, 1), math.radians(20) * turned) * start
         error = math.degrees(g.orientation.angle_to(ideal))
@@ -148,7 +148,7 @@ def wire_time_s() -> float:
         log = Path(tmp) / "bus.jsonl"
         config = default_config().with_port(f"sim://bench-wire?state=none&log={log}")
         with Gimbal.open(config) as gimbal:
-            gimbal.run_for(0.1)
+            gimbal.step(0.1)
         return cycle_wire_time(log, config.bus.baudrate)
 
 

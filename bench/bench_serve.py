@@ -61,7 +61,7 @@ from gimbalctl.gimbal import Gimbal
 from gimbalctl.orientation.targets import Euler, JointAngles
 from gimbalctl.serve import frames
 from gimbalctl.serve.api import make_app
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import ServeController
 from gimbalctl.serve.mavlink import MavlinkEndpoint, mavutil
 
 
@@ -81,7 +81,7 @@ def first_new_goal(log: Path, sent: float) -> float:
     raise RuntimeError("no new goal reached the wire")
 
 
-def measure(log: Path, controller: Controller, send: Callable[[float], None],
+def measure(log: Path, controller: ServeController, send: Callable[[float], None],
             samples: int) -> list[float]:
     """Latencies of ``samples`` setpoints, alternating between two pan angles."""
     out = []
@@ -103,11 +103,11 @@ def free_udp_port() -> int:
         return port
 
 
-def reference(controller: Controller, pan: float) -> None:
+def reference(controller: ServeController, pan: float) -> None:
     controller.follow(Euler((pan, 0.0, 0.0), degrees=True))
 
 
-def via_mavlink(controller: Controller, log: Path, samples: int) -> list[float]:
+def via_mavlink(controller: ServeController, log: Path, samples: int) -> list[float]:
     port = free_udp_port()
     settings = MavlinkConfig(f"udpout:127.0.0.1:{port}")
     peer = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
@@ -127,7 +127,7 @@ def via_mavlink(controller: Controller, log: Path, samples: int) -> list[float]:
         peer.close()
 
 
-def via_api(controller: Controller, log: Path, samples: int) -> list[float]:
+def via_api(controller: ServeController, log: Path, samples: int) -> list[float]:
     async def main() -> list[float]:
         with tempfile.TemporaryDirectory() as tmp:
             path = str(Path(tmp) / "api.sock")
@@ -411,7 +411,7 @@ def main() -> None:
         log = Path(tmp) / "bus.jsonl"
         config = default_config().with_port(f"sim://bench-serve?state=none&log={log}")
         with Gimbal.open(config) as gimbal:
-            controller = Controller(gimbal)
+            controller = ServeController(gimbal)
             controller.start()
             try:
                 controller.follow(JointAngles((0.0, 0.0, 0.0))).result()  # holding

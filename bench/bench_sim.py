@@ -35,7 +35,7 @@ from firmware_sim import rig, state
 from firmware_sim.bus import SimBus
 from firmware_sim.clock import ManualClock
 from firmware_sim.link import Link
-from firmware_sim.protocols import dxl2
+from firmware_sim.protocols import dynamixel2
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "sim-xm430-w350.toml"
 BAUD = 1_000_000
@@ -130,7 +130,7 @@ def sweep(link: Link, n: int) -> None:
 def reply_work_after_motion(n: int) -> None:
     """Wall time from a ping reaching the simulator to its reply being on the wire, after
     ``gap`` seconds of motion since the instruction before."""
-    ping = dxl2.instruction_packet(1, dxl2.PING)
+    ping = dynamixel2.instruction_packet(1, dynamixel2.PING)
     wire = wire_ms(0, [3])
     for gap in (0.0, 1.0, 10.0, 100.0):
         link, clock = moving_link()

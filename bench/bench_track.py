@@ -82,7 +82,7 @@ def ours(path: Path, omega: tuple[float, float, float] | None, seconds: float,
             if t >= last + 1 / setpoint_hz - 1e-9:
                 gimbal.follow(path(t), omega, "base")
                 last = t
-            gimbal.run_for(DT)
+            gimbal.step(DT)
             t = gimbal.clock.monotonic() - t0
             if t > settle:
                 target = path(t)

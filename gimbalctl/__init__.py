@@ -16,14 +16,17 @@ _HOMES = {
                          "MotionError", "MoveTimeoutError", "PortError", "ServoFaultError",
                          "UnreachableError"),
     "gimbalctl.orientation.euler": ("EulerSequence",),
-    "gimbalctl.gimbal": ("Gimbal", "GimbalStatus"),
+    "gimbalctl.gimbal": ("Gimbal", "GimbalLike", "GimbalStatus"),
     "gimbalctl.motion.keyframes": ("Keyframe",),
+    "gimbalctl.motion.keyframe_file": ("load_keyframes",),
+    "gimbalctl.motion.trajectory": ("Plan",),
     "gimbalctl.mechanism.kinematics": ("GimbalModel", "Joint"),
     "gimbalctl.orientation.quaternion": ("Quaternion",),
-    "gimbalctl.orientation.targets": ("Euler", "JointAngles"),
+    "gimbalctl.orientation.targets": ("HOME", "Euler", "JointAngles", "LookAt", "Rate", "Turn"),
 }
 _WHERE = {name: module for module, names in _HOMES.items() for name in names}
 __all__ = [
+    "HOME",
     "BusError",
     "BusTimeoutError",
     "ConfigError",
@@ -32,19 +35,25 @@ __all__ = [
     "Gimbal",
     "GimbalConfig",
     "GimbalError",
+    "GimbalLike",
     "GimbalModel",
     "GimbalStatus",
     "Joint",
     "JointAngles",
     "Keyframe",
+    "LookAt",
     "MotionError",
     "MoveTimeoutError",
+    "Plan",
     "PortError",
     "Quaternion",
+    "Rate",
     "ServoFaultError",
+    "Turn",
     "UnreachableError",
     "default_config",
     "load_config",
+    "load_keyframes",
     "resolve_config",
 ]
 
@@ -80,9 +89,11 @@ if TYPE_CHECKING:
         ServoFaultError,
         UnreachableError,
     )
-    from gimbalctl.gimbal import Gimbal, GimbalStatus
+    from gimbalctl.gimbal import Gimbal, GimbalLike, GimbalStatus
     from gimbalctl.mechanism.kinematics import GimbalModel, Joint
+    from gimbalctl.motion.keyframe_file import load_keyframes
     from gimbalctl.motion.keyframes import Keyframe
+    from gimbalctl.motion.trajectory import Plan
     from gimbalctl.orientation.euler import EulerSequence
     from gimbalctl.orientation.quaternion import Quaternion
-    from gimbalctl.orientation.targets import Euler, JointAngles
+    from gimbalctl.orientation.targets import HOME, Euler, JointAngles, LookAt, Rate, Turn

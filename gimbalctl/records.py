@@ -1,7 +1,5 @@
 """The JSON records that the CLI's ``--json`` and serve's API share, and their reading back.
 
-Frozen dataclass records become plain JSON types with ``as_dict``.
-
 Degrees and plain types throughout, rounded for people and scripts alike.  Kept
 light (no bus, no SDK): the CLI imports it at start-up.
 """
@@ -9,44 +7,20 @@ light (no bus, no SDK): the CLI imports it at start-up.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, fields, is_dataclass
+from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:
-    from _typeshed import DataclassInstance
+from gimbalctl.plain import degrees_by_name, rounded
 
+if TYPE_CHECKING:
     from gimbalctl.control.timing import LoopStats
     from gimbalctl.gimbal import GimbalStatus
     from gimbalctl.motion.trajectory import Plan
 
 
-def as_dict(record: DataclassInstance) -> dict[str, object]:
-    """A dataclass record as a dict of plain JSON types."""
-    return {f.name: _plain(getattr(record, f.name)) for f in fields(record)}
-
-
-def _plain(value: object) -> object:
-    """Dataclasses to dicts and tuples to lists, recursively: what json.dumps makes of them."""
-    if is_dataclass(value) and not isinstance(value, type):
-        return as_dict(value)
-    if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
-    return value
-
-
-def rounded(value: float, digits: int = 4) -> float:
-    """``value`` rounded for a record, a negative that rounds to zero as 0.0 (not -0.0)."""
-    return round(value, digits) + 0.0
-
-
 PER_SERVO_COUNTING = ("total counts each packet on the bus once; per_servo counts every "
                       "packet that addressed the servo, so one sync read of three servos is "
                       "1 in the total and 1 for each of them")
-
-
-def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
-    """{axis name: degrees}, rounded."""
-    return {n: rounded(math.degrees(r)) for n, r in zip(names, radians, strict=True)}
 
 
 def plan_record(names: tuple[str, ...], plan: Plan) -> dict[str, Any]:

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from gimbalctl.orientation.euler import EulerSequence
 from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.region import Attitude, deg_text
-from gimbalctl.records import as_dict
 
 AMPLIFICATION_CAP = 100.0  # reported amplifications stop here (distance ≈ 0.57° from lock)
 AMPLIFICATION_LEVELS = (2.0, 5.0, 10.0)  # the sphere statistics count attitudes beyond these
@@ -95,9 +94,6 @@ class LockSet:
     attitude: str
     text: str
 
-    def to_dict(self) -> dict[str, object]:
-        """Plain JSON types."""
-        return as_dict(self)
 
 
 def angle_values(values: Sequence[float]) -> str:

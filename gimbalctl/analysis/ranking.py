@@ -25,7 +25,6 @@ from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joint
 from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.region import Attitude, Region
-from gimbalctl.records import as_dict
 
 ORDERS = tuple(a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if a != b and b != c)
 _REACHES_LOCK_DEG = 1.0  # a region minimum below this counts as reaching the lock
@@ -64,9 +63,6 @@ class OrderScore:
         sign = "≥" if self.amplification_capped else ""
         return f"joint rates up to {sign}{self.worst_amplification:.1f}× the camera's"
 
-    def to_dict(self) -> dict[str, object]:
-        """Plain JSON types."""
-        return as_dict(self)
 
 
 _Sample = tuple[Attitude, float, tuple[float, float, float, float]]

@@ -25,7 +25,6 @@ from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel
 from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.region import Region, grid
-from gimbalctl.records import as_dict
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,9 +54,6 @@ class Analysis:
     ranking: tuple[OrderScore, ...]
     recommendation: str
 
-    def to_dict(self) -> dict[str, object]:
-        """Plain JSON types (degrees), for ``--json``."""
-        return as_dict(self)
 
 
 def analyze(mechanism: GimbalConfig | GimbalModel, region: Region | None = None,

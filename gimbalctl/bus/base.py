@@ -55,6 +55,8 @@ TELEMETRY = ("Torque_Enable", "Moving", "Present_Velocity", "Present_Position",
 class Found:
     """A servo that answered a scan."""
 
+    JSON_NAMES: ClassVar[dict[str, str]] = {"servo_id": "id"}  # its record's keys
+
     servo_id: int
     baudrate: int
     model_number: int

@@ -32,7 +32,7 @@ def lock_words(config: GimbalConfig) -> str:
 def explain(config: GimbalConfig) -> dict[str, Any]:
     """The config in plain terms, as data."""
     from gimbalctl.orientation.euler import EulerSequence
-    from gimbalctl.records import as_dict
+    from gimbalctl.plain import as_dict
 
     return {
         "name": config.name,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from gimbalctl.cli.session import Session, emit_json, pass_session
+from gimbalctl.plain import as_dict
 
 
 @click.command()
@@ -42,7 +43,7 @@ def analyze(session: Session, region: str | None, step_deg: float, plot: str | N
                 "--plot needs matplotlib: pip install 'gimbalctl[plot]'") from None
         plot_map(result, plot)
     if as_json:
-        emit_json(result.to_dict())
+        emit_json(as_dict(result))
     else:
         for line in report_lines(result):
             click.echo(line)

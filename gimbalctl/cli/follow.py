@@ -28,10 +28,12 @@ import click
 from gimbalctl.cli.params import DURATION
 from gimbalctl.cli.session import Session, fail, pass_session
 from gimbalctl.errors import StreamStoppedError
-from gimbalctl.records import degrees_by_name
+from gimbalctl.orientation.frames import RATE_FRAMES
+from gimbalctl.plain import degrees_by_name
 
 if TYPE_CHECKING:
-    from gimbalctl.gimbal import Gimbal, Setpointable
+    from gimbalctl.gimbal import GimbalLike
+    from gimbalctl.orientation.targets import Setpointable
 
 
 def parse_setpoint(line: str) -> tuple[Setpointable, tuple[float, float, float] | None,
@@ -39,20 +41,16 @@ def parse_setpoint(line: str) -> tuple[Setpointable, tuple[float, float, float] 
     """One JSON line as (target, rate in rad/s or None, frame or None); ValueError naming
     what is wrong (the API's words: see ``gimbalctl.motion.inputs``)."""
     from gimbalctl.motion.inputs import parse_setpoint as parse
-    from gimbalctl.orientation.targets import LookAt
 
     aim, rate, frame = parse(line)
-    if aim.look_at is not None:
-        return LookAt(aim.look_at), rate, frame
-    assert aim.target is not None
-    return aim.target, rate, frame
+    return aim.setpoint, rate, frame
 
 
 @dataclass
 class _Reader:
     """Reads setpoints from a stream in a thread and hands each to the gimbal."""
 
-    gimbal: Gimbal
+    gimbal: GimbalLike
     stream: IO[str]
     frame: str
     timeout: float
@@ -81,7 +79,7 @@ class _Reader:
 
 
 @click.command()
-@click.option("--frame", type=click.Choice(["base", "camera"]), default="base",
+@click.option("--frame", type=click.Choice(RATE_FRAMES), default="base",
               show_default=True, help="Whose axes a setpoint's \"rate\" turns about.")
 @click.option("--timeout", type=DURATION, metavar="S",
               help="A setpoint not renewed within S seconds lapses and the gimbal holds "
@@ -114,12 +112,12 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
         lapse = gimbal.config.control.follow_timeout_s if timeout is None else timeout
         reader = _Reader(gimbal, sys.stdin, frame, lapse)
         threading.Thread(target=reader.run, name="setpoints", daemon=True).start()
-        gimbal.run_for(0.0)  # engage: torque on, servos set for streaming
+        gimbal.step(0.0)  # engage: torque on, servos set for streaming
         while not (reader.done.is_set() and not gimbal.following):
             if reader.error is not None:
                 gimbal.stop()
                 fail(reader.error)
-            gimbal.run_for(status_every)
+            gimbal.step(status_every)
             if as_json:
                 _status_line(gimbal)
         if reader.error is not None:
@@ -132,7 +130,7 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
                    + ("; then a stop ended the stream" if reader.stopped else ""))
 
 
-def _status_line(gimbal: Gimbal) -> None:
+def _status_line(gimbal: GimbalLike) -> None:
     """One JSON line: the joints, the camera orientation, the error to the setpoint."""
     q = gimbal.orientation
     error = gimbal.tracking_error

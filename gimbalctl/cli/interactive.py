@@ -23,10 +23,10 @@ from collections.abc import Iterator
 import click
 
 from gimbalctl.errors import UnreachableError
-from gimbalctl.gimbal import Gimbal
+from gimbalctl.gimbal import GimbalLike
 from gimbalctl.orientation.frames import turned
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import JointAngles
+from gimbalctl.orientation.targets import HOME
 
 STEPS = {"1": 0.5, "2": 1.0, "3": 5.0, "4": 15.0}
 _ESCAPES = {b"\x1b[A": "up", b"\x1b[B": "down", b"\x1b[C": "right", b"\x1b[D": "left"}
@@ -87,7 +87,7 @@ class Keys:
         return keys[0]
 
 
-def interactive_jog(gimbal: Gimbal) -> None:
+def interactive_jog(gimbal: GimbalLike) -> None:
     """Drive the gimbal from the keyboard until q."""
     fd = sys.stdin.fileno()
     keys = Keys(fd)
@@ -98,6 +98,7 @@ def interactive_jog(gimbal: Gimbal) -> None:
         # Only now: keys typed before the terminal switched mode would be dropped.
         click.echo("arrows pan/tilt, [ ] roll, 1-4 step, space stop, h home, q quit", err=True)
         try:
+            gimbal.step(0.0)  # engage: torque on, servos set for streaming by this loop
             while True:
                 for key in keys.pending(0.02):
                     if key == "q":
@@ -109,13 +110,13 @@ def interactive_jog(gimbal: Gimbal) -> None:
                         gimbal.stop()
                         target = gimbal.orientation
                     elif key == "h":
-                        gimbal.start(gimbal.plan(JointAngles((0.0, 0.0, 0.0))))
+                        gimbal.goto(HOME, wait=False)
                         target = gimbal.model.forward((0.0, 0.0, 0.0))
                     elif key in _TURNS:
-                        target, note = _turned(gimbal, target, key, step)
+                        target, note = _stepped(gimbal, target, key, step)
                 if not gimbal.moving and not target.same_rotation(gimbal.orientation, 1e-3):
-                    gimbal.start(gimbal.plan(target))
-                gimbal.run_for(0.02)
+                    gimbal.goto(target, wait=False)
+                gimbal.step(0.02)
                 _status_line(gimbal, step, note)
         except KeyboardInterrupt:
             gimbal.stop()  # Ctrl-C between two loop runs: brake here
@@ -124,7 +125,8 @@ def interactive_jog(gimbal: Gimbal) -> None:
             click.echo("", err=True)
 
 
-def _turned(gimbal: Gimbal, target: Quaternion, key: str, step: float) -> tuple[Quaternion, str]:
+def _stepped(gimbal: GimbalLike, target: Quaternion, key: str,
+             step: float) -> tuple[Quaternion, str]:
     """The target after one key's step, or the same target if a limit is in the way."""
     axis, sign = _TURNS[key]
     wanted = turned(target, sign * math.radians(step), axis)
@@ -135,7 +137,7 @@ def _turned(gimbal: Gimbal, target: Quaternion, key: str, step: float) -> tuple[
     return wanted, ""
 
 
-def _status_line(gimbal: Gimbal, step: float, note: str) -> None:
+def _status_line(gimbal: GimbalLike, step: float, note: str) -> None:
     joints = "  ".join(f"{name} {math.degrees(v):7.2f}°"
                        for name, v in zip(gimbal.model.names, gimbal.joints, strict=True))
     state = "moving" if gimbal.moving else "still "

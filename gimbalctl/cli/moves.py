@@ -21,10 +21,13 @@ from gimbalctl.cli.params import (
     value,
 )
 from gimbalctl.cli.session import Session, emit_json, pass_session, progress_bar
-from gimbalctl.records import degrees_by_name, plan_record, rounded
+from gimbalctl.config.rig import PATHS
+from gimbalctl.orientation.frames import JOG_FRAMES
+from gimbalctl.plain import degrees_by_name, rounded
+from gimbalctl.records import plan_record
 
 if TYPE_CHECKING:
-    from gimbalctl.gimbal import Gimbal
+    from gimbalctl.gimbal import GimbalLike
     from gimbalctl.motion.trajectory import Plan
 
 record_option = click.option(
@@ -35,13 +38,13 @@ record_option = click.option(
          "gimbalctl plot FILE.")
 
 
-def planned(gimbal: Gimbal, plan: Plan) -> dict[str, Any]:
+def planned(gimbal: GimbalLike, plan: Plan) -> dict[str, Any]:
     """The plan as data: path, duration, peak joint rates, final goal."""
     return plan_record(gimbal.model.names, plan)
 
 
 def run_move(session: Session, as_json: bool, wait: bool,
-             make: Callable[[Gimbal], Plan], record: str | None = None) -> None:
+             make: Callable[[GimbalLike], Plan], record: str | None = None) -> None:
     """Open the gimbal, plan with ``make``, say the plan, carry it out, report.
 
     The plan (how long, how fast each joint turns) is printed before anything
@@ -57,7 +60,7 @@ def run_move(session: Session, as_json: bool, wait: bool,
             click.echo(f"planned: {plan.duration:.2f} s on the {plan.mode} path "
                        f"(peak °/s: {rates})")
         if not wait:
-            gimbal.send(plan)
+            gimbal.goto(plan, wait=False)
             if as_json:
                 emit_json({"planned": info, "waited": False})
             else:
@@ -65,7 +68,7 @@ def run_move(session: Session, as_json: bool, wait: bool,
             return
         show, done = progress_bar(not as_json and sys.stdout.isatty())
         try:
-            gimbal.execute(plan, show)
+            gimbal.goto(plan, progress=show)
         finally:
             done()
         joints = gimbal.joints
@@ -93,7 +96,7 @@ def run_move(session: Session, as_json: bool, wait: bool,
               help="Point the camera at a point (base frame: x forward, y left, z up).")
 @speed_option
 @click.option("--duration", type=DURATION, metavar="S", help="Take this long (at least).")
-@click.option("--path", type=click.Choice(["auto", "orientation", "joint"]),
+@click.option("--path", type=click.Choice(PATHS),
               help="Turn about a fixed axis (orientation), move the joints together "
                    "(joint), or whichever is faster (auto, the default).")
 @click.option("--no-wait", is_flag=True,
@@ -147,7 +150,7 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
             raise click.BadParameter("the point is where the camera is", param_hint="--look-at")
     rad_speed = None if speed is None else math.radians(speed)
 
-    def make(gimbal: Gimbal) -> Plan:
+    def make(gimbal: GimbalLike) -> Plan:
         aim = target
         if point is not None:
             from gimbalctl.orientation.targets import look_at_orientation
@@ -161,7 +164,7 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
 @click.command(context_settings={"ignore_unknown_options": True})
 @click.argument("words", nargs=-1, metavar="[AXIS] [DEGREES]")
 @click.option("--axis", "vector", type=POINT, metavar="X,Y,Z", help="Turn about this axis instead.")
-@click.option("--frame", type=click.Choice(["operator", "camera", "base"]),
+@click.option("--frame", type=click.Choice(JOG_FRAMES),
               help="Whose axes: the camera operator's (the default for pan, tilt and roll: "
                    "the horizon stays level), the camera's own (the default for --axis), "
                    "or the base's.")
@@ -218,9 +221,11 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
     degrees = value(ANGLE, amount, "DEGREES")
     rad_speed = None if speed is None else math.radians(speed)
     chosen = frame or ("camera" if vector is not None else "operator")
+    from gimbalctl.orientation.targets import Turn
+
     run_move(session, as_json, True,
-             lambda g: g.plan(g.turned(math.radians(degrees), axis, frame=chosen),
-                              speed=rad_speed), record)
+             lambda g: g.plan(Turn(math.radians(degrees), axis, chosen), speed=rad_speed),
+             record)
 
 
 @click.command()
@@ -230,10 +235,9 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
 def home(session: Session, speed: float | None, as_json: bool) -> None:
     """Move every joint to zero: the camera looks straight ahead along the base's x axis."""
     rad_speed = None if speed is None else math.radians(speed)
-    from gimbalctl.orientation.targets import JointAngles
+    from gimbalctl.orientation.targets import HOME
 
-    run_move(session, as_json, True,
-             lambda g: g.plan(JointAngles((0.0, 0.0, 0.0)), speed=rad_speed))
+    run_move(session, as_json, True, lambda g: g.plan(HOME, speed=rad_speed))
 
 
 @click.command()

@@ -19,6 +19,7 @@ import click
 from gimbalctl.cli.exit_codes import DECLINED
 from gimbalctl.cli.params import BAUD, REGISTER_VALUE, SERVO_ID, baud_option, json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+from gimbalctl.plain import as_dict
 
 if TYPE_CHECKING:
     from gimbalctl.bus import Found, ServoBus
@@ -54,11 +55,10 @@ def where(found: Found) -> str:
 def report(as_json: bool, message: str, before: Found, now: Found,
            readings: Sequence[Reading]) -> None:
     """What a change did: where the servo was, where it answers now, what it reads back."""
-    from gimbalctl.servo.identity import found_dict
 
     if as_json:
-        emit_json({"before": found_dict(before), "now": found_dict(now),
-                   "registers": [r.to_dict() for r in readings]})
+        emit_json({"before": as_dict(before), "now": as_dict(now),
+                   "registers": [as_dict(r) for r in readings]})
         return
     click.echo(message)
     click.echo(f"now answers as {where(now)}: " + ", ".join(r.text() for r in readings))
@@ -144,7 +144,7 @@ def setup(session: Session, axis_names: tuple[str, ...], bauds: tuple[int, ...],
     with open_bus(sim_bus_config(config)) as bus:
         done = setup_axes(bus, config, _ask, _say, axes=axes, bauds=bauds)
     if as_json:
-        emit_json({"axes": [result.to_dict() for result in done]})
+        emit_json({"axes": [as_dict(result) for result in done]})
         return
     for result in done:
         what = "already set up" if result.left_alone else "set up"
@@ -254,13 +254,12 @@ def factory_reset_command(session: Session, servo_id: int, keep_id: bool, keep_b
 def read_command(session: Session, servo_id: int, register: str, baud: int | None,
                  as_json: bool) -> None:
     """Read REGISTER of servo ID: a control-table name (Present_Position) or @ADDRESS:SIZE."""
-    from gimbalctl.servo.identity import found_dict
     from gimbalctl.servo.registers import read_register
 
     with open_servo(session, baud, servo_id) as (bus, found):
         reading = read_register(bus, servo_id, register)
     if as_json:
-        emit_json({"servo": found_dict(found), "register": reading.to_dict()})
+        emit_json({"servo": as_dict(found), "register": as_dict(reading)})
     else:
         click.echo(f"{where(found)} @{reading.address}:{reading.size} {reading.text()}")
 
@@ -297,13 +296,12 @@ def write_command(session: Session, servo_id: int, register: str, value: int,
 @pass_session
 def dump_command(session: Session, servo_id: int, baud: int | None, as_json: bool) -> None:
     """Print servo ID's whole control table, raw and in units (E: EEPROM)."""
-    from gimbalctl.servo.identity import found_dict
     from gimbalctl.servo.registers import dump
 
     with open_servo(session, baud, servo_id) as (bus, found):
         readings, refused = dump(bus, servo_id)
     if as_json:
-        emit_json({"servo": found_dict(found), "registers": [r.to_dict() for r in readings],
+        emit_json({"servo": as_dict(found), "registers": [as_dict(r) for r in readings],
                    "unreadable": refused})
         return
     click.echo(where(found))

@@ -17,7 +17,7 @@ from gimbalctl.cli import startup
 
 if TYPE_CHECKING:
     from gimbalctl.config.rig import GimbalConfig
-    from gimbalctl.gimbal import Gimbal
+    from gimbalctl.gimbal import GimbalLike
 
 
 class Session:
@@ -38,7 +38,7 @@ class Session:
             self._config = resolve_config(self.config_path, self.port)
         return self._config
 
-    def open_gimbal(self) -> Gimbal:
+    def open_gimbal(self) -> GimbalLike:
         """Open the gimbal: every servo must answer before anything can move.
 
         While a serve holds the port, the gimbal is the serve's, reached over its socket.
@@ -50,7 +50,7 @@ class Session:
 
             config = self.config()
             if running := find_serve(config.bus.port):
-                from gimbalctl.cli.remote import RemoteGimbal
+                from gimbalctl.serve.remote import RemoteGimbal
 
                 return RemoteGimbal(config, running)
             from gimbalctl.gimbal import Gimbal

@@ -14,6 +14,7 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 
+from gimbalctl.bounds import MAX_DURATION_S
 from gimbalctl.config.models import ServoModel, WireProtocol, servo_model, wire_protocols
 from gimbalctl.config.source import builtin_text, chosen_config_file, chosen_port, read_text
 from gimbalctl.debuglog import DebugLog
@@ -28,7 +29,7 @@ PATHS = ("auto", "orientation", "joint")
 BUILTIN_SOURCE = "<built-in>"
 SANE_RANGES = {
     "max_speed_dps": (0.1, 1e4), "max_accel_dps2": (0.1, 1e6), "max_jerk_dps3": (0.1, 1e9),
-    "tolerance_deg": (1e-3, 45.0), "move_timeout_s": (0.1, 86400.0),
+    "tolerance_deg": (1e-3, 45.0), "move_timeout_s": (0.1, MAX_DURATION_S),
     "following_error_deg": (1e-2, 360.0), "singular_tolerance_deg": (1e-6, 10.0),
     "follow_timeout_s": (1e-2, 3600.0), "status_hz": (0.1, 1000.0),
 }

@@ -16,23 +16,22 @@ written only if nothing changed what drives the joints meanwhile and the
 write comes so near that time that no joint can have moved a tenth of a
 servo tick from them; else they are worked out again at the write.
 
-The loop runs in the caller's thread (``run``) or in a background thread
-(``start_background``).  Commands (``begin``, ``follow``, ``brake``) may come
-from any thread: they only swap what drives the joints, under a lock.
+The loop runs in the thread that calls ``run`` (the caller's, or a background loop's:
+``background``).  Commands (``begin``, ``follow``, ``brake``) may come from any thread:
+they only swap what drives the joints, under a lock.
 """
 
 from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Protocol
 
 from gimbalctl.bus.base import SyncWrite
 from gimbalctl.bus.joints import JointBus
 from gimbalctl.config.rig import ControlConfig
+from gimbalctl.control.clock import Clock
 from gimbalctl.control.telemetry import LoopTimer
 from gimbalctl.errors import (
     BusError,
@@ -55,33 +54,6 @@ _AHEAD_TICKS = 0.1
 # A joint's goal this far from its last went round the back of a limit (a turn that meets
 # the pan's -180° comes out at +180°): a rate command stops at the limit instead.
 _WRAP = 1.5 * math.pi
-
-
-class Clock(Protocol):
-    """What the control loop and the serve need of a clock (the simulator's clocks fit)."""
-
-    def monotonic(self) -> float: ...
-
-    def sleep(self, dt: float) -> None: ...
-
-    def wait(self, event: threading.Event, timeout: float) -> bool:
-        """Until ``event`` is set or ``timeout`` s of this clock's time have passed; whether
-        it is set."""
-        ...
-
-
-class SystemClock:
-    """Real time."""
-
-    def monotonic(self) -> float:
-        return time.monotonic()
-
-    def sleep(self, dt: float) -> None:
-        if dt > 0:
-            time.sleep(dt)
-
-    def wait(self, event: threading.Event, timeout: float) -> bool:
-        return event.wait(timeout) if timeout > 0 else event.is_set()
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,7 +85,8 @@ class _Following:
 
 
 Drive = _Moving | _Braking | _Following
-Recorder = Callable[[float, Quaternion, Joints, Joints], None]
+CycleHook = Callable[[float, Quaternion, Joints, Joints], None]
+"""(time, the orientation meant, the goals written, the joints measured) of a cycle."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,7 +116,7 @@ class Controller:
         self.timer = LoopTimer(control.rate_hz)
         self.lock = threading.RLock()  # commands and the state they read
         self.bus_lock = threading.RLock()  # one transaction at a time on the port
-        self.record: Recorder | None = None
+        self.on_cycle: CycleHook | None = None  # told of every cycle (a recording)
         self._control = control
         self._hold = math.radians(control.singular_tolerance_deg)
         self._tolerance = math.radians(control.tolerance_deg)
@@ -162,9 +135,6 @@ class Controller:
         self._due: float | None = None  # when the next cycle was due as the last run ended
         self._lag = 0.0  # how long after its cycle began the last write went out
         self._resumed = False  # the loop (re)started since the last write: see _wait_out_stall
-        self._thread: threading.Thread | None = None
-        self._halt = threading.Event()
-        self.error: BaseException | None = None
 
     # -- commands (any thread) --------------------------------------------------------
 
@@ -265,8 +235,8 @@ class Controller:
                 self._last_write = now
                 self.measured = measured
                 self._settle(measured, now)
-            if self.record is not None:
-                self.record(now, meant, want.position, measured)
+            if self.on_cycle is not None:
+                self.on_cycle(now, meant, want.position, measured)
             return measured
 
     def run(self, running: Callable[[], bool],
@@ -340,44 +310,6 @@ class Controller:
         with self.lock:
             self._drive = None
             self.state = braking.at_rest(self.state.position)
-
-    # -- a background loop -------------------------------------------------------------
-
-    def start_background(self) -> None:
-        """Run the loop in a daemon thread until ``stop_background``; a fault stops it
-        (after a controlled stop) and is kept in ``error``."""
-        if self._thread is not None and self._thread.is_alive():
-            return
-        self._halt.clear()
-        self.error = None
-
-        def loop() -> None:
-            try:
-                self.run(lambda: not self._halt.is_set())
-            except BaseException as exc:  # kept for the caller: the thread has no one else
-                self.error = exc
-
-        self._thread = threading.Thread(target=loop, name="gimbalctl-loop", daemon=True)
-        self._thread.start()
-
-    def stop_background(self) -> None:
-        """Brake, then end the background loop (idempotent)."""
-        thread = self._thread
-        if thread is None:
-            return
-        self.brake()
-        clock = self.clock  # the loop's time: a simulated stop takes simulated seconds
-        deadline = clock.monotonic() + 10.0
-        while self.moving and thread.is_alive() and clock.monotonic() < deadline:
-            clock.sleep(0.005)
-        self._halt.set()
-        thread.join()
-        self._thread = None
-
-    @property
-    def in_background(self) -> bool:
-        """True while the background loop runs."""
-        return self._thread is not None and self._thread.is_alive()
 
     # -- internals ---------------------------------------------------------------------
 

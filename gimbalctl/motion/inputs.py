@@ -29,10 +29,12 @@ from gimbalctl.bounds import (
     MAX_LOOPS,
     MAX_SPEED_DPS,
 )
+from gimbalctl.config.rig import PATHS
 from gimbalctl.motion.keyframes import Keyframe
 from gimbalctl.orientation.euler import EulerSequence
+from gimbalctl.orientation.frames import JOG_FRAMES, RATE_FRAMES
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import Euler, JointAngles, Target
+from gimbalctl.orientation.targets import Absolute, Euler, JointAngles, LookAt, Setpointable
 
 MAX_TEXT_BYTES = 1 << 20
 MAX_JSON_DEPTH = 32
@@ -56,9 +58,6 @@ LEAST = {"time": MIN_DURATION_S, "duration": MIN_DURATION_S, "speed": MIN_SPEED_
 
 TARGETS = ("quat", "euler", "joints", "look_at")
 AXES = ("pan", "tilt", "roll")
-FRAMES = ("camera", "base")
-JOG_FRAMES = ("operator", *FRAMES)
-PATHS = ("auto", "orientation", "joint")
 
 
 class InputError(ValueError):
@@ -106,8 +105,16 @@ def _deeper_than(data: object, depth: int) -> bool:
 class Aim:
     """What to aim at: a target, or a point to look at (resolved against the camera)."""
 
-    target: Target | None
+    target: Absolute | None
     look_at: tuple[float, float, float] | None = None
+
+    @property
+    def setpoint(self) -> Setpointable:
+        """What it aims at, as a move or a setpoint takes it (a LookAt for a point)."""
+        if self.look_at is not None:
+            return LookAt(self.look_at)
+        assert self.target is not None
+        return self.target
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,7 +274,7 @@ def parse_rate(body: Mapping[str, Any]) -> tuple[tuple[float, float, float], str
     if "rate_dps" not in body:
         raise InputError("rate_dps", "missing ([x, y, z] in °/s)")
     x, y, z = numbers(body, "rate_dps", 3)
-    frame = choice(body, "frame", FRAMES, "camera")
+    frame = choice(body, "frame", RATE_FRAMES, "camera")
     timeout = number(body, "timeout", positive=True)
     if timeout is not None and timeout > 5:
         raise InputError("timeout", f"a rate command lapses within 5 s, not {timeout:g}")
@@ -284,7 +291,7 @@ def parse_turning(body: Mapping[str, Any], rate: str = "rate_dps",
     if rate in body:
         x, y, z = numbers(body, rate, 3)
         spin = (math.radians(x), math.radians(y), math.radians(z))
-    return spin, choice(body, "frame", FRAMES, frame), number(body, "timeout", positive=True)
+    return spin, choice(body, "frame", RATE_FRAMES, frame), number(body, "timeout", positive=True)
 
 
 def parse_setpoint(line: str) -> tuple[Aim, tuple[float, float, float] | None, str | None]:

@@ -13,11 +13,12 @@ is a pause at its keyframe.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.planning import PathMove, time_path
+from gimbalctl.motion.trajectory import Plan
 from gimbalctl.orientation.quaternion import Quaternion
 
 _STEP = math.radians(1.0)  # a sample per degree of camera turn (at least 8 a segment)
@@ -136,3 +137,51 @@ def plan_keyframes(model: GimbalModel, start: Joints, keyframes: Sequence[Keyfra
             samples.append(q)
             pauses.append(frame.dwell if step == n else 0.0)
     return time_path(model, "keyframes", joints, samples, speeds=caps, pauses=pauses)
+
+
+PlayProgress = Callable[[int, int, float], None]
+"""(pass, keyframe index, fraction of the pass) of a keyframe run, every cycle: pass 0 is
+the approach, keyframe the index of the one the camera heads for."""
+
+
+@dataclass(frozen=True, slots=True)
+class Leg:
+    """One move of a keyframe run: the approach to the first keyframe (``through`` false),
+    or a pass through them all.  ``pass_number``: 0 for the approach that begins the run,
+    n for pass n and the approach back to the start before it."""
+
+    pass_number: int
+    through: bool
+
+
+def legs(keyframes: Sequence[Keyframe], loops: int) -> list[Leg]:
+    """The moves of a run of ``loops`` passes, in order (no approach back to the start of
+    a single keyframe: the camera is there)."""
+    if not keyframes:
+        raise ValueError("no keyframes to play")
+    order = [Leg(0, False)]
+    for n in range(1, loops + 1):
+        if n > 1 and len(keyframes) > 1:
+            order.append(Leg(n, False))
+        order.append(Leg(n, True))
+    return order
+
+
+def approach_pace(model: GimbalModel, first: Keyframe) -> tuple[float | None, float | None]:
+    """(duration, speed) of the move to ``first`` that begins a run (and each pass after
+    the first): the keyframe's own time or speed, else the keyframes' default pace."""
+    if first.time:
+        return first.time, None
+    return None, first.speed or default_speed(model)
+
+
+def leg_progress(leg: Leg, plan: Plan, keyframes: Sequence[Keyframe],
+                 progress: PlayProgress | None) -> Callable[[float], None] | None:
+    """The per-cycle progress of ``leg`` carried out by ``plan``, as ``progress`` hears it."""
+    if progress is None:
+        return None
+    if not leg.through or not isinstance(plan, PathMove):
+        return lambda fraction: progress(leg.pass_number, 0, fraction)
+    times = arrivals(plan, keyframes)
+    return lambda fraction: progress(leg.pass_number,
+                                     heading_for(times, fraction * plan.duration), fraction)

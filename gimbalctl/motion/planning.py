@@ -33,7 +33,7 @@ from gimbalctl.errors import MotionError, UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.trajectory import JointState, Plan, capped_joint_move
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import Euler, JointAngles, Target
+from gimbalctl.orientation.targets import Absolute, Euler, JointAngles
 
 PATH_MODES = ("auto", "orientation", "joint")
 
@@ -210,7 +210,7 @@ def plan_move(model: GimbalModel, start: Sequence[float] | JointState, target: Q
     return plan_joint_move(model, state, final, speed=speed, duration=duration)
 
 
-def plan_to(model: GimbalModel, start: JointState, target: Target, *, mode: str,
+def plan_to(model: GimbalModel, start: JointState, target: Absolute, *, mode: str,
             hold_tolerance: float, speed: float | None = None,
             duration: float | None = None) -> Plan:
     """A move from ``start`` to any target: joint angles on the joint path, an

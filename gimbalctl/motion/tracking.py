@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import HOLD_BAND, GimbalModel, Joints
+from gimbalctl.orientation.frames import RATE_FRAMES
 from gimbalctl.orientation.quaternion import AXES, Quaternion, cross, dot
 
-FRAMES = ("base", "camera")
 _LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from the solver
 _WRAP_HOLD = math.radians(30.0)  # a target this far past the first joint's limit: go round
 
@@ -38,12 +38,12 @@ def _vector(values: Sequence[float], what: str) -> Vector:
 
 def check_frame(frame: str) -> str:
     """``frame`` if it is base or camera, else ValueError."""
-    if frame not in FRAMES:
-        raise ValueError(f"unknown frame {frame!r}: use camera or base")
+    if frame not in RATE_FRAMES:
+        raise ValueError(f"unknown frame {frame!r}: use {' or '.join(RATE_FRAMES)}")
     return frame
 
 
-def turned(q: Quaternion, rate: Vector, frame: str, dt: float) -> Quaternion:
+def turned_at(q: Quaternion, rate: Vector, frame: str, dt: float) -> Quaternion:
     """``q`` turned at ``rate`` (rad/s, about the base's or the camera's axes) for ``dt`` s."""
     spin = math.sqrt(rate[0] ** 2 + rate[1] ** 2 + rate[2] ** 2)
     if spin == 0.0 or dt == 0.0:
@@ -73,7 +73,7 @@ class Setpoint:
 
     def at(self, t: float) -> Quaternion:
         """The target orientation at time ``t``, predicted at its rate."""
-        return turned(self.orientation, self.rate, self.frame, t - self.since)
+        return turned_at(self.orientation, self.rate, self.frame, t - self.since)
 
     def advanced(self, now: float) -> Setpoint:
         """The same motion, its reference moved on to ``now`` (for rate commands)."""

@@ -16,7 +16,10 @@ from collections.abc import Sequence
 
 from gimbalctl.orientation.quaternion import Quaternion
 
-FRAMES = ("operator", "camera", "base")
+JOG_FRAMES = ("operator", "camera", "base")
+"""The frames a jog turns in."""
+RATE_FRAMES = ("camera", "base")
+"""The frames a rate or a setpoint's turning is given in (the operator's has no fixed axes)."""
 AXES = {"pan": (0.0, 0.0, 1.0), "tilt": (0.0, 1.0, 0.0), "roll": (1.0, 0.0, 0.0)}
 """A turn's name -> its axis in the camera's (or the base's) frame: z up, y left, x ahead."""
 
@@ -35,8 +38,8 @@ def turned(q: Quaternion, angle: float, axis: str | Sequence[float],
 
     ``axis`` is pan, tilt, roll, or (in the camera and base frames) any 3-vector.
     """
-    if frame not in FRAMES:
-        raise ValueError(f"unknown frame {frame!r}: use {', '.join(FRAMES)}")
+    if frame not in JOG_FRAMES:
+        raise ValueError(f"unknown frame {frame!r}: use {', '.join(JOG_FRAMES)}")
     if isinstance(axis, str):
         if axis not in AXES:
             raise ValueError(f"unknown jog axis {axis!r}: use pan, tilt, roll or a vector")

@@ -67,10 +67,6 @@ class Region:
         return ", ".join(f"{name} {_range_words(name, lo, hi)}" for name, (lo, hi) in
                          (("pan", self.pan), ("tilt", self.tilt), ("roll", self.roll)))
 
-    def to_dict(self) -> dict[str, object]:
-        """Plain JSON types."""
-        return {"pan": list(self.pan), "tilt": list(self.tilt), "roll": list(self.roll)}
-
     def samples(self, step_deg: float) -> list[tuple[Attitude, float]]:
         """Grid attitudes at most ``step_deg`` apart, each with its share of the measure."""
         if not step_deg > 0:

@@ -1,4 +1,5 @@
-"""What a move can aim at, besides a Quaternion: Euler angles, joint angles, a point.
+"""What a move can aim at, besides a Quaternion: Euler angles, joint angles, a point to
+look at, a turn from where the camera is (a jog), home; and a rate to turn at.
 
 Each target turns into an orientation (or, for joint angles, joint goals)
 through the gimbal's model, so every kind of target goes through the same
@@ -11,6 +12,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from gimbalctl.orientation.frames import JOG_FRAMES, RATE_FRAMES, turned
 from gimbalctl.orientation.quaternion import Quaternion
 
 
@@ -99,7 +101,70 @@ class LookAt:
         return look_at_orientation(self.point, current)
 
 
-Target = Quaternion | Euler | JointAngles
+HOME = JointAngles((0.0, 0.0, 0.0))
+"""Home: every joint at zero, the camera looking along the base's x axis."""
+
+
+@dataclass(frozen=True, slots=True)
+class Turn:
+    """A turn of ``angle`` (rad) about ``axis`` from where the camera is: a jog.
+
+    ``axis`` is pan, tilt, roll or (in the camera and base frames) any 3-vector;
+    ``frame`` is the operator's, the camera's or the base's (see ``frames``).  At most
+    half a turn: an orientation cannot tell a turn of 190° from one of -170°, so a
+    bigger one would silently go the other way round.
+    """
+
+    angle: float
+    axis: str | tuple[float, ...] = "pan"
+    frame: str = "operator"
+
+    def __post_init__(self) -> None:
+        if not abs(self.angle) <= math.pi:
+            raise ValueError(f"a jog turns at most 180° at a time, not "
+                             f"{math.degrees(self.angle):g}°: jog in steps, or goto --joints")
+        if self.frame not in JOG_FRAMES:
+            raise ValueError(f"unknown frame {self.frame!r}: use {', '.join(JOG_FRAMES)}")
+        if not isinstance(self.axis, str):
+            object.__setattr__(self, "axis", _three(self.axis, "a jog axis"))
+
+    def quaternion(self, current: Quaternion) -> Quaternion:
+        """The orientation the turn reaches from ``current``."""
+        return turned(current, self.angle, self.axis, self.frame)
+
+
+@dataclass(frozen=True, slots=True)
+class Rate:
+    """Turning at ``rate`` (rad/s about the ``frame``'s x, y, z: base or camera), for
+    ``timeout`` s unless given again: a lost sender cannot leave the gimbal turning.
+
+    ``renewal``: only let a running rate command equal to this one turn on (its sender
+    is still there, though it sends no new rate); one that lapsed, was stopped or was
+    replaced stays so.
+    """
+
+    rate: tuple[float, float, float]
+    frame: str = "camera"
+    timeout: float = 0.3
+    renewal: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rate", _three(self.rate, "a rate"))
+        if self.frame not in RATE_FRAMES:
+            raise ValueError(f"unknown frame {self.frame!r}: use {' or '.join(RATE_FRAMES)}")
+
+
+Absolute = Quaternion | Euler | JointAngles
+"""A target that does not depend on where the camera is: an orientation, joint angles."""
+Target = Absolute | LookAt | Turn
 """What a move goes to."""
 Setpointable = Quaternion | Euler | JointAngles | LookAt
 """What a streamed setpoint is: a target, or a point to look at."""
+
+
+def aim(target: Target, current: Quaternion) -> Absolute:
+    """``target`` as an orientation or joint angles, from the camera at ``current`` (a
+    point to look at, a turn)."""
+    if isinstance(target, LookAt | Turn):
+        return target.quaternion(current)
+    return target

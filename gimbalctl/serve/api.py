@@ -33,12 +33,12 @@ from typing import Any
 
 from aiohttp import WSMsgType, web
 
+from gimbalctl.control.recording import Recording
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
 from gimbalctl.motion.inputs import (
     MAX_TEXT_BYTES,
     TARGETS,
-    Aim,
     InputError,
     MoveOptions,
     body_of,
@@ -53,12 +53,20 @@ from gimbalctl.motion.inputs import (
     parse_torque,
     parse_turning,
 )
-from gimbalctl.motion.keyframes import Keyframe, arrivals, heading_for, plan_keyframes
+from gimbalctl.motion.keyframes import (
+    Keyframe,
+    approach_pace,
+    arrivals,
+    heading_for,
+    legs,
+    plan_keyframes,
+)
 from gimbalctl.motion.planning import PathMove
-from gimbalctl.motion.trajectory import Plan
-from gimbalctl.orientation.targets import JointAngles, LookAt, Target, look_at_orientation
-from gimbalctl.records import degrees_by_name, plan_record, status_record
-from gimbalctl.serve.controller import CancelledByStopError, Controller, Pose, ServeBusyError
+from gimbalctl.motion.trajectory import JointState, Plan
+from gimbalctl.orientation.targets import HOME, Absolute, Rate, Target, Turn, aim
+from gimbalctl.plain import degrees_by_name
+from gimbalctl.records import plan_record, status_record
+from gimbalctl.serve.controller import CancelledByStopError, Pose, ServeBusyError, ServeController
 from gimbalctl.serve.planner import Planner
 
 STATIC = Path(__file__).resolve().parent / "static"
@@ -156,41 +164,38 @@ async def _body(request: web.Request, known: tuple[str, ...]) -> Mapping[str, An
     return body
 
 
-def aim_at(aim: Aim, gimbal: Gimbal) -> Target:
-    """The target of ``aim`` from where the camera is now."""
-    if aim.look_at is not None:
-        return look_at_orientation(aim.look_at, gimbal.orientation)
-    assert aim.target is not None
-    return aim.target
-
 
 class Api:
     """The route handlers over one controller."""
 
-    def __init__(self, controller: Controller, planner: Planner) -> None:
+    def __init__(self, controller: ServeController, planner: Planner) -> None:
         self.controller = controller
         self.planner = planner
         self.names = controller.gimbal.model.names
         self._playing: _Playing | None = None  # the keyframe run under way
+        self._recording: Recording | None = None  # the one a client asked for
         self._status_json: tuple[GimbalStatus | None, str] = (None, "")
         self._stream_json: tuple[GimbalStatus | None, str | None, str] = (None, None, "")
 
-    async def _run_move(self, target_of: Callable[[Gimbal], Target], options: MoveOptions,
+    async def _run_move(self, target: Target, options: MoveOptions,
                         **how: Any) -> web.Response:
-        """Plan a move to ``target_of(gimbal)`` (with ``how``: speed, duration, path) and
-        start it; a dry run is planned by the planner's process, from the state the loop
-        gave."""
+        """Plan a move to ``target`` (with ``how``: speed, duration, path) and start it; a
+        dry run is planned by the planner's process, from the state the loop gave."""
         ctl = self.controller
         if options.dry_run:
-            target, start = await asyncio.wrap_future(
-                ctl.submit(lambda g: (target_of(g), g.start_state())))
+            def start_of(g: Gimbal) -> tuple[Absolute, JointState]:
+                start = g.start_state()
+                return aim(target, g.model.forward(start.position)), start
+
+            absolute, start = await asyncio.wrap_future(ctl.submit(start_of))
             try:
-                planned = await asyncio.wrap_future(self.planner.record(start, target, **how))
+                planned = await asyncio.wrap_future(self.planner.record(start, absolute,
+                                                                        **how))
             except BrokenProcessPool:
                 raise ServeBusyError("the planner's process ended; the next dry run starts "
                                      "it again") from None
             return web.json_response({"planned": planned, "waited": False})
-        plan, number = await asyncio.wrap_future(ctl.move(lambda g: g.plan(target_of(g), **how)))
+        plan, number = await asyncio.wrap_future(ctl.move(lambda g: g.plan(target, **how)))
         record: dict[str, Any] = {"planned": plan_record(self.names, plan),
                                   "waited": options.wait}
         if record["waited"]:
@@ -211,20 +216,20 @@ class Api:
     async def goto(self, request: web.Request) -> web.Response:
         body = await _body(request, (*TARGETS, "order", *_MOVE_KEYS))
         aim, options = parse_aim(body), parse_move(body)
-        return await self._run_move(lambda g: aim_at(aim, g), options, speed=options.speed,
+        return await self._run_move(aim.setpoint, options, speed=options.speed,
                                     duration=options.duration, path=options.path)
 
     async def jog(self, request: web.Request) -> web.Response:
         body = await _body(request, ("axis", "degrees", "frame", "speed", "wait", "dry_run"))
         angle, axis, frame = parse_jog(body)
         options = parse_move(body)
-        return await self._run_move(lambda g: g.turned(angle, axis, frame=frame), options,
+        return await self._run_move(Turn(angle, axis, frame), options,
                                     speed=options.speed)
 
     async def home(self, request: web.Request) -> web.Response:
         body = await _body(request, ("speed", "wait", "dry_run"))
         options = parse_move(body)
-        return await self._run_move(lambda g: JointAngles((0.0, 0.0, 0.0)), options,
+        return await self._run_move(HOME, options,
                                     speed=options.speed)
 
     async def follow(self, request: web.Request) -> web.Response:
@@ -232,9 +237,7 @@ class Api:
 
     async def _follow(self, body: Mapping[str, Any]) -> dict[str, Any]:
         check_keys(body, _FOLLOW_KEYS)
-        aim = parse_aim(body)
-        target = aim.target if aim.look_at is None else LookAt(aim.look_at)
-        assert target is not None
+        target = parse_aim(body).setpoint
         spin, frame, timeout = parse_turning(body)
         stream = parse_stream(body)
         stops = await asyncio.wrap_future(self.controller.follow(target, spin, frame or "base",
@@ -248,7 +251,7 @@ class Api:
         check_keys(body, _RATE_KEYS)
         rates, frame, timeout = parse_rate(body)
         await asyncio.wrap_future(self.controller.command(
-            lambda g: g.jog_rate(rates, frame=frame, timeout=timeout), kind="setpoint"))
+            lambda g: g.follow(Rate(rates, frame, timeout)), kind="setpoint"))
         return {"rate_dps": [round(math.degrees(v), 4) for v in rates], "frame": frame,
                 "lapses_in_s": timeout}
 
@@ -269,14 +272,18 @@ class Api:
         keyframes, loops = parse_keyframes(await _body(request, ("keyframes", "loops")))
         ctl = self.controller
         before = ctl.commands
-        # The whole run is planned before anything moves: the approach in the loop (one
-        # joint move), the pass through the keyframes beside it (it takes a while).
-        approach, _ = await asyncio.wrap_future(ctl.move(lambda g: g.plan_approach(keyframes),
-                                                         dry_run=True))
         gimbal = ctl.gimbal
         hold = math.radians(gimbal.config.control.singular_tolerance_deg)
+        duration, speed = approach_pace(gimbal.model, keyframes[0])
+
+        def approach(g: Gimbal) -> Plan:
+            return g.plan(keyframes[0].orientation, duration=duration, speed=speed)
+
+        # The whole run is planned before anything moves: the approach in the loop (one
+        # joint move), the pass through the keyframes beside it (it takes a while).
+        first, _ = await asyncio.wrap_future(ctl.move(approach, dry_run=True))
         planned = await asyncio.get_running_loop().run_in_executor(
-            None, plan_keyframes, gimbal.model, approach.final, keyframes, hold)
+            None, plan_keyframes, gimbal.model, first.final, keyframes, hold)
         if ctl.commands != before:
             raise InterruptedRunError("the run was interrupted by another command while it "
                                       "was planned")
@@ -284,16 +291,19 @@ class Api:
         def the_pass(g: Gimbal) -> Plan:
             """The pass planned above when the approach ended where it was planned to."""
             start = planned.sample(0.0)
-            if max(abs(a - b) for a, b in zip(g.commanded.position, start, strict=True)) < 1e-9:
+            position = g.commanded.position
+            if max(abs(a - b) for a, b in zip(position, start, strict=True)) < 1e-9:
                 return planned
-            return g.plan_pass(keyframes)
+            return plan_keyframes(g.model, position, keyframes, hold)
 
         playing = _Playing(loops, len(keyframes))
+        spline: Plan = planned
         try:
-            for n in range(1, loops + 1):
-                # As a local run reports it: the approach before pass n > 1 is part of it.
-                await self._leg(playing, 0 if n == 1 else n, lambda g: g.plan_approach(keyframes))
-                spline = await self._leg(playing, n, the_pass, keyframes)
+            for leg in legs(keyframes, loops):
+                if leg.through:
+                    spline = await self._leg(playing, leg.pass_number, the_pass, keyframes)
+                else:
+                    await self._leg(playing, leg.pass_number, approach)
         finally:
             if self._playing is playing:
                 self._playing = None
@@ -332,14 +342,16 @@ class Api:
             raise InputError("record", "only over the serve's own socket, not over HTTP")
         path = (await _body(request, ("path",))).get("path")
         if path is None:
-            await asyncio.wrap_future(self.controller.submit(lambda g: g.stop_recording()))
+            if self._recording is not None:
+                recording, self._recording = self._recording, None
+                await asyncio.wrap_future(self.controller.submit(lambda g: recording.stop()))
             return web.json_response({"recording": None})
         if not isinstance(path, str) or not Path(path).is_absolute():
             raise InputError("path", f"must be an absolute file path, got {path!r}")
 
         def start(gimbal: Gimbal) -> None:
             try:
-                gimbal.record(path)
+                self._recording = gimbal.record(path)
             except OSError as exc:
                 raise InputError("path", f"cannot record to {path}: "
                                          f"{exc.strerror or type(exc).__name__}") from None
@@ -441,7 +453,7 @@ async def _index(request: web.Request) -> web.StreamResponse:
 PLANNER = web.AppKey("planner", Planner)  # the app's planner, for the serve to start early
 
 
-def make_app(controller: Controller) -> web.Application:
+def make_app(controller: ServeController) -> web.Application:
     """The aiohttp application for ``controller``: the API, and the panel's files at /."""
     planner = Planner(controller.gimbal.config)
     api = Api(controller, planner)

@@ -1,8 +1,8 @@
-"""The controller: owns the Gimbal and the one thread that runs its control loop.
+"""The serve's controller: owns the Gimbal and runs every command in its loop's thread.
 
-The Gimbal is not thread-safe, so nothing but the loop thread touches it: the
-API and the MAVLink endpoint hand it jobs (functions of the Gimbal) that run
-between two control cycles, and wait for their results as futures.  They wait in
+The Gimbal's background loop (``Gimbal.running``) drives the joints; the API and the
+MAVLink endpoint hand it jobs (functions of the Gimbal) that run between two control
+cycles, in the order the serve decides, and wait for their results as futures.  They wait in
 a bounded inbox (``MAX_QUEUED``; beyond it a command is refused, ServeBusyError)
 where the newest setpoint replaces one not yet taken (its future gets the newer
 one's outcome), and a stop goes first and cancels the moves and setpoints queued
@@ -19,6 +19,7 @@ simulator's stepped time under test (``Clock.wait`` waits for a job on it).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 from collections import deque
@@ -27,18 +28,16 @@ from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import TypeVar
 
-from gimbalctl.control.loop import Clock
-from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
-from gimbalctl.gimbal import Gimbal, GimbalStatus, Setpointable
+from gimbalctl.control.clock import Clock
+from gimbalctl.errors import BusError, GimbalError, StreamStoppedError
+from gimbalctl.gimbal import Gimbal, GimbalStatus
 from gimbalctl.mechanism.kinematics import Joints
 from gimbalctl.motion.trajectory import Plan
-from gimbalctl.orientation.targets import Euler, JointAngles, LookAt
+from gimbalctl.orientation.targets import Euler, JointAngles, LookAt, Setpointable
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
 
-_CHUNK_S = 0.02  # the longest the loop runs between two looks at the job queue (a job
-# that comes ends the stretch when the next cycle is due)
 MAX_QUEUED = 64  # commands waiting for the loop at most
 _MOVING_STATUS_S = 1.0  # how often the servos' health is read during a move
 
@@ -112,8 +111,8 @@ class Pose:
     moving: bool
 
 
-class Controller:
-    """A Gimbal driven by a background loop; every public method is thread-safe."""
+class ServeController:
+    """A Gimbal driven by its background loop; every public method is thread-safe."""
 
     def __init__(self, gimbal: Gimbal, *, status_hz: float = 10.0) -> None:
         self.gimbal = gimbal
@@ -134,26 +133,27 @@ class Controller:
         self._changed = threading.Condition()
         self._closing = threading.Event()
         self._work = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="gimbalctl-serve-loop",
-                                        daemon=True)
+        self._last_status = 0.0  # when the servos' health was last read (loop clock)
+        self._loop = contextlib.ExitStack()
 
     # -- lifecycle ------------------------------------------------------------------
 
     def start(self) -> None:
         """Start the loop thread."""
-        self._thread.start()
+        self._last_status = self.clock.monotonic()
+        self._loop.enter_context(self.gimbal.running(
+            between=self._between, cycling=lambda: self._holding,
+            on_fault=self._failed_with, wake=self._work))
 
     def close(self) -> None:
         """Brake every joint to a standstill, then end the loop thread (idempotent)."""
-        if self._thread.is_alive() and not self._closing.is_set():
+        if not self._closing.is_set():
             try:
                 self.submit(lambda g: g.stop(), kind="stop").result()
             except GimbalError as exc:
                 log.warning("braking on close: %s", exc)
         self._closing.set()
-        self._work.set()  # an idle loop looks up at once
-        if self._thread.is_alive():
-            self._thread.join()
+        self._loop.close()
 
     # -- reading --------------------------------------------------------------------
 
@@ -236,7 +236,7 @@ class Controller:
             plan = plan_of(gimbal)
             if dry_run:
                 return plan, 0
-            gimbal.start(plan)
+            gimbal.goto(plan, wait=False)  # to the background loop
             self._holding = True
             self._fault = None
             self._moves += 1
@@ -289,23 +289,16 @@ class Controller:
 
     # -- the loop ---------------------------------------------------------------------
 
-    def _run(self) -> None:
-        last_status = self.clock.monotonic()
-        while not self._closing.is_set():
-            self._run_jobs()
-            try:
-                if self._holding:
-                    self.gimbal.run_for(_CHUNK_S, self._work)
-                else:
-                    self._wait_for_job(_CHUNK_S)
-                self._moved()
-                period = _MOVING_STATUS_S if self.gimbal.moving else self._status_period
-                if self.clock.monotonic() >= last_status + period:
-                    last_status = self.clock.monotonic()
-                    self._read_status()
-            except (BusError, MoveTimeoutError) as exc:  # the gimbal has braked
-                self._failed_with(exc)
+    def _between(self) -> None:
+        """Between two stretches of cycles: the jobs waiting run, the pose is published,
+        and the servos' health read when due (a read that fails is a fault: the jobs ran
+        first, so a stop still gets through a lost servo)."""
         self._run_jobs()
+        self._moved()
+        period = _MOVING_STATUS_S if self.gimbal.moving else self._status_period
+        if self.clock.monotonic() >= self._last_status + period:
+            self._last_status = self.clock.monotonic()
+            self._read_status()
 
     def _read_status(self) -> None:
         """A new status snapshot from the servos; a read that fails is kept as the
@@ -337,9 +330,6 @@ class Controller:
                 for future in waiting:
                     future.set_result(result)
             self._moved()
-
-    def _wait_for_job(self, timeout: float) -> None:
-        self.clock.wait(self._work, timeout)
 
     def _moved(self) -> None:
         """Publish the pose; note moves that have ended."""

@@ -31,9 +31,9 @@ from gimbalctl.config.rig import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import JointAngles, look_at_orientation
+from gimbalctl.orientation.targets import JointAngles, Rate, look_at_orientation
 from gimbalctl.serve import frames
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import ServeController
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: its v1 dialect has no gimbals
 from pymavlink import mavutil
@@ -101,7 +101,7 @@ def _valid(value: float) -> bool:
 class MavlinkEndpoint:
     """Gimbal Protocol v2 on one pymavlink connection, for one controller."""
 
-    def __init__(self, controller: Controller, settings: MavlinkConfig) -> None:
+    def __init__(self, controller: ServeController, settings: MavlinkConfig) -> None:
         assert settings.connection is not None
         self.controller = controller
         self.settings = settings
@@ -343,7 +343,7 @@ class MavlinkEndpoint:
         if spin is not None:
             self._rate = (source, spin)
             rate = self.controller.command(
-                lambda g: g.jog_rate(spin, frame="base", timeout=RATE_LAPSE_S),
+                lambda g: g.follow(Rate(spin, "base", RATE_LAPSE_S)),
                 kind="setpoint")
             return self._wait(rate) if once else self._sent(rate)
         return False
@@ -384,8 +384,8 @@ class MavlinkEndpoint:
         """The sender of the running rate is still there: the rate turns on."""
         if self._rate is not None and self._rate[0] == source:
             spin = self._rate[1]
-            self.controller.submit(lambda g: g.renew_rate(spin, frame="base",
-                                                          timeout=RATE_LAPSE_S))
+            self.controller.submit(
+                lambda g: g.follow(Rate(spin, "base", RATE_LAPSE_S, renewal=True)))
 
     def _on_autopilot_state(self, m: Any, source: tuple[int, int]) -> None:
         vehicle = frames.setpoint(list(m.q))

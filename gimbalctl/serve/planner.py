@@ -25,7 +25,7 @@ from gimbalctl.config.rig import GimbalConfig
 from gimbalctl.mechanism.kinematics import GimbalModel
 from gimbalctl.motion.planning import plan_to
 from gimbalctl.motion.trajectory import JointState
-from gimbalctl.orientation.targets import Target
+from gimbalctl.orientation.targets import Absolute
 from gimbalctl.records import plan_record
 
 
@@ -42,7 +42,7 @@ class Planner:
         """Start the worker now, so that the first dry run does not wait for it."""
         self._submit(_ready)
 
-    def record(self, start: JointState, target: Target, speed: float | None = None,
+    def record(self, start: JointState, target: Absolute, speed: float | None = None,
                duration: float | None = None, path: str | None = None
                ) -> Future[dict[str, Any]]:
         """The record of the move from ``start`` to ``target`` (as ``Gimbal.plan`` would
@@ -114,7 +114,7 @@ def _ready() -> None:
     """Nothing: a first job, so the worker starts."""
 
 
-def _plan(start: JointState, target: Target, speed: float | None, duration: float | None,
+def _plan(start: JointState, target: Absolute, speed: float | None, duration: float | None,
           path: str | None) -> dict[str, Any]:
     assert _worker is not None
     model, config = _worker

@@ -22,7 +22,7 @@ from gimbalctl.config.rig import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import PortError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.serve.api import PLANNER, make_app
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import ServeController
 from gimbalctl.serve.locate import check_private, find_serve, socket_path
 from gimbalctl.serve.security import Access, protect
 
@@ -71,7 +71,7 @@ def serve(config: GimbalConfig, options: ServeOptions) -> int:
     path = claim_socket(config.bus.port)
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     with Gimbal.open(config) as gimbal:
-        controller = Controller(gimbal, status_hz=20.0)
+        controller = ServeController(gimbal, status_hz=20.0)
         controller.start()
         try:
             code = asyncio.run(_serve(controller, path, options))
@@ -84,7 +84,7 @@ def serve(config: GimbalConfig, options: ServeOptions) -> int:
     return code
 
 
-async def _serve(controller: Controller, path: str, options: ServeOptions) -> int:
+async def _serve(controller: ServeController, path: str, options: ServeOptions) -> int:
     loop = asyncio.get_running_loop()
     stopped: asyncio.Future[int] = loop.create_future()
 

@@ -12,7 +12,6 @@ import contextlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from gimbalctl.bus import Found, ServoBus
 from gimbalctl.config.models import ServoModel
@@ -28,12 +27,6 @@ from gimbalctl.servo.registers import (
     resolve_register,
     write_settings,
 )
-
-
-def found_dict(found: Found) -> dict[str, Any]:
-    """The JSON form of where a servo answers."""
-    return {"id": found.servo_id, "baudrate": found.baudrate, "model": found.model,
-            "model_number": found.model_number, "firmware": found.firmware}
 
 
 def identify(bus: ServoBus, servo_id: int) -> Found:
@@ -148,11 +141,6 @@ class Change:
     servo: Found
     before: Reading
     after: Reading
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON types (every record has a to_dict; see gimbalctl.records)."""
-        return {"servo": found_dict(self.servo), "before": self.before.to_dict(),
-                "after": self.after.to_dict()}
 
 
 def write_register(bus: ServoBus, servo_id: int, spec: str, value: int,

@@ -16,7 +16,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any
 
 from gimbalctl.bus import ServoBus
 from gimbalctl.config.models import Register, ServoModel
@@ -74,12 +73,6 @@ class Reading:
     def text(self) -> str:
         """``Return_Delay_Time = 250 (500 µs)``."""
         return f"{self.name} = {self.shown()}"
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON types (every record has a to_dict; see gimbalctl.records)."""
-        return {"name": self.name, "address": self.address, "size": self.size,
-                "access": self.access, "eeprom": self.eeprom, "value": self.value,
-                "physical": self.physical, "unit": self.unit}
 
 
 def resolve_register(model: ServoModel, spec: str) -> str:

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from gimbalctl.bus import Found, ServoBus
 from gimbalctl.config.models import ServoModel
 from gimbalctl.config.rig import AxisConfig, GimbalConfig
 from gimbalctl.errors import BusError
 from gimbalctl.mechanism import limits
-from gimbalctl.servo.identity import find_servo, found_dict, set_baud, set_id
+from gimbalctl.servo.identity import find_servo, set_baud, set_id
 from gimbalctl.servo.registers import write_settings
 
 
@@ -48,25 +47,23 @@ def axis_settings(axis: AxisConfig) -> dict[str, int]:
 
 
 @dataclass(frozen=True, slots=True)
+class Changed:
+    """A register's value before and after the setup wrote it."""
+
+    before: int
+    after: int
+
+
+@dataclass(frozen=True, slots=True)
 class AxisSetup:
     """One axis's servo: where it was found, what changed, and what it now reads."""
 
     axis: str
     found: Found
     now: Found
-    changed: dict[str, tuple[int, int]]  # register: (before, after)
+    left_alone: bool  # nothing needed changing
+    changed: dict[str, Changed]  # by register
     settings: dict[str, int]  # what the registers setup writes read back at the new place
-
-    @property
-    def left_alone(self) -> bool:
-        return not self.changed
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON types (every record has a to_dict; see gimbalctl.records)."""
-        return {"axis": self.axis, "found": found_dict(self.found), "now": found_dict(self.now),
-                "left_alone": self.left_alone,
-                "changed": {n: {"before": b, "after": a} for n, (b, a) in self.changed.items()},
-                "settings": self.settings}
 
 
 def set_up_as(bus: ServoBus, config: GimbalConfig, axis: AxisConfig, found: Found,
@@ -103,8 +100,8 @@ def setup_servo(bus: ServoBus, config: GimbalConfig, axis: AxisConfig, found: Fo
     if wrong:
         raise BusError(f"{axis.name}: servo {now.servo_id} reads back "
                        f"{', '.join(f'{n} = {after[n]}' for n in wrong)}")
-    return AxisSetup(axis.name, found, now,
-                     {n: (before[n], after[n]) for n in target if before[n] != after[n]},
+    changed = {n: Changed(before[n], after[n]) for n in target if before[n] != after[n]}
+    return AxisSetup(axis.name, found, now, not changed, changed,
                      {n: after[n] for n in target})
 
 
@@ -132,8 +129,8 @@ def setup_axes(bus: ServoBus, config: GimbalConfig, ask: Callable[[str], str],
                 prompt = f"fix that and press Enter to look again (s: skip {axis.name}, q: quit)"
                 continue
             say(f"{axis.name}: " + ("already set up, left alone" if result.left_alone else
-                                    ", ".join(f"{n} {b} -> {a}"
-                                              for n, (b, a) in result.changed.items())))
+                                    ", ".join(f"{n} {c.before} -> {c.after}"
+                                              for n, c in result.changed.items())))
             done.append(result)
             break
         if answer == "q":

@@ -25,7 +25,7 @@ from firmware_sim import state
 from firmware_sim.clock import GatedClock, ManualClock
 from gimbalctl import GimbalConfig, default_config
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import ServeController
 
 T = TypeVar("T")
 STEP_S = 0.01  # how far simulated time runs at a time while a test waits on something in it
@@ -45,7 +45,7 @@ def bus_name(gimbal: Gimbal) -> str:
 
 @contextmanager
 def running_controller(config: GimbalConfig | None = None, options: str = "timing=none", *,
-                       stepped: bool = False) -> Iterator[Controller]:
+                       stepped: bool = False) -> Iterator[ServeController]:
     """A started controller on its own simulated bus; braked and closed afterwards.
 
     ``stepped``: on the simulator's time, gated (``gated(controller)`` is its clock)."""
@@ -57,7 +57,7 @@ def running_controller(config: GimbalConfig | None = None, options: str = "timin
             inner = state.open_link(bus_name(gimbal)).clock
             assert isinstance(inner, ManualClock)
             gimbal.clock = clock = GatedClock(inner)
-        controller = Controller(gimbal)
+        controller = ServeController(gimbal)
         handover = _Handover(controller, clock) if clock is not None else None
         controller.start()
         try:
@@ -75,7 +75,7 @@ class _Handover:
     waits for the loop (which carries commands out between two cycles): a request then
     completes without a step of the test's own, and time runs no further than that took."""
 
-    def __init__(self, controller: Controller, clock: GatedClock) -> None:
+    def __init__(self, controller: ServeController, clock: GatedClock) -> None:
         self._clock = clock
         self._step = 1.0 / controller.gimbal.config.control.rate_hz
         self._waiting = 0
@@ -116,19 +116,19 @@ class _Handover:
         self._thread.join()
 
 
-def gated(controller: Controller) -> GatedClock:
+def gated(controller: ServeController) -> GatedClock:
     """The stepped clock of a ``running_controller(stepped=True)``."""
     clock = controller.clock
     assert isinstance(clock, GatedClock), "not a stepped controller"
     return clock
 
 
-def pass_time(controller: Controller, seconds: float) -> None:
+def pass_time(controller: ServeController, seconds: float) -> None:
     """Let ``seconds`` of simulated time pass, and everything due in them happen."""
     gated(controller).run(seconds)
 
 
-async def during(controller: Controller, awaitable: Awaitable[T], limit: float = 120.0) -> T:
+async def during(controller: ServeController, awaitable: Awaitable[T], limit: float = 120.0) -> T:
     """Await ``awaitable`` (a request that waits for a move or a run) while simulated time
     runs on, a step at a time, up to ``limit`` seconds of it."""
     clock = gated(controller)
@@ -140,7 +140,7 @@ async def during(controller: Controller, awaitable: Awaitable[T], limit: float =
     return task.result()
 
 
-async def until(controller: Controller, condition: Callable[[], bool],
+async def until(controller: ServeController, condition: Callable[[], bool],
                 limit: float = 30.0) -> None:
     """Let simulated time run, a step at a time, until ``condition()`` holds (a request
     the test did not await has got under way), up to ``limit`` seconds of it."""
@@ -151,13 +151,13 @@ async def until(controller: Controller, condition: Callable[[], bool],
         await asyncio.to_thread(clock.run, STEP_S)
 
 
-def joints_deg(controller: Controller) -> tuple[float, float, float]:
+def joints_deg(controller: ServeController) -> tuple[float, float, float]:
     """The joints at the last control cycle, degrees."""
     a, b, c = (math.degrees(v) for v in controller.pose.joints)
     return a, b, c
 
 
-def still(controller: Controller, seconds: float = 0.3,
+def still(controller: ServeController, seconds: float = 0.3,
           limit: float = 60.0) -> tuple[float, float, float]:
     """The joints once they have stopped changing for ``seconds``: of simulated time on a
     stepped controller, else of wall time; at most ``limit`` seconds of it."""

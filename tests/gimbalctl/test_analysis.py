@@ -32,6 +32,7 @@ from gimbalctl.analysis.report import analyze
 from gimbalctl.cli.lock_report import lock_lines, report_lines
 from gimbalctl.orientation.euler import EulerSequence
 from gimbalctl.orientation.region import Region
+from gimbalctl.plain import as_dict
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 UNIT = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -289,7 +290,7 @@ def test_region_samples_cover_the_measure_of_attitudes() -> None:
 
 def test_analysis_round_trips_through_json() -> None:
     analysis = analyze(default_config(), Region.parse(LOOK_DOWN_REGION))
-    data = analysis.to_dict()
+    data = as_dict(analysis)
     assert json.loads(json.dumps(data, allow_nan=False)) == data
     assert data["sequence"] == "ZYX"
     assert data["region"] == {"pan": [-180.0, 180.0], "tilt": [-30.0, 90.0],
@@ -313,8 +314,8 @@ def test_region_stands_alone_and_the_config_needs_no_analysis() -> None:
             "print(json.dumps([a, 'gimbalctl.analysis.report' in sys.modules]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert json.loads(out) == [["gimbalctl", "gimbalctl.orientation", "gimbalctl.orientation.region"],
-                                 False]
+    assert json.loads(out) == [
+        ["gimbalctl", "gimbalctl.orientation", "gimbalctl.orientation.region"], False]
 
 
 def test_plot_map_writes_a_png(tmp_path: Path) -> None:

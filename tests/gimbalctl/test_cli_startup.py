@@ -126,7 +126,7 @@ STATUS_NEEDS_NONE_OF = {
     "gimbalctl.orientation.frames",
     "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
-    "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.cli.remote",
+    "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.serve.remote",
     "gimbalctl.cli.follow", "firmware_sim.pty", "firmware_sim.tcp", "firmware_sim.server",
 }
 

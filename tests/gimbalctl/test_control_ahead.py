@@ -35,8 +35,9 @@ def goals_on_the_servos(g: Gimbal) -> list[int]:
 def moving(g: Gimbal, cycles: int) -> Controller:
     """The controller, ``cycles`` cycles into a long pan move, on the manual clock, when
     the next cycle is due."""
-    control = g._control
-    g.start(g.plan(JointAngles((170, 0, 0), degrees=True)))  # torque on, the move begun
+    control = g._drive.control
+    g.step(0.0)  # torque on
+    g.goto(JointAngles((170, 0, 0), degrees=True), wait=False)  # the move begun
     for _ in range(cycles):
         control.cycle()
         g.clock.sleep(control.period)

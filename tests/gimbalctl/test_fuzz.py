@@ -46,7 +46,7 @@ from gimbalctl.config.rig import load_config, parse_config
 from gimbalctl.errors import ConfigError
 from gimbalctl.serve import frames
 from gimbalctl.serve.api import make_app
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import ServeController
 from gimbalctl.serve.mavlink import ML
 from gimbalctl.serve.security import Access, protect
 
@@ -221,7 +221,7 @@ class Serve:
     guard with ``access``), and an event loop of its own that the (synchronous) hypothesis
     examples run their requests on."""
 
-    def __init__(self, controller: Controller, access: Access | None = None) -> None:
+    def __init__(self, controller: ServeController, access: Access | None = None) -> None:
         self.controller = controller
         self.loop = asyncio.new_event_loop()
         self.client: Client = self.run(self._started(access))
@@ -778,7 +778,7 @@ ANSWERS = (ML.MAV_RESULT_ACCEPTED, ML.MAV_RESULT_DENIED, ML.MAV_RESULT_UNSUPPORT
            ML.MAV_RESULT_FAILED)
 
 
-def keeps_running(controller: Controller, peer: Peer, *, heartbeat: bool) -> None:
+def keeps_running(controller: ServeController, peer: Peer, *, heartbeat: bool) -> None:
     """The endpoint answers a valid command and (``heartbeat``) still sends its heartbeat
     (the command sets the heartbeat's rate back to 50 Hz, if a fuzzed one changed it);
     meanwhile a setpoint handed to the loop before is taken up."""
@@ -790,7 +790,7 @@ def keeps_running(controller: Controller, peer: Peer, *, heartbeat: bool) -> Non
         assert peer.receive("HEARTBEAT", timeout=1.0) is not None, "no heartbeat"
 
 
-def assert_within_limits(controller: Controller) -> None:
+def assert_within_limits(controller: ServeController) -> None:
     """The joints, measured and commanded, within their configured limits."""
     pose = controller.pose
     for joint, angle, goal in zip(controller.gimbal.model.joints, pose.joints, pose.goals,
@@ -816,7 +816,7 @@ def send(peer: Peer, message: Mav) -> int | None:
 STREAM_COMMANDS = (511, 512)  # those that change what the streams' thread sends
 
 
-def check_message(controller: Controller, peer: Peer, message: Mav, count: int) -> int | None:
+def check_message(controller: ServeController, peer: Peer, message: Mav, count: int) -> int | None:
     """Send ``message`` (the ``count``-th): an ACK for a command (the result, else None);
     after it the endpoint keeps running, nothing moved for a command refused or a message
     that means nothing, and the joints are within their limits.
@@ -867,7 +867,8 @@ def test_mavlink_refuses_nonsense_and_keeps_running_within_the_limits() -> None:
 # -- config files ----------------------------------------------------------------------------
 
 REPO = Path(__file__).resolve().parents[2]
-CONFIG_FILES = (REPO / "gimbalctl" / "config" / "builtin.toml", *sorted((REPO / "configs").glob("*.toml")))
+CONFIG_FILES = (REPO / "gimbalctl" / "config" / "builtin.toml",
+                *sorted((REPO / "configs").glob("*.toml")))
 EVERY_KEY = """
 [mavlink]
 connection = "udpout:127.0.0.1:14550"

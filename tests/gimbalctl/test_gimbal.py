@@ -30,7 +30,7 @@ from gimbalctl import (
 )
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.motion.keyframes import Keyframe
-from gimbalctl.orientation.targets import Euler, JointAngles
+from gimbalctl.orientation.targets import HOME, Euler, JointAngles, LookAt, Rate, Turn
 
 R = math.radians
 _names = itertools.count()
@@ -79,27 +79,27 @@ def test_every_target_kind(gimbal: Gimbal) -> None:
     assert [math.degrees(a) for a in gimbal.joints] == pytest.approx([10, 20, -5], abs=0.5)
     gimbal.goto(Quaternion.from_axis_angle((0, 0, 1), R(-45)))
     assert gimbal.orientation.angle_to(Quaternion.from_axis_angle((0, 0, 1), R(-45))) < R(1)
-    gimbal.home()
+    gimbal.goto(HOME)
     assert gimbal.joints == pytest.approx((0.0, 0.0, 0.0), abs=R(0.5))
 
 
 def test_jog_turns_about_the_camera_or_the_base_axis(gimbal: Gimbal) -> None:
     gimbal.goto(Euler((0, 30, 0), degrees=True))
     before = gimbal.model.forward(gimbal.bus.read_joints())
-    gimbal.jog(R(20), "pan", frame="camera")
+    gimbal.goto(Turn(R(20), "pan", frame="camera"))
     expected = before * Quaternion.from_axis_angle((0, 0, 1), R(20))
     assert gimbal.orientation.angle_to(expected) < R(1)
     before = gimbal.orientation
-    gimbal.jog(R(20), "pan", frame="base")
+    gimbal.goto(Turn(R(20), "pan", frame="base"))
     expected = Quaternion.from_axis_angle((0, 0, 1), R(20)) * before
     assert gimbal.orientation.angle_to(expected) < R(1)
     with pytest.raises(ValueError, match="frame"):
-        gimbal.jog(R(5), "pan", frame="world")
+        gimbal.goto(Turn(R(5), "pan", frame="world"))
 
 
 def test_look_at_points_the_optical_axis_with_a_level_horizon(gimbal: Gimbal) -> None:
     point = (2.0, 1.0, -1.0)
-    gimbal.look_at(point)
+    gimbal.goto(LookAt(point))
     forward = gimbal.orientation.rotate((1, 0, 0))
     n = math.hypot(*point)
     assert math.degrees(math.acos(sum(f * p / n for f, p in zip(forward, point,
@@ -113,10 +113,10 @@ def test_move_through_the_lock_is_continuous_and_within_limits(tmp_path: Path) -
     try:
         g.goto(JointAngles((20, 60, 10), degrees=True))
         log = tmp_path / "move.csv"
-        g.record(log)
+        recording = g.record(log)
         target = g.model.forward((R(20), R(119), R(10)))
         plan = g.goto(target, path="orientation")
-        g.stop_recording()
+        recording.stop()
     finally:
         g.close()
     rows = list(csv.DictReader(log.open()))
@@ -200,10 +200,10 @@ def test_ctrl_c_decelerates_to_a_stop_then_raises(tmp_path: Path) -> None:
     try:
         g.clock = InterruptingClock(g.clock, after=30)  # type: ignore[arg-type]
         log = tmp_path / "stop.jsonl"
-        g.record(log)
+        recording = g.record(log)
         with pytest.raises(KeyboardInterrupt):
             g.goto(JointAngles((170, 0, 0), degrees=True))
-        g.stop_recording()
+        recording.stop()
     finally:
         g.close()
     rows = [json.loads(line) for line in log.read_text().splitlines()]
@@ -225,12 +225,12 @@ def test_ctrl_c_decelerates_to_a_stop_then_raises(tmp_path: Path) -> None:
 
 
 def test_rate_jog_lapses_on_its_own(gimbal: Gimbal) -> None:
-    gimbal.jog_rate((0.0, 0.0, R(45)), timeout=0.5)
-    gimbal.run_for(2.0)
+    gimbal.follow(Rate((0.0, 0.0, R(45)), timeout=0.5))
+    gimbal.step(2.0)
     pan = math.degrees(gimbal.joints[0])
     # 0.5 s at up to 45°/s, then braking: it turned, but stopped far short of 90°.
     assert 10 < pan < 30
-    gimbal.run_for(1.0)
+    gimbal.step(1.0)
     assert math.degrees(gimbal.joints[0]) == pytest.approx(pan, abs=0.3)
 
 
@@ -282,10 +282,10 @@ def test_rate_jog_brakes_before_a_limit(tmp_path: Path) -> None:
     g, _ = open_sim()
     try:
         log = tmp_path / "roll.jsonl"
-        g.record(log)
-        g.jog_rate((R(180), 0.0, 0.0), timeout=5.0)
-        g.run_for(2.0)
-        g.stop_recording()
+        recording = g.record(log)
+        g.follow(Rate((R(180), 0.0, 0.0), timeout=5.0))
+        g.step(2.0)
+        recording.stop()
     finally:
         g.close()
     rolls = [json.loads(line)["goal_roll_deg"] for line in log.read_text().splitlines()]
@@ -309,15 +309,16 @@ def test_a_pause_between_two_runs_of_the_loop_is_a_stall_not_a_leap(kind: str,
     log = tmp_path / "pause.jsonl"
     target = JointAngles((150, 0, 0), degrees=True)
     try:
-        g.record(log)
+        recording = g.record(log)
         if kind == "move":
-            g.start(g.plan(target))
+            g.step(0.0)
+            g.goto(target, wait=False)
         else:
             g.follow(target, timeout=10.0)
-        g.run_for(0.2)
+        g.step(0.2)
         g.clock.sleep(0.3)  # the thread that runs the loop is busy elsewhere
-        g.run_for(1.5)
-        g.stop_recording()
+        g.step(1.5)
+        recording.stop()
         pan = math.degrees(g.joints[0])
     finally:
         g.close()

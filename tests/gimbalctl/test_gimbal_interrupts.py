@@ -41,14 +41,15 @@ def test_ctrl_c_inside_a_transaction_still_brakes(monkeypatch: pytest.MonkeyPatc
     try:
         link = state.open_link(name)
         log = tmp_path / "stop.jsonl"
-        gimbal.record(log)
+        recording = gimbal.record(log)
         plan = gimbal.plan(JointAngles((170, 0, 0), degrees=True))
-        gimbal.start(plan)
-        gimbal.run_for(0.3)  # moving fast now
+        gimbal.step(0.0)
+        gimbal.goto(plan, wait=False)
+        gimbal.step(0.3)  # moving fast now
         monkeypatch.setattr(link, "read", InterruptingRead(link, after=2))
         with pytest.raises(KeyboardInterrupt):  # not "port is in use"
-            gimbal.run_for(5.0)
-        gimbal.stop_recording()
+            gimbal.step(5.0)
+        recording.stop()
         monkeypatch.undo()
         link.clock.advance(1.0)
         pan = math.degrees(gimbal.bus.read_joints()[0])
@@ -89,10 +90,11 @@ def tcp_bus() -> Iterator[TcpServer]:
 def test_a_link_lost_mid_move_is_a_bus_fault(tcp_bus: TcpServer) -> None:
     gimbal = Gimbal.open(default_config().with_port(tcp_bus.url))
     try:
-        gimbal.start(gimbal.plan(JointAngles((90, 0, 0), degrees=True)))
-        gimbal.run_for(0.1)
+        gimbal.step(0.0)
+        gimbal.goto(JointAngles((90, 0, 0), degrees=True), wait=False)
+        gimbal.step(0.1)
         tcp_bus.stop()  # the adapter is unplugged
         with pytest.raises(BusError, match=f"lost port {tcp_bus.url}"):
-            gimbal.run_for(2.0)
+            gimbal.step(2.0)
     finally:
         gimbal.close()

@@ -13,7 +13,7 @@ import pytest
 
 from gimbalctl import Quaternion
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.orientation.targets import Euler, JointAngles, LookAt
+from gimbalctl.orientation.targets import Euler, JointAngles, LookAt, Rate
 from tests.gimbalctl.cli_runner import spawn
 from tests.gimbalctl.test_gimbal import open_sim
 
@@ -40,7 +40,7 @@ def stream(gimbal: Gimbal, path: Path_, omega: tuple[float, float, float] | None
         if t >= last + 1 / hz - 1e-9:
             gimbal.follow(path(t), omega, "base")
             last = t
-        gimbal.run_for(0.01)
+        gimbal.step(0.01)
         t = gimbal.clock.monotonic() - t0
         target = path(t)
         commanded = gimbal.model.forward(gimbal.commanded.position)
@@ -133,12 +133,12 @@ def test_a_setpoint_lapses_and_the_gimbal_holds() -> None:
     gimbal, _ = open_sim()
     try:
         gimbal.follow(Euler((0, 0, 0), degrees=True), (0.0, 0.0, R(40)), timeout=0.5)
-        gimbal.run_for(0.4)
+        gimbal.step(0.4)
         assert gimbal.following
-        gimbal.run_for(1.0)  # lapsed at 0.5 s: slowed to a stop
+        gimbal.step(1.0)  # lapsed at 0.5 s: slowed to a stop
         assert not gimbal.following and not gimbal.moving
         held = gimbal.joints
-        gimbal.run_for(0.5)
+        gimbal.step(0.5)
         assert gimbal.joints == pytest.approx(held, abs=R(0.05))
         assert 10 < math.degrees(held[0]) < 40  # it turned with the target, then stopped
     finally:
@@ -154,10 +154,10 @@ def test_every_kind_of_setpoint(rig: Gimbal) -> None:
             (Quaternion.from_axis_angle((0, 0, 1), R(15)), Quaternion.from_axis_angle(
                 (0, 0, 1), R(15)))]:
         rig.follow(target)
-        rig.run_for(1.0)
+        rig.step(1.0)
         assert rig.orientation.angle_to(wanted) < R(0.5)
     rig.follow(LookAt((1.0, 1.0, 0.0)))
-    rig.run_for(1.0)
+    rig.step(1.0)
     forward = rig.orientation.rotate((1, 0, 0))
     assert forward == pytest.approx((math.sqrt(0.5), math.sqrt(0.5), 0.0), abs=0.01)
     with pytest.raises(ValueError, match="frame"):
@@ -166,14 +166,14 @@ def test_every_kind_of_setpoint(rig: Gimbal) -> None:
 
 def test_an_unreachable_setpoint_holds_at_the_limit_and_comes_back(rig: Gimbal) -> None:
     rig.follow(JointAngles((0, 0, 85), degrees=True))
-    rig.run_for(1.0)
+    rig.step(1.0)
     rig.follow(rig.model.forward((0.0, 0.0, R(85))) *
                   Quaternion.from_axis_angle((1, 0, 0), R(20)))  # roll 105°: beyond 90°
-    rig.run_for(1.0)
+    rig.step(1.0)
     roll = math.degrees(rig.joints[2])
     assert 84 < roll <= 90.0 + 1e-6  # held at the last reachable target, within the limit
     rig.follow(Euler((10, 0, 40), degrees=True))  # reachable again
-    rig.run_for(1.0)
+    rig.step(1.0)
     assert [math.degrees(v) for v in rig.joints] == pytest.approx([10, 0, 40], abs=0.5)
 
 
@@ -187,8 +187,8 @@ def test_rate_jog_turns_at_the_rate_without_drift(tilt: float) -> None:
         start = gimbal.orientation
         t0 = gimbal.clock.monotonic()
         while gimbal.clock.monotonic() - t0 < 5.0:
-            gimbal.jog_rate((0.0, 0.0, R(20)), frame="base", timeout=0.3)  # renewed
-            gimbal.run_for(0.1)
+            gimbal.follow(Rate((0.0, 0.0, R(20)), frame="base", timeout=0.3))  # renewed
+            gimbal.step(0.1)
         turned = gimbal.clock.monotonic() - t0
         ideal = Quaternion.from_axis_angle((0, 0, 1), R(20) * turned) * start
         error = math.degrees(gimbal.orientation.angle_to(ideal))
@@ -203,11 +203,11 @@ def test_rate_jog_turns_at_the_rate_without_drift(tilt: float) -> None:
 
 
 def test_rate_jog_stops_at_a_limit_and_turns_back_at_once(rig: Gimbal) -> None:
-    rig.jog_rate((R(90), 0.0, 0.0), timeout=5.0)  # roll towards its 90° limit
-    rig.run_for(2.0)
+    rig.follow(Rate((R(90), 0.0, 0.0), timeout=5.0))  # roll towards its 90° limit
+    rig.step(2.0)
     assert math.degrees(rig.joints[2]) == pytest.approx(90, abs=0.5)
-    rig.jog_rate((-R(90), 0.0, 0.0), timeout=5.0)  # no wound-up reference to unwind
-    rig.run_for(0.5)
+    rig.follow(Rate((-R(90), 0.0, 0.0), timeout=5.0))  # no wound-up reference to unwind
+    rig.step(0.5)
     assert math.degrees(rig.joints[2]) < 80
 
 
@@ -220,15 +220,15 @@ def test_a_pan_rate_stops_at_the_pan_limit_instead_of_going_round_the_back(
     rig.goto(JointAngles((edge - math.copysign(15.0, pan_rate), 0, 0), degrees=True))
     pans = []
     for _ in range(20):
-        rig.jog_rate((0.0, 0.0, R(pan_rate)), frame="base", timeout=0.3)  # renewed
-        rig.run_for(0.1)
+        rig.follow(Rate((0.0, 0.0, R(pan_rate)), frame="base", timeout=0.3))  # renewed
+        rig.step(0.1)
         pans.append(math.degrees(rig.commanded.position[0]))
     assert all(abs(p) <= 180.0 + 1e-9 and p * edge > 0 for p in pans)
     assert pans[-1] == pytest.approx(edge, abs=0.5)
     assert math.degrees(rig.joints[0]) == pytest.approx(edge, abs=0.6)
     # Nothing wound up past the limit: turned the other way, it comes back at once.
-    rig.jog_rate((0.0, 0.0, -R(pan_rate)), frame="base", timeout=0.3)
-    rig.run_for(0.2)
+    rig.follow(Rate((0.0, 0.0, -R(pan_rate)), frame="base", timeout=0.3))
+    rig.step(0.2)
     assert abs(math.degrees(rig.commanded.position[0]) - edge) > 5.0
 
 
@@ -248,13 +248,13 @@ def test_run_for_interrupted_each_cycle_keeps_the_loops_schedule(rig: Gimbal) ->
     # The serve's way: a stretch of loop until work comes, the work (3 ms of it), again.
     # Each stretch runs a cycle at least, and the work between is no drift: 100 cycles
     # still take 100 periods (they took 130 when each stretch began the schedule anew).
-    rig.jog_rate((0.0, 0.0, R(10)), frame="base", timeout=5.0)
+    rig.follow(Rate((0.0, 0.0, R(10)), frame="base", timeout=5.0))
     work = threading.Event()
     work.set()  # always some: each stretch ends after its first cycle
-    rig.run_for(0.05, work)
+    rig.step(0.05, work)
     cycles, t0 = rig.status().loop.cycles, rig.clock.monotonic()
     for _ in range(100):
-        rig.run_for(0.05, work)
+        rig.step(0.05, work)
         rig.clock.sleep(0.003)
     elapsed = rig.clock.monotonic() - t0
     assert rig.status().loop.cycles - cycles == 100
@@ -293,9 +293,10 @@ def test_replanning_every_cycle_moves_on_smoothly(rig: Gimbal) -> None:
     single = rig.plan(target).duration
     velocities = []
     t0 = rig.clock.monotonic()
+    rig.step(0.0)  # the loop is run here: a move handed over goes to it
     while rig.clock.monotonic() - t0 < single + 1.0:
-        rig.start(rig.plan(target))
-        rig.run_for(0.01)
+        rig.goto(target, wait=False)
+        rig.step(0.01)
         velocities.append((rig.clock.monotonic(), rig.commanded.velocity[0]))
     assert [math.degrees(v) for v in rig.joints] == pytest.approx([90, 20, 0], abs=0.5)
     accels = [abs(b - a) / (tb - ta) for (ta, a), (tb, b) in itertools.pairwise(velocities)
@@ -304,7 +305,7 @@ def test_replanning_every_cycle_moves_on_smoothly(rig: Gimbal) -> None:
 
 
 def test_a_setpoint_given_while_the_loop_engages_is_kept(rig: Gimbal) -> None:
-    """A setpoint given from another thread while ``run_for`` switches torque on is kept:
+    """A setpoint given from another thread while ``step`` switches torque on is kept:
     the loop's own engagement must not switch torque on a second time (which resets the
     controller) after the streaming thread has already done it and given its setpoint."""
     rig.torque(False)
@@ -314,7 +315,8 @@ def test_a_setpoint_given_while_the_loop_engages_is_kept(rig: Gimbal) -> None:
         rig.follow(Euler((20, 10, 0), degrees=True), timeout=5.0)
         given.set()
 
-    real_torque = rig.torque
+    servos = rig._drive.servos  # what engages: torque on, the servos set to stream
+    real_torque = servos.torque
 
     def torque(on: bool) -> None:  # the loop's switch waits until the other thread is done
         if threading.current_thread() is threading.main_thread():
@@ -322,7 +324,7 @@ def test_a_setpoint_given_while_the_loop_engages_is_kept(rig: Gimbal) -> None:
             given.wait(timeout=1.0)
         real_torque(on)
 
-    rig.torque = torque  # type: ignore[method-assign]
-    rig.run_for(0.0)
+    servos.torque = torque  # type: ignore[method-assign]
+    rig.step(0.0)
     assert given.wait(timeout=5.0)
     assert rig.following

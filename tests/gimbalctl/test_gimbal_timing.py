@@ -29,7 +29,7 @@ from firmware_sim.tcp import TcpServer
 from gimbalctl import BusError, Quaternion, default_config
 from gimbalctl.config.rig import config_to_toml
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.orientation.targets import Euler, JointAngles
+from gimbalctl.orientation.targets import Euler, JointAngles, Rate
 from tests.gimbalctl.test_gimbal import open_sim
 
 R = math.radians
@@ -57,9 +57,9 @@ def test_stalls_never_make_a_goal_jump(options: str, tmp_path: Path) -> None:
     gimbal = Gimbal.open(default_config().with_port(f"sim://{name}?state=none&{options}"))
     log = tmp_path / "move.jsonl"
     try:
-        gimbal.record(log)
+        recording = gimbal.record(log)
         gimbal.goto(Euler(TARGET, degrees=True))
-        gimbal.stop_recording()
+        recording.stop()
         joints = [math.degrees(v) for v in gimbal.joints]
     finally:
         gimbal.close()
@@ -85,9 +85,9 @@ def test_a_move_started_while_moving_blends_within_the_acceleration_limit(
         state.open_link(name).clock.advance(0.3)
         moving = gimbal.bus.telemetry()[0]
         assert math.degrees(moving.velocity_rad_s) > 100  # it is well under way
-        gimbal.record(log)
+        recording = gimbal.record(log)
         gimbal.goto(JointAngles((-100, 0, 0), degrees=True))
-        gimbal.stop_recording()
+        recording.stop()
         pan = math.degrees(gimbal.joints[0])
     finally:
         gimbal.close()
@@ -173,30 +173,29 @@ def test_sigterm_and_sighup_brake_and_exit_128_plus_the_signal(signum: int, code
 
 def test_a_background_loop_takes_setpoints_from_another_thread() -> None:
     """The way a long-running server drives it: the loop in its own thread, commands
-    (follow, jog_rate, goto without waiting, stop) from this one, on the wall clock."""
+    (follow, a rate, goto without waiting, stop) from this one, on the wall clock."""
     gimbal = Gimbal.open(default_config().with_port("sim://bg?state=none"))
     try:
-        gimbal.start_loop()
-        target = Quaternion.from_euler("ZYX", (40, 20, 0), degrees=True)
-        for _ in range(30):
-            gimbal.follow(target)
-            time.sleep(0.05)
-        assert gimbal.orientation.angle_to(target) < R(1.0)
-        gimbal.goto(JointAngles((-20, 0, 0), degrees=True), wait=False)
-        assert gimbal.moving
-        gimbal.wait()
-        assert math.degrees(gimbal.joints[0]) == pytest.approx(-20, abs=0.5)
-        gimbal.jog_rate((0.0, 0.0, R(30)), frame="base", timeout=0.2)
-        time.sleep(1.0)  # lapsed after 0.2 s: braked and holding
-        assert not gimbal.following and not gimbal.moving
-        held = gimbal.joints
-        time.sleep(0.2)
-        assert gimbal.joints == pytest.approx(held, abs=R(0.1))
-        assert -20 < math.degrees(held[0]) < 0  # turned a little, then stopped
-        gimbal.stop()
-        status = gimbal.status()
-        assert status.loop.cycles > 50
-        gimbal.stop_loop()
+        with gimbal.running():
+            target = Quaternion.from_euler("ZYX", (40, 20, 0), degrees=True)
+            for _ in range(30):
+                gimbal.follow(target)
+                time.sleep(0.05)
+            assert gimbal.orientation.angle_to(target) < R(1.0)
+            gimbal.goto(JointAngles((-20, 0, 0), degrees=True), wait=False)
+            assert gimbal.moving
+            gimbal.goto(JointAngles((-20, 0, 0), degrees=True))  # waited for, as it goes on
+            assert math.degrees(gimbal.joints[0]) == pytest.approx(-20, abs=0.5)
+            gimbal.follow(Rate((0.0, 0.0, R(30)), frame="base", timeout=0.2))
+            time.sleep(1.0)  # lapsed after 0.2 s: braked and holding
+            assert not gimbal.following and not gimbal.moving
+            held = gimbal.joints
+            time.sleep(0.2)
+            assert gimbal.joints == pytest.approx(held, abs=R(0.1))
+            assert -20 < math.degrees(held[0]) < 0  # turned a little, then stopped
+            gimbal.stop()
+            status = gimbal.status()
+            assert status.loop.cycles > 50
     finally:
         gimbal.close()
 
@@ -207,16 +206,16 @@ def test_a_fault_in_the_background_loop_stops_it_and_is_raised() -> None:
     try:
         gimbal = Gimbal.open(default_config().with_port(server.url))
         try:
-            gimbal.start_loop()
-            gimbal.follow(Euler((60, 0, 0), degrees=True))
-            time.sleep(0.2)
-            server.stop()  # the adapter is unplugged
-            deadline = time.monotonic() + 10
-            while gimbal.loop_error is None and time.monotonic() < deadline:
-                time.sleep(0.01)
-            assert isinstance(gimbal.loop_error, BusError)
-            with pytest.raises(BusError, match="lost port"):
-                gimbal.follow(Euler((0, 0, 0), degrees=True))
+            with gimbal.running() as loop:
+                gimbal.follow(Euler((60, 0, 0), degrees=True))
+                time.sleep(0.2)
+                server.stop()  # the adapter is unplugged
+                deadline = time.monotonic() + 10
+                while loop.error is None and time.monotonic() < deadline:
+                    time.sleep(0.01)
+                assert isinstance(loop.error, BusError)
+                with pytest.raises(BusError, match="lost port"):
+                    gimbal.follow(Euler((0, 0, 0), degrees=True))
         finally:
             gimbal.close()
     finally:

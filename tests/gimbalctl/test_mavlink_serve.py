@@ -28,7 +28,7 @@ from firmware_sim.clock import GatedClock
 from gimbalctl import default_config
 from gimbalctl.config.rig import MavlinkConfig
 from gimbalctl.serve import frames
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import ServeController
 from gimbalctl.serve.mavlink import ML, RATE_LAPSE_S, MavlinkEndpoint
 
 from .serve_rigs import STEP_S, bus_name, gated, joints_deg, pass_time, running_controller, still
@@ -125,7 +125,7 @@ class Peer:
 
 @dataclass
 class Rig:
-    controller: Controller
+    controller: ServeController
     endpoint: MavlinkEndpoint
     peer: Peer
     port: int
@@ -521,7 +521,7 @@ def test_an_hour_of_rate_commands_in_simulated_time_does_not_drift() -> None:
         gimbal.clock = clock
         # The servos' health read once a minute, not at every cycle of 4 Hz: reading it
         # takes no simulated time, so it cannot change where the pan goes, only the cost.
-        controller = Controller(gimbal, status_hz=1 / 60)
+        controller = ServeController(gimbal, status_hz=1 / 60)
         controller.start()
         endpoint = _HandingOver(controller, MavlinkConfig(
             f"udpout:127.0.0.1:{free_udp_port()}"))  # messages are handed in directly

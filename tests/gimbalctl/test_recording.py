@@ -46,10 +46,10 @@ def test_only_a_regular_file_is_recorded_to(tmp_path: Path) -> None:
 
 
 def test_a_recording_writes_every_cycle_beside_the_loop(gimbal: Gimbal, tmp_path: Path) -> None:
-    gimbal.record(tmp_path / "move.csv")
+    recording = gimbal.record(tmp_path / "move.csv")
     assert gimbal.status().recording == str(tmp_path / "move.csv")
     gimbal.goto(JointAngles((30, 0, 0), degrees=True))
-    gimbal.stop_recording()  # what was handed over is written before it closes
+    recording.stop()  # what was handed over is written before it closes
     recording = read_recording(tmp_path / "move.csv")
     assert len(recording.columns["t_s"]) > 10
     assert recording.axis("measured", "pan")[-1] == pytest.approx(30.0, abs=0.6)
@@ -60,7 +60,7 @@ def test_a_recording_writes_every_cycle_beside_the_loop(gimbal: Gimbal, tmp_path
                     reason="opening /proc/self/status to write needs root")
 def test_a_recording_that_fails_stops_itself_and_the_loop_runs_on(gimbal: Gimbal) -> None:
     """/proc/self/status opens as a regular file and then takes no writes (EINVAL)."""
-    gimbal.record("/proc/self/status")  # JSON lines: the first write is a row
+    recording = gimbal.record("/proc/self/status")  # JSON lines: the first write is a row
     gimbal.goto(JointAngles((20, 0, 0), degrees=True))
     gimbal.goto(JointAngles((-20, 0, 0), degrees=True))  # the loop went on
     status = gimbal.status()
@@ -71,5 +71,5 @@ def test_a_recording_that_fails_stops_itself_and_the_loop_runs_on(gimbal: Gimbal
     record = status_record(status)
     assert record["recording_error"] == status.recording_error
     assert status_lines(record)[-1] == f"recording    {status.recording_error}"
-    gimbal.stop_recording()
+    recording.stop()
     assert gimbal.status().recording_error == status.recording_error  # until the next one

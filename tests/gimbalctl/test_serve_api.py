@@ -24,7 +24,7 @@ from aiohttp import WSMsgType
 from aiohttp.test_utils import TestClient, TestServer
 
 from gimbalctl.serve.api import PLANNER, make_app
-from gimbalctl.serve.controller import Controller
+from gimbalctl.serve.controller import ServeController
 
 from .serve_rigs import (
     bus_name,
@@ -40,12 +40,12 @@ Client = TestClient[Any, Any]
 
 
 @asynccontextmanager
-async def api(controller: Controller) -> AsyncIterator[Client]:
+async def api(controller: ServeController) -> AsyncIterator[Client]:
     async with TestClient(TestServer(make_app(controller))) as client:
         yield client
 
 
-def run(test: Callable[[Controller, Client], Awaitable[None]]) -> None:
+def run(test: Callable[[ServeController, Client], Awaitable[None]]) -> None:
     """Run an async test against a fresh controller, on stepped time, and API."""
     with running_controller(stepped=True) as controller:
         async def main() -> None:
@@ -63,7 +63,7 @@ async def post(client: Client, route: str, body: dict[str, Any] | None = None,
 
 
 def test_status_is_the_cli_record() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         response = await client.get("/api/status")
         assert response.status == 200
         record = await response.json()
@@ -78,7 +78,7 @@ def test_status_is_the_cli_record() -> None:
 
 
 def test_goto_waits_and_reports_where_it_went() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         out = await during(ctl, post(client, "/api/goto", {"euler": [30, 20, -10],
                                                            "wait": True}))
         assert out["waited"] is True
@@ -91,7 +91,7 @@ def test_goto_waits_and_reports_where_it_went() -> None:
 
 
 def test_dry_run_plans_and_moves_nothing() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         out = await post(client, "/api/goto", {"joints": [90, 0, 0], "dry_run": True})
         assert out["planned"]["duration_s"] > 0.3
         assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
@@ -99,7 +99,7 @@ def test_dry_run_plans_and_moves_nothing() -> None:
 
 
 def test_a_dry_run_is_planned_in_a_process_of_its_own_as_the_move_would_be() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         ask = {"euler": [30, 20, -10], "speed": 40}
         dry = await post(client, "/api/goto", {**ask, "dry_run": True})
         planner = client.app[PLANNER]
@@ -150,7 +150,7 @@ def _gone(pid: int) -> None:
 ])
 def test_bad_goto_is_400_in_the_cli_words_and_nothing_moves(body: dict[str, Any],
                                                              words: str) -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         out = await post(client, "/api/goto", body, status=400)
         assert words in out["error"]
         assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
@@ -158,7 +158,7 @@ def test_bad_goto_is_400_in_the_cli_words_and_nothing_moves(body: dict[str, Any]
 
 
 def test_body_that_is_not_json_is_400() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         response = await client.post("/api/goto", data=b"{nope",
                                      headers={"Content-Type": "application/json"})
         assert response.status == 400
@@ -167,7 +167,7 @@ def test_body_that_is_not_json_is_400() -> None:
 
 
 def test_an_unknown_route_is_404_and_a_wrong_method_405_in_json() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         response = await client.get("/api/nonsense")
         assert response.status == 404
         assert await response.json() == {"error": "no such route: GET /api/nonsense"}
@@ -181,7 +181,7 @@ def test_an_unknown_route_is_404_and_a_wrong_method_405_in_json() -> None:
 
 
 def test_a_stop_ends_a_stream_of_setpoints_and_a_new_stream_is_followed() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         first = await post(client, "/api/follow", {"euler": [10, 0, 0], "timeout": 5})
         stream = first["stream"]
         assert await post(client, "/api/follow", {"euler": [12, 0, 0], "timeout": 5,
@@ -202,7 +202,7 @@ def test_a_stop_ends_a_stream_of_setpoints_and_a_new_stream_is_followed() -> Non
 
 
 def test_jog_home_stop_and_torque() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         await during(ctl, post(client, "/api/jog", {"axis": "pan", "degrees": 25,
                                                     "frame": "base", "wait": True}))
         assert joints_deg(ctl)[0] == pytest.approx(25.0, abs=0.6)
@@ -226,7 +226,7 @@ def test_jog_home_stop_and_torque() -> None:
 
 
 def test_rate_command_turns_then_lapses() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         out = await post(client, "/api/rate", {"rate_dps": [0, 0, 30], "frame": "base",
                                                "timeout": 0.5})
         assert out["lapses_in_s"] == 0.5
@@ -238,7 +238,7 @@ def test_rate_command_turns_then_lapses() -> None:
 
 
 def test_follow_heads_for_each_new_setpoint() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         answer = await post(client, "/api/follow", {"euler": [40, 0, 0]})
         assert answer == {"following": True, "stream": 0}  # no stop yet
         await asyncio.to_thread(pass_time, ctl, 0.2)
@@ -250,7 +250,7 @@ def test_follow_heads_for_each_new_setpoint() -> None:
 
 
 def test_stream_sends_status_and_takes_setpoints() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         async with client.ws_connect("/api/stream?rate_hz=20") as ws:
             first = await ws.receive_json(timeout=10)
             assert first["type"] == "status" and first["fault"] is None
@@ -296,7 +296,7 @@ async def _next(ws: Any, kind: str) -> dict[str, Any]:
 
 
 def test_a_client_dropping_mid_stream_leaves_the_others_served() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         dropped = await client.ws_connect("/api/stream?rate_hz=50")
         await dropped.receive_json(timeout=10)
         await dropped.send_str(json.dumps({"type": "rate", "rate_dps": [0, 0, 40],
@@ -317,7 +317,7 @@ def test_a_client_dropping_mid_stream_leaves_the_others_served() -> None:
 
 
 def test_concurrent_clients_watch_goto_and_follow() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         seen: list[float] = []
 
         async def watch() -> None:
@@ -370,7 +370,7 @@ def test_a_fault_is_409() -> None:
 
 
 def test_run_reaches_the_first_keyframe_at_its_own_time_as_a_local_run_does() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         from gimbalctl.orientation.quaternion import Quaternion
 
         first = list(Quaternion.from_euler("ZYX", (30, 0, 0), degrees=True).as_wxyz())
@@ -383,7 +383,7 @@ def test_run_reaches_the_first_keyframe_at_its_own_time_as_a_local_run_does() ->
 
 
 def test_a_run_under_way_says_how_far_it_has_got() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         from gimbalctl.orientation.quaternion import Quaternion
 
         def quat(pan: float) -> list[float]:
@@ -410,7 +410,7 @@ def test_a_run_under_way_says_how_far_it_has_got() -> None:
 
 
 def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         from gimbalctl.orientation.quaternion import Quaternion
 
         def quat(pan: float) -> list[float]:
@@ -438,7 +438,7 @@ def test_run_plays_keyframes_and_a_stop_cuts_it_short() -> None:
 
 
 def test_recording_to_a_file_is_refused_over_http() -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         out = await post(client, "/api/record", {"path": "/tmp/x.csv"}, status=400)
         assert out["error"] == "record: only over the serve's own socket, not over HTTP"
     run(test)
@@ -469,7 +469,7 @@ def test_recording_to_a_file_is_refused_over_http() -> None:
 ])
 def test_every_route_keeps_the_command_lines_bounds(route: str, body: dict[str, Any],
                                                     words: str) -> None:
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         out = await post(client, route, body, status=400)
         assert words in out["error"]
         assert still(ctl) == pytest.approx((0.0, 0.0, 0.0), abs=0.05)
@@ -478,7 +478,7 @@ def test_every_route_keeps_the_command_lines_bounds(route: str, body: dict[str, 
 
 def test_json_nested_too_deep_is_400_and_the_stream_stays_open() -> None:
     deep = "[" * 100_000 + "]" * 100_000
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         response = await client.post("/api/goto", data=deep,
                                      headers={"Content-Type": "application/json"})
         assert response.status == 400
@@ -505,7 +505,7 @@ def test_a_run_is_planned_whole_before_anything_moves() -> None:
     reachable = [1.0, 0.0, 0.0, 0.0]
     away = [math.cos(math.radians(30)), 0.0, 0.0, math.sin(math.radians(30))]  # pan 60°
     beyond = [0.0, 1.0, 0.0, 0.0]  # roll 180°: beyond roll's ±90°
-    async def test(ctl: Controller, client: Client) -> None:
+    async def test(ctl: ServeController, client: Client) -> None:
         body = {"keyframes": [{"quat": away}, {"quat": reachable}, {"quat": beyond}]}
         out = await post(client, "/api/run", body, status=400)
         assert "beyond its limit" in out["error"]

@@ -1,10 +1,10 @@
 """The CLI through a running serve: the commands' Gimbal, carried out over its socket.
 
 When a serve holds the port, ``Session.open_gimbal`` gives a ``RemoteGimbal``:
-the same surface the commands use (plan, execute, send, start, stop, torque,
-status, the joints), each a request to the serve's API over its Unix socket
-(standard library http.client only), so every command prints what it prints
-without a serve and exits with the same codes.  Commands that need the bus
+the surface the commands use (``GimbalLike``: plan, goto, play, follow, stop, torque,
+status, the joints), each a request to the serve's API over its Unix socket (standard
+library http.client only: no ``serve`` extra needed), so every command prints what it
+prints without a serve and exits with the same codes.  Commands that need the bus
 itself are refused (see ``refuse_bus_commands``).
 """
 
@@ -22,12 +22,12 @@ from typing import Any
 
 from gimbalctl.config.rig import GimbalConfig
 from gimbalctl.errors import StreamStoppedError
-from gimbalctl.gimbal import Gimbal, GimbalStatus, PlayProgress, Setpointable, Target
+from gimbalctl.gimbal import GimbalLike, GimbalStatus, is_plan
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
-from gimbalctl.motion.keyframes import Keyframe
+from gimbalctl.motion.keyframes import Keyframe, PlayProgress
 from gimbalctl.motion.trajectory import JointState, Plan
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import Euler, LookAt
+from gimbalctl.orientation.targets import Euler, LookAt, Rate, Setpointable, Target, Turn
 from gimbalctl.records import status_from_record
 from gimbalctl.serve.client import ServeClient, ServeFaultError
 from gimbalctl.serve.locate import RunningServe
@@ -82,11 +82,10 @@ class RemotePlan:
         raise NotImplementedError("the serve carries the move out")
 
 
-class RemoteGimbal(Gimbal):
-    """The Gimbal the CLI commands use, carried out by a running serve."""
+class RemoteGimbal:
+    """The gimbal a running serve holds, as the CLI commands use it (``GimbalLike``)."""
 
     def __init__(self, config: GimbalConfig, serve: RunningServe) -> None:
-        # The serve owns the bus, the loop and their state: none of Gimbal's own.
         self.config = config
         self.model = GimbalModel.from_config(config)
         self.client = ServeClient(serve)
@@ -94,23 +93,26 @@ class RemoteGimbal(Gimbal):
         self._lapses = 0.0  # when the last setpoint sent lapses (monotonic s)
         self._stream: int | None = None  # the stream its setpoints belong to, once named
         self._setpoint: Quaternion | None = None
-        self._recording = False  # the serve records for this gimbal
+        self._recording: _RemoteRecording | None = None  # the serve records for this one
         self._status = self.status()
+
+    def __enter__(self) -> RemoteGimbal:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def close(self) -> None:
         """The serve keeps the bus and the gimbal held: only a recording ends (nothing to
         end if the serve has gone)."""
-        with contextlib.suppress(ServeFaultError):
-            self.stop_recording()
+        if self._recording is not None:
+            with contextlib.suppress(ServeFaultError):
+                self._recording.stop()
 
     def status(self) -> GimbalStatus:
         self._status = status_from_record(self.client.request("GET", "/api/status"))
         self._joints = self._joint_tuple(self._status.joints)
         return self._status
-
-    def refresh(self) -> Joints:
-        """Where the joints are now."""
-        return self._joint_tuple(self.status().joints)
 
     @property
     def joints(self) -> Joints:
@@ -120,10 +122,10 @@ class RemoteGimbal(Gimbal):
     def orientation(self) -> Quaternion:
         return self.model.forward(self._joints)
 
-    def turned(self, angle: float, axis: str | Sequence[float] = "pan", *,
-               frame: str = "operator") -> Quaternion:
-        body = {"degrees": math.degrees(angle), "frame": frame, "dry_run": True,
-                "axis": axis if isinstance(axis, str) else list(axis)}
+    def _turned(self, turn: Turn) -> Quaternion:
+        """Where ``turn`` takes the camera, as the serve works it out (a dry run)."""
+        body = {"degrees": math.degrees(turn.angle), "frame": turn.frame, "dry_run": True,
+                "axis": turn.axis if isinstance(turn.axis, str) else list(turn.axis)}
         answer = self.client.request("POST", "/api/jog", body)
         return self.model.forward(RemotePlan.from_record(self.model, answer["planned"],
                                                          {}).final)
@@ -134,16 +136,27 @@ class RemoteGimbal(Gimbal):
 
     def plan(self, target: Target, *, speed: float | None = None,
              duration: float | None = None, path: str | None = None) -> Plan:
-        body = target_body(target)
+        body = target_body(self._turned(target) if isinstance(target, Turn) else target)
         options = {"speed": None if speed is None else math.degrees(speed),
                    "duration": duration, "path": path}
         body.update({k: v for k, v in options.items() if v is not None})
         answer = self.client.request("POST", "/api/goto", {**body, "dry_run": True})
         return RemotePlan.from_record(self.model, answer["planned"], body)
 
-    def execute(self, plan: Plan, progress: Callable[[float], None] | None = None) -> None:
+    def goto(self, target: Target | Plan, *, speed: float | None = None,
+             duration: float | None = None, path: str | None = None, wait: bool = True,
+             progress: Callable[[float], None] | None = None) -> Plan:
         """The serve carries the move out; meanwhile ``progress`` hears the fraction of its
-        planned time gone, as a local move reports it."""
+        planned time gone, as a local move reports it.  ``wait=False``: it is only asked."""
+        plan = target if is_plan(target) else self.plan(target, speed=speed,
+                                                          duration=duration, path=path)
+        if wait:
+            self._execute(plan, progress)
+        else:
+            self.client.request("POST", "/api/goto", _body(plan))
+        return plan
+
+    def _execute(self, plan: Plan, progress: Callable[[float], None] | None) -> None:
         began = time.monotonic()
 
         def tick() -> None:
@@ -157,25 +170,29 @@ class RemoteGimbal(Gimbal):
         self._joints = self._joint_tuple(
             {k: math.radians(v) for k, v in answer["joints_deg"].items()})
 
-    def send(self, plan: Plan) -> None:
-        self.client.request("POST", "/api/goto", _body(plan))
-
-    def start(self, plan: Plan) -> None:
-        self.send(plan)
-
-    def run_for(self, seconds: float, interrupt: threading.Event | None = None) -> None:
+    def step(self, seconds: float, interrupt: threading.Event | None = None) -> None:
+        """The serve's loop runs on its own: this waits ``seconds`` (or until
+        ``interrupt``), then reads where the joints are."""
         if interrupt is None:
             time.sleep(seconds)
         else:
             interrupt.wait(seconds)
-        self.refresh()
+        self.status()
 
     def stop(self) -> None:
         self.client.request("POST", "/api/stop", {})
         self._lapses = 0.0
 
-    def follow(self, target: Setpointable, angular_velocity: Sequence[float] | None = None,
-               frame: str = "base", *, timeout: float | None = None) -> None:
+    def follow(self, target: Setpointable | Rate,
+               angular_velocity: Sequence[float] | None = None, frame: str = "base", *,
+               timeout: float | None = None) -> bool:
+        if isinstance(target, Rate):
+            self.client.request("POST", "/api/rate", {
+                "rate_dps": [math.degrees(v) for v in target.rate], "frame": target.frame,
+                "timeout": target.timeout})
+            self._lapses = time.monotonic() + target.timeout
+            self._setpoint = None
+            return True
         lapse = self.config.control.follow_timeout_s if timeout is None else timeout
         body = {**target_body(target), "frame": frame, "timeout": lapse}
         if angular_velocity is not None:
@@ -191,6 +208,7 @@ class RemoteGimbal(Gimbal):
                           if isinstance(target, Euler) else
                           target if isinstance(target, Quaternion) else None)
         self._lapses = time.monotonic() + lapse
+        return True
 
     @property
     def following(self) -> bool:
@@ -245,20 +263,32 @@ class RemoteGimbal(Gimbal):
                 self.stop()
                 raise
 
-    def record(self, path: str | Path) -> None:
-        """The serve writes the telemetry of its loop to ``path`` until ``stop_recording``
-        (or this gimbal closes)."""
+    def record(self, path: str | Path) -> _RemoteRecording:
+        """The serve writes the telemetry of its loop to ``path`` until the handle's
+        ``stop`` (or this gimbal closes)."""
         self.client.request("POST", "/api/record", {"path": str(Path(path).resolve())})
-        self._recording = True
-
-    def stop_recording(self) -> None:
-        if self._recording:
-            self._recording = False
-            self.client.request("POST", "/api/record", {"path": None})
+        self._recording = _RemoteRecording(self.client)
+        return self._recording
 
     def _joint_tuple(self, by_name: dict[str, float]) -> Joints:
         a, b, c = (by_name[n] for n in self.model.names)
         return a, b, c
+
+
+class _RemoteRecording:
+    """A recording the serve writes for this gimbal."""
+
+    def __init__(self, client: ServeClient) -> None:
+        self._client: ServeClient | None = client
+
+    def stop(self) -> None:
+        """Ask the serve to stop it (once)."""
+        client, self._client = self._client, None
+        if client is not None:
+            client.request("POST", "/api/record", {"path": None})
+
+
+REMOTE_IS_GIMBAL_LIKE: type[GimbalLike] = RemoteGimbal  # (mypy proves it complete)
 
 
 def _body(plan: Plan) -> dict[str, Any]:

@@ -2,6 +2,24 @@
 
 The public names live here (see README.md for the tour).  They are loaded on
 first use, so ``import gimbalctl`` and ``gimbalctl --help`` stay fast.
+
+The folders are layers, lowest first; each imports only from those below it (a test,
+tests/gimbalctl/test_layers.py, holds every import to that):
+
+- ``errors``, ``debuglog``, ``bounds``, ``plain``: the error tree, logging, input
+  bounds, plain JSON records;
+- ``orientation/``: quaternions, Euler sequences, targets, frames, regions of attitudes;
+- ``config/``: the config a rig is made of, the servo models, the servo families;
+- ``mechanism/``: kinematics and the joint solver, the joint-limit rule, calibration;
+- ``analysis/``: where a mechanism locks, and how the axis orders rank;
+- ``motion/``: trajectories, planned moves, keyframes, braking, tracking, inputs;
+- ``bus/``: the servo bus over both SDKs, and the gimbal's three joints on it;
+- ``control/``: the loop's cycle, its clock, timing and telemetry, the execution mode,
+  the background loop, and the driver that carries the Gimbal's verbs out;
+- ``gimbal``, ``records``: the Gimbal (the Python API) and its JSON records;
+- ``servo/``: one servo at a time (registers, identity, setup);
+- ``plot/``: pictures (the ``plot`` extra);
+- ``serve/`` and ``cli/``: the long-running controller and the command line, on top.
 """
 
 from __future__ import annotations

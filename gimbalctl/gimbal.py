@@ -309,16 +309,11 @@ class Gimbal:
     def follow(self, target: Setpointable | Rate,
                angular_velocity: Sequence[float] | None = None, frame: str = "base", *,
                timeout: float | None = None) -> bool:
-        """Track the latest setpoint, or turn at a Rate, from the next cycle on; at once.
-
-        ``target``: a Quaternion, Euler angles, JointAngles or a LookAt point, with
-        ``angular_velocity`` (rad/s about the ``frame``'s axes: base or camera) saying
-        how it turns, so the loop can lead instead of lag; after ``timeout`` s (default:
-        the config's follow_timeout_s) without a new one the gimbal slows to a stop and
-        holds.  A Rate turns the camera at its rate exactly (it does not drift; a
-        repeated one carries on from the same reference) until it lapses; a joint limit
-        stops it.  False only for a Rate renewal that found nothing to renew.
-        """
+        """Track ``target`` (a Quaternion, Euler, JointAngles, LookAt) from the next cycle,
+        turning at ``angular_velocity`` (rad/s about the base's or camera's axes: the loop
+        leads instead of lagging), until ``timeout`` s (default: the config's) pass without
+        a new one; or turn at a Rate, without drift, until it lapses.  A joint limit stops
+        either.  False only for a Rate renewal that found nothing to renew."""
         return self._drive.follow(target, angular_velocity, frame, timeout)
 
     def stop(self) -> None:
@@ -354,9 +349,9 @@ class Gimbal:
         any thread.  At the end it brakes, then stops.
 
         A fault brakes and stops the cycling: the loop's ``error`` holds it, and the next
-        command (or the end of the block) raises it.  An owner
-        with work of its own between cycles (the serve) gives ``between``, ``cycling``,
-        ``on_fault`` and ``wake``: see gimbalctl.control.background.
+        command (or the end of the block) raises it.  An owner with work of its own
+        between cycles (the serve) gives ``between``, ``cycling``, ``on_fault`` and
+        ``wake``: see gimbalctl.control.background.
         """
         return self._drive.running(between, cycling, on_fault, wake)
 

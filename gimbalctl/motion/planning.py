@@ -29,13 +29,13 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from gimbalctl.bounds import MAX_DURATION_S
+from gimbalctl.config.rig import PATHS
 from gimbalctl.errors import MotionError, UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.trajectory import JointState, Plan, capped_joint_move
 from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import Absolute, Euler, JointAngles
-
-PATH_MODES = ("auto", "orientation", "joint")
 
 _STEP = math.radians(1.0)  # a path sample every degree of camera turn, refined below
 _MAX_JOINT_STEP = math.radians(1.0)  # refine until no joint steps further between samples
@@ -55,7 +55,6 @@ _CHECK_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 _END_SHORT = 1e-9
 _OVER_TOLERANCE = 1e-9  # a ratio to a limit this little over 1 is rounding, not an overshoot
 _SLOWDOWN = 0.98  # a segment over a limit slows 2% more than its overshoot asks: a margin
-_LONGEST = 86400.0  # s: a move longer than a day is an input mistake
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,8 +198,8 @@ def plan_move(model: GimbalModel, start: Sequence[float] | JointState, target: Q
     when the target is out of reach, or (mode 'orientation') when the geodesic
     leaves the joint limits.
     """
-    if mode not in PATH_MODES:
-        raise ValueError(f"path mode {mode!r}: expected one of {', '.join(PATH_MODES)}")
+    if mode not in PATHS:
+        raise ValueError(f"path mode {mode!r}: expected one of {', '.join(PATHS)}")
     state = _joint_state(start)
     final = model.solve(target, state.position)  # out of reach: say so before any path
     if mode == "orientation" and state.at_rest:
@@ -246,8 +245,8 @@ def _check_duration(plan: Plan, duration: float) -> None:
 
 
 def _check_within_a_day(duration: float) -> None:
-    """MotionError for a move longer than ``_LONGEST`` seconds (or not a number of them)."""
-    if not duration <= _LONGEST:
+    """MotionError for a move longer than ``MAX_DURATION_S`` seconds (or not a number of them)."""
+    if not duration <= MAX_DURATION_S:
         raise MotionError(f"the move would take {duration:.3g} s: more than a day "
                           "(is --speed or --duration what you meant?)")
 
@@ -454,7 +453,7 @@ def _timed(mode: str, path: _Path,
     """The plan of ṡ² ``sq`` at the samples, and when it moves on each segment.
 
     A dwell is a zero-length segment at its sample, before the move on.
-    MotionError if the plan would take more than ``_LONGEST``.
+    MotionError if the plan would take more than ``MAX_DURATION_S``.
     """
     rates = [math.sqrt(max(v, 0.0)) for v in sq]
     times, samples, speeds = [0.0], [0], [0.0]

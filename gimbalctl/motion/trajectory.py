@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NoReturn, Protocol
 
+from gimbalctl.bounds import MAX_DURATION_S
 from gimbalctl.errors import MotionError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joint, Joints
 from gimbalctl.orientation.quaternion import Quaternion
@@ -27,7 +28,6 @@ if TYPE_CHECKING:  # imported where a trajectory is planned: a status or a stop 
     import ruckig
 
 ZERO: Joints = (0.0, 0.0, 0.0)
-_LONGEST = 86400.0  # s: a move longer than a day is an input mistake
 _PEAK_SAMPLES = 256  # samples to find a plan's peak rates (ruckig reports no velocity extrema)
 
 
@@ -164,10 +164,10 @@ def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float], *,
     inp.synchronization = ruckig.Synchronization.Phase
     if duration is not None:
         inp.minimum_duration = duration
-    if duration is not None and not duration <= _LONGEST:
+    if duration is not None and not duration <= MAX_DURATION_S:
         _too_long(duration)
     move = OnlineMove(model, "joint", _calculate(inp))
-    if not move.duration <= _LONGEST:
+    if not move.duration <= MAX_DURATION_S:
         _too_long(move.duration)
     return move
 
@@ -299,7 +299,7 @@ def capped_joint_move(model: GimbalModel, start: JointState, goal: Sequence[floa
         if peak <= speed * 1.001:
             break
         scale *= 0.999 * speed / peak
-        if move.duration / scale > _LONGEST:
+        if move.duration / scale > MAX_DURATION_S:
             _too_long(move.duration / scale)
         move = joint_move(model, start, goal, speed_scale=scale, duration=duration)
     return move

@@ -95,7 +95,7 @@ class _Playing:
         self.pass_number, self.began, self.duration = pass_number, began, duration
         self.arrivals = arrivals
 
-    def record(self, now: float) -> dict[str, Any]:
+    def progress(self, now: float) -> dict[str, Any]:
         """The record of ``GET /api/run`` at time ``now`` (the control loop's clock)."""
         elapsed = max(0.0, now - self.began)
         fraction = min(1.0, elapsed / self.duration) if self.duration > 0 else 1.0
@@ -189,7 +189,7 @@ class Api:
 
             absolute, start = await asyncio.wrap_future(ctl.submit(start_of))
             try:
-                planned = await asyncio.wrap_future(self.planner.record(start, absolute,
+                planned = await asyncio.wrap_future(self.planner.plan_record(start, absolute,
                                                                         **how))
             except BrokenProcessPool:
                 raise ServeBusyError("the planner's process ended; the next dry run starts "
@@ -331,9 +331,9 @@ class Api:
         """How far the keyframe run under way has got; ``{"running": false}`` if none."""
         playing = self._playing
         return web.json_response({"running": False} if playing is None
-                                 else playing.record(self.controller.clock.monotonic()))
+                                 else playing.progress(self.controller.clock.monotonic()))
 
-    async def record(self, request: web.Request) -> web.Response:
+    async def recording(self, request: web.Request) -> web.Response:
         """Write a row of telemetry per control cycle to ``path`` (absolute: the serve's
         file, as ``--record`` writes it), or stop with ``path`` null.  Only over the
         serve's own socket (yours alone): a loopback port is open to other users."""
@@ -472,7 +472,7 @@ def make_app(controller: ServeController) -> web.Application:
         web.post("/api/rate", api.rate),
         web.post("/api/stop", api.stop),
         web.post("/api/torque", api.torque),
-        web.post("/api/record", api.record),
+        web.post("/api/record", api.recording),
         web.post("/api/run", api.run),
         web.get("/api/run", api.run_progress),
         web.get("/api/stream", api.stream),

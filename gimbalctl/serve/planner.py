@@ -42,7 +42,7 @@ class Planner:
         """Start the worker now, so that the first dry run does not wait for it."""
         self._submit(_ready)
 
-    def record(self, start: JointState, target: Absolute, speed: float | None = None,
+    def plan_record(self, start: JointState, target: Absolute, speed: float | None = None,
                duration: float | None = None, path: str | None = None
                ) -> Future[dict[str, Any]]:
         """The record of the move from ``start`` to ``target`` (as ``Gimbal.plan`` would

@@ -32,7 +32,6 @@ from typing import TYPE_CHECKING, Protocol
 from gimbalctl.bus.joints import JointBus
 from gimbalctl.config.rig import GimbalConfig, load_config, resolve_config
 from gimbalctl.debuglog import DebugLog
-from gimbalctl.errors import GimbalError
 from gimbalctl.mechanism.kinematics import GimbalModel
 
 if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none of it
@@ -342,7 +341,7 @@ class Gimbal:
 
     def running(self, *, between: Callable[[], None] | None = None,
                 cycling: Callable[[], bool] | None = None,
-                on_fault: Callable[[GimbalError], None] | None = None,
+                on_fault: Callable[[Exception], None] | None = None,
                 wake: threading.Event | None = None) -> AbstractContextManager[BackgroundLoop]:
         """The control loop in a thread of its own while the ``with`` block runs: moves
         (``goto(wait=False)``), setpoints and rates are carried out as they come, from
@@ -370,11 +369,16 @@ class Gimbal:
 
 
 def is_plan(target: Target | Plan) -> TypeIs[Plan]:
-    """True for a plan (what ``goto`` carries out as it is), False for a target."""
+    """True for a plan (what ``goto`` carries out as it is), False for a target;
+    TypeError for anything else."""
     from gimbalctl.orientation.quaternion import Quaternion
     from gimbalctl.orientation.targets import Euler, JointAngles, LookAt, Turn
 
-    return not isinstance(target, Quaternion | Euler | JointAngles | LookAt | Turn)
+    if isinstance(target, Quaternion | Euler | JointAngles | LookAt | Turn):
+        return False
+    if not callable(getattr(target, "state", None)):
+        raise TypeError(f"goto takes a target or a plan, not {type(target).__name__}")
+    return True
 
 
 GIMBAL_IS_GIMBAL_LIKE: type[GimbalLike] = Gimbal  # (mypy proves the Gimbal complete)

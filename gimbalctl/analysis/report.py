@@ -1,6 +1,6 @@
 """Gimbal-lock analysis of one mechanism: its lock, its reach, and the advice for a region.
 
-``analyze`` puts together where the mechanism locks (``gimbal_lock``), what its joint
+``analyze`` puts together where the mechanism locks (``analysis.lock``), what its joint
 limits leave out of reach over all attitudes, and, for a working region (``region``), how
 it and every other axis order fare there (``ranking``), with the advice that follows.
 Everything is sampled on deterministic grids.  Pure Python: no numpy.

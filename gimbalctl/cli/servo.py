@@ -2,7 +2,7 @@
 
 The servo commands talk to whatever servo answers at an ID (its model comes from its model
 number), at the config's bus protocol and baud unless ``--baud`` says otherwise; the logic is
-in ``gimbalctl.servo.registers``, ``servo_identity`` and ``servo_setup``.  ``setup`` asks its
+in ``gimbalctl.servo.registers``, ``servo.identity`` and ``servo.setup``.  ``setup`` asks its
 questions on stderr and reads the answers from stdin line by line, so it runs in a terminal,
 a pty or a pipe alike.
 """

@@ -4,10 +4,11 @@ The thread runs the loop in stretches of at most ``STRETCH_S``, and between two
 stretches what its owner hands it (``between``: the serve runs its commands and
 reads the servos' health there).  A stretch ends early, when the next cycle is due,
 once ``wake`` is set: work that comes waits at most a cycle.  While ``cycling()`` is
-false (torque off, or after a fault) it only waits for ``wake``.  A fault (a bus
-error, a move that timed out) has already braked the joints when it reaches
-here; it goes to ``on_fault`` (by default it is kept in ``error``, and the cycling
-stops until it is taken), and the loop carries on.
+false (torque off, or after a fault) it only waits for ``wake``.  A fault from a
+stretch of cycles (a bus error, a move that timed out, any other error) comes after
+the loop's controlled stop; one from the owner's work comes as it is.  Either goes to
+``on_fault`` (by default it is kept in ``error``, and the cycling stops until it is
+taken), and the thread carries on: it never ends but by ``close``.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import threading
 from collections.abc import Callable
 
 from gimbalctl.control.clock import Clock
-from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 
 STRETCH_S = 0.02  # the longest the loop cycles between two looks at its owner's work
 _BRAKE_WAIT_S = 10.0  # on close, the longest it waits (loop time) for the joints to stop
@@ -27,13 +27,13 @@ class BackgroundLoop:
 
     def __init__(self, step: Callable[[float, threading.Event], None], clock: Clock, *,
                  cycling: Callable[[], bool] | None = None,
-                 on_fault: Callable[[GimbalError], None] | None = None,
+                 on_fault: Callable[[Exception], None] | None = None,
                  between: Callable[[], None] | None = None,
                  wake: threading.Event | None = None, name: str = "gimbalctl-loop") -> None:
         self.clock = clock
         self.wake = wake if wake is not None else threading.Event()
         self._step = step
-        self.error: GimbalError | None = None  # the last fault, kept by default
+        self.error: Exception | None = None  # the last fault, kept by default
         self._cycling = cycling or (lambda: self.error is None)
         self._on_fault = on_fault or self._keep
         self._between = between
@@ -50,12 +50,12 @@ class BackgroundLoop:
         """True when called from the loop's own thread."""
         return threading.current_thread() is self._thread
 
-    def take_error(self) -> GimbalError | None:
+    def take_error(self) -> Exception | None:
         """The fault kept (then forgotten: the cycling goes on), if any."""
         error, self.error = self.error, None
         return error
 
-    def _keep(self, error: GimbalError) -> None:
+    def _keep(self, error: Exception) -> None:
         self.error = error
 
     def start(self) -> None:
@@ -88,7 +88,7 @@ class BackgroundLoop:
                 else:
                     self.clock.wait(self.wake, STRETCH_S)
                     self.wake.clear()
-            except (BusError, MoveTimeoutError) as exc:  # the joints have braked
+            except Exception as exc:  # (see the module) the owner hears of it; the loop runs on
                 self._on_fault(exc)
                 if last:
                     return

@@ -19,7 +19,6 @@ from gimbalctl.control.background import BackgroundLoop
 from gimbalctl.control.clock import Clock
 from gimbalctl.control.loop import Controller
 from gimbalctl.control.servos import Mode, ServoSide
-from gimbalctl.errors import GimbalError
 from gimbalctl.mechanism.kinematics import GimbalModel
 from gimbalctl.motion import keyframes as runs
 from gimbalctl.motion.planning import plan_to
@@ -203,12 +202,12 @@ class Driver:
 
     @contextlib.contextmanager
     def running(self, between: Callable[[], None] | None, cycling: Callable[[], bool] | None,
-                on_fault: Callable[[GimbalError], None] | None,
+                on_fault: Callable[[Exception], None] | None,
                 wake: threading.Event | None) -> Iterator[BackgroundLoop]:
         """The loop in a thread of its own while the block runs (see ``Gimbal.running``)."""
         if self.background is not None:
             raise RuntimeError("the control loop already runs in the background")
-        self.servos.engage(Mode.BACKGROUND)
+        self.servos.enter(Mode.BACKGROUND)  # torque as it is: the first cycle engages
         self.background = loop = BackgroundLoop(self.step, self.clock, cycling=cycling,
                                                 on_fault=on_fault, between=between, wake=wake)
         loop.start()
@@ -221,12 +220,12 @@ class Driver:
 
     def end_background(self) -> None:
         """Brake, then end the background loop, if one runs."""
-        loop, self.background = self.background, None
+        loop = self.background
         if loop is None:
             return
         loop.close(self.control.brake, lambda: self.control.moving)
-        if self.servos.mode is Mode.BACKGROUND:
-            self.servos.mode = Mode.IDLE
+        self.background = None  # (only now: until the thread ends, commands go to it)
+        self.servos.enter(Mode.IDLE)
 
     def raise_loop_error(self) -> None:
         """Raise the fault that stopped the background loop's cycling (once)."""

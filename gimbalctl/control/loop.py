@@ -245,7 +245,7 @@ class Controller:
         """Cycle at the loop rate while ``running()``; a controlled stop on any fault.
 
         ``continuing``: this run goes on from the last one (the loop driven in stretches,
-        ``Gimbal.run_for``), so the time between them counts in the loop's periods; else
+        ``Gimbal.step``), so the time between them counts in the loop's periods; else
         the loop paused between moves, and that pause is no period."""
         if not continuing:
             self.timer.restart()

@@ -75,6 +75,11 @@ class ServoSide:
                                      or mode is Mode.BACKGROUND):
                 self.mode = mode
 
+    def enter(self, mode: Mode) -> None:
+        """From now on in ``mode`` (torque and the servos' settings as they are)."""
+        with self.control.bus_lock:
+            self.mode = mode
+
     def hand_over(self, plan: Plan) -> None:
         """Give ``plan``'s final goal to the servos: their own profiles, set to each joint's
         peak speed and acceleration in it (a slower plan stays slow), carry it out."""

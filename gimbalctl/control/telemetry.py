@@ -1,6 +1,6 @@
 """Control-loop telemetry: one row per cycle to CSV or JSON lines, and reading it back.
 
-The loop's own statistics are in ``loop_timing`` (a status reports them without
+The loop's own statistics are in ``control.timing`` (a status reports them without
 importing this); they are named here too, where the control loop finds them.
 csv is imported where it is used.
 """

@@ -159,6 +159,8 @@ def legs(keyframes: Sequence[Keyframe], loops: int) -> list[Leg]:
     a single keyframe: the camera is there)."""
     if not keyframes:
         raise ValueError("no keyframes to play")
+    if loops < 1:
+        raise ValueError(f"a keyframe run is at least 1 pass, not {loops}")
     order = [Leg(0, False)]
     for n in range(1, loops + 1):
         if n > 1 and len(keyframes) > 1:

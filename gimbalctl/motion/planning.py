@@ -29,11 +29,10 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from gimbalctl.bounds import MAX_DURATION_S
 from gimbalctl.config.rig import PATHS
 from gimbalctl.errors import MotionError, UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
-from gimbalctl.motion.trajectory import JointState, Plan, capped_joint_move
+from gimbalctl.motion.trajectory import JointState, Plan, capped_joint_move, check_within_a_day
 from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import Absolute, Euler, JointAngles
 
@@ -241,14 +240,7 @@ def _check_duration(plan: Plan, duration: float) -> None:
     if duration < plan.duration * (1 - 1e-9):
         raise MotionError(f"cannot finish in {duration:g} s: the joint limits need at least "
                           f"{plan.duration:.2f} s")
-    _check_within_a_day(duration)
-
-
-def _check_within_a_day(duration: float) -> None:
-    """MotionError for a move longer than ``MAX_DURATION_S`` seconds (or not a number of them)."""
-    if not duration <= MAX_DURATION_S:
-        raise MotionError(f"the move would take {duration:.3g} s: more than a day "
-                          "(is --speed or --duration what you meant?)")
+    check_within_a_day(duration)
 
 
 def _stretched(plan: PathMove, duration: float) -> PathMove:
@@ -471,7 +463,7 @@ def _timed(mode: str, path: _Path,
     plan = PathMove(mode, tuple(times), tuple(path.points[i] for i in samples),
                     tuple(path.quats[i] for i in samples), tuple(speeds),
                     tuple(_unit(path.tangents[i]) for i in samples))
-    _check_within_a_day(plan.duration)
+    check_within_a_day(plan.duration)
     return plan, spans
 
 

@@ -17,7 +17,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NoReturn, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from gimbalctl.bounds import MAX_DURATION_S
 from gimbalctl.errors import MotionError
@@ -164,17 +164,19 @@ def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float], *,
     inp.synchronization = ruckig.Synchronization.Phase
     if duration is not None:
         inp.minimum_duration = duration
-    if duration is not None and not duration <= MAX_DURATION_S:
-        _too_long(duration)
+    if duration is not None:
+        check_within_a_day(duration)
     move = OnlineMove(model, "joint", _calculate(inp))
-    if not move.duration <= MAX_DURATION_S:
-        _too_long(move.duration)
+    check_within_a_day(move.duration)
     return move
 
 
-def _too_long(seconds: float) -> NoReturn:
-    raise MotionError(f"the move would take {seconds:.3g} s: more than a day "
-                      "(is --speed or --duration what you meant?)")
+def check_within_a_day(seconds: float) -> None:
+    """MotionError for a move longer than ``MAX_DURATION_S`` (or not a number of seconds):
+    an input mistake, not a camera move."""
+    if not seconds <= MAX_DURATION_S:
+        raise MotionError(f"the move would take {seconds:.3g} s: more than a day "
+                          "(is --speed or --duration what you meant?)")
 
 
 def braking(model: GimbalModel, start: JointState) -> OnlineMove:
@@ -299,7 +301,6 @@ def capped_joint_move(model: GimbalModel, start: JointState, goal: Sequence[floa
         if peak <= speed * 1.001:
             break
         scale *= 0.999 * speed / peak
-        if move.duration / scale > MAX_DURATION_S:
-            _too_long(move.duration / scale)
+        check_within_a_day(move.duration / scale)
         move = joint_move(model, start, goal, speed_scale=scale, duration=duration)
     return move

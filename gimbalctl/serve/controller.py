@@ -28,6 +28,7 @@ from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import TypeVar
 
+from gimbalctl.control.background import BackgroundLoop
 from gimbalctl.control.clock import Clock
 from gimbalctl.errors import BusError, GimbalError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
@@ -129,25 +130,26 @@ class ServeController:
         self._settled = 0  # moves that ended (settled, superseded or failed)
         self._commands = 0  # commands carried out, moves included
         self._stops = 0  # stops carried out: a stream begun before the last one has ended
-        self._failed: dict[int, GimbalError] = {}
+        self._failed: dict[int, Exception] = {}
         self._changed = threading.Condition()
         self._closing = threading.Event()
         self._work = threading.Event()
         self._last_status = 0.0  # when the servos' health was last read (loop clock)
         self._loop = contextlib.ExitStack()
+        self._background: BackgroundLoop | None = None
 
     # -- lifecycle ------------------------------------------------------------------
 
     def start(self) -> None:
         """Start the loop thread."""
         self._last_status = self.clock.monotonic()
-        self._loop.enter_context(self.gimbal.running(
+        self._background = self._loop.enter_context(self.gimbal.running(
             between=self._between, cycling=lambda: self._holding,
             on_fault=self._failed_with, wake=self._work))
 
     def close(self) -> None:
         """Brake every joint to a standstill, then end the loop thread (idempotent)."""
-        if not self._closing.is_set():
+        if not self._closing.is_set() and self._background is not None and self._background.alive:
             try:
                 self.submit(lambda g: g.stop(), kind="stop").result()
             except GimbalError as exc:
@@ -341,7 +343,7 @@ class ServeController:
                 self._settled = self._moves
                 self._changed.notify_all()
 
-    def _failed_with(self, exc: GimbalError) -> None:
+    def _failed_with(self, exc: Exception) -> None:
         log.warning("fault: %s", exc)
         self._fault = str(exc)
         self._holding = False

@@ -2,10 +2,10 @@
 
 Every new servo ships at its family's factory ID and baud, so a rig is set up one servo at
 a time: ``setup_axes`` walks a config's axes, asks for each servo to be connected alone,
-finds it (``servo_identity.find_servo``), and writes the axis's ID, the bus baud, Return
+finds it (``servo.identity.find_servo``), and writes the axis's ID, the bus baud, Return
 Delay Time 0 and the position limits the joint limits give (``axis_settings``).  A servo
-already set up is left alone.  The register rules are ``servo_registers``'s, the moves
-``servo_identity``'s.
+already set up is left alone.  The register rules are ``servo.registers``'s, the moves
+``servo.identity``'s.
 """
 
 from __future__ import annotations

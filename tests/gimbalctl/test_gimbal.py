@@ -347,3 +347,18 @@ def test_a_port_in_simulated_time_lends_the_loop_its_clock() -> None:
         assert type(real.clock).__name__ == "SystemClock"
     finally:
         real.close()
+
+
+def test_goto_takes_a_target_or_a_plan_and_refuses_anything_else(gimbal: Gimbal) -> None:
+    with pytest.raises(TypeError, match="a target or a plan, not tuple"):
+        gimbal.goto((0.3, 0.0, 0.0))  # type: ignore[arg-type]
+    assert gimbal.joints == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)  # nothing moved
+    plan = gimbal.plan(HOME)
+    assert gimbal.goto(plan) is plan  # a plan is carried out as it is
+
+
+def test_a_keyframe_run_of_no_pass_is_refused_before_anything_moves(gimbal: Gimbal) -> None:
+    keyframes = [Keyframe(Quaternion.from_euler("ZYX", (40, 0, 0), degrees=True), time=1.0)]
+    with pytest.raises(ValueError, match="at least 1 pass, not 0"):
+        gimbal.play(keyframes, loops=0)
+    assert gimbal.joints == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)

@@ -220,3 +220,28 @@ def test_a_fault_in_the_background_loop_stops_it_and_is_raised() -> None:
             gimbal.close()
     finally:
         server.stop()
+
+
+def test_any_error_in_the_background_loop_is_kept_raised_and_the_loop_runs_on() -> None:
+    """Not only bus faults: an error of any kind in a cycle (here a recording hook's) is
+    kept in the loop's ``error``, the next command raises it, and the loop goes on."""
+    gimbal = Gimbal.open(default_config().with_port("sim://bg-any?state=none"))
+    control = gimbal._drive.control
+
+    def broken(*row: object) -> None:
+        raise ZeroDivisionError("a hook's bug")
+
+    try:
+        with gimbal.running() as loop:
+            control.on_cycle = broken
+            deadline = time.monotonic() + 10
+            while loop.error is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+            control.on_cycle = None
+            assert isinstance(loop.error, ZeroDivisionError) and loop.alive
+            with pytest.raises(ZeroDivisionError, match="a hook's bug"):
+                gimbal.follow(Euler((10, 0, 0), degrees=True))
+            gimbal.goto(JointAngles((15, 0, 0), degrees=True))  # carried out: it runs on
+            assert math.degrees(gimbal.joints[0]) == pytest.approx(15, abs=0.5)
+    finally:
+        gimbal.close()

@@ -15,11 +15,13 @@ from typing import Any
 
 import pytest
 
+from gimbalctl import Gimbal, default_config
 from gimbalctl.orientation.targets import JointAngles
 from gimbalctl.serve.controller import (
     MAX_QUEUED,
     CancelledByStopError,
     ServeBusyError,
+    ServeController,
     _Inbox,
     _Job,
 )
@@ -121,3 +123,26 @@ def test_a_stream_of_setpoints_faster_than_the_loop_leaves_it_its_cycles() -> No
         cycles = controller.status().loop.cycles - before
         took = time.monotonic() - began
         assert cycles >= min(5, 10 * took)  # 100 Hz: 15 or more in the 0.15 s it takes
+
+
+def test_a_serve_started_with_torque_off_leaves_it_off_until_a_command() -> None:
+    """Someone who switched torque off to move the camera by hand: starting the serve does
+    not stiffen the servos; the first move does."""
+    gimbal = Gimbal.open(default_config().with_port("sim://serve-torque-off?state=none"))
+    try:
+        gimbal.torque(False)
+        controller = ServeController(gimbal)
+        controller.start()
+        try:
+            time.sleep(0.1)  # some stretches of the loop
+            torque = controller.call(lambda g: [s.torque_on for s in g.bus.telemetry()])
+            assert torque == [False, False, False]
+            _, number = controller.move(lambda g: g.plan(JointAngles((5, 0, 0),
+                                                                     degrees=True))).result()
+            controller.wait_move(number, timeout=10)
+            torque = controller.call(lambda g: [s.torque_on for s in g.bus.telemetry()])
+            assert torque == [True, True, True]
+        finally:
+            controller.close()
+    finally:
+        gimbal.close()

@@ -1,13 +1,14 @@
-"""``gimbalctl status`` through a running serve, without click or the gimbal's classes.
+"""A plain ``gimbalctl status``, without click: through a running serve, or one-shot.
 
-Through a serve, a status is one request over a Unix socket: the full command line
-(click, the config's validation, the gimbal's classes) would cost several times the
-request.  So ``main`` tries this path first, for a command line it reads exactly:
-``[--config FILE] [--port PORT] status [--json]`` (either option also as
-``--option=VALUE``) with a serve holding the chosen port.  It prints what the full
-``status`` prints, from the same record.  Anything else (another command or option, no
-serve, a config it cannot read the port of, a request that fails) leaves the command
-line untouched for the full path, which then says what is wrong.
+A one-shot status is a command line's most common call, and click with the command
+table costs about as much as the status itself.  So ``main`` tries this path first,
+for a command line it reads exactly: ``[--config FILE] [--port PORT] status [--json]``
+(either option also as ``--option=VALUE``).  With a serve holding the chosen port the
+status is one request over its Unix socket (no config validation, no gimbal classes);
+else the gimbal is opened here and read.  It prints what the full ``status`` prints,
+from the same record.  Anything else (another command or option, a config or a bus
+that fails, a request that fails) leaves the command line untouched for the full path,
+which then says what is wrong, with its exit code.
 """
 
 from __future__ import annotations
@@ -19,12 +20,19 @@ from collections.abc import Sequence
 from gimbalctl.config.source import builtin_text, chosen_config_file, chosen_port, read_text
 from gimbalctl.errors import GimbalError
 
+TYPE_CHECKING = False  # (typing's own costs an import on every start; mypy reads this one)
+
+if TYPE_CHECKING:
+    from typing import Any
+
+    from gimbalctl.serve.locate import RunningServe
+
 _OPTIONS = ("--config", "--port")  # the global options this path reads
 
 
-def status_through_serve(args: Sequence[str]) -> bool:
-    """Print the status of the serve holding the chosen port, if ``args`` is a plain
-    ``status`` and a serve is running; False (nothing printed) otherwise."""
+def plain_status(args: Sequence[str]) -> bool:
+    """Print the status, if ``args`` is a plain ``status``: the serve's holding the chosen
+    port, else the gimbal's, opened here; False (nothing printed) otherwise."""
     plain = _plain_status(args)
     if plain is None:
         return False
@@ -39,13 +47,8 @@ def status_through_serve(args: Sequence[str]) -> bool:
         running = find_serve(port)
     except GimbalError:  # not your serve: the full path refuses it, in its words
         return False
-    if running is None:
-        return False
-    from gimbalctl.serve.client import ServeClient
-
-    try:
-        record = ServeClient(running).request("GET", "/api/status")
-    except GimbalError:
+    record = _one_shot(options) if running is None else _served(running)
+    if record is None:
         return False
     if as_json:
         import json
@@ -58,6 +61,35 @@ def status_through_serve(args: Sequence[str]) -> bool:
     sys.stdout.write(text + "\n")
     sys.stdout.flush()
     return True
+
+
+def _served(running: RunningServe) -> dict[str, Any] | None:
+    """The status record of the serve ``running``; None when the request fails."""
+    from gimbalctl.serve.client import ServeClient
+
+    try:
+        record: dict[str, Any] = ServeClient(running).request("GET", "/api/status")
+    except GimbalError:
+        return None
+    return record
+
+
+def _one_shot(options: dict[str, str]) -> dict[str, Any] | None:
+    """The status record of the gimbal, opened and read here (the garbage collector off
+    meanwhile, as for any start-up); None when the config or the bus fails."""
+    from gimbalctl.cli import startup
+    from gimbalctl.config.rig import resolve_config
+    from gimbalctl.gimbal import Gimbal
+    from gimbalctl.records import status_record
+
+    startup.pause()
+    try:
+        with Gimbal.open(resolve_config(options.get("--config"), options.get("--port"))) as g:
+            return status_record(g.status())
+    except (GimbalError, OSError, ValueError):
+        return None
+    finally:
+        startup.resume()
 
 
 def _plain_status(args: Sequence[str]) -> tuple[dict[str, str], bool] | None:

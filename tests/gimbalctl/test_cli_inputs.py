@@ -184,9 +184,12 @@ def test_ctrl_c_while_the_commands_load_exits_130_without_a_traceback(tmp_path: 
 
         sys.meta_path.insert(0, Interrupt())
     """))
-    for module in ("click", "gimbalctl.cli.app", "gimbalctl.cli.inspect", "gimbalctl.config.rig",
-                   "gimbalctl.gimbal"):
-        done = spawn("status", script=True,
+    # The full command line (status --watch) and the lean path of a plain status.
+    for words, module in [*((("status", "--watch"), m) for m in (
+            "click", "gimbalctl.cli.app", "gimbalctl.cli.inspect", "gimbalctl.config.rig",
+            "gimbalctl.gimbal")), (("status",), "gimbalctl.config.rig"),
+            (("status",), "gimbalctl.gimbal")]:
+        done = spawn(*words, script=True,
                      env={"PYTHONPATH": str(tmp_path), "INTERRUPT_AT": module})
         assert done.returncode == 130, (module, done.stderr)
         assert "Traceback" not in done.stderr, module
@@ -201,7 +204,7 @@ def test_an_unexpected_exception_is_exit_1_with_a_bug_report_line(
         raise RuntimeError("something the code never expected")
 
     monkeypatch.setattr(Session, "config", broken)
-    done = cli("status")
+    done = cli("analyze")
     assert done.returncode == 1
     err = done.stderr.strip().splitlines()
     assert err == ["gimbalctl: error: internal error: RuntimeError: something the code never "

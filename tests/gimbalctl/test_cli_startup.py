@@ -138,6 +138,23 @@ def test_a_status_on_sim_imports_only_what_it_uses() -> None:
     assert loaded & STATUS_NEEDS_NONE_OF == set()
 
 
+def test_a_one_shot_status_takes_the_lean_path_and_prints_as_the_full_one() -> None:
+    """No click and no command table for a plain status; the same record either way, and
+    an error (here the config's) still reported by the full path, in its words."""
+    loaded = imported("--port", "sim://startup-lean?state=none", "status")
+    assert {"click", "gimbalctl.cli.app", "gimbalctl.cli.inspect"} & loaded == set()
+    full = ("import sys; from gimbalctl.cli.app import main; main(sys.argv[1:])")
+    for words in (["status"], ["status", "--json"]):
+        argv = ["--port", "sim://startup-lean?state=none", *words]
+        lean = subprocess.run([sys.executable, "-m", "gimbalctl", *argv], capture_output=True,
+                              text=True, check=True).stdout
+        assert lean == subprocess.run([sys.executable, "-c", full, *argv], capture_output=True,
+                                      text=True, check=True).stdout
+    bad = subprocess.run([sys.executable, "-m", "gimbalctl", "--config", "/no/such.toml",
+                          "status"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "/no/such.toml" in bad.stderr
+
+
 def test_a_feetech_status_imports_the_feetech_sdk_alone() -> None:
     config = ROOT / "configs" / "sts3215-so100.toml"
     loaded = imported("--config", str(config), "--port", "sim://startup-sts?state=none",

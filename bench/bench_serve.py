@@ -313,7 +313,7 @@ def under_load(seconds: float) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bus.jsonl"
         config = Path(tmp) / "load.toml"
-        builtin = (Path(gimbalctl.__file__).parent / "builtin.toml").read_text()
+        builtin = (Path(gimbalctl.__file__).parent / "config" / "builtin.toml").read_text()
         config.write_text(builtin.replace('port = "sim://default"',
                                           f'port = "sim://bench-load?state=none&log={log}"'))
         http, udp = free_tcp_port(), free_udp_port()

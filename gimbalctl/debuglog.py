@@ -24,3 +24,17 @@ class DebugLog:
         logging = sys.modules.get("logging")
         if logging is not None:
             logging.getLogger(self.name).debug(msg, *args, stacklevel=2)
+
+
+def to_stderr(level: int) -> None:
+    """Show gimbalctl's own log (every layer's module logger) on stderr from ``level`` up.
+
+    logging is imported here, not at start-up: it costs as much as a small command.
+    """
+    import logging
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("gimbalctl: %(name)s: %(message)s"))
+    root = logging.getLogger("gimbalctl")
+    root.addHandler(handler)
+    root.setLevel(level)

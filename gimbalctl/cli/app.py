@@ -127,17 +127,12 @@ def exit_code(exc: BaseException) -> int:
 
 
 def _log_to_stderr(args: Sequence[str]) -> None:
-    """Show gimbalctl's own log (every layer's module logger) on stderr, from ``args`` on.
-
-    logging is imported here, not at start-up: it costs as much as a small command.
-    """
+    """Show gimbalctl's own log (every layer's module logger) on stderr, from ``args`` on."""
     import logging
 
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter("gimbalctl: %(name)s: %(message)s"))
-    root = logging.getLogger("gimbalctl")
-    root.addHandler(handler)
-    root.setLevel(logging.DEBUG)
+    from gimbalctl import debuglog
+
+    debuglog.to_stderr(logging.DEBUG)
     logging.getLogger(__name__).debug("gimbalctl %s", " ".join(args))
 
 

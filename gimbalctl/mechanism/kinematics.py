@@ -129,6 +129,10 @@ class GimbalModel:
             for a in config.axes
         ])
 
+    def __reduce__(self) -> tuple[type[GimbalModel], tuple[tuple[Joint, Joint, Joint]]]:
+        """Pickled as its joints (what it works out from them is worked out again)."""
+        return (GimbalModel, (self.joints,))
+
     @property
     def names(self) -> tuple[str, str, str]:
         """Joint names, base to camera."""

@@ -69,6 +69,10 @@ class InputError(ValueError):
         self.field = field
         self.reason = reason
 
+    def __reduce__(self) -> tuple[type[InputError], tuple[str, str]]:
+        """Pickled by its field and reason (the serve's loop process sends it)."""
+        return (InputError, (self.field, self.reason))
+
 
 def loads(text: str | bytes) -> object:
     """A JSON text as data, within MAX_TEXT_BYTES and MAX_JSON_DEPTH; InputError if it is

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import TYPE_CHECKING, Protocol
 
 from gimbalctl.bounds import MAX_DURATION_S
@@ -75,12 +76,17 @@ def _triple(values: Sequence[float]) -> Joints:
 
 
 class OnlineMove:
-    """A ruckig trajectory as a Plan: sampled at any time, exact at its end."""
+    """A ruckig trajectory as a Plan: sampled at any time, exact at its end.
 
-    def __init__(self, model: GimbalModel, mode: str, trajectory: ruckig.Trajectory) -> None:
+    ``recipe`` is the call that made it: a ruckig trajectory does not pickle, so the move
+    pickles as that call (which plans the same trajectory again where it is unpickled)."""
+
+    def __init__(self, model: GimbalModel, mode: str, trajectory: ruckig.Trajectory,
+                 recipe: Callable[[], OnlineMove]) -> None:
         self._model = model
         self.mode = mode
         self._trajectory = trajectory
+        self._recipe = recipe
         self.duration: float = trajectory.duration
         self.final: Joints = _triple(trajectory.at_time(self.duration)[0])
         peak_v = [0.0, 0.0, 0.0]
@@ -107,6 +113,14 @@ class OnlineMove:
     def orientation(self, t: float) -> Quaternion:
         """The camera orientation the joints give at ``t``."""
         return self._model.forward(self.sample(t))
+
+    def __reduce__(self) -> tuple[Callable[[Callable[[], OnlineMove]], OnlineMove],
+                                  tuple[Callable[[], OnlineMove]]]:
+        return (_remade, (self._recipe,))
+
+
+def _remade(recipe: Callable[[], OnlineMove]) -> OnlineMove:
+    return recipe()
 
 
 def _input(joints: Sequence[Joint], start: JointState,
@@ -166,7 +180,8 @@ def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float], *,
         inp.minimum_duration = duration
     if duration is not None:
         check_within_a_day(duration)
-    move = OnlineMove(model, "joint", _calculate(inp))
+    move = OnlineMove(model, "joint", _calculate(inp), partial(
+        joint_move, model, start, goal, speed_scale=speed_scale, duration=duration))
     check_within_a_day(move.duration)
     return move
 
@@ -192,7 +207,7 @@ def braking(model: GimbalModel, start: JointState) -> OnlineMove:
     inp.synchronization = ruckig.Synchronization.No
     inp.target_velocity = [0.0, 0.0, 0.0]
     inp.target_acceleration = [0.0, 0.0, 0.0]
-    return OnlineMove(model, "brake", _calculate(inp))
+    return OnlineMove(model, "brake", _calculate(inp), partial(braking, model, start))
 
 
 def track(model: GimbalModel, start: JointState, position: Sequence[float],

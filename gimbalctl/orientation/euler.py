@@ -55,6 +55,10 @@ class EulerSequence(NamedTuple):
         """Validate ``text`` and return its sequence; ValueError names the problem."""
         return _parse(text)
 
+    def __reduce__(self) -> tuple[Callable[[str], EulerSequence], tuple[str]]:
+        """Pickled as its text (its conversion function is made, not stored)."""
+        return (_parse, (self.text,))
+
     @property
     def name(self) -> str:
         """Words for the sequence, e.g. 'intrinsic Z-Y-X (Tait-Bryan)'."""

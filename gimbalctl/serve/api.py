@@ -28,12 +28,12 @@ import math
 from collections.abc import Awaitable, Callable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from aiohttp import WSMsgType, web
 
-from gimbalctl.control.recording import Recording
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
 from gimbalctl.motion.inputs import (
@@ -66,7 +66,7 @@ from gimbalctl.motion.trajectory import JointState, Plan
 from gimbalctl.orientation.targets import HOME, Absolute, Rate, Target, Turn, aim
 from gimbalctl.plain import degrees_by_name
 from gimbalctl.records import plan_record, status_record
-from gimbalctl.serve.controller import CancelledByStopError, Pose, ServeBusyError, ServeController
+from gimbalctl.serve.controller import CancelledByStopError, LoopControl, Pose, ServeBusyError
 from gimbalctl.serve.planner import Planner
 
 STATIC = Path(__file__).resolve().parent / "static"
@@ -168,12 +168,11 @@ async def _body(request: web.Request, known: tuple[str, ...]) -> Mapping[str, An
 class Api:
     """The route handlers over one controller."""
 
-    def __init__(self, controller: ServeController, planner: Planner) -> None:
+    def __init__(self, controller: LoopControl, planner: Planner) -> None:
         self.controller = controller
         self.planner = planner
-        self.names = controller.gimbal.model.names
+        self.names = controller.model.names
         self._playing: _Playing | None = None  # the keyframe run under way
-        self._recording: Recording | None = None  # the one a client asked for
         self._status_json: tuple[GimbalStatus | None, str] = (None, "")
         self._stream_json: tuple[GimbalStatus | None, str | None, str] = (None, None, "")
 
@@ -183,11 +182,7 @@ class Api:
         dry run is planned by the planner's process, from the state the loop gave."""
         ctl = self.controller
         if options.dry_run:
-            def start_of(g: Gimbal) -> tuple[Absolute, JointState]:
-                start = g.start_state()
-                return aim(target, g.model.forward(start.position)), start
-
-            absolute, start = await asyncio.wrap_future(ctl.submit(start_of))
+            absolute, start = await asyncio.wrap_future(ctl.submit(partial(_start_of, target)))
             try:
                 planned = await asyncio.wrap_future(self.planner.plan_record(start, absolute,
                                                                         **how))
@@ -195,13 +190,14 @@ class Api:
                 raise ServeBusyError("the planner's process ended; the next dry run starts "
                                      "it again") from None
             return web.json_response({"planned": planned, "waited": False})
-        plan, number = await asyncio.wrap_future(ctl.move(lambda g: g.plan(target, **how)))
+        plan, number = await asyncio.wrap_future(ctl.move(partial(Gimbal.plan, target=target,
+                                                                  **how)))
         record: dict[str, Any] = {"planned": plan_record(self.names, plan),
                                   "waited": options.wait}
         if record["waited"]:
             await asyncio.get_running_loop().run_in_executor(None, ctl.wait_move, number)
             joints = ctl.pose.joints
-            q = ctl.gimbal.model.forward(joints)
+            q = ctl.model.forward(joints)
             record["quaternion"] = [round(v, 9) for v in q.as_wxyz()]
             record["joints_deg"] = degrees_by_name(self.names, joints)
         return web.json_response(record)
@@ -251,7 +247,7 @@ class Api:
         check_keys(body, _RATE_KEYS)
         rates, frame, timeout = parse_rate(body)
         await asyncio.wrap_future(self.controller.command(
-            lambda g: g.follow(Rate(rates, frame, timeout)), kind="setpoint"))
+            partial(Gimbal.follow, target=Rate(rates, frame, timeout)), kind="setpoint"))
         return {"rate_dps": [round(math.degrees(v), 4) for v in rates], "frame": frame,
                 "lapses_in_s": timeout}
 
@@ -272,30 +268,21 @@ class Api:
         keyframes, loops = parse_keyframes(await _body(request, ("keyframes", "loops")))
         ctl = self.controller
         before = ctl.commands
-        gimbal = ctl.gimbal
-        hold = math.radians(gimbal.config.control.singular_tolerance_deg)
-        duration, speed = approach_pace(gimbal.model, keyframes[0])
-
-        def approach(g: Gimbal) -> Plan:
-            return g.plan(keyframes[0].orientation, duration=duration, speed=speed)
+        hold = math.radians(ctl.config.control.singular_tolerance_deg)
+        duration, speed = approach_pace(ctl.model, keyframes[0])
+        approach = partial(Gimbal.plan, target=keyframes[0].orientation, duration=duration,
+                           speed=speed)
 
         # The whole run is planned before anything moves: the approach in the loop (one
         # joint move), the pass through the keyframes beside it (it takes a while).
         first, _ = await asyncio.wrap_future(ctl.move(approach, dry_run=True))
         planned = await asyncio.get_running_loop().run_in_executor(
-            None, plan_keyframes, gimbal.model, first.final, keyframes, hold)
+            None, plan_keyframes, ctl.model, first.final, keyframes, hold)
         if ctl.commands != before:
             raise InterruptedRunError("the run was interrupted by another command while it "
                                       "was planned")
 
-        def the_pass(g: Gimbal) -> Plan:
-            """The pass planned above when the approach ended where it was planned to."""
-            start = planned.sample(0.0)
-            position = g.commanded.position
-            if max(abs(a - b) for a, b in zip(position, start, strict=True)) < 1e-9:
-                return planned
-            return plan_keyframes(g.model, position, keyframes, hold)
-
+        the_pass = partial(_the_pass, planned, keyframes, hold)
         playing = _Playing(loops, len(keyframes))
         spline: Plan = planned
         try:
@@ -341,26 +328,15 @@ class Api:
                           str):
             raise InputError("record", "only over the serve's own socket, not over HTTP")
         path = (await _body(request, ("path",))).get("path")
-        if path is None:
-            if self._recording is not None:
-                recording, self._recording = self._recording, None
-                await asyncio.wrap_future(self.controller.submit(lambda g: recording.stop()))
-            return web.json_response({"recording": None})
-        if not isinstance(path, str) or not Path(path).is_absolute():
+        if path is not None and not (isinstance(path, str) and Path(path).is_absolute()):
             raise InputError("path", f"must be an absolute file path, got {path!r}")
-
-        def start(gimbal: Gimbal) -> None:
-            try:
-                self._recording = gimbal.record(path)
-            except OSError as exc:
-                raise InputError("path", f"cannot record to {path}: "
-                                         f"{exc.strerror or type(exc).__name__}") from None
-        await asyncio.wrap_future(self.controller.submit(start))
+        await asyncio.wrap_future(self.controller.record(path))
         return web.json_response({"recording": path})
 
     async def torque(self, request: web.Request) -> web.Response:
         on = parse_torque(await _body(request, ("on",)))
-        await asyncio.wrap_future(self.controller.command(lambda g: g.torque(on), holds=on))
+        await asyncio.wrap_future(self.controller.command(partial(Gimbal.torque, on=on),
+                                                          holds=on))
         return web.json_response({"torque": "on" if on else "off"})
 
     async def stream(self, request: web.Request) -> web.WebSocketResponse:
@@ -419,7 +395,7 @@ class Api:
 
     def _goals(self, pose: Pose) -> dict[str, Any]:
         """The goals last written and how far the camera is from where they point."""
-        model = self.controller.gimbal.model
+        model = self.controller.model
         error = model.forward(pose.goals).angle_to(model.forward(pose.joints))
         return {"goal_deg": degrees_by_name(model.names, pose.goals),
                 "orientation_error_deg": round(math.degrees(error), 4)}
@@ -443,6 +419,24 @@ class Api:
             return {"type": "error", "error": str(exc)}
 
 
+def _start_of(target: Target, gimbal: Gimbal) -> tuple[Absolute, JointState]:
+    """Where a move to ``target`` would start from, and the target from there (a dry run's
+    inputs, for the planner's process)."""
+    start = gimbal.start_state()
+    return aim(target, gimbal.model.forward(start.position)), start
+
+
+def _the_pass(planned: Plan, keyframes: Sequence[Keyframe], hold: float,
+              gimbal: Gimbal) -> Plan:
+    """A keyframe run's pass: the one ``planned`` when the approach ended where it was
+    planned to, else one planned from where it did end."""
+    start = planned.sample(0.0)
+    position = gimbal.commanded.position
+    if max(abs(a - b) for a, b in zip(position, start, strict=True)) < 1e-9:
+        return planned
+    return plan_keyframes(gimbal.model, position, keyframes, hold)
+
+
 async def _index(request: web.Request) -> web.StreamResponse:
     index = STATIC / "index.html"
     if not index.is_file():
@@ -453,9 +447,9 @@ async def _index(request: web.Request) -> web.StreamResponse:
 PLANNER = web.AppKey("planner", Planner)  # the app's planner, for the serve to start early
 
 
-def make_app(controller: ServeController) -> web.Application:
+def make_app(controller: LoopControl) -> web.Application:
     """The aiohttp application for ``controller``: the API, and the panel's files at /."""
-    planner = Planner(controller.gimbal.config)
+    planner = Planner(controller.config)
     api = Api(controller, planner)
     app = web.Application(middlewares=[_errors], client_max_size=MAX_TEXT_BYTES)
     app[PLANNER] = planner

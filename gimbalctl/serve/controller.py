@@ -15,6 +15,12 @@ the reports, and stops the cycling until the next command.
 Every time it keeps (the poses' times, when the status is next read, how long
 it idles waiting for a job) is on the Gimbal's clock: real time for users, a
 simulator's stepped time under test (``Clock.wait`` waits for a job on it).
+
+The API and the MAVLink endpoint see it as a ``LoopControl``: this class in the same
+process, or ``serve.loop_process.LoopProcess`` speaking for one in a process of its own
+(the serve's way).  Their jobs are therefore functions that pickle (module functions and
+``functools.partial`` of them, not lambdas), and what the loop publishes after each
+stretch of cycles (``LoopState``) is all the readers see.
 """
 
 from __future__ import annotations
@@ -25,14 +31,17 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import dataclass, replace
-from typing import TypeVar
+from dataclasses import dataclass, field, replace
+from typing import Any, Generic, Protocol, TypeVar
 
+from gimbalctl.config.rig import GimbalConfig
 from gimbalctl.control.background import BackgroundLoop
 from gimbalctl.control.clock import Clock
+from gimbalctl.control.recording import Recording
 from gimbalctl.errors import BusError, GimbalError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
-from gimbalctl.mechanism.kinematics import Joints
+from gimbalctl.mechanism.kinematics import GimbalModel, Joints
+from gimbalctl.motion.inputs import InputError
 from gimbalctl.motion.trajectory import Plan
 from gimbalctl.orientation.targets import Euler, JointAngles, LookAt, Setpointable
 
@@ -51,26 +60,31 @@ class CancelledByStopError(GimbalError):
     """A stop came before the loop took this move or setpoint up: it was dropped."""
 
 
-@dataclass
-class _Job:
-    """A function of the Gimbal for the loop to run, the futures waiting for its outcome,
-    and what kind of command it is: a "setpoint" (the newest replaces one queued), a
-    "move", a "stop", or any other command."""
+P = TypeVar("P")
 
-    run: Callable[[Gimbal], object]
-    futures: list[Future[object]]
+
+@dataclass
+class Queued(Generic[P]):
+    """A command waiting (``payload``: a function of the Gimbal for the loop to run, or a
+    message for the loop's process), the futures waiting for its outcome, and what kind of
+    command it is: a "setpoint" (the newest replaces one queued), a "move", a "stop", or
+    any other command."""
+
+    payload: P
+    futures: list[Future[Any]]
     kind: str
 
 
-class _Inbox:
-    """The jobs waiting for the loop, in the order they are to run (see the module)."""
+class Inbox(Generic[P]):
+    """Commands waiting, in the order they are to go (see the module): the loop's, and the
+    serve's for the loop's process."""
 
     def __init__(self, limit: int) -> None:
-        self._jobs: deque[_Job] = deque()
+        self._jobs: deque[Queued[P]] = deque()
         self._lock = threading.Lock()
         self._limit = limit
 
-    def put(self, job: _Job) -> None:
+    def put(self, job: Queued[P]) -> None:
         """Queue ``job``; ServeBusyError when the inbox is full."""
         with self._lock:
             if job.kind == "stop":
@@ -92,10 +106,15 @@ class _Inbox:
                                      "waiting for its control loop")
             self._jobs.append(job)
 
-    def get(self) -> _Job | None:
+    def get(self) -> Queued[P] | None:
         """The next job, or None."""
         with self._lock:
             return self._jobs.popleft() if self._jobs else None
+
+    def first_kind(self) -> str | None:
+        """The kind of the next job, or None."""
+        with self._lock:
+            return self._jobs[0].kind if self._jobs else None
 
     def __len__(self) -> int:
         return len(self._jobs)
@@ -112,12 +131,66 @@ class Pose:
     moving: bool
 
 
+@dataclass(frozen=True, slots=True)
+class LoopState:
+    """What the loop publishes after each stretch of cycles, for its readers."""
+
+    pose: Pose
+    snapshot: GimbalStatus  # the servos' health as last read
+    fault: str | None
+    status_error: BusError | None
+    settled: int  # moves that have ended
+    failed: dict[int, Exception] = field(default_factory=dict)  # the fault that ended one
+    commands: int = 0
+
+
+def status_at(model: GimbalModel, snapshot: GimbalStatus, pose: Pose) -> GimbalStatus:
+    """The status of ``snapshot``'s health with the joints of ``pose``."""
+    q = model.forward(pose.joints)
+    return replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
+                   joints=dict(zip(model.names, pose.joints, strict=True)),
+                   lock_distance=model.lock_distance(pose.joints))
+
+
+class LoopControl(Protocol):
+    """A serve's control loop as its clients' side sees it: ``ServeController`` in the
+    same process, or ``LoopProcess`` for one in a process of its own."""
+
+    @property
+    def config(self) -> GimbalConfig: ...
+    @property
+    def model(self) -> GimbalModel: ...
+    @property
+    def clock(self) -> Clock: ...
+    @property
+    def pose(self) -> Pose: ...
+    @property
+    def fault(self) -> str | None: ...
+    @property
+    def status_error(self) -> BusError | None: ...
+    @property
+    def commands(self) -> int: ...
+    def status(self) -> GimbalStatus: ...
+    def submit(self, job: Callable[[Gimbal], T], *, kind: str = "other") -> Future[T]: ...
+    def command(self, job: Callable[[Gimbal], T], *, holds: bool = True,
+                kind: str = "other") -> Future[T]: ...
+    def move(self, plan_of: Callable[[Gimbal], Plan], *,
+             dry_run: bool = False) -> Future[tuple[Plan, int]]: ...
+    def follow(self, target: Setpointable,
+               angular_velocity: tuple[float, float, float] | None = None,
+               frame: str = "base", timeout: float | None = None,
+               stream: int | None = None) -> Future[int]: ...
+    def stop(self) -> Future[None]: ...
+    def record(self, path: str | None) -> Future[None]: ...
+    def wait_move(self, move: int, timeout: float | None = None) -> None: ...
+
+
 class ServeController:
     """A Gimbal driven by its background loop; every public method is thread-safe."""
 
     def __init__(self, gimbal: Gimbal, *, status_hz: float = 10.0) -> None:
         self.gimbal = gimbal
-        self._jobs = _Inbox(MAX_QUEUED)
+        self._jobs: Inbox[Callable[[Gimbal], object]] = Inbox(MAX_QUEUED)
         self._status_period = 1.0 / status_hz
         self._snapshot = gimbal.status()
         self._pose = Pose(gimbal.joints, gimbal.joints, self.clock.monotonic(), False)
@@ -137,6 +210,8 @@ class ServeController:
         self._last_status = 0.0  # when the servos' health was last read (loop clock)
         self._loop = contextlib.ExitStack()
         self._background: BackgroundLoop | None = None
+        self._recording: Recording | None = None  # the one a client asked for
+        self.on_state: Callable[[LoopState], None] | None = None  # told after each stretch
 
     # -- lifecycle ------------------------------------------------------------------
 
@@ -158,6 +233,16 @@ class ServeController:
         self._loop.close()
 
     # -- reading --------------------------------------------------------------------
+
+    @property
+    def config(self) -> GimbalConfig:
+        """The gimbal's configuration."""
+        return self.gimbal.config
+
+    @property
+    def model(self) -> GimbalModel:
+        """The gimbal's kinematics."""
+        return self.gimbal.model
 
     @property
     def clock(self) -> Clock:
@@ -188,25 +273,27 @@ class ServeController:
         made = self._status
         if made[0] is snapshot and made[1] is pose and made[2] is not None:
             return made[2]  # the same cycle's: made once, however many clients ask
-        model = self.gimbal.model
-        q = model.forward(pose.joints)
-        status = replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
-                         joints=dict(zip(model.names, pose.joints, strict=True)),
-                         lock_distance=model.lock_distance(pose.joints))
+        status = status_at(self.gimbal.model, snapshot, pose)
         self._status = (snapshot, pose, status)
         return status
+
+    @property
+    def state(self) -> LoopState:
+        """What the loop has published (see ``LoopState``)."""
+        return LoopState(self._pose, self._snapshot, self._fault, self._status_error,
+                         self._settled, self._failed, self._commands)
 
     # -- commanding -----------------------------------------------------------------
 
     def submit(self, job: Callable[[Gimbal], T], *, kind: str = "other") -> Future[T]:
         """Run ``job(gimbal)`` in the loop thread between two cycles; ``kind``: see
-        ``_Job`` (how it queues)."""
+        ``Queued`` (how it queues)."""
         future: Future[T] = Future()
         if self._closing.is_set():
             future.set_exception(GimbalError("the serve is shutting down"))
             return future
         try:
-            self._jobs.put(_Job(job, [future], kind))  # type: ignore[list-item]
+            self._jobs.put(Queued(job, [future], kind))
         except ServeBusyError as exc:
             future.set_exception(exc)
         self._work.set()
@@ -274,6 +361,22 @@ class ServeController:
             self._stops += 1
         return self.command(job, kind="stop")
 
+    def record(self, path: str | None) -> Future[None]:
+        """Write the loop's telemetry to ``path`` (a regular file: InputError otherwise),
+        in place of what a client asked for before; None stops it."""
+        def job(gimbal: Gimbal) -> None:
+            if self._recording is not None:
+                self._recording.stop()
+                self._recording = None
+            if path is None:
+                return
+            try:
+                self._recording = gimbal.record(path)
+            except OSError as exc:
+                raise InputError("path", f"cannot record to {path}: "
+                                         f"{exc.strerror or type(exc).__name__}") from None
+        return self.submit(job)
+
     @property
     def commands(self) -> int:
         """How many commands were carried out: a sequence of moves (a keyframe run) that
@@ -300,7 +403,12 @@ class ServeController:
         period = _MOVING_STATUS_S if self.gimbal.moving else self._status_period
         if self.clock.monotonic() >= self._last_status + period:
             self._last_status = self.clock.monotonic()
-            self._read_status()
+            self._read_status()  # a failure is a fault, published as one
+        self._published()
+
+    def _published(self) -> None:
+        if self.on_state is not None:
+            self.on_state(self.state)
 
     def _read_status(self) -> None:
         """A new status snapshot from the servos; a read that fails is kept as the
@@ -324,7 +432,7 @@ class ServeController:
             if not waiting:
                 continue
             try:
-                result = job.run(self.gimbal)
+                result = job.payload(self.gimbal)
             except BaseException as exc:  # handed to the callers, whatever it is
                 for future in waiting:
                     future.set_exception(exc)
@@ -352,6 +460,7 @@ class ServeController:
                 self._failed = {self._moves: exc}  # only a move still waited for needs it
                 self._settled = self._moves
             self._changed.notify_all()
+        self._published()
 
 
 def _check_reachable(gimbal: Gimbal, target: Setpointable) -> None:

@@ -24,6 +24,7 @@ import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future
+from functools import partial
 from typing import Any, ClassVar
 
 from gimbalctl import __version__
@@ -33,7 +34,7 @@ from gimbalctl.gimbal import Gimbal
 from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import JointAngles, Rate, look_at_orientation
 from gimbalctl.serve import frames
-from gimbalctl.serve.controller import ServeController
+from gimbalctl.serve.controller import LoopControl
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: its v1 dialect has no gimbals
 from pymavlink import mavutil
@@ -101,7 +102,7 @@ def _valid(value: float) -> bool:
 class MavlinkEndpoint:
     """Gimbal Protocol v2 on one pymavlink connection, for one controller."""
 
-    def __init__(self, controller: ServeController, settings: MavlinkConfig) -> None:
+    def __init__(self, controller: LoopControl, settings: MavlinkConfig) -> None:
         assert settings.connection is not None
         self.controller = controller
         self.settings = settings
@@ -137,7 +138,7 @@ class MavlinkEndpoint:
             threading.Thread(target=self._receive, name="gimbalctl-serve-mavlink", daemon=True),
             threading.Thread(target=self._stream, name="gimbalctl-serve-mavlink-streams",
                              daemon=True))
-        self._limits = frames.limits(controller.gimbal.config.axes)
+        self._limits = frames.limits(controller.config.axes)
 
     def describe(self) -> str:
         """Where and as whom it speaks, for the serve's ready line."""
@@ -241,7 +242,7 @@ class MavlinkEndpoint:
     def attitude(self) -> Quaternion:
         """The camera's attitude in MAVLink's vehicle frame, from the last control cycle."""
         ctl = self.controller
-        return frames.to_mavlink(ctl.gimbal.model.forward(ctl.pose.joints))
+        return frames.to_mavlink(ctl.model.forward(ctl.pose.joints))
 
     def _failure_flags(self) -> int:
         ctl = self.controller
@@ -249,7 +250,7 @@ class MavlinkEndpoint:
         for servo in ctl.status().servos:
             for error in servo.hardware_errors:
                 flags |= _FAILURES.get(error, _SOFTWARE)
-        for axis, joint, angle in zip(ctl.gimbal.config.axes, ctl.gimbal.model.joints,
+        for axis, joint, angle in zip(ctl.config.axes, ctl.model.joints,
                                       ctl.pose.joints, strict=True):
             if angle <= joint.min_rad + _LIMIT_MARGIN or angle >= joint.max_rad - _LIMIT_MARGIN:
                 flags |= _AT_LIMIT[axis.axis]
@@ -270,7 +271,7 @@ class MavlinkEndpoint:
     def _device_information(self) -> None:
         lim = self._limits
         self.mav.gimbal_device_information_send(
-            self._ms(), b"gimbalctl", model_name(self.controller.gimbal.config), b"",
+            self._ms(), b"gimbalctl", model_name(self.controller.config), b"",
             _version(__version__), 0, 0, CAP_FLAGS & 0xFFFF, 0,
             lim["roll_min"], lim["roll_max"], lim["pitch_min"], lim["pitch_max"],
             lim["yaw_min"], lim["yaw_max"], gimbal_device_id=0, cap_flags2=CAP_FLAGS)
@@ -319,7 +320,7 @@ class MavlinkEndpoint:
                                                               frames.YAW_LOCK))
         self._rate = None
         if once:
-            return self._wait(self.controller.move(lambda g: g.plan(target)))
+            return self._wait(self.controller.move(partial(Gimbal.plan, target=target)))
         return self._sent(self.controller.follow(target, angular_velocity))
 
     def _attitude_setpoint(self, flags: int, q: list[float],
@@ -343,7 +344,7 @@ class MavlinkEndpoint:
         if spin is not None:
             self._rate = (source, spin)
             rate = self.controller.command(
-                lambda g: g.follow(Rate(spin, "base", RATE_LAPSE_S)),
+                partial(Gimbal.follow, target=Rate(spin, "base", RATE_LAPSE_S)),
                 kind="setpoint")
             return self._wait(rate) if once else self._sent(rate)
         return False
@@ -385,7 +386,7 @@ class MavlinkEndpoint:
         if self._rate is not None and self._rate[0] == source:
             spin = self._rate[1]
             self.controller.submit(
-                lambda g: g.follow(Rate(spin, "base", RATE_LAPSE_S, renewal=True)))
+                partial(Gimbal.follow, target=Rate(spin, "base", RATE_LAPSE_S, renewal=True)))
 
     def _on_autopilot_state(self, m: Any, source: tuple[int, int]) -> None:
         vehicle = frames.setpoint(list(m.q))
@@ -479,7 +480,7 @@ class MavlinkEndpoint:
         direction = frames.roi_direction(home, (p[4], p[5], p[6]), self.heading)
         if not any(direction):
             return int(ML.MAV_RESULT_DENIED)
-        current = self.controller.gimbal.model.forward(self.controller.pose.joints)
+        current = self.controller.model.forward(self.controller.pose.joints)
         moved = self._aim(look_at_orientation(direction, current), 0, once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
 

@@ -1,8 +1,11 @@
 """The serve's life: open the gimbal, listen, say so in one line, run until a signal, brake.
 
-Ctrl-C (SIGINT) and SIGTERM both brake every joint to a standstill before the
-process ends, with exit code 130 and 0.  The Unix socket is created with mode
-0600 (the user only) in a directory of mode 0700, and removed on the way out.
+The gimbal is opened and its control loop run in a process of its own
+(``loop_process``); this process serves the clients.  Ctrl-C (SIGINT) and SIGTERM both
+brake every joint to a standstill before the process ends, with exit code 130 and 0.
+If the loop's process dies, the serve ends with exit code 3 (a fault).  The Unix
+socket is created with mode 0600 (the user only) in a directory of mode 0700, and
+removed on the way out.
 """
 
 from __future__ import annotations
@@ -20,10 +23,9 @@ from aiohttp import web
 
 from gimbalctl.config.rig import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import PortError
-from gimbalctl.gimbal import Gimbal
 from gimbalctl.serve.api import PLANNER, make_app
-from gimbalctl.serve.controller import ServeController
 from gimbalctl.serve.locate import check_private, find_serve, socket_path
+from gimbalctl.serve.loop_process import LoopProcess
 from gimbalctl.serve.security import Access, protect
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 0}
@@ -70,21 +72,27 @@ def serve(config: GimbalConfig, options: ServeOptions) -> int:
     """Serve the gimbal of ``config`` until SIGINT or SIGTERM; the exit code."""
     path = claim_socket(config.bus.port)
     sys.setswitchinterval(SWITCH_INTERVAL_S)
-    with Gimbal.open(config) as gimbal:
-        controller = ServeController(gimbal, status_hz=20.0)
-        controller.start()
-        try:
-            code = asyncio.run(_serve(controller, path, options))
-        finally:
-            controller.close()
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(path)
+    controller = LoopProcess(config, status_hz=20.0)
+    controller.start()
+    try:
+        code = asyncio.run(_serve(controller, path, options))
+    finally:
+        controller.close()
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
+    if code == LOST:
+        print("gimbalctl: serve ended: its control loop's process died (the servos hold "
+              "their last goals)", file=sys.stderr, flush=True)
+        return code
     how = "interrupted" if code == 130 else "terminated"
     print(f"gimbalctl: serve {how}; the gimbal was stopped", file=sys.stderr, flush=True)
     return code
 
 
-async def _serve(controller: ServeController, path: str, options: ServeOptions) -> int:
+LOST = 3  # the exit code when the loop's process died: a fault, as the command line's
+
+
+async def _serve(controller: LoopProcess, path: str, options: ServeOptions) -> int:
     loop = asyncio.get_running_loop()
     stopped: asyncio.Future[int] = loop.create_future()
 
@@ -94,6 +102,10 @@ async def _serve(controller: ServeController, path: str, options: ServeOptions) 
 
     for signum, code in EXIT_CODES.items():
         loop.add_signal_handler(signum, stop, code)
+
+    def lost() -> None:
+        loop.call_soon_threadsafe(stop, LOST)
+    controller.on_lost = lost
     app = make_app(controller)
     app[PLANNER].start()
     access = options.access
@@ -120,9 +132,10 @@ async def _serve(controller: ServeController, path: str, options: ServeOptions) 
             endpoint = MavlinkEndpoint(controller, options.mavlink)
             endpoint.start()
             where.append(endpoint.describe())
-        port_name = controller.gimbal.config.bus.port
+        port_name = controller.config.bus.port
         gc.freeze()  # what start-up made is kept: collections need not look at it again
-        print(f"serving {port_name} on {', '.join(where)} (pid {os.getpid()})", flush=True)
+        print(f"serving {port_name} on {', '.join(where)} (pid {os.getpid()}, its control "
+              f"loop pid {controller.pid})", flush=True)
         code = await stopped
     finally:
         gc.unfreeze()  # so that what start-up made is let go of as the process ends

@@ -80,7 +80,7 @@ def status(serve: Serve) -> Any:
 
 def test_ready_line_and_a_private_socket(serve: Serve, runtime_dir: Path) -> None:
     assert serve.ready.startswith(f"serving {serve.port} on {runtime_dir}/gimbalctl/")
-    assert f"(pid {serve.process.pid})" in serve.ready
+    assert f"(pid {serve.process.pid}, its control loop pid " in serve.ready
     (sock,) = (runtime_dir / "gimbalctl").iterdir()
     assert stat.S_ISSOCK(sock.stat().st_mode)
     assert stat.S_IMODE(sock.stat().st_mode) == 0o600

@@ -20,20 +20,20 @@ from gimbalctl.orientation.targets import JointAngles
 from gimbalctl.serve.controller import (
     MAX_QUEUED,
     CancelledByStopError,
+    Inbox,
+    Queued,
     ServeBusyError,
     ServeController,
-    _Inbox,
-    _Job,
 )
 
 from .serve_rigs import joints_deg, running_controller, still
 
 
-def job(name: str, kind: str, ran: list[str]) -> _Job:
-    return _Job(lambda g: ran.append(name) or name, [Future()], kind)
+def job(name: str, kind: str) -> Queued[str]:
+    return Queued(name, [Future()], kind)
 
 
-def drain(inbox: _Inbox) -> list[_Job]:
+def drain(inbox: Inbox[str]) -> list[Queued[str]]:
     taken = []
     while (j := inbox.get()) is not None:
         taken.append(j)
@@ -41,41 +41,41 @@ def drain(inbox: _Inbox) -> list[_Job]:
 
 
 def test_the_newest_setpoint_replaces_one_not_taken_up_and_keeps_its_sender() -> None:
-    inbox, ran = _Inbox(MAX_QUEUED), []
-    first, move, second = job("s1", "setpoint", ran), job("m", "move", ran), \
-        job("s2", "setpoint", ran)
+    inbox: Inbox[str] = Inbox(MAX_QUEUED)
+    first, move, second = job("s1", "setpoint"), job("m", "move"), \
+        job("s2", "setpoint")
     senders = [*first.futures, *second.futures]
     for j in (first, move, second):
         inbox.put(j)
     taken = drain(inbox)
     # In the order sent, s1 folded into s2 (which came after the move, so it wins).
-    assert [j.run(None) for j in taken] == ["m", "s2"]  # type: ignore[arg-type]
+    assert [j.payload for j in taken] == ["m", "s2"]
     assert taken[1].futures == senders
 
 
 def test_a_stop_goes_first_and_cancels_the_moves_and_setpoints_before_it() -> None:
-    inbox, ran = _Inbox(MAX_QUEUED), []
-    move, torque, point = job("m", "move", ran), job("t", "other", ran), \
-        job("s", "setpoint", ran)
-    stop, after = job("stop", "stop", ran), job("m2", "move", ran)
+    inbox: Inbox[str] = Inbox(MAX_QUEUED)
+    move, torque, point = job("m", "move"), job("t", "other"), \
+        job("s", "setpoint")
+    stop, after = job("stop", "stop"), job("m2", "move")
     for j in (move, torque, point, stop, after):
         inbox.put(j)
-    assert [j.run(None) for j in drain(inbox)] == ["stop", "t", "m2"]  # type: ignore[arg-type]
+    assert [j.payload for j in drain(inbox)] == ["stop", "t", "m2"]
     for cancelled in (move, point):
         with pytest.raises(CancelledByStopError):
             cancelled.futures[0].result(timeout=0)
 
 
 def test_a_full_inbox_refuses_more_but_a_setpoint_or_a_stop_still_gets_in() -> None:
-    inbox, ran = _Inbox(4), []
+    inbox: Inbox[str] = Inbox(4)
     for n in range(3):
-        inbox.put(job(f"m{n}", "move", ran))
-    inbox.put(job("s", "setpoint", ran))
+        inbox.put(job(f"m{n}", "move"))
+    inbox.put(job("s", "setpoint"))
     with pytest.raises(ServeBusyError, match="4 commands are waiting"):
-        inbox.put(job("m3", "move", ran))
-    inbox.put(job("s2", "setpoint", ran))  # replaces the queued one: no more room taken
-    inbox.put(job("stop", "stop", ran))  # cancels the rest: always room
-    assert [j.run(None) for j in drain(inbox)] == ["stop"]  # type: ignore[arg-type]
+        inbox.put(job("m3", "move"))
+    inbox.put(job("s2", "setpoint"))  # replaces the queued one: no more room taken
+    inbox.put(job("stop", "stop"))  # cancels the rest: always room
+    assert [j.payload for j in drain(inbox)] == ["stop"]
 
 
 def test_setpoints_sent_while_the_loop_is_busy_are_followed_newest_only() -> None:

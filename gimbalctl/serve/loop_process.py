@@ -390,6 +390,7 @@ def _main(config: GimbalConfig, status_hz: float, conn: Connection, log_level: i
 
 
 REALTIME_PRIORITY = 10  # SCHED_RR priority of the loop's process, where it is allowed
+_ERRORS_KEPT = 8  # errors whose pickling _Outgoing remembers
 
 
 def _realtime() -> None:
@@ -413,6 +414,7 @@ class _Outgoing:
         self._ready = threading.Condition()
         self._answers: list[tuple[Any, ...]] = []
         self._state: LoopState | None = None
+        self._errors: dict[int, tuple[BaseException, BaseException]] = {}  # see _checked
         self._closing = False
         self._thread = threading.Thread(target=self._run, name="gimbalctl-loop-out",
                                         daemon=True)
@@ -453,12 +455,22 @@ class _Outgoing:
                 if state is not None:
                     error = state.status_error
                     self._conn.send(("state", replace(
-                        state, status_error=None if error is None else _picklable(error),
-                        failed={n: _picklable(e) for n, e in state.failed.items()})))
+                        state, status_error=None if error is None else self._checked(error),
+                        failed={n: self._checked(e) for n, e in state.failed.items()})))
             except OSError:
                 return  # the serve is gone (the main thread sees the pipe's end)
             if closing:
                 return
+
+    def _checked(self, error: E) -> E:
+        """``_picklable(error)``, worked out once per error: a state carries the same
+        errors (a failed move's, say) cycle after cycle."""
+        known = self._errors.get(id(error))
+        if known is None or known[0] is not error:
+            if len(self._errors) >= _ERRORS_KEPT:
+                self._errors.clear()
+            known = self._errors[id(error)] = (error, _picklable(error))
+        return cast(E, known[1])
 
     def _send_answer(self, message: tuple[Any, ...]) -> None:
         kind, number, error, value, commands = message

@@ -29,9 +29,9 @@ from gimbalctl.serve.loop_process import LoopProcess
 from gimbalctl.serve.security import Access, protect
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 0}
-# Python runs one thread at a time: the control loop, back from a wait on the bus, waits
-# for its turn as long as this (5 ms by default, half a period at 100 Hz) while the
-# clients' threads are busy, and it waits several times a cycle.
+# Python runs one thread at a time: the threads that carry commands to the loop's process
+# and its answers back (and MAVLink's), back from a wait on the pipe, wait for their turn
+# as long as this (5 ms by default, half a period at 100 Hz) while the event loop is busy.
 SWITCH_INTERVAL_S = 0.001
 
 

@@ -348,6 +348,7 @@ def under_load(seconds: float) -> None:
             cpu = {k: v - cpu_before.get(k, 0.0) for k, v in thread_cpu(serve.pid).items()}
             others_cpu = {k: process_cpu(p) - others_before[k] for k, p in others.items()}
             status = json.loads(urlopen(f"{url}/api/status", timeout=10).read())
+            status_read = time.time()
             elsewhere.set()
             time.sleep(0.05)  # the last setpoint for this gimbal has been taken up
             stop_sent = time.time()
@@ -365,6 +366,10 @@ def under_load(seconds: float) -> None:
     rate_hz = status["loop"]["rate_hz"]
     inside = [t for t, _ in writes if window[0] <= t < window[1]]
     gaps = [b - a for a, b in itertools.pairwise(inside)]
+    # the status's longest period covers its last cycles_kept cycles: compare the wire's
+    # longest gap over those same cycles (from start-up on, here)
+    kept = [t for t, _ in writes if t <= status_read][-status["loop"]["cycles"]:]
+    whole = max(b - a for a, b in itertools.pairwise(kept))
     achieved = (len(inside) - 1) / (inside[-1] - inside[0])
     print(f"under load for {seconds:g} s (measured over the last {window[1] - window[0]:g}):"
           f" {HTTP_CLIENTS} HTTP clients at {HTTP_RPS:g}/s, {WS_CLIENTS} WebSockets at "
@@ -373,7 +378,8 @@ def under_load(seconds: float) -> None:
           f"rate_hz {rate_hz:g} (target >= 95 %)")
     print(f"  longest gap   {1000 * max(gaps):7.1f} ms = {max(gaps) * rate_hz:4.2f} periods "
           f"(target <= 2); p99 {1000 * sorted(gaps)[int(0.99 * len(gaps))]:.1f} ms; "
-          f"the serve's status said {status['loop']['period_max_ms']} ms")
+          f"the serve's status said {status['loop']['period_max_ms']} ms over its last "
+          f"{len(kept)} cycles, where the wire's longest gap was {1000 * whole:.1f} ms")
     span = window[1] - window[0]
     print(f"  MAVLink       {got['mavlink']} setpoints sent")
     busy = sorted(cpu.items(), key=lambda kv: -kv[1])

@@ -132,7 +132,8 @@ class Driver:
             q = self.model.forward(target.radians)
         else:
             q = target
-        setpoint = Setpoint.make(q, angular_velocity, frame, now, self._lapse(timeout))
+        setpoint = Setpoint.make(q, angular_velocity, frame, now, self._lapse(timeout)).after(
+            self.control.setpoint)
         self._start_streaming()
         self.control.follow(setpoint)
         return True

@@ -2,9 +2,12 @@
 
 A setpoint is an orientation given at a moment, optionally turning at an
 angular velocity (feed-forward).  Between updates it is predicted ahead at
-that velocity; older than the lapse timeout it is no longer followed.  A rate
-command is a setpoint whose reference orientation is integrated exactly from
-the commanded rate over measured time, so it cannot drift.
+that velocity; older than the lapse timeout it is no longer followed.  A
+setpoint given without one turns as the stream's last setpoints did, where the
+last two steps of the stream agree (a steady motion: not a jump, not a dither),
+and is predicted only a couple of the stream's intervals ahead.  A rate command
+is a setpoint whose reference orientation is integrated exactly from the
+commanded rate over measured time, so it cannot drift.
 
 Pure functions: a model and a time in, joint targets out.
 """
@@ -13,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import HOLD_BAND, GimbalModel, Joints
@@ -22,6 +25,10 @@ from gimbalctl.orientation.quaternion import AXES, Quaternion, cross, dot
 
 _LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from the solver
 _WRAP_HOLD = math.radians(30.0)  # a target this far past the first joint's limit: go round
+_AGREE = 0.5  # two steps of a stream are one motion when their rates differ by at most this share
+_STREAM_GAP_S = 0.5  # setpoints further apart than this are not read as one stream
+_AHEAD_INTERVALS = 2.0  # a turning read off the stream is predicted this many intervals ahead
+_ZERO: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 Vector = tuple[float, float, float]
@@ -52,32 +59,76 @@ def turned_at(q: Quaternion, rate: Vector, frame: str, dt: float) -> Quaternion:
     return (turn * q if frame == "base" else q * turn).normalized()
 
 
+def _turning(q0: Quaternion, q1: Quaternion, dt: float) -> Vector:
+    """The steady angular velocity (rad/s, about the base's axes) that turns ``q0`` into
+    ``q1`` in ``dt`` s, the shorter way."""
+    d = q1 * q0.conjugate()
+    w, x, y, z = (d.w, d.x, d.y, d.z) if d.w >= 0.0 else (-d.w, -d.x, -d.y, -d.z)
+    sin_half = math.sqrt(x * x + y * y + z * z)
+    if sin_half == 0.0:
+        return _ZERO
+    k = 2.0 * math.atan2(sin_half, w) / (sin_half * dt)
+    return x * k, y * k, z * k
+
+
+def _agree(a: Vector, b: Vector) -> bool:
+    """True when two steps' rates are one steady motion: neither zero, nor further apart
+    than _AGREE of the larger (a jump then a hold, or a dither, is not)."""
+    size = math.sqrt(max(dot(a, a), dot(b, b)))
+    gap = math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+    return dot(a, a) > 0.0 and dot(b, b) > 0.0 and gap <= _AGREE * size
+
+
 @dataclass(frozen=True, slots=True)
 class Setpoint:
-    """The latest target: ``orientation`` at time ``since``, turning at ``rate`` (rad/s)."""
+    """The latest target: ``orientation`` at time ``since``, turning at ``rate`` (rad/s).
+
+    ``given``: the rate came with the setpoint (feed-forward, a rate command, or none
+    asked for); otherwise it is read off the stream (``seen``: the turning from the
+    setpoint before), and predicted no later than ``until``.
+    """
 
     orientation: Quaternion
     rate: Vector
     frame: str
     since: float
     lapses: float
+    given: bool = True
+    seen: Vector = _ZERO
+    until: float = math.inf
 
     @classmethod
     def make(cls, orientation: Quaternion, rate: Sequence[float] | None, frame: str,
              now: float, timeout: float) -> Setpoint:
-        """A checked setpoint given at ``now`` that lapses ``timeout`` s later."""
+        """A checked setpoint given at ``now`` that lapses ``timeout`` s later; without
+        ``rate``, one whose turning may be read off the stream (``after``)."""
         if orientation.norm() == 0.0 or not math.isfinite(orientation.norm()):
             raise ValueError("the setpoint is not an orientation (zero or not finite)")
-        vector = (0.0, 0.0, 0.0) if rate is None else _vector(rate, "angular velocity")
-        return cls(orientation.normalized(), vector, check_frame(frame), now, now + timeout)
+        vector = _ZERO if rate is None else _vector(rate, "angular velocity")
+        return cls(orientation.normalized(), vector, check_frame(frame), now, now + timeout,
+                   given=rate is not None)
+
+    def after(self, previous: Setpoint | None) -> Setpoint:
+        """This setpoint, given without a rate, turning as the stream does: at the rate of
+        its step from ``previous`` when that agrees with the step before (else still)."""
+        if self.given or previous is None or previous.given:
+            return self
+        dt = self.since - previous.since
+        if not 0.0 < dt <= _STREAM_GAP_S:
+            return self
+        seen = _turning(previous.orientation, self.orientation, dt)
+        if not _agree(seen, previous.seen):
+            return replace(self, seen=seen)
+        return replace(self, rate=seen, frame="base", seen=seen,
+                       until=self.since + _AHEAD_INTERVALS * dt)
 
     def at(self, t: float) -> Quaternion:
         """The target orientation at time ``t``, predicted at its rate."""
-        return turned_at(self.orientation, self.rate, self.frame, t - self.since)
+        return turned_at(self.orientation, self.rate, self.frame, min(t, self.until) - self.since)
 
     def advanced(self, now: float) -> Setpoint:
         """The same motion, its reference moved on to ``now`` (for rate commands)."""
-        return Setpoint(self.at(now), self.rate, self.frame, now, self.lapses)
+        return replace(self, orientation=self.at(now), since=now)
 
 
 def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints,
@@ -106,7 +157,7 @@ def _nearest_target(model: GimbalModel, setpoint: Setpoint, target: Quaternion,
     says how it turns) while that misses it by no more than ``allowance``, the target
     passing by faster than the first joint could swing round; else ``solved``, or the
     first joint held where it is where that leaves the camera nearer ``target``."""
-    if setpoint.rate != (0.0, 0.0, 0.0):
+    if setpoint.rate != _ZERO:
         axis = target.rotate(AXES[model.sequence.axes[2]])
         spin = setpoint.rate if setpoint.frame == "base" else target.rotate(setpoint.rate)
         first = model.across(cross(axis, cross(spin, axis)), near[0])
@@ -155,12 +206,12 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
         return position if allowance == 0.0 else _nearest_target(model, setpoint, target,
                                                                  position, near, allowance)
     position = solved(target, near)
-    if setpoint.rate == (0.0, 0.0, 0.0):
-        return position, (0.0, 0.0, 0.0)
+    if setpoint.rate == _ZERO or t >= setpoint.until:
+        return position, _ZERO
     try:
         ahead = solved(setpoint.at(t + _LOOKAHEAD), position)
     except UnreachableError:
-        return position, (0.0, 0.0, 0.0)  # about to meet a limit: arrive there at rest
+        return position, _ZERO  # about to meet a limit: arrive there at rest
     return position, ((ahead[0] - position[0]) / _LOOKAHEAD,
                       (ahead[1] - position[1]) / _LOOKAHEAD,
                       (ahead[2] - position[2]) / _LOOKAHEAD)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import random
 import subprocess
 import threading
 from collections.abc import Callable, Iterator
@@ -29,17 +30,20 @@ def rig() -> Iterator[Gimbal]:
 
 
 def stream(gimbal: Gimbal, path: Path_, omega: tuple[float, float, float] | None,
-           seconds: float, hz: float = 20.0, settle: float = 1.0) -> tuple[float, float, float]:
-    """Stream ``path(t)`` at ``hz`` (with ``omega`` as feed-forward) for ``seconds``; the
+           seconds: float, hz: float = 20.0, settle: float = 1.0, jitter: float = 0.0,
+           until: float = math.inf) -> tuple[float, float, float]:
+    """Stream ``path(t)`` at ``hz`` (with ``omega`` as feed-forward) for ``seconds``, each
+    interval off by up to ``jitter`` of itself (seeded), none sent after ``until``; the
     worst commanded and measured orientation errors after ``settle`` s, and the last."""
     t0 = gimbal.clock.monotonic()
     worst_commanded = worst_measured = 0.0
-    last = -math.inf
+    due = 0.0
     error = math.inf
+    intervals = random.Random(7)
     while (t := gimbal.clock.monotonic() - t0) < seconds:
-        if t >= last + 1 / hz - 1e-9:
+        if t >= due - 1e-9 and t < until:
             gimbal.follow(path(t), omega, "base")
-            last = t
+            due = t + (1.0 + intervals.uniform(-jitter, jitter)) / hz
         gimbal.step(0.01)
         t = gimbal.clock.monotonic() - t0
         target = path(t)
@@ -55,35 +59,33 @@ def pan_path(start: Quaternion, rate: float) -> Path_:
     return lambda t: Quaternion.from_axis_angle((0, 0, 1), rate * t) * start
 
 
-def test_a_target_turning_30_dps_far_from_the_lock_is_tracked_closely() -> None:
+@pytest.mark.parametrize("feed_forward", [True, False])
+def test_a_target_turning_30_dps_far_from_the_lock_is_tracked_closely(
+        feed_forward: bool) -> None:
+    """With its angular velocity, or without it, read off the stream's last setpoints
+    (their intervals off by up to 20 %): without that reading, the camera lagged a
+    setpoint period behind (1.5° at 20 Hz)."""
     gimbal, _ = open_sim()
     try:
         start = Quaternion.from_euler("ZYX", (0, 30, 0), degrees=True)
         gimbal.goto(start)
-        commanded, measured, _ = stream(gimbal, pan_path(start, R(30)), (0, 0, R(30)), 4.0)
+        commanded, measured, _ = stream(gimbal, pan_path(start, R(30)),
+                                        (0, 0, R(30)) if feed_forward else None, 4.0,
+                                        jitter=0.0 if feed_forward else 0.2)
     finally:
         gimbal.close()
     assert commanded <= 0.05
     assert measured <= 0.5
 
 
-def test_without_feed_forward_it_still_follows_a_streamed_target() -> None:
-    gimbal, _ = open_sim()
-    try:
-        start = Quaternion.from_euler("ZYX", (0, 30, 0), degrees=True)
-        gimbal.goto(start)
-        _, measured, last = stream(gimbal, pan_path(start, R(30)), None, 3.0)
-    finally:
-        gimbal.close()
-    assert measured <= 2.5  # a lag of about one setpoint period (50 ms at 30°/s: 1.5°)
-    assert last <= 2.5
-
-
+@pytest.mark.parametrize("feed_forward", [True, False])
 @pytest.mark.parametrize("distance", [1.0, 0.1])
-def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(distance: float) -> None:
+def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(
+        distance: float, feed_forward: bool) -> None:
     """A 30°/s target whose optical axis passes ``distance`` from straight down: the
     outer joints cannot keep up there, but the joints never flip or stick, and the camera
-    is back on the target once it has moved on."""
+    is back on the target once it has moved on; the same without feed-forward (the
+    turning read off the stream)."""
     gimbal, _ = open_sim()
     d = R(distance)
     axis = (math.sin(d), math.cos(d), 0.0)
@@ -91,8 +93,8 @@ def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(distance: f
     path: Path_ = lambda t: Quaternion.from_axis_angle(axis, R(30) * t) * start  # noqa: E731
     try:
         gimbal.goto(start)
-        _, worst, last = stream(gimbal, path, tuple(R(30) * a for a in axis),  # type: ignore[arg-type]
-                                3.4)
+        omega = tuple(R(30) * a for a in axis) if feed_forward else None
+        _, worst, last = stream(gimbal, path, omega, 3.4)  # type: ignore[arg-type]
         joints = gimbal.joints
     finally:
         gimbal.close()
@@ -105,12 +107,14 @@ def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(distance: f
     assert gimbal.model.within_limits(joints)
 
 
-@pytest.mark.parametrize("heading", [0.0, 135.0, -100.0])
+@pytest.mark.parametrize(("heading", "feed_forward"),
+                         [(0.0, True), (135.0, True), (-100.0, True), (-100.0, False)])
 def test_a_fast_target_passing_wide_of_the_lock_is_passed_with_pan_across_its_path(
-        heading: float) -> None:
+        heading: float, feed_forward: bool) -> None:
     # 60°/s, 5° from straight down, heading any way: following it exactly needs pan at
     # about 60/sin 5° = 690°/s; no controller keeps nearer than about 5° (the miss) with
-    # pan at 180°/s, and gimbalctl keeps about that (30° off with a fixed band of 5°).
+    # pan at 180°/s, and gimbalctl keeps about that (30° off with a fixed band of 5°;
+    # without feed-forward, 28° before the turning was read off the stream).
     gimbal, _ = open_sim()
     turn = Quaternion.from_axis_angle((0, 0, 1), R(heading))
     across = turn.rotate((0.0, 1.0, 0.0))
@@ -119,7 +123,8 @@ def test_a_fast_target_passing_wide_of_the_lock_is_passed_with_pan_across_its_pa
     path: Path_ = lambda t: Quaternion.from_axis_angle(across, R(60) * t - R(55)) * mid  # noqa: E731
     try:
         gimbal.goto(path(0.0))
-        commanded, measured, _ = stream(gimbal, path, tuple(R(60) * a for a in across),  # type: ignore[arg-type]
+        omega = tuple(R(60) * a for a in across) if feed_forward else None
+        commanded, measured, _ = stream(gimbal, path, omega,  # type: ignore[arg-type]
                                         1.33, settle=0.5)  # tilt 65° to 115°
         joints = gimbal.joints
     finally:
@@ -143,6 +148,93 @@ def test_a_setpoint_lapses_and_the_gimbal_holds() -> None:
         assert 10 < math.degrees(held[0]) < 40  # it turned with the target, then stopped
     finally:
         gimbal.close()
+
+
+def lock_passage(miss: float, speed: float) -> Path_:
+    """The optical axis turning at ``speed`` (deg/s) from tilt 15° through ``miss`` (deg)
+    of straight down."""
+    axis = (math.sin(R(miss)), math.cos(R(miss)), 0.0)
+    start = Quaternion.from_euler("ZYX", (0, 15, 0), degrees=True)
+    return lambda t: Quaternion.from_axis_angle(axis, R(speed) * t) * start
+
+
+def test_a_stepped_target_is_met_without_overshoot(rig: Gimbal) -> None:
+    """Setpoints that jump and then hold (no rate given) are not read as a turning: the
+    pan goes to the new target and no further."""
+    pans = []
+    for k in range(60):
+        rig.follow(Euler((10.0 if k < 2 else 30.0, 20.0, 0.0), degrees=True))
+        rig.step(0.05)
+        pans.append(math.degrees(rig.commanded.position[0]))
+    assert max(pans) <= 30.0 + 1e-6
+    assert pans[-1] == pytest.approx(30.0, abs=1e-3)
+
+
+def test_a_target_that_stops_is_overshot_by_at_most_a_setpoint_interval(rig: Gimbal) -> None:
+    """30°/s at 20 Hz without a rate (read off the stream, predicted on), then the same
+    setpoint again and again: the commanded pan goes past the last by no more than the
+    turn of one interval (1.5°) and comes back to it."""
+    start = Quaternion.from_euler("ZYX", (0, 30, 0), degrees=True)
+    rig.goto(start)
+    path = pan_path(start, R(30))
+    t0 = rig.clock.monotonic()
+    pans = []
+    while (t := rig.clock.monotonic() - t0) < 3.0:
+        rig.follow(path(min(t, 1.5)))
+        rig.step(0.05)
+        pans.append(math.degrees(rig.commanded.position[0]))
+    assert 45.0 < max(pans) <= 45.0 + 1.5 + 0.1
+    assert pans[-1] == pytest.approx(45.0, abs=0.01)
+
+
+def test_a_stream_that_lapses_mid_passage_brakes_and_holds_within_the_limits() -> None:
+    """A target passing 1° from the lock, no rate given, whose stream stops as it passes
+    (the last setpoint lapsing 0.3 s later): the joints slow to a stop inside their limits
+    and stay there."""
+    gimbal, _ = open_sim()
+    try:
+        path = lock_passage(1.0, 30.0)
+        gimbal.goto(path(0.0))
+        t0 = gimbal.clock.monotonic()
+        due = 0.0
+        while (t := gimbal.clock.monotonic() - t0) < 2.6:  # the lock at about 2.5 s
+            if t >= due - 1e-9:
+                gimbal.follow(path(t), timeout=0.3)
+                due = t + 0.05
+            gimbal.step(0.01)
+        assert gimbal.following
+        speeds = []
+        for _ in range(150):
+            before = gimbal.commanded.position
+            gimbal.step(0.01)
+            speeds.append(max(abs(b - a) / 0.01 for a, b in zip(
+                before, gimbal.commanded.position, strict=True)))
+            assert gimbal.model.within_limits(gimbal.commanded.position)
+        assert not gimbal.following and not gimbal.moving
+        held = gimbal.joints
+        gimbal.step(0.5)
+        assert gimbal.joints == pytest.approx(held, abs=R(0.05))
+        assert max(speeds) <= max(j.max_speed for j in gimbal.model.joints) + 1e-6
+        assert speeds[-1] == 0.0
+    finally:
+        gimbal.close()
+
+
+@pytest.mark.parametrize("link", ["drop=0.1&seed=3", "delay_ms=16&drop=0.05&seed=5"])
+def test_a_passage_on_a_lossy_slow_link_is_still_passed_at_the_lock(link: str) -> None:
+    """Answers lost or late on the wire: the commanded passage is the same as on a clean
+    link (0.966° off at least, by the geometry), and the camera is back on the target."""
+    gimbal, _ = open_sim(link)
+    try:
+        path = lock_passage(1.0, 30.0)
+        gimbal.goto(path(0.0))
+        commanded, _, last = stream(gimbal, path, None, 3.4)
+        joints = gimbal.joints
+    finally:
+        gimbal.close()
+    assert commanded < 0.966 * 1.25 + 0.02
+    assert last < 0.5
+    assert gimbal.model.within_limits(joints)
 
 
 def test_every_kind_of_setpoint(rig: Gimbal) -> None:

@@ -7,7 +7,9 @@ them.  Each keyframe says when to arrive (``time`` after the previous one, or
 the camera ``speed`` to get there) and how long to ``dwell``.  The curve is
 sampled, solved near the previous joints like any orientation path, and timed
 to the joint limits with the keyframe timing as the fastest allowed; a dwell
-is a pause at its keyframe.
+is a pause at its keyframe.  Where the joints have a jerk limit, the timing
+is jerk-limited as any orientation path's is (``planning.time_path``), and a
+dwell is still a rest of its whole time.
 """
 
 from __future__ import annotations
@@ -98,7 +100,7 @@ def arrivals(plan: PathMove, keyframes: Sequence[Keyframe]) -> tuple[float, ...]
         q = k.orientation.normalized()
         while i < len(plan.quats) - 1 and plan.quats[i].angle_to(q) > 1e-9:
             i += 1
-        times.append(plan.times[i])
+        times.append(plan.arrival(i))
     return tuple(times)
 
 

@@ -20,19 +20,38 @@ samples.  So where a path passes close to the singularity the motion slows
 there instead of the joints jumping; a repeated sample or a dwell is a pause,
 not a slowdown of the moves around it.  The last sample of every path is the
 target's exact solution.
+
+Where a joint has a jerk limit, the path is a C2 spline through the samples
+and that timing is averaged over a window of a/j seconds (SmoothPathMove):
+the average turns each step of the acceleration into a ramp within the jerk
+limit, as it turns a trapezoid into the time-optimal S-curve, provided the
+speed cruises a window wherever the acceleration turns round; the timing is
+given those plateaus where the checks find the jerk over its limit.  From a
+moving start such a path is joined on its own timing by a jerk-limited move
+(JoinedMove).
 """
 
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial
 
 from gimbalctl.config.rig import PATHS
 from gimbalctl.errors import MotionError, UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
-from gimbalctl.motion.trajectory import JointState, Plan, capped_joint_move, check_within_a_day
+from gimbalctl.motion.trajectory import (
+    ZERO,
+    JointState,
+    OnlineMove,
+    Plan,
+    capped_joint_move,
+    check_within_a_day,
+    joint_move,
+)
 from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import Absolute, Euler, JointAngles
 
@@ -54,6 +73,10 @@ _CHECK_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 _END_SHORT = 1e-9
 _OVER_TOLERANCE = 1e-9  # a ratio to a limit this little over 1 is rounding, not an overshoot
 _SLOWDOWN = 0.98  # a segment over a limit slows 2% more than its overshoot asks: a margin
+_JERK_CHECK_STEP = 2e-3  # s between the checks of a jerk-limited plan against the limits
+_PEAK_PROBES = 512  # samples of a jerk-limited plan its peak rates are found at
+_ARRIVAL_HALVINGS = 40  # bisection steps to the time a jerk-limited plan reaches a sample
+_JOINS = 32  # the points along a path tried for joining it from a moving start
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,12 +120,20 @@ class PathMove:
 
     def _peaks(self, of: Callable[[JointState], Joints]) -> Joints:
         peak = [0.0, 0.0, 0.0]
-        for i in range(len(self.times) - 1):
-            for f in (0.0, 0.5):
-                values = of(self.state(self.times[i] + f * (self.times[i + 1] - self.times[i])))
-                for k in range(3):
-                    peak[k] = max(peak[k], abs(values[k]))
+        for t in self._probes():
+            values = of(self.state(t))
+            for k in range(3):
+                peak[k] = max(peak[k], abs(values[k]))
         return peak[0], peak[1], peak[2]
+
+    def _probes(self) -> list[float]:
+        """The times the peaks are looked for at: each segment's start and middle."""
+        return [self.times[i] + f * (self.times[i + 1] - self.times[i])
+                for i in range(len(self.times) - 1) for f in (0.0, 0.5)]
+
+    def arrival(self, i: int) -> float:
+        """When the plan first reaches sample ``i``."""
+        return self.times[i]
 
     def _locate(self, t: float) -> tuple[int, float, float]:
         """(segment, fraction of its length, path speed) at time ``t``; past the end: the end."""
@@ -163,8 +194,214 @@ class PathMove:
     def stretched(self, duration: float) -> PathMove:
         """The same path, uniformly slowed to last ``duration`` seconds."""
         k = duration / self.duration
-        return PathMove(self.mode, tuple(t * k for t in self.times), self.joints, self.quats,
-                        tuple(r / k for r in self.rates), self.slopes)
+        return replace(self, times=tuple(t * k for t in self.times),
+                       rates=tuple(r / k for r in self.rates))
+
+
+@dataclass(frozen=True, slots=True)
+class Curve:
+    """The C2 curve through a path's samples, for jerk-limited plans.
+
+    Per joint the natural cubic spline in the joint-space length along the
+    samples (``knots``): its second derivative is continuous, so the joints'
+    acceleration is too and their jerk bounded (the Hermite curve of a
+    PathMove bends by steps at its samples).  ``bends[i]`` is the second
+    derivative at sample i.
+    """
+
+    knots: tuple[float, ...]
+    points: tuple[Joints, ...]
+    quats: tuple[Quaternion, ...]
+    bends: tuple[Joints, ...]
+
+    def segment(self, s: float) -> tuple[int, float]:
+        """(segment, fraction of its length) at length ``s`` along the curve."""
+        i = min(max(bisect.bisect_right(self.knots, s) - 1, 0), len(self.knots) - 2)
+        return i, (s - self.knots[i]) / (self.knots[i + 1] - self.knots[i])
+
+    def at(self, s: float) -> tuple[Joints, Joints, Joints, Joints]:
+        """The joints at length ``s`` and their first three derivatives by length."""
+        i, b = self.segment(s)
+        h, a = self.knots[i + 1] - self.knots[i], 1.0 - b
+        y0, y1, m0, m1 = self.points[i], self.points[i + 1], self.bends[i], self.bends[i + 1]
+        q = [a * y0[k] + b * y1[k] + ((a ** 3 - a) * m0[k] + (b ** 3 - b) * m1[k]) * h * h / 6
+             for k in range(3)]
+        d1 = [(y1[k] - y0[k]) / h + ((3 * b * b - 1) * m1[k] - (3 * a * a - 1) * m0[k]) * h / 6
+              for k in range(3)]
+        d2 = [a * m0[k] + b * m1[k] for k in range(3)]
+        d3 = [(m1[k] - m0[k]) / h for k in range(3)]
+        return _trio(q), _trio(d1), _trio(d2), _trio(d3)
+
+
+def _trio(v: Sequence[float]) -> Joints:
+    return v[0], v[1], v[2]
+
+
+def _natural_bends(x: Sequence[float], y: Sequence[float]) -> list[float]:
+    """The second derivatives at knots ``x`` of the natural cubic spline through ``y``
+    (the tridiagonal system solved by elimination; zero at the ends)."""
+    n = len(x) - 1
+    bends, ratio, rhs = [0.0] * (n + 1), [0.0] * (n + 1), [0.0] * (n + 1)
+    for i in range(1, n):
+        h0, h1 = x[i] - x[i - 1], x[i + 1] - x[i]
+        pivot = 2.0 * (h0 + h1) - h0 * ratio[i - 1]
+        ratio[i] = h1 / pivot
+        turn = 6.0 * ((y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0)
+        rhs[i] = (turn - h0 * rhs[i - 1]) / pivot
+    for i in range(n - 1, 0, -1):
+        bends[i] = rhs[i] - ratio[i] * bends[i + 1]
+    return bends
+
+
+@dataclass(frozen=True, slots=True)
+class SmoothPathMove(PathMove):
+    """A timed path whose joints' jerk is bounded: on the C2 ``curve`` through the samples,
+    at the length its acceleration-limited timing (``times``, ``rates``) reaches, averaged
+    over the last ``window`` seconds.
+
+    The average (a box filter) turns each step of the timing's acceleration
+    into a ramp ``window`` long, as it turns a trapezoid speed profile into an
+    S-curve, the time-optimal one when the trapezoid reaches its speed and
+    cruises at least a window; the move lasts ``window`` longer.
+    ``along[i]`` is the timing's length at sample i and ``areas[i]`` that
+    length's integral over time up to then.
+    """
+
+    window: float
+    along: tuple[float, ...]
+    areas: tuple[float, ...]
+    curve: Curve
+
+    @classmethod
+    def over(cls, plan: PathMove, curve: Curve, window: float) -> SmoothPathMove:
+        """``plan``'s timing, averaged over ``window`` seconds, on ``curve``."""
+        along, areas = [0.0], [0.0]
+        for i in range(len(plan.times) - 1):
+            h, r0, r1 = plan.times[i + 1] - plan.times[i], plan.rates[i], plan.rates[i + 1]
+            areas.append(areas[-1] + along[-1] * h + h * h * (2.0 * r0 + r1) / 6.0)
+            along.append(along[-1] + 0.5 * (r0 + r1) * h)
+        return cls(plan.mode, plan.times, plan.joints, plan.quats, plan.rates, plan.slopes,
+                   window, tuple(along), tuple(areas), curve)
+
+    @property
+    def duration(self) -> float:
+        """Seconds from start to standstill at the target: the timing's and the window."""
+        return self.times[-1] + self.window
+
+    def _timing(self, t: float) -> tuple[float, float, float, float]:
+        """The timing's length integral, length, speed and acceleration at ``t``."""
+        end = self.times[-1]
+        if t <= 0.0:
+            return 0.0, 0.0, 0.0, 0.0
+        if t >= end:
+            return self.areas[-1] + self.along[-1] * (t - end), self.along[-1], 0.0, 0.0
+        i = bisect.bisect_right(self.times, t) - 1
+        tau, r0 = t - self.times[i], self.rates[i]
+        u = (self.rates[i + 1] - r0) / (self.times[i + 1] - self.times[i])
+        return (self.areas[i] + (self.along[i] + (r0 / 2 + u * tau / 6) * tau) * tau,
+                self.along[i] + (r0 + u * tau / 2) * tau, r0 + u * tau, u)
+
+    def _progress(self, t: float) -> tuple[float, float, float, float]:
+        """Length along the curve at ``t`` and its first three time derivatives."""
+        now, before = self._timing(t), self._timing(t - self.window)
+        s, sd, sdd, sddd = ((x - y) / self.window for x, y in zip(now, before, strict=True))
+        return s, sd, sdd, sddd
+
+    def motion(self, t: float) -> tuple[JointState, Joints]:
+        """The joints' state at ``t`` and their jerk (rad/s³)."""
+        if t <= 0.0 or t >= self.duration:
+            return JointState(self.joints[0] if t <= 0.0 else self.joints[-1]), ZERO
+        s, sd, sdd, sddd = self._progress(t)
+        q, d1, d2, d3 = self.curve.at(s)
+        vel = [d1[k] * sd for k in range(3)]
+        acc = [d1[k] * sdd + d2[k] * sd * sd for k in range(3)]
+        jerk = [d1[k] * sddd + 3.0 * d2[k] * sd * sdd + d3[k] * sd ** 3 for k in range(3)]
+        return JointState(q, _trio(vel), _trio(acc)), _trio(jerk)
+
+    def state(self, t: float) -> JointState:
+        """Position, velocity and acceleration at ``t`` (at rest at the ends)."""
+        return self.motion(t)[0]
+
+    def orientation(self, t: float) -> Quaternion:
+        """The camera orientation the path means at time ``t``."""
+        if t >= self.duration:
+            return self.quats[-1]
+        i, f = self.curve.segment(self._progress(t)[0])
+        return self.curve.quats[i].slerp(self.curve.quats[i + 1], f)
+
+    def _probes(self) -> list[float]:
+        """A uniform grid over the move (the window smooths what the samples' times show)."""
+        return [self.duration * k / _PEAK_PROBES for k in range(_PEAK_PROBES + 1)]
+
+    def arrival(self, i: int) -> float:
+        """When the plan first reaches sample ``i``: within a window after its timing does."""
+        lo, hi = self.times[i], min(self.times[i] + self.window, self.duration)
+        for _ in range(_ARRIVAL_HALVINGS):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if self._progress(mid)[0] >= self.along[i] else (mid, hi)
+        return hi
+
+    def stretched(self, duration: float) -> SmoothPathMove:
+        """The same path, uniformly slowed to last ``duration`` seconds."""
+        k = duration / self.duration
+        return replace(self, times=tuple(t * k for t in self.times),
+                       rates=tuple(r / k for r in self.rates), window=self.window * k,
+                       areas=tuple(a * k for a in self.areas))
+
+
+@dataclass(frozen=True, slots=True)
+class JoinedMove:
+    """A path joined from a moving start: ``lead``, ruckig's jerk-limited move from the
+    start's motion onto the path's state ``join`` seconds into it, then the path on."""
+
+    lead: OnlineMove
+    path: PathMove
+    join: float
+
+    @property
+    def mode(self) -> str:
+        """The path's mode."""
+        return self.path.mode
+
+    @property
+    def duration(self) -> float:
+        """Seconds from start to standstill at the target."""
+        return self.lead.duration + self.path.duration - self.join
+
+    @property
+    def final(self) -> Joints:
+        """The path's last goal: the target's exact solution."""
+        return self.path.final
+
+    @property
+    def peak_rates(self) -> Joints:
+        """The fastest each joint turns, on the lead or the path."""
+        return _larger(self.lead.peak_rates, self.path.peak_rates)
+
+    @property
+    def peak_accels(self) -> Joints:
+        """The largest acceleration of each joint, on the lead or the path."""
+        return _larger(self.lead.peak_accels, self.path.peak_accels)
+
+    def state(self, t: float) -> JointState:
+        """Position, velocity and acceleration at ``t``."""
+        if t < self.lead.duration:
+            return self.lead.state(t)
+        return self.path.state(t - self.lead.duration + self.join)
+
+    def sample(self, t: float) -> Joints:
+        """The joint goals at ``t``."""
+        return self.state(t).position
+
+    def orientation(self, t: float) -> Quaternion:
+        """The camera orientation: the lead's joints', then the path's."""
+        if t < self.lead.duration:
+            return self.lead.orientation(t)
+        return self.path.orientation(t - self.lead.duration + self.join)
+
+
+def _larger(a: Joints, b: Joints) -> Joints:
+    return max(a[0], b[0]), max(a[1], b[1]), max(a[2], b[2])
 
 
 def _unit(v: Sequence[float]) -> Joints:
@@ -191,21 +428,45 @@ def plan_move(model: GimbalModel, start: Sequence[float] | JointState, target: Q
     ``speed`` caps the camera's angular speed (rad/s); ``duration`` stretches
     the move to last that long (MotionError if the limits need longer).
     ``hold_tolerance`` is the orientation error (rad) allowed along an
-    orientation path for holding an outer joint still next to the lock.  An
-    orientation path starts from rest: from a moving start the move blends on
-    the joint path instead.  Raises UnreachableError before anything moves
-    when the target is out of reach, or (mode 'orientation') when the geodesic
-    leaves the joint limits.
+    orientation path for holding an outer joint still next to the lock.  From
+    a moving start, an orientation path of joints with a jerk limit is joined
+    by a jerk-limited move on the way (``_joined``); without a jerk limit the
+    move blends on the joint path instead.  Raises UnreachableError before
+    anything moves when the target is out of reach, or (mode 'orientation')
+    when the geodesic leaves the joint limits.
     """
     if mode not in PATHS:
         raise ValueError(f"path mode {mode!r}: expected one of {', '.join(PATHS)}")
     state = _joint_state(start)
     final = model.solve(target, state.position)  # out of reach: say so before any path
-    if mode == "orientation" and state.at_rest:
+    window = jerk_window(model)
+    still = state.at_rest and (not window or state.acceleration == ZERO)
+    if mode == "orientation" and (still or window):
         samples, quats = orientation_path(model, state.position, target, hold_tolerance)
         plan = time_path(model, "orientation", samples, quats, speed=speed)
-        return _stretched(plan, duration) if duration is not None else plan
+        plan = _stretched(plan, duration) if duration is not None else plan
+        return plan if still else _joined(model, state, plan)
     return plan_joint_move(model, state, final, speed=speed, duration=duration)
+
+
+def _joined(model: GimbalModel, start: JointState, path: PathMove) -> JoinedMove:
+    """``path`` joined from the moving ``start`` on the path's own timing: at the first of
+    ``_JOINS`` points along it that a move from ``start`` reaches in the time the path
+    takes to get there (so the whole move takes the path's time), else where the move
+    ends soonest (at worst the path's end: the joint path)."""
+    best = JoinedMove(joint_move(model, start, path.final), path, path.duration)
+    for k in range(1, _JOINS):
+        join = path.duration * k / _JOINS
+        try:
+            lead = joint_move(model, start, path.state(join), duration=join)
+        except MotionError:  # a state ruckig cannot end in (too fast for its acceleration)
+            continue
+        move = JoinedMove(lead, path, join)
+        if lead.duration <= join * (1 + 1e-9):
+            return move
+        if move.duration < best.duration:
+            best = move
+    return best
 
 
 def plan_to(model: GimbalModel, start: JointState, target: Absolute, *, mode: str,
@@ -309,21 +570,33 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     none is (at most ``_CHECKS`` rounds).  Repeated samples are dropped;
     ``pauses[i]`` > 0 stops at sample i and stays that long (a dwell).
     """
-    pts, qs, caps, waits = _refined(*_distinct(joints, quats, speeds, pauses, speed))
+    pts, qs, caps, waits = _distinct(joints, quats, speeds, pauses, speed)
     if len(pts) == 1:  # already there: at most a pause
         return _standstill(mode, pts[0], qs[0], waits[0])
+    window = jerk_window(model)
+    pts, qs, caps, waits = _refined(pts, qs, caps, waits, _curve(pts, qs) if window else None)
+    if window:  # the average over the window rests a dwell's whole time once it has passed
+        waits = [w + window if w > 0 else 0.0 for w in waits]
     path = _Path.through(pts, qs, caps, waits)
+    curve = _curve(pts, qs) if window else None
     amax = [j.max_accel * _ACCEL_SHARE for j in model.joints]
     top = _ceilings(path, [j.max_speed for j in model.joints], amax)
-    limits = [(j.max_speed, j.max_accel) for j in model.joints]
+    limits = [(j.max_speed, j.max_accel, j.max_jerk) for j in model.joints]
+    lower = partial(_plateaus, path, window) if window else _lowered
     for _ in range(_CHECKS):
         sq = _swept(path, amax, top)
-        plan, spans = _timed(mode, path, sq)
+        plan, spans = _timed(mode, path, sq, curve, window)
         overs = _overshoots(plan, spans, limits)
         if not overs:
             break
-        top = _lowered(top, sq, overs)
+        top = lower(top, sq, overs)
     return plan
+
+
+def jerk_window(model: GimbalModel) -> float:
+    """The seconds a jerk-limited path's timing is averaged over: the longest any joint takes
+    to ramp its acceleration from zero to its limit (zero when no joint has a jerk limit)."""
+    return max((j.max_accel / j.max_jerk for j in model.joints), default=0.0)
 
 
 def _standstill(mode: str, point: Joints, quat: Quaternion, wait: float) -> PathMove:
@@ -440,9 +713,20 @@ def _sq_room(path: _Path, amax: Sequence[float], seg: int, x: float, sign: float
     return 2.0 * best
 
 
-def _timed(mode: str, path: _Path,
-           sq: Sequence[float]) -> tuple[PathMove, list[tuple[float, float]]]:
-    """The plan of ṡ² ``sq`` at the samples, and when it moves on each segment.
+def _curve(points: Sequence[Joints], quats: Sequence[Quaternion]) -> Curve:
+    """The C2 curve through ``points`` (distinct), meaning ``quats`` there."""
+    knots = [0.0]
+    for a, b in itertools.pairwise(points):
+        knots.append(knots[-1] + _length(a, b))
+    columns = [_natural_bends(knots, [p[k] for p in points]) for k in range(3)]
+    return Curve(tuple(knots), tuple(points), tuple(quats),
+                 tuple(zip(columns[0], columns[1], columns[2], strict=True)))
+
+
+def _timed(mode: str, path: _Path, sq: Sequence[float], curve: Curve | None = None,
+           window: float = 0.0) -> tuple[PathMove, list[tuple[float, float]]]:
+    """The plan of ṡ² ``sq`` at the samples, and when its timing moves on each segment;
+    with a ``curve``, on it and averaged over ``window`` (a SmoothPathMove).
 
     A dwell is a zero-length segment at its sample, before the move on.
     MotionError if the plan would take more than ``MAX_DURATION_S``.
@@ -463,25 +747,50 @@ def _timed(mode: str, path: _Path,
     plan = PathMove(mode, tuple(times), tuple(path.points[i] for i in samples),
                     tuple(path.quats[i] for i in samples), tuple(speeds),
                     tuple(_unit(path.tangents[i]) for i in samples))
+    if curve is not None:
+        plan = SmoothPathMove.over(plan, curve, window)
     check_within_a_day(plan.duration)
     return plan, spans
 
 
 def _overshoots(plan: PathMove, spans: Sequence[tuple[float, float]],
-                limits: Sequence[tuple[float, float]]) -> dict[int, float]:
+                limits: Sequence[tuple[float, float, float]]) -> dict[int, float]:
     """The segments on which ``plan`` goes over a joint limit, each with how far: the
-    largest ratio of a joint's speed² or acceleration to its limit's, checked at
-    ``_CHECK_FRACTIONS`` of the segment's time ``spans[i]``."""
-    overs = {}
-    for i, (t0, t1) in enumerate(spans):
+    largest ratio of a joint's speed², acceleration or jerk^⅔ to its limit's (ṡ² scales
+    them alike), checked at ``_checks``."""
+    overs: dict[int, float] = {}
+    for t, segments in _checks(plan, spans):
+        state, jerk = plan.motion(t) if isinstance(plan, SmoothPathMove) else (plan.state(t),
+                                                                                ZERO)
         over = 1.0
-        for f in _CHECK_FRACTIONS:
-            state = plan.state(t0 + f * (t1 - t0) * (1 - _END_SHORT))
-            for k, (v, a) in enumerate(limits):
-                over = max(over, (state.velocity[k] / v) ** 2, abs(state.acceleration[k]) / a)
+        for k, (v, a, j) in enumerate(limits):
+            over = max(over, (state.velocity[k] / v) ** 2, abs(state.acceleration[k]) / a,
+                       (abs(jerk[k]) / j) ** (2 / 3))
         if over > 1.0 + _OVER_TOLERANCE:
-            overs[i] = over
+            for i in segments:
+                overs[i] = max(overs.get(i, 1.0), over)
     return overs
+
+
+def _checks(plan: PathMove,
+            spans: Sequence[tuple[float, float]]) -> list[tuple[float, range]]:
+    """When ``plan`` is checked, each time with the segments an overshoot then is put down to.
+
+    A PathMove: at ``_CHECK_FRACTIONS`` of each segment's time ``spans[i]``, the segment
+    itself.  A SmoothPathMove: every ``_JERK_CHECK_STEP``, the segments its timing moved on
+    over the window before (what the average is taken over).
+    """
+    if not isinstance(plan, SmoothPathMove):
+        return [(t0 + f * (t1 - t0) * (1 - _END_SHORT), range(i, i + 1))
+                for i, (t0, t1) in enumerate(spans) for f in _CHECK_FRACTIONS]
+    ends = [t1 for _, t1 in spans]
+    count = math.ceil(plan.duration / _JERK_CHECK_STEP)
+    checks = []
+    for m in range(count + 1):
+        t = plan.duration * m / count
+        first = min(bisect.bisect_left(ends, t - plan.window), len(ends) - 1)
+        checks.append((t, range(first, min(bisect.bisect_left(ends, t), len(ends) - 1) + 1)))
+    return checks
 
 
 def _lowered(top: Sequence[float], sq: Sequence[float], overs: dict[int, float]) -> list[float]:
@@ -492,6 +801,70 @@ def _lowered(top: Sequence[float], sq: Sequence[float], overs: dict[int, float])
         lowered[i] = min(lowered[i], sq[i] * _SLOWDOWN / over)
         lowered[i + 1] = min(lowered[i + 1], sq[i + 1] * _SLOWDOWN / over)
     return lowered
+
+
+def _plateaus(path: _Path, window: float, top: Sequence[float], sq: Sequence[float],
+              overs: dict[int, float]) -> list[float]:
+    """The ceilings ``top`` of a jerk-limited plan lowered where it went over a limit.
+
+    Mostly the jerk goes over where the timing turns its acceleration round
+    within one ``window`` (at a peak or a dip of its speed): cruising a window
+    there, the average ramps its acceleration to zero and on, each ramp within
+    the jerk limit.  So in each run of segments in ``overs``, the worst
+    overshoot's (the segments with the run's largest) speed extremum becomes
+    a plateau a window long, at the level the speed ṡ² ``sq`` there allows;
+    where it is monotone (the path's bends make the jerk), it is lowered by
+    its overshoot.  Both with ``_SLOWDOWN``.
+    """
+    lowered = list(top)
+    for run in _runs(sorted(overs)):
+        worst = max(overs[i] for i in run)
+        first = min(i for i in run if overs[i] == worst)
+        last = max(i for i in run if overs[i] == worst) + 1
+        inner = sq[first + 1:last] or [0.0]
+        if max(inner) > max(sq[first], sq[last]):
+            span = _plateau(path, window, sq, inner.index(max(inner)) + first + 1, max)
+        elif min(inner) < min(sq[first], sq[last]) and min(inner) > 0:
+            span = _plateau(path, window, sq, inner.index(min(inner)) + first + 1, min)
+        else:
+            span = (first, last, min(x for x in sq[first:last + 1]) / worst)
+        for i in range(span[0], span[1] + 1):
+            lowered[i] = min(lowered[i], span[2] * _SLOWDOWN)
+    return lowered
+
+
+def _runs(indices: Sequence[int]) -> list[list[int]]:
+    """``indices`` (sorted) in runs of consecutive ones."""
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and runs[-1][-1] == i - 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return runs
+
+
+def _plateau(path: _Path, window: float, sq: Sequence[float], at: int,
+             pick: Callable[[float, float], float]) -> tuple[int, int, float]:
+    """(first sample, last sample, ṡ²) of the plateau a window long around the speed's
+    extremum at sample ``at``: grown a sample at a time on the side ``pick`` prefers
+    (``max``: the faster, so a peak is cut as little as it must; ``min``: the slower), at
+    the lowest ṡ² it spans."""
+    lo = hi = at
+    level = sq[at]
+    n = path.segments
+    while lo > 0 or hi < n:
+        length = sum(path.lengths[lo:hi])
+        if level > 0 and length >= window * math.sqrt(level):
+            break
+        left = sq[lo - 1] if lo > 0 else None
+        right = sq[hi + 1] if hi < n else None
+        if right is None or (left is not None and pick(left, right) == left):
+            lo -= 1
+        else:
+            hi += 1
+        level = min(level, sq[lo], sq[hi])
+    return lo, hi, level
 
 
 def _distinct(joints: Sequence[Joints], quats: Sequence[Quaternion],
@@ -518,10 +891,11 @@ def _distinct(joints: Sequence[Joints], quats: Sequence[Quaternion],
 
 
 def _refined(pts: list[Joints], qs: list[Quaternion], caps: list[float | None],
-             waits: list[float]) -> tuple[list[Joints], list[Quaternion],
-                                          list[float | None], list[float]]:
+             waits: list[float], curve: Curve | None = None,
+             ) -> tuple[list[Joints], list[Quaternion], list[float | None], list[float]]:
     """Short paths split evenly into at least ``_MIN_SEGMENTS`` segments (nothing to time
-    between two samples at rest)."""
+    between two samples at rest): on straight lines between the samples, or on ``curve``
+    (a jerk-limited plan's, whose third derivative the corners of lines would make large)."""
     n = len(pts) - 1
     if n == 0 or n >= _MIN_SEGMENTS:
         return pts, qs, caps, waits
@@ -531,8 +905,12 @@ def _refined(pts: list[Joints], qs: list[Quaternion], caps: list[float | None],
         a, b = pts[i], pts[i + 1]
         for step in range(1, parts + 1):
             f = step / parts
-            out_p.append((a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f,
-                          a[2] + (b[2] - a[2]) * f))
+            if curve is None or step == parts:
+                out_p.append((a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f,
+                              a[2] + (b[2] - a[2]) * f))
+            else:
+                knots = curve.knots
+                out_p.append(curve.at(knots[i] + f * (knots[i + 1] - knots[i]))[0])
             out_q.append(qs[i].slerp(qs[i + 1], f))
             out_c.append(caps[i])
             out_w.append(waits[i + 1] if step == parts else 0.0)

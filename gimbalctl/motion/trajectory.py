@@ -162,9 +162,10 @@ def _calculate(inp: ruckig.InputParameter) -> ruckig.Trajectory:
     raise MotionError(f"no trajectory for this move ({reason})")
 
 
-def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float], *,
+def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float] | JointState, *,
                speed_scale: float = 1.0, duration: float | None = None) -> OnlineMove:
-    """The time-optimal synchronised move from ``start`` (any state) to rest at ``goal``.
+    """The time-optimal synchronised move from ``start`` (any state) to rest at ``goal``,
+    or onto ``goal``'s motion when it is a joint state (a planned path joined on the way).
 
     From rest the joints move on a straight line in joint space (phase
     synchronisation), every joint arriving together; from a moving start the
@@ -174,7 +175,12 @@ def joint_move(model: GimbalModel, start: JointState, goal: Sequence[float], *,
     import ruckig
 
     inp = _input(model.joints, start, speed_scale)
-    inp.target_position = list(_triple(goal))
+    if isinstance(goal, JointState):
+        inp.target_position = list(goal.position)
+        inp.target_velocity = list(goal.velocity)
+        inp.target_acceleration = list(goal.acceleration)
+    else:
+        inp.target_position = list(_triple(goal))
     inp.synchronization = ruckig.Synchronization.Phase
     if duration is not None:
         inp.minimum_duration = duration

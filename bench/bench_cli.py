@@ -2,19 +2,19 @@
 
 Runs ``gimbalctl --help``, ``gimbalctl config check`` (no servo touched), a
 one-shot ``gimbalctl status`` on a fresh sim:// bus, and ``gimbalctl status`` through a
-serve running beside them (the lean path: no click), as subprocesses, and
-``python -c pass`` as the reference, alternately, and prints each median wall
-and CPU time and their ratios to the reference.  ``python -c "import click"`` is
-the floor any click command line starts from.
+serve running beside them (the help and both statuses take the lean path: no click), as
+subprocesses, and ``python -c pass`` as the reference, alternately, and prints each
+median wall and CPU time and their ratios to the reference.  ``python -c "import
+click"`` is the floor any click command line starts from.
 
 The runs use a bytecode cache (in a temporary directory, warmed by one run of
 each), as an installed gimbalctl has: with ``PYTHONDONTWRITEBYTECODE=1`` every
 run would compile each module from source again.  ``--cold`` measures that.
 
 A second table times the same start-up from inside fresh processes (the median of
-as many): importing ``gimbalctl.cli.app`` (click and the command table), then
-``--help`` after that import, and a status's ``main()`` the first time (with the
-imports it makes) and again in the same process (its work alone).
+as many): ``--help``'s ``main()`` (the stored text), then importing ``gimbalctl.cli.app``
+(click and the command table, as any other command does), and a status's ``main()`` the
+first time (with the imports it makes) and again in the same process (its work alone).
 
 Run: ``python bench/bench_cli.py [--n 20] [--cold]``.
 """
@@ -110,19 +110,20 @@ def run(argv):
         main()
     return (time.perf_counter() - start) * 1e3
 from gimbalctl.cli import main, startup
-startup.begin(program=True)  # as main() does before it imports the commands
-start = time.perf_counter()
-import gimbalctl.cli.app
-imported = (time.perf_counter() - start) * 1e3
 if sys.argv[1] == "help":
-    print(json.dumps({"import": imported, "help": run(["gimbalctl", "--help"])}))
+    shown = run(["gimbalctl", "--help"])
+    startup.begin(program=True)  # as main() does before it imports the commands
+    start = time.perf_counter()
+    import gimbalctl.cli.app
+    imported = (time.perf_counter() - start) * 1e3
+    print(json.dumps({"help": shown, "import": imported}))
 else:
     first = run(status)
-    print(json.dumps({"import": imported, "first": first, "again": run(status)}))
+    print(json.dumps({"first": first, "again": run(status)}))
 """
 IN_PROCESS_ROWS = {
+    ("help", "help"): "--help main()",
     ("help", "import"): "import gimbalctl.cli.app",
-    ("help", "help"): "--help, after the import",
     ("status", "first"): "status main(), first",
     ("status", "again"): "status main(), again",
 }

@@ -1,7 +1,7 @@
 """The ``gimbalctl`` command line (see ``gimbalctl --help``).
 
-``main`` is the console script.  A plain ``status`` takes the lean path (``lean``: no
-click); otherwise it imports the commands itself, inside the guard
+``main`` is the console script.  The top-level help and a plain ``status`` take the lean
+path (``lean``: no click); otherwise it imports the commands itself, inside the guard
 that turns Ctrl-C into exit 130, so an interrupt during start-up is as quiet as one
 during a move, and with the garbage collector off until the command begins (``startup``).
 """
@@ -27,9 +27,9 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     startup.begin(program=argv is None)
     try:
-        from gimbalctl.cli.lean import plain_status
+        from gimbalctl.cli.lean import answered
 
-        if plain_status(sys.argv[1:] if argv is None else argv):
+        if answered(sys.argv[1:] if argv is None else argv):
             return
         from gimbalctl.cli.app import main as run
 

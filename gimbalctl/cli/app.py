@@ -9,7 +9,6 @@ report.
 
 from __future__ import annotations
 
-import os
 import sys
 from collections.abc import Sequence
 
@@ -18,6 +17,7 @@ import click
 from gimbalctl.cli import startup
 from gimbalctl.cli.exit_codes import BAD_INPUT, BUG, DONE, FAULT, INTERRUPTED
 from gimbalctl.cli.lazy import LazyGroup
+from gimbalctl.cli.lean import help_width
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, PortError, Terminated
 
 # Every command: the module that holds it (in its COMMANDS) and the first paragraph of its
@@ -151,26 +151,6 @@ def _terminate_like_ctrl_c() -> None:
     for name in ("SIGTERM", "SIGHUP"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), handler)
-
-
-def help_width(max_width: int = 80) -> int:
-    """The width click gives help text: the terminal's columns (COLUMNS, else the terminal
-    on stdout, else 80, as ``shutil.get_terminal_size`` finds them) less 2, within 50 and
-    ``max_width`` - 2.
-
-    Worked out here and handed to click, which would otherwise import shutil for it, and
-    shutil imports bz2, lzma and zlib: a sixth of what ``--help`` adds to importing click.
-    """
-    try:
-        columns = int(os.environ.get("COLUMNS", ""))
-    except ValueError:
-        columns = 0
-    if columns <= 0:
-        try:
-            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns  # type: ignore[union-attr]
-        except (AttributeError, ValueError, OSError):
-            columns = 0
-    return max(min(columns or 80, max_width) - 2, 50)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -1,33 +1,80 @@
-"""A plain ``gimbalctl status``, without click: through a running serve, or one-shot.
+"""The command lines answered without click: the top-level help, and a plain ``status``.
 
-A one-shot status is a command line's most common call, and click with the command
-table costs about as much as the status itself.  So ``main`` tries this path first,
-for a command line it reads exactly: ``[--config FILE] [--port PORT] status [--json]``
-(either option also as ``--option=VALUE``).  With a serve holding the chosen port the
-status is one request over its Unix socket (no config validation, no gimbal classes);
-else the gimbal is opened here and read.  It prints what the full ``status`` prints,
-from the same record.  Anything else (another command or option, a config or a bus
-that fails, a request that fails) leaves the command line untouched for the full path,
-which then says what is wrong, with its exit code.
+Importing click costs more than printing the help, and click with the command table
+about as much as a one-shot status itself.  So ``main`` hands every command line to
+``answered`` first, which takes two kinds it reads exactly:
+
+- ``gimbalctl``, ``gimbalctl --help`` or ``-h``: the help as click writes it, stored in
+  ``help_text`` (a test holds the two to each other), when click would make it as wide
+  (``help_width``); at another width click writes it.
+- ``[--config FILE] [--port PORT] status [--json]`` (either option also as
+  ``--option=VALUE``): with a serve holding the chosen port the status is one request
+  over its Unix socket (no config validation, no gimbal classes); else the gimbal is
+  opened here and read.  It prints what the full ``status`` prints, from the same
+  record.
+
+Anything else (another command or option, a config or a bus that fails, a request that
+fails) leaves the command line untouched for the full path, which then says what is
+wrong, with its exit code.
 """
 
 from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Sequence
 
-from gimbalctl.config.source import builtin_text, chosen_config_file, chosen_port, read_text
 from gimbalctl.errors import GimbalError
 
 TYPE_CHECKING = False  # (typing's own costs an import on every start; mypy reads this one)
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
     from typing import Any
 
     from gimbalctl.serve.locate import RunningServe
 
 _OPTIONS = ("--config", "--port")  # the global options this path reads
+_HELP: tuple[list[str], ...] = ([], ["--help"], ["-h"])  # the top-level help's command lines
+
+
+def answered(args: Sequence[str]) -> bool:
+    """Answer ``args`` here when they are the top-level help or a plain status; False
+    (nothing printed) otherwise."""
+    return _top_help(args) or plain_status(args)
+
+
+def help_width(max_width: int = 80) -> int:
+    """The width click gives help text: the terminal's columns (COLUMNS, else the terminal
+    on stdout, else 80, as ``shutil.get_terminal_size`` finds them) less 2, within 50 and
+    ``max_width`` - 2.
+
+    Worked out here and handed to click, which would otherwise import shutil for it, and
+    shutil imports bz2, lzma and zlib: a sixth of what ``--help`` adds to importing click.
+    """
+    try:
+        columns = int(os.environ.get("COLUMNS", ""))
+    except ValueError:
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns  # type: ignore[union-attr]
+        except (AttributeError, ValueError, OSError):
+            columns = 0
+    return max(min(columns or 80, max_width) - 2, 50)
+
+
+def _top_help(args: Sequence[str]) -> bool:
+    """Print the top-level help, if ``args`` ask for it and click would write it as wide
+    as the stored text; False (nothing printed) otherwise."""
+    if list(args) not in _HELP:
+        return False
+    from gimbalctl.cli import help_text
+
+    if help_width() != help_text.WIDTH:
+        return False
+    sys.stdout.write(help_text.TEXT)
+    sys.stdout.flush()
+    return True
 
 
 def plain_status(args: Sequence[str]) -> bool:
@@ -37,6 +84,8 @@ def plain_status(args: Sequence[str]) -> bool:
     if plain is None:
         return False
     options, as_json = plain
+    from gimbalctl.config.source import chosen_config_file, chosen_port
+
     port = chosen_port(options.get("--port"), os.environ) or _config_port(
         chosen_config_file(options.get("--config"), os.environ))
     if port is None:
@@ -115,6 +164,8 @@ def _config_port(path: str | None) -> str | None:
     """bus.port of the config file at ``path`` (None: the built-in one), read without
     validating the rest; None when it cannot be read."""
     import tomllib
+
+    from gimbalctl.config.source import builtin_text, read_text
 
     try:
         port = tomllib.loads(builtin_text() if path is None else read_text(path))["bus"]["port"]

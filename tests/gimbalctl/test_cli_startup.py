@@ -1,5 +1,9 @@
-"""Start-up: ``--help`` lists the commands without importing them, each command imports
-only what it uses, and the command list cannot drift from the commands themselves."""
+"""Start-up: ``--help`` is printed without click, and with click lists the commands without
+importing them; each command imports only what it uses, and neither the stored help nor the
+command list can drift from what click and the commands themselves say.
+
+``python -m tests.gimbalctl.test_cli_startup`` writes gimbalctl/cli/help_text.py anew.
+"""
 
 from __future__ import annotations
 
@@ -15,29 +19,33 @@ import click
 import pytest
 
 import gimbalctl.cli
-from gimbalctl.cli.app import cli, help_width
+from gimbalctl.cli import help_text
+from gimbalctl.cli.app import cli
+from gimbalctl.cli.lean import help_width
 
 from . import cli_runner
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def stderr_of(code: str, *args: str) -> str:
-    """What ``python -c CODE ARGS`` (with no GIMBALCTL_ settings) wrote on stderr, after
-    checking that it succeeded."""
+def stderr_of(code: str, *args: str, columns: str | None = None) -> str:
+    """What ``python -c CODE ARGS`` (with no GIMBALCTL_ settings, and COLUMNS set to
+    ``columns`` if given) wrote on stderr, after checking that it succeeded."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("GIMBALCTL_")}
+    if columns is not None:
+        env["COLUMNS"] = columns
     done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
                           env=env, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     return done.stderr
 
 
-def imported(*args: str) -> set[str]:
+def imported(*args: str, columns: str | None = None) -> set[str]:
     """Every module a ``gimbalctl ARGS`` run had imported when it exited."""
     code = ("import atexit, sys; "
             "atexit.register(lambda: sys.stderr.write('\\n'.join(['MODULES', *sys.modules]))); "
             "from gimbalctl.cli import main; main(sys.argv[1:])")
-    return set(stderr_of(code, *args).split("MODULES\n", 1)[1].splitlines())
+    return set(stderr_of(code, *args, columns=columns).split("MODULES\n", 1)[1].splitlines())
 
 
 def command_modules() -> dict[str, click.Command]:
@@ -96,13 +104,61 @@ HELP_NEEDS_NONE_OF = {
 }
 
 
+HELP_TEXT_DOC = '''"""``gimbalctl --help`` as click writes it WIDTH columns wide, for the lean path
+(``lean``) to print without importing click.  Generated from click's own rendering; a test
+fails when the two differ (tests/gimbalctl/test_cli_startup.py, which writes it anew).
+"""
+'''
+
+
+def help_text_source() -> str:
+    """gimbalctl/cli/help_text.py as it must read: the help click writes now, at the width
+    the lean path prints it for."""
+    width = help_text.WIDTH
+    context = click.Context(cli, info_name="gimbalctl", terminal_width=width,
+                            **cli.context_settings)
+    lines = (cli.get_help(context) + "\n").splitlines(keepends=True)
+    body = "\n".join(f"    {line!r}" for line in lines)
+    return f"{HELP_TEXT_DOC}\nWIDTH = {width}\nTEXT = (\n{body}\n)\n"
+
+
+def test_the_stored_help_is_what_click_writes() -> None:
+    path = Path(help_text.__file__)
+    assert path.read_text(encoding="utf-8") == help_text_source(), (
+        "gimbalctl --help has changed: python -m tests.gimbalctl.test_cli_startup writes "
+        f"{path.name} anew")
+
+
+@pytest.mark.parametrize("args", [(), ("--help",), ("-h",)])
+@pytest.mark.parametrize("columns", ["80", "200"])
+def test_the_top_level_help_is_printed_without_click(args: tuple[str, ...],
+                                                     columns: str) -> None:
+    """gimbalctl, --help and -h print the stored help, exit 0, and import no click, as wide
+    as click would write it (anything but a terminal narrower than 80 columns)."""
+    env = {**os.environ, "COLUMNS": columns}
+    done = subprocess.run([sys.executable, "-m", "gimbalctl", *args], capture_output=True,
+                          text=True, env=env, timeout=120)
+    assert (done.returncode, done.stdout, done.stderr) == (0, help_text.TEXT, "")
+    loaded = imported(*args, columns=columns)
+    assert {"click", "gimbalctl.cli.app", "gimbalctl.config.source"} & loaded == set()
+
+
+@pytest.mark.parametrize(("args", "columns"), [(("--help",), "60"),
+                                               (("--port", "sim://help", "--help"), "80"),
+                                               (("-h", "-h"), "80")])
+def test_click_writes_any_other_help(args: tuple[str, ...], columns: str) -> None:
+    """A narrower terminal, or any other word on the command line: click's own help."""
+    assert "click" in imported(*args, columns=columns)
+
+
 def test_help_imports_no_command_nor_what_the_commands_use() -> None:
-    loaded = imported("--help")
+    loaded = imported("--help", columns="60")  # (where click writes it)
     assert "click" in loaded and "gimbalctl.cli.app" in loaded
     assert loaded & HELP_NEEDS_NONE_OF == set()
     assert not {m for m in loaded if m.startswith("gimbalctl.cli.")} - {
         "gimbalctl.cli.app", "gimbalctl.cli.lazy", "gimbalctl.cli.exit_codes",
-        "gimbalctl.cli.startup", "gimbalctl.cli.lean"}  # (lean: is it a plain status?)
+        "gimbalctl.cli.startup", "gimbalctl.cli.lean",  # (lean: is it a plain status?)
+        "gimbalctl.cli.help_text"}
 
 
 @pytest.mark.parametrize("columns", [None, "40", "60", "100", "0", "wide"])
@@ -199,8 +255,8 @@ def collector_at_exit(*args: str) -> tuple[bool, int, int]:
     return on == "True", int(frozen), int(collections)
 
 
-@pytest.mark.parametrize("args", [("--help",), ("--port", "sim://startup-gc?state=none",
-                                                "status")])
+@pytest.mark.parametrize("args", [("status", "--help"), ("--port", "sim://startup-gc?state=none",
+                                                          "status")])
 def test_start_up_runs_without_the_garbage_collector_and_freezes_what_it_made(
         args: tuple[str, ...]) -> None:
     on, frozen, collections = collector_at_exit(*args)
@@ -226,3 +282,7 @@ def test_a_program_calling_main_keeps_its_collector_as_it_is(
     assert gc.isenabled() and gc.get_freeze_count() == frozen
     shown = capsys.readouterr().out
     assert "gimbal lock" in shown and "Commands:" in shown  # both did run
+
+
+if __name__ == "__main__":
+    Path(help_text.__file__).write_text(help_text_source(), encoding="utf-8")

@@ -37,6 +37,7 @@ _NEG_PI = -math.pi
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not worth a look
+_DISTINCT = 1e-9  # rad from the lock: the two branches' middle joints more than rounding apart
 _LIMIT_SLACK = limits.LIMIT_SLACK_RAD  # the joint-limit rule's tolerance, inlined in the solver
 HOLD_BAND = math.radians(5.0)  # rad from the lock inside which an outer joint may be held
 
@@ -106,11 +107,16 @@ class GimbalModel:
         self.sequence = EulerSequence.parse("".join(j.axis for j in joints).upper())
         self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)
         self._bounds = tuple(x for pair in self._limits for x in pair)
+        self._slack_bounds = tuple(x for lo, hi in self._limits
+                                   for x in (lo - _LIMIT_SLACK, hi + _LIMIT_SLACK))
         self._inv_speed = tuple(1.0 / j.max_speed for j in self.joints)
         # Per joint the seconds per radian; for the outer ones also a half turn's seconds.
         w1, w2, w3 = self._inv_speed
         self._time_factors = (w1, w2, w3, _PI * w1, _PI * w3)
-        self._shortest_half_turn = _PI * min(w1, w2, w3)
+        # How far each joint turns in the shortest half turn's time.
+        shortest_half_turn = _PI * min(w1, w2, w3)
+        self._half_turn_reach = (shortest_half_turn / w1, shortest_half_turn / w2,
+                                 shortest_half_turn / w3)
         self._angles = self.sequence.angles_of
         self._proper = self.sequence.proper
         # The second branch's middle joint is this minus the first's.
@@ -172,12 +178,13 @@ class GimbalModel:
         # The conversion is scale-invariant: no need to normalise first.
         a1, a2, a3 = self._angles(target.w, target.x, target.y, target.z)
         clear_low, clear_high = self._clear_of_lock
-        if clear_low <= a2 <= clear_high:
+        if clear_low <= a2 <= clear_high or self._branches_alone(a2, tolerance):
             # The common case, written out, as it is the hot path of every control loop:
-            # the two exact branches, each joint at its 2π copy nearest the current one,
-            # compared on their times before anything else is built.  It answers as
-            # _nearest would for the same two candidates; wherever it cannot tell
-            # cheaply (the faster branch not inside the limits), that decides.
+            # the two exact branches are the only candidates (no solution holding a joint
+            # is sought), each joint at its 2π copy nearest the current one, compared on
+            # their times before anything else is built.  It answers as _nearest would
+            # for the same two candidates; wherever it cannot tell cheaply (the faster
+            # branch not inside the limits), that decides.
             pi = _PI
             d1, d2, d3 = a1 - c1, a2 - c2, a3 - c3  # the first branch's turns
             # Wrapped to [-π, π) with a modulo only when not already there (the rare case).
@@ -275,7 +282,12 @@ class GimbalModel:
         joint within ±π is outside, so the next one is π or more away): the other branch
         is the answer when it lies inside the limits and takes less than the shortest
         half turn.  (The common case of a rig whose roll or tilt limits rule a branch out.)
+        A (j1, j2, j3) within the rounding slack of the limits is a candidate too (clamped
+        to them): there the general search decides.
         """
+        lo1, hi1, lo2, hi2, lo3, hi3 = self._slack_bounds
+        if lo1 <= j1 <= hi1 and lo2 <= j2 <= hi2 and lo3 <= j3 <= hi3:
+            return None
         pi = _PI
         d1, d3 = j1 - c1, j3 - c3
         e1 = d1 - pi if d1 >= 0.0 else d1 + pi
@@ -283,12 +295,13 @@ class GimbalModel:
         e2 = self._mirror - j2 - c2
         if not _NEG_PI <= e2 < pi:
             e2 = (e2 + pi) % _TWO_PI - pi
+        # Each turn within the shortest half turn's time: |e| < π·min(1/v) · v.
+        reach1, reach2, reach3 = self._half_turn_reach
+        if not (-reach1 < e1 < reach1 and -reach2 < e2 < reach2 and -reach3 < e3 < reach3):
+            return None
         k1, k2, k3 = c1 + e1, c2 + e2, c3 + e3
         lo1, hi1, lo2, hi2, lo3, hi3 = self._bounds
-        if not (lo1 <= k1 <= hi1 and lo2 <= k2 <= hi2 and lo3 <= k3 <= hi3):
-            return None
-        w1, w2, w3 = self._inv_speed
-        if max(abs(e1) * w1, abs(e2) * w2, abs(e3) * w3) < self._shortest_half_turn:
+        if lo1 <= k1 <= hi1 and lo2 <= k2 <= hi2 and lo3 <= k3 <= hi3:
             return k1, k2, k3
         return None
 
@@ -299,26 +312,38 @@ class GimbalModel:
         if not math.isfinite(c1 + c2 + c3):
             raise ValueError(f"current joint angles must be finite, got {(c1, c2, c3)}")
         pi = _PI
-        if self._proper:
-            b2 = -a2
-            delta = a2 if a2 < _HALF_PI else pi - a2
-        else:
-            b2 = pi - a2
-            delta = _HALF_PI - abs(a2)
+        b2 = -a2 if self._proper else pi - a2
         candidates: tuple[Joints, ...] = ((a1, a2, a3), (a1 + pi, b2, a3 + pi))
-        # Hold solutions only inside the band next to the lock (elsewhere the exact
-        # solutions are as smooth, and holding would leave the camera off target).
-        # The usable stretch is about tolerance/δ wide: worth a look while that is
-        # more than rounding, so a solution leaving it does not step.
-        # (The band as solve's common case draws it, so the two agree at its very edge.)
-        clear_low, clear_high = self._clear_of_lock
-        if not clear_low <= a2 <= clear_high and tolerance > _NEGLIGIBLE * delta:
+        if self._seeks_holds(a2, tolerance):
+            delta = self._lock_delta(a2)
             for b1, m2, b3 in candidates[:2]:  # the family next to each branch
                 candidates += self._on_the_lock(b1, m2, b3, c1, c3, delta, tolerance)
         best = self._nearest(candidates, c1, c2, c3)
         if best is None:
             raise self._unreachable(candidates[:2])
         return best
+
+    def _branches_alone(self, a2: float, tolerance: float) -> bool:
+        """Whether, next to the lock, the two exact branches are still the only candidates
+        (no hold is sought) and apart by more than rounding (their middle joints are 2δ
+        apart), so that solve's common case decides as the general search would."""
+        delta = self._lock_delta(a2)
+        return delta > _DISTINCT and tolerance <= _NEGLIGIBLE * delta
+
+    def _seeks_holds(self, a2: float, tolerance: float) -> bool:
+        """Whether solutions holding an outer joint are candidates for the middle angle
+        ``a2``: only inside the band next to the lock (elsewhere the exact solutions are
+        as smooth, and holding would leave the camera off target), and only while their
+        usable stretch, about tolerance/δ wide, is more than rounding, so a solution
+        leaving it does not step."""
+        clear_low, clear_high = self._clear_of_lock
+        return not clear_low <= a2 <= clear_high and tolerance > _NEGLIGIBLE * self._lock_delta(a2)
+
+    def _lock_delta(self, a2: float) -> float:
+        """The middle angle's distance to the nearer lock (for a2 as angles_of gives it)."""
+        if self._proper:
+            return a2 if a2 < _HALF_PI else _PI - a2
+        return _HALF_PI - abs(a2)
 
     def _nearest(self, candidates: Sequence[Joints], c1: float, c2: float,
                  c3: float) -> Joints | None:

@@ -234,6 +234,20 @@ def test_tilt_past_ninety_keeps_the_branch() -> None:
     assert [math.degrees(v) for v in current] == pytest.approx([30, 120, 10], abs=1e-9)
 
 
+def test_a_target_in_the_rounding_slack_of_a_limit_is_clamped_not_reached_the_other_way(
+        ) -> None:
+    """A target a hair past roll's limit (inside the limits' rounding slack): the roll
+    stops at its limit, as the general search has it, rather than pan and roll turning
+    half a turn to the other exact solution."""
+    m = GimbalModel([Joint("pan", "z", -TAU, TAU), Joint("tilt", "y", -math.pi, math.pi),
+                     Joint("roll", "x", -math.pi, 0.2)])
+    target = m.forward((0.5, 1.0, 0.2 + 5e-10))
+    current = (0.4, 0.9, 0.1)
+    expected = m._solve_among_all(*m.sequence.angles_of(*target), *current, 1e-9)
+    assert m.solve(target, current) == pytest.approx(expected, abs=1e-12)
+    assert m.solve(target, current) == pytest.approx((0.5, 1.0, 0.2), abs=1e-12)
+
+
 def test_nearest_copy_for_multi_turn_pan() -> None:
     m = GimbalModel([Joint("pan", "z", -3 * math.pi, 3 * math.pi),
                      Joint("tilt", "y", -2, 2), Joint("roll", "x", -2, 2)])

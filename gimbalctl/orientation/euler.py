@@ -18,9 +18,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from functools import lru_cache
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+_AnglesOf = Callable[[float, float, float, float], tuple[float, float, float]]
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
@@ -48,7 +49,7 @@ class EulerSequence(NamedTuple):
     coupling: tuple[int, int]
     #: ``to_angles`` before its last step: the first and third angles not yet
     #: wrapped (they lie within ±2π).
-    angles_of: Callable[[float, float, float, float], tuple[float, float, float]]
+    angles_of: _AnglesOf
 
     @staticmethod
     def parse(text: str) -> EulerSequence:
@@ -167,46 +168,54 @@ def _parse(text: str) -> EulerSequence:
                          _bernardes_viollet(i, j, k, sign, proper, intrinsic))
 
 
-def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool, intrinsic: bool,
-                       ) -> Callable[[float, float, float, float], tuple[float, float, float]]:
-    """The quaternion-to-angles function of one sequence, constants bound once.
+# The conversion of each kind, its components named in place for a sequence: q_i, q_j and
+# q_k (the last negated for an odd permutation) are x, y or z, and {first} and {third}
+# the outer angles in sequence order.
+_PROPER_EULER = """\
+def angles_of(w, x, y, z):
+    if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
+        raise ValueError("the zero quaternion is not an orientation")
+    b, c, d = {q_i}, {q_j}, {q_k}
+    middle = 2.0 * atan2(hypot(c, d), hypot(w, b))
+    half_sum = atan2(b, w)
+    half_diff = atan2(d, c)
+    return {first}, middle, {third}
+"""
+_TAIT_BRYAN = """\
+def angles_of(w, x, y, z):
+    if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
+        raise ValueError("the zero quaternion is not an orientation")
+    # The quaternion turned so the sequence reads as a proper Euler one; the middle
+    # angle is then the proper-Euler formula's less a quarter turn.
+    a, b, c, d = w - {q_j}, {q_i} + {q_k}, {q_j} + w, {q_k} - {q_i}
+    middle = 2.0 * atan2(hypot(c, d), hypot(a, b)) - quarter_turn
+    half_sum = atan2(b, a)
+    half_diff = atan2(d, c)
+    return {first}, middle, {third}
+"""
+
+
+def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool,
+                       intrinsic: bool) -> _AnglesOf:
+    """The quaternion-to-angles function of one sequence, written out for it.
 
     (i, j, k) is the extrinsic order (reversed for an intrinsic sequence), with
     k = 3 - i - j for proper Euler, and ``sign`` the permutation's parity.  The angles
-    come in sequence order, the first and third not yet wrapped to (-π, π].  Built
-    once per sequence so that a call (the joint solver makes one per target) is
-    a handful of float operations and atan2s: no parsing, no table look-ups.
+    come in sequence order, the first and third not yet wrapped to (-π, π].  Its kind's
+    conversion is compiled once per sequence with the components in place, so that a
+    call (the joint solver makes one per target) is a handful of float operations and
+    atan2s: no indexing, no multiplying by a sign, no branch on the order.
     """
-    atan2, hypot, quarter_turn = math.atan2, math.hypot, 0.5 * _PI
-    s = float(sign)  # float * float is the interpreter's fast path; float * int is not
-    # The third angle's sign, as a factor (a multiply is cheaper than a branch here).
-    third_sign = -1.0 if not proper and sign < 0 else 1.0
-
-    def proper_euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
-            raise ValueError("the zero quaternion is not an orientation")
-        q = (x, y, z)
-        b, c, d = q[i], q[j], q[k] * s
-        middle = 2.0 * atan2(hypot(c, d), hypot(w, b))
-        half_sum = atan2(b, w)
-        half_diff = atan2(d, c)
-        if intrinsic:
-            return half_sum + half_diff, middle, half_sum - half_diff
-        return half_sum - half_diff, middle, half_sum + half_diff
-
-    def tait_bryan(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-        if w == 0.0 and x == 0.0 and y == 0.0 and z == 0.0:
-            raise ValueError("the zero quaternion is not an orientation")
-        q = (x, y, z)
-        qi, qj, qk = q[i], q[j], q[k] * s
-        # The quaternion turned so the sequence reads as a proper Euler one; the middle
-        # angle is then the proper-Euler formula's less a quarter turn.
-        a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
-        middle = 2.0 * atan2(hypot(c, d), hypot(a, b)) - quarter_turn
-        half_sum = atan2(b, a)
-        half_diff = atan2(d, c)
-        if intrinsic:
-            return third_sign * (half_sum + half_diff), middle, half_sum - half_diff
-        return half_sum - half_diff, middle, third_sign * (half_sum + half_diff)
-
-    return proper_euler if proper else tait_bryan
+    names = ("x", "y", "z")
+    q_k = names[k] if sign > 0 else f"-{names[k]}"
+    summed, differed = "half_sum + half_diff", "half_sum - half_diff"
+    if not proper and sign < 0:
+        summed = f"-({summed})"
+    first, third = (summed, differed) if intrinsic else (differed, summed)
+    source = (_PROPER_EULER if proper else _TAIT_BRYAN).format(
+        q_i=names[i], q_j=names[j], q_k=q_k, first=first, third=third)
+    namespace: dict[str, Any] = {"atan2": math.atan2, "hypot": math.hypot,
+                                 "quarter_turn": 0.5 * _PI}
+    exec(compile(source, "<euler angles_of>", "exec"), namespace)
+    angles_of: _AnglesOf = namespace["angles_of"]
+    return angles_of

@@ -38,7 +38,6 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from functools import partial
 
 from gimbalctl.config.rig import PATHS
 from gimbalctl.errors import MotionError, UnreachableError
@@ -74,9 +73,11 @@ _END_SHORT = 1e-9
 _OVER_TOLERANCE = 1e-9  # a ratio to a limit this little over 1 is rounding, not an overshoot
 _SLOWDOWN = 0.98  # a segment over a limit slows 2% more than its overshoot asks: a margin
 _JERK_CHECK_STEP = 2e-3  # s between the checks of a jerk-limited plan against the limits
+_PIECE_INSIDE = 1e-6  # how far inside its piece of time (a share of it) a check is taken
 _PEAK_PROBES = 512  # samples of a jerk-limited plan its peak rates are found at
 _ARRIVAL_HALVINGS = 40  # bisection steps to the time a jerk-limited plan reaches a sample
 _JOINS = 32  # the points along a path tried for joining it from a moving start
+_TWIST_SHARE = 0.5  # the share of a jerk limit a path's third derivative may ask at a ceiling
 
 
 @dataclass(frozen=True, slots=True)
@@ -384,9 +385,11 @@ class JoinedMove:
         return _larger(self.lead.peak_accels, self.path.peak_accels)
 
     def state(self, t: float) -> JointState:
-        """Position, velocity and acceleration at ``t``."""
+        """Position, velocity and acceleration at ``t`` (at rest at the end)."""
         if t < self.lead.duration:
             return self.lead.state(t)
+        if t >= self.duration:
+            return JointState(self.final)
         return self.path.state(t - self.lead.duration + self.join)
 
     def sample(self, t: float) -> Joints:
@@ -573,30 +576,48 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     pts, qs, caps, waits = _distinct(joints, quats, speeds, pauses, speed)
     if len(pts) == 1:  # already there: at most a pause
         return _standstill(mode, pts[0], qs[0], waits[0])
-    window = jerk_window(model)
+    window = jerk_window(model, pts[0], pts[-1])
     pts, qs, caps, waits = _refined(pts, qs, caps, waits, _curve(pts, qs) if window else None)
     if window:  # the average over the window rests a dwell's whole time once it has passed
         waits = [w + window if w > 0 else 0.0 for w in waits]
     path = _Path.through(pts, qs, caps, waits)
     curve = _curve(pts, qs) if window else None
-    amax = [j.max_accel * _ACCEL_SHARE for j in model.joints]
+    amax = [(min(j.max_accel, j.max_jerk * window) if window else j.max_accel) * _ACCEL_SHARE
+            for j in model.joints]
     top = _ceilings(path, [j.max_speed for j in model.joints], amax)
+    if curve is not None:
+        top = _twist_ceilings(curve, [j.max_jerk * _TWIST_SHARE for j in model.joints], top)
     limits = [(j.max_speed, j.max_accel, j.max_jerk) for j in model.joints]
-    lower = partial(_plateaus, path, window) if window else _lowered
+    grip = [1.0] * path.segments
     for _ in range(_CHECKS):
-        sq = _swept(path, amax, top)
+        sq = _swept(path, amax, top, grip)
         plan, spans = _timed(mode, path, sq, curve, window)
-        overs = _overshoots(plan, spans, limits)
-        if not overs:
+        too_fast, too_hard = _overshoots(plan, spans, limits)
+        if not too_fast and not too_hard:
             break
-        top = lower(top, sq, overs)
+        if window:
+            top, grip = _eased(path, window, _lowered(top, sq, too_fast), grip, sq, too_hard)
+        else:
+            top = _lowered(top, sq, {i: max(too_fast.get(i, 0.0), too_hard.get(i, 0.0))
+                                     for i in too_fast.keys() | too_hard.keys()})
     return plan
 
 
-def jerk_window(model: GimbalModel) -> float:
-    """The seconds a jerk-limited path's timing is averaged over: the longest any joint takes
-    to ramp its acceleration from zero to its limit (zero when no joint has a jerk limit)."""
-    return max((j.max_accel / j.max_jerk for j in model.joints), default=0.0)
+def jerk_window(model: GimbalModel, start: Joints | None = None,
+                end: Joints | None = None) -> float:
+    """The seconds a jerk-limited path's timing is averaged over (zero when no joint has a
+    jerk limit): the longest any joint takes to ramp its acceleration from zero to what
+    it can use, its limit a, or on a move from ``start`` to ``end`` too short to reach
+    that, the peak of the time-optimal profile over its displacement d: (d/2j)^⅓.
+
+    The timing then accelerates a joint at most j times the window, so that the
+    average ramps it within the jerk limit.
+    """
+    ramps = [j.max_accel / j.max_jerk for j in model.joints]
+    if start is not None and end is not None:
+        ramps = [min(r, (abs(b - a) / (2.0 * j.max_jerk)) ** (1 / 3))
+                 for r, a, b, j in zip(ramps, start, end, model.joints, strict=True)]
+    return max(ramps, default=0.0)
 
 
 def _standstill(mode: str, point: Joints, quat: Quaternion, wait: float) -> PathMove:
@@ -687,16 +708,37 @@ def _ceiling(path: _Path, i: int, vmax: Sequence[float], amax: Sequence[float]) 
     return x
 
 
-def _swept(path: _Path, amax: Sequence[float], top: Sequence[float]) -> list[float]:
+def _twist_ceilings(curve: Curve, jmax: Sequence[float], top: Sequence[float]) -> list[float]:
+    """The ceilings ``top`` of a jerk-limited plan, lowered so that the curve's third
+    derivative on the segments either side of each sample asks no joint for more than
+    its share ``jmax`` of its jerk limit at speed ṡ: jerk = d³q/ds³·ṡ³ there, as the
+    acceleration is curvature·ṡ² (where the path turns sharply, next to the lock)."""
+    lowered = list(top)
+    n = len(curve.knots) - 1
+    for i in range(1, n):
+        for seg in (i - 1, i):
+            h = curve.knots[seg + 1] - curve.knots[seg]
+            for k in range(3):
+                twist = abs(curve.bends[seg + 1][k] - curve.bends[seg][k]) / h
+                if twist:
+                    lowered[i] = min(lowered[i], (jmax[k] / twist) ** (2 / 3))
+    return lowered
+
+
+def _swept(path: _Path, amax: Sequence[float], top: Sequence[float],
+           grip: Sequence[float]) -> list[float]:
     """ṡ² at each sample: at most ``top``, able to slow down for what comes (the backward
-    pass), from rest and accelerating within the joint limits (the forward pass)."""
+    pass), from rest and accelerating within the joint limits (the forward pass), on
+    each segment with at most its share ``grip[i]`` of the path acceleration they allow."""
     n = path.segments
     sq = list(top)
     for i in range(n - 1, -1, -1):
-        sq[i] = min(sq[i], sq[i + 1] + _sq_room(path, amax, i, sq[i + 1], -1.0) * path.lengths[i])
+        room = _sq_room(path, amax, i, sq[i + 1], -1.0) * grip[i]
+        sq[i] = min(sq[i], sq[i + 1] + room * path.lengths[i])
     sq[0] = 0.0
     for i in range(n):
-        sq[i + 1] = min(sq[i + 1], sq[i] + _sq_room(path, amax, i, sq[i], 1.0) * path.lengths[i])
+        sq[i + 1] = min(sq[i + 1], sq[i] + _sq_room(path, amax, i, sq[i], 1.0) * grip[i]
+                        * path.lengths[i])
     return sq
 
 
@@ -754,22 +796,25 @@ def _timed(mode: str, path: _Path, sq: Sequence[float], curve: Curve | None = No
 
 
 def _overshoots(plan: PathMove, spans: Sequence[tuple[float, float]],
-                limits: Sequence[tuple[float, float, float]]) -> dict[int, float]:
-    """The segments on which ``plan`` goes over a joint limit, each with how far: the
-    largest ratio of a joint's speed², acceleration or jerk^⅔ to its limit's (ṡ² scales
-    them alike), checked at ``_checks``."""
-    overs: dict[int, float] = {}
+                limits: Sequence[tuple[float, float, float]],
+                ) -> tuple[dict[int, float], dict[int, float]]:
+    """The segments on which ``plan`` goes over a joint's speed limit, and those on which
+    it goes over its acceleration or jerk limit, each with how far: the largest ratio of
+    speed², acceleration or jerk^⅔ to its limit's (ṡ² scales them alike), checked at
+    ``_checks``."""
+    speed: dict[int, float] = {}
+    motion: dict[int, float] = {}
     for t, segments in _checks(plan, spans):
         state, jerk = plan.motion(t) if isinstance(plan, SmoothPathMove) else (plan.state(t),
                                                                                 ZERO)
-        over = 1.0
-        for k, (v, a, j) in enumerate(limits):
-            over = max(over, (state.velocity[k] / v) ** 2, abs(state.acceleration[k]) / a,
-                       (abs(jerk[k]) / j) ** (2 / 3))
-        if over > 1.0 + _OVER_TOLERANCE:
-            for i in segments:
-                overs[i] = max(overs.get(i, 1.0), over)
-    return overs
+        fast = max((state.velocity[k] / v) ** 2 for k, (v, _, _) in enumerate(limits))
+        hard = max(max(abs(state.acceleration[k]) / a, (abs(jerk[k]) / j) ** (2 / 3))
+                   for k, (_, a, j) in enumerate(limits))
+        for over, found in ((fast, speed), (hard, motion)):
+            if over > 1.0 + _OVER_TOLERANCE:
+                for i in segments:
+                    found[i] = max(found.get(i, 1.0), over)
+    return speed, motion
 
 
 def _checks(plan: PathMove,
@@ -777,19 +822,23 @@ def _checks(plan: PathMove,
     """When ``plan`` is checked, each time with the segments an overshoot then is put down to.
 
     A PathMove: at ``_CHECK_FRACTIONS`` of each segment's time ``spans[i]``, the segment
-    itself.  A SmoothPathMove: every ``_JERK_CHECK_STEP``, the segments its timing moved on
-    over the window before (what the average is taken over).
+    itself.  A SmoothPathMove: just inside both ends of each piece of time between its
+    timing's sample times and those a window later (on each piece the averaged timing has
+    one jerk, where the joints' jerk peaks), and every ``_JERK_CHECK_STEP`` between; the
+    segments its timing moved on over the window before (what the average is taken over).
     """
     if not isinstance(plan, SmoothPathMove):
         return [(t0 + f * (t1 - t0) * (1 - _END_SHORT), range(i, i + 1))
                 for i, (t0, t1) in enumerate(spans) for f in _CHECK_FRACTIONS]
     ends = [t1 for _, t1 in spans]
-    count = math.ceil(plan.duration / _JERK_CHECK_STEP)
+    edges = sorted({*plan.times, *(t + plan.window for t in plan.times)})
     checks = []
-    for m in range(count + 1):
-        t = plan.duration * m / count
-        first = min(bisect.bisect_left(ends, t - plan.window), len(ends) - 1)
-        checks.append((t, range(first, min(bisect.bisect_left(ends, t), len(ends) - 1) + 1)))
+    for a, b in itertools.pairwise(edges):
+        count = max(1, math.ceil((b - a) / _JERK_CHECK_STEP))
+        for m in range(count + 1):
+            t = a + (b - a) * (_PIECE_INSIDE + (1 - 2 * _PIECE_INSIDE) * m / count)
+            first = min(bisect.bisect_left(ends, t - plan.window), len(ends) - 1)
+            checks.append((t, range(first, min(bisect.bisect_left(ends, t), len(ends) - 1) + 1)))
     return checks
 
 
@@ -803,34 +852,47 @@ def _lowered(top: Sequence[float], sq: Sequence[float], overs: dict[int, float])
     return lowered
 
 
-def _plateaus(path: _Path, window: float, top: Sequence[float], sq: Sequence[float],
-              overs: dict[int, float]) -> list[float]:
-    """The ceilings ``top`` of a jerk-limited plan lowered where it went over a limit.
+def _eased(path: _Path, window: float, top: Sequence[float], grip: Sequence[float],
+           sq: Sequence[float], overs: dict[int, float]) -> tuple[list[float], list[float]]:
+    """The ceilings ``top`` and acceleration shares ``grip`` of a jerk-limited plan, eased
+    where it went over a limit.
 
-    Mostly the jerk goes over where the timing turns its acceleration round
-    within one ``window`` (at a peak or a dip of its speed): cruising a window
-    there, the average ramps its acceleration to zero and on, each ramp within
-    the jerk limit.  So in each run of segments in ``overs``, the worst
-    overshoot's (the segments with the run's largest) speed extremum becomes
-    a plateau a window long, at the level the speed ṡ² ``sq`` there allows;
-    where it is monotone (the path's bends make the jerk), it is lowered by
-    its overshoot.  Both with ``_SLOWDOWN``.
+    In each run of segments in ``overs``, the worst overshoot's window (the
+    segments with the run's largest) is eased by what the speed ṡ² ``sq``
+    does there.  At a peak or a dip the timing turns its acceleration round
+    within a window, which the average ramps faster than the jerk allows:
+    the extremum becomes a plateau a window long (cruising there, the average
+    ramps its acceleration to zero and on, each ramp within the limit).  While
+    it speeds up or slows down, the path's bends add to the jerk of the
+    acceleration: the window's share of it is cut by the overshoot.  Cruising,
+    the speed is cut by it.  All with ``_SLOWDOWN``.
     """
-    lowered = list(top)
+    lowered, eased = list(top), list(grip)
     for run in _runs(sorted(overs)):
         worst = max(overs[i] for i in run)
         first = min(i for i in run if overs[i] == worst)
         last = max(i for i in run if overs[i] == worst) + 1
         inner = sq[first + 1:last] or [0.0]
+        moving = [x for x in sq[first:last + 1] if x > 0]
         if max(inner) > max(sq[first], sq[last]):
             span = _plateau(path, window, sq, inner.index(max(inner)) + first + 1, max)
         elif min(inner) < min(sq[first], sq[last]) and min(inner) > 0:
             span = _plateau(path, window, sq, inner.index(min(inner)) + first + 1, min)
+        elif min(moving) < max(moving) * _SLOWDOWN:
+            for i in range(first, last):
+                # (worst is a ratio of ṡ²: jerk^⅔), at most halved a round
+                eased[i] *= max(0.5, _SLOWDOWN / worst ** 1.5)
+            continue
         else:
-            span = (first, last, min(x for x in sq[first:last + 1]) / worst)
-        for i in range(span[0], span[1] + 1):
-            lowered[i] = min(lowered[i], span[2] * _SLOWDOWN)
-    return lowered
+            span = (first, last, min(moving) / worst)
+        lo, hi, level = span[0], span[1], span[2] * _SLOWDOWN
+        while lo > 0 and sq[lo - 1] > level:  # (no rise above it on the way in or out)
+            lo -= 1
+        while hi < len(sq) - 1 and sq[hi + 1] > level:
+            hi += 1
+        for i in range(lo, hi + 1):
+            lowered[i] = min(lowered[i], level)
+    return lowered, eased
 
 
 def _runs(indices: Sequence[int]) -> list[list[int]]:
@@ -849,7 +911,7 @@ def _plateau(path: _Path, window: float, sq: Sequence[float], at: int,
     """(first sample, last sample, ṡ²) of the plateau a window long around the speed's
     extremum at sample ``at``: grown a sample at a time on the side ``pick`` prefers
     (``max``: the faster, so a peak is cut as little as it must; ``min``: the slower), at
-    the lowest ṡ² it spans."""
+    the lowest ṡ² it spans but where the path stops (its ends, its dwells)."""
     lo = hi = at
     level = sq[at]
     n = path.segments
@@ -863,7 +925,7 @@ def _plateau(path: _Path, window: float, sq: Sequence[float], at: int,
             lo -= 1
         else:
             hi += 1
-        level = min(level, sq[lo], sq[hi])
+        level = min(level, *(x for x in (sq[lo], sq[hi]) if x > 0))
     return lo, hi, level
 
 

@@ -48,8 +48,9 @@ def assert_within_limits(model: GimbalModel, plan: Plan, start: JointState | Non
             rates.insert(0, start.velocity[j])
             accels.insert(0, start.acceleration[j])
         jerks = [(b - a) / dt for a, b in itertools.pairwise(accels)]
+        changes = [(b - a) / dt for a, b in itertools.pairwise(rates)]
         assert max(abs(r) for r in rates) <= joint.max_speed * 1.01
-        assert max(abs(b - a) / dt for a, b in itertools.pairwise(rates)) <= joint.max_accel * margin
+        assert max(abs(c) for c in changes) <= joint.max_accel * margin
         assert max(abs(x) for x in jerks) <= joint.max_jerk * margin
     assert plan.sample(plan.duration) == plan.final
 

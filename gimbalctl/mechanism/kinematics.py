@@ -186,14 +186,19 @@ class GimbalModel:
             # for the same two candidates; wherever it cannot tell cheaply (the faster
             # branch not inside the limits), that decides.
             pi = _PI
-            d1, d2, d3 = a1 - c1, a2 - c2, a3 - c3  # the first branch's turns
-            # Wrapped to [-π, π) with a modulo only when not already there (the rare case).
+            j1, j2, j3 = a1, a2, a3  # the first branch, and its turns:
+            d1, d2, d3 = a1 - c1, a2 - c2, a3 - c3
+            # Wrapped to [-π, π) with a modulo only when not already there (the rare case),
+            # and the joint then at that copy.
             if not _NEG_PI <= d1 < pi:
                 d1 = (d1 + pi) % _TWO_PI - pi
+                j1 = c1 + d1
             if not _NEG_PI <= d2 < pi:
                 d2 = (d2 + pi) % _TWO_PI - pi
+                j2 = c2 + d2
             if not _NEG_PI <= d3 < pi:
                 d3 = (d3 + pi) % _TWO_PI - pi
+                j3 = c3 + d3
             # Times: turn / speed.  The second branch turns each outer joint π - |d| the
             # short way, so its time there is the joint's half-turn time less the first's.
             w1, w2, w3, half1, half3 = self._time_factors
@@ -215,9 +220,8 @@ class GimbalModel:
                 if u_max < t_max or (u_max == t_max and
                                      u1 * u1 + u2 * u2 + u3 * u3 < t1 * t1 + t2 * t2 + t3 * t3):
                     d1 = d1 - pi if d1 >= 0.0 else d1 + pi
-                    d2 = f2
                     d3 = d3 - pi if d3 >= 0.0 else d3 + pi
-            j1, j2, j3 = c1 + d1, c2 + d2, c3 + d3
+                    j1, j2, j3 = c1 + d1, c2 + f2, c3 + d3
             # Inside the limits exactly: the faster branch is the answer.  (limits.within
             # also allows rounding slack; a joint in that slack goes the careful way,
             # which clamps it.)

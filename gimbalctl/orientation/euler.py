@@ -187,7 +187,10 @@ def angles_of(w, x, y, z):
         raise ValueError("the zero quaternion is not an orientation")
     # The quaternion turned so the sequence reads as a proper Euler one; the middle
     # angle is then the proper-Euler formula's less a quarter turn.
-    a, b, c, d = w - {q_j}, {q_i} + {q_k}, {q_j} + w, {q_k} - {q_i}
+    a = w - {q_j}
+    b = {q_i} + {q_k}
+    c = {q_j} + w
+    d = {q_k} - {q_i}
     middle = 2.0 * atan2(hypot(c, d), hypot(a, b)) - quarter_turn
     half_sum = atan2(b, a)
     half_diff = atan2(d, c)

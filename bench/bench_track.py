@@ -415,6 +415,7 @@ class Result(NamedTuple):
     rig: str
     passage: Passage
     other: bool  # started on the branch the nearest solution does not pick
+    past: bool  # started with the middle joint past its lock (tilt past 90°)
     commanded: float
     measured: float
     naive: float
@@ -480,13 +481,20 @@ def measure(rig: Rig, passage: Passage, case: Case, seed: int) -> Result:
     lag = _cached("lag", {**key, "code": _code_digest()},
                   lambda: {"lag_deg": max(ours(passage.far(rig))[1][case.first:])})
     commanded, measured = ours(case)
-    other = abs(case.start[1] - rig.model.solve(case.targets[0])[1]) > 1e-6
-    return Result(rig.name, passage, other,
+    q = case.targets[0]
+    other = abs(case.start[1] - rig.model.solve(q)[1]) > 1e-6
+    past = abs(_wrap(case.start[1] - rig.model.sequence.angles_of(q.w, q.x, q.y, q.z)[1])) > 1e-6
+    return Result(rig.name, passage, other, past,
                   max(commanded[case.first:]), max(measured[case.first:]),
                   max(naive(case)[case.first:]), float(best["optimum_deg"]),
                   float(best["bound_deg"]), float(lag["lag_deg"]),
                   recovery(measured, passage.closest), float(best["recovery_s"]),
                   str(best["guess"]), float(best["solve_s"]))
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` wrapped to [-π, π)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def _quantile(values: Sequence[float], p: float) -> float:
@@ -512,8 +520,10 @@ def _count(results: Sequence[Result], test: Callable[[Result], bool | None]) -> 
 
 def summary(title: str, results: Sequence[Result]) -> None:
     """The distributions and the targets for one group of passages."""
-    others = sum(1 for r in results if r.other)
-    print(f"{title}: {len(results)} passages ({others} started on the other branch)")
+    others, past = sum(r.other for r in results), sum(r.past for r in results)
+    print(f"{title}: {len(results)} passages, starting on the branch the nearest solution "
+          f"picks in {len(results) - others}, on the other in {others}; with the middle joint "
+          f"past its lock in {past}")
     print(f"  measured / optimal   {_spread([r.ratio(r.measured) for r in results])}")
     print(f"  commanded / optimal  {_spread([r.ratio(r.commanded) for r in results])}")
     for label, test in TARGETS:

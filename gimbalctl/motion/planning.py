@@ -230,8 +230,17 @@ class Curve:
         d1 = [(y1[k] - y0[k]) / h + ((3 * b * b - 1) * m1[k] - (3 * a * a - 1) * m0[k]) * h / 6
               for k in range(3)]
         d2 = [a * m0[k] + b * m1[k] for k in range(3)]
-        d3 = [(m1[k] - m0[k]) / h for k in range(3)]
-        return _trio(q), _trio(d1), _trio(d2), _trio(d3)
+        return _trio(q), _trio(d1), _trio(d2), self.twist(i)
+
+    def twist(self, i: int) -> Joints:
+        """The third derivative on segment ``i`` (constant along it)."""
+        h = self.knots[i + 1] - self.knots[i]
+        return _trio([(self.bends[i + 1][k] - self.bends[i][k]) / h for k in range(3)])
+
+    def twists_near(self, s: float) -> list[Joints]:
+        """The third derivatives of the segment at length ``s`` and of its neighbours."""
+        i = self.segment(s)[0]
+        return [self.twist(j) for j in range(max(i - 1, 0), min(i + 2, len(self.knots) - 1))]
 
 
 def _trio(v: Sequence[float]) -> Joints:
@@ -308,20 +317,26 @@ class SmoothPathMove(PathMove):
         s, sd, sdd, sddd = ((x - y) / self.window for x, y in zip(now, before, strict=True))
         return s, sd, sdd, sddd
 
-    def motion(self, t: float) -> tuple[JointState, Joints]:
-        """The joints' state at ``t`` and their jerk (rad/s³)."""
-        if t <= 0.0 or t >= self.duration:
-            return JointState(self.joints[0] if t <= 0.0 else self.joints[-1]), ZERO
-        s, sd, sdd, sddd = self._progress(t)
-        q, d1, d2, d3 = self.curve.at(s)
-        vel = [d1[k] * sd for k in range(3)]
-        acc = [d1[k] * sdd + d2[k] * sd * sd for k in range(3)]
-        jerk = [d1[k] * sddd + 3.0 * d2[k] * sd * sdd + d3[k] * sd ** 3 for k in range(3)]
-        return JointState(q, _trio(vel), _trio(acc)), _trio(jerk)
-
     def state(self, t: float) -> JointState:
         """Position, velocity and acceleration at ``t`` (at rest at the ends)."""
-        return self.motion(t)[0]
+        if t <= 0.0 or t >= self.duration:
+            return JointState(self.joints[0] if t <= 0.0 else self.joints[-1])
+        s, sd, sdd, _ = self._progress(t)
+        q, d1, d2, _ = self.curve.at(s)
+        return JointState(q, _trio([d1[k] * sd for k in range(3)]),
+                          _trio([d1[k] * sdd + d2[k] * sd * sd for k in range(3)]))
+
+    def jerk_near(self, t: float) -> Joints:
+        """Each joint's largest jerk (rad/s³, unsigned) at ``t`` with the curve's third
+        derivative of the segment there or either neighbour: the jerk steps where two
+        segments meet, which checks either side of that time would otherwise miss."""
+        if t <= 0.0 or t >= self.duration:
+            return ZERO
+        s, sd, sdd, sddd = self._progress(t)
+        _, d1, d2, _ = self.curve.at(s)
+        twists = self.curve.twists_near(s)
+        return _trio([max(abs(d1[k] * sddd + 3.0 * d2[k] * sd * sdd + d3[k] * sd ** 3)
+                          for d3 in twists) for k in range(3)])
 
     def orientation(self, t: float) -> Quaternion:
         """The camera orientation the path means at time ``t``."""
@@ -600,6 +615,10 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
         else:
             top = _lowered(top, sq, {i: max(too_fast.get(i, 0.0), too_hard.get(i, 0.0))
                                      for i in too_fast.keys() | too_hard.keys()})
+    else:
+        if window:  # the rounds ran out: slowed uniformly by its worst overshoot (ṡ²'s ratio)
+            worst = max((*too_fast.values(), *too_hard.values()))
+            plan = plan.stretched(plan.duration * math.sqrt(worst) / _SLOWDOWN)
     return plan
 
 
@@ -714,14 +733,11 @@ def _twist_ceilings(curve: Curve, jmax: Sequence[float], top: Sequence[float]) -
     its share ``jmax`` of its jerk limit at speed ṡ: jerk = d³q/ds³·ṡ³ there, as the
     acceleration is curvature·ṡ² (where the path turns sharply, next to the lock)."""
     lowered = list(top)
-    n = len(curve.knots) - 1
-    for i in range(1, n):
-        for seg in (i - 1, i):
-            h = curve.knots[seg + 1] - curve.knots[seg]
+    for i in range(1, len(curve.knots) - 1):
+        for twist in (curve.twist(i - 1), curve.twist(i)):
             for k in range(3):
-                twist = abs(curve.bends[seg + 1][k] - curve.bends[seg][k]) / h
-                if twist:
-                    lowered[i] = min(lowered[i], (jmax[k] / twist) ** (2 / 3))
+                if twist[k]:
+                    lowered[i] = min(lowered[i], (jmax[k] / abs(twist[k])) ** (2 / 3))
     return lowered
 
 
@@ -805,8 +821,8 @@ def _overshoots(plan: PathMove, spans: Sequence[tuple[float, float]],
     speed: dict[int, float] = {}
     motion: dict[int, float] = {}
     for t, segments in _checks(plan, spans):
-        state, jerk = plan.motion(t) if isinstance(plan, SmoothPathMove) else (plan.state(t),
-                                                                                ZERO)
+        state = plan.state(t)
+        jerk = plan.jerk_near(t) if isinstance(plan, SmoothPathMove) else ZERO
         fast = max((state.velocity[k] / v) ** 2 for k, (v, _, _) in enumerate(limits))
         hard = max(max(abs(state.acceleration[k]) / a, (abs(jerk[k]) / j) ** (2 / 3))
                    for k, (_, a, j) in enumerate(limits))
@@ -875,21 +891,22 @@ def _eased(path: _Path, window: float, top: Sequence[float], grip: Sequence[floa
         inner = sq[first + 1:last] or [0.0]
         moving = [x for x in sq[first:last + 1] if x > 0]
         if max(inner) > max(sq[first], sq[last]):
-            span = _plateau(path, window, sq, inner.index(max(inner)) + first + 1, max)
+            lo, hi, level = _plateau(path, window, sq, inner.index(max(inner)) + first + 1, max)
+            level *= _SLOWDOWN
+            while lo > 0 and sq[lo - 1] > level:  # (no rise above it on the way in or out)
+                lo -= 1
+            while hi < len(sq) - 1 and sq[hi + 1] > level:
+                hi += 1
         elif min(inner) < min(sq[first], sq[last]) and min(inner) > 0:
-            span = _plateau(path, window, sq, inner.index(min(inner)) + first + 1, min)
+            lo, hi, level = _plateau(path, window, sq, inner.index(min(inner)) + first + 1, min)
+            level *= _SLOWDOWN
         elif min(moving) < max(moving) * _SLOWDOWN:
             for i in range(first, last):
                 # (worst is a ratio of ṡ²: jerk^⅔), at most halved a round
                 eased[i] *= max(0.5, _SLOWDOWN / worst ** 1.5)
             continue
         else:
-            span = (first, last, min(moving) / worst)
-        lo, hi, level = span[0], span[1], span[2] * _SLOWDOWN
-        while lo > 0 and sq[lo - 1] > level:  # (no rise above it on the way in or out)
-            lo -= 1
-        while hi < len(sq) - 1 and sq[hi + 1] > level:
-            hi += 1
+            lo, hi, level = first, last, min(moving) / worst * _SLOWDOWN
         for i in range(lo, hi + 1):
             lowered[i] = min(lowered[i], level)
     return lowered, eased

@@ -42,6 +42,7 @@ from gimbalctl.errors import (
 )
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion import braking, trajectory
+from gimbalctl.motion.passage import Passage
 from gimbalctl.motion.tracking import Setpoint, joint_target
 from gimbalctl.motion.trajectory import JointState, Plan
 from gimbalctl.orientation.quaternion import Quaternion
@@ -82,6 +83,7 @@ class _Following:
     setpoint: Setpoint
     integrate: bool
     last: Joints | None = None  # the last reachable joint target
+    passage: Passage | None = None  # how the stream passes the lock
 
 
 Drive = _Moving | _Braking | _Following
@@ -188,8 +190,9 @@ class Controller:
         """Track ``setpoint`` (replacing whatever drives the joints)."""
         with self.lock:
             drive = self._drive
-            last = drive.last if isinstance(drive, _Following) else None
-            self._drive = _Following(setpoint, integrate, last)
+            last, passage = ((drive.last, drive.passage) if isinstance(drive, _Following)
+                             else (None, None))
+            self._drive = _Following(setpoint, integrate, last, passage)
 
     def rate_reference(self) -> Setpoint | None:
         """The running rate command, if one drives the joints."""
@@ -417,12 +420,16 @@ class Controller:
             self.brake()  # lapsed: hold, after slowing to a stop
             return self._next(now)
         setpoint = drive.setpoint.advanced(now) if drive.integrate else drive.setpoint
+        near, waits = self.state.position, not drive.integrate
+        passage = drive.passage or Passage()
+        way = passage.way_at(self.model, setpoint, now, near, self.state.velocity, self._hold,
+                             waits_at_limits=waits)
         try:
-            goal, rate = joint_target(self.model, setpoint, now, self.state.position, self._hold,
-                                      waits_at_limits=not drive.integrate)
+            goal, rate = joint_target(self.model, setpoint, now, near, self._hold,
+                                      waits_at_limits=waits, way=way)
             if drive.integrate and _round_the_back(goal, drive.last):
                 raise UnreachableError("the turn meets a joint limit")
-            self._drive = _Following(setpoint, drive.integrate, goal)
+            self._drive = _Following(setpoint, drive.integrate, goal, passage)
         except UnreachableError:
             # Beyond a limit: stay at the last reachable target; a rate command stops
             # turning where its reference meets the limit, instead of winding up.

@@ -15,7 +15,7 @@ Pure functions: a model and a time in, joint targets out.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 from gimbalctl.errors import UnreachableError
@@ -29,6 +29,8 @@ _AGREE = 0.5  # two steps of a stream are one motion when their rates differ by 
 _STREAM_GAP_S = 0.5  # setpoints further apart than this are not read as one stream
 _AHEAD_INTERVALS = 2.0  # a turning read off the stream is predicted this many intervals ahead
 _ZERO: tuple[float, float, float] = (0.0, 0.0, 0.0)
+THROUGH_BAND = math.radians(30.0)  # lock distance within which "through" holds the first joint
+WAYS = ("usual", "sweep", "through")  # how a target may pass the lock: see ``passage``
 
 
 Vector = tuple[float, float, float]
@@ -132,7 +134,7 @@ class Setpoint:
 
 
 def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints,
-                       spin: float) -> float:
+                       spin: float, way: str) -> float:
     """The orientation error (rad) a streamed target passing next to the lock may be missed by.
 
     A target turning at ``spin`` (rad/s) and passing a distance δ from the lock needs
@@ -140,10 +142,15 @@ def _passing_allowance(model: GimbalModel, target: Quaternion, near: Joints,
     nearer than asin(spin / their speed); holding one of them instead costs at most
     4 sin(δ/2) ≈ 2δ.  Allowed within twice that distance (the hold band at least),
     tapering to nothing over the outer half, so the joints meet the exact solution
-    without a step as the target moves away.
+    without a step as the target moves away.  ``way`` (see ``passage``): "sweep" allows
+    nothing (the exact solution all the way), "through" the whole THROUGH_BAND.
     """
+    if way == "sweep":
+        return 0.0
     delta = model.lock_distance(model.solve(target, near))
     band = max(HOLD_BAND, 2.0 * math.asin(min(1.0, spin / model.joints[0].max_speed)))
+    if way == "through":
+        band = max(band, THROUGH_BAND)
     edge = 0.5 * band
     if delta >= band:
         return 0.0
@@ -183,20 +190,13 @@ def _waiting_at_the_limit(model: GimbalModel, target: Quaternion, solved: Joints
     return solved
 
 
-def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
-                 hold_tolerance: float, *, waits_at_limits: bool = True
-                 ) -> tuple[Joints, Joints]:
-    """The joints that put the camera on ``setpoint`` at ``t``, and their velocity.
-
-    Solved near ``near`` (the commanded joints), so the joints never flip; the
-    velocity is the solver's change over a short look-ahead, the joints' share
-    of the setpoint's own turning.  UnreachableError when outside the limits.
-    ``waits_at_limits``: a target just past the first joint's limit is waited for
-    there (not for a rate command, whose turn stops at the limit instead).
-    """
-    target = setpoint.at(t)
+def _solver(model: GimbalModel, setpoint: Setpoint, target: Quaternion, near: Joints,
+            hold_tolerance: float, waits_at_limits: bool, way: str
+            ) -> Callable[[Quaternion, Joints], Joints]:
+    """How ``target`` and those a moment from it are solved: near the joints given, with
+    the passing allowance ``target`` has (see ``joint_goal``)."""
     allowance = _passing_allowance(model, target, near, math.sqrt(dot(setpoint.rate,
-                                                                      setpoint.rate)))
+                                                                      setpoint.rate)), way)
     tolerance = max(hold_tolerance, allowance)
 
     def solved(target: Quaternion, near: Joints) -> Joints:
@@ -205,6 +205,29 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
             return _waiting_at_the_limit(model, target, position, near)
         return position if allowance == 0.0 else _nearest_target(model, setpoint, target,
                                                                  position, near, allowance)
+    return solved
+
+
+def joint_goal(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
+               hold_tolerance: float, *, waits_at_limits: bool = True,
+               way: str = "usual") -> Joints:
+    """The joints that put the camera on ``setpoint`` at ``t``, solved near ``near`` (the
+    commanded joints), so the joints never flip.  UnreachableError when outside the
+    limits.  ``waits_at_limits``: a target just past the first joint's limit is waited for
+    there (not for a rate command, whose turn stops at the limit instead).  ``way``: how
+    a target next to the lock is passed (one of WAYS; ``passage`` chooses)."""
+    target = setpoint.at(t)
+    return _solver(model, setpoint, target, near, hold_tolerance, waits_at_limits,
+                   way)(target, near)
+
+
+def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
+                 hold_tolerance: float, *, waits_at_limits: bool = True,
+                 way: str = "usual") -> tuple[Joints, Joints]:
+    """``joint_goal`` and the joints' velocity there: the solver's change over a short
+    look-ahead, the joints' share of the setpoint's own turning."""
+    target = setpoint.at(t)
+    solved = _solver(model, setpoint, target, near, hold_tolerance, waits_at_limits, way)
     position = solved(target, near)
     if setpoint.rate == _ZERO or t >= setpoint.until:
         return position, _ZERO

@@ -107,6 +107,22 @@ def test_a_target_passing_next_to_the_lock_is_followed_and_caught_up(
     assert gimbal.model.within_limits(joints)
 
 
+def crossing(miss: float, speed: float, heading: float, roll: float = 0.0,
+             before: float = 25.0) -> tuple[Path_, tuple[float, float, float], float]:
+    """A target whose optical axis passes ``miss`` (deg) from straight down along a great
+    circle, heading ``heading`` at ``speed`` (deg/s) with the camera rolled ``roll`` about
+    it, from ``before`` degrees before the lock to 25° after: the path, its angular
+    velocity, and how long it takes."""
+    turn = Quaternion.from_axis_angle((0, 0, 1), R(heading))
+    across = turn.rotate((0.0, 1.0, 0.0))
+    mid = turn * Quaternion.from_axis_angle((1, 0, 0), R(miss)) * Quaternion.from_euler(
+        "ZYX", (0, 90, roll), degrees=True)
+    path: Path_ = lambda t: Quaternion.from_axis_angle(  # noqa: E731
+        across, R(speed) * t - R(before)) * mid
+    spin = (R(speed) * across[0], R(speed) * across[1], R(speed) * across[2])
+    return path, spin, R(before + 25.0) / R(speed)
+
+
 @pytest.mark.parametrize(("heading", "feed_forward"),
                          [(0.0, True), (135.0, True), (-100.0, True), (-100.0, False)])
 def test_a_fast_target_passing_wide_of_the_lock_is_passed_with_pan_across_its_path(
@@ -116,22 +132,63 @@ def test_a_fast_target_passing_wide_of_the_lock_is_passed_with_pan_across_its_pa
     # pan at 180°/s, and gimbalctl keeps about that (30° off with a fixed band of 5°;
     # without feed-forward, 28° before the turning was read off the stream).
     gimbal, _ = open_sim()
-    turn = Quaternion.from_axis_angle((0, 0, 1), R(heading))
-    across = turn.rotate((0.0, 1.0, 0.0))
-    mid = turn * Quaternion.from_axis_angle((1, 0, 0), R(5.0)) * Quaternion.from_euler(
-        "ZYX", (0, 90, 0), degrees=True)
-    path: Path_ = lambda t: Quaternion.from_axis_angle(across, R(60) * t - R(55)) * mid  # noqa: E731
+    path, spin, seconds = crossing(5.0, 60.0, heading, before=55.0)
     try:
         gimbal.goto(path(0.0))
-        omega = tuple(R(60) * a for a in across) if feed_forward else None
-        commanded, measured, _ = stream(gimbal, path, omega,  # type: ignore[arg-type]
-                                        1.33, settle=0.5)  # tilt 65° to 115°
+        commanded, measured, _ = stream(gimbal, path, spin if feed_forward else None,
+                                        seconds - R(30) / R(60), settle=0.5)  # tilt 65-115°
         joints = gimbal.joints
     finally:
         gimbal.close()
     assert commanded < 5.0 * 1.1
     assert measured < 5.0 * 1.1 + 0.4
     assert gimbal.model.within_limits(joints)
+
+
+@pytest.mark.parametrize(("miss", "speed", "heading", "roll", "hz", "was"), [
+    (4.298, 8.64, -81.51, -61.21, 10.0, 21.4),  # round on this branch: roll past its limit
+    (2.481, 12.12, 170.94, 75.08, 50.0, 12.1),
+])
+def test_a_passage_whose_way_round_meets_a_limit_is_passed_through_the_lock(
+        miss: float, speed: float, heading: float, roll: float, hz: float, was: float) -> None:
+    """Slow passages with the camera rolled: swinging the pan round keeps the joints on
+    their branch, but there the roll comes out past its limit (``was``: the error then, in
+    degrees, the pan swung back the whole way).  Rolled out beforehand, passing straight
+    through the lock is found to cost no more than the miss, and taken."""
+    gimbal, _ = open_sim()
+    path, spin, seconds = crossing(miss, speed, heading, roll, before=25.0 + 0.5 * speed)
+    try:
+        gimbal.goto(path(0.0))
+        commanded, _, last = stream(gimbal, path, spin, seconds, hz=hz, settle=0.5)
+        joints = gimbal.joints
+    finally:
+        gimbal.close()
+    assert commanded < miss * 1.05 + 0.1 < was
+    assert last < 0.5
+    assert gimbal.model.within_limits(joints)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_target_dithering_next_to_the_lock_is_held_without_swinging_round(seed: int) -> None:
+    """Setpoints 0.3° from the lock with 0.2° of noise each way, 50 a second, no rate: the
+    noise is not read as a passage (two steps seldom agree), so the pan stays put, where
+    a tracker chasing each setpoint's exact solution would swing it about."""
+    gimbal, _ = open_sim()
+    centre = Quaternion.from_euler("ZYX", (30, 89.7, 0), degrees=True)
+    rng = random.Random(seed)
+    pans, worst = [], 0.0
+    try:
+        gimbal.goto(centre)
+        for _ in range(150):
+            noise = tuple(rng.gauss(0.0, R(0.2)) for _ in range(3))
+            gimbal.follow(Quaternion.from_axis_angle(noise, math.hypot(*noise)) * centre)
+            gimbal.step(0.02)
+            pans.append(math.degrees(gimbal.commanded.position[0]))
+            worst = max(worst, gimbal.model.forward(gimbal.commanded.position).angle_to(centre))
+    finally:
+        gimbal.close()
+    assert max(abs(p - 30.0) for p in pans) < 5.0
+    assert math.degrees(worst) < 1.2
 
 
 def test_a_setpoint_lapses_and_the_gimbal_holds() -> None:

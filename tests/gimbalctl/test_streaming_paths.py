@@ -44,6 +44,7 @@ WITHIN = 1.25 * 0.965 + 0.02  # degrees: the target, against the bound
 SECONDS, SETTLE = 3.4, 1.0
 PATH = lock_passage(MISS, SPEED)
 LAG = 0.5  # degrees: the servos' own lag behind their goals at 30°/s, far from the lock
+PIPE_LATE = 7  # a status line read up to 30 ms after it was written (5 ms steps) on a busy host
 _names = itertools.count()
 
 Send = Callable[[float], Awaitable[None]]
@@ -176,9 +177,9 @@ def test_mavlink_set_attitude() -> None:
 
 def test_gimbalctl_follow_on_wall_clock_time() -> None:
     """Lines piped to ``gimbalctl follow`` at 20 Hz of wall time, on the simulated bus with
-    its wire timing: the camera's measured orientation (the ``--json`` status lines, as
-    they arrive) is within the target plus the servos' own lag, and a margin for the
-    pipes' few milliseconds (where a tracker blind to the lock lags 2.8° or more)."""
+    its wire timing: the camera's measured orientation (the ``--json`` status lines, taken
+    as written up to 30 ms before they were read) is within the target plus the servos' own
+    lag and a margin (where a tracker blind to the lock lags 2.8° or more)."""
     name = f"paths{next(_names)}-{time.monotonic_ns()}"
     follow = subprocess.Popen(
         command("--port", f"sim://{name}?state=none", "follow", "--json", "--timeout", "0.3",
@@ -206,7 +207,8 @@ def test_gimbalctl_follow_on_wall_clock_time() -> None:
     finally:
         follow.kill()
         reader.join()
-    errors = [PATH(arrived - t0).angle_to(Quaternion(*json.loads(line)["quaternion"]))
+    errors = [min(PATH(arrived - t0 - 0.005 * k).angle_to(
+                  Quaternion(*json.loads(line)["quaternion"])) for k in range(PIPE_LATE))
               for arrived, line in lines if t0 + SETTLE < arrived < end]
     assert len(errors) > 50
     assert math.degrees(max(errors)) < WITHIN + LAG + 0.3

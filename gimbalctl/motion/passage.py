@@ -1,0 +1,135 @@
+"""How a streamed target passes the lock: the way that keeps it nearest, found by rollout.
+
+Next to the lock there are three ways to pass a target (``tracking.WAYS``):
+
+- "usual": the tracker's own rule, the first joint held across the target's path while
+  that misses it by no more than the passing allowance, the exact solution elsewhere;
+- "sweep": the exact solution all the way, the first joint swinging round as fast as it
+  goes, the joints staying on their branch;
+- "through": the first joint held across the path for the whole passage, the middle
+  joint crossing its singular angle, so the joints come out on the other branch.
+
+Which is best depends on the passage, how fast and how near it goes, and where each
+leaves the joints against their limits: a sweep needs the first joint fast, and coming
+out on one branch or the other can put a joint past its limit.  Each way is rolled out
+over the target's predicted path (at its rate, the joints moving at most at their speed),
+and the usual way is left only for one clearly better (hysteresis: a noisy target does
+not dither between them), looked at again every RECHOOSE_S while the target is near the
+lock.  The rollouts are worked a few steps a control cycle (STEPS_PER_CYCLE), so no cycle
+takes much longer than another: a choice is made a few cycles after it was begun.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from gimbalctl.errors import UnreachableError
+from gimbalctl.mechanism.kinematics import GimbalModel, Joints
+from gimbalctl.motion.tracking import WAYS, Setpoint, joint_goal
+
+HORIZON_S = 2.0  # how far ahead a passage is rolled out
+STEP_S = 0.1  # the rollout's step
+NEAR_LOCK = math.radians(30.0)  # a target predicted to come this near the lock is passing it
+RECHOOSE_S = 0.2  # how often the way is looked at again
+STEPS_PER_CYCLE = 4  # rollout steps worked in one control cycle
+_BETTER = 0.6  # the usual way is left for one whose worst error is under this share of its own
+_MARGIN = math.radians(0.5)  # ... and this much less
+_SUBSTEPS = 5  # a joint's chase of its goal is worked out in this many steps of a rollout's
+
+
+class Passage:
+    """How a streamed target passes the lock: the way taken now (one of WAYS), and the
+    rollouts under way to choose it again.  One per stream; ``way_at`` every cycle."""
+
+    def __init__(self) -> None:
+        self.way = "usual"
+        self._trials: list[_Rollout] = []
+        self._next = -math.inf  # when the way is next looked at
+
+    def way_at(self, model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
+               speeds: Joints, hold_tolerance: float, *, waits_at_limits: bool = True) -> str:
+        """The way to pass the lock at ``t``, the joints at ``near`` turning at ``speeds``;
+        the rollouts worked on by STEPS_PER_CYCLE steps (begun anew every RECHOOSE_S while
+        the target turns towards the lock: see the module's docstring)."""
+        if not self._trials:
+            if t < self._next:
+                return self.way
+            self._next = t + RECHOOSE_S
+            ahead = replace(setpoint, until=math.inf)  # rolled out past the prediction's cap
+            if setpoint.rate == (0.0, 0.0, 0.0) or not _comes_near(model, ahead, t):
+                self.way = "usual"
+                return self.way
+            self._trials = [_Rollout(way, ahead, t, near, speeds) for way in WAYS]
+        budget = STEPS_PER_CYCLE
+        for trial in self._trials:
+            budget = trial.run(model, hold_tolerance, waits_at_limits, budget)
+        if budget > 0:  # every rollout done
+            worst = {trial.way: trial.worst for trial in self._trials}
+            best = min(WAYS, key=worst.__getitem__)
+            self.way = best if worst[best] <= _BETTER * worst["usual"] - _MARGIN else "usual"
+            self._trials = []
+        return self.way
+
+
+def _comes_near(model: GimbalModel, setpoint: Setpoint, t: float) -> bool:
+    """True when the target comes within NEAR_LOCK of the lock within the horizon."""
+    sequence = model.sequence
+    for k in range(round(HORIZON_S / STEP_S) + 1):
+        q = setpoint.at(t + k * STEP_S)
+        if sequence.lock_distance(sequence.angles_of(q.w, q.x, q.y, q.z)[1]) < NEAR_LOCK:
+            return True
+    return False
+
+
+class _Rollout:
+    """One way rolled out over the horizon, or until the target is out of the joints'
+    reach: each step's goal by that way, each joint chasing it within its speed and
+    acceleration (``_chase``); ``worst``: the largest error (rad) on the way."""
+
+    def __init__(self, way: str, setpoint: Setpoint, t: float, near: Joints,
+                 speeds: Joints) -> None:
+        self.way, self.setpoint, self.t = way, setpoint, t
+        self.state = list(zip(near, speeds, strict=True))
+        self.goal = near
+        self.steps = 0
+        self.left = round(HORIZON_S / STEP_S)
+        self.worst = 0.0
+
+    def run(self, model: GimbalModel, hold_tolerance: float, waits_at_limits: bool,
+            budget: int) -> int:
+        """Up to ``budget`` more steps; the budget left."""
+        while budget > 0 and self.steps < self.left:
+            budget -= 1
+            self.steps += 1
+            at = self.t + self.steps * STEP_S
+            joints = (self.state[0][0], self.state[1][0], self.state[2][0])
+            try:
+                ahead = joint_goal(model, self.setpoint, at, joints, hold_tolerance,
+                                   waits_at_limits=waits_at_limits, way=self.way)
+            except UnreachableError:
+                self.left = self.steps  # beyond the joints' reach from here on: ways alike
+                break
+            self.state = [_chase(p, v, g, (a - g) / STEP_S, joint.max_speed, joint.max_accel)
+                          for (p, v), g, a, joint in zip(self.state, self.goal, ahead,
+                                                         model.joints, strict=True)]
+            self.goal = ahead
+            joints = (self.state[0][0], self.state[1][0], self.state[2][0])
+            self.worst = max(self.worst, model.forward(joints).angle_to(self.setpoint.at(at)))
+        return budget
+
+
+def _chase(p: float, v: float, goal: float, speed: float, v_max: float,
+           a_max: float) -> tuple[float, float]:
+    """One joint's (position, velocity) after STEP_S chasing a goal that moves from
+    ``goal`` at ``speed``: in _SUBSTEPS, the velocity that would just stop on it at full
+    braking, reached within the acceleration limit (a time-optimal chase, to a step)."""
+    dt = STEP_S / _SUBSTEPS
+    for _ in range(_SUBSTEPS):
+        error = goal - p
+        wanted = speed + math.copysign(math.sqrt(2.0 * a_max * abs(error)), error)
+        wanted = max(-v_max, min(v_max, wanted))
+        v += max(-a_max * dt, min(a_max * dt, wanted - v))
+        p += v * dt
+        goal += speed * dt
+    return p, v

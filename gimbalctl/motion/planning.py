@@ -207,13 +207,15 @@ class Curve:
     samples (``knots``): its second derivative is continuous, so the joints'
     acceleration is too and their jerk bounded (the Hermite curve of a
     PathMove bends by steps at its samples).  ``bends[i]`` is the second
-    derivative at sample i.
+    derivative at sample i, ``twists[i]`` the third on segment i (constant
+    along it).
     """
 
     knots: tuple[float, ...]
     points: tuple[Joints, ...]
     quats: tuple[Quaternion, ...]
     bends: tuple[Joints, ...]
+    twists: tuple[Joints, ...]
 
     def segment(self, s: float) -> tuple[int, float]:
         """(segment, fraction of its length) at length ``s`` along the curve."""
@@ -230,17 +232,12 @@ class Curve:
         d1 = [(y1[k] - y0[k]) / h + ((3 * b * b - 1) * m1[k] - (3 * a * a - 1) * m0[k]) * h / 6
               for k in range(3)]
         d2 = [a * m0[k] + b * m1[k] for k in range(3)]
-        return _trio(q), _trio(d1), _trio(d2), self.twist(i)
+        return _trio(q), _trio(d1), _trio(d2), self.twists[i]
 
-    def twist(self, i: int) -> Joints:
-        """The third derivative on segment ``i`` (constant along it)."""
-        h = self.knots[i + 1] - self.knots[i]
-        return _trio([(self.bends[i + 1][k] - self.bends[i][k]) / h for k in range(3)])
-
-    def twists_near(self, s: float) -> list[Joints]:
+    def twists_near(self, s: float) -> Sequence[Joints]:
         """The third derivatives of the segment at length ``s`` and of its neighbours."""
         i = self.segment(s)[0]
-        return [self.twist(j) for j in range(max(i - 1, 0), min(i + 2, len(self.knots) - 1))]
+        return self.twists[max(i - 1, 0):i + 2]
 
 
 def _trio(v: Sequence[float]) -> Joints:
@@ -319,24 +316,23 @@ class SmoothPathMove(PathMove):
 
     def state(self, t: float) -> JointState:
         """Position, velocity and acceleration at ``t`` (at rest at the ends)."""
-        if t <= 0.0 or t >= self.duration:
-            return JointState(self.joints[0] if t <= 0.0 else self.joints[-1])
-        s, sd, sdd, _ = self._progress(t)
-        q, d1, d2, _ = self.curve.at(s)
-        return JointState(q, _trio([d1[k] * sd for k in range(3)]),
-                          _trio([d1[k] * sdd + d2[k] * sd * sd for k in range(3)]))
+        return self.motion(t)[0]
 
-    def jerk_near(self, t: float) -> Joints:
-        """Each joint's largest jerk (rad/s³, unsigned) at ``t`` with the curve's third
-        derivative of the segment there or either neighbour: the jerk steps where two
-        segments meet, which checks either side of that time would otherwise miss."""
+    def motion(self, t: float) -> tuple[JointState, Joints]:
+        """The state at ``t``, and each joint's largest jerk there (rad/s³, unsigned) with
+        the curve's third derivative of the segment there or either neighbour: the jerk
+        steps where two segments meet, which checks either side would otherwise miss."""
         if t <= 0.0 or t >= self.duration:
-            return ZERO
+            return JointState(self.joints[0] if t <= 0.0 else self.joints[-1]), ZERO
         s, sd, sdd, sddd = self._progress(t)
-        _, d1, d2, _ = self.curve.at(s)
+        q, d1, d2, _ = self.curve.at(s)
+        state = JointState(q, _trio([d1[k] * sd for k in range(3)]),
+                           _trio([d1[k] * sdd + d2[k] * sd * sd for k in range(3)]))
+        cube = sd * sd * sd
         twists = self.curve.twists_near(s)
-        return _trio([max(abs(d1[k] * sddd + 3.0 * d2[k] * sd * sdd + d3[k] * sd ** 3)
-                          for d3 in twists) for k in range(3)])
+        jerk = [max(abs(d1[k] * sddd + 3.0 * d2[k] * sd * sdd + d3[k] * cube) for d3 in twists)
+                for k in range(3)]
+        return state, _trio(jerk)
 
     def orientation(self, t: float) -> Quaternion:
         """The camera orientation the path means at time ``t``."""
@@ -591,7 +587,7 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     pts, qs, caps, waits = _distinct(joints, quats, speeds, pauses, speed)
     if len(pts) == 1:  # already there: at most a pause
         return _standstill(mode, pts[0], qs[0], waits[0])
-    window = jerk_window(model, pts[0], pts[-1])
+    window = jerk_window(model, pts)
     pts, qs, caps, waits = _refined(pts, qs, caps, waits, _curve(pts, qs) if window else None)
     if window:  # the average over the window rests a dwell's whole time once it has passed
         waits = [w + window if w > 0 else 0.0 for w in waits]
@@ -622,20 +618,20 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     return plan
 
 
-def jerk_window(model: GimbalModel, start: Joints | None = None,
-                end: Joints | None = None) -> float:
+def jerk_window(model: GimbalModel, points: Sequence[Joints] = ()) -> float:
     """The seconds a jerk-limited path's timing is averaged over (zero when no joint has a
     jerk limit): the longest any joint takes to ramp its acceleration from zero to what
-    it can use, its limit a, or on a move from ``start`` to ``end`` too short to reach
-    that, the peak of the time-optimal profile over its displacement d: (d/2j)^⅓.
+    it can use, its limit a, or on a path through ``points`` too short to reach that,
+    the peak of the time-optimal profile over the joint's range d on it: (d/2j)^⅓.
 
     The timing then accelerates a joint at most j times the window, so that the
     average ramps it within the jerk limit.
     """
     ramps = [j.max_accel / j.max_jerk for j in model.joints]
-    if start is not None and end is not None:
-        ramps = [min(r, (abs(b - a) / (2.0 * j.max_jerk)) ** (1 / 3))
-                 for r, a, b, j in zip(ramps, start, end, model.joints, strict=True)]
+    if points:
+        ramps = [min(r, ((max(p[k] for p in points) - min(p[k] for p in points))
+                         / (2.0 * j.max_jerk)) ** (1 / 3))
+                 for k, (r, j) in enumerate(zip(ramps, model.joints, strict=True))]
     return max(ramps, default=0.0)
 
 
@@ -734,7 +730,7 @@ def _twist_ceilings(curve: Curve, jmax: Sequence[float], top: Sequence[float]) -
     acceleration is curvature·ṡ² (where the path turns sharply, next to the lock)."""
     lowered = list(top)
     for i in range(1, len(curve.knots) - 1):
-        for twist in (curve.twist(i - 1), curve.twist(i)):
+        for twist in curve.twists[i - 1:i + 1]:
             for k in range(3):
                 if twist[k]:
                     lowered[i] = min(lowered[i], (jmax[k] / abs(twist[k])) ** (2 / 3))
@@ -777,8 +773,10 @@ def _curve(points: Sequence[Joints], quats: Sequence[Quaternion]) -> Curve:
     for a, b in itertools.pairwise(points):
         knots.append(knots[-1] + _length(a, b))
     columns = [_natural_bends(knots, [p[k] for p in points]) for k in range(3)]
-    return Curve(tuple(knots), tuple(points), tuple(quats),
-                 tuple(zip(columns[0], columns[1], columns[2], strict=True)))
+    bends = tuple(zip(columns[0], columns[1], columns[2], strict=True))
+    twists = tuple(_trio([(b[k] - a[k]) / (x1 - x0) for k in range(3)])
+                   for a, b, x0, x1 in zip(bends, bends[1:], knots, knots[1:], strict=False))
+    return Curve(tuple(knots), tuple(points), tuple(quats), bends, twists)
 
 
 def _timed(mode: str, path: _Path, sq: Sequence[float], curve: Curve | None = None,
@@ -821,8 +819,8 @@ def _overshoots(plan: PathMove, spans: Sequence[tuple[float, float]],
     speed: dict[int, float] = {}
     motion: dict[int, float] = {}
     for t, segments in _checks(plan, spans):
-        state = plan.state(t)
-        jerk = plan.jerk_near(t) if isinstance(plan, SmoothPathMove) else ZERO
+        state, jerk = plan.motion(t) if isinstance(plan, SmoothPathMove) else (plan.state(t),
+                                                                                ZERO)
         fast = max((state.velocity[k] / v) ** 2 for k, (v, _, _) in enumerate(limits))
         hard = max(max(abs(state.acceleration[k]) / a, (abs(jerk[k]) / j) ** (2 / 3))
                    for k, (_, a, j) in enumerate(limits))

@@ -891,9 +891,10 @@ def _eased(path: _Path, window: float, top: Sequence[float], grip: Sequence[floa
         if max(inner) > max(sq[first], sq[last]):
             lo, hi, level = _plateau(path, window, sq, inner.index(max(inner)) + first + 1, max)
             level *= _SLOWDOWN
-            while lo > 0 and sq[lo - 1] > level:  # (no rise above it on the way in or out)
+            # The peak's flanks above the plateau too: no rise above it on the way in or out.
+            while lo > 0 and level < sq[lo - 1] <= sq[lo]:
                 lo -= 1
-            while hi < len(sq) - 1 and sq[hi + 1] > level:
+            while hi < len(sq) - 1 and level < sq[hi + 1] <= sq[hi]:
                 hi += 1
         elif min(inner) < min(sq[first], sq[last]) and min(inner) > 0:
             lo, hi, level = _plateau(path, window, sq, inner.index(min(inner)) + first + 1, min)

@@ -12,7 +12,8 @@ Next to the lock there are three ways to pass a target (``tracking.WAYS``):
 Which is best depends on the passage, how fast and how near it goes, and where each
 leaves the joints against their limits: a sweep needs the first joint fast, and coming
 out on one branch or the other can put a joint past its limit.  Each way is rolled out
-over the target's predicted path (at its rate, the joints moving at most at their speed),
+over the target's predicted path (at its rate, as far as it turns AHEAD, each joint chasing
+its goal within its speed and acceleration),
 and the usual way is left only for one clearly better (hysteresis: a noisy target does
 not dither between them), looked at again every RECHOOSE_S while the target is near the
 lock.  The rollouts are worked a few steps a control cycle (STEPS_PER_CYCLE), so no cycle
@@ -28,12 +29,13 @@ from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.tracking import WAYS, Setpoint, joint_goal
 
-HORIZON_S = 2.0  # how far ahead a passage is rolled out
-STEP_S = 0.1  # the rollout's step
+AHEAD = math.radians(60.0)  # a passage is rolled out as far as the target turns this much
+HORIZON_S = (0.5, 8.0)  # ... in no less and no more time than these
+STEPS = 20  # a rollout's steps over that
 NEAR_LOCK = math.radians(30.0)  # a target predicted to come this near the lock is passing it
 RECHOOSE_S = 0.2  # how often the way is looked at again
 STEPS_PER_CYCLE = 4  # rollout steps worked in one control cycle
-_BETTER = 0.6  # the usual way is left for one whose worst error is under this share of its own
+_BETTER = 0.6  # the way taken is left for one whose worst error is under this share of its own
 _MARGIN = math.radians(0.5)  # ... and this much less
 _SUBSTEPS = 5  # a joint's chase of its goal is worked out in this many steps of a rollout's
 
@@ -57,26 +59,29 @@ class Passage:
                 return self.way
             self._next = t + RECHOOSE_S
             ahead = replace(setpoint, until=math.inf)  # rolled out past the prediction's cap
-            if setpoint.rate == (0.0, 0.0, 0.0) or not _comes_near(model, ahead, t):
+            spin = math.sqrt(sum(r * r for r in setpoint.rate))
+            step = min(max(AHEAD / spin, HORIZON_S[0]), HORIZON_S[1]) / STEPS if spin else 0.0
+            if spin == 0.0 or not _comes_near(model, ahead, t, step):
                 self.way = "usual"
                 return self.way
-            self._trials = [_Rollout(way, ahead, t, near, speeds) for way in WAYS]
+            self._trials = [_Rollout(way, ahead, t, step, near, speeds) for way in WAYS]
         budget = STEPS_PER_CYCLE
         for trial in self._trials:
             budget = trial.run(model, hold_tolerance, waits_at_limits, budget)
         if budget > 0:  # every rollout done
             worst = {trial.way: trial.worst for trial in self._trials}
             best = min(WAYS, key=worst.__getitem__)
-            self.way = best if worst[best] <= _BETTER * worst["usual"] - _MARGIN else "usual"
+            if worst[best] <= _BETTER * worst[self.way] - _MARGIN:
+                self.way = best
             self._trials = []
         return self.way
 
 
-def _comes_near(model: GimbalModel, setpoint: Setpoint, t: float) -> bool:
-    """True when the target comes within NEAR_LOCK of the lock within the horizon."""
+def _comes_near(model: GimbalModel, setpoint: Setpoint, t: float, step: float) -> bool:
+    """True when the target comes within NEAR_LOCK of the lock within STEPS of ``step``."""
     sequence = model.sequence
-    for k in range(round(HORIZON_S / STEP_S) + 1):
-        q = setpoint.at(t + k * STEP_S)
+    for k in range(STEPS + 1):
+        q = setpoint.at(t + k * step)
         if sequence.lock_distance(sequence.angles_of(q.w, q.x, q.y, q.z)[1]) < NEAR_LOCK:
             return True
     return False
@@ -87,13 +92,13 @@ class _Rollout:
     reach: each step's goal by that way, each joint chasing it within its speed and
     acceleration (``_chase``); ``worst``: the largest error (rad) on the way."""
 
-    def __init__(self, way: str, setpoint: Setpoint, t: float, near: Joints,
+    def __init__(self, way: str, setpoint: Setpoint, t: float, step: float, near: Joints,
                  speeds: Joints) -> None:
-        self.way, self.setpoint, self.t = way, setpoint, t
+        self.way, self.setpoint, self.t, self.step = way, setpoint, t, step
         self.state = list(zip(near, speeds, strict=True))
         self.goal = near
         self.steps = 0
-        self.left = round(HORIZON_S / STEP_S)
+        self.left = STEPS
         self.worst = 0.0
 
     def run(self, model: GimbalModel, hold_tolerance: float, waits_at_limits: bool,
@@ -102,7 +107,7 @@ class _Rollout:
         while budget > 0 and self.steps < self.left:
             budget -= 1
             self.steps += 1
-            at = self.t + self.steps * STEP_S
+            at = self.t + self.steps * self.step
             joints = (self.state[0][0], self.state[1][0], self.state[2][0])
             try:
                 ahead = joint_goal(model, self.setpoint, at, joints, hold_tolerance,
@@ -110,7 +115,8 @@ class _Rollout:
             except UnreachableError:
                 self.left = self.steps  # beyond the joints' reach from here on: ways alike
                 break
-            self.state = [_chase(p, v, g, (a - g) / STEP_S, joint.max_speed, joint.max_accel)
+            self.state = [_chase(p, v, g, (a - g) / self.step, self.step, joint.max_speed,
+                                 joint.max_accel)
                           for (p, v), g, a, joint in zip(self.state, self.goal, ahead,
                                                          model.joints, strict=True)]
             self.goal = ahead
@@ -119,12 +125,12 @@ class _Rollout:
         return budget
 
 
-def _chase(p: float, v: float, goal: float, speed: float, v_max: float,
+def _chase(p: float, v: float, goal: float, speed: float, step: float, v_max: float,
            a_max: float) -> tuple[float, float]:
-    """One joint's (position, velocity) after STEP_S chasing a goal that moves from
+    """One joint's (position, velocity) after ``step`` s chasing a goal that moves from
     ``goal`` at ``speed``: in _SUBSTEPS, the velocity that would just stop on it at full
     braking, reached within the acceleration limit (a time-optimal chase, to a step)."""
-    dt = STEP_S / _SUBSTEPS
+    dt = step / _SUBSTEPS
     for _ in range(_SUBSTEPS):
         error = goal - p
         wanted = speed + math.copysign(math.sqrt(2.0 * a_max * abs(error)), error)

@@ -145,16 +145,20 @@ def test_a_fast_target_passing_wide_of_the_lock_is_passed_with_pan_across_its_pa
     assert gimbal.model.within_limits(joints)
 
 
-@pytest.mark.parametrize(("miss", "speed", "heading", "roll", "hz", "was"), [
-    (4.298, 8.64, -81.51, -61.21, 10.0, 21.4),  # round on this branch: roll past its limit
-    (2.481, 12.12, 170.94, 75.08, 50.0, 12.1),
+@pytest.mark.parametrize(("miss", "speed", "heading", "roll", "hz", "was", "back"), [
+    (4.298, 8.64, -81.51, -61.21, 10.0, 21.4, 0.5),  # round on this branch: roll past its limit
+    (2.481, 12.12, 170.94, 75.08, 50.0, 12.1, 0.5),
+    # From the far branch: through, or round the back; still held 25° past the lock.
+    (1.138, 6.62, 5.27, -96.56, 20.0, 178.4, 1.0),
 ])
 def test_a_passage_whose_way_round_meets_a_limit_is_passed_through_the_lock(
-        miss: float, speed: float, heading: float, roll: float, hz: float, was: float) -> None:
+        miss: float, speed: float, heading: float, roll: float, hz: float, was: float,
+        back: float) -> None:
     """Slow passages with the camera rolled: swinging the pan round keeps the joints on
     their branch, but there the roll comes out past its limit (``was``: the error then, in
-    degrees, the pan swung back the whole way).  Rolled out beforehand, passing straight
-    through the lock is found to cost no more than the miss, and taken."""
+    degrees, the pan swung back the whole way).  Rolled out beforehand (as far as the
+    target turns 60°, however slow), passing straight through the lock is found to cost
+    no more than the miss, and taken, and kept while the usual way looks no better."""
     gimbal, _ = open_sim()
     path, spin, seconds = crossing(miss, speed, heading, roll, before=25.0 + 0.5 * speed)
     try:
@@ -164,7 +168,7 @@ def test_a_passage_whose_way_round_meets_a_limit_is_passed_through_the_lock(
     finally:
         gimbal.close()
     assert commanded < miss * 1.05 + 0.1 < was
-    assert last < 0.5
+    assert last < back
     assert gimbal.model.within_limits(joints)
 
 

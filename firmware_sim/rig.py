@@ -6,7 +6,6 @@ line's baud, with Return Delay Time 0.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 from firmware_sim.servo import SimServo
@@ -48,6 +47,8 @@ def default_rig() -> list[SimServo]:
 
 def rig_from_config(path: str | Path) -> tuple[list[SimServo], int]:
     """The servos of a gimbalctl config's ``[[axes]]`` at its ``bus.baudrate``, and that baud."""
+    import tomllib  # here: a rig from a spec (the usual one) needs no TOML parser
+
     with Path(path).open("rb") as f:
         config = tomllib.load(f)
     baudrate = config.get("bus", {}).get("baudrate", DEFAULT_BAUDRATE)

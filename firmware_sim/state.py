@@ -110,9 +110,9 @@ def _write(name: str, bus_state: dict[str, object], saved_at: float, *, durable:
     """Replace the state file in one rename; ``durable`` also survives a power cut."""
     path = state_path(name)
     path.parent.mkdir(parents=True, exist_ok=True)
-    import tempfile  # here: only saving needs it, and its import is slow
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    # A name of this process's and thread's own (not tempfile's: its import is slow).
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             json.dump({"saved_at": saved_at, "bus": bus_state}, f)

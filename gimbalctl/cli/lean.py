@@ -163,12 +163,17 @@ def _plain_status(args: Sequence[str]) -> tuple[dict[str, str], bool] | None:
 def _config_port(path: str | None) -> str | None:
     """bus.port of the config file at ``path`` (None: the built-in one), read without
     validating the rest; None when it cannot be read."""
-    import tomllib
-
-    from gimbalctl.config.source import builtin_text, read_text
+    from gimbalctl.config.builtin_data import builtin_data
+    from gimbalctl.config.source import read_text
 
     try:
-        port = tomllib.loads(builtin_text() if path is None else read_text(path))["bus"]["port"]
+        if path is None:
+            data: dict[str, Any] = builtin_data()
+        else:
+            import tomllib
+
+            data = tomllib.loads(read_text(path))
+        port = data["bus"]["port"]
     except (GimbalError, ValueError, KeyError, TypeError):  # (TOMLDecodeError: ValueError)
         return None
     return port if isinstance(port, str) else None

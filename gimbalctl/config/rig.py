@@ -10,13 +10,13 @@ from __future__ import annotations
 import math
 import os
 import sys
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 
 from gimbalctl.bounds import MAX_DURATION_S
+from gimbalctl.config.builtin_data import builtin_data
 from gimbalctl.config.models import ServoModel, WireProtocol, servo_model, wire_protocols
-from gimbalctl.config.source import builtin_text, chosen_config_file, chosen_port, read_text
+from gimbalctl.config.source import chosen_config_file, chosen_port, read_text
 from gimbalctl.debuglog import DebugLog
 from gimbalctl.errors import ConfigError
 
@@ -459,6 +459,8 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
 def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, object]:
     """The TOML file at ``path`` (see read_text)."""
     text = read_text(path, what)
+    import tomllib  # here: the built-in config needs no parser (builtin_data)
+
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -474,7 +476,7 @@ def load_config(path: str | os.PathLike[str]) -> GimbalConfig:
 
 def default_config() -> GimbalConfig:
     """The built-in simulated gimbal (three XM430-W350 on sim://default)."""
-    return parse_config(tomllib.loads(builtin_text()), BUILTIN_SOURCE)
+    return parse_config(builtin_data(), BUILTIN_SOURCE)
 
 
 def resolve_config(path: str | None = None, port: str | None = None,

@@ -1,8 +1,9 @@
 """Start-up: ``--help`` is printed without click, and with click lists the commands without
 importing them; each command imports only what it uses, and neither the stored help nor the
-command list can drift from what click and the commands themselves say.
+command list nor the stored built-in config can drift from what they are made from.
 
-``python -m tests.gimbalctl.test_cli_startup`` writes gimbalctl/cli/help_text.py anew.
+``python -m tests.gimbalctl.test_cli_startup`` writes gimbalctl/cli/help_text.py and
+gimbalctl/config/builtin_data.py anew.
 """
 
 from __future__ import annotations
@@ -11,8 +12,11 @@ import copy
 import importlib
 import os
 import pkgutil
+import pprint
 import subprocess
 import sys
+import tomllib
+from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -22,6 +26,8 @@ import gimbalctl.cli
 from gimbalctl.cli import help_text
 from gimbalctl.cli.app import cli
 from gimbalctl.cli.lean import help_width
+from gimbalctl.config import builtin_data
+from gimbalctl.config.source import builtin_text
 
 from . import cli_runner
 
@@ -122,11 +128,30 @@ def help_text_source() -> str:
     return f"{HELP_TEXT_DOC}\nWIDTH = {width}\nTEXT = (\n{body}\n)\n"
 
 
-def test_the_stored_help_is_what_click_writes() -> None:
-    path = Path(help_text.__file__)
-    assert path.read_text(encoding="utf-8") == help_text_source(), (
-        "gimbalctl --help has changed: python -m tests.gimbalctl.test_cli_startup writes "
-        f"{path.name} anew")
+BUILTIN_DATA_DOC = '''"""builtin.toml as tomllib reads it, so that the built-in config needs no
+TOML parser at start-up (``config.rig.default_config``, ``cli.lean``).  Generated; a test
+fails when the two differ (tests/gimbalctl/test_cli_startup.py, which writes it anew).
+"""
+'''
+
+
+def builtin_data_source() -> str:
+    """gimbalctl/config/builtin_data.py as it must read: builtin.toml's tables now."""
+    lines = pprint.pformat(tomllib.loads(builtin_text()), width=88, sort_dicts=False)
+    body = "\n           ".join(lines.splitlines())
+    return (f"{BUILTIN_DATA_DOC}\n\ndef builtin_data() -> dict[str, object]:\n"
+            f'    """builtin.toml\'s tables, made anew for each call."""\n    return {body}\n')
+
+
+@pytest.mark.parametrize(("module", "source", "what"), [
+    (help_text, help_text_source, "gimbalctl --help"),
+    (builtin_data, builtin_data_source, "builtin.toml")])
+def test_the_stored_help_and_built_in_config_are_what_they_are_made_from(
+        module: object, source: Callable[[], str], what: str) -> None:
+    path = Path(getattr(module, "__file__", ""))
+    assert path.read_text(encoding="utf-8") == source(), (
+        f"{what} has changed: python -m tests.gimbalctl.test_cli_startup writes {path.name} "
+        "anew")
 
 
 @pytest.mark.parametrize("args", [(), ("--help",), ("-h",)])
@@ -181,6 +206,7 @@ STATUS_NEEDS_NONE_OF = {
     "ruckig", "gimbalctl.motion.planning", "gimbalctl.motion.keyframes",
     "gimbalctl.orientation.frames",
     "statistics", "csv", "tempfile", "importlib.resources", "hashlib", "socket", "difflib",
+    "tomllib",  # (the built-in config is stored as data)
     "scservo_sdk", "aiohttp", "pymavlink", "tomlkit", "gimbalctl.serve.server",
     "gimbalctl.cli.moves", "gimbalctl.cli.servo", "gimbalctl.cli.admin", "gimbalctl.serve.remote",
     "gimbalctl.cli.follow", "firmware_sim.pty", "firmware_sim.tcp", "firmware_sim.server",
@@ -286,3 +312,4 @@ def test_a_program_calling_main_keeps_its_collector_as_it_is(
 
 if __name__ == "__main__":
     Path(help_text.__file__).write_text(help_text_source(), encoding="utf-8")
+    Path(builtin_data.__file__).write_text(builtin_data_source(), encoding="utf-8")

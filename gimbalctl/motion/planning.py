@@ -583,6 +583,11 @@ def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],
     between the samples, and the segments it takes over a limit slowed, until
     none is (at most ``_CHECKS`` rounds).  Repeated samples are dropped;
     ``pauses[i]`` > 0 stops at sample i and stays that long (a dwell).
+
+    Where a joint has a jerk limit the plan is a SmoothPathMove: on the C2
+    curve through the samples, that timing averaged over ``jerk_window``; the
+    checks then cover the jerk too, and ease the timing where it goes over
+    (``_eased``); should the rounds run out, the plan is slowed uniformly.
     """
     pts, qs, caps, waits = _distinct(joints, quats, speeds, pauses, speed)
     if len(pts) == 1:  # already there: at most a pause

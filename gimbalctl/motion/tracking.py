@@ -98,6 +98,7 @@ class Setpoint:
     given: bool = True
     seen: Vector = _ZERO
     until: float = math.inf
+    interval: float = 0.0  # s since the setpoint before, in a stream
 
     @classmethod
     def make(cls, orientation: Quaternion, rate: Sequence[float] | None, frame: str,
@@ -112,7 +113,9 @@ class Setpoint:
 
     def after(self, previous: Setpoint | None) -> Setpoint:
         """This setpoint, given without a rate, turning as the stream does: at the rate of
-        its step from ``previous`` when that agrees with the step before (else still)."""
+        its step from ``previous`` when that agrees with the step before (else still),
+        predicted _AHEAD_INTERVALS of the longer of the last two intervals ahead (a stream's
+        intervals vary: one sent late is not a stop)."""
         if self.given or previous is None or previous.given:
             return self
         dt = self.since - previous.since
@@ -120,9 +123,9 @@ class Setpoint:
             return self
         seen = _turning(previous.orientation, self.orientation, dt)
         if not _agree(seen, previous.seen):
-            return replace(self, seen=seen)
-        return replace(self, rate=seen, frame="base", seen=seen,
-                       until=self.since + _AHEAD_INTERVALS * dt)
+            return replace(self, seen=seen, interval=dt)
+        return replace(self, rate=seen, frame="base", seen=seen, interval=dt,
+                       until=self.since + _AHEAD_INTERVALS * max(dt, previous.interval))
 
     def at(self, t: float) -> Quaternion:
         """The target orientation at time ``t``, predicted at its rate."""

@@ -106,3 +106,14 @@ def test_setpoints_far_apart_in_time_are_not_one_stream() -> None:
     q, rate = Quaternion.identity(), (0.0, 0.0, 0.2)
     last = streamed(q, rate, [0.0, 0.6, 1.2])
     assert last is not None and last.rate == (0.0, 0.0, 0.0)
+
+
+@given(unit_quaternions(), rates, st.floats(0.005, 0.15))
+def test_a_short_interval_after_a_long_one_is_not_read_as_a_stop(
+        q: Quaternion, rate: tuple[float, float, float], a: float) -> None:
+    """Setpoints 3a then a apart (a stream's intervals vary, as on a 10 ms loop a 20 ms
+    stream arrives 10, 20 or 30 ms apart): the turning goes on past the next one's usual
+    time, to twice the longer interval."""
+    last = streamed(q, rate, [0.0, 3 * a, 4 * a])
+    assert last is not None and last.until == pytest.approx(10 * a)
+    assert last.at(9 * a).angle_to(turned_at(q, rate, "base", 9 * a)) < 1e-6

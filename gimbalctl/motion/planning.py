@@ -397,10 +397,10 @@ class JoinedMove:
 
     def state(self, t: float) -> JointState:
         """Position, velocity and acceleration at ``t`` (at rest at the end)."""
-        if t < self.lead.duration:
-            return self.lead.state(t)
         if t >= self.duration:
             return JointState(self.final)
+        if t < self.lead.duration:
+            return self.lead.state(t)
         return self.path.state(t - self.lead.duration + self.join)
 
     def sample(self, t: float) -> Joints:

@@ -153,6 +153,25 @@ def test_a_moving_start_joins_the_orientation_path(velocity: tuple[float, float,
     assert plan.duration >= plan.path.duration - 1e-9
 
 
+@pytest.mark.parametrize("sequence", INTRINSIC)
+def test_a_moving_start_joins_on_every_sequence(sequence: str) -> None:
+    """Moving at up to half the speed limit, accelerating, next to the lock and clear of it."""
+    model = rig(sequence, turn=360)
+    rng = random.Random(sequence)
+    for start, goal in moves(sequence, 1)[:2]:
+        state = JointState(start, (R(rng.uniform(-90, 90)), R(rng.uniform(-90, 90)),
+                                   R(rng.uniform(-90, 90))), (R(rng.uniform(-300, 300)), 0.0, 0.0))
+        try:
+            plan = plan_move(model, state, model.forward(goal), mode="orientation",
+                             hold_tolerance=HOLD)
+        except UnreachableError:
+            continue
+        assert isinstance(plan, JoinedMove)
+        assert plan.state(0.0).velocity == pytest.approx(state.velocity, abs=1e-9)
+        assert_within_limits(model, plan, start=state)
+        assert model.forward(plan.final).angle_to(model.forward(goal)) <= 1e-9
+
+
 def test_a_moving_start_that_can_join_in_time_keeps_the_asked_duration() -> None:
     model = rig(turn=360)
     start = JointState((0.1, 0.2, 0.0), (R(20), R(-10), 0.0))

@@ -29,8 +29,10 @@ picks or on the other one where that is within the limits, with and without rate
 feed-forward, setpoints at 10, 20 or 50 Hz with ±20 % seeded jitter on each interval;
 drawn again where the rig cannot reach the whole path.  It prints per rig and overall the
 distribution of measured/optimal and commanded/optimal (denominators at least 0.02°), how
-many passages meet the targets, the worst passages, and naive decomposition beside them.
-``--quick``: the first 12 passages of the family.
+many passages meet the targets, the worst passages, and naive decomposition beside them;
+then the tracking step's CPU per control cycle (the way to pass the lock, the joint target,
+the trajectory step), the family's passages replayed at the loop's rate, beside the loop's
+period.  ``--quick``: the first 12 passages of the family.
 
 The optima, bounds and the far-from-lock lags (the measured error of a pan about the first
 axis at the passage's speed and stream, 60° from the lock, on the same rig) are cached in
@@ -66,6 +68,8 @@ from gimbalctl.config.source import builtin_text
 from gimbalctl.errors import UnreachableError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
+from gimbalctl.motion.passage import Passage as Way
+from gimbalctl.motion.tracking import Setpoint, joint_target
 from gimbalctl.motion.trajectory import JointState, track
 from gimbalctl.orientation.quaternion import AXES, Vector
 from gimbalctl.orientation.targets import JointAngles
@@ -558,12 +562,49 @@ def worst(results: Sequence[Result], n: int = 5) -> None:
         print(_row(r) + f"  ({r.measured - 1.25 * r.optimum - r.lag:+.3f}°)")
 
 
+def tracking_cost(cases: Iterable[Case]) -> list[float]:
+    """CPU seconds of each control cycle's tracking step (the way to pass the lock, the
+    joint target and the trajectory step onto it, as the loop works them), replaying each
+    case at the loop's rate: setpoints as the case streams them, the joints as commanded."""
+    costs = []
+    for case in cases:
+        model = case.rig.model
+        hold = math.radians(case.rig.config.control.singular_tolerance_deg)
+        state, way, setpoint = JointState(case.start), Way(), None
+        for k in range(case.n):
+            t = k * DT
+            if k in case.sends:
+                setpoint = Setpoint.make(case.targets[k], case.omega, "base", t,
+                                         1.0).after(setpoint)
+            if setpoint is None:
+                continue
+            began = time.thread_time()
+            how = way.way_at(model, setpoint, t, state.position, state.velocity, hold)
+            try:
+                goal, rate = joint_target(model, setpoint, t, state.position, hold, way=how)
+            except UnreachableError:
+                goal, rate = state.position, (0.0, 0.0, 0.0)
+            state = track(model, state, goal, rate, DT)
+            costs.append(time.thread_time() - began)
+    return costs
+
+
+def report_cost(cases: Sequence[Case]) -> None:
+    """The tracking step's CPU per cycle beside the loop's period (target: p99 <= 1 ms)."""
+    costs = sorted(tracking_cost(cases))
+    print(f"tracking step CPU per cycle over {len(costs)} cycles of {len(cases)} passages: "
+          f"median {1e3 * _quantile(costs, 0.5):.3f} ms, p99 {1e3 * _quantile(costs, 0.99):.3f}"
+          f" ms, max {1e3 * costs[-1]:.3f} ms, against the loop's {1e3 * DT:g} ms period "
+          "(target: p99 <= 1 ms)")
+
+
 def run_family(n: int, seed: int) -> None:
     """Every passage measured, then the summaries per rig and overall."""
     began = time.perf_counter()
     all_rigs = rigs()
     results = []
-    for i, (rig, passage, case) in enumerate(family(n, seed, all_rigs)):
+    passages = family(n, seed, all_rigs)
+    for i, (rig, passage, case) in enumerate(passages):
         results.append(measure(rig, passage, case, seed))
         if (i + 1) % 20 == 0:
             print(f"  {i + 1} of {n} passages, {time.perf_counter() - began:.0f} s",
@@ -578,6 +619,7 @@ def run_family(n: int, seed: int) -> None:
     print(f"optima: solve {_spread([r.solve_s for r in results])} s (up to 4 guesses, "
           "when not cached); won from " + ", ".join(f"{g} {k}" for g, k in wins.most_common()))
     worst(results)
+    report_cost([case for _, _, case in passages])
     print(f"ran in {time.perf_counter() - began:.1f} s")
 
 

@@ -23,6 +23,7 @@ acceleration limit, and then raises.
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
@@ -70,6 +71,8 @@ class GimbalStatus:
     name: str = ""  # the rig's, as its config names it
     recording: str | None = None  # the file the loop's telemetry is written to
     recording_error: str | None = None  # why the last recording stopped by itself
+    stabilise: str = "off"  # what the stabiliser does (gimbalctl.motion.stabilise.STATES)
+    earth: Quaternion | None = None  # the camera in the earth frame, with a fresh base feed
 
 
 class Stoppable(Protocol):
@@ -182,7 +185,8 @@ class Gimbal:
                     # A port in simulated time brings its clock: moves take no wall time.
                     clock = self._clock or self.bus.bus.port_clock or SystemClock()
                     self._driver = Driver(self.model, self.bus, self.config.control, clock,
-                                          self.bus.telemetry())  # a faulted one reports
+                                          self.bus.telemetry(),  # a faulted one reports
+                                          self.config.stabilise)
         return self._driver
 
     @property
@@ -243,13 +247,18 @@ class Gimbal:
             joints = _joints(servos)
             if control is not None:
                 control.measured = joints
+        q = self.model.forward(joints)
+        earth, stabilise = None, "waiting" if self.config.stabilise.enabled else "off"
         if control is not None:
             loop = control.timer.stats()
+            with control.lock:
+                now = control.clock.monotonic()
+                earth = control.stabiliser.earth(q, now)
+                stabilise = control.stabiliser.state(now)
         else:
             from gimbalctl.control.timing import LoopTimer
 
             loop = LoopTimer(self.config.control.rate_hz).stats()
-        q = self.model.forward(joints)
         recording = self._recording
         return GimbalStatus(
             orientation=q, euler=q.as_euler(self.model.sequence.text),
@@ -258,7 +267,8 @@ class Gimbal:
             lock_distance=self.model.lock_distance(joints),
             servos=servos, loop=loop, bus=self.bus.stats, name=self.config.name,
             recording=str(recording.path) if recording and recording.active else None,
-            recording_error=recording.error if recording else None)
+            recording_error=recording.error if recording else None, stabilise=stabilise,
+            earth=earth)
 
     # -- moving ------------------------------------------------------------------------
 
@@ -323,6 +333,42 @@ class Gimbal:
     def torque(self, on: bool) -> None:
         """Switch every servo's torque on or off (on: holding where each joint is)."""
         self._drive.servos.torque(on)
+
+    # -- a moving base -----------------------------------------------------------------
+
+    def base(self, attitude: Quaternion, angular_velocity: Sequence[float] | None = None,
+             stamp: float | None = None) -> bool:
+        """A sample of the base's attitude: its orientation in the earth frame (z up, x
+        along the feed's zero heading), turning at ``angular_velocity`` (rad/s about the
+        earth's axes; None: differenced from the samples), true at ``stamp`` (on
+        ``clock``; None: now).  While samples keep coming (within the config's
+        ``stabilise.stale_after_s``) targets are held in the earth frame per the
+        ``[stabilise]`` table (see gimbalctl.motion.stabilise).  False for a sample no
+        newer than the last; ValueError for one that is no orientation."""
+        from gimbalctl.motion.tracking import vector
+
+        if not (math.isfinite(attitude.norm()) and attitude.norm() > 0.0):
+            raise ValueError("the base's attitude is not an orientation (zero or not finite)")
+        rate = None if angular_velocity is None else vector(angular_velocity,
+                                                            "the base's angular velocity")
+        control = self._drive.control
+        t = control.clock.monotonic() if stamp is None else stamp
+        if not math.isfinite(t):
+            raise ValueError(f"the base's attitude stamp must be finite, not {t}")
+        return control.base(attitude, rate, t)
+
+    def stabilise(self, on: bool | None = None, yaw: str | None = None) -> str:
+        """Switch holding the camera in the earth frame on or off, and its yaw to "follow"
+        (turning with the base) or "lock" (held to the feed's zero heading); None leaves
+        either as it is.  Returns what the stabiliser does now (one of
+        gimbalctl.motion.stabilise.STATES)."""
+        from gimbalctl.config.rig import AXIS_MODES
+
+        if yaw is not None and yaw not in AXIS_MODES:
+            raise ValueError(f"yaw {yaw!r} is not one of {', '.join(AXIS_MODES)}")
+        control = self._drive.control
+        control.stabilise(on, yaw)
+        return control.stabiliser.state(control.clock.monotonic())
 
     # -- running the loop --------------------------------------------------------------
 

@@ -32,6 +32,7 @@ SANE_RANGES = {
     "tolerance_deg": (1e-3, 45.0), "move_timeout_s": (0.1, MAX_DURATION_S),
     "following_error_deg": (1e-2, 360.0), "singular_tolerance_deg": (1e-6, 10.0),
     "follow_timeout_s": (1e-2, 3600.0), "status_hz": (0.1, 1000.0),
+    "stale_after_s": (1e-2, 10.0), "ease_s": (1e-2, 60.0),
 }
 """(low, high) of each positive number a config holds: outside is a typo, not a rig."""
 
@@ -138,6 +139,36 @@ class MavlinkConfig:
     component_id: int = 154
     status_hz: float = 10.0
     home: tuple[float, float, float] | None = None
+    autopilot: tuple[int, int] | None = None  # None: (system_id, 1), MAV_COMP_ID_AUTOPILOT1
+    mount_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def autopilot_ids(self) -> tuple[int, int]:
+        """The system and component whose attitude is trusted: the autopilot's."""
+        return self.autopilot or (self.system_id, 1)
+
+
+STABILISE_AXES = ("roll", "pitch", "yaw")
+AXIS_MODES = ("lock", "follow")
+
+
+@dataclass(frozen=True, slots=True)
+class StabiliseConfig:
+    """The optional [stabilise] table: holding the camera in the earth frame from a feed
+    of the base's attitude (``Gimbal.base``, the API's, MAVLink's autopilot state).
+
+    Each axis is "lock" (held to the horizon, or for yaw to the earth's zero heading)
+    or "follow" (turns with the base); all three "follow" is the FPV camera.  A feed
+    older than ``stale_after_s`` is stale: the camera eases to the base-relative target
+    over ``ease_s``, and back when the feed returns.
+    """
+
+    enabled: bool = True
+    roll: str = "lock"
+    pitch: str = "lock"
+    yaw: str = "follow"
+    stale_after_s: float = 0.2
+    ease_s: float = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,6 +182,7 @@ class GimbalConfig:
     source: str = field(default="<config>", compare=False)
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
     mavlink: MavlinkConfig = field(default_factory=MavlinkConfig)
+    stabilise: StabiliseConfig = field(default_factory=StabiliseConfig)
 
     @property
     def sequence(self) -> str:
@@ -436,9 +468,40 @@ def _parse_mavlink(table: _Table) -> MavlinkConfig:
         ids[key] = table.integer(key, _default(MavlinkConfig, key))
         if not 1 <= ids[key] <= 255:
             raise table.error(key, f"must be 1 to 255, not {ids[key]}")
+    autopilot = None
+    if "autopilot" in table.data:
+        raw = table.data["autopilot"]
+        if not (isinstance(raw, list) and len(raw) == 2 and all(
+                isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 255
+                for v in raw)):
+            raise table.error("autopilot", "must be [system_id, component_id], each 1 to 255")
+        autopilot = (int(raw[0]), int(raw[1]))
+    mount = (0.0, 0.0, 0.0)
+    if "mount_deg" in table.data:
+        raw = table.data["mount_deg"]
+        if not (isinstance(raw, list) and len(raw) == 3 and all(
+                isinstance(v, int | float) and not isinstance(v, bool) and abs(v) <= 360.0
+                for v in raw)):
+            raise table.error("mount_deg", "must be [roll, pitch, yaw] in degrees, each "
+                                           "within ±360")
+        mount = (float(raw[0]), float(raw[1]), float(raw[2]))
     return MavlinkConfig(
         connection=table.text("connection") if "connection" in table.data else None,
-        status_hz=table.positive("status_hz", MavlinkConfig().status_hz), home=home, **ids)
+        status_hz=table.positive("status_hz", MavlinkConfig().status_hz), home=home,
+        autopilot=autopilot, mount_deg=mount, **ids)
+
+
+def _parse_stabilise(table: _Table) -> StabiliseConfig:
+    """The optional [stabilise] table."""
+    default = StabiliseConfig()
+    enabled = table.data.get("enabled", default.enabled)
+    if not isinstance(enabled, bool):
+        raise table.error("enabled", f"must be true or false, not {_kind(enabled)}")
+    modes = {axis: table.choice(axis, AXIS_MODES, getattr(default, axis))
+             for axis in STABILISE_AXES}
+    return StabiliseConfig(enabled=enabled, **modes,
+                           stale_after_s=table.positive("stale_after_s", default.stale_after_s),
+                           ease_s=table.positive("ease_s", default.ease_s))
 
 
 def parse_config(data: Mapping[str, object], source: str = "<config>") -> GimbalConfig:
@@ -450,7 +513,9 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     axes = _parse_axes(top, bus, bus_table)
     control = _parse_control(top.table("control", _keys(ControlConfig), optional=True), bus)
     mavlink = _parse_mavlink(top.table("mavlink", _keys(MavlinkConfig), optional=True))
-    config = GimbalConfig(name, bus, axes, control, source, mavlink=mavlink)
+    stabilise = _parse_stabilise(top.table("stabilise", _keys(StabiliseConfig), optional=True))
+    config = GimbalConfig(name, bus, axes, control, source, mavlink=mavlink,
+                          stabilise=stabilise)
     analysis = _parse_analysis(top.table("analysis", _keys(AnalysisConfig), optional=True),
                                config.attitude_names())
     return replace(config, analysis=analysis)
@@ -528,4 +593,6 @@ def config_to_toml(config: GimbalConfig) -> str:
         lines += ["", *_toml_table("[analysis]", config.analysis)]
     if config.mavlink != MavlinkConfig():
         lines += ["", *_toml_table("[mavlink]", config.mavlink)]
+    if config.stabilise != StabiliseConfig():
+        lines += ["", *_toml_table("[stabilise]", config.stabilise)]
     return "\n".join(lines) + "\n"

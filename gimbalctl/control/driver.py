@@ -14,11 +14,12 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 
 from gimbalctl.bus.joints import JointBus, ServoStatus
-from gimbalctl.config.rig import ControlConfig
+from gimbalctl.config.rig import ControlConfig, StabiliseConfig
 from gimbalctl.control.background import BackgroundLoop
 from gimbalctl.control.clock import Clock
 from gimbalctl.control.loop import Controller
 from gimbalctl.control.servos import Mode, ServoSide
+from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel
 from gimbalctl.motion import keyframes as runs
 from gimbalctl.motion.planning import plan_to
@@ -34,11 +35,12 @@ class Driver:
     """The control loop, the servo side and a background loop of one gimbal."""
 
     def __init__(self, model: GimbalModel, bus: JointBus, config: ControlConfig,
-                 clock: Clock, servos: Sequence[ServoStatus]) -> None:
+                 clock: Clock, servos: Sequence[ServoStatus],
+                 stabilise: StabiliseConfig | None = None) -> None:
         self.model = model
         self.config = config
         joints = (servos[0].position_rad, servos[1].position_rad, servos[2].position_rad)
-        self.control = Controller(model, bus, config, clock, JointState(joints))
+        self.control = Controller(model, bus, config, clock, JointState(joints), stabilise)
         self.servos = ServoSide(model, bus, self.control, servos)
         self.background: BackgroundLoop | None = None
         self._planned: tuple[Plan, float] | None = None  # the last plan, and when
@@ -60,12 +62,26 @@ class Driver:
              path: str | None) -> Plan:
         """A move to ``target`` from the joints' state now (see ``Gimbal.plan``)."""
         now = self.clock.monotonic()
-        start = self.servos.start_state()
+        start = self._framed(self.servos.start_state(), now)
         plan = plan_to(self.model, start, aimed(target, self.model.forward(start.position)),
                        mode=path or self.config.path, hold_tolerance=self._hold,
                        speed=speed, duration=duration)
         self._planned = (plan, now)
         return plan
+
+    def _framed(self, start: JointState, now: float) -> JointState:
+        """Where a move planned at ``now`` starts from: ``start``, or while stabilising the
+        joints that would put the camera where it is in the stabiliser's frame, at rest
+        (the move is a path in that frame: see gimbalctl.control.loop)."""
+        stabiliser = self.control.stabiliser
+        with self.control.lock:
+            if not stabiliser.active(now):
+                return start
+            framed = stabiliser.to_frame(self.model.forward(start.position), now)
+        try:
+            return JointState(self.model.solve(framed, start.position, tolerance=self._hold))
+        except UnreachableError:  # outside the joints' limits: from the base's joints
+            return JointState(start.position)
 
     def carry_out(self, plan: Plan, wait: bool, progress: Progress | None) -> None:
         """Carry ``plan`` out: waited for, or handed to the background loop or the servos."""

@@ -19,6 +19,13 @@ servo tick from them; else they are worked out again at the write.
 The loop runs in the thread that calls ``run`` (the caller's, or a background loop's:
 ``background``).  Commands (``begin``, ``follow``, ``brake``) may come from any thread:
 they only swap what drives the joints, under a lock.
+
+On a moving base with a fresh attitude feed (``base``; see gimbalctl.motion.stabilise)
+every target is held in the stabiliser's frame: each cycle it is turned into the base
+at the base's attitude then, and tracked as a streamed target whose turning (the
+feed-forward) is its own and the base's together: a setpoint, a planned move (its path
+taken as the target's), and the orientation held between them.  A stop still brakes
+the joints; the hold then goes on from where they stopped.
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from dataclasses import dataclass, replace
 
 from gimbalctl.bus.base import SyncWrite
 from gimbalctl.bus.joints import JointBus
-from gimbalctl.config.rig import ControlConfig
+from gimbalctl.config.rig import ControlConfig, StabiliseConfig
 from gimbalctl.control.clock import Clock
 from gimbalctl.control.telemetry import LoopTimer
 from gimbalctl.errors import (
@@ -43,7 +50,8 @@ from gimbalctl.errors import (
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion import braking, trajectory
 from gimbalctl.motion.passage import Passage
-from gimbalctl.motion.tracking import Setpoint, joint_target
+from gimbalctl.motion.stabilise import Stabiliser
+from gimbalctl.motion.tracking import Setpoint, Vector, joint_target, turning
 from gimbalctl.motion.trajectory import JointState, Plan
 from gimbalctl.orientation.quaternion import Quaternion
 
@@ -55,6 +63,7 @@ _AHEAD_TICKS = 0.1
 # A joint's goal this far from its last went round the back of a limit (a turn that meets
 # the pan's -180° comes out at +180°): a rate command stops at the limit instead.
 _WRAP = 1.5 * math.pi
+_TURN_AHEAD_S = 0.01  # the step over which a stabilised target's turning is taken
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,7 +119,8 @@ class Controller:
     """Drives the joints of ``bus`` cycle by cycle; thread-safe commands."""
 
     def __init__(self, model: GimbalModel, bus: JointBus, control: ControlConfig,
-                 clock: Clock, start: JointState) -> None:
+                 clock: Clock, start: JointState,
+                 stabilise: StabiliseConfig | None = None) -> None:
         self.model = model
         self.bus = bus
         self.clock = clock
@@ -137,6 +147,9 @@ class Controller:
         self._due: float | None = None  # when the next cycle was due as the last run ended
         self._lag = 0.0  # how long after its cycle began the last write went out
         self._resumed = False  # the loop (re)started since the last write: see _wait_out_stall
+        self.stabiliser = Stabiliser(stabilise or StabiliseConfig())
+        self._held: Quaternion | None = None  # the orientation held (stabiliser's frame)
+        self._hold_passage = Passage()  # how a stabilised hold or move passes the lock
 
     # -- commands (any thread) --------------------------------------------------------
 
@@ -169,7 +182,8 @@ class Controller:
         with self.lock:
             drive = self._drive
             t = self.clock.monotonic() if now is None else now
-            if isinstance(drive, _Moving | _Braking):
+            if isinstance(drive, _Braking) or (isinstance(drive, _Moving)
+                                               and not self.stabiliser.active(t)):
                 return drive.plan.state(t - drive.t0)
             return self.state
 
@@ -177,6 +191,7 @@ class Controller:
         """Forget what drove the joints: they are at ``position`` (measured), moving so."""
         with self.lock:
             self._drive = None
+            self._held = None
             self.state = JointState(position, velocity)
             self.measured = position
             self._given = (position,) * 3
@@ -185,6 +200,7 @@ class Controller:
         """Carry out ``plan``, which starts from the state at time ``t0``."""
         with self.lock:
             self._drive = _Moving(plan, t0, t0 + plan.duration + self._control.move_timeout_s)
+            self._held = None
 
     def follow(self, setpoint: Setpoint, *, integrate: bool = False) -> None:
         """Track ``setpoint`` (replacing whatever drives the joints)."""
@@ -193,6 +209,25 @@ class Controller:
             last, passage = ((drive.last, drive.passage) if isinstance(drive, _Following)
                              else (None, None))
             self._drive = _Following(setpoint, integrate, last, passage)
+            self._held = None
+
+    def base(self, attitude: Quaternion, rate: Vector | None, stamp: float) -> bool:
+        """A sample of the base's attitude in the earth frame at ``stamp`` (this clock),
+        turning at ``rate`` (rad/s about the earth's axes; None: from the samples); False
+        for one no newer than the last."""
+        with self.lock:
+            return self.stabiliser.add(attitude, rate, stamp)
+
+    def stabilise(self, enabled: bool | None = None, yaw: str | None = None) -> None:
+        """Switch stabilising on or off, yaw to "follow" or "lock" (None: as it is); the
+        orientation held stays where it is."""
+        with self.lock:
+            now = self.clock.monotonic()
+            held = None if self._held is None else self.stabiliser.to_base(self._held, now)
+            self.stabiliser.switch(enabled, yaw)
+            self.stabiliser.update(now)
+            if held is not None:
+                self._held = self.stabiliser.to_frame(held, now)
 
     def rate_reference(self) -> Setpoint | None:
         """The running rate command, if one drives the joints."""
@@ -207,7 +242,10 @@ class Controller:
                 return
             t0 = self._last_write if self._last_write is not None else self.clock.monotonic()
             state = self.current(t0) if isinstance(drive, _Moving) else self.state
-            target = drive.plan.final if isinstance(drive, _Moving) else None
+            target = (drive.plan.final if isinstance(drive, _Moving)
+                      and not self.stabiliser.active(t0) else None)  # (a stabilised move's
+            # plan is of the frame's joints, not the base's: no joint goal to stop short of)
+            self._held = None  # held anew where the brake leaves the joints
             if state.at_rest:
                 self._drive = None
                 return
@@ -401,8 +439,13 @@ class Controller:
     def _next(self, now: float) -> tuple[JointState, Quaternion]:
         """What the joints should be doing at ``now``, and the orientation that means."""
         drive = self._drive
+        stabiliser = self.stabiliser
+        stabiliser.update(now)
         if isinstance(drive, _Moving):
             t = now - drive.t0
+            if stabiliser.active(now):
+                plan, t0 = drive.plan, drive.t0
+                return self._held_in_frame(lambda u: plan.orientation(u - t0), now)
             return drive.plan.state(t), drive.plan.orientation(t)
         if isinstance(drive, _Braking):
             state = drive.plan.state(now - drive.t0)
@@ -411,8 +454,50 @@ class Controller:
             return state, self.model.forward(state.position)
         if isinstance(drive, _Following):
             return self._tracking(drive, now)
+        if stabiliser.active(now):
+            if self._held is None:
+                self._held = stabiliser.to_frame(self.model.forward(self.state.position), now)
+            held = self._held
+            return self._held_in_frame(lambda u: held, now)
+        self._held = None
         state = braking.at_rest(self.state.position)
         return state, self.model.forward(state.position)
+
+    def _in_base(self, target_at: Callable[[float], Quaternion], now: float,
+                 lapses: float) -> Setpoint:
+        """The setpoint in the base of a target in the stabiliser's frame (``target_at``:
+        where it is at a time), turning as the target and the base do together."""
+        stabiliser = self.stabiliser
+        here = stabiliser.to_base(target_at(now), now)
+        then = stabiliser.to_base(target_at(now + _TURN_AHEAD_S), now + _TURN_AHEAD_S)
+        return Setpoint(here, turning(here, then, _TURN_AHEAD_S), "base", now, lapses)
+
+    def _aimed(self, setpoint: Setpoint, now: float) -> Setpoint:
+        """``setpoint`` in the base at ``now``: itself unless stabilising."""
+        if not self.stabiliser.active(now):
+            return setpoint
+        return self._in_base(setpoint.at, now, setpoint.lapses)
+
+    def _held_in_frame(self, target_at: Callable[[float], Quaternion],
+                       now: float) -> tuple[JointState, Quaternion]:
+        """One step onto a target in the stabiliser's frame (a move's path, or the
+        orientation held), as onto a streamed one."""
+        setpoint = self._in_base(target_at, now, math.inf)
+        near = self.state.position
+        way = self._hold_passage.way_at(self.model, setpoint, now, near, self.state.velocity,
+                                        self._hold)
+        try:
+            goal, rate = joint_target(self.model, setpoint, now, near, self._hold, way=way)
+        except UnreachableError:  # beyond a limit: wait at the joints' last goal
+            goal, rate = near, trajectory.ZERO
+        return self._tracked(goal, rate, now), setpoint.orientation
+
+    def _tracked(self, goal: Joints, rate: Joints, now: float) -> JointState:
+        """The joints' next state chasing ``goal`` (kept inside the limits), turning at
+        ``rate``, over the time since the last write."""
+        goal = tuple(min(max(g, j.min_rad), j.max_rad)  # type: ignore[assignment]
+                     for g, j in zip(goal, self.model.joints, strict=True))
+        return trajectory.track(self.model, self.state, goal, rate, self._dt(now))
 
     def _tracking(self, drive: _Following, now: float) -> tuple[JointState, Quaternion]:
         """One step onto a streamed setpoint or a rate command's reference."""
@@ -420,12 +505,13 @@ class Controller:
             self.brake()  # lapsed: hold, after slowing to a stop
             return self._next(now)
         setpoint = drive.setpoint.advanced(now) if drive.integrate else drive.setpoint
+        aimed = self._aimed(setpoint, now)
         near, waits = self.state.position, not drive.integrate
         passage = drive.passage or Passage()
-        way = passage.way_at(self.model, setpoint, now, near, self.state.velocity, self._hold,
+        way = passage.way_at(self.model, aimed, now, near, self.state.velocity, self._hold,
                              waits_at_limits=waits)
         try:
-            goal, rate = joint_target(self.model, setpoint, now, near, self._hold,
+            goal, rate = joint_target(self.model, aimed, now, near, self._hold,
                                       waits_at_limits=waits, way=way)
             if drive.integrate and _round_the_back(goal, drive.last):
                 raise UnreachableError("the turn meets a joint limit")
@@ -436,13 +522,10 @@ class Controller:
             goal, rate = drive.last or self.state.position, trajectory.ZERO
             if drive.integrate:
                 goal = self._last_reachable(drive.setpoint, now, goal)
-                frozen = Setpoint(self.model.forward(goal), setpoint.rate, setpoint.frame, now,
-                                  setpoint.lapses)
+                frozen = Setpoint(self.stabiliser.to_frame(self.model.forward(goal), now),
+                                  setpoint.rate, setpoint.frame, now, setpoint.lapses)
                 self._drive = _Following(frozen, True, goal)
-        goal = tuple(min(max(g, j.min_rad), j.max_rad)  # type: ignore[assignment]
-                     for g, j in zip(goal, self.model.joints, strict=True))
-        state = trajectory.track(self.model, self.state, goal, rate, self._dt(now))
-        return state, setpoint.at(now)
+        return self._tracked(goal, rate, now), aimed.at(now)
 
     def _last_reachable(self, reference: Setpoint, now: float, known: Joints) -> Joints:
         """The joints where ``reference``, turning on from its start to ``now``, meets a
@@ -451,7 +534,8 @@ class Controller:
         for _ in range(6):
             mid = 0.5 * (lo + hi)
             try:
-                solved = self.model.solve(reference.at(mid), known, tolerance=self._hold)
+                solved = self.model.solve(self.stabiliser.to_base(reference.at(mid), mid),
+                                          known, tolerance=self._hold)
             except UnreachableError:
                 hi = mid
                 continue
@@ -486,6 +570,9 @@ class Controller:
             self.state = braking.at_rest(self.state.position)
         if not isinstance(drive, _Moving) or now - drive.t0 < drive.plan.duration:
             return
+        if self.stabiliser.active(now):
+            self._settle_in_frame(drive, measured, now)
+            return
         final = drive.plan.final
         off = max(abs(a - b) for a, b in zip(measured, final, strict=True))
         if off <= self._tolerance and self._given[-2] == final:  # had a cycle to get there
@@ -498,6 +585,21 @@ class Controller:
                 f"{self.model.names[worst]} did not reach its goal within "
                 f"{self._control.move_timeout_s:g} s after the move "
                 f"(off by {math.degrees(off):.2f}°)")
+
+
+    def _settle_in_frame(self, drive: _Moving, measured: Joints, now: float) -> None:
+        """A stabilised move ends once the camera is on its end (within the tolerance), which
+        is then held; a timeout if it never gets there."""
+        end = drive.plan.orientation(drive.plan.duration)
+        off = self.model.forward(measured).angle_to(self.stabiliser.to_base(end, now))
+        if off <= self._tolerance:
+            self._drive = None
+            self._held = end
+        elif now >= drive.deadline:
+            self._drive = None
+            raise MoveTimeoutError(f"the camera did not reach its target within "
+                                   f"{self._control.move_timeout_s:g} s after the move "
+                                   f"(off by {math.degrees(off):.2f}°)")
 
 
 def _round_the_back(goal: Joints, last: Joints | None) -> bool:

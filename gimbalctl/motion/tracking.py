@@ -36,7 +36,8 @@ WAYS = ("usual", "sweep", "through")  # how a target may pass the lock: see ``pa
 Vector = tuple[float, float, float]
 
 
-def _vector(values: Sequence[float], what: str) -> Vector:
+def vector(values: Sequence[float], what: str) -> Vector:
+    """Three finite numbers as a vector; ValueError naming ``what`` otherwise."""
     if len(values) != 3:
         raise ValueError(f"{what} takes 3 values, got {len(values)}")
     x, y, z = (float(v) for v in values)
@@ -61,7 +62,7 @@ def turned_at(q: Quaternion, rate: Vector, frame: str, dt: float) -> Quaternion:
     return (turn * q if frame == "base" else q * turn).normalized()
 
 
-def _turning(q0: Quaternion, q1: Quaternion, dt: float) -> Vector:
+def turning(q0: Quaternion, q1: Quaternion, dt: float) -> Vector:
     """The steady angular velocity (rad/s, about the base's axes) that turns ``q0`` into
     ``q1`` in ``dt`` s, the shorter way."""
     d = q1 * q0.conjugate()
@@ -107,8 +108,8 @@ class Setpoint:
         ``rate``, one whose turning may be read off the stream (``after``)."""
         if orientation.norm() == 0.0 or not math.isfinite(orientation.norm()):
             raise ValueError("the setpoint is not an orientation (zero or not finite)")
-        vector = _ZERO if rate is None else _vector(rate, "angular velocity")
-        return cls(orientation.normalized(), vector, check_frame(frame), now, now + timeout,
+        spin = _ZERO if rate is None else vector(rate, "angular velocity")
+        return cls(orientation.normalized(), spin, check_frame(frame), now, now + timeout,
                    given=rate is not None)
 
     def after(self, previous: Setpoint | None) -> Setpoint:
@@ -121,7 +122,7 @@ class Setpoint:
         dt = self.since - previous.since
         if not 0.0 < dt <= _STREAM_GAP_S:
             return self
-        seen = _turning(previous.orientation, self.orientation, dt)
+        seen = turning(previous.orientation, self.orientation, dt)
         if not _agree(seen, previous.seen):
             return replace(self, seen=seen, interval=dt)
         return replace(self, rate=seen, frame="base", seen=seen, interval=dt,

@@ -81,7 +81,8 @@ def _error(data: dict[str, object], source: str = "rig.toml") -> str:
     ("bus.retries", 10**6, "bus.retries: must be 0..100"),
     ("bus.prot", "dynamixel2", "bus.prot: unknown key (did you mean 'port'?)"),
     ("buss", {}, "buss: unknown key (did you mean 'bus'?)"),
-    ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis, mavlink)"),
+    ("colour", "red", "colour: unknown key (known: name, bus, axes, control, analysis, mavlink, "
+     "stabilise)"),
     ("axes", {}, "axes: must be an array of tables ([[axes]]), not a table"),
     ("axes[1]", 3, "axes[1]: must be a table, not an integer"),
     ("axes[1].max_deg", DELETE, "axes[1].max_deg: missing"),

@@ -28,10 +28,14 @@ from dataclasses import replace
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.tracking import WAYS, Setpoint, joint_goal
+from gimbalctl.orientation.quaternion import dot
 
 AHEAD = math.radians(60.0)  # a passage is rolled out as far as the target turns this much
 HORIZON_S = (0.5, 8.0)  # ... in no less and no more time than these
 STEPS = 20  # a rollout's steps over that
+_CLOSE = 3  # steps either side of the closest approach, besides
+_CLOSEST_SPACING_S = 0.005  # ... at least this far apart
+_REFINE = 12  # thirds taken off to find the closest approach
 NEAR_LOCK = math.radians(30.0)  # a target predicted to come this near the lock is passing it
 RECHOOSE_S = 0.2  # how often the way is looked at again
 STEPS_PER_CYCLE = 4  # rollout steps worked in one control cycle
@@ -59,12 +63,12 @@ class Passage:
                 return self.way
             self._next = t + RECHOOSE_S
             ahead = replace(setpoint, until=math.inf)  # rolled out past the prediction's cap
-            spin = math.sqrt(sum(r * r for r in setpoint.rate))
-            step = min(max(AHEAD / spin, HORIZON_S[0]), HORIZON_S[1]) / STEPS if spin else 0.0
-            if spin == 0.0 or not _comes_near(model, ahead, t, step):
+            times = _times(model, ahead, t)
+            if times is None:
                 self.way = "usual"
                 return self.way
-            self._trials = [_Rollout(way, ahead, t, step, near, speeds) for way in WAYS]
+            self._trials = [_Rollout(way, ahead, t, times, near, speeds) for way in WAYS]
+            return self.way  # (the times took this cycle's share: the rollouts begin next)
         budget = STEPS_PER_CYCLE
         for trial in self._trials:
             budget = trial.run(model, hold_tolerance, waits_at_limits, budget)
@@ -77,14 +81,33 @@ class Passage:
         return self.way
 
 
-def _comes_near(model: GimbalModel, setpoint: Setpoint, t: float, step: float) -> bool:
-    """True when the target comes within NEAR_LOCK of the lock within STEPS of ``step``."""
+def _times(model: GimbalModel, setpoint: Setpoint, t: float) -> list[float] | None:
+    """The times after ``t`` a passage is rolled out at: STEPS over the horizon and
+    _CLOSE around the target's closest approach to the lock (a sweep's error peaks there,
+    briefly), spaced by the time the target takes to turn its own miss.  None when the
+    target is not turning, or does not come within NEAR_LOCK of the lock."""
+    spin = math.sqrt(dot(setpoint.rate, setpoint.rate))
+    if spin == 0.0:
+        return None
+    step = min(max(AHEAD / spin, HORIZON_S[0]), HORIZON_S[1]) / STEPS
     sequence = model.sequence
-    for k in range(STEPS + 1):
-        q = setpoint.at(t + k * step)
-        if sequence.lock_distance(sequence.angles_of(q.w, q.x, q.y, q.z)[1]) < NEAR_LOCK:
-            return True
-    return False
+
+    def distance(at: float) -> float:
+        q = setpoint.at(at)
+        return sequence.lock_distance(sequence.angles_of(q.w, q.x, q.y, q.z)[1])
+    nearest, k = min((distance(t + k * step), k) for k in range(STEPS + 1))
+    if nearest >= NEAR_LOCK:
+        return None
+    lo, hi = t + max(k - 1, 0) * step, t + min(k + 1, STEPS) * step
+    for _ in range(_REFINE):  # the closest approach, between the samples either side
+        a, b = lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0
+        lo, hi = (lo, b) if distance(a) < distance(b) else (a, hi)
+    closest = 0.5 * (lo + hi)
+    spacing = max(distance(closest) / spin, _CLOSEST_SPACING_S)
+    end = t + STEPS * step
+    close = (closest + j * spacing for j in range(-_CLOSE, _CLOSE + 1))
+    return sorted({t + k * step for k in range(1, STEPS + 1)}
+                  | {c for c in close if t < c < end})
 
 
 class _Rollout:
@@ -92,13 +115,13 @@ class _Rollout:
     reach: each step's goal by that way, each joint chasing it within its speed and
     acceleration (``_chase``); ``worst``: the largest error (rad) on the way."""
 
-    def __init__(self, way: str, setpoint: Setpoint, t: float, step: float, near: Joints,
-                 speeds: Joints) -> None:
-        self.way, self.setpoint, self.t, self.step = way, setpoint, t, step
+    def __init__(self, way: str, setpoint: Setpoint, t: float, times: list[float],
+                 near: Joints, speeds: Joints) -> None:
+        self.way, self.setpoint, self.t, self.times = way, setpoint, t, times
         self.state = list(zip(near, speeds, strict=True))
         self.goal = near
         self.steps = 0
-        self.left = STEPS
+        self.left = len(times)
         self.worst = 0.0
 
     def run(self, model: GimbalModel, hold_tolerance: float, waits_at_limits: bool,
@@ -106,8 +129,9 @@ class _Rollout:
         """Up to ``budget`` more steps; the budget left."""
         while budget > 0 and self.steps < self.left:
             budget -= 1
+            at = self.times[self.steps]
+            step = at - (self.times[self.steps - 1] if self.steps else self.t)
             self.steps += 1
-            at = self.t + self.steps * self.step
             joints = (self.state[0][0], self.state[1][0], self.state[2][0])
             try:
                 ahead = joint_goal(model, self.setpoint, at, joints, hold_tolerance,
@@ -115,7 +139,7 @@ class _Rollout:
             except UnreachableError:
                 self.left = self.steps  # beyond the joints' reach from here on: ways alike
                 break
-            self.state = [_chase(p, v, g, (a - g) / self.step, self.step, joint.max_speed,
+            self.state = [_chase(p, v, g, (a - g) / step, step, joint.max_speed,
                                  joint.max_accel)
                           for (p, v), g, a, joint in zip(self.state, self.goal, ahead,
                                                          model.joints, strict=True)]

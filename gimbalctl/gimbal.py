@@ -49,6 +49,7 @@ if TYPE_CHECKING:  # the rest is imported where it is used: a status needs none 
     from gimbalctl.control.timing import LoopStats
     from gimbalctl.mechanism.kinematics import Joints
     from gimbalctl.motion.keyframes import Keyframe, PlayProgress
+    from gimbalctl.motion.tracking import Vector
     from gimbalctl.motion.trajectory import JointState, Plan
     from gimbalctl.orientation.quaternion import Quaternion
     from gimbalctl.orientation.targets import Rate, Setpointable, Target
@@ -356,6 +357,17 @@ class Gimbal:
         if not math.isfinite(t):
             raise ValueError(f"the base's attitude stamp must be finite, not {t}")
         return control.base(attitude, rate, t)
+
+    def base_attitude(self) -> tuple[str, Quaternion | None, Vector]:
+        """What the stabiliser does now (one of gimbalctl.motion.stabilise.STATES), the
+        base's attitude now while the feed is fresh (else None) and its angular velocity."""
+        control = self._drive.control
+        with control.lock:
+            now = control.clock.monotonic()
+            stabiliser = control.stabiliser
+            fresh = stabiliser.fresh(now)
+            return (stabiliser.state(now), stabiliser.attitude(now) if fresh else None,
+                    stabiliser.rate(now))
 
     def stabilise(self, on: bool | None = None, yaw: str | None = None) -> str:
         """Switch holding the camera in the earth frame on or off, and its yaw to "follow"

@@ -50,6 +50,11 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
                 "counting": PER_SERVO_COUNTING},
         "recording": status.recording,
         "recording_error": status.recording_error,
+        "stabilise": status.stabilise,
+        "earth": None if status.earth is None else {
+            "quaternion": [rounded(v, 9) for v in status.earth.as_wxyz()],
+            "euler_deg": [rounded(math.degrees(v))
+                          for v in status.earth.as_euler(status.sequence)]},
     }
 
 
@@ -73,7 +78,10 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
         joints={k: math.radians(v) for k, v in record["joints_deg"].items()},
         lock_distance=math.radians(record["lock_distance_deg"]), servos=servos,
         loop=_loop_stats(record["loop"]), bus=bus, name=record.get("name", ""),
-        recording=record.get("recording"), recording_error=record.get("recording_error"))
+        recording=record.get("recording"), recording_error=record.get("recording_error"),
+        stabilise=record.get("stabilise", "off"),
+        earth=None if record.get("earth") is None
+        else Quaternion(*record["earth"]["quaternion"]).normalized())
 
 
 _PERIODS = ("p50", "p99", "max")

@@ -41,6 +41,13 @@ def status_lines(record: dict[str, Any]) -> list[str]:
               f"{s['voltage_v']:>5.1f}V {s['load_pct']:>5.1f}% "
               f"{'on' if s['torque_on'] else 'off':>6}  {', '.join(s['hardware_errors']) or '-'}"
               for s in record["servos"]]
+    earth = record.get("earth")
+    if earth is not None:
+        lines.insert(1, f"earth frame  q = [{', '.join(f'{v:.5f}' for v in earth['quaternion'])}]"
+                        f"  {record['sequence']} = ({_degrees(earth['euler_deg'])})°"
+                        f"  (stabilising: {record['stabilise']})")
+    elif record.get("stabilise") not in (None, "off", "waiting"):
+        lines.insert(1, f"stabilising  {record['stabilise']} (no fresh attitude of the base)")
     if record.get("recording"):
         lines.append(f"recording    {record['recording']}")
     if record.get("recording_error"):

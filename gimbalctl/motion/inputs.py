@@ -29,7 +29,7 @@ from gimbalctl.bounds import (
     MAX_LOOPS,
     MAX_SPEED_DPS,
 )
-from gimbalctl.config.rig import PATHS
+from gimbalctl.config.rig import AXIS_MODES, PATHS
 from gimbalctl.motion.keyframes import Keyframe
 from gimbalctl.orientation.euler import EulerSequence
 from gimbalctl.orientation.frames import JOG_FRAMES, RATE_FRAMES
@@ -42,13 +42,14 @@ MAX_KEYFRAMES = 200  # planning a pass takes some 30 ms a keyframe
 MAX_TIMEOUT_S = 3600.0  # a setpoint's lapse: as the config's follow_timeout_s allows
 MIN_DURATION_S = 1e-3  # a keyframe's time: shorter is no move a servo can make
 MIN_SPEED_DPS = 1e-3  # a speed cap: slower would take more than a day for a turn
+MAX_DELAY_S = 1.0  # a base attitude's declared delay: older is no attitude to steer by
 
 BOUNDS = {
     "euler": MAX_ANGLE_DEG, "joints": MAX_ANGLE_DEG, "degrees": MAX_ANGLE_DEG,
     "quat": MAX_COORDINATE, "look_at": MAX_COORDINATE, "axis": MAX_COORDINATE,
     "rate": MAX_SPEED_DPS, "rate_dps": MAX_SPEED_DPS, "speed": MAX_SPEED_DPS,
     "speed_dps": MAX_SPEED_DPS, "time": MAX_DURATION_S, "dwell": MAX_DURATION_S,
-    "duration": MAX_DURATION_S, "timeout": MAX_TIMEOUT_S,
+    "duration": MAX_DURATION_S, "timeout": MAX_TIMEOUT_S, "delay": MAX_DELAY_S,
 }
 """The largest magnitude of each numeric field: beyond it a value is a typo, not a move."""
 LEAST = {"time": MIN_DURATION_S, "duration": MIN_DURATION_S, "speed": MIN_SPEED_DPS,
@@ -358,6 +359,42 @@ def _keyframe(raw: object) -> Keyframe:
         raise InputError("dwell", f"must not be negative, got {dwell:g}")
     return Keyframe(Quaternion(w, x, y, z).normalized(), number(frame, "time", positive=True),
                     None if speed is None else math.radians(speed), dwell)
+
+
+BASE_KEYS = ("quat", "rate_dps", "delay")
+STABILISE_KEYS = ("on", "yaw")
+
+
+def parse_base(body: Mapping[str, Any]) -> tuple[Quaternion, tuple[float, float, float] | None,
+                                                 float]:
+    """A sample of the base's attitude: ``quat`` [w, x, y, z] (the base in the earth frame),
+    ``rate_dps`` [x, y, z] (optional: how it turns, °/s about the earth's axes) and
+    ``delay`` (optional, s: how long before its arrival it was true, at most MAX_DELAY_S):
+    (the attitude, its rate in rad/s or None, the delay)."""
+    check_keys(body, BASE_KEYS)
+    if "quat" not in body:
+        raise InputError("quat", "missing (the base's attitude, [w, x, y, z])")
+    w, x, y, z = numbers(body, "quat", 4)
+    if w == x == y == z == 0:
+        raise InputError("quat", "the zero quaternion is not an orientation")
+    spin = None
+    if body.get("rate_dps") is not None:
+        rx, ry, rz = numbers(body, "rate_dps", 3)
+        spin = (math.radians(rx), math.radians(ry), math.radians(rz))
+    delay = number(body, "delay") or 0.0
+    if delay < 0:
+        raise InputError("delay", f"must not be negative, got {delay:g}")
+    return Quaternion(w, x, y, z).normalized(), spin, delay
+
+
+def parse_stabilise(body: Mapping[str, Any]) -> tuple[bool | None, str | None]:
+    """``on`` (true or false) and ``yaw`` ("follow" or "lock"), each optional (None:
+    as it is)."""
+    check_keys(body, STABILISE_KEYS)
+    on = body.get("on")
+    if on is not None and not isinstance(on, bool):
+        raise InputError("on", f"must be true or false, got {on!r}")
+    return on, choice(body, "yaw", AXIS_MODES, None)
 
 
 def parse_torque(body: Mapping[str, Any]) -> bool:

@@ -12,9 +12,11 @@ faster than any vehicle makes (a reset, a jump) is taken as it is, not turning.
 Targets are held in a frame S of the base's attitude B: roll and pitch each locked to
 the horizon or following the base, yaw following the base's heading or locked to the
 earth's zero heading.  The camera's target in the base is then B⁻¹ ⊗ S ⊗ target.
-Without a fresh feed (before the first sample, or stale) S eases to B over ``ease_s``,
-a smooth step from where it is, so the target becomes the base-relative one without a
-jump; when the feed comes back it eases in again.
+Without a fresh feed (before the first sample, or stale) S eases over ``ease_s``, a
+smooth step from where it is, to the vehicle frame's: the base's own, turned about its
+vertical by the last heading known where yaw is locked (roll and pitch are the base's:
+no one knows them now), so the target becomes the base-relative one without a jump;
+when the feed comes back it eases in again.  Switched off, S eases to the base's.
 
 Pure bookkeeping: samples and times in, orientations out; the control loop asks.
 """
@@ -164,8 +166,13 @@ class Stabiliser:
         return 0.0 if self.sample is None else _smooth(self._linear(t))
 
     def active(self, t: float) -> bool:
-        """Whether targets are turned through the frame at ``t`` (eased in at all)."""
-        return self.weight(t) > 0.0
+        """Whether targets are turned into the base at ``t`` (eased in at all, or yaw
+        locked to a heading known)."""
+        return self.weight(t) > 0.0 or self._headed()
+
+    def _headed(self) -> bool:
+        """Whether yaw is held to the earth's heading, with a heading known."""
+        return self.sample is not None and self.config.enabled and self.config.yaw == "lock"
 
     def state(self, t: float) -> str:
         """One of STATES at ``t``."""
@@ -202,12 +209,18 @@ class Stabiliser:
 
     def _turn(self, t: float) -> Quaternion | None:
         """B⁻¹ ⊗ S at ``t``, eased (None: no turn at all)."""
-        w = self.weight(t)
         base = self.attitude(t)
-        if w == 0.0 or base is None:
+        if base is None:
             return None
+        w = self.weight(t)
+        # Eased out: the vehicle frame's, the base turned to the heading where yaw is locked.
+        out = (Quaternion.from_axis_angle(_UP, -base.as_euler("ZYX")[0]) if self._headed()
+               else None)
+        if w == 0.0:
+            return out
         held = self.frame(base)
-        return base.conjugate() * (base.slerp(held, w) if w < 1.0 else held)
+        start = base if out is None else base * out
+        return base.conjugate() * (start.slerp(held, w) if w < 1.0 else held)
 
     def to_base(self, target: Quaternion, t: float) -> Quaternion:
         """The camera's orientation in the base that puts it on ``target`` (in S) at ``t``."""

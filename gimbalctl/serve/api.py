@@ -11,10 +11,12 @@ Routes (degrees and the CLI's conventions; see README: serve):
     POST /api/rate          rate_dps [x, y, z], frame, timeout (the command lapses)
     POST /api/stop          brake to a standstill
     POST /api/torque        on: true | false
+    POST /api/base          quat [w, x, y, z] (the base in the earth frame), rate_dps, delay
+    POST /api/stabilise     on: true | false, yaw: follow | lock
     POST /api/record        path (absolute; null stops): telemetry per cycle, socket only
     POST /api/run           keyframes [{quat, time, speed_dps, dwell}], loops -> the plan
     GET  /api/run           the run under way: pass, passes, keyframe, keyframes, fraction
-    WS   /api/stream        ?rate_hz=N: status records out; follow/rate/stop in
+    WS   /api/stream        ?rate_hz=N: status records out; follow/rate/base/stabilise/stop in
 
 Bad input is 400 with ``{"error": ...}`` in the CLI's words and nothing moves;
 a bus or servo fault is 409.
@@ -37,7 +39,9 @@ from aiohttp import WSMsgType, web
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
 from gimbalctl.motion.inputs import (
+    BASE_KEYS,
     MAX_TEXT_BYTES,
+    STABILISE_KEYS,
     TARGETS,
     InputError,
     MoveOptions,
@@ -45,10 +49,12 @@ from gimbalctl.motion.inputs import (
     check_keys,
     loads,
     parse_aim,
+    parse_base,
     parse_jog,
     parse_keyframes,
     parse_move,
     parse_rate,
+    parse_stabilise,
     parse_stream,
     parse_torque,
     parse_turning,
@@ -251,6 +257,23 @@ class Api:
         return {"rate_dps": [round(math.degrees(v), 4) for v in rates], "frame": frame,
                 "lapses_in_s": timeout}
 
+    async def base(self, request: web.Request) -> web.Response:
+        return web.json_response(await self._base(await _body(request, BASE_KEYS)))
+
+    async def _base(self, body: Mapping[str, Any]) -> dict[str, Any]:
+        """A sample of the base's attitude, stamped at its arrival less its ``delay``."""
+        attitude, rate, delay = parse_base(body)
+        ctl = self.controller
+        taken = await asyncio.wrap_future(ctl.base(attitude, rate, ctl.clock.monotonic() - delay))
+        return {"taken": taken}
+
+    async def stabilise(self, request: web.Request) -> web.Response:
+        return web.json_response(await self._stabilise(await _body(request, STABILISE_KEYS)))
+
+    async def _stabilise(self, body: Mapping[str, Any]) -> dict[str, Any]:
+        on, yaw = parse_stabilise(body)
+        return {"stabilise": await asyncio.wrap_future(self.controller.stabilise(on, yaw))}
+
     async def stop(self, request: web.Request) -> web.Response:
         await _body(request, ())
         return web.json_response(await self._stop())
@@ -409,10 +432,14 @@ class Api:
                 return {"type": "follow", **await self._follow(body)}
             if kind == "rate":
                 return {"type": "rate", **await self._rate(body)}
+            if kind == "base":
+                return {"type": "base", **await self._base(body)}
+            if kind == "stabilise":
+                return {"type": "stabilise", **await self._stabilise(body)}
             if kind == "stop":
                 check_keys(body, ())
                 return {"type": "stop", **await self._stop()}
-            raise InputError("type", f"{kind!r} is not follow, rate or stop")
+            raise InputError("type", f"{kind!r} is not follow, rate, base, stabilise or stop")
         except Exception as exc:
             if error_status(exc) is None:
                 raise
@@ -466,6 +493,8 @@ def make_app(controller: LoopControl) -> web.Application:
         web.post("/api/rate", api.rate),
         web.post("/api/stop", api.stop),
         web.post("/api/torque", api.torque),
+        web.post("/api/base", api.base),
+        web.post("/api/stabilise", api.stabilise),
         web.post("/api/record", api.recording),
         web.post("/api/run", api.run),
         web.get("/api/run", api.run_progress),

@@ -6,7 +6,9 @@ cycles, in the order the serve decides, and wait for their results as futures.  
 a bounded inbox (``MAX_QUEUED``; beyond it a command is refused, ServeBusyError)
 where the newest setpoint replaces one not yet taken (its future gets the newer
 one's outcome), and a stop goes first and cancels the moves and setpoints queued
-before it (CancelledByStopError); what comes after a stop is kept.  Between
+before it (CancelledByStopError); what comes after a stop is kept.  A sample of the
+base's attitude is a kind of its own: each is kept (the feed's turning is read off
+them), none replaces another, and a stop leaves them.  Between
 jobs the loop streams whatever drives the joints (a move, a setpoint, a rate
 command whose lapse brakes it) or holds where they are, and keeps a status
 snapshot for the streams.  A fault brakes (the Gimbal does that), is kept for
@@ -32,6 +34,7 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any, Generic, Protocol, TypeVar
 
 from gimbalctl.config.rig import GimbalConfig
@@ -42,7 +45,9 @@ from gimbalctl.errors import BusError, GimbalError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.inputs import InputError
+from gimbalctl.motion.tracking import Vector
 from gimbalctl.motion.trajectory import Plan
+from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import Euler, JointAngles, LookAt, Setpointable
 
 T = TypeVar("T")
@@ -67,8 +72,8 @@ P = TypeVar("P")
 class Queued(Generic[P]):
     """A command waiting (``payload``: a function of the Gimbal for the loop to run, or a
     message for the loop's process), the futures waiting for its outcome, and what kind of
-    command it is: a "setpoint" (the newest replaces one queued), a "move", a "stop", or
-    any other command."""
+    command it is: a "setpoint" (the newest replaces one queued), a "move", a "stop", a
+    "base" attitude sample (each kept), or any other command."""
 
     payload: P
     futures: list[Future[Any]]
@@ -129,6 +134,10 @@ class Pose:
     goals: Joints  # commanded
     t: float  # seconds on the loop's clock
     moving: bool
+    velocity: Joints = (0.0, 0.0, 0.0)  # commanded, rad/s
+    stabilise: str = "off"  # what the stabiliser does (motion.stabilise.STATES)
+    base: Quaternion | None = None  # the base's attitude in the earth frame, feed fresh
+    base_rate: Vector = (0.0, 0.0, 0.0)  # its angular velocity, rad/s about earth's axes
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,11 +154,12 @@ class LoopState:
 
 
 def status_at(model: GimbalModel, snapshot: GimbalStatus, pose: Pose) -> GimbalStatus:
-    """The status of ``snapshot``'s health with the joints of ``pose``."""
+    """The status of ``snapshot``'s health with the joints (and the base) of ``pose``."""
     q = model.forward(pose.joints)
     return replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
                    joints=dict(zip(model.names, pose.joints, strict=True)),
-                   lock_distance=model.lock_distance(pose.joints))
+                   lock_distance=model.lock_distance(pose.joints), stabilise=pose.stabilise,
+                   earth=None if pose.base is None else (pose.base * q).normalized())
 
 
 class LoopControl(Protocol):
@@ -179,7 +189,10 @@ class LoopControl(Protocol):
     def follow(self, target: Setpointable,
                angular_velocity: tuple[float, float, float] | None = None,
                frame: str = "base", timeout: float | None = None,
-               stream: int | None = None) -> Future[int]: ...
+               stream: int | None = None, yaw: str | None = None) -> Future[int]: ...
+    def base(self, attitude: Quaternion, rate: Vector | None,
+             stamp: float) -> Future[bool]: ...
+    def stabilise(self, on: bool | None, yaw: str | None) -> Future[str]: ...
     def stop(self) -> Future[None]: ...
     def record(self, path: str | None) -> Future[None]: ...
     def wait_move(self, move: int, timeout: float | None = None) -> None: ...
@@ -336,7 +349,7 @@ class ServeController:
     def follow(self, target: Setpointable,
                angular_velocity: tuple[float, float, float] | None = None,
                frame: str = "base", timeout: float | None = None,
-               stream: int | None = None) -> Future[int]:
+               stream: int | None = None, yaw: str | None = None) -> Future[int]:
         """Track a new setpoint (turning at ``angular_velocity``, rad/s about the
         ``frame``'s axes, if given); it lapses unless renewed within ``timeout`` s
         (default: the config's follow_timeout_s).  One out of reach is refused
@@ -344,15 +357,30 @@ class ServeController:
 
         ``stream``: the stream it belongs to, as the answer to its first setpoint named it
         (the number of stops so far, which the future gives); a stop since then has ended
-        that stream, and its setpoints are refused (StreamStoppedError)."""
+        that stream, and its setpoints are refused (StreamStoppedError).  ``yaw``: the
+        frame its yaw is in while stabilising ("follow": the base's heading, "lock": the
+        earth's; None: as it is)."""
         def job(gimbal: Gimbal) -> int:
             if stream is not None and stream != self._stops:
                 raise StreamStoppedError("a stop ended this stream of setpoints: start a new "
                                          "stream to follow again")
             _check_reachable(gimbal, target)
+            if yaw is not None:
+                gimbal.stabilise(yaw=yaw)
             gimbal.follow(target, angular_velocity, frame, timeout=timeout)
             return self._stops
         return self.command(job, kind="setpoint")
+
+    def base(self, attitude: Quaternion, rate: Vector | None,
+             stamp: float) -> Future[bool]:
+        """A sample of the base's attitude (see ``Gimbal.base``), true at ``stamp`` on the
+        loop's clock; kept in the inbox as it is (see ``Inbox``)."""
+        return self.submit(partial(Gimbal.base, attitude=attitude, angular_velocity=rate,
+                                   stamp=stamp), kind="base")
+
+    def stabilise(self, on: bool | None, yaw: str | None) -> Future[str]:
+        """Switch stabilising on or off, its yaw to follow or lock (see ``Gimbal.stabilise``)."""
+        return self.submit(partial(Gimbal.stabilise, on=on, yaw=yaw))
 
     def stop(self) -> Future[None]:
         """Brake every joint to a standstill; it ends every stream of setpoints under way."""
@@ -443,9 +471,12 @@ class ServeController:
 
     def _moved(self) -> None:
         """Publish the pose; note moves that have ended."""
-        moving = self.gimbal.moving
-        self._pose = Pose(self.gimbal.joints, self.gimbal.commanded.position,
-                          self.clock.monotonic(), moving)
+        gimbal = self.gimbal
+        moving = gimbal.moving
+        commanded = gimbal.commanded
+        state, base, rate = gimbal.base_attitude()
+        self._pose = Pose(gimbal.joints, commanded.position, self.clock.monotonic(), moving,
+                          commanded.velocity, state, base, rate)
         if not moving and self._settled < self._moves:
             with self._changed:
                 self._settled = self._moves

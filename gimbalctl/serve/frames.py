@@ -8,10 +8,16 @@ C R C: the quaternion (w, x, y, z) becomes (w, x, -y, -z), and an angular
 velocity (x, y, z) becomes (x, -y, -z).  MAVLink pitch -30° (looking down) is
 tilt +30°; yaw +20° (right) is pan -20°.
 
-The gimbal's base is the vehicle.  The vehicle frame of MAVLink is the base;
-earth-frame yaw (YAW_IN_EARTH_FRAME, or the legacy YAW_LOCK without
-YAW_IN_VEHICLE_FRAME) is turned into the vehicle frame with the heading the
-autopilot last reported (AUTOPILOT_STATE_FOR_GIMBAL_DEVICE; north until then).
+The same relabelling turns NED into gimbalctl's earth frame (x north, y west, z up),
+so the autopilot's attitude (NED <- FRD) becomes the base's (earth <- FLU) as it is,
+turned by the mount (the base in the vehicle's body frame).  MAVLink's vehicle frame
+is the earth frame turned about the vertical to the vehicle's heading: roll and pitch
+are horizon-referenced.  With a fresh attitude feed the serve stabilises, and a
+setpoint in it is a target in the stabiliser's frame (yaw following the heading, or
+locked to north for earth-frame yaw); without one the base is taken as level: the
+vehicle frame is the base, and earth-frame yaw (YAW_IN_EARTH_FRAME, or the legacy
+YAW_LOCK without YAW_IN_VEHICLE_FRAME) is turned into it with the heading the
+autopilot last reported (north until then).
 """
 
 from __future__ import annotations
@@ -20,12 +26,16 @@ import math
 from collections.abc import Sequence
 
 from gimbalctl.config.rig import AxisConfig
+from gimbalctl.motion.tracking import Vector, turning
 from gimbalctl.orientation.quaternion import Quaternion
 
 RETRACT, NEUTRAL, ROLL_LOCK, PITCH_LOCK, YAW_LOCK = 1, 2, 4, 8, 16
 YAW_IN_VEHICLE_FRAME, YAW_IN_EARTH_FRAME = 32, 64
 EARTH_RADIUS_M = 6_371_000.0
 _DOWN = (0.0, 0.0, 1.0)
+_UP = (0.0, 0.0, 1.0)  # (in gimbalctl's frames: about it is a turn to the left)
+ESTIMATOR_ATTITUDE = 1  # ESTIMATOR_STATUS_FLAGS: the attitude estimate is good
+_RATE_STEP_S = 0.01  # the step over which the camera's turning is taken from the joints'
 
 
 def relabel(q: Quaternion) -> Quaternion:
@@ -71,6 +81,52 @@ def to_base(q: Quaternion, *, earth: bool, heading: float) -> Quaternion:
 def to_mavlink(q: Quaternion) -> Quaternion:
     """A camera orientation in the base frame as MAVLink's vehicle-frame attitude."""
     return relabel(q)
+
+
+def mount(roll_pitch_yaw_deg: Sequence[float]) -> Quaternion:
+    """The base in the vehicle's body frame, from the config's ``mount_deg`` (REP-103)."""
+    roll, pitch, yaw = (math.radians(v) for v in roll_pitch_yaw_deg)
+    return Quaternion.from_euler("ZYX", (yaw, pitch, roll))
+
+
+def base_of(vehicle: Quaternion, mounted: Quaternion) -> Quaternion:
+    """The base's attitude in gimbalctl's earth frame from the vehicle's (NED <- FRD)."""
+    return (relabel(vehicle) * mounted).normalized()
+
+
+def heading(base: Quaternion) -> float:
+    """The heading (rad about the earth's up: to the left) of the base's attitude."""
+    return base.as_euler("ZYX")[0]
+
+
+def in_vehicle_frame(camera: Quaternion, base: Quaternion | None) -> Quaternion:
+    """The camera's attitude (in the base) in MAVLink's vehicle frame: the earth frame
+    turned to the base's heading; without the base's attitude, the base's frame."""
+    if base is None:
+        return to_mavlink(camera)
+    turn = Quaternion.from_axis_angle(_UP, -heading(base))
+    return to_mavlink(turn * base * camera)
+
+
+def camera_rates(before: Quaternion, after: Quaternion, base: Quaternion | None,
+                 base_rate: Vector) -> tuple[Vector, float]:
+    """The camera's angular velocity in MAVLink's vehicle frame (FRD axes, rad/s) from
+    its orientation in the base ``before`` and _RATE_STEP_S later, and the heading's
+    rate (NED, rad/s: delta_yaw_velocity; NaN without the base's attitude)."""
+    spin = turning(before, after, _RATE_STEP_S)
+    if base is None:
+        return rates_to_base(*spin), math.nan
+    x, y, z = base.rotate(spin)
+    bx, by, bz = base_rate
+    level = Quaternion.from_axis_angle(_UP, -heading(base))
+    return rates_to_base(*level.rotate((x + bx, y + by, z))), -bz
+
+
+def step_ahead(joints: Sequence[float], velocity: Sequence[float]) -> tuple[float, float,
+                                                                             float]:
+    """The joints _RATE_STEP_S on at ``velocity`` (for ``camera_rates``)."""
+    a, b, c = (j + v * _RATE_STEP_S for j, v in zip(joints, velocity, strict=True))
+    return a, b, c
 
 
 def pitch_yaw(pitch: float, yaw: float) -> Quaternion:

@@ -38,7 +38,9 @@ from gimbalctl.control.clock import Clock, SystemClock
 from gimbalctl.errors import BusError, GimbalError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
 from gimbalctl.mechanism.kinematics import GimbalModel
+from gimbalctl.motion.tracking import Vector
 from gimbalctl.motion.trajectory import Plan
+from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import Setpointable
 from gimbalctl.serve.controller import (
     MAX_QUEUED,
@@ -235,10 +237,19 @@ class LoopProcess:
     def follow(self, target: Setpointable,
                angular_velocity: tuple[float, float, float] | None = None,
                frame: str = "base", timeout: float | None = None,
-               stream: int | None = None) -> Future[int]:
+               stream: int | None = None, yaw: str | None = None) -> Future[int]:
         """See ServeController.follow."""
         return self._call("setpoint", "follow", target, angular_velocity, frame, timeout,
-                          stream)
+                          stream, yaw)
+
+    def base(self, attitude: Quaternion, rate: Vector | None,
+             stamp: float) -> Future[bool]:
+        """See ServeController.base (the loop process keeps the same monotonic clock)."""
+        return self._call("base", "base", attitude, rate, stamp)
+
+    def stabilise(self, on: bool | None, yaw: str | None) -> Future[str]:
+        """See ServeController.stabilise."""
+        return self._call("other", "stabilise", on, yaw)
 
     def stop(self) -> Future[None]:
         """See ServeController.stop."""

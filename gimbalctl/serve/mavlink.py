@@ -14,6 +14,12 @@ Any controller is obeyed until one takes primary control with
 MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE; then only the primary and secondary ones.
 Setpoints that are NaN throughout, zero quaternions and messages for another
 component move nothing.  Frames: see :mod:`gimbalctl.serve.frames`.
+
+AUTOPILOT_STATE_FOR_GIMBAL_DEVICE from the autopilot (the config's ``autopilot``
+system and component, no other) with a good attitude estimate (ESTIMATOR_ATTITUDE) is
+the base's attitude feed: stamped at its arrival less its declared delay, turning at
+the body rates of the autopilot's ATTITUDE or ATTITUDE_QUATERNION when they come
+(else at the turning between its samples, the vertical from its yaw rate when given).
 """
 
 from __future__ import annotations
@@ -31,8 +37,10 @@ from gimbalctl import __version__
 from gimbalctl.config.rig import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
+from gimbalctl.motion.tracking import Vector, turning
+from gimbalctl.motion.trajectory import Plan
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import JointAngles, Rate, look_at_orientation
+from gimbalctl.orientation.targets import JointAngles, Rate, Target, look_at_orientation
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import LoopControl
 
@@ -53,9 +61,11 @@ MAX_STREAM_HZ = 50.0
 RATE_LAPSE_S = 3.0
 _RECEIVE_S = 0.05  # the longest wait for a message: how soon a close is noticed
 _BATCH = 500  # the most messages read before they are acted on
-# Streams of which only the newest matters: setpoints and the vehicle's attitude.
+# Streams of which only the newest matters: setpoints (each of the vehicle's attitudes
+# counts: its turning is read off them).
 _SUPERSEDED = ("GIMBAL_DEVICE_SET_ATTITUDE", "GIMBAL_MANAGER_SET_ATTITUDE",
-               "GIMBAL_MANAGER_SET_PITCHYAW", "AUTOPILOT_STATE_FOR_GIMBAL_DEVICE")
+               "GIMBAL_MANAGER_SET_PITCHYAW")
+_MAX_DELAY_S = 1.0  # an attitude declared older than this is no attitude to steer by
 _IDLE_S = 1.0  # how long the streams sleep with every one of them off (a change wakes them)
 
 # Capabilities: retract, neutral, every axis following the vehicle, earth-frame yaw
@@ -133,6 +143,13 @@ class MavlinkEndpoint:
         self._heading_known = False
         self._flags = frames.YAW_IN_VEHICLE_FRAME
         self._rate: tuple[tuple[int, int], tuple[float, float, float]] | None = None
+        self._autopilot = settings.autopilot_ids
+        self._mount = frames.mount(settings.mount_deg)
+        self._stale_after = controller.config.stabilise.stale_after_s
+        self._last_base: tuple[Quaternion, float] | None = None  # its last sample, stamp
+        self._body_rates: tuple[Vector, float] | None = None  # from ATTITUDE: FLU, arrival
+        self._yaw = "follow"  # the stabilised yaw the setpoints last asked for
+        self._ignored: set[str] = set()  # why autopilot states were ignored, said once
         self._closing = threading.Event()
         self._threads = (
             threading.Thread(target=self._receive, name="gimbalctl-serve-mavlink", daemon=True),
@@ -240,9 +257,11 @@ class MavlinkEndpoint:
         self.mav.heartbeat_send(ML.MAV_TYPE_GIMBAL, ML.MAV_AUTOPILOT_INVALID, 0, 0, state)
 
     def attitude(self) -> Quaternion:
-        """The camera's attitude in MAVLink's vehicle frame, from the last control cycle."""
+        """The camera's attitude in MAVLink's vehicle frame (the earth's turned to the
+        heading, with a fresh attitude feed; else the base's), from the last cycle."""
         ctl = self.controller
-        return frames.to_mavlink(ctl.model.forward(ctl.pose.joints))
+        pose = ctl.pose
+        return frames.in_vehicle_frame(ctl.model.forward(pose.joints), pose.base)
 
     def _failure_flags(self) -> int:
         ctl = self.controller
@@ -257,12 +276,34 @@ class MavlinkEndpoint:
         return flags
 
     def _attitude_status(self) -> None:
-        q = self.attitude()
-        delta_yaw = self.heading if self._heading_known else math.nan
+        ctl = self.controller
+        pose = ctl.pose
+        camera = ctl.model.forward(pose.joints)
+        q = frames.in_vehicle_frame(camera, pose.base)
+        ahead = ctl.model.forward(frames.step_ahead(pose.joints, pose.velocity))
+        (wx, wy, wz), yaw_rate = frames.camera_rates(camera, ahead, pose.base, pose.base_rate)
+        if pose.base is not None:
+            delta_yaw = -frames.heading(pose.base)
+        else:
+            delta_yaw = self.heading if self._heading_known else math.nan
         self.mav.gimbal_device_attitude_status_send(
-            0, 0, self._ms(), self._flags, list(q.as_wxyz()), math.nan, math.nan, math.nan,
-            self._failure_flags(), delta_yaw=delta_yaw, delta_yaw_velocity=math.nan,
-            gimbal_device_id=0)
+            0, 0, self._ms(), self._flags | self._locks(pose.stabilise), list(q.as_wxyz()),
+            wx, wy, wz, self._failure_flags(), delta_yaw=delta_yaw,
+            delta_yaw_velocity=yaw_rate, gimbal_device_id=0)
+
+    def _locks(self, stabilise: str) -> int:
+        """The lock flags the stabiliser holds to while it does."""
+        if stabilise != "on":
+            return 0
+        config = self.controller.config.stabilise
+        return ((frames.ROLL_LOCK if config.roll == "lock" else 0)
+                | (frames.PITCH_LOCK if config.pitch == "lock" else 0)
+                | (frames.YAW_LOCK if self._yaw == "lock" else 0))
+
+    def _stabilising(self) -> bool:
+        """Whether setpoints go to the stabiliser's frame (it turns them to the heading,
+        and holds them in the earth frame while its feed is fresh): unless switched off."""
+        return self.controller.pose.stabilise != "off"
 
     def _manager_status(self) -> None:
         self.mav.gimbal_manager_status_send(self._ms(), self._flags, self.component_id,
@@ -312,16 +353,21 @@ class MavlinkEndpoint:
         return True
 
     def _aim(self, target: Quaternion | JointAngles, flags: int, *, once: bool,
-             angular_velocity: tuple[float, float, float] | None = None) -> bool:
+             angular_velocity: tuple[float, float, float] | None = None,
+             yaw: str | None = None) -> bool:
         """Head for ``target``: a move for a one-off command (``once``), else a setpoint
-        to track (streamed setpoints lapse unless renewed)."""
+        to track (streamed setpoints lapse unless renewed); ``yaw``: its yaw's frame while
+        stabilising ("follow" the heading, "lock" to north; None: not stabilising)."""
         self._flags = frames.YAW_IN_VEHICLE_FRAME | (flags & (frames.ROLL_LOCK |
                                                               frames.PITCH_LOCK |
                                                               frames.YAW_LOCK))
         self._rate = None
+        if yaw is not None:
+            self._yaw = yaw
         if once:
-            return self._wait(self.controller.move(partial(Gimbal.plan, target=target)))
-        return self._sent(self.controller.follow(target, angular_velocity))
+            return self._wait(self.controller.move(partial(_plan_with_yaw, target=target,
+                                                           yaw=yaw)))
+        return self._sent(self.controller.follow(target, angular_velocity, yaw=yaw))
 
     def _attitude_setpoint(self, flags: int, q: list[float],
                            rates: tuple[float, float, float], source: tuple[int, int], *,
@@ -338,8 +384,11 @@ class MavlinkEndpoint:
         spin = frames.rates_to_base(*(r if _valid(r) else 0.0 for r in rates)) \
             if any(_valid(r) for r in rates) else None
         if target is not None:
-            base = frames.to_base(target, earth=frames.yaw_in_earth_frame(flags),
-                                  heading=self.heading)
+            earth = frames.yaw_in_earth_frame(flags)
+            if self._stabilising():
+                return self._aim(frames.relabel(target), flags, once=once,
+                                 angular_velocity=spin, yaw="lock" if earth else "follow")
+            base = frames.to_base(target, earth=earth, heading=self.heading)
             return self._aim(base, flags, once=once, angular_velocity=spin)
         if spin is not None:
             self._rate = (source, spin)
@@ -354,12 +403,16 @@ class MavlinkEndpoint:
         """Pitch and/or yaw (rad) or their rates (rad/s); a NaN angle keeps where it is."""
         if _valid(pitch) or _valid(yaw):
             now_pitch, now_yaw = frames.pitch_yaw_of(self.attitude())
-            if _valid(yaw) and frames.yaw_in_earth_frame(flags):
-                yaw -= self.heading
+            earth, stabilising = frames.yaw_in_earth_frame(flags), self._stabilising()
+            if earth and _valid(yaw) and not stabilising:
+                yaw -= self.heading  # into the base's frame, the base taken as level
+            if earth and not _valid(yaw) and stabilising:
+                now_yaw += self.heading  # where it looks, from north
             target = frames.pitch_yaw(pitch if _valid(pitch) else now_pitch,
                                       yaw if _valid(yaw) else now_yaw)
+            mode = ("lock" if earth else "follow") if stabilising else None
             return self._aim(frames.to_base(target, earth=False, heading=0.0), flags,
-                             once=once)
+                             once=once, yaw=mode)
         if _valid(pitch_rate) or _valid(yaw_rate):
             _, now_yaw = frames.pitch_yaw_of(self.attitude())
             return self._attitude_setpoint(0, [math.nan] * 4, frames.pitch_yaw_rates(
@@ -389,10 +442,52 @@ class MavlinkEndpoint:
                 partial(Gimbal.follow, target=Rate(spin, "base", RATE_LAPSE_S, renewal=True)))
 
     def _on_autopilot_state(self, m: Any, source: tuple[int, int]) -> None:
+        """The vehicle's attitude: the base's attitude feed (see the module)."""
         vehicle = frames.setpoint(list(m.q))
-        if vehicle is not None:
-            self.heading = frames.heading_of(vehicle)
-            self._heading_known = True
+        if source != self._autopilot:
+            return self._ignore(f"from {source[0]}/{source[1]}, not the autopilot "
+                                f"{self._autopilot[0]}/{self._autopilot[1]} (mavlink.autopilot)")
+        if vehicle is None or not m.estimator_status & frames.ESTIMATOR_ATTITUDE:
+            return self._ignore("its attitude is not valid (estimator_status, or NaN)")
+        now = self.clock.monotonic()
+        stamp = now - min(m.q_estimated_delay_us / 1e6, _MAX_DELAY_S)
+        self.heading = frames.heading_of(vehicle)
+        self._heading_known = True
+        base = frames.base_of(vehicle, self._mount)
+        rate = self._base_rate(vehicle, base, m, now, stamp)
+        self._last_base = (base, stamp)
+        self.controller.base(base, rate, stamp).add_done_callback(_said_if_failed)
+        return None
+
+    def _base_rate(self, vehicle: Quaternion, base: Quaternion, m: Any, now: float,
+                   stamp: float) -> Vector | None:
+        """The base's angular velocity (earth frame): the autopilot's body rates if they
+        are fresh; else the turning since the last sample, its vertical from the yaw rate
+        given (NaN or 0: unknown); else None (the loop differences the samples)."""
+        body = self._body_rates
+        if body is not None and now - body[1] <= self._stale_after:
+            return frames.relabel(vehicle).rotate(body[0])
+        yaw_rate = getattr(m, "angular_velocity_z", math.nan)
+        if not (_valid(yaw_rate) and yaw_rate != 0.0):
+            yaw_rate = m.feed_forward_angular_velocity_z
+        last = self._last_base
+        if not _valid(yaw_rate) or last is None or not 0.0 < stamp - last[1] <= self._stale_after:
+            return None
+        x, y, _ = turning(last[0], base, stamp - last[1])
+        return x, y, -yaw_rate
+
+    def _on_attitude(self, m: Any, source: tuple[int, int]) -> None:
+        """ATTITUDE or ATTITUDE_QUATERNION from the autopilot: its body rates."""
+        if source == self._autopilot and all(
+                _valid(v) for v in (m.rollspeed, m.pitchspeed, m.yawspeed)):
+            self._body_rates = (frames.rates_to_base(m.rollspeed, m.pitchspeed, m.yawspeed),
+                                self.clock.monotonic())
+
+    def _ignore(self, why: str) -> None:
+        """An autopilot state not taken: said once for each reason."""
+        if why not in self._ignored:
+            self._ignored.add(why)
+            log.warning("mavlink AUTOPILOT_STATE_FOR_GIMBAL_DEVICE ignored: %s", why)
 
     def _on_command_long(self, m: Any, source: tuple[int, int]) -> None:
         params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
@@ -500,6 +595,8 @@ class MavlinkEndpoint:
         "GIMBAL_MANAGER_SET_ATTITUDE": _on_manager_set_attitude,
         "GIMBAL_MANAGER_SET_PITCHYAW": _on_set_pitchyaw,
         "AUTOPILOT_STATE_FOR_GIMBAL_DEVICE": _on_autopilot_state,
+        "ATTITUDE": _on_attitude,
+        "ATTITUDE_QUATERNION": _on_attitude,
         "HEARTBEAT": _on_heartbeat,
         "COMMAND_LONG": _on_command_long,
         "COMMAND_INT": _on_command_int,
@@ -530,6 +627,18 @@ def _newest_setpoints(batch: list[Any]) -> list[Any]:
         kept.append(message)
     kept.reverse()
     return kept
+
+
+def _said_if_failed(done: Future[Any]) -> None:
+    if (exc := done.exception()) is not None:
+        log.info("mavlink attitude of the base not taken: %s", exc)
+
+
+def _plan_with_yaw(gimbal: Gimbal, target: Target, yaw: str | None) -> Plan:
+    """The move to ``target``, its yaw in the stabiliser's frame ``yaw`` (None: as it is)."""
+    if yaw is not None:
+        gimbal.stabilise(yaw=yaw)
+    return gimbal.plan(target)
 
 
 def _retract(gimbal: Gimbal) -> None:

@@ -188,6 +188,25 @@ def test_informations_on_request_carry_the_limits(rig: Rig) -> None:
     assert rig.peer.command(ML.MAV_CMD_DO_SET_SERVO, 1, 1500) == ML.MAV_RESULT_UNSUPPORTED
 
 
+ESTIMATOR_ATTITUDE = 1
+
+
+def autopilot_state(peer: Peer, vehicle: Any, *, delay_us: int = 0,
+                    estimator: int = ESTIMATOR_ATTITUDE, source: tuple[int, int] = (1, 1),
+                    yaw_rate: float = NAN) -> None:
+    """AUTOPILOT_STATE_FOR_GIMBAL_DEVICE with the vehicle's attitude (NED <- FRD), as the
+    autopilot (system 1, component 1: whom the serve trusts by default) sends it."""
+    mav = peer.mav
+    before = (mav.srcSystem, mav.srcComponent)
+    mav.srcSystem, mav.srcComponent = source
+    try:
+        mav.autopilot_state_for_gimbal_device_send(
+            1, GIMBAL, 0, list(vehicle.as_wxyz()), delay_us, NAN, NAN, NAN, 0, yaw_rate,
+            estimator, 0)
+    finally:
+        mav.srcSystem, mav.srcComponent = before
+
+
 def sync(rig: Rig) -> None:
     """Once this returns, the serve has acted on every message sent before: they are read
     and acted on in order, and this one's ACK comes after."""
@@ -405,8 +424,7 @@ def test_roi_needs_a_home_position() -> None:
 
 def test_earth_frame_yaw_uses_the_autopilot_heading(rig: Rig) -> None:
     vehicle = frames.pitch_yaw(0.0, R(30))  # heading 30° east of north
-    rig.peer.mav.autopilot_state_for_gimbal_device_send(
-        1, GIMBAL, 0, list(vehicle.as_wxyz()), 0, NAN, NAN, NAN, 0, NAN, 0, 0)
+    autopilot_state(rig.peer, vehicle)
     sync(rig)
     pass_time(rig.controller, 0.3)
     q = list(frames.pitch_yaw(0.0, R(50)).as_wxyz())  # 50° east of north
@@ -630,8 +648,7 @@ def test_command_int_reads_a_command_without_location_unscaled(rig: Rig) -> None
     """DO_GIMBAL_MANAGER_PITCHYAW's flags travel in x: read as they are (ArduPilot does),
     not divided by 1e7 as a latitude would be."""
     vehicle = frames.pitch_yaw(0.0, R(30))  # heading 30° east of north
-    rig.peer.mav.autopilot_state_for_gimbal_device_send(
-        1, GIMBAL, 0, list(vehicle.as_wxyz()), 0, NAN, NAN, NAN, 0, NAN, 0, 0)
+    autopilot_state(rig.peer, vehicle)
     sync(rig)
     assert rig.peer.command_int(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, ML.MAV_FRAME_MISSION,
                                 (0, 50, NAN, NAN), frames.YAW_IN_EARTH_FRAME, 0, 0

@@ -69,7 +69,7 @@ def test_status_is_the_cli_record() -> None:
         record = await response.json()
         assert set(record) == {"name", "quaternion", "euler_deg", "sequence", "joints_deg",
                                "lock_distance_deg", "servos", "loop", "bus", "recording",
-                               "recording_error"}
+                               "recording_error", "stabilise", "earth"}
         assert record["recording"] is record["recording_error"] is None
         assert record["name"] == ctl.gimbal.config.name != ""
         assert [s["servo_id"] for s in record["servos"]] == [1, 2, 3]
@@ -263,7 +263,8 @@ def test_stream_sends_status_and_takes_setpoints() -> None:
             await ws.send_str("not json")
             assert (await _next(ws, "error"))["error"].startswith("not JSON (")
             await ws.send_str(json.dumps({"type": "spin"}))
-            assert "not follow, rate or stop" in (await _next(ws, "error"))["error"]
+            error = (await _next(ws, "error"))["error"]
+            assert "not follow, rate, base, stabilise or stop" in error
             # The stream's status catches up with the move; the goals lead the joints on the way.
             led = False
             for _ in range(200):

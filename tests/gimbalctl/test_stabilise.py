@@ -8,6 +8,7 @@ jumps, and a nadir target while the base rolls through the lock beneath it.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -98,7 +99,7 @@ def test_the_stabiliser_eases_in_and_out_without_a_step() -> None:
         stabiliser.update(t)
         weights.append(stabiliser.weight(t))
     assert max(weights) == 1.0 and weights[0] == 0.0
-    assert max(abs(b - a) for a, b in zip(weights, weights[1:], strict=False)) < 0.02
+    assert max(abs(b - a) for a, b in itertools.pairwise(weights)) < 0.02
     assert stabiliser.state(1.5) == "stale" and weights[-1] < 0.2
     assert stabiliser.to_base(LEVEL, 3.0).angle_to(LEVEL) < 1e-12  # base-relative again
 
@@ -138,7 +139,7 @@ def test_a_stale_feed_eases_to_the_base_relative_target_without_a_jump() -> None
         assert max(abs(j) for j in gimbal.joints) < R(0.5)  # the base-relative target
     roll = [j[2] for j in run.joints]
     assert min(roll) < R(-19)  # was holding the horizon
-    steps = [abs(b - a) for a, b in zip(roll, roll[1:], strict=False)]
+    steps = [abs(b - a) for a, b in itertools.pairwise(roll)]
     assert max(steps) < R(0.5)  # 1° a cycle would be 100°/s: it eases, it does not jump
 
 
@@ -149,7 +150,7 @@ def test_a_jump_in_the_feed_moves_the_joints_within_their_limits() -> None:
         fly(gimbal, lambda t: LEVEL, 1.5)
         run = fly(gimbal, banked(30), 2.0)
         speeds = [max(abs(b - a) for a, b in zip(j0, j1, strict=True)) / 0.01
-                  for j0, j1 in zip(run.joints, run.joints[1:], strict=False)]
+                  for j0, j1 in itertools.pairwise(run.joints)]
         assert max(speeds) <= 1.1 * max(j.max_speed for j in gimbal.model.joints)
         assert run.error_deg[-1] < 0.3
 
@@ -167,7 +168,7 @@ def test_looking_straight_down_while_the_base_rolls_passes_the_lock_smoothly() -
     for k, joint in enumerate(joints):
         assert all(joint.min_rad - 1e-9 <= j[k] <= joint.max_rad + 1e-9 for j in run.joints)
     steps = [max(abs(b - a) for a, b in zip(j0, j1, strict=True))
-             for j0, j1 in zip(run.joints, run.joints[1:], strict=False)]
+             for j0, j1 in itertools.pairwise(run.joints)]
     assert max(steps) < R(2.0)  # no flip: at most 200°/s for a cycle
 
 

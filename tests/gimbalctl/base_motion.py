@@ -12,32 +12,15 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from gimbalctl import Gimbal, GimbalConfig, Quaternion, default_config
+from gimbalctl.motion.base_motions import BaseMotion
+from gimbalctl.motion.tracking import turning
 
-BaseMotion = Callable[[float], Quaternion]
 _names = itertools.count()
-
-
-def wobble(roll_deg: float = 0.0, pitch_deg: float = 0.0, hz: float = 1.0,
-           yaw_dps: float = 0.0) -> BaseMotion:
-    """A base rolling and pitching ±``roll_deg``/``pitch_deg`` at ``hz``, turning at
-    ``yaw_dps``."""
-    def at(t: float) -> Quaternion:
-        s = math.sin(2.0 * math.pi * hz * t)
-        return Quaternion.from_euler("ZYX", (math.radians(yaw_dps * t),
-                                             math.radians(pitch_deg) * s,
-                                             math.radians(roll_deg) * s))
-    return at
-
-
-def banked(roll_deg: float) -> BaseMotion:
-    """A base held banked ``roll_deg``."""
-    q = Quaternion.from_euler("ZYX", (0.0, 0.0, math.radians(roll_deg)))
-    return lambda t: q
 
 
 @dataclass
@@ -68,22 +51,25 @@ def stepped_gimbal(config: GimbalConfig | None = None) -> Iterator[Gimbal]:
         yield gimbal
 
 
-def fly(gimbal: Gimbal, base: BaseMotion, seconds: float, *, feed_hz: float | None = 50.0,
+def fly(gimbal: Gimbal, motion: BaseMotion, seconds: float, *, feed_hz: float | None = 50.0,
         delay: float = 0.0, declared: bool = True, target: Quaternion | None = None,
-        until_feed: float = math.inf, t0: float | None = None) -> Run:
-    """Run the loop for ``seconds`` on ``base``, fed at ``feed_hz`` (None: not fed) with
-    ``delay``, up to ``until_feed`` s into the run; the error is against ``target`` (the
-    earth-frame orientation wanted; level ahead by default)."""
+        until_feed: float = math.inf, exact_rate: bool = False) -> Run:
+    """Run the loop for ``seconds`` on ``motion``, fed at ``feed_hz`` (None: not fed) with
+    ``delay``, up to ``until_feed`` s into the run (``exact_rate``: each sample with the
+    base's true angular velocity); the error is against ``target`` (the earth-frame
+    orientation wanted; level ahead by default)."""
     clock = gimbal.clock
-    start = clock.monotonic() if t0 is None else t0
+    start = clock.monotonic()
+    base = motion.at
     wanted = target or Quaternion.identity()
     period = 1.0 / gimbal.config.control.rate_hz
     run = Run()
     next_feed = clock.monotonic()
     while (now := clock.monotonic()) - start < seconds:
         if feed_hz is not None and now >= next_feed and now - start < until_feed:
-            true_at = now - delay
-            gimbal.base(base(true_at - start), stamp=true_at if declared else now)
+            true_at = now - delay - start
+            rate = turning(base(true_at), base(true_at + 1e-4), 1e-4) if exact_rate else None
+            gimbal.base(base(true_at), rate, stamp=start + true_at if declared else now)
             next_feed += 1.0 / feed_hz
         gimbal.step(period)  # one cycle: the joints read at ``now``
         camera = base(now - start) * gimbal.orientation

@@ -15,9 +15,10 @@ import pytest
 
 from gimbalctl import Euler, Quaternion
 from gimbalctl.config.rig import StabiliseConfig
+from gimbalctl.motion.base_motions import BaseMotion, banked, wobble
 from gimbalctl.motion.stabilise import MAX_BASE_RATE, Stabiliser
 
-from .base_motion import banked, fly, rms, stepped_gimbal, wobble
+from .base_motion import fly, rms, stepped_gimbal
 
 R = math.radians
 LEVEL = Quaternion.identity()
@@ -125,8 +126,8 @@ def test_yaw_follows_the_turn_or_holds_its_heading(yaw: str, heading: float) -> 
     one holds north (where the feed's zero heading is: the target's yaw is the earth's)."""
     with stepped_gimbal() as gimbal:
         gimbal.stabilise(yaw=yaw)
-        fly(gimbal, lambda t: LEVEL, 1.5)  # eased in on a still base
-        run = fly(gimbal, wobble(yaw_dps=30.0), 1.0, target=turned(heading))
+        fly(gimbal, BaseMotion(), 1.5)  # eased in on a still base
+        run = fly(gimbal, wobble(turn_dps=30.0), 1.0, target=turned(heading))
         assert run.error_deg[-1] < 0.5, run.error_deg[-1]
 
 
@@ -147,7 +148,7 @@ def test_a_jump_in_the_feed_moves_the_joints_within_their_limits() -> None:
     """The feed's attitude jumps 30° (a reset): the camera follows it, no joint faster
     than it may turn, and it ends level in the earth frame again."""
     with stepped_gimbal() as gimbal:
-        fly(gimbal, lambda t: LEVEL, 1.5)
+        fly(gimbal, BaseMotion(), 1.5)
         run = fly(gimbal, banked(30), 2.0)
         speeds = [max(abs(b - a) for a, b in zip(j0, j1, strict=True)) / 0.01
                   for j0, j1 in itertools.pairwise(run.joints)]

@@ -16,11 +16,12 @@ from typing import Any
 import pytest
 
 from gimbalctl import Quaternion
+from gimbalctl.motion.base_motions import wobble
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import ServeController
 from gimbalctl.serve.mavlink import ML
 
-from .base_motion import rms, wobble
+from .base_motion import rms
 from .serve_rigs import pass_time
 from .test_mavlink_serve import GIMBAL, Rig, autopilot_state, mavlink_rig, sync
 from .test_serve_api import Client, post, run
@@ -108,11 +109,11 @@ def autopilot_flies(rig: Rig, seconds: float, *, source: tuple[int, int] = (1, 1
     t0 = clock.monotonic()
     errors = []
     while (t := clock.monotonic() - t0) < seconds:
-        base = motion(t)
+        base = motion.at(t)
         autopilot_state(rig.peer, frames.relabel(base), source=source, estimator=estimator)
         sync(rig)
         if t > 1.0:
-            errors.append(earth_error_deg(rig.controller, motion(rig.controller.pose.t - t0)))
+            errors.append(earth_error_deg(rig.controller, motion.at(rig.controller.pose.t - t0)))
         pass_time(rig.controller, max(0.0, t0 + t + 1.0 / hz - clock.monotonic()))
     return errors
 

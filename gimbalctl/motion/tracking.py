@@ -29,7 +29,7 @@ _AGREE = 0.5  # two steps of a stream are one motion when their rates differ by 
 _STREAM_GAP_S = 0.5  # setpoints further apart than this are not read as one stream
 _AHEAD_INTERVALS = 2.0  # a turning read off the stream is predicted this many intervals ahead
 _ZERO: tuple[float, float, float] = (0.0, 0.0, 0.0)
-THROUGH_BAND = math.radians(30.0)  # lock distance within which "through" holds the first joint
+THROUGH_BAND = math.radians(15.0)  # lock distance within which "through" holds the first joint
 WAYS = ("usual", "sweep", "through")  # how a target may pass the lock: see ``passage``
 
 

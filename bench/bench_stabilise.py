@@ -40,7 +40,8 @@ def motions(quick: bool) -> list[tuple[str, BaseMotion, str]]:
     """(name, motion, the stabiliser's yaw) of each case."""
     cases = [(f"wobble {hz} Hz", BaseMotion(Tilt(wobble=10, hz=hz), Tilt(wobble=10, hz=hz)),
               "follow") for hz in ((1.0,) if quick else (0.5, 1.0, 1.2))]
-    cases.append(("turn, yaw lock", wobble(turn_dps=30.0), "lock"))
+    # (from 120° right of north to 120° left: the pan's ±180° holds north all the way)
+    cases.append(("turn, yaw lock", BaseMotion(turn_dps=30.0, heading_deg=-120.0), "lock"))
     cases.append(("turn+wobble", wobble(10, 10, 1.0, turn_dps=30.0), "follow"))
     return cases
 

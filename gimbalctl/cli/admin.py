@@ -11,6 +11,7 @@ import click
 
 from gimbalctl.cli.params import json_option
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session
+from gimbalctl.cli.sim_base import sim_base
 
 if TYPE_CHECKING:
     from gimbalctl.cli.interactive import Keys
@@ -145,6 +146,9 @@ def sim_reset(session: Session, name: str | None, forget: bool, as_json: bool) -
         emit_json({"reset": said})
     else:
         click.echo(said)
+
+
+sim_group.add_command(sim_base)
 
 
 @sim_group.command("status")

@@ -45,4 +45,10 @@ def builtin_data() -> dict[str, object]:
                         'move_timeout_s': 10.0,
                         'following_error_deg': 15.0,
                         'singular_tolerance_deg': 0.05},
-            'analysis': {'region': 'pan=any, tilt=-30..90, roll=-20..20'}}
+            'analysis': {'region': 'pan=any, tilt=-30..90, roll=-20..20'},
+            'stabilise': {'enabled': True,
+                          'roll': 'lock',
+                          'pitch': 'lock',
+                          'yaw': 'follow',
+                          'stale_after_s': 0.2,
+                          'ease_s': 1.0}}

@@ -156,7 +156,8 @@ class Stabiliser:
             self._said = state
 
     def _linear(self, t: float) -> float:
-        step = (t - self._since) / self.config.ease_s
+        """The ease's linear part at ``t`` (0..1; no further back than where it began)."""
+        step = max(0.0, t - self._since) / self.config.ease_s
         if self._towards > self._from:
             return min(1.0, self._from + step)
         return max(0.0, self._from - step)

@@ -20,6 +20,7 @@ import json
 import math
 import sys
 import threading
+import time
 from dataclasses import dataclass, field
 from typing import IO, TYPE_CHECKING
 
@@ -131,10 +132,12 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
 
 
 def _status_line(gimbal: GimbalLike) -> None:
-    """One JSON line: the joints, the camera orientation, the error to the setpoint."""
+    """One JSON line: when (the host's monotonic clock, which every process on it shares),
+    the joints, the camera orientation, the error to the setpoint."""
     q = gimbal.orientation
     error = gimbal.tracking_error
     click.echo(json.dumps({
+        "t": round(time.monotonic(), 4),
         "following": gimbal.following,
         "quaternion": [round(v, 9) for v in q.as_wxyz()],
         "joints_deg": degrees_by_name(gimbal.model.names, gimbal.joints),

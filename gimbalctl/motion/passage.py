@@ -62,7 +62,8 @@ class Passage:
             if t < self._next:
                 return self.way
             self._next = t + RECHOOSE_S
-            ahead = replace(setpoint, until=math.inf)  # rolled out past the prediction's cap
+            # rolled out past the prediction's cap, unless that is past already
+            ahead = replace(setpoint.as_of(t), until=math.inf)
             times = _times(model, ahead, t)
             if times is None:
                 self.way = "usual"

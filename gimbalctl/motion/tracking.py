@@ -27,6 +27,8 @@ _LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from t
 _WRAP_HOLD = math.radians(30.0)  # a target this far past the first joint's limit: go round
 _AGREE = 0.5  # two steps of a stream are one motion when their rates differ by at most this share
 _STREAM_GAP_S = 0.5  # setpoints further apart than this are not read as one stream
+_STREAM_STEP_S = 0.004  # ... nor nearer than this: a burst (a file piped in) says no timing
+_STREAM_SPIN = math.radians(720.0)  # a turning read off a stream is at most this (rad/s)
 _AHEAD_INTERVALS = 2.0  # a turning read off the stream is predicted this many intervals ahead
 _ZERO: tuple[float, float, float] = (0.0, 0.0, 0.0)
 THROUGH_BAND = math.radians(15.0)  # lock distance within which "through" holds the first joint
@@ -114,23 +116,35 @@ class Setpoint:
 
     def after(self, previous: Setpoint | None) -> Setpoint:
         """This setpoint, given without a rate, turning as the stream does: at the rate of
-        its step from ``previous`` when that agrees with the step before (else still),
-        predicted _AHEAD_INTERVALS of the longer of the last two intervals ahead (a stream's
+        its step from ``previous`` when that agrees with the step before (else still;
+        never from setpoints in a burst, nor faster than _STREAM_SPIN), predicted
+        _AHEAD_INTERVALS of the longer of the last two intervals ahead (a stream's
         intervals vary: one sent late is not a stop)."""
         if self.given or previous is None or previous.given:
             return self
         dt = self.since - previous.since
-        if not 0.0 < dt <= _STREAM_GAP_S:
+        if not _STREAM_STEP_S <= dt <= _STREAM_GAP_S:
             return self
         seen = turning(previous.orientation, self.orientation, dt)
-        if not _agree(seen, previous.seen):
+        if dot(seen, seen) > _STREAM_SPIN ** 2 or not _agree(seen, previous.seen):
             return replace(self, seen=seen, interval=dt)
         return replace(self, rate=seen, frame="base", seen=seen, interval=dt,
                        until=self.since + _AHEAD_INTERVALS * max(dt, previous.interval))
 
     def at(self, t: float) -> Quaternion:
-        """The target orientation at time ``t``, predicted at its rate."""
-        return turned_at(self.orientation, self.rate, self.frame, min(t, self.until) - self.since)
+        """The target orientation at time ``t``, predicted at its rate (to ``until``; past
+        it, the orientation given: see ``as_of``)."""
+        if t >= self.until:
+            return self.orientation
+        return turned_at(self.orientation, self.rate, self.frame, t - self.since)
+
+    def as_of(self, t: float) -> Setpoint:
+        """This setpoint as it stands at ``t``: past the end of its prediction (a stream
+        that stopped, or a burst read as one), still at the orientation given, the last
+        the stream said; nothing downstream reads a turning it no longer has."""
+        if t < self.until:
+            return self
+        return replace(self, rate=_ZERO, until=math.inf)
 
     def advanced(self, now: float) -> Setpoint:
         """The same motion, its reference moved on to ``now`` (for rate commands)."""
@@ -220,6 +234,7 @@ def joint_goal(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
     limits.  ``waits_at_limits``: a target just past the first joint's limit is waited for
     there (not for a rate command, whose turn stops at the limit instead).  ``way``: how
     a target next to the lock is passed (one of WAYS; ``passage`` chooses)."""
+    setpoint = setpoint.as_of(t)
     target = setpoint.at(t)
     return _solver(model, setpoint, target, near, hold_tolerance, waits_at_limits,
                    way)(target, near)
@@ -230,10 +245,11 @@ def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
                  way: str = "usual") -> tuple[Joints, Joints]:
     """``joint_goal`` and the joints' velocity there: the solver's change over a short
     look-ahead, the joints' share of the setpoint's own turning."""
+    setpoint = setpoint.as_of(t)
     target = setpoint.at(t)
     solved = _solver(model, setpoint, target, near, hold_tolerance, waits_at_limits, way)
     position = solved(target, near)
-    if setpoint.rate == _ZERO or t >= setpoint.until:
+    if setpoint.rate == _ZERO:
         return position, _ZERO
     try:
         ahead = solved(setpoint.at(t + _LOOKAHEAD), position)

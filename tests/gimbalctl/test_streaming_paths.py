@@ -44,7 +44,6 @@ WITHIN = 1.25 * 0.965 + 0.02  # degrees: the target, against the bound
 SECONDS, SETTLE = 3.4, 1.0
 PATH = lock_passage(MISS, SPEED)
 LAG = 0.5  # degrees: the servos' own lag behind their goals at 30°/s, far from the lock
-PIPE_LATE = 7  # a status line read up to 30 ms after it was written (5 ms steps) on a busy host
 _names = itertools.count()
 
 Send = Callable[[float], Awaitable[None]]
@@ -177,18 +176,17 @@ def test_mavlink_set_attitude() -> None:
 
 def test_gimbalctl_follow_on_wall_clock_time() -> None:
     """Lines piped to ``gimbalctl follow`` at 20 Hz of wall time, on the simulated bus with
-    its wire timing: the camera's measured orientation (the ``--json`` status lines, taken
-    as written up to 30 ms before they were read) is within the target plus the servos' own
-    lag and a margin (where a tracker blind to the lock lags 2.8° or more)."""
+    its wire timing: the camera's measured orientation (the ``--json`` status lines, at the
+    time they say, of the monotonic clock this process reads too) is within the target plus
+    the servos' own lag and a margin (where a tracker blind to the lock lags 2.5° or more)."""
     name = f"paths{next(_names)}-{time.monotonic_ns()}"
     follow = subprocess.Popen(
         command("--port", f"sim://{name}?state=none", "follow", "--json", "--timeout", "0.3",
                 "--status-every", "0.02"),
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert follow.stdin is not None and follow.stdout is not None
-    lines: list[tuple[float, str]] = []
-    reader = threading.Thread(target=lambda: lines.extend(
-        (time.monotonic(), line) for line in follow.stdout))  # type: ignore[union-attr]
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(follow.stdout))  # type: ignore[arg-type]
     reader.start()
     try:
         first = json.dumps({"quat": quat(0.0)}) + "\n"
@@ -207,8 +205,8 @@ def test_gimbalctl_follow_on_wall_clock_time() -> None:
     finally:
         follow.kill()
         reader.join()
-    errors = [min(PATH(arrived - t0 - 0.005 * k).angle_to(
-                  Quaternion(*json.loads(line)["quaternion"])) for k in range(PIPE_LATE))
-              for arrived, line in lines if t0 + SETTLE < arrived < end]
+    records = [json.loads(line) for line in lines]
+    errors = [PATH(r["t"] - t0).angle_to(Quaternion(*r["quaternion"]))
+              for r in records if t0 + SETTLE < r["t"] < end]
     assert len(errors) > 50
     assert math.degrees(max(errors)) < WITHIN + LAG + 0.3

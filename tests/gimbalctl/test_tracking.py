@@ -72,9 +72,14 @@ def test_a_jump_then_a_hold_is_not_carried_on(q: Quaternion, rate: tuple[float, 
 @given(unit_quaternions(), rates, intervals)
 def test_a_stream_that_stops_is_predicted_no_further_than_two_intervals(
         q: Quaternion, rate: tuple[float, float, float], a: float) -> None:
+    """Predicted on to twice the interval; past that (no setpoint came: the stream stopped,
+    or was a burst), the orientation given, the last the stream said."""
     last = streamed(q, rate, [0.0, a, 2 * a])
     assert last is not None and last.until == pytest.approx(4 * a)
-    assert last.at(100.0).angle_to(turned_at(q, rate, "base", 4 * a)) < 1e-6
+    assert last.at(3.9 * a).angle_to(turned_at(q, rate, "base", 3.9 * a)) < 1e-6
+    for t in (4 * a, 100.0):
+        assert last.at(t).angle_to(turned_at(q, rate, "base", 2 * a)) < 1e-6
+        assert last.as_of(t).rate == (0.0, 0.0, 0.0)
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -117,3 +122,25 @@ def test_a_short_interval_after_a_long_one_is_not_read_as_a_stop(
     last = streamed(q, rate, [0.0, 3 * a, 4 * a])
     assert last is not None and last.until == pytest.approx(10 * a)
     assert last.at(9 * a).angle_to(turned_at(q, rate, "base", 9 * a)) < 1e-6
+
+
+@given(unit_quaternions(), rates, st.floats(1e-6, 0.0039))
+def test_setpoints_in_a_burst_are_not_read_as_a_turning(
+        q: Quaternion, rate: tuple[float, float, float], a: float) -> None:
+    """Setpoints a few milliseconds apart or less (a file piped in, a queue let go at once)
+    say nothing of how the target turns: read as one, 3° a microsecond is a turning no
+    gimbal has, and the lock's allowance grows with the turning."""
+    step = [turned_at(q, (10 * rate[0], 10 * rate[1], 10 * rate[2]), "base", k * 0.1)
+            for k in range(4)]
+    latest = None
+    for k, target in enumerate(step):
+        latest = Setpoint.make(target, None, "base", k * a, 1.0).after(latest)
+        assert latest.rate == (0.0, 0.0, 0.0)
+
+
+def test_a_turning_faster_than_any_gimbal_is_not_read_off_a_stream() -> None:
+    q = Quaternion.identity()
+    last = streamed(q, (0.0, 0.0, math.radians(1000.0)), [0.0, 0.01, 0.02])
+    assert last is not None and last.rate == (0.0, 0.0, 0.0)
+    slower = streamed(q, (0.0, 0.0, math.radians(700.0)), [0.0, 0.01, 0.02])
+    assert slower is not None and slower.rate == pytest.approx((0.0, 0.0, math.radians(700.0)))

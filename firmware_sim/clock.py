@@ -99,7 +99,9 @@ class GatedClock:
     for, in order, however slowly the machine runs it, and between two steps of a test
     nothing moves (a test's request reaches the loop at the moment the test left it).
     ``run_to(t)`` lets time run to ``t`` and returns once everything due by then is done;
-    ``release()`` lets it run freely (to wind a program down).
+    ``release()`` lets it run freely (to wind a program down): from then on a thread acting
+    holds no one up, so one that goes on to wait for another (joins the loop's thread as
+    the program ends) cannot stop the time that thread sleeps on.
 
     Threads that only read it (a request handler, the test) take no part.  A thread that has
     slept on it must come back to sleep or end: one that went on to block on something else
@@ -189,7 +191,8 @@ class GatedClock:
         for thread in woken:
             del self._asleep[thread]
             self._acting.add(thread)
-        if not self._acting and self._asleep:
+        released = self.allowed == math.inf  # (no thread acting holds time still then)
+        if (released or not self._acting) and self._asleep:
             wake = min(w for w, _ in self._asleep.values())
             if wake <= self.allowed:
                 self.inner.jump_to(wake)

@@ -98,9 +98,11 @@ def test_bad_feed_input_is_refused_in_words(route: str, body: dict[str, Any],
 
 
 def autopilot_flies(rig: Rig, seconds: float, *, source: tuple[int, int] = (1, 1),
-                    estimator: int = 1, hz: float = 25.0) -> list[float]:
+                    estimator: int = 1, hz: float = 25.0, delay: float = 0.0,
+                    declared: bool = True) -> list[float]:
     """The autopilot streams a vehicle rolling and pitching ±10° at 1 Hz (its attitude, NED
-    <- FRD, at ``hz``); the camera's earth-frame error each sample after the first second."""
+    <- FRD, at ``hz``, each of ``delay`` s before, the delay ``declared`` or not); the
+    camera's earth-frame error each sample after the first second."""
     motion = wobble(roll_deg=10, pitch_deg=10, hz=1.0)
     level = rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 0, NAN, NAN, 0, 0,
                              GIMBAL)  # a command: the gimbal holds (the feed alone never
@@ -109,8 +111,9 @@ def autopilot_flies(rig: Rig, seconds: float, *, source: tuple[int, int] = (1, 1
     t0 = clock.monotonic()
     errors = []
     while (t := clock.monotonic() - t0) < seconds:
-        base = motion.at(t)
-        autopilot_state(rig.peer, frames.relabel(base), source=source, estimator=estimator)
+        base = motion.at(t - delay)
+        autopilot_state(rig.peer, frames.relabel(base), source=source, estimator=estimator,
+                        delay_us=round(delay * 1e6) if declared else 0)
         sync(rig)
         if t > 1.0:
             errors.append(earth_error_deg(rig.controller, motion.at(rig.controller.pose.t - t0)))
@@ -147,3 +150,13 @@ def test_an_untrusted_or_invalid_attitude_is_ignored(source: tuple[int, int],
         assert math.isnan(status.delta_yaw)  # no heading taken either
         assert status.gimbal_device_id == 0 and status.get_srcComponent() == GIMBAL
     assert rms(loose) > 7.0
+
+
+def test_the_autopilots_declared_delay_is_taken_out() -> None:
+    """Attitudes 60 ms old: declared (q_estimated_delay_us), the camera stays level as with
+    none; not declared, it lags the wobble by those 60 ms."""
+    with mavlink_rig() as rig:
+        declared = rms(autopilot_flies(rig, 2.5, delay=0.06))
+    with mavlink_rig() as rig:
+        undeclared = rms(autopilot_flies(rig, 2.5, delay=0.06, declared=False))
+    assert declared < 1.5 and undeclared > 2.0 * declared, (declared, undeclared)

@@ -23,6 +23,7 @@ from gimbalctl.serve.mavlink import ML
 
 from .base_motion import rms
 from .serve_rigs import pass_time
+from .test_fuzz import assert_refusal, encoded, serve, swept
 from .test_mavlink_serve import GIMBAL, Rig, autopilot_state, mavlink_rig, sync
 from .test_serve_api import Client, post, run
 
@@ -160,3 +161,21 @@ def test_the_autopilots_declared_delay_is_taken_out() -> None:
     with mavlink_rig() as rig:
         undeclared = rms(autopilot_flies(rig, 2.5, delay=0.06, declared=False))
     assert declared < 1.5 and undeclared > 2.0 * declared, (declared, undeclared)
+
+
+FEED_BODIES = (("/api/base", {"quat": [1, 0, 0.02, 0], "rate_dps": [1, 0, 0], "delay": 0.02}),
+               ("/api/stabilise", {"on": True, "yaw": "follow"}))
+
+
+def test_every_field_of_the_feed_takes_each_kind_of_wrong_value() -> None:
+    """Each field of the feed's routes replaced by each kind of wrong value (the fuzzing's
+    sweep): an answer below 500, and a refusal that names the field."""
+    with serve() as rig:
+        for route, body in FEED_BODIES:
+            (status, answer), _ = rig.run(rig.answer(rig.post(route, encoded(body))))
+            assert status == 200, answer  # the body swept is valid
+            for request in swept(body, route):
+                (status, answer), _ = rig.run(rig.answer(rig.post(route, request.data)))
+                assert status < 500, (request, answer)
+                if status >= 400:
+                    assert_refusal(answer.get("error"), request.hints)

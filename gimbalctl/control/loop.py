@@ -586,7 +586,6 @@ class Controller:
                 f"{self._control.move_timeout_s:g} s after the move "
                 f"(off by {math.degrees(off):.2f}°)")
 
-
     def _settle_in_frame(self, drive: _Moving, measured: Joints, now: float) -> None:
         """A stabilised move ends once the camera is on its end (within the tolerance), which
         is then held; a timeout if it never gets there."""

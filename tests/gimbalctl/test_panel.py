@@ -139,6 +139,16 @@ def test_home_and_torque_buttons(serve: Serve, page: Any) -> None:
     wait_for(lambda: all(s["torque_on"] for s in serve.status()["servos"]), "torque on")
 
 
+def test_stabilise_buttons_and_what_the_stabiliser_does(serve: Serve, page: Any) -> None:
+    control(page, "Stabilise off").click()
+    wait_for(lambda: serve.status()["stabilise"] == "off", "stabilising off")
+    wait_for(lambda: page.find_element("id", "stabilise").text == "off", "the panel to say so")
+    control(page, "Stabilise on").click()
+    wait_for(lambda: serve.status()["stabilise"] == "waiting", "stabilising on, no feed yet")
+    wait_for(lambda: page.find_element("id", "stabilise").text == "waiting", "the panel")
+    assert page.find_element("id", "earth").text == "–"  # no attitude of the base yet
+
+
 def _from_euler_zyx(yaw: float, pitch: float, roll: float) -> list[float]:
     cy, sy = math.cos(math.radians(yaw) / 2), math.sin(math.radians(yaw) / 2)
     cp, sp = math.cos(math.radians(pitch) / 2), math.sin(math.radians(pitch) / 2)

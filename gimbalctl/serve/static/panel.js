@@ -80,6 +80,8 @@ function showStatus(status) {
   $("sequence").textContent = status.sequence;
   $("euler").textContent = `${fixed(status.euler_deg, 2)} °`;
   $("joints").textContent = names.map((n, i) => `${n} ${joints[i].toFixed(2)}°`).join("  ");
+  $("stabilise").textContent = status.stabilise;
+  $("earth").textContent = status.earth ? `${fixed(status.earth.euler_deg, 2)} °` : "–";
   const lock = status.lock_distance_deg;
   $("lock").value = lock;
   $("lock-text").textContent = `${lock.toFixed(1)}°`;
@@ -187,6 +189,8 @@ $("home").addEventListener("click", home);
 $("stop").addEventListener("click", stop);
 $("torque-on").addEventListener("click", () => act(() => api.call("torque", { on: true })));
 $("torque-off").addEventListener("click", () => act(() => api.call("torque", { on: false })));
+$("stabilise-on").addEventListener("click", () => act(() => api.call("stabilise", { on: true })));
+$("stabilise-off").addEventListener("click", () => act(() => api.call("stabilise", { on: false })));
 
 document.addEventListener("keydown", (event) => {
   if (event.target instanceof HTMLInputElement || event.ctrlKey || event.metaKey || event.altKey) return;

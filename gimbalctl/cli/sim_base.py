@@ -12,8 +12,8 @@ import time
 
 import click
 
-from gimbalctl.cli.params import Number
-from gimbalctl.cli.session import Session, fail, pass_session
+from gimbalctl.cli.params import Number, json_option
+from gimbalctl.cli.session import Session, emit_json, fail, pass_session
 
 MAX_FEED_HZ = 200.0
 
@@ -35,10 +35,11 @@ MAX_FEED_HZ = 200.0
               help="Do not declare the delay (the serve stamps samples on arrival).")
 @click.option("--duration", type=Number(0.0, 86400.0, positive=True), default=None,
               metavar="S", help="Stop after S seconds. Default: until Ctrl-C.")
+@json_option
 @pass_session
 def sim_base(session: Session, wobbles: tuple[str, ...], banks: tuple[str, ...],
              steps: tuple[str, ...], turn: float, feed_hz: float, delay: float,
-             undeclared: bool, duration: float | None) -> None:
+             undeclared: bool, duration: float | None, as_json: bool) -> None:
     """Feed a running serve the attitude of a moving base (e.g. --wobble roll=10,1.0)."""
     from gimbalctl.motion.base_motions import parse_motion
     from gimbalctl.serve.client import ServeClient
@@ -65,5 +66,8 @@ def sim_base(session: Session, wobbles: tuple[str, ...], banks: tuple[str, ...],
             due += 1.0 / feed_hz
             time.sleep(max(0.0, due - time.monotonic()))
     finally:
-        click.echo(f"fed {sent} samples of the base's attitude in "
-                   f"{time.monotonic() - t0:.1f} s", err=True)
+        seconds = time.monotonic() - t0
+        if as_json:
+            emit_json({"fed": sent, "seconds": round(seconds, 3)})
+        else:
+            click.echo(f"fed {sent} samples of the base's attitude in {seconds:.1f} s")

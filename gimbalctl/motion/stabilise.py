@@ -239,12 +239,6 @@ class Stabiliser:
         base = self.attitude(t)
         return None if base is None or not self.fresh(t) else (base * camera).normalized()
 
-    def heading(self, t: float) -> float | None:
-        """The base's heading at ``t`` (rad, about the earth's up, from its x), while the
-        feed is fresh."""
-        base = self.attitude(t)
-        return None if base is None or not self.fresh(t) else base.as_euler("ZYX")[0]
-
 
 _SAID = {"waiting": "no attitude of the base yet: targets are relative to the base",
          "on": "the camera is held in the earth frame",

@@ -94,18 +94,13 @@ def base_of(vehicle: Quaternion, mounted: Quaternion) -> Quaternion:
     return (relabel(vehicle) * mounted).normalized()
 
 
-def heading(base: Quaternion) -> float:
-    """The heading (rad about the earth's up: to the left) of the base's attitude."""
-    return base.as_euler("ZYX")[0]
-
-
 def in_vehicle_frame(camera: Quaternion, base: Quaternion | None) -> Quaternion:
     """The camera's attitude (in the base) in MAVLink's vehicle frame: the earth frame
     turned to the base's heading; without the base's attitude, the base's frame."""
     if base is None:
         return to_mavlink(camera)
-    turn = Quaternion.from_axis_angle(_UP, -heading(base))
-    return to_mavlink(turn * base * camera)
+    level = Quaternion.from_axis_angle(_UP, heading_of(relabel(base)))  # back from the heading
+    return to_mavlink(level * base * camera)
 
 
 def camera_rates(before: Quaternion, after: Quaternion, base: Quaternion | None,
@@ -118,7 +113,7 @@ def camera_rates(before: Quaternion, after: Quaternion, base: Quaternion | None,
         return rates_to_base(*spin), math.nan
     x, y, z = base.rotate(spin)
     bx, by, bz = base_rate
-    level = Quaternion.from_axis_angle(_UP, -heading(base))
+    level = Quaternion.from_axis_angle(_UP, heading_of(relabel(base)))
     return rates_to_base(*level.rotate((x + bx, y + by, z))), -bz
 
 

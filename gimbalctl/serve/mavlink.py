@@ -283,7 +283,7 @@ class MavlinkEndpoint:
         ahead = ctl.model.forward(frames.step_ahead(pose.joints, pose.velocity))
         (wx, wy, wz), yaw_rate = frames.camera_rates(camera, ahead, pose.base, pose.base_rate)
         if pose.base is not None:
-            delta_yaw = -frames.heading(pose.base)
+            delta_yaw = frames.heading_of(frames.relabel(pose.base))
         else:
             delta_yaw = self.heading if self._heading_known else math.nan
         self.mav.gimbal_device_attitude_status_send(

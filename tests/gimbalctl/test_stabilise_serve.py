@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from gimbalctl import Quaternion
-from gimbalctl.motion.base_motions import wobble
+from gimbalctl.motion.base_motions import BaseMotion, wobble
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import ServeController
 from gimbalctl.serve.mavlink import ML
@@ -100,12 +100,14 @@ def test_bad_feed_input_is_refused_in_words(route: str, body: dict[str, Any],
 
 def autopilot_flies(rig: Rig, seconds: float, *, source: tuple[int, int] = (1, 1),
                     estimator: int = 1, hz: float = 25.0, delay: float = 0.0,
-                    declared: bool = True) -> list[float]:
-    """The autopilot streams a vehicle rolling and pitching ±10° at 1 Hz (its attitude, NED
-    <- FRD, at ``hz``, each of ``delay`` s before, the delay ``declared`` or not); the
-    camera's earth-frame error each sample after the first second."""
-    motion = wobble(roll_deg=10, pitch_deg=10, hz=1.0)
-    level = rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 0, NAN, NAN, 0, 0,
+                    declared: bool = True, motion: BaseMotion | None = None,
+                    flags: int = 0) -> list[float]:
+    """The autopilot streams a vehicle's attitude (NED <- FRD, at ``hz``, each of ``delay``
+    s before, the delay ``declared`` or not): ``motion``, by default rolling and pitching
+    ±10° at 1 Hz.  First a level, ahead PITCHYAW command with ``flags``.  The camera's
+    error from level and north (in the earth frame) each sample after the first second."""
+    motion = motion or wobble(roll_deg=10, pitch_deg=10, hz=1.0)
+    level = rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 0, NAN, NAN, flags, 0,
                              GIMBAL)  # a command: the gimbal holds (the feed alone never
     assert level == ML.MAV_RESULT_ACCEPTED  # switches torque on)
     clock = rig.controller.clock
@@ -179,3 +181,17 @@ def test_every_field_of_the_feed_takes_each_kind_of_wrong_value() -> None:
                 assert status < 500, (request, answer)
                 if status >= 400:
                     assert_refusal(answer.get("error"), request.hints)
+
+
+def test_earth_frame_yaw_holds_north_while_the_vehicle_turns() -> None:
+    """A look north in the earth frame (YAW_IN_EARTH_FRAME), once: as the vehicle turns at
+    30°/s the camera keeps looking north, not just where north was when it was told.  In
+    the vehicle frame it turns with the vehicle."""
+    turn = BaseMotion(turn_dps=30.0)
+    with mavlink_rig() as rig:
+        north = autopilot_flies(rig, 3.0, motion=turn, flags=frames.YAW_IN_EARTH_FRAME)
+        assert rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").flags & frames.YAW_LOCK
+    with mavlink_rig() as rig:
+        ahead = autopilot_flies(rig, 3.0, motion=turn, flags=frames.YAW_IN_VEHICLE_FRAME)
+    assert max(north) < 1.0, max(north)
+    assert ahead[-1] > 60.0  # 30°/s for 3 s: the camera went round with the vehicle

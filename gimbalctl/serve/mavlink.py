@@ -109,6 +109,12 @@ def _valid(value: float) -> bool:
     return math.isfinite(value)
 
 
+def connect(connection: str, system: int, component: int) -> Any:
+    """A pymavlink connection speaking MAVLink 2 as ``system``/``component``."""
+    return mavutil.mavlink_connection(connection, source_system=system,
+                                      source_component=component, autoreconnect=True)
+
+
 class MavlinkEndpoint:
     """Gimbal Protocol v2 on one pymavlink connection, for one controller."""
 
@@ -118,9 +124,7 @@ class MavlinkEndpoint:
         self.settings = settings
         self.system_id = settings.system_id
         self.component_id = settings.component_id
-        self.link = mavutil.mavlink_connection(
-            settings.connection, source_system=settings.system_id,
-            source_component=settings.component_id, autoreconnect=True)
+        self.link = connect(settings.connection, settings.system_id, settings.component_id)
         self.mav: Any = self.link.mav
         self._sending = threading.Lock()  # one frame at a time: the streams' and the replies'
         send = self.mav.send

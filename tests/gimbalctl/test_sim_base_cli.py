@@ -16,6 +16,7 @@ from collections.abc import Iterator
 import pytest
 
 from .test_cli import bad_input, gimbalctl
+from .test_mavlink_serve import free_udp_port
 from .test_serve_cli import Serve, on, start_serve, status
 
 
@@ -27,11 +28,27 @@ def rig() -> Iterator[Serve]:
 
 
 def test_sim_base_feeds_a_running_serve(rig: Serve) -> None:
+    assert_held_level(rig)
+
+
+def test_sim_base_as_the_autopilot_over_mavlink() -> None:
+    udp = free_udp_port()
+    running = start_serve("sim://simbasemav?state=none&timing=none", "--mavlink",
+                          f"udpin:127.0.0.1:{udp}")
+    try:
+        assert_held_level(running, "--mavlink", f"udpout:127.0.0.1:{udp}")
+    finally:
+        running.stop()
+
+
+def assert_held_level(rig: Serve, *how: str) -> None:
+    """``sim base`` (sent ``how``) banks the base 12° for 3 s: meanwhile the serve's status
+    says it stabilises, level in the earth frame, rolled against the bank."""
     on(rig, "home")  # holding: the feed alone never switches torque on
     feeding = subprocess.Popen(
         [sys.executable, "-m", "gimbalctl", "--port", rig.port, "sim", "base",
          "--bank", "roll=12", "--wobble", "pitch=3,0.5", "--delay", "0.02", "--duration", "3",
-         "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+         "--json", *how], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 30
         while (record := status(rig))["stabilise"] != "on":

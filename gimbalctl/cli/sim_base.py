@@ -28,17 +28,17 @@ MAX_FEED_HZ = 200.0
 
 @click.command("base")
 @click.option("--wobble", "wobbles", multiple=True, metavar="AXIS=DEG,HZ",
-              help="roll or pitch wobbling ±DEG at HZ (again for the other axis).")
+              help="Roll or pitch wobbling ±DEG at HZ (again for the other axis).")
 @click.option("--bank", "banks", multiple=True, metavar="AXIS=DEG",
-              help="roll or pitch held at DEG (a bank; with --turn, a banked turn).")
+              help="Roll or pitch held at DEG (a bank; with --turn, a banked turn).")
 @click.option("--step", "steps", multiple=True, metavar="AXIS=DEG@S",
-              help="roll or pitch stepping by DEG at S seconds.")
+              help="Roll or pitch stepping by DEG at S seconds.")
 @click.option("--turn", type=Number(-3600.0, 3600.0), default=0.0, metavar="DPS",
               help="Yaw turning at DPS °/s (+ to the left). Default 0.")
 @click.option("--feed-hz", type=Number(1.0, MAX_FEED_HZ), default=50.0, metavar="HZ",
               help="Samples a second. Default 50.")
 @click.option("--delay", type=Number(0.0, 1.0), default=0.0, metavar="S",
-              help="Each sample is of this long before it is sent. Default 0.")
+              help="Each sample is of the base S seconds before it is sent. Default 0.")
 @click.option("--undeclared", is_flag=True,
               help="Do not declare the delay (the serve stamps samples on arrival).")
 @click.option("--duration", type=Number(0.0, 86400.0, positive=True), default=None,

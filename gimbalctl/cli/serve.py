@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import replace
 
@@ -70,8 +71,14 @@ def serve(session: Session, connection: str | None, http: str | None,
     mavlink = config.mavlink
     if connection is not None:
         mavlink = replace(mavlink, connection=connection)
-    sys.exit(run_serve(config, ServeOptions(address, mavlink if mavlink.connection else None,
-                                            access)))
+    code = run_serve(config, ServeOptions(address, mavlink if mavlink.connection else None,
+                                          access))
+    # The gimbal is stopped and closed, the loop's process ended: the process ends here.
+    # Python's teardown would find ruckig's plans still held by the threads ending with it
+    # and print them on the terminal as leaks.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 COMMANDS = (serve,)

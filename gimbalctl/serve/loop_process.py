@@ -398,6 +398,11 @@ def _main(config: GimbalConfig, status_hz: float, conn: Connection, log_level: i
         finally:
             controller.close()
             outgoing.close()
+    # Done, the gimbal closed: end here, not through the interpreter's teardown, which
+    # finds ruckig's plans still held (by the last drive, an answer) and reports them on
+    # the serve's terminal as leaks.
+    sys.stderr.flush()
+    os._exit(0)
 
 
 REALTIME_PRIORITY = 10  # SCHED_RR priority of the loop's process, where it is allowed

@@ -42,6 +42,8 @@ COMMAND_LIST = {
     "serve": ("serve", "Hold the bus and run the control loop until Ctrl-C or SIGTERM."),
     "servo": ("servo", "Set servos up: IDs, baud rates, registers, reboot, factory reset."),
     "sim": ("admin", "The built-in simulator's saved state (servos keep it between commands)."),
+    "stabilise": ("moves", "Hold the camera in the earth frame on a moving base (through a "
+                           "running serve)."),
     "status": ("inspect", "Where the camera points, the joints, each servo's health, distance "
                           "to gimbal lock."),
     "stop": ("moves", "Brake every joint to a standstill (for a move started with --no-wait)."),

@@ -45,6 +45,8 @@ TEXT = (
     '  servo      Set servos up: IDs, baud rates, registers, reboot, factory reset.\n'
     "  sim        The built-in simulator's saved state (servos keep it between\n"
     '             commands).\n'
+    '  stabilise  Hold the camera in the earth frame on a moving base (through a\n'
+    '             running serve).\n'
     "  status     Where the camera points, the joints, each servo's health,\n"
     '             distance to gimbal lock.\n'
     '  stop       Brake every joint to a standstill (for a move started with --no-\n'

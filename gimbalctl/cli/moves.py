@@ -1,4 +1,4 @@
-"""Commands that move the gimbal: goto, jog, home, stop, torque, run."""
+"""Commands that move the gimbal: goto, jog, home, stop, torque, stabilise, run."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from gimbalctl.cli.params import (
     speed_option,
     value,
 )
-from gimbalctl.cli.session import Session, emit_json, pass_session, progress_bar
+from gimbalctl.cli.session import Session, emit_json, fail, pass_session, progress_bar
 from gimbalctl.config.rig import PATHS
 from gimbalctl.orientation.frames import JOG_FRAMES
 from gimbalctl.plain import degrees_by_name, rounded
@@ -271,6 +271,31 @@ def torque(session: Session, state: str, as_json: bool) -> None:
 
 
 @click.command()
+@click.argument("state", type=click.Choice(["on", "off"]), metavar="[STATE]", required=False)
+@click.option("--yaw", type=click.Choice(["follow", "lock"]),
+              help="Yaw follows the vehicle's heading, or holds the feed's zero heading.")
+@json_option
+@pass_session
+def stabilise(session: Session, state: str | None, yaw: str | None, as_json: bool) -> None:
+    """Hold the camera in the earth frame on a moving base (through a running serve).
+
+    STATE is on or off (left out: as it is, and say which). The serve takes the base's
+    attitude from its feed: MAVLink's autopilot, POST /api/base or gimbalctl sim base
+    (see README: Stabilisation)."""
+    with session.open_gimbal() as gimbal:
+        from gimbalctl.serve.remote import RemoteGimbal
+
+        if not isinstance(gimbal, RemoteGimbal):
+            fail("stabilise acts on a running serve, which takes the base's attitude: "
+                 f"start gimbalctl --port {gimbal.config.bus.port} serve first")
+        now = gimbal.stabilise(None if state is None else state == "on", yaw)
+    if as_json:
+        emit_json({"stabilise": now})
+    else:
+        click.echo(f"stabilise: {now}")
+
+
+@click.command()
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--loops", type=LOOPS, help="Play this many times "
               "(default: the file's loops, else once).")
@@ -320,4 +345,4 @@ def run(session: Session, file: str, loops: int | None, record: str | None,
             click.echo(f"played {len(script.keyframes)} keyframes: {plan.duration:.2f} s a pass")
 
 
-COMMANDS = (goto, jog, home, stop, torque, run)
+COMMANDS = (goto, jog, home, stop, torque, stabilise, run)

@@ -223,6 +223,12 @@ class RemoteGimbal:
     def torque(self, on: bool) -> None:
         self.client.request("POST", "/api/torque", {"on": on})
 
+    def stabilise(self, on: bool | None = None, yaw: str | None = None) -> str:
+        """The serve's stabiliser switched (see ``Gimbal.stabilise``); what it does now."""
+        body = {k: v for k, v in (("on", on), ("yaw", yaw)) if v is not None}
+        state: str = self.client.request("POST", "/api/stabilise", body)["stabilise"]
+        return state
+
     def play(self, keyframes: Sequence[Keyframe], *, loops: int = 1,
              progress: PlayProgress | None = None) -> Plan:
         """The serve plays the keyframes; meanwhile ``progress`` hears how far it has got

@@ -522,3 +522,23 @@ def test_status_through_a_serve_fails_on_a_lost_servo_as_without_one() -> None:
         assert on(running, "status", "--json", check=False).returncode == 3
     finally:
         running.stop()
+
+
+def test_stabilise_switches_the_serves_stabiliser(serve: Serve) -> None:
+    """On, it waits for the base's attitude (no feed yet); off, it is off; with no STATE,
+    it says which; the status says the same."""
+    assert json.loads(on(serve, "stabilise", "on", "--json").stdout) == {"stabilise": "waiting"}
+    assert on(serve, "stabilise").stdout == "stabilise: waiting\n"
+    assert on(serve, "stabilise", "off", "--yaw", "lock").stdout == "stabilise: off\n"
+    assert json.loads(on(serve, "stabilise", "--json").stdout) == {"stabilise": "off"}
+    refused = on(serve, "stabilise", "sideways", check=False)
+    assert refused.returncode == 2 and "'sideways' is not one of 'on', 'off'" in refused.stderr
+
+
+def test_stabilise_without_a_serve_says_to_start_one() -> None:
+    port = f"sim://cli{next(_names)}?timing=none"
+    done = gimbalctl("--port", port, "stabilise", "on", check=False)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        f"gimbalctl: error: stabilise acts on a running serve, which takes the base's "
+        f"attitude: start gimbalctl --port {port} serve first"]

@@ -25,7 +25,8 @@ from gimbalctl.orientation.quaternion import AXES, Quaternion, cross, dot
 
 _LOOKAHEAD = 0.01  # s: the step over which the joints' velocity is taken from the solver
 _WRAP_HOLD = math.radians(30.0)  # a target this far past the first joint's limit: go round
-_AGREE = 0.5  # two steps of a stream are one motion when their rates differ by at most this share
+_AGREE_DEG = 25.0  # two steps of a stream are one motion when their turnings are this near
+_AGREE_RATIO = 2.0  # ... in direction, and in speed within this factor of each other
 _STREAM_GAP_S = 0.5  # setpoints further apart than this are not read as one stream
 _STREAM_STEP_S = 0.004  # ... nor nearer than this: a burst (a file piped in) says no timing
 _STREAM_SPIN = math.radians(720.0)  # a turning read off a stream is at most this (rad/s)
@@ -77,11 +78,13 @@ def turning(q0: Quaternion, q1: Quaternion, dt: float) -> Vector:
 
 
 def _agree(a: Vector, b: Vector) -> bool:
-    """True when two steps' rates are one steady motion: neither zero, nor further apart
-    than _AGREE of the larger (a jump then a hold, or a dither, is not)."""
-    size = math.sqrt(max(dot(a, a), dot(b, b)))
-    gap = math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
-    return dot(a, a) > 0.0 and dot(b, b) > 0.0 and gap <= _AGREE * size
+    """True when two steps' rates are one steady motion: neither zero, turning the same way
+    within _AGREE_DEG, at speeds within _AGREE_RATIO (a jump then a hold, or a dither, is
+    not; a steady stream whose setpoints arrive unevenly, on a busy host, is)."""
+    aa, bb = dot(a, a), dot(b, b)
+    if aa == 0.0 or bb == 0.0 or not 1.0 / _AGREE_RATIO ** 2 <= aa / bb <= _AGREE_RATIO ** 2:
+        return False
+    return dot(a, b) >= math.cos(math.radians(_AGREE_DEG)) * math.sqrt(aa * bb)
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,10 +119,9 @@ class Setpoint:
 
     def after(self, previous: Setpoint | None) -> Setpoint:
         """This setpoint, given without a rate, turning as the stream does: at the rate of
-        its step from ``previous`` when that agrees with the step before (else still;
-        never from setpoints in a burst, nor faster than _STREAM_SPIN), predicted
-        _AHEAD_INTERVALS of the longer of the last two intervals ahead (a stream's
-        intervals vary: one sent late is not a stop)."""
+        its last two steps, where they agree (else still; never from setpoints in a burst,
+        nor faster than _STREAM_SPIN), predicted _AHEAD_INTERVALS of the longer of the last
+        two intervals ahead (a stream's intervals vary: one sent late is not a stop)."""
         if self.given or previous is None or previous.given:
             return self
         dt = self.since - previous.since
@@ -128,7 +130,12 @@ class Setpoint:
         seen = turning(previous.orientation, self.orientation, dt)
         if dot(seen, seen) > _STREAM_SPIN ** 2 or not _agree(seen, previous.seen):
             return replace(self, seen=seen, interval=dt)
-        return replace(self, rate=seen, frame="base", seen=seen, interval=dt,
+        # The turning over both steps: an uneven arrival shortens one and lengthens the other.
+        both = dt + previous.interval
+        (x, y, z), (u, v, w) = seen, previous.seen
+        k = previous.interval
+        rate = ((x * dt + u * k) / both, (y * dt + v * k) / both, (z * dt + w * k) / both)
+        return replace(self, rate=rate, frame="base", seen=seen, interval=dt,
                        until=self.since + _AHEAD_INTERVALS * max(dt, previous.interval))
 
     def at(self, t: float) -> Quaternion:

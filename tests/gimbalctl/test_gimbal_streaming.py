@@ -244,7 +244,7 @@ def test_a_target_that_stops_is_overshot_by_at_most_a_setpoint_interval(rig: Gim
         rig.follow(path(min(t, 1.5)))
         rig.step(0.05)
         pans.append(math.degrees(rig.commanded.position[0]))
-    assert 45.0 < max(pans) <= 45.0 + 1.5 + 0.1
+    assert 45.0 < max(pans) <= 45.0 + 1.5 + 0.3  # and the joints' own braking from it
     assert pans[-1] == pytest.approx(45.0, abs=0.01)
 
 

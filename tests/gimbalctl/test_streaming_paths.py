@@ -7,24 +7,21 @@ at the worst (bench_track's bound). The target for every way in: the commanded w
 error within 1.25× that + 0.02°, where a tracker blind to the lock is 4× off it. Setpoints
 stream at 20 Hz (rates are renewed at 10 Hz) on the serve's stepped time, and the
 commanded orientation is checked at every cycle's own time from the first second on.
+``gimbalctl follow`` on wall-clock time is measured by bench/bench_follow.py (a wall-clock
+figure moves with the machine's load; its CLI path hands each line to ``Gimbal.follow``).
 """
 
 from __future__ import annotations
 
 import asyncio
-import itertools
 import json
 import math
-import subprocess
-import threading
-import time
 from collections.abc import Awaitable, Callable
 from typing import Any
 
 import pytest
 from aiohttp.test_utils import TestClient, TestServer
 
-from gimbalctl import Quaternion
 from gimbalctl.motion.tracking import turned_at
 from gimbalctl.serve import frames
 from gimbalctl.serve.api import make_app
@@ -33,7 +30,6 @@ from tests.gimbalctl.test_gimbal import open_sim
 from tests.gimbalctl.test_gimbal_streaming import lock_passage, stream
 from tests.gimbalctl.test_mavlink_serve import GIMBAL, NAN, mavlink_rig, sync
 
-from .cli_runner import command
 from .serve_rigs import gated, running_controller
 
 R = math.radians
@@ -43,8 +39,6 @@ SPIN = tuple(R(SPEED) * a for a in AXIS)
 WITHIN = 1.25 * 0.965 + 0.02  # degrees: the target, against the bound
 SECONDS, SETTLE = 3.4, 1.0
 PATH = lock_passage(MISS, SPEED)
-LAG = 0.5  # degrees: the servos' own lag behind their goals at 30°/s, far from the lock
-_names = itertools.count()
 
 Send = Callable[[float], Awaitable[None]]
 
@@ -173,40 +167,3 @@ def test_mavlink_set_attitude() -> None:
         assert asyncio.run(passed(ctl, send, 0.05)) < WITHIN
 
 
-
-def test_gimbalctl_follow_on_wall_clock_time() -> None:
-    """Lines piped to ``gimbalctl follow`` at 20 Hz of wall time, on the simulated bus with
-    its wire timing: the camera's measured orientation (the ``--json`` status lines, at the
-    time they say, of the monotonic clock this process reads too) is within the target plus
-    the servos' own lag and a margin (where a tracker blind to the lock lags 2.5° or more)."""
-    name = f"paths{next(_names)}-{time.monotonic_ns()}"
-    follow = subprocess.Popen(
-        command("--port", f"sim://{name}?state=none", "follow", "--json", "--timeout", "0.3",
-                "--status-every", "0.02"),
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert follow.stdin is not None and follow.stdout is not None
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(follow.stdout))  # type: ignore[arg-type]
-    reader.start()
-    try:
-        first = json.dumps({"quat": quat(0.0)}) + "\n"
-        for _ in range(30):  # at the start, still, for 1.5 s
-            follow.stdin.write(first)
-            follow.stdin.flush()
-            time.sleep(0.05)
-        t0 = time.monotonic()
-        while (t := time.monotonic() - t0) < SECONDS:
-            follow.stdin.write(json.dumps({"quat": quat(t)}) + "\n")
-            follow.stdin.flush()
-            time.sleep(max(0.0, 0.05 - (time.monotonic() - t0 - t)))
-        end = time.monotonic()
-        follow.stdin.close()
-        assert follow.wait(timeout=30) == 0, follow.stderr.read()  # type: ignore[union-attr]
-    finally:
-        follow.kill()
-        reader.join()
-    records = [json.loads(line) for line in lines]
-    errors = [PATH(r["t"] - t0).angle_to(Quaternion(*r["quaternion"]))
-              for r in records if t0 + SETTLE < r["t"] < end]
-    assert len(errors) > 50
-    assert math.degrees(max(errors)) < WITHIN + LAG + 0.3

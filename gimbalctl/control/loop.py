@@ -520,11 +520,12 @@ class Controller:
             # Beyond a limit: stay at the last reachable target; a rate command stops
             # turning where its reference meets the limit, instead of winding up.
             goal, rate = drive.last or self.state.position, trajectory.ZERO
+            self._drive = replace(drive, passage=passage)  # its rollouts go on, not anew
             if drive.integrate:
                 goal = self._last_reachable(drive.setpoint, now, goal)
                 frozen = Setpoint(self.stabiliser.to_frame(self.model.forward(goal), now),
                                   setpoint.rate, setpoint.frame, now, setpoint.lapses)
-                self._drive = _Following(frozen, True, goal)
+                self._drive = _Following(frozen, True, goal, passage)
         return self._tracked(goal, rate, now), aimed.at(now)
 
     def _last_reachable(self, reference: Setpoint, now: float, known: Joints) -> Joints:

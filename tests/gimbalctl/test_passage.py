@@ -47,3 +47,28 @@ def test_a_target_that_stays_clear_of_the_lock_is_no_passage() -> None:
     turning = Setpoint.make(q, (0.0, 0.0, math.radians(30.0)), "base", 0.0, 1.0)
     assert passage._times(MODEL, turning, 0.0) is None
     assert passage._times(MODEL, Setpoint.make(q, None, "base", 0.0, 1.0), 0.0) is None
+
+
+def test_a_target_beyond_a_limit_is_not_looked_at_anew_every_cycle(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Streamed past the roll limit for a second (100 cycles), turning, held at the last
+    reachable joints: whether it passes the lock is looked at every RECHOOSE_S, as when
+    reachable, not every cycle (each look samples the whole horizon)."""
+    from gimbalctl.orientation.targets import JointAngles
+    from tests.gimbalctl.test_gimbal import open_sim
+
+    looked = []
+    times = passage._times
+    monkeypatch.setattr(passage, "_times", lambda *a: looked.append(1) or times(*a))
+    gimbal, _ = open_sim()
+    try:
+        gimbal.goto(JointAngles((0, 0, 85), degrees=True))
+        beyond = gimbal.model.forward((0.0, 0.0, math.radians(85))) * \
+            Quaternion.from_axis_angle((1, 0, 0), math.radians(20))  # roll 105°
+        for _ in range(20):
+            gimbal.follow(beyond, (0.0, 0.0, 0.1), "base")
+            gimbal.step(0.05)
+        assert math.degrees(gimbal.joints[2]) <= 90.0 + 1e-6  # held at the limit
+    finally:
+        gimbal.close()
+    assert 0 < len(looked) <= 1.0 / passage.RECHOOSE_S + 2

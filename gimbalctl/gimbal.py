@@ -28,7 +28,7 @@ import threading
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from gimbalctl.bus.joints import JointBus
 from gimbalctl.config.rig import GimbalConfig, load_config, resolve_config
@@ -74,6 +74,22 @@ class GimbalStatus:
     recording_error: str | None = None  # why the last recording stopped by itself
     stabilise: str = "off"  # what the stabiliser does (gimbalctl.motion.stabilise.STATES)
     earth: Quaternion | None = None  # the camera in the earth frame, with a fresh base feed
+    pointing: tuple[float, float] = (0.0, 0.0)  # the optical axis: azimuth, elevation (rad)
+    roll_residual: float = 0.0  # rad: the target's roll about it that a head cannot give
+
+
+def where_joints_put(model: GimbalModel, joints: Joints) -> dict[str, Any]:
+    """The GimbalStatus fields that the joints decide: the camera's orientation (a head's
+    free roll left out), its Euler angles, the driven joints by name, the lock distance,
+    the pointing and the roll residual."""
+    q = model.camera(joints)
+    x, y, z = q.rotate((1.0, 0.0, 0.0))
+    return {"orientation": q, "euler": q.as_euler(model.sequence.text),
+            "sequence": model.sequence.text,
+            "joints": dict(zip(model.names, joints[:model.driven], strict=True)),
+            "lock_distance": model.lock_distance(joints),
+            "pointing": (math.atan2(y, x), math.atan2(z, math.hypot(x, y))),
+            "roll_residual": model.roll_residual(joints)}
 
 
 class Stoppable(Protocol):
@@ -118,11 +134,6 @@ class GimbalLike(Protocol):
     def close(self) -> None: ...
     def __enter__(self) -> GimbalLike: ...
     def __exit__(self, *exc: object) -> None: ...
-
-
-def _joints(servos: Sequence[ServoStatus]) -> Joints:
-    """The joint angles the servos' telemetry reports, axis order."""
-    return servos[0].position_rad, servos[1].position_rad, servos[2].position_rad
 
 
 class Gimbal:
@@ -246,10 +257,10 @@ class Gimbal:
             control = self._driver.control if self._driver is not None else None
             with control.bus_lock if control is not None else contextlib.nullcontext():
                 servos = self.bus.telemetry()
-            joints = _joints(servos)
+            joints, _ = self.bus.joints_of(servos)
             if control is not None:
                 control.measured = joints
-        q = self.model.forward(joints)
+        q = self.model.camera(joints)
         earth, stabilise = None, "waiting" if self.config.stabilise.enabled else "off"
         if control is not None:
             loop = control.timer.stats()
@@ -263,11 +274,8 @@ class Gimbal:
             loop = LoopTimer(self.config.control.rate_hz).stats()
         recording = self._recording
         return GimbalStatus(
-            orientation=q, euler=q.as_euler(self.model.sequence.text),
-            sequence=self.model.sequence.text,
-            joints=dict(zip(self.model.names, joints, strict=True)),
-            lock_distance=self.model.lock_distance(joints),
-            servos=servos, loop=loop, bus=self.bus.stats, name=self.config.name,
+            **where_joints_put(self.model, joints), servos=servos, loop=loop,
+            bus=self.bus.stats, name=self.config.name,
             recording=str(recording.path) if recording and recording.active else None,
             recording_error=recording.error if recording else None, stabilise=stabilise,
             earth=earth)

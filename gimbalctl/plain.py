@@ -39,5 +39,7 @@ def rounded(value: float, digits: int = 4) -> float:
 
 
 def degrees_by_name(names: tuple[str, ...], radians: tuple[float, ...]) -> dict[str, float]:
-    """{axis name: degrees}, rounded."""
-    return {n: rounded(math.degrees(r)) for n, r in zip(names, radians, strict=True)}
+    """{axis name: degrees}, rounded.  Past the names, a two-axis head's free roll (the
+    third of its joint values) is left out."""
+    return {n: rounded(math.degrees(r))
+            for n, r in zip(names, radians[:len(names)], strict=True)}

@@ -25,9 +25,17 @@ PER_SERVO_COUNTING = ("total counts each packet on the bus once; per_servo count
 
 def plan_record(names: tuple[str, ...], plan: Plan) -> dict[str, Any]:
     """A plan as data: path, duration, peak joint rates, final goal."""
-    return {"path": plan.mode, "duration_s": rounded(plan.duration),
-            "peak_rates_dps": degrees_by_name(names, plan.peak_rates),
-            "goal_deg": degrees_by_name(names, plan.final)}
+    record = {"path": plan.mode, "duration_s": rounded(plan.duration),
+              "peak_rates_dps": degrees_by_name(names, plan.peak_rates),
+              "goal_deg": degrees_by_name(names, plan.final)}
+    if len(names) == 2:  # a head: the roll its goal lacks (the free joint's angle)
+        record["roll_residual_deg"] = residual_deg(plan.final[2])
+    return record
+
+
+def residual_deg(free_roll: float) -> float:
+    """A head's roll residual in degrees, within ±180, from its free joint's angle."""
+    return rounded(math.degrees(math.remainder(free_roll, 2.0 * math.pi)))
 
 
 def status_record(status: GimbalStatus) -> dict[str, Any]:
@@ -40,6 +48,9 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
         "sequence": status.sequence,
         "joints_deg": degrees_by_name(names, tuple(status.joints.values())),
         "lock_distance_deg": rounded(math.degrees(status.lock_distance)),
+        "pointing_deg": {"azimuth": rounded(math.degrees(status.pointing[0])),
+                         "elevation": rounded(math.degrees(status.pointing[1]))},
+        "roll_residual_deg": rounded(math.degrees(status.roll_residual)),
         "servos": [{**s._asdict(), "position_deg": rounded(math.degrees(s.position_rad)),
                     "velocity_dps": rounded(math.degrees(s.velocity_rad_s)),
                     "hardware_errors": list(s.hardware_errors)}
@@ -77,6 +88,9 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
         euler=(euler[0], euler[1], euler[2]), sequence=record["sequence"],
         joints={k: math.radians(v) for k, v in record["joints_deg"].items()},
         lock_distance=math.radians(record["lock_distance_deg"]), servos=servos,
+        pointing=(math.radians(record["pointing_deg"]["azimuth"]),
+                  math.radians(record["pointing_deg"]["elevation"])),
+        roll_residual=math.radians(record["roll_residual_deg"]),
         loop=_loop_stats(record["loop"]), bus=bus, name=record.get("name", ""),
         recording=record.get("recording"), recording_error=record.get("recording_error"),
         stabilise=record.get("stabilise", "off"),

@@ -42,7 +42,7 @@ class Analysis:
 
     name: str
     sequence: str
-    joints: tuple[str, str, str]
+    joints: tuple[str, ...]
     limits_deg: tuple[tuple[float, float], ...]
     lock: LockSet
     near_lock: tuple[tuple[float, float], ...]

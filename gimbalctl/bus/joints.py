@@ -16,6 +16,7 @@ from typing import NamedTuple
 from gimbalctl.config.rig import AxisConfig, GimbalConfig
 from gimbalctl.errors import ConfigError, ServoFaultError
 from gimbalctl.mechanism import limits
+from gimbalctl.mechanism.kinematics import Joints
 
 from .base import ServoBus, SyncWrite, open_bus
 from .port import sim_bus_config
@@ -104,18 +105,34 @@ class JointBus:
         self.config = config
         self.bus = bus
         names = tuple(axis.name for axis in config.axes)
-        if len(names) != 3:
-            raise ConfigError(f"{config.source}: a gimbal has 3 axes, not {len(names)}")
-        self.names: tuple[str, str, str] = (names[0], names[1], names[2])
+        if len(names) not in (2, 3):
+            raise ConfigError(f"{config.source}: a gimbal has 3 axes (2 for pan-tilt), "
+                              f"not {len(names)}")
+        self.names = names
         self._ids = tuple(axis.servo.id for axis in config.axes)
-        self._offsets = [0, 0, 0]
+        self._offsets = [0] * len(names)
+        # A two-axis head's third joint is free (no servo): it stands where it was sent,
+        # and the goals made last carry it (``goals``, then the write that sends them).
+        self._free: float | None = 0.0 if len(names) == 2 else None
+        self._free_goal = 0.0
         self._convert()
 
     def _convert(self) -> None:
         """Work out the per-axis conversions (again after the turn offsets are known)."""
-        a, b, c = (_Conversion.of(axis, offset)
-                   for axis, offset in zip(self.config.axes, self._offsets, strict=True))
-        self._conversions = a, b, c
+        self._conversions = tuple(
+            _Conversion.of(axis, offset)
+            for axis, offset in zip(self.config.axes, self._offsets, strict=True))
+
+    def joints_of(self, servos: Sequence[ServoStatus]) -> tuple[Joints, Joints]:
+        """(positions, velocities) of the joints the servos' telemetry reports: three on
+        every rig, a head's free roll where it was last sent, at rest."""
+        if self._free is None:
+            a, b, c = servos
+            return ((a.position_rad, b.position_rad, c.position_rad),
+                    (a.velocity_rad_s, b.velocity_rad_s, c.velocity_rad_s))
+        a, b = servos
+        return ((a.position_rad, b.position_rad, self._free),
+                (a.velocity_rad_s, b.velocity_rad_s, 0.0))
 
     @classmethod
     def open(cls, config: GimbalConfig) -> JointBus:
@@ -181,6 +198,9 @@ class JointBus:
                                                meanwhile=meanwhile))
 
     def _angles(self, ticks: dict[int, int]) -> tuple[float, float, float]:
+        if self._free is not None:
+            a, b = self._conversions
+            return a.angle(ticks[a.servo_id]), b.angle(ticks[b.servo_id]), self._free
         a, b, c = self._conversions
         return (a.angle(ticks[a.servo_id]), b.angle(ticks[b.servo_id]),
                 c.angle(ticks[c.servo_id]))
@@ -189,12 +209,22 @@ class JointBus:
         """Send goal angles (radians), or the goals ``goals`` made; UnreachableError before
         anything is sent if any joint lies outside its limits."""
         self.bus.send(joints if isinstance(joints, SyncWrite) else self.goals(joints))
+        if self._free is not None:
+            self._free = self._free_goal
 
     def goals(self, joints: Sequence[float]) -> SyncWrite:
         """The Sync Write of goal angles ``joints`` (radians), checked and encoded, to send
         later; UnreachableError if any joint lies outside its limits."""
         if len(joints) != 3:
             raise ValueError(f"expected 3 joint angles, got {len(joints)}")
+        if self._free is not None:  # a head: two goals, and the free roll stands there
+            a, b = self._conversions
+            ta, tb = a.ticks(joints[0]), b.ticks(joints[1])
+            if not math.isfinite(joints[2]):
+                raise ValueError(f"the free roll must be finite, got {joints[2]}")
+            self._free_goal = float(joints[2])
+            return self.bus.prepare_sync_write("Goal_Position", {a.servo_id: ta,
+                                                                 b.servo_id: tb})
         a, b, c = self._conversions
         # Every goal is checked before the dict is built, so nothing is sent past a limit.
         ta, tb, tc = a.ticks(joints[0]), b.ticks(joints[1]), c.ticks(joints[2])

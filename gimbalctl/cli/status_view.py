@@ -24,16 +24,23 @@ def status_lines(record: dict[str, Any]) -> list[str]:
     euler = record["euler_deg"]
     # The joints are Euler angles of the sequence too, on one of its two branches (and any
     # 2π copy): name theirs where it is not the canonical one printed.
+    head = len(joints) == 2  # a pan-tilt head: its Euler angles end in a roll of 0
     off_branch = any(abs(math.remainder(j - e, 360.0)) > _SAME_DEG
-                     for j, e in zip(joints.values(), euler, strict=True))
+                     for j, e in zip(joints.values(), euler[:len(joints)], strict=True))
     branch = f" (joints' branch {_degrees(joints.values())})" if off_branch else ""
     quaternion = ", ".join(f"{v:.5f}" for v in record["quaternion"])
     middle = list(joints)[1]
+    pointing = record["pointing_deg"]
     lines = [
         f"orientation  q = [{quaternion}]  {record['sequence']} = ({_degrees(euler)})°{branch}",
+        f"pointing     azimuth {pointing['azimuth']:.2f}°  elevation "
+        f"{pointing['elevation']:.2f}°" + (f"  (roll residual {record['roll_residual_deg']:.2f}°"
+                                           ": the head cannot roll)" if head else ""),
         "joints       " + "  ".join(f"{n} {v:.2f}°" for n, v in joints.items()),
-        f"gimbal lock  {record['lock_distance_deg']:.1f}° away "
-        f"(how far {middle} is from its singular angle)",
+        (f"keyhole      {record['lock_distance_deg']:.1f}° away (how far {middle} is from "
+         "where the pan is undefined)") if head else
+        (f"gimbal lock  {record['lock_distance_deg']:.1f}° away "
+         f"(how far {middle} is from its singular angle)"),
         f"{'servo':>5} {'axis':<6} {'model':<11} {'temp':>6} {'volt':>6} {'load':>6} "
         f"{'torque':>6}  errors",
     ]

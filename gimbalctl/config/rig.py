@@ -19,6 +19,7 @@ from gimbalctl.config.models import ServoModel, WireProtocol, servo_model, wire_
 from gimbalctl.config.source import chosen_config_file, chosen_port, read_text
 from gimbalctl.debuglog import DebugLog
 from gimbalctl.errors import ConfigError
+from gimbalctl.orientation.euler import OPTICAL_AXIS, pointing_problem
 
 log = DebugLog(__name__)
 
@@ -111,7 +112,7 @@ class ControlConfig:
 # The loop rates a serial bus can carry: a loop slower than 1 Hz cannot brake in time,
 # and one sync write and one sync read a cycle take half a millisecond even at 1 Mbaud.
 RATE_HZ_RANGE = (1.0, 2000.0)
-CYCLE_BYTES = 50  # fewer bytes than any protocol's cycle for three servos
+CYCLE_BYTES = {3: 50, 2: 38}  # by servos: fewer bytes than any protocol's cycle for them
 
 
 @dataclass(frozen=True, slots=True)
@@ -186,8 +187,10 @@ class GimbalConfig:
 
     @property
     def sequence(self) -> str:
-        """The intrinsic Euler sequence of the mechanism, base to camera (``"ZYX"``)."""
-        return "".join(axis.axis for axis in self.axes).upper()
+        """The intrinsic Euler sequence of the mechanism, base to camera (``"ZYX"``); a
+        two-axis head's ends in the free roll about the optical axis (pan-tilt: ``"ZYX"``)."""
+        letters = "".join(axis.axis for axis in self.axes)
+        return (letters + (OPTICAL_AXIS if len(self.axes) == 2 else "")).upper()
 
     def attitude_names(self) -> dict[str, str]:
         """Every word that names a turn -> pan, tilt or roll: the attitude words themselves,
@@ -383,12 +386,14 @@ def _parse_axis(table: _Table, bus: BusConfig, bus_table: _Table) -> AxisConfig:
 
 
 def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisConfig, ...]:
-    """The three axes, with distinct adjacent letters, servo ids and names."""
+    """Three axes (pan-tilt-roll) or two (a pan-tilt head that can point the optical
+    axis), with distinct adjacent letters, servo ids and names."""
     items = top.get("axes")
     if not isinstance(items, list):
         raise top.error("axes", f"must be an array of tables ([[axes]]), not {_kind(items)}")
-    if len(items) != 3:
-        raise top.error("axes", f"needs exactly 3 axes, base to camera; found {len(items)}")
+    if len(items) not in (2, 3):
+        raise top.error("axes", f"needs 3 axes (pan-tilt-roll) or 2 (pan-tilt), base to "
+                                f"camera; found {len(items)}")
     tables = [_Table(item, f"axes[{i}]", top.source, _keys(AxisConfig))
               for i, item in enumerate(items)]
     axes = tuple(_parse_axis(table, bus, bus_table) for table in tables)
@@ -396,6 +401,9 @@ def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisCon
         if axes[i].axis == axes[i - 1].axis:
             raise tables[i].error("axis", f"{axes[i].axis!r} repeats the axis of "
                                           f"axes[{i - 1}]; adjacent axes must differ")
+    if len(axes) == 2 and (problem := pointing_problem(axes[0].axis, axes[1].axis)):
+        raise tables[1].error("axis", f"{axes[0].axis!r} then {axes[1].axis!r} cannot point "
+                                      f"the camera: {problem}")
     for i, axis in enumerate(axes):
         for j in range(i):
             if axis.servo.id == axes[j].servo.id:
@@ -406,16 +414,17 @@ def _parse_axes(top: _Table, bus: BusConfig, bus_table: _Table) -> tuple[AxisCon
     return axes
 
 
-def max_rate_hz(baudrate: int) -> float:
-    """The fastest loop ``baudrate`` can carry: a cycle (a sync write of three goals, a
-    sync read and three replies) is at least ``CYCLE_BYTES`` on the wire, 10 bits a byte."""
-    return min(RATE_HZ_RANGE[1], baudrate / (10 * CYCLE_BYTES))
+def max_rate_hz(baudrate: int, servos: int = 3) -> float:
+    """The fastest loop ``baudrate`` can carry: a cycle (a sync write of the ``servos``'
+    goals, a sync read and their replies) is at least ``CYCLE_BYTES`` on the wire, 10
+    bits a byte."""
+    return min(RATE_HZ_RANGE[1], baudrate / (10 * CYCLE_BYTES[servos]))
 
 
-def _parse_control(table: _Table, bus: BusConfig) -> ControlConfig:
+def _parse_control(table: _Table, bus: BusConfig, servos: int) -> ControlConfig:
     """The optional [control] table; the loop rate within what the bus can carry."""
     default = ControlConfig()
-    top = max_rate_hz(bus.baudrate)
+    top = max_rate_hz(bus.baudrate, servos)
     rate = table.number("rate_hz", min(default.rate_hz, top))
     if not RATE_HZ_RANGE[0] <= rate <= top:
         raise table.error("rate_hz", f"must be {RATE_HZ_RANGE[0]:g} to {top:.0f} at "
@@ -511,7 +520,8 @@ def parse_config(data: Mapping[str, object], source: str = "<config>") -> Gimbal
     bus_table = top.table("bus", _keys(BusConfig))
     bus = _parse_bus(bus_table)
     axes = _parse_axes(top, bus, bus_table)
-    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True), bus)
+    control = _parse_control(top.table("control", _keys(ControlConfig), optional=True), bus,
+                             len(axes))
     mavlink = _parse_mavlink(top.table("mavlink", _keys(MavlinkConfig), optional=True))
     stabilise = _parse_stabilise(top.table("stabilise", _keys(StabiliseConfig), optional=True))
     config = GimbalConfig(name, bus, axes, control, source, mavlink=mavlink,

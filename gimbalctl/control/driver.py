@@ -39,7 +39,7 @@ class Driver:
                  stabilise: StabiliseConfig | None = None) -> None:
         self.model = model
         self.config = config
-        joints = (servos[0].position_rad, servos[1].position_rad, servos[2].position_rad)
+        joints, _ = bus.joints_of(servos)
         self.control = Controller(model, bus, config, clock, JointState(joints), stabilise)
         self.servos = ServoSide(model, bus, self.control, servos)
         self.background: BackgroundLoop | None = None

@@ -424,10 +424,11 @@ class Controller:
     def _slack(self, state: JointState) -> float:
         """How far from the time of ``state`` a write of it may come: the time in which no
         joint, at its speed then and changing speed as fast as it may, moves more than
-        _AHEAD_TICKS of a servo tick (|v| t + a t² / 2 <= that)."""
-        slack = math.inf
-        for v, tick, joint in zip(state.velocity, self._tick_rad, self.model.joints,
-                                  strict=True):
+        _AHEAD_TICKS of a servo tick (|v| t + a t² / 2 <= that).  (A head's free roll
+        has no servo, no ticks.)"""
+        slack, driven = math.inf, self.model.driven
+        for v, tick, joint in zip(state.velocity[:driven], self._tick_rad,
+                                  self.model.joints[:driven], strict=True):
             room, speed = _AHEAD_TICKS * tick, abs(v)
             slack = min(slack, 2.0 * room / (speed + math.sqrt(speed * speed
                                                                 + 2.0 * joint.max_accel * room)))

@@ -117,11 +117,7 @@ class ServoSide:
             return control.current()
         with control.bus_lock:
             if self.mode is Mode.SERVOS:  # the servos run a move of their own: its motion
-                servos = self.bus.telemetry()
-                position = (servos[0].position_rad, servos[1].position_rad,
-                            servos[2].position_rad)
-                velocity = (servos[0].velocity_rad_s, servos[1].velocity_rad_s,
-                            servos[2].velocity_rad_s)
+                position, velocity = self.bus.joints_of(self.bus.telemetry())
             else:
                 position, velocity = self.bus.read_joints(), (0.0, 0.0, 0.0)
         control.reset(position, velocity)

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism import limits
-from gimbalctl.orientation.euler import EulerSequence
+from gimbalctl.orientation.euler import OPTICAL_AXIS, EulerSequence, pointing_problem
 from gimbalctl.orientation.quaternion import AXES, Quaternion, cross, dot
 
 if TYPE_CHECKING:
@@ -40,6 +40,10 @@ _NEGLIGIBLE = 1e-7  # rad: a stretch of solutions narrower than this is not wort
 _DISTINCT = 1e-9  # rad from the lock: the two branches' middle joints more than rounding apart
 _LIMIT_SLACK = limits.LIMIT_SLACK_RAD  # the joint-limit rule's tolerance, inlined in the solver
 HOLD_BAND = math.radians(5.0)  # rad from the lock inside which an outer joint may be held
+FREE_ROLL = "roll_residual"
+"""The name of a two-axis head's free joint: the roll about the optical axis it cannot give."""
+_FREE_RANGE = 1000.0  # rad either way: the free joint has no stop (a few hundred turns)
+_FREE_FACTOR = 20.0  # times the head's fastest joint: the free joint never sets the pace
 
 
 class Joint(NamedTuple):
@@ -88,12 +92,36 @@ def _limit_excess(angle: float, lo: float, hi: float) -> tuple[float, float, flo
     return best
 
 
+def free_roll(joints: Sequence[Joint]) -> Joint:
+    """The free third joint of a two-axis head: about the optical axis, with no stop, and
+    so fast (in the solver's weighing and the planner's limits) that only the head's own
+    joints set a move's time.  Its angle is the roll the head cannot give."""
+    speed = _FREE_FACTOR * max(j.max_speed for j in joints)
+    accel = _FREE_FACTOR * max(j.max_accel for j in joints)
+    jerk = _FREE_FACTOR * max(j.max_jerk for j in joints)
+    return Joint(FREE_ROLL, OPTICAL_AXIS, -_FREE_RANGE, _FREE_RANGE, speed, accel, jerk)
+
+
 class GimbalModel:
-    """Forward kinematics and the joint solver of a three-axis gimbal."""
+    """Forward kinematics and the joint solver of a three-axis gimbal or a two-axis head.
+
+    A two-axis head (pan-tilt) points the camera's optical axis (x) and cannot set the
+    roll about it.  It is modelled as the three-axis mechanism it would be with a free
+    third joint about x (``free_roll``): every orientation then has its exact solutions,
+    the head's two joints point the optical axis exactly, and the free joint's angle is
+    the roll residual.  So the solver, planner and tracker treat the head's keyhole (tilt
+    at ±90° for pan-tilt) as the lock it is, with the same rules.  Joint tuples are three
+    long on every rig; on a head ``driven`` is 2 and the third is the free joint.
+    """
 
     def __init__(self, joints: Sequence[Joint]) -> None:
-        if len(joints) != 3:
-            raise ValueError(f"a gimbal has three joints, got {len(joints)}")
+        if len(joints) == 2:
+            if problem := pointing_problem(joints[0].axis, joints[1].axis):
+                raise ValueError(f"a two-axis head cannot point with these joints: {problem}")
+        elif len(joints) != 3:
+            raise ValueError(f"a gimbal has three joints (two for a pan-tilt head), "
+                             f"got {len(joints)}")
+        self.driven = len(joints)
         for j in joints:
             if not (math.isfinite(j.min_rad) and math.isfinite(j.max_rad)) or j.min_rad > j.max_rad:
                 raise ValueError(
@@ -103,8 +131,9 @@ class GimbalModel:
                     raise ValueError(f"joint {j.name!r}: {what} must be positive and finite")
             if not j.max_jerk > 0:
                 raise ValueError(f"joint {j.name!r}: max_jerk must be positive (or infinite)")
-        self.joints: tuple[Joint, Joint, Joint] = (joints[0], joints[1], joints[2])
-        self.sequence = EulerSequence.parse("".join(j.axis for j in joints).upper())
+        third = joints[2] if self.driven == 3 else free_roll(joints)
+        self.joints: tuple[Joint, Joint, Joint] = (joints[0], joints[1], third)
+        self.sequence = EulerSequence.parse("".join(j.axis for j in self.joints).upper())
         self._limits = tuple((j.min_rad, j.max_rad) for j in self.joints)
         self._bounds = tuple(x for pair in self._limits for x in pair)
         self._slack_bounds = tuple(x for lo, hi in self._limits
@@ -135,19 +164,42 @@ class GimbalModel:
             for a in config.axes
         ])
 
-    def __reduce__(self) -> tuple[type[GimbalModel], tuple[tuple[Joint, Joint, Joint]]]:
+    def __reduce__(self) -> tuple[type[GimbalModel], tuple[tuple[Joint, ...]]]:
         """Pickled as its joints (what it works out from them is worked out again)."""
-        return (GimbalModel, (self.joints,))
+        return (GimbalModel, (self.joints[:self.driven],))
 
     @property
-    def names(self) -> tuple[str, str, str]:
-        """Joint names, base to camera."""
-        return self.joints[0].name, self.joints[1].name, self.joints[2].name
+    def names(self) -> tuple[str, ...]:
+        """The driven joints' names, base to camera (two on a pan-tilt head)."""
+        return tuple(j.name for j in self.joints[:self.driven])
+
+    @property
+    def two_axis(self) -> bool:
+        """Whether this is a two-axis head, whose third joint is the free roll."""
+        return self.driven == 2
 
     def forward(self, joints: Sequence[float]) -> Quaternion:
-        """The camera orientation for joint angles (radians, base to camera)."""
-        a1, a2, a3 = _check_joints(joints)
+        """The orientation for joint angles (radians, base to camera).
+
+        On a two-axis head, two values give the camera's own orientation; a third is
+        the free roll about the optical axis (what ``solve`` returns: the target's).
+        """
+        a1, a2, a3 = _check_joints(joints, self.driven)
         return Quaternion(*self.sequence.to_quaternion(a1, a2, a3))
+
+    def camera(self, joints: Sequence[float]) -> Quaternion:
+        """The camera's orientation at these joints: on a two-axis head the free roll
+        is left out (the head cannot give it)."""
+        return self.forward(joints[:self.driven])
+
+    def roll_residual(self, joints: Sequence[float]) -> float:
+        """The roll about the optical axis, in radians within ±π, that the target at
+        these joints has and the camera lacks (the free joint's angle; 0 on three axes)."""
+        return _wrap(joints[2]) if self.driven == 2 else 0.0
+
+    def pointing(self, joints: Sequence[float]) -> tuple[float, float, float]:
+        """The optical axis (camera x) in the base frame, a unit vector."""
+        return self.camera(joints).rotate((1.0, 0.0, 0.0))
 
     def lock_distance(self, joints: Sequence[float]) -> float:
         """Radians between the middle joint and the nearest singular position."""
@@ -171,10 +223,16 @@ class GimbalModel:
         an outer joint still near the singularity; the default keeps the result
         exact.  Raises UnreachableError, naming the axis, the angle it would
         need and its limit, when no solution lies inside the limits.
+
+        On a two-axis head the optical axis is met exactly and the third value is the
+        free roll about it (``roll_residual``); ``current`` may give the two joints alone.
         """
         # (A current angle that is not finite fails every limit check on the way,
         # so the general search is where it is refused.)
-        c1, c2, c3 = (0.0, 0.0, 0.0) if current is None else current
+        try:
+            c1, c2, c3 = (0.0, 0.0, 0.0) if current is None else current
+        except ValueError:  # a head's two joints: its free roll taken as none
+            c1, c2, c3 = _check_joints(current or (), self.driven)
         # The conversion is scale-invariant: no need to normalise first.
         a1, a2, a3 = self._angles(target.w, target.x, target.y, target.z)
         clear_low, clear_high = self._clear_of_lock
@@ -438,9 +496,13 @@ class GimbalModel:
             axis=name, angle_deg=math.degrees(angle), limit_deg=math.degrees(limit))
 
 
-def _check_joints(joints: Sequence[float]) -> Joints:
+def _check_joints(joints: Sequence[float], driven: int = 3) -> Joints:
+    """Three finite joint angles; a head's two driven ones with the free roll at 0."""
+    if len(joints) == 2 and driven == 2:
+        joints = (*joints, 0.0)
     if len(joints) != 3:
-        raise ValueError(f"expected 3 joint angles, got {len(joints)}")
+        expected = "3" if driven == 3 else "2 (or 3 with the free roll)"
+        raise ValueError(f"expected {expected} joint angles, got {len(joints)}")
     a1, a2, a3 = joints
     if not (math.isfinite(a1) and math.isfinite(a2) and math.isfinite(a3)):
         raise ValueError(f"joint angles must be finite, got {tuple(joints)}")

@@ -222,3 +222,23 @@ def _bernardes_viollet(i: int, j: int, k: int, sign: int, proper: bool,
     exec(compile(source, "<euler angles_of>", "exec"), namespace)
     angles_of: _AnglesOf = namespace["angles_of"]
     return angles_of
+
+
+OPTICAL_AXIS = "x"
+"""The camera looks along its own x axis (REP-103)."""
+
+
+def pointing_problem(first: str, second: str) -> str | None:
+    """Why a two-axis head with these joint axes (base, then camera; letters of ``xyz``)
+    cannot point the optical axis, or None when it can.
+
+    A head points the camera's x axis; the roll about it is left free, so the head is the
+    three-axis sequence ``first, second, x`` with that roll free.  The camera joint about
+    x only rolls the image, and two joints about one axis only sweep a circle.
+    """
+    if second == OPTICAL_AXIS:
+        return ("the camera joint turns about the optical axis (x): it rolls the image, "
+                "and the base joint alone sweeps the view round one circle")
+    if first == second:
+        return f"both joints turn about {first}: the view only sweeps one circle"
+    return None

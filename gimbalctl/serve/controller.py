@@ -42,7 +42,7 @@ from gimbalctl.control.background import BackgroundLoop
 from gimbalctl.control.clock import Clock
 from gimbalctl.control.recording import Recording
 from gimbalctl.errors import BusError, GimbalError, StreamStoppedError
-from gimbalctl.gimbal import Gimbal, GimbalStatus
+from gimbalctl.gimbal import Gimbal, GimbalStatus, where_joints_put
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.inputs import InputError
 from gimbalctl.motion.tracking import Vector
@@ -155,11 +155,10 @@ class LoopState:
 
 def status_at(model: GimbalModel, snapshot: GimbalStatus, pose: Pose) -> GimbalStatus:
     """The status of ``snapshot``'s health with the joints (and the base) of ``pose``."""
-    q = model.forward(pose.joints)
-    return replace(snapshot, orientation=q, euler=q.as_euler(model.sequence.text),
-                   joints=dict(zip(model.names, pose.joints, strict=True)),
-                   lock_distance=model.lock_distance(pose.joints), stabilise=pose.stabilise,
-                   earth=None if pose.base is None else (pose.base * q).normalized())
+    fields = where_joints_put(model, pose.joints)
+    return replace(snapshot, **fields, stabilise=pose.stabilise,
+                   earth=None if pose.base is None else
+                   (pose.base * fields["orientation"]).normalized())
 
 
 class LoopControl(Protocol):

@@ -192,8 +192,10 @@ def test_doctor_finds_a_baud_mismatch(tmp_path: Path) -> None:
 def test_config_check_explains_every_example() -> None:
     for path in sorted((ROOT / "configs").glob("*.toml")):
         info = as_json("config", "check", str(path))
-        assert len(info["axes"]) == 3 and info["sequence"] == "".join(
-            a["axis"] for a in info["axes"]).upper()
+        letters = "".join(a["axis"] for a in info["axes"])
+        head = len(info["axes"]) == 2  # a pan-tilt head: its free roll about x ends it
+        assert info["sequence"] == (letters + "x" * head).upper(), path.name
+        assert head == path.name.startswith("pan-tilt-")
     text = ok("config", "check", str(ROOT / "configs" / "sim-xm430-w350.toml"))
     assert "ok" in text and "tilt is at ±90°" in text
 

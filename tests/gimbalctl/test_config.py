@@ -135,13 +135,37 @@ def test_errors_name_the_key(key: str, value: object, expected: str) -> None:
     assert expected in _error(_edit(_data(), key, value))
 
 
-def test_exactly_three_axes() -> None:
+def test_three_axes_or_two() -> None:
     data = _data()
-    for count in (2, 4):
-        axes = data["axes"]
-        assert isinstance(axes, list)
+    axes = data["axes"]
+    assert isinstance(axes, list)
+    for count in (1, 4):
         edited = _edit(data, "axes", (axes * 2)[:count])
-        assert f"axes: needs exactly 3 axes, base to camera; found {count}" in _error(edited)
+        assert (f"axes: needs 3 axes (pan-tilt-roll) or 2 (pan-tilt), base to camera; "
+                f"found {count}") in _error(edited)
+    head = parse_config(_edit(data, "axes", axes[:2]))  # pan z, tilt y: a pan-tilt head
+    assert [a.name for a in head.axes] == ["pan", "tilt"] and head.sequence == "ZYX"
+
+
+def test_two_axis_pairs_that_cannot_point_are_refused() -> None:
+    """The camera joint about the optical axis (x) only rolls the image; two joints about
+    one axis only sweep a circle.  Pan-tilt (z, y), tilt-pan (y, z) and the x-first pairs
+    (which can point anywhere, the keyhole straight ahead) are accepted."""
+    data = _data()
+    axes = data["axes"]
+    assert isinstance(axes, list)
+
+    def head(first: str, second: str) -> dict[str, object]:
+        edited = _edit(data, "axes", axes[:2])
+        edited = _edit(edited, "axes[0].axis", first)
+        return _edit(edited, "axes[1].axis", second)
+
+    for first in "yz":
+        assert "axes[1].axis: " + repr(first) + " then 'x' cannot point the camera: the " \
+            "camera joint turns about the optical axis (x)" in _error(head(first, "x"))
+    assert "repeats the axis" in _error(head("z", "z"))
+    for first, second in (("z", "y"), ("y", "z"), ("x", "y"), ("x", "z")):
+        assert parse_config(head(first, second)).sequence == f"{first}{second}x".upper()
 
 
 def test_single_turn_servo_limits() -> None:
@@ -224,7 +248,7 @@ def test_non_finite_number_in_a_file(tmp_path: Path) -> None:
 def test_every_example_config_loads_and_round_trips(path: Path) -> None:
     config = load_config(path)
     assert config.source == str(path)
-    assert len(config.axes) == 3
+    assert len(config.axes) == (2 if path.name.startswith("pan-tilt-") else 3)
     assert path.read_text().count("#") >= 10, "examples are commented for users"
     assert parse_config(tomllib.loads(config_to_toml(config))) == config
 

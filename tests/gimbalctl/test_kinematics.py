@@ -302,7 +302,11 @@ def test_model_refuses_bad_mechanisms() -> None:
     with pytest.raises(ValueError, match="adjacent"):
         GimbalModel([Joint("a", "z", -1, 1), Joint("b", "z", -1, 1), Joint("c", "x", -1, 1)])
     with pytest.raises(ValueError, match="three joints"):
-        GimbalModel([Joint("a", "z", -1, 1), Joint("b", "y", -1, 1)])
+        GimbalModel([Joint("a", "z", -1, 1)])
+    with pytest.raises(ValueError, match="optical axis"):  # a head whose camera joint rolls
+        GimbalModel([Joint("a", "z", -1, 1), Joint("b", "x", -1, 1)])
+    with pytest.raises(ValueError, match="one circle"):
+        GimbalModel([Joint("a", "y", -1, 1), Joint("b", "y", -1, 1)])
     with pytest.raises(ValueError, match="not a range"):
         GimbalModel([Joint("a", "z", 1, -1), Joint("b", "y", -1, 1), Joint("c", "x", -1, 1)])
 

@@ -25,6 +25,7 @@ from gimbalctl.motion import keyframes as runs
 from gimbalctl.motion.planning import plan_to
 from gimbalctl.motion.tracking import Setpoint
 from gimbalctl.motion.trajectory import JointState, Plan
+from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import Euler, JointAngles, LookAt, Rate, Setpointable, Target
 from gimbalctl.orientation.targets import aim as aimed
 
@@ -63,9 +64,11 @@ class Driver:
         """A move to ``target`` from the joints' state now (see ``Gimbal.plan``)."""
         now = self.clock.monotonic()
         start = self._framed(self.servos.start_state(), now)
-        plan = plan_to(self.model, start, aimed(target, self.model.forward(start.position)),
-                       mode=path or self.config.path, hold_tolerance=self._hold,
-                       speed=speed, duration=duration)
+        goal = aimed(target, self.model.forward(start.position))
+        if isinstance(target, LookAt) and isinstance(goal, Quaternion):
+            goal = self.model.pointed(goal, start.position)
+        plan = plan_to(self.model, start, goal, mode=path or self.config.path,
+                       hold_tolerance=self._hold, speed=speed, duration=duration)
         self._planned = (plan, now)
         return plan
 
@@ -141,11 +144,12 @@ class Driver:
         if isinstance(target, Rate):
             return self._rate(target, now)
         if isinstance(target, LookAt):
-            q = target.quaternion(self.model.forward(self.control.current(now).position))
+            position = self.control.current(now).position
+            q = self.model.pointed(target.quaternion(self.model.forward(position)), position)
         elif isinstance(target, Euler):
             q = target.quaternion(self.model.sequence.text)
         elif isinstance(target, JointAngles):
-            q = self.model.forward(target.radians)
+            q = self.model.forward(self.model.goal_of(target.radians))
         else:
             q = target
         setpoint = Setpoint.make(q, angular_velocity, frame, now, self._lapse(timeout)).after(

@@ -201,6 +201,33 @@ class GimbalModel:
         """The optical axis (camera x) in the base frame, a unit vector."""
         return self.camera(joints).rotate((1.0, 0.0, 0.0))
 
+    def pointed(self, target: Quaternion, current: Sequence[float]) -> Quaternion:
+        """On a two-axis head, the orientation it reaches pointing the optical axis as
+        ``target`` does, on the branch nearest ``current``: a look-at asks for a direction
+        only, so it leaves no roll residual.  ``target`` itself on three axes, or where
+        no branch lies inside the limits (the move or the tracker then says so)."""
+        if not self.two_axis:
+            return target
+        try:
+            a1, a2, _ = self.solve(target, current)
+        except UnreachableError:
+            return target
+        return self.forward((a1, a2))
+
+    def goal_of(self, angles: Sequence[float]) -> Joints:
+        """The joint goals of a joint target: one angle per driven joint (a head's free
+        roll then 0: it has no roll to give), or none for every joint at zero.  ValueError
+        for another count; UnreachableError, naming the joint, outside the limits."""
+        if not angles:
+            return (0.0, 0.0, 0.0)
+        if len(angles) != self.driven:
+            what = "a pan-tilt head" if self.two_axis else "a pan-tilt-roll gimbal"
+            raise ValueError(f"{what} takes {self.driven} joint angles "
+                             f"({', '.join(self.names)}), got {len(angles)}")
+        goal = _check_joints(angles, self.driven)
+        self.check_limits(goal)
+        return goal
+
     def lock_distance(self, joints: Sequence[float]) -> float:
         """Radians between the middle joint and the nearest singular position."""
         return self.sequence.lock_distance(joints[1])

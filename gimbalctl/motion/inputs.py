@@ -208,8 +208,9 @@ def choice(body: Mapping[str, Any], name: str, choices: tuple[str, ...],
     return str(value) if value is not None else None
 
 
-def parse_aim(body: Mapping[str, Any]) -> Aim:
-    """Exactly one of quat, euler (with an optional order), joints, look_at."""
+def parse_aim(body: Mapping[str, Any], joints: int = 3) -> Aim:
+    """Exactly one of quat, euler (with an optional order), joints (as many as the rig's
+    ``joints``: 2 on a pan-tilt head), look_at."""
     given = [name for name in TARGETS if name in body]
     if len(given) != 1:
         raise InputError("", "give exactly one of quat, euler, joints, look_at"
@@ -236,8 +237,10 @@ def parse_aim(body: Mapping[str, Any]) -> Aim:
         if "path" in body:
             raise InputError("", "path is for orientation targets: joints moves the joints "
                              "straight there")
-        a, b, c = numbers(body, "joints", 3)
-        return Aim(JointAngles((a, b, c), degrees=True))
+        if joints == 2 and isinstance(body["joints"], list) and len(body["joints"]) == 3:
+            raise InputError("joints", "a pan-tilt head takes 2 joint angles (it cannot "
+                                       f"roll), got {_shown(body['joints'])}")
+        return Aim(JointAngles(numbers(body, "joints", joints), degrees=True))
     x, y, z = numbers(body, "look_at", 3)
     if x == y == z == 0:
         raise InputError("look_at", "the point is where the camera is")
@@ -299,12 +302,14 @@ def parse_turning(body: Mapping[str, Any], rate: str = "rate_dps",
     return spin, choice(body, "frame", RATE_FRAMES, frame), number(body, "timeout", positive=True)
 
 
-def parse_setpoint(line: str) -> tuple[Aim, tuple[float, float, float] | None, str | None]:
+def parse_setpoint(line: str, joints: int = 3
+                   ) -> tuple[Aim, tuple[float, float, float] | None, str | None]:
     """One line of ``gimbalctl follow``: a target as for the API's follow, with ``rate``
-    (°/s) and ``frame`` optional: (the aim, its rate in rad/s or None, its frame or None)."""
+    (°/s) and ``frame`` optional: (the aim, its rate in rad/s or None, its frame or None).
+    ``joints``: the rig's (2 on a pan-tilt head)."""
     record = body_of(loads(line))
     check_keys(record, (*TARGETS, "order", "rate", "frame"))
-    aim = parse_aim(record)
+    aim = parse_aim(record, joints)
     spin, frame, _ = parse_turning(record, "rate", None)
     return aim, spin, frame
 

@@ -489,7 +489,8 @@ def plan_to(model: GimbalModel, start: JointState, target: Absolute, *, mode: st
     """A move from ``start`` to any target: joint angles on the joint path, an
     orientation (a quaternion, Euler angles in the mechanism's order) by ``mode``."""
     if isinstance(target, JointAngles):
-        return plan_joint_move(model, start, target.radians, speed=speed, duration=duration)
+        return plan_joint_move(model, start, model.goal_of(target.radians), speed=speed,
+                               duration=duration)
     q = target.quaternion(model.sequence.text) if isinstance(target, Euler) else target
     return plan_move(model, start, q, mode=mode, speed=speed, duration=duration,
                      hold_tolerance=hold_tolerance)

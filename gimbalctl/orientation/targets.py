@@ -43,21 +43,26 @@ class Euler:
 
 @dataclass(frozen=True, slots=True)
 class JointAngles:
-    """Joint angles in axis order, base to camera."""
+    """Joint angles in axis order, base to camera: three for a pan-tilt-roll gimbal, two
+    for a pan-tilt head (the model checks which: ``GimbalModel.goal_of``), none for every
+    joint at zero (home)."""
 
-    angles: tuple[float, float, float]
+    angles: tuple[float, ...]
     degrees: bool = False
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "angles", _three(self.angles, "joint angles"))
+        values = tuple(float(v) for v in self.angles)
+        if len(values) not in (0, 2, 3):
+            raise ValueError(f"joint angles take 3 values (2 on a pan-tilt head), got "
+                             f"{len(values)}")
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"joint angles must be finite, got {tuple(self.angles)}")
+        object.__setattr__(self, "angles", values)
 
     @property
-    def radians(self) -> tuple[float, float, float]:
+    def radians(self) -> tuple[float, ...]:
         """The angles in radians."""
-        if not self.degrees:
-            return self.angles
-        a, b, c = self.angles
-        return math.radians(a), math.radians(b), math.radians(c)
+        return tuple(math.radians(a) for a in self.angles) if self.degrees else self.angles
 
 
 def look_at_orientation(point: Sequence[float], current: Quaternion) -> Quaternion:
@@ -101,8 +106,8 @@ class LookAt:
         return look_at_orientation(self.point, current)
 
 
-HOME = JointAngles((0.0, 0.0, 0.0))
-"""Home: every joint at zero, the camera looking along the base's x axis."""
+HOME = JointAngles(())
+"""Home: every joint at zero (on any rig), the camera looking along the base's x axis."""
 
 
 @dataclass(frozen=True, slots=True)

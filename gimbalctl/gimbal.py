@@ -27,7 +27,7 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 from gimbalctl.bus.joints import JointBus
@@ -74,6 +74,7 @@ class GimbalStatus:
     recording_error: str | None = None  # why the last recording stopped by itself
     stabilise: str = "off"  # what the stabiliser does (gimbalctl.motion.stabilise.STATES)
     earth: Quaternion | None = None  # the camera in the earth frame, with a fresh base feed
+    stabilise_axes: dict[str, str] = field(default_factory=dict)  # roll/pitch/yaw: lock...
     pointing: tuple[float, float] = (0.0, 0.0)  # the optical axis: azimuth, elevation (rad)
     roll_residual: float = 0.0  # rad: the target's roll about it that a head cannot give
 
@@ -268,17 +269,20 @@ class Gimbal:
                 now = control.clock.monotonic()
                 earth = control.stabiliser.earth(q, now)
                 stabilise = control.stabiliser.state(now)
+                axes = control.stabiliser.axes()
         else:
             from gimbalctl.control.timing import LoopTimer
+            from gimbalctl.motion.stabilise import Stabiliser
 
             loop = LoopTimer(self.config.control.rate_hz).stats()
+            axes = Stabiliser(self.config.stabilise, rolls=not self.model.two_axis).axes()
         recording = self._recording
         return GimbalStatus(
             **where_joints_put(self.model, joints), servos=servos, loop=loop,
             bus=self.bus.stats, name=self.config.name,
             recording=str(recording.path) if recording and recording.active else None,
             recording_error=recording.error if recording else None, stabilise=stabilise,
-            earth=earth)
+            stabilise_axes=axes, earth=earth)
 
     # -- moving ------------------------------------------------------------------------
 

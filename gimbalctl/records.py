@@ -62,6 +62,7 @@ def status_record(status: GimbalStatus) -> dict[str, Any]:
         "recording": status.recording,
         "recording_error": status.recording_error,
         "stabilise": status.stabilise,
+        "stabilise_axes": status.stabilise_axes,
         "earth": None if status.earth is None else {
             "quaternion": [rounded(v, 9) for v in status.earth.as_wxyz()],
             "euler_deg": [rounded(math.degrees(v))
@@ -94,6 +95,7 @@ def status_from_record(record: dict[str, Any]) -> GimbalStatus:
         loop=_loop_stats(record["loop"]), bus=bus, name=record.get("name", ""),
         recording=record.get("recording"), recording_error=record.get("recording_error"),
         stabilise=record.get("stabilise", "off"),
+        stabilise_axes=record.get("stabilise_axes", {}),
         earth=None if record.get("earth") is None
         else Quaternion(*record["earth"]["quaternion"]).normalized())
 

@@ -49,10 +49,12 @@ def status_lines(record: dict[str, Any]) -> list[str]:
               f"{'on' if s['torque_on'] else 'off':>6}  {', '.join(s['hardware_errors']) or '-'}"
               for s in record["servos"]]
     earth = record.get("earth")
+    axes = record.get("stabilise_axes") or {}
+    held = ", ".join(f"{axis} {mode}" for axis, mode in axes.items())
     if earth is not None:
         lines.insert(1, f"earth frame  q = [{', '.join(f'{v:.5f}' for v in earth['quaternion'])}]"
                         f"  {record['sequence']} = ({_degrees(earth['euler_deg'])})°"
-                        f"  (stabilising: {record['stabilise']})")
+                        f"  (stabilising: {record['stabilise']}; {held})")
     elif record.get("stabilise") not in (None, "off", "waiting"):
         lines.insert(1, f"stabilising  {record['stabilise']} (no fresh attitude of the base)")
     if record.get("recording"):

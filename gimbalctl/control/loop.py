@@ -147,7 +147,7 @@ class Controller:
         self._due: float | None = None  # when the next cycle was due as the last run ended
         self._lag = 0.0  # how long after its cycle began the last write went out
         self._resumed = False  # the loop (re)started since the last write: see _wait_out_stall
-        self.stabiliser = Stabiliser(stabilise or StabiliseConfig())
+        self.stabiliser = Stabiliser(stabilise or StabiliseConfig(), rolls=not model.two_axis)
         self._held: Quaternion | None = None  # the orientation held (stabiliser's frame)
         self._hold_passage = Passage()  # how a stabilised hold or move passes the lock
 

@@ -37,6 +37,7 @@ MAX_BASE_RATE = 10.0  # rad/s (573°/s): a sample that turns faster than this fr
 MAX_BASE_ACCEL = 200.0  # rad/s²: a change of turning beyond this is no motion to extrapolate
 _ZERO: Vector = (0.0, 0.0, 0.0)
 _UP = (0.0, 0.0, 1.0)
+NOT_AVAILABLE = "not available"
 STATES = ("off", "waiting", "easing", "on", "stale")
 """What the stabiliser is doing: switched off; no sample yet; easing in or out; holding
 the camera in the earth frame; the feed stale (easing out, or out)."""
@@ -116,8 +117,9 @@ class Stabiliser:
 
     Not thread-safe: its owner (the control loop) calls it under its own lock."""
 
-    def __init__(self, config: StabiliseConfig) -> None:
+    def __init__(self, config: StabiliseConfig, *, rolls: bool = True) -> None:
         self.config = config
+        self.rolls = rolls  # False on a pan-tilt head: the camera's roll is not its to give
         self.sample: BaseSample | None = None
         self._towards = 0.0  # where the ease heads: 1 (stabilising) or 0
         self._from = 0.0  # the (linear) ease's value at ``_since``
@@ -137,6 +139,14 @@ class Stabiliser:
         self.config = replace(self.config,
                               enabled=self.config.enabled if enabled is None else enabled,
                               yaw=self.config.yaw if yaw is None else yaw)
+
+    def axes(self) -> dict[str, str]:
+        """Each of roll, pitch and yaw: "lock" or "follow", and on a pan-tilt head roll
+        "not available" (the head holds the optical axis in the earth frame, the base's
+        roll included, but cannot level the image about it)."""
+        config = self.config
+        return {"roll": config.roll if self.rolls else NOT_AVAILABLE, "pitch": config.pitch,
+                "yaw": config.yaw}
 
     def fresh(self, t: float) -> bool:
         """Whether the feed has a sample no older than ``stale_after_s`` at ``t``."""

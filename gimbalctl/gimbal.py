@@ -138,7 +138,7 @@ class GimbalLike(Protocol):
 
 
 class Gimbal:
-    """A three-axis gimbal on a servo bus."""
+    """A three-axis gimbal, or a two-axis pan-tilt head, on a servo bus."""
 
     def __init__(self, config: GimbalConfig, bus: JointBus, clock: Clock | None = None) -> None:
         self.config = config
@@ -216,13 +216,15 @@ class Gimbal:
 
     @property
     def joints(self) -> Joints:
-        """The joints as last measured, radians."""
+        """The joints as last measured, radians (on a head the third is its free roll:
+        the roll residual of the target it went to)."""
         return self._drive.control.measured
 
     @property
     def orientation(self) -> Quaternion:
-        """The camera orientation of the measured joints."""
-        return self.model.forward(self._drive.control.measured)
+        """The camera orientation of the measured joints (on a head, without the roll it
+        cannot give)."""
+        return self.model.camera(self._drive.control.measured)
 
     @property
     def commanded(self) -> JointState:

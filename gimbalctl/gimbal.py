@@ -274,10 +274,9 @@ class Gimbal:
                 axes = control.stabiliser.axes()
         else:
             from gimbalctl.control.timing import LoopTimer
-            from gimbalctl.motion.stabilise import Stabiliser
 
             loop = LoopTimer(self.config.control.rate_hz).stats()
-            axes = Stabiliser(self.config.stabilise, rolls=not self.model.two_axis).axes()
+            axes = self.config.stabilise.axes(rolls=not self.model.two_axis)
         recording = self._recording
         return GimbalStatus(
             **where_joints_put(self.model, joints), servos=servos, loop=loop,

@@ -171,6 +171,13 @@ class StabiliseConfig:
     stale_after_s: float = 0.2
     ease_s: float = 1.0
 
+    def axes(self, *, rolls: bool = True) -> dict[str, str]:
+        """Each of roll, pitch and yaw: "lock" or "follow", and roll "not available" on a
+        rig that cannot roll the camera (a pan-tilt head holds the optical axis in the
+        earth frame, the base's roll included, but cannot level the image about it)."""
+        return {"roll": self.roll if rolls else "not available", "pitch": self.pitch,
+                "yaw": self.yaw}
+
 
 @dataclass(frozen=True, slots=True)
 class GimbalConfig:

@@ -37,7 +37,6 @@ MAX_BASE_RATE = 10.0  # rad/s (573°/s): a sample that turns faster than this fr
 MAX_BASE_ACCEL = 200.0  # rad/s²: a change of turning beyond this is no motion to extrapolate
 _ZERO: Vector = (0.0, 0.0, 0.0)
 _UP = (0.0, 0.0, 1.0)
-NOT_AVAILABLE = "not available"
 STATES = ("off", "waiting", "easing", "on", "stale")
 """What the stabiliser is doing: switched off; no sample yet; easing in or out; holding
 the camera in the earth frame; the feed stale (easing out, or out)."""
@@ -141,12 +140,8 @@ class Stabiliser:
                               yaw=self.config.yaw if yaw is None else yaw)
 
     def axes(self) -> dict[str, str]:
-        """Each of roll, pitch and yaw: "lock" or "follow", and on a pan-tilt head roll
-        "not available" (the head holds the optical axis in the earth frame, the base's
-        roll included, but cannot level the image about it)."""
-        config = self.config
-        return {"roll": config.roll if self.rolls else NOT_AVAILABLE, "pitch": config.pitch,
-                "yaw": config.yaw}
+        """Each of roll, pitch and yaw as held now (``StabiliseConfig.axes``)."""
+        return self.config.axes(rolls=self.rolls)
 
     def fresh(self, t: float) -> bool:
         """Whether the feed has a sample no older than ``stale_after_s`` at ``t``."""

@@ -201,7 +201,7 @@ class GimbalModel:
         """The optical axis (camera x) in the base frame, a unit vector."""
         return self.camera(joints).rotate((1.0, 0.0, 0.0))
 
-    def pointed(self, target: Quaternion, current: Sequence[float]) -> Quaternion:
+    def pointed(self, target: Quaternion, current: Sequence[float] | None) -> Quaternion:
         """On a two-axis head, the orientation it reaches pointing the optical axis as
         ``target`` does, on the branch nearest ``current``: a look-at asks for a direction
         only, so it leaves no roll residual.  ``target`` itself on three axes, or where

@@ -97,7 +97,9 @@ def _number(table: dict[str, object], key: str, where: str) -> float | None:
 def _numbers(table: dict[str, object], key: str, count: int, where: str) -> list[float]:
     value = table[key]
     if not isinstance(value, list) or len(value) != count:
-        raise ConfigError(f"{where}.{key}: must be a list of {count} numbers")
+        raise ConfigError(f"{where}.{key}: must be a list of {count} numbers"
+                          + (" (a pan-tilt head has two joints)" if key == "joints"
+                             and count == 2 else ""))
     return [_checked(v, key, where) for v in value]
 
 
@@ -122,9 +124,11 @@ def _keyframe(table: object, where: str, model: GimbalModel, previous: Quaternio
         elif kind == "quat":
             q = Quaternion(*_numbers(table, "quat", 4, where)).normalized()
         elif kind == "joints":
-            q = model.forward([math.radians(v) for v in _numbers(table, "joints", 3, where)])
-        else:
-            q = look_at_orientation(_numbers(table, "look_at", 3, where), previous)
+            q = model.forward(model.goal_of(
+                [math.radians(v) for v in _numbers(table, "joints", model.driven, where)]))
+        else:  # (on a head: the direction alone, with no roll residual)
+            q = model.pointed(look_at_orientation(_numbers(table, "look_at", 3, where),
+                                                  previous), None)
         return Keyframe(q, time=_number(table, "time", where),
                         speed=_radians(_number(table, "speed_dps", where)),
                         dwell=_number(table, "dwell", where) or 0.0)

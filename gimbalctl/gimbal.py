@@ -243,11 +243,12 @@ class Gimbal:
 
     @property
     def tracking_error(self) -> float | None:
-        """Radians between the tracked setpoint now and the measured orientation."""
+        """Radians between the tracked setpoint now and the measured orientation (on a
+        head, between their optical axes: ``GimbalModel.miss``)."""
         setpoint = self._drive.control.setpoint
         if setpoint is None:
             return None
-        return setpoint.at(self.clock.monotonic()).angle_to(self.orientation)
+        return self.model.miss(self._drive.control.measured, setpoint.at(self.clock.monotonic()))
 
     def status(self) -> GimbalStatus:
         """Read the servos and report where everything is (faults included, not raised).

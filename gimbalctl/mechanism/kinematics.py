@@ -44,6 +44,7 @@ FREE_ROLL = "roll_residual"
 """The name of a two-axis head's free joint: the roll about the optical axis it cannot give."""
 _FREE_RANGE = 1000.0  # rad either way: the free joint has no stop (a few hundred turns)
 _FREE_FACTOR = 20.0  # times the head's fastest joint: the free joint never sets the pace
+_OPTICAL = (1.0, 0.0, 0.0)  # the camera looks along its x axis
 
 
 class Joint(NamedTuple):
@@ -199,7 +200,17 @@ class GimbalModel:
 
     def pointing(self, joints: Sequence[float]) -> tuple[float, float, float]:
         """The optical axis (camera x) in the base frame, a unit vector."""
-        return self.camera(joints).rotate((1.0, 0.0, 0.0))
+        return self.camera(joints).rotate(_OPTICAL)
+
+    def miss(self, joints: Sequence[float], target: Quaternion) -> float:
+        """Radians the camera at ``joints`` is off ``target``: on three axes the angle
+        between the orientations, on a head between the optical axes (the roll it cannot
+        give is no miss)."""
+        if self.driven == 3:
+            return self.forward(joints).angle_to(target)
+        u, v = self.pointing(joints), target.rotate(_OPTICAL)
+        # atan2 of |u × v| and u · v: accurate for small angles, where acos is not.
+        return math.atan2(math.sqrt(max(dot(c := cross(u, v), c), 0.0)), dot(u, v))
 
     def pointed(self, target: Quaternion, current: Sequence[float] | None) -> Quaternion:
         """On a two-axis head, the orientation it reaches pointing the optical axis as

@@ -146,7 +146,7 @@ class _Rollout:
                                                          model.joints, strict=True)]
             self.goal = ahead
             joints = (self.state[0][0], self.state[1][0], self.state[2][0])
-            self.worst = max(self.worst, model.forward(joints).angle_to(self.setpoint.at(at)))
+            self.worst = max(self.worst, model.miss(joints, self.setpoint.at(at)))
         return budget
 
 

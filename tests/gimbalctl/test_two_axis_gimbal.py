@@ -148,3 +148,18 @@ def test_stabilising_a_head_holds_pitch_and_yaw_and_says_roll_is_not_available(
     axes = head.status().stabilise_axes
     assert axes["roll"] == "not available" and set(axes) == {"roll", "pitch", "yaw"}
     assert axes["pitch"] == head.config.stabilise.pitch
+
+
+def test_a_streamed_target_is_missed_by_its_pointing_not_its_roll(head: Gimbal) -> None:
+    """The tracking error of a head is the angle between the optical axes: a setpoint with
+    15° of roll is met, and the roll is the residual."""
+    for _ in range(30):
+        head.follow(Euler((20, -30, 15), degrees=True))
+        head.step(0.05)
+    error = head.tracking_error
+    assert error is not None and math.degrees(error) < 0.3
+    assert math.degrees(head.status().roll_residual) == pytest.approx(15.0, abs=1e-6)
+    target = Quaternion.from_euler("ZYX", (20, -30, 15), degrees=True)
+    assert head.model.miss(head.joints, target) == pytest.approx(error, abs=R(0.05))
+    assert head.model.miss((0.0, 0.0), target) == pytest.approx(
+        R(apart(X, optical(target))), abs=1e-12)

@@ -2,7 +2,9 @@
 
 Three joints stacked base to camera, each a right-hand rotation about its own
 (moving) axis, so the camera's orientation is ``R(a1) R(a2) R(a3)``: the axis
-letters, uppercased, are the intrinsic Euler sequence of the mechanism.
+letters, uppercased, are the intrinsic Euler sequence of the mechanism.  A
+two-axis head is the same with its third joint free, about the optical axis
+(see ``GimbalModel``).
 
 ``solve`` turns a target orientation into joint angles.  Every orientation has
 two exact solutions per sequence (plus 2π copies where a joint turns further);

@@ -2,8 +2,10 @@
 
 The tracker under test is ``Gimbal.follow`` on the simulator in stepped time: setpoints go
 out at the first step at or after their times, the errors are sampled on the stepped
-clock's grid (DT) after each step.  Each case prints the worst orientation error,
-commanded and measured, beside:
+clock's grid after each step: the rig's loop period (10 ms; 20 ms on the XL430 head, whose
+57600 baud runs its loop at 50 Hz).  Each case prints the worst orientation error,
+commanded and measured (on a two-axis head the pointing error: the angle between the
+camera's optical axis and the target's, the roll the head cannot give left out), beside:
 
 - the optimum (track_optimum): the least worst error any joint motion within the rig's
   position, speed and acceleration limits keeps on the same samples, by direct
@@ -17,13 +19,16 @@ commanded and measured, beside:
 - naive Euler decomposition: the same stream and limits, the joints tracking ``as_euler``
   of the target (no nearest solution, no hold), in pure simulation.
 
-Default: three scenarios on the built-in rig, a target turning 30°/s streamed at 20 Hz
-with feed-forward, far from the lock and passing 1° and 0.1° from it.
+Default: three scenarios on the built-in rig and on each shipped two-axis head, a target
+turning 30°/s streamed at 20 Hz with feed-forward, far from the lock and passing 1° and
+0.1° from it (on a head, from its keyhole: the zenith, the pan undefined there).
 
-``--family N`` (default 240): N seeded passages spread over the rigs (the built-in one and
-each bench-only config in bench/track_rigs/, whose locks are inside their joint ranges).
-A passage is the camera's last-joint axis crossing near the rig's lock direction (the first
-joint's axis) on a near-great circle: closest approach 0.05°-10°, 5-90°/s, any direction of
+``--family N`` (default 240): N seeded passages spread over the rigs (the built-in one,
+each bench-only config in bench/track_rigs/, whose locks are inside their joint ranges,
+and the shipped two-axis heads, configs/pan-tilt-*.toml).  A passage is the camera's
+last-joint axis (a head's optical axis) crossing near the rig's lock direction (the first
+joint's axis; of the two, the one whose middle angle lies deeper inside the middle joint's
+range) on a near-great circle: closest approach 0.05°-10°, 5-90°/s, any direction of
 travel and roll offset about the last axis, starting on the branch the nearest solution
 picks or on the other one where that is within the limits, with and without rate
 feed-forward, setpoints at 10, 20 or 50 Hz with ±20 % seeded jitter on each interval;
@@ -77,7 +82,6 @@ from gimbalctl.orientation.targets import JointAngles
 R = math.radians
 RATE = R(30.0)
 SETPOINT_HZ = 20.0
-DT = 0.01
 LEAD_S = 0.5  # a passage's lead-in, before its errors count
 HALF_ARC = R(25.0)  # a passage's counted arc on either side of the closest approach
 JITTER = 0.2  # a setpoint interval's spread, as a fraction of it
@@ -93,6 +97,8 @@ VERSION = 2
 HERE = Path(__file__).resolve().parent
 CACHE = HERE / ".track_cache"
 RIG_DIR = HERE / "track_rigs"
+HEADS = (HERE.parent / "configs" / "pan-tilt-xl430.toml",
+         HERE.parent / "configs" / "pan-tilt-sts3215.toml")
 CODE = HERE.parent / "gimbalctl"
 _names = itertools.count()
 
@@ -108,6 +114,11 @@ class Rig(NamedTuple):
     model: GimbalModel
     digest: str
 
+    @property
+    def dt(self) -> float:
+        """The sample grid's step: the loop's period."""
+        return 1.0 / self.config.control.rate_hz
+
 
 def _rig(name: str, config: GimbalConfig, text: str) -> Rig:
     """A rig from its loaded config and the text it was loaded from."""
@@ -116,17 +127,31 @@ def _rig(name: str, config: GimbalConfig, text: str) -> Rig:
 
 
 def rigs() -> list[Rig]:
-    """The built-in rig, then the bench-only rigs in bench/track_rigs/."""
+    """The built-in rig, the bench-only rigs in bench/track_rigs/, the shipped heads."""
     return [_rig("built-in", default_config(), builtin_text()),
             *(_rig(path.stem, load_config(path), path.read_text())
-              for path in sorted(RIG_DIR.glob("*.toml")))]
+              for path in (*sorted(RIG_DIR.glob("*.toml")), *HEADS))]
+
+
+def lock_middle(model: GimbalModel) -> float:
+    """The lock the rig's passages pass: of the middle joint's two singular angles, the one
+    deeper inside its range (the first on a tie).  A head's tilt often stops at one of
+    them (the STS3215 head's at -90°, the zenith) or short of the other."""
+    lo, hi = model.joints[1].min_rad, model.joints[1].max_rad
+    first, second = model.sequence.lock_middle
+    return second if min(second - lo, hi - second) > min(first - lo, hi - first) else first
+
+
+def error_at(model: GimbalModel, joints: Sequence[float], target: Quaternion) -> float:
+    """The error (degrees) of the camera at ``joints`` (on a head the pointing error)."""
+    return track_optimum.error_deg(model, model.camera(joints), target)
 
 
 class Case(NamedTuple):
     """A streamed target on a rig: its samples, feed-forward, when setpoints go out."""
 
     rig: Rig
-    targets: tuple[Quaternion, ...]  # at k * DT, k = 0..n
+    targets: tuple[Quaternion, ...]  # at k * dt, k = 0..n
     omega: Vector | None  # the target's angular velocity (base frame), if fed forward
     first: int  # the first counted sample
     sends: frozenset[int]  # the steps before which a setpoint goes out
@@ -140,25 +165,35 @@ class Case(NamedTuple):
     def start_velocity(self) -> Joints:
         """The joint velocity of the target's own exact solution at the start."""
         nxt = self.rig.model.solve(self.targets[1], self.start)
-        return tuple((b - a) / DT for a, b in zip(self.start, nxt, strict=True))  # type: ignore[return-value]
+        return tuple((b - a) / self.dt  # type: ignore[return-value]
+                     for a, b in zip(self.start, nxt, strict=True))
+
+    @property
+    def dt(self) -> float:
+        """The sample grid's step."""
+        return self.rig.dt
 
 
-def make_case(rig: Rig, path: Path_, omega: Vector | None, seconds: float, first: int,
-              sends: Callable[[int], frozenset[int]], start: Joints | None = None) -> Case:
-    """The case of ``path`` over ``seconds`` (start: the nearest solution if not given)."""
-    n = round(seconds / DT)
-    targets = tuple(path(k * DT) for k in range(n + 1))
-    return Case(rig, targets, omega, first, sends(n),
+Sends = Callable[[int, float], frozenset[int]]
+
+
+def make_case(rig: Rig, path: Path_, omega: Vector | None, seconds: float, first: float,
+              sends: Sends, start: Joints | None = None) -> Case:
+    """The case of ``path`` over ``seconds``, counted from ``first`` s on (start: the
+    nearest solution if not given)."""
+    n = round(seconds / rig.dt)
+    targets = tuple(path(k * rig.dt) for k in range(n + 1))
+    return Case(rig, targets, omega, round(first / rig.dt) + 1, sends(n, rig.dt),
                 rig.model.solve(targets[0]) if start is None else start)
 
 
-def schedule(hz: float, jitter: float, seed: int) -> Callable[[int], frozenset[int]]:
-    """The steps (of n) before which a setpoint goes out: intervals of 1/hz, each spread by
-    ±jitter of itself (seeded), each sent at the first step at or after its time."""
-    def sends(n: int) -> frozenset[int]:
+def schedule(hz: float, jitter: float, seed: int) -> Sends:
+    """The steps (of n, dt apart) before which a setpoint goes out: intervals of 1/hz, each
+    spread by ±jitter of itself (seeded), each sent at the first step at or after its time."""
+    def sends(n: int, dt: float) -> frozenset[int]:
         rng, out, t = random.Random(seed), set(), 0.0
-        while t < n * DT:
-            out.add(math.ceil(t / DT - 1e-9))
+        while t < n * dt:
+            out.add(math.ceil(t / dt - 1e-9))
             t += (1.0 + rng.uniform(-jitter, jitter)) / hz
         return frozenset(k for k in out if k < n)
     return sends
@@ -169,22 +204,22 @@ def ours(case: Case) -> tuple[Errors, Errors]:
     name = f"bench-track{next(_names)}"
     config = case.rig.config.with_port(f"sim://{name}?state=none&clock=manual")
     commanded, measured = [0.0], [0.0]
+    model, dt = case.rig.model, case.dt
     with Gimbal.open(config) as gimbal:
-        gimbal.goto(JointAngles(case.start))
-        gimbal.step(DT)  # onto the loop's own schedule: the sample grid starts here
+        gimbal.goto(JointAngles(case.start[:model.driven]))
+        gimbal.step(dt)  # onto the loop's own schedule: the sample grid starts here
         t0 = gimbal.clock.monotonic()
         for k in range(case.n):
             if k in case.sends:
                 gimbal.follow(case.targets[k], case.omega, "base")
             # The one cycle due, to the next grid time (a follow's first reads take wire
             # time, and the clock's sums round: half a step short of it is safe on both).
-            gimbal.step(t0 + (k + 0.5) * DT - gimbal.clock.monotonic())
-            if abs(gimbal.clock.monotonic() - t0 - (k + 1) * DT) > 1e-6:
+            gimbal.step(t0 + (k + 0.5) * dt - gimbal.clock.monotonic())
+            if abs(gimbal.clock.monotonic() - t0 - (k + 1) * dt) > 1e-6:
                 raise RuntimeError("the stepped clock left the sample grid")
             target = case.targets[k + 1]
-            commanded.append(math.degrees(
-                gimbal.model.forward(gimbal.commanded.position).angle_to(target)))
-            measured.append(math.degrees(gimbal.orientation.angle_to(target)))
+            commanded.append(error_at(model, gimbal.commanded.position, target))
+            measured.append(track_optimum.error_deg(model, gimbal.orientation, target))
     return commanded, measured
 
 
@@ -192,7 +227,7 @@ def naive(case: Case) -> Errors:
     """Errors (degrees) at every sample tracking as_euler of the latest setpoint, clamped to
     the limits; with feed-forward, extrapolated at its rate to the next sample (a flip: at
     most full speed)."""
-    model = case.rig.model
+    model, dt = case.rig.model, case.dt
     seq = model.sequence.text
 
     def goal(k: int) -> Joints:
@@ -207,19 +242,20 @@ def naive(case: Case) -> Errors:
             held = k - 1
         p = goal(held)
         v = (0.0, 0.0, 0.0) if case.omega is None else tuple(
-            max(-j.max_speed, min(j.max_speed, (b - a) / DT))
+            max(-j.max_speed, min(j.max_speed, (b - a) / dt))
             for a, b, j in zip(p, goal(held + 1), model.joints, strict=True))
-        p_now = tuple(a + w * (k - held) * DT for a, w in zip(p, v, strict=True))
-        current = track(model, current, p_now, v, DT)
-        errors.append(math.degrees(model.forward(current.position).angle_to(case.targets[k])))
+        p_now = tuple(a + w * (k - held) * dt for a, w in zip(p, v, strict=True))
+        current = track(model, current, p_now, v, dt)
+        errors.append(error_at(model, current.position, case.targets[k]))
     return errors
 
 
-def recovery(errors: Errors, closest: int) -> float:
-    """Seconds after the closest approach until the error stays within RECOVERED_DEG."""
+def recovery(errors: Errors, closest: int, dt: float) -> float:
+    """Seconds after the closest approach (sample ``closest``, ``dt`` apart) until the error
+    stays within RECOVERED_DEG."""
     last_out = max((k for k in range(closest, len(errors)) if errors[k] > RECOVERED_DEG),
                    default=closest - 1)
-    return math.inf if last_out == len(errors) - 1 else (last_out + 1 - closest) * DT
+    return math.inf if last_out == len(errors) - 1 else (last_out + 1 - closest) * dt
 
 
 def _cached(kind: str, key: dict[str, object],
@@ -249,43 +285,56 @@ def solved(case: Case, closest: int) -> dict[str, float | str]:
     checked against each other: the optimum below the bound aborts the bench.  The guesses
     stop once one is within PROVED of the bound."""
     model = case.rig.model
-    bound = track_bound.lower_bound(model, case.targets, case.first, case.start, DT)
+    bound = track_bound.lower_bound(model, case.targets, case.first, case.start, case.dt)
     best = track_optimum.optimum(model, case.targets, case.first, case.start,
-                                 case.start_velocity(), DT, enough=bound * (1 + PROVED))
+                                 case.start_velocity(), case.dt, enough=bound * (1 + PROVED))
     worst = best.worst(case.first)
     if worst < bound - 1e-4:
         sys.exit(f"PROPERTY VIOLATED on {case.rig.name}: the optimum {worst:.6f}° is below "
                  f"the proven lower bound {bound:.6f}°: the bound or the transcription is wrong")
     return {"optimum_deg": worst, "bound_deg": bound, "guess": best.guess,
-            "solve_s": best.solve_s, "recovery_s": recovery(best.errors_deg, closest)}
+            "solve_s": best.solve_s, "recovery_s": recovery(best.errors_deg, closest, case.dt)}
 
 
 def scenarios(rig: Rig) -> list[tuple[str, Case]]:
-    """The default mode's cases: 30°/s far from the lock, and passing 1° and 0.1° from it."""
-    sends = schedule(SETPOINT_HZ, 0.0, 0)
-    first = round(1.0 / DT) + 1
+    """The default mode's cases: 30°/s far from the lock, and passing 1° and 0.1° from it,
+    from 75° before it (tilt 15°: the nadir on a three-axis rig, the zenith on a head,
+    ``lock_middle``).  A head's passage runs from pan -90° over the top towards pan 90°,
+    inside the STS3215 head's pan range (±175°)."""
+    sends, first = schedule(SETPOINT_HZ, 0.0, 0), 1.0
     far_start = Quaternion.from_euler("ZYX", (0, 30, 0), degrees=True)
     out = [("30°/s far (pan at tilt 30°)", make_case(
         rig, lambda t: Quaternion.from_axis_angle((0, 0, 1), RATE * t) * far_start,
         (0.0, 0.0, RATE), 4.0, first, sends))]
-    start = Quaternion.from_euler("ZYX", (0, 15, 0), degrees=True)
+    down = math.copysign(1.0, lock_middle(rig.model))  # -1: up, to the zenith
+    side = Quaternion.from_axis_angle((0, 0, 1), R(-90.0 if rig.model.two_axis else 0.0))
+    start = side * Quaternion.from_euler("ZYX", (0, 15 * down, 0), degrees=True)
+    rate = down * RATE
     for d in (1.0, 0.1):
-        axis = (math.sin(R(d)), math.cos(R(d)), 0.0)
+        axis = side.rotate((math.sin(R(d)), math.cos(R(d)), 0.0))
 
         def path(t: float, axis: Vector = axis) -> Quaternion:
-            return Quaternion.from_axis_angle(axis, RATE * t) * start
+            return Quaternion.from_axis_angle(axis, rate * t) * start
 
         out.append((f"30°/s passing {d:g}° from the lock",
-                    make_case(rig, path, (RATE * axis[0], RATE * axis[1], RATE * axis[2]),
+                    make_case(rig, path, (rate * axis[0], rate * axis[1], rate * axis[2]),
                               3.4, first, sends)))
     return out
 
 
 def run_scenarios() -> None:
-    """The default mode's table."""
-    rig = rigs()[0]
+    """The default mode's table, for the built-in rig and each head."""
     print(f"target turning 30°/s, streamed at {SETPOINT_HZ:g} Hz with feed-forward; worst "
-          "orientation error after the first second, degrees")
+          "orientation error (on a head, pointing error) after the first second, degrees")
+    for rig in rigs():
+        if rig.name == "built-in" or rig.model.two_axis:
+            scenario_table(rig)
+
+
+def scenario_table(rig: Rig) -> None:
+    """The default mode's table for one rig."""
+    print(f"{rig.name} ({rig.model.sequence.text}"
+          f"{', a two-axis head' if rig.model.two_axis else ''}):")
     print(f"{'case':36} {'commanded':>10} {'measured':>9} {'optimum':>8} {'bound':>7} "
           f"{'naive':>7} {'meas/opt':>9}")
     for name, case in scenarios(rig):
@@ -315,24 +364,24 @@ class Passage(NamedTuple):
         """The lead-in and the counted arc."""
         return LEAD_S + 2 * HALF_ARC / R(self.speed_dps)
 
-    @property
-    def closest(self) -> int:
-        """The sample of the closest approach."""
-        return round((LEAD_S + HALF_ARC / R(self.speed_dps)) / DT)
+    def closest(self, dt: float) -> int:
+        """The sample (``dt`` apart) of the closest approach."""
+        return round((LEAD_S + HALF_ARC / R(self.speed_dps)) / dt)
 
     def path(self, model: GimbalModel) -> tuple[Path_, Vector]:
         """The target over time and its angular velocity, in the rig's own lock's frame.
 
         The camera at the lock (first joint at the heading, middle joint at its singular
-        angle, last joint at the roll) is turned by the miss about the axis square to the
-        first and middle joints' axes, then the target turns about the middle joint's axis
-        (at the heading) from HALF_ARC plus the lead-in before to HALF_ARC after that."""
+        angle ``lock_middle``, last joint at the roll) is turned by the miss about the axis
+        square to the first and middle joints' axes, then the target turns about the middle
+        joint's axis (at the heading) from HALF_ARC plus the lead-in before to HALF_ARC
+        after that."""
         seq = model.sequence
         f, m = AXES[seq.axes[0]], AXES[seq.axes[1]]
         turn = Quaternion.from_axis_angle(f, R(self.heading_deg))
         side = (m[1] * f[2] - m[2] * f[1], m[2] * f[0] - m[0] * f[2], m[0] * f[1] - m[1] * f[0])
         mid = turn * Quaternion.from_axis_angle(side, R(self.miss_deg)) * Quaternion(
-            *seq.to_quaternion(0.0, seq.lock_middle[0], R(self.roll_deg)))
+            *seq.to_quaternion(0.0, lock_middle(model), R(self.roll_deg)))
         across = turn.rotate(m)
         omega = R(self.speed_dps)
         half = HALF_ARC + omega * LEAD_S
@@ -346,7 +395,7 @@ class Passage(NamedTuple):
         path, omega = self.path(rig.model)
         sends = schedule(self.setpoint_hz, JITTER, self.jitter_seed)
         ff = omega if self.feed_forward else None
-        case = make_case(rig, path, ff, self.seconds, round(LEAD_S / DT) + 1, sends)
+        case = make_case(rig, path, ff, self.seconds, LEAD_S, sends)
         for q in case.targets:
             rig.model.solve(q)
         other = inside(rig.model, track_optimum.flip(rig.model, case.start, case.start))
@@ -365,8 +414,7 @@ class Passage(NamedTuple):
         def path(t: float) -> Quaternion:
             return Quaternion.from_axis_angle(f, omega * (t - seconds / 2)) * rest
         vector = (omega * f[0], omega * f[1], omega * f[2])
-        return make_case(rig, path, vector if self.feed_forward else None, seconds,
-                         round(LEAD_S / DT) + 1,
+        return make_case(rig, path, vector if self.feed_forward else None, seconds, LEAD_S,
                          schedule(self.setpoint_hz, JITTER, self.jitter_seed))
 
 
@@ -481,7 +529,7 @@ TARGETS: list[tuple[str, Callable[[Result], bool | None]]] = [
 def measure(rig: Rig, passage: Passage, case: Case, seed: int) -> Result:
     """Run the tracker and naive decomposition; the optimum and the lag from the cache."""
     key = {"seed": seed, "rig": rig.digest, "passage": passage._asdict()}
-    best = _cached("optimum", key, lambda: solved(case, passage.closest))
+    best = _cached("optimum", key, lambda: solved(case, passage.closest(case.dt)))
     lag = _cached("lag", {**key, "code": _code_digest()},
                   lambda: {"lag_deg": max(ours(passage.far(rig))[1][case.first:])})
     commanded, measured = ours(case)
@@ -492,8 +540,8 @@ def measure(rig: Rig, passage: Passage, case: Case, seed: int) -> Result:
                   max(commanded[case.first:]), max(measured[case.first:]),
                   max(naive(case)[case.first:]), float(best["optimum_deg"]),
                   float(best["bound_deg"]), float(lag["lag_deg"]),
-                  recovery(measured, passage.closest), float(best["recovery_s"]),
-                  str(best["guess"]), float(best["solve_s"]))
+                  recovery(measured, passage.closest(case.dt), case.dt),
+                  float(best["recovery_s"]), str(best["guess"]), float(best["solve_s"]))
 
 
 def _wrap(angle: float) -> float:
@@ -568,11 +616,11 @@ def tracking_cost(cases: Iterable[Case]) -> list[float]:
     case at the loop's rate: setpoints as the case streams them, the joints as commanded."""
     costs = []
     for case in cases:
-        model = case.rig.model
+        model, dt = case.rig.model, case.dt
         hold = math.radians(case.rig.config.control.singular_tolerance_deg)
         state, way, setpoint = JointState(case.start), Way(), None
         for k in range(case.n):
-            t = k * DT
+            t = k * dt
             if k in case.sends:
                 setpoint = Setpoint.make(case.targets[k], case.omega, "base", t,
                                          1.0).after(setpoint)
@@ -584,17 +632,18 @@ def tracking_cost(cases: Iterable[Case]) -> list[float]:
                 goal, rate = joint_target(model, setpoint, t, state.position, hold, way=how)
             except UnreachableError:
                 goal, rate = state.position, (0.0, 0.0, 0.0)
-            state = track(model, state, goal, rate, DT)
+            state = track(model, state, goal, rate, dt)
             costs.append(time.thread_time() - began)
     return costs
 
 
 def report_cost(cases: Sequence[Case]) -> None:
-    """The tracking step's CPU per cycle beside the loop's period (target: p99 <= 1 ms)."""
+    """The tracking step's CPU per cycle beside the loops' periods (target: p99 <= 1 ms)."""
     costs = sorted(tracking_cost(cases))
+    periods = " or ".join(f"{1e3 * dt:g}" for dt in sorted({case.dt for case in cases}))
     print(f"tracking step CPU per cycle over {len(costs)} cycles of {len(cases)} passages: "
           f"median {1e3 * _quantile(costs, 0.5):.3f} ms, p99 {1e3 * _quantile(costs, 0.99):.3f}"
-          f" ms, max {1e3 * costs[-1]:.3f} ms, against the loop's {1e3 * DT:g} ms period "
+          f" ms, max {1e3 * costs[-1]:.3f} ms, against the loop's {periods} ms period "
           "(target: p99 <= 1 ms)")
 
 
@@ -611,9 +660,13 @@ def run_family(n: int, seed: int) -> None:
                   file=sys.stderr, flush=True)
     print(f"{n} passages (seed {seed}), worst orientation error over each after its "
           f"{LEAD_S:g} s lead-in, degrees")
+    heads = {rig.name for rig in all_rigs if rig.model.two_axis}
     for rig in all_rigs:
-        summary(f"{rig.name} ({rig.model.sequence.text})",
+        summary(f"{rig.name} ({rig.model.sequence.text}"
+                f"{', a two-axis head: pointing error' if rig.name in heads else ''})",
                 [r for r in results if r.rig == rig.name])
+    summary("three-axis rigs", [r for r in results if r.rig not in heads])
+    summary("two-axis heads", [r for r in results if r.rig in heads])
     summary("all rigs", results)
     wins = collections.Counter(r.guess for r in results)
     print(f"optima: solve {_spread([r.solve_s for r in results])} s (up to 4 guesses, "

@@ -22,6 +22,11 @@ stays inside its corridors at every counted sample, no controller keeps the wors
 below e.  The corridors grow with e, so bisection finds the bound; it returns the largest
 e proved infeasible.  Acceleration limits are not used (they would raise the bound: the
 argument with them is not made here).
+
+On a two-axis head the error counted is the pointing error (the angle between the optical
+axes; the roll about it is free).  The last-joint axis is the optical axis there, so the
+first two arguments hold as they stand, and the third, about the roll, is not made: the
+bound constrains the head's two joints alone.
 """
 
 from __future__ import annotations
@@ -59,19 +64,20 @@ def _copies(centre: float, half: float, limits: Interval) -> list[Interval]:
 
 def corridors(model: GimbalModel, r: float, branches: Sequence[Joints],
               e: float) -> list[list[Interval]]:
-    """Per joint, where it may be at one sample for an error of at most ``e``."""
-    limits = [(j.min_rad, j.max_rad) for j in model.joints]
+    """Per driven joint, where it may be at one sample for an error of at most ``e``."""
+    limits = [(j.min_rad, j.max_rad) for j in model.joints[:model.driven]]
     if r <= e:
-        middle = [iv for b in branches for iv in _copies(b[1], e, limits[1])]
-        return [[limits[0]], middle, [limits[2]]]
+        free = [[limit] for limit in limits]  # the outer joints anywhere, not the middle
+        free[1] = [iv for b in branches for iv in _copies(b[1], e, limits[1])]
+        return free
     w = math.asin(min(1.0, math.sin(e) / math.sin(r)))
     halves = (w, e, w)
-    out: list[list[Interval]] = [[], [], []]
+    out: list[list[Interval]] = [[] for _ in limits]
     for b in branches:
-        per_joint = [_copies(b[j], halves[j], limits[j]) for j in range(3)]
+        per_joint = [_copies(b[j], halves[j], limits[j]) for j in range(len(limits))]
         if all(per_joint):
-            for j in range(3):
-                out[j].extend(per_joint[j])
+            for j, found in enumerate(per_joint):
+                out[j].extend(found)
     return out
 
 
@@ -112,7 +118,7 @@ def lower_bound(model: GimbalModel, targets: Sequence[Quaternion], first: int,
                 for k, (r, b) in enumerate(samples)]
         return all(_reachable(start[j], joint.max_speed * dt, (joint.min_rad, joint.max_rad),
                               [None if row is None else row[j] for row in rows[1:]])
-                   for j, joint in enumerate(model.joints))
+                   for j, joint in enumerate(model.joints[:model.driven]))
 
     lo, hi = 0.0, math.pi
     if feasible(lo):

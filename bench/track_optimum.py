@@ -9,6 +9,11 @@ weight (``MEAN_WEIGHT``) on the mean of the same terms, which makes the optimum 
 soon after the passage instead of idling at its worst error; it costs the worst error at most
 a factor sqrt(1 + MEAN_WEIGHT).
 
+On a two-axis head the error is the pointing error (``error_deg``): the angle between the
+camera's optical axis (x) and the target's, the roll about it free.  Only the head's two
+joints are variables, and the epigraph is ``(1 - u(p_k)·t_k) / 2 <= s`` with u and t the
+two optical axes: again the sine squared of half the error.
+
 ipopt finds local optima, so it runs from several initial guesses (the exact nearest solution
 sample by sample, the first joint held, the other branch, a straight line through) and keeps
 the best, stopping early once one meets a proven lower bound.  Each answer is then proved on
@@ -29,7 +34,8 @@ import casadi
 
 from gimbalctl import Quaternion
 from gimbalctl.errors import UnreachableError
-from gimbalctl.mechanism.kinematics import GimbalModel, Joints
+from gimbalctl.mechanism.kinematics import GimbalModel, Joint, Joints
+from gimbalctl.orientation.quaternion import cross, dot
 
 MEAN_WEIGHT = 0.01
 DENSE = 10  # points checked inside each interval
@@ -39,7 +45,23 @@ _IPOPT: dict[str, float | str | bool] = {
     "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 3000,
     "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-7}
 
-Trajectory = list[Joints]
+Trajectory = list[tuple[float, ...]]  # the driven joints at every sample
+OPTICAL = (1.0, 0.0, 0.0)  # the camera looks along its own x
+
+
+def error_deg(model: GimbalModel, camera: Quaternion, target: Quaternion) -> float:
+    """The error (degrees) of the camera's orientation against the target's: on a two-axis
+    head the angle between their optical axes (the roll about it is not the head's to
+    give), else the angle between the orientations."""
+    if not model.two_axis:
+        return math.degrees(camera.angle_to(target))
+    u, t = camera.rotate(OPTICAL), target.rotate(OPTICAL)
+    return math.degrees(math.atan2(math.sqrt(dot(cross(u, t), cross(u, t))), dot(u, t)))
+
+
+def driven(model: GimbalModel) -> tuple[Joint, ...]:
+    """The joints the optimum moves: a head's two (its free roll costs no error)."""
+    return model.joints[:model.driven]
 
 
 class Optimum(NamedTuple):
@@ -70,12 +92,24 @@ def _product(p: Sequence[casadi.SX], q: Sequence[casadi.SX]) -> list[casadi.SX]:
 
 
 def _forward(model: GimbalModel, p: casadi.SX) -> list[casadi.SX]:
-    """The camera's quaternion of joints ``p``, symbolic (the mechanism is intrinsic)."""
+    """The camera's quaternion of the driven joints ``p``, symbolic (the mechanism is
+    intrinsic)."""
     axes = model.sequence.axes
     q = _elementary(axes[0], p[0])
-    for i in (1, 2):
+    for i in range(1, model.driven):
         q = _product(q, _elementary(axes[i], p[i]))
     return q
+
+
+def _term(model: GimbalModel, q: Sequence[casadi.SX], target: Quaternion) -> casadi.SX:
+    """The sine squared of half the error (``error_deg``) of the symbolic camera ``q``."""
+    w, x, y, z = q
+    if model.two_axis:  # the optical axis: the first column of q's rotation matrix
+        t = target.rotate(OPTICAL)
+        u = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+        return (1 - (u[0] * t[0] + u[1] * t[1] + u[2] * t[2])) / 2
+    d = w * target.w + x * target.x + y * target.y + z * target.z
+    return 1 - d * d
 
 
 class _Problem(NamedTuple):
@@ -89,33 +123,34 @@ class _Problem(NamedTuple):
     n: int
 
 
-def _bounds(model: GimbalModel, n: int, start: Joints, velocity: Joints,
+def _bounds(model: GimbalModel, n: int, start: Sequence[float], velocity: Sequence[float],
             dt: float) -> tuple[list[float], list[float]]:
     """Bounds on x = (p, v per sample; a per interval; s), the start fixed."""
     lo: list[float] = []
     hi: list[float] = []
+    joints = driven(model)
     for k in range(n + 1):
-        for j, joint in enumerate(model.joints):
+        for j, joint in enumerate(joints):
             margin = joint.max_accel * dt * dt / 8
             lo.append(start[j] if k == 0 else joint.min_rad + margin)
             hi.append(start[j] if k == 0 else joint.max_rad - margin)
-        for j, joint in enumerate(model.joints):
+        for j, joint in enumerate(joints):
             lo.append(velocity[j] if k == 0 else -joint.max_speed)
             hi.append(velocity[j] if k == 0 else joint.max_speed)
     for _ in range(n):
-        lo.extend(-j.max_accel for j in model.joints)
-        hi.extend(j.max_accel for j in model.joints)
+        lo.extend(-j.max_accel for j in joints)
+        hi.extend(j.max_accel for j in joints)
     return [*lo, 0.0], [*hi, SCALE]
 
 
-def _problem(model: GimbalModel, targets: Sequence[Quaternion], first: int, start: Joints,
-             velocity: Joints, dt: float) -> _Problem:
+def _problem(model: GimbalModel, targets: Sequence[Quaternion], first: int,
+             start: Sequence[float], velocity: Sequence[float], dt: float) -> _Problem:
     """The NLP: dynamics as equalities, the epigraph as inequalities."""
-    n = len(targets) - 1
-    x = casadi.SX.sym("x", 6 * (n + 1) + 3 * n + 1)
-    pos = [x[6 * k: 6 * k + 3] for k in range(n + 1)]
-    vel = [x[6 * k + 3: 6 * k + 6] for k in range(n + 1)]
-    acc = [x[6 * (n + 1) + 3 * k: 6 * (n + 1) + 3 * k + 3] for k in range(n)]
+    n, m = len(targets) - 1, model.driven
+    x = casadi.SX.sym("x", 2 * m * (n + 1) + m * n + 1)
+    pos = [x[2 * m * k: 2 * m * k + m] for k in range(n + 1)]
+    vel = [x[2 * m * k + m: 2 * m * (k + 1)] for k in range(n + 1)]
+    acc = [x[2 * m * (n + 1) + m * k: 2 * m * (n + 1) + m * (k + 1)] for k in range(n)]
     s = x[-1]
     g: list[casadi.SX] = []
     for k in range(n):
@@ -123,31 +158,31 @@ def _problem(model: GimbalModel, targets: Sequence[Quaternion], first: int, star
         g.append(vel[k + 1] - vel[k] - acc[k] * dt)
     terms = []
     for k in range(first, n + 1):
-        q, t = _forward(model, pos[k]), targets[k]
-        d = q[0] * t.w + q[1] * t.x + q[2] * t.y + q[3] * t.z
-        terms.append((1 - d * d) * SCALE)
+        terms.append(_term(model, _forward(model, pos[k]), targets[k]) * SCALE)
     g.extend(term - s for term in terms)
     objective = s + MEAN_WEIGHT * casadi.sum1(casadi.vertcat(*terms)) / len(terms)
     solver = casadi.nlpsol("optimum", "ipopt", {"x": x, "f": objective,
                                                 "g": casadi.vertcat(*g)}, _IPOPT)
     lbx, ubx = _bounds(model, n, start, velocity, dt)
-    equal = 6 * n
+    equal = 2 * m * n
     return _Problem(solver, lbx, ubx, [0.0] * equal + [-casadi.inf] * len(terms),
                     [0.0] * (equal + len(terms)), n)
 
 
-def _initial(model: GimbalModel, path: Trajectory, velocity: Joints, dt: float) -> list[float]:
+def _initial(model: GimbalModel, path: Trajectory, velocity: Sequence[float],
+             dt: float) -> list[float]:
     """x0 from a joint path: velocities and accelerations by differences, within limits."""
-    n = len(path) - 1
-    vel = [velocity] + [tuple((b - a) / dt for a, b in zip(path[k - 1], path[k], strict=True))
-                        for k in range(1, n + 1)]
+    n, joints = len(path) - 1, driven(model)
+    vel = [tuple(velocity)] + [tuple((b - a) / dt for a, b in zip(path[k - 1], path[k],
+                                                                  strict=True))
+                               for k in range(1, n + 1)]
     x0: list[float] = []
     for k in range(n + 1):
-        x0.extend(_clamp(path[k], [(j.min_rad, j.max_rad) for j in model.joints]))
-        x0.extend(_clamp(vel[k], [(-j.max_speed, j.max_speed) for j in model.joints]))
+        x0.extend(_clamp(path[k], [(j.min_rad, j.max_rad) for j in joints]))
+        x0.extend(_clamp(vel[k], [(-j.max_speed, j.max_speed) for j in joints]))
     for k in range(n):
         x0.extend(_clamp([(b - a) / dt for a, b in zip(vel[k], vel[k + 1], strict=True)],
-                         [(-j.max_accel, j.max_accel) for j in model.joints]))
+                         [(-j.max_accel, j.max_accel) for j in joints]))
     return [*x0, 1.0]
 
 
@@ -166,8 +201,9 @@ def flip(model: GimbalModel, joints: Joints, near: Joints) -> Joints:
 
 def guesses(model: GimbalModel, targets: Sequence[Quaternion],
             start: Joints) -> dict[str, Trajectory]:
-    """Initial joint paths: the nearest exact solution chained from ``start``, its other
-    branch, the first joint held at its start, and a straight line to the exact end."""
+    """Initial joint paths (of the driven joints): the nearest exact solution chained from
+    ``start``, its other branch, the first joint held at its start, and a straight line to
+    the exact end."""
     exact, held, current = [start], [start], start
     for q in targets[1:]:
         current = model.solve(q, current)
@@ -180,24 +216,26 @@ def guesses(model: GimbalModel, targets: Sequence[Quaternion],
     end = exact[-1]
     line = [tuple(a + (b - a) * k / n for a, b in zip(start, end, strict=True))
             for k in range(n + 1)]
-    return {"exact": exact, "held": held, "other branch": other,
-            "straight": line}  # type: ignore[dict-item]
+    paths: dict[str, list[Joints]] = {"exact": exact, "held": held, "other branch": other,
+                                      "straight": line}  # type: ignore[dict-item]
+    return {name: [p[:model.driven] for p in path] for name, path in paths.items()}
 
 
-def rollout(model: GimbalModel, x: Sequence[float], n: int, start: Joints, velocity: Joints,
-            dt: float) -> Trajectory:
+def rollout(model: GimbalModel, x: Sequence[float], n: int, start: Sequence[float],
+            velocity: Sequence[float], dt: float) -> Trajectory:
     """The samples of the solution's accelerations integrated from the start, every limit
     checked at DENSE points per interval (UnreachableError names what is crossed)."""
+    m = model.driven
     p, v = list(start), list(velocity)
-    out = [start]
+    out = [tuple(p)]
     for k in range(n):
-        a = x[6 * (n + 1) + 3 * k: 6 * (n + 1) + 3 * k + 3]
-        for j, joint in enumerate(model.joints):
+        a = x[2 * m * (n + 1) + m * k: 2 * m * (n + 1) + m * (k + 1)]
+        for j, joint in enumerate(driven(model)):
             _check_interval(joint.name, p[j], v[j], a[j], dt, joint.min_rad, joint.max_rad,
                             joint.max_speed, joint.max_accel)
             p[j] += v[j] * dt + a[j] * dt * dt / 2
             v[j] += a[j] * dt
-        out.append((p[0], p[1], p[2]))
+        out.append(tuple(p))
     return out
 
 
@@ -216,24 +254,26 @@ def _check_interval(name: str, p: float, v: float, a: float, dt: float, lo: floa
 
 
 def errors(model: GimbalModel, path: Trajectory, targets: Sequence[Quaternion]) -> list[float]:
-    """The orientation error (degrees) of each sample of ``path``."""
-    return [math.degrees(model.forward(p).angle_to(q)) for p, q in zip(path, targets, strict=True)]
+    """The error (degrees, ``error_deg``) of each sample of ``path``."""
+    return [error_deg(model, model.forward(p), q) for p, q in zip(path, targets, strict=True)]
 
 
 def optimum(model: GimbalModel, targets: Sequence[Quaternion], first: int, start: Joints,
             velocity: Joints, dt: float, enough: float = 0.0,
             log: Callable[[str], None] | None = None) -> Optimum:
     """The best of the guesses' local optima, proved on the fine grid; the guesses left are
-    not tried once one is within ``enough`` degrees (a proven bound's: none does better)."""
+    not tried once one is within ``enough`` degrees (a proven bound's: none does better).
+    On a head only its two joints move (of ``start`` and ``velocity``, the first two)."""
     began = time.perf_counter()
-    problem = _problem(model, targets, first, start, velocity, dt)
+    p0, v0 = start[:model.driven], velocity[:model.driven]
+    problem = _problem(model, targets, first, p0, v0, dt)
     best: Optimum | None = None
     for name, path in guesses(model, targets, start).items():
-        answer = problem.solver(x0=_initial(model, path, velocity, dt), lbx=problem.lbx,
+        answer = problem.solver(x0=_initial(model, path, v0, dt), lbx=problem.lbx,
                                 ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
         x = [float(v) for v in answer["x"].full().ravel()]
         try:
-            found = errors(model, rollout(model, x, problem.n, start, velocity, dt), targets)
+            found = errors(model, rollout(model, x, problem.n, p0, v0, dt), targets)
         except UnreachableError as exc:
             if log is not None:
                 log(f"guess {name!r} left a limit: {exc}")

@@ -3,16 +3,19 @@
 Routes (degrees and the CLI's conventions; see README: serve):
 
     GET  /api/status        the record of ``status --json``
-    POST /api/goto          quat | euler (+order) | joints | look_at; speed, duration,
-                            path, wait, dry_run -> the plan (the record of ``goto --json``)
-    POST /api/jog           axis, degrees, frame, speed, wait, dry_run -> the plan
+    POST /api/goto          quat | euler (+order) | joints (one per joint: two on a
+                            pan-tilt head) | look_at; speed, duration, path, wait,
+                            dry_run -> the plan (the record of ``goto --json``)
+    POST /api/jog           axis, degrees, frame, speed, wait, dry_run -> the plan (no
+                            roll on a pan-tilt head: an axis vector reports its residual)
     POST /api/home          speed, wait, dry_run -> the plan
     POST /api/follow        a target as for goto: the new setpoint to follow
     POST /api/rate          rate_dps [x, y, z], frame, timeout (the command lapses)
     POST /api/stop          brake to a standstill
     POST /api/torque        on: true | false
     POST /api/base          quat [w, x, y, z] (the base in the earth frame), rate_dps, delay
-    POST /api/stabilise     on: true | false, yaw: follow | lock
+    POST /api/stabilise     on: true | false, yaw: follow | lock -> what it does, and
+                            the axes it holds (roll not available on a pan-tilt head)
     POST /api/record        path (absolute; null stops): telemetry per cycle, socket only
     POST /api/run           keyframes [{quat, time, speed_dps, dwell}], loops -> the plan
     GET  /api/run           the run under way: pass, passes, keyframe, keyframes, fraction
@@ -38,6 +41,7 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
+from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.inputs import (
     BASE_KEYS,
     MAX_TEXT_BYTES,
@@ -69,9 +73,10 @@ from gimbalctl.motion.keyframes import (
 )
 from gimbalctl.motion.planning import PathMove
 from gimbalctl.motion.trajectory import JointState, Plan
-from gimbalctl.orientation.targets import HOME, Absolute, Rate, Target, Turn, aim
+from gimbalctl.orientation.quaternion import Quaternion
+from gimbalctl.orientation.targets import HOME, Absolute, LookAt, Rate, Target, Turn, aim
 from gimbalctl.plain import degrees_by_name
-from gimbalctl.records import plan_record, status_record
+from gimbalctl.records import plan_record, residual_deg, status_record
 from gimbalctl.serve.controller import CancelledByStopError, LoopControl, Pose, ServeBusyError
 from gimbalctl.serve.planner import Planner
 
@@ -178,6 +183,7 @@ class Api:
         self.controller = controller
         self.planner = planner
         self.names = controller.model.names
+        self.joints = controller.model.driven  # how many a joint target takes
         self._playing: _Playing | None = None  # the keyframe run under way
         self._status_json: tuple[GimbalStatus | None, str] = (None, "")
         self._stream_json: tuple[GimbalStatus | None, str | None, str] = (None, None, "")
@@ -202,10 +208,7 @@ class Api:
                                   "waited": options.wait}
         if record["waited"]:
             await asyncio.get_running_loop().run_in_executor(None, ctl.wait_move, number)
-            joints = ctl.pose.joints
-            q = ctl.model.forward(joints)
-            record["quaternion"] = [round(v, 9) for v in q.as_wxyz()]
-            record["joints_deg"] = degrees_by_name(self.names, joints)
+            record.update(where_record(ctl.model, ctl.pose.joints))
         return web.json_response(record)
 
     async def status(self, request: web.Request) -> web.Response:
@@ -217,13 +220,17 @@ class Api:
 
     async def goto(self, request: web.Request) -> web.Response:
         body = await _body(request, (*TARGETS, "order", *_MOVE_KEYS))
-        aim, options = parse_aim(body), parse_move(body)
+        aim, options = parse_aim(body, self.joints), parse_move(body)
         return await self._run_move(aim.setpoint, options, speed=options.speed,
                                     duration=options.duration, path=options.path)
 
     async def jog(self, request: web.Request) -> web.Response:
         body = await _body(request, ("axis", "degrees", "frame", "speed", "wait", "dry_run"))
         angle, axis, frame = parse_jog(body)
+        if axis == "roll" and self.controller.model.two_axis:
+            raise InputError("axis", f"a pan-tilt head cannot roll the camera: jog "
+                                     f"{' or '.join(self.names)} (a turn about [x, y, z] "
+                                     "reports the roll it cannot give)")
         options = parse_move(body)
         return await self._run_move(Turn(angle, axis, frame), options,
                                     speed=options.speed)
@@ -239,7 +246,7 @@ class Api:
 
     async def _follow(self, body: Mapping[str, Any]) -> dict[str, Any]:
         check_keys(body, _FOLLOW_KEYS)
-        target = parse_aim(body).setpoint
+        target = parse_aim(body, self.joints).setpoint
         spin, frame, timeout = parse_turning(body)
         stream = parse_stream(body)
         stops = await asyncio.wrap_future(self.controller.follow(target, spin, frame or "base",
@@ -272,7 +279,7 @@ class Api:
 
     async def _stabilise(self, body: Mapping[str, Any]) -> dict[str, Any]:
         on, yaw = parse_stabilise(body)
-        return {"stabilise": await asyncio.wrap_future(self.controller.stabilise(on, yaw))}
+        return await asyncio.wrap_future(self.controller.stabilise(on, yaw))
 
     async def stop(self, request: web.Request) -> web.Response:
         await _body(request, ())
@@ -318,8 +325,7 @@ class Api:
             if self._playing is playing:
                 self._playing = None
         return web.json_response({"planned": plan_record(self.names, spline), "waited": True,
-                                  "joints_deg": degrees_by_name(self.names,
-                                                                self.controller.pose.joints)})
+                                  **where_record(ctl.model, ctl.pose.joints)})
 
     async def _leg(self, playing: _Playing, pass_number: int,
                    plan_of: Callable[[Gimbal], Plan],
@@ -417,9 +423,10 @@ class Api:
         return self._stream_json[2]
 
     def _goals(self, pose: Pose) -> dict[str, Any]:
-        """The goals last written and how far the camera is from where they point."""
+        """The goals last written and how far the camera is from where they point (on a
+        head, as the camera can be: the roll it cannot give left out of both)."""
         model = self.controller.model
-        error = model.forward(pose.goals).angle_to(model.forward(pose.joints))
+        error = model.camera(pose.goals).angle_to(model.camera(pose.joints))
         return {"goal_deg": degrees_by_name(model.names, pose.goals),
                 "orientation_error_deg": round(math.degrees(error), 4)}
 
@@ -446,11 +453,28 @@ class Api:
             return {"type": "error", "error": str(exc)}
 
 
+def where_record(model: GimbalModel, joints: Joints) -> dict[str, Any]:
+    """Where a move left the camera, as ``goto --json`` says it: the orientation it has
+    (a head's without the roll it cannot give), the driven joints, and on a head the
+    roll residual."""
+    where: dict[str, Any] = {
+        "quaternion": [round(v, 9) for v in model.camera(joints).as_wxyz()],
+        "joints_deg": degrees_by_name(model.names, joints)}
+    if model.two_axis:
+        where["roll_residual_deg"] = residual_deg(joints[2])
+    return where
+
+
 def _start_of(target: Target, gimbal: Gimbal) -> tuple[Absolute, JointState]:
     """Where a move to ``target`` would start from, and the target from there (a dry run's
-    inputs, for the planner's process)."""
+    inputs, for the planner's process): as the move's, a point to look at pointed to by
+    a head with no roll residual."""
     start = gimbal.start_state()
-    return aim(target, gimbal.model.forward(start.position)), start
+    model = gimbal.model
+    goal = aim(target, model.forward(start.position))
+    if isinstance(target, LookAt) and isinstance(goal, Quaternion):
+        goal = model.pointed(goal, start.position)
+    return goal, start
 
 
 def _the_pass(planned: Plan, keyframes: Sequence[Keyframe], hold: float,

@@ -191,7 +191,7 @@ class LoopControl(Protocol):
                stream: int | None = None, yaw: str | None = None) -> Future[int]: ...
     def base(self, attitude: Quaternion, rate: Vector | None,
              stamp: float) -> Future[bool]: ...
-    def stabilise(self, on: bool | None, yaw: str | None) -> Future[str]: ...
+    def stabilise(self, on: bool | None, yaw: str | None) -> Future[dict[str, Any]]: ...
     def stop(self) -> Future[None]: ...
     def record(self, path: str | None) -> Future[None]: ...
     def wait_move(self, move: int, timeout: float | None = None) -> None: ...
@@ -377,9 +377,16 @@ class ServeController:
         return self.submit(partial(Gimbal.base, attitude=attitude, angular_velocity=rate,
                                    stamp=stamp), kind="base")
 
-    def stabilise(self, on: bool | None, yaw: str | None) -> Future[str]:
-        """Switch stabilising on or off, its yaw to follow or lock (see ``Gimbal.stabilise``)."""
-        return self.submit(partial(Gimbal.stabilise, on=on, yaw=yaw))
+    def stabilise(self, on: bool | None, yaw: str | None) -> Future[dict[str, Any]]:
+        """Switch stabilising on or off, its yaw to follow or lock (see ``Gimbal.stabilise``):
+        what it does now and the axes it holds (``stabilise``, ``stabilise_axes``: roll
+        "not available" on a pan-tilt head), as the status says them from now on (it is
+        read anew)."""
+        def job(gimbal: Gimbal) -> dict[str, Any]:
+            state = gimbal.stabilise(on=on, yaw=yaw)
+            self._read_status()
+            return {"stabilise": state, "stabilise_axes": self._snapshot.stabilise_axes}
+        return self.submit(job)
 
     def stop(self) -> Future[None]:
         """Brake every joint to a standstill; it ends every stream of setpoints under way."""
@@ -497,7 +504,7 @@ def _check_reachable(gimbal: Gimbal, target: Setpointable) -> None:
     """Raise UnreachableError, naming the joint, for a target outside the joint limits."""
     model = gimbal.model
     if isinstance(target, JointAngles):
-        model.check_limits(target.radians)
+        model.goal_of(target.radians)  # (a head's two joints, or every one at zero)
         return
     if isinstance(target, LookAt):
         q = target.quaternion(gimbal.orientation)

@@ -144,12 +144,15 @@ def pitch_yaw_of(q: Quaternion) -> tuple[float, float]:
 
 
 def limits(axes: Sequence[AxisConfig]) -> dict[str, float]:
-    """Each MAVLink axis's range (rad; NaN where the mechanism has no such joint).
+    """Each MAVLink axis's range (rad; NaN where the mechanism has no such joint, and
+    on a pan-tilt head a roll range of 0: it points the optical axis, never rolls).
 
     A joint about the base's y or z axis turns against MAVLink's pitch or yaw, so
     its range is mirrored."""
     out = {f"{name}_{end}": math.nan for name in ("roll", "pitch", "yaw")
            for end in ("min", "max")}
+    if len(axes) == 2:
+        out["roll_min"] = out["roll_max"] = 0.0
     for axis in axes:
         name, sign = {"x": ("roll", 1), "y": ("pitch", -1), "z": ("yaw", -1)}[axis.axis]
         lo, hi = sorted((sign * math.radians(axis.min_deg), sign * math.radians(axis.max_deg)))

@@ -247,7 +247,7 @@ class LoopProcess:
         """See ServeController.base (the loop process keeps the same monotonic clock)."""
         return self._call("base", "base", attitude, rate, stamp)
 
-    def stabilise(self, on: bool | None, yaw: str | None) -> Future[str]:
+    def stabilise(self, on: bool | None, yaw: str | None) -> Future[dict[str, Any]]:
         """See ServeController.stabilise."""
         return self._call("other", "stabilise", on, yaw)
 

@@ -37,10 +37,11 @@ from gimbalctl import __version__
 from gimbalctl.config.rig import GimbalConfig, MavlinkConfig
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError
 from gimbalctl.gimbal import Gimbal
+from gimbalctl.mechanism.kinematics import GimbalModel
 from gimbalctl.motion.tracking import Vector, turning
 from gimbalctl.motion.trajectory import Plan
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import JointAngles, Rate, Target, look_at_orientation
+from gimbalctl.orientation.targets import HOME, JointAngles, Rate, Target, look_at_orientation
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import LoopControl
 
@@ -72,6 +73,7 @@ _IDLE_S = 1.0  # how long the streams sleep with every one of them off (a change
 # (with the autopilot's heading), pointing at a location.  Never SUPPORTS_INFINITE_YAW
 # (2048): every joint has limits, and a yaw rate stops at the pan's.
 CAP_FLAGS = (1 | 2 | 4 | 8 | 32 | 64 | 256 | 512 | 1024 | 4096 | 131072)
+ROLL_CAPS = 4 | 8  # HAS_ROLL_AXIS, HAS_ROLL_FOLLOW: not a pan-tilt head's
 # Failure flags from the servos' hardware errors.
 _FAILURES = {"overheating": 32, "input voltage": 16, "overload": 32, "overcurrent": 32,
              "electrical shock": 16, "encoder": 8}  # MOTOR 32, POWER 16, ENCODER 8
@@ -97,6 +99,11 @@ def model_name(config: GimbalConfig) -> bytes:
     built = ", ".join([config.sequence, *(
         f"{sum(a.servo.model == m for a in config.axes)}x {m}" for m in models)])
     return built.encode()[:MODEL_NAME_BYTES]
+
+
+def cap_flags(model: GimbalModel) -> int:
+    """What the gimbal can do (CAP_FLAGS), less the roll on a pan-tilt head."""
+    return CAP_FLAGS & ~ROLL_CAPS if model.two_axis else CAP_FLAGS
 
 
 def _version(text: str) -> int:
@@ -265,7 +272,7 @@ class MavlinkEndpoint:
         heading, with a fresh attitude feed; else the base's), from the last cycle."""
         ctl = self.controller
         pose = ctl.pose
-        return frames.in_vehicle_frame(ctl.model.forward(pose.joints), pose.base)
+        return frames.in_vehicle_frame(ctl.model.camera(pose.joints), pose.base)
 
     def _failure_flags(self) -> int:
         ctl = self.controller
@@ -273,8 +280,9 @@ class MavlinkEndpoint:
         for servo in ctl.status().servos:
             for error in servo.hardware_errors:
                 flags |= _FAILURES.get(error, _SOFTWARE)
-        for axis, joint, angle in zip(ctl.config.axes, ctl.model.joints,
-                                      ctl.pose.joints, strict=True):
+        driven = ctl.model.driven  # (a head's free roll has no limit to be at)
+        for axis, joint, angle in zip(ctl.config.axes, ctl.model.joints[:driven],
+                                      ctl.pose.joints[:driven], strict=True):
             if angle <= joint.min_rad + _LIMIT_MARGIN or angle >= joint.max_rad - _LIMIT_MARGIN:
                 flags |= _AT_LIMIT[axis.axis]
         return flags
@@ -282,9 +290,9 @@ class MavlinkEndpoint:
     def _attitude_status(self) -> None:
         ctl = self.controller
         pose = ctl.pose
-        camera = ctl.model.forward(pose.joints)
+        camera = ctl.model.camera(pose.joints)  # the roll it has (a head's target's: not)
         q = frames.in_vehicle_frame(camera, pose.base)
-        ahead = ctl.model.forward(frames.step_ahead(pose.joints, pose.velocity))
+        ahead = ctl.model.camera(frames.step_ahead(pose.joints, pose.velocity))
         (wx, wy, wz), yaw_rate = frames.camera_rates(camera, ahead, pose.base, pose.base_rate)
         if pose.base is not None:
             delta_yaw = frames.heading_of(frames.relabel(pose.base))
@@ -296,11 +304,13 @@ class MavlinkEndpoint:
             delta_yaw_velocity=yaw_rate, gimbal_device_id=0)
 
     def _locks(self, stabilise: str) -> int:
-        """The lock flags the stabiliser holds to while it does."""
+        """The lock flags the stabiliser holds to while it does (never the roll on a
+        pan-tilt head: it cannot level the image)."""
         if stabilise != "on":
             return 0
         config = self.controller.config.stabilise
-        return ((frames.ROLL_LOCK if config.roll == "lock" else 0)
+        rolls = config.roll == "lock" and not self.controller.model.two_axis
+        return ((frames.ROLL_LOCK if rolls else 0)
                 | (frames.PITCH_LOCK if config.pitch == "lock" else 0)
                 | (frames.YAW_LOCK if self._yaw == "lock" else 0))
 
@@ -314,18 +324,19 @@ class MavlinkEndpoint:
                                             *self.primary, *self.secondary)
 
     def _device_information(self) -> None:
-        lim = self._limits
+        lim, caps = self._limits, cap_flags(self.controller.model)
         self.mav.gimbal_device_information_send(
             self._ms(), b"gimbalctl", model_name(self.controller.config), b"",
-            _version(__version__), 0, 0, CAP_FLAGS & 0xFFFF, 0,
+            _version(__version__), 0, 0, caps & 0xFFFF, 0,
             lim["roll_min"], lim["roll_max"], lim["pitch_min"], lim["pitch_max"],
-            lim["yaw_min"], lim["yaw_max"], gimbal_device_id=0, cap_flags2=CAP_FLAGS)
+            lim["yaw_min"], lim["yaw_max"], gimbal_device_id=0, cap_flags2=caps)
 
     def _manager_information(self) -> None:
         lim = self._limits
         self.mav.gimbal_manager_information_send(
-            self._ms(), CAP_FLAGS, self.component_id, lim["roll_min"], lim["roll_max"],
-            lim["pitch_min"], lim["pitch_max"], lim["yaw_min"], lim["yaw_max"])
+            self._ms(), cap_flags(self.controller.model), self.component_id,
+            lim["roll_min"], lim["roll_max"], lim["pitch_min"], lim["pitch_max"],
+            lim["yaw_min"], lim["yaw_max"])
 
     _SENDERS: ClassVar[dict[int, Callable[[MavlinkEndpoint], None]]] = {
         HEARTBEAT: _heartbeat, ATTITUDE_STATUS: _attitude_status,
@@ -381,7 +392,7 @@ class MavlinkEndpoint:
             self._flags = frames.RETRACT
             return self._wait(self.controller.command(_retract, holds=False))
         if flags & frames.NEUTRAL:
-            moved = self._aim(JointAngles((0.0, 0.0, 0.0)), 0, once=once)
+            moved = self._aim(HOME, 0, once=once)  # every joint at zero, on any rig
             self._flags = frames.NEUTRAL
             return moved
         target = frames.setpoint(q)
@@ -579,7 +590,7 @@ class MavlinkEndpoint:
         direction = frames.roi_direction(home, (p[4], p[5], p[6]), self.heading)
         if not any(direction):
             return int(ML.MAV_RESULT_DENIED)
-        current = self.controller.model.forward(self.controller.pose.joints)
+        current = self.controller.model.camera(self.controller.pose.joints)
         moved = self._aim(look_at_orientation(direction, current), 0, once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
 

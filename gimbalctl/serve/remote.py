@@ -35,8 +35,24 @@ from gimbalctl.serve.locate import RunningServe
 _PROGRESS_S = 0.1  # how often a keyframe run's progress is asked for
 
 
-def target_body(target: Setpointable) -> dict[str, Any]:
-    """A target as the API's goto fields."""
+def joint_tuple(model: GimbalModel, by_name: dict[str, float], free: float = 0.0) -> Joints:
+    """The three joint values of the driven joints' by name and, on a pan-tilt head, its
+    free roll ``free`` (radians; its roll residual)."""
+    values = [by_name[n] for n in model.names]
+    if model.two_axis:
+        values.append(free)
+    a, b, c = values
+    return a, b, c
+
+
+def _radians(by_name: dict[str, float]) -> dict[str, float]:
+    """{name: degrees} as {name: radians}."""
+    return {k: math.radians(v) for k, v in by_name.items()}
+
+
+def target_body(target: Setpointable, joints: int) -> dict[str, Any]:
+    """A target as the API's goto fields (home, no joint angles: each of the rig's
+    ``joints`` at zero)."""
     if isinstance(target, Quaternion):
         return {"quat": list(target.as_wxyz())}
     if isinstance(target, Euler):
@@ -44,7 +60,7 @@ def target_body(target: Setpointable) -> dict[str, Any]:
         return {"euler": list(angles), **({"order": target.seq} if target.seq else {})}
     if isinstance(target, LookAt):
         return {"look_at": list(target.point)}
-    return {"joints": [math.degrees(v) for v in target.radians]}
+    return {"joints": [math.degrees(v) for v in target.radians] or [0.0] * joints}
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,12 +81,12 @@ class RemotePlan:
     @classmethod
     def from_record(cls, model: GimbalModel, record: dict[str, Any],
                     body: dict[str, Any]) -> RemotePlan:
-        """The plan of a goto answer's ``planned`` record."""
-        def radians(by_name: dict[str, float]) -> Joints:
-            a, b, c = (math.radians(by_name[n]) for n in model.names)
-            return a, b, c
-        return cls(record["path"], record["duration_s"], radians(record["goal_deg"]),
-                   radians(record["peak_rates_dps"]), body)
+        """The plan of a goto answer's ``planned`` record (a head's goal with its free roll:
+        the roll residual)."""
+        free = math.radians(record.get("roll_residual_deg", 0.0))
+        return cls(record["path"], record["duration_s"],
+                   joint_tuple(model, _radians(record["goal_deg"]), free),
+                   joint_tuple(model, _radians(record["peak_rates_dps"])), body)
 
     def state(self, t: float) -> JointState:
         return JointState(self.final)
@@ -111,7 +127,7 @@ class RemoteGimbal:
 
     def status(self) -> GimbalStatus:
         self._status = status_from_record(self.client.request("GET", "/api/status"))
-        self._joints = self._joint_tuple(self._status.joints)
+        self._joints = joint_tuple(self.model, self._status.joints, self._status.roll_residual)
         return self._status
 
     @property
@@ -120,7 +136,7 @@ class RemoteGimbal:
 
     @property
     def orientation(self) -> Quaternion:
-        return self.model.forward(self._joints)
+        return self.model.camera(self._joints)
 
     def _turned(self, turn: Turn) -> Quaternion:
         """Where ``turn`` takes the camera, as the serve works it out (a dry run)."""
@@ -136,7 +152,8 @@ class RemoteGimbal:
 
     def plan(self, target: Target, *, speed: float | None = None,
              duration: float | None = None, path: str | None = None) -> Plan:
-        body = target_body(self._turned(target) if isinstance(target, Turn) else target)
+        body = target_body(self._turned(target) if isinstance(target, Turn) else target,
+                           self.model.driven)
         options = {"speed": None if speed is None else math.degrees(speed),
                    "duration": duration, "path": path}
         body.update({k: v for k, v in options.items() if v is not None})
@@ -167,8 +184,7 @@ class RemoteGimbal:
                                tick if progress is not None else None)
         if progress is not None:
             progress(1.0)  # there
-        self._joints = self._joint_tuple(
-            {k: math.radians(v) for k, v in answer["joints_deg"].items()})
+        self._joints = _where(self.model, answer)
 
     def step(self, seconds: float, interrupt: threading.Event | None = None) -> None:
         """The serve's loop runs on its own: this waits ``seconds`` (or until
@@ -194,7 +210,7 @@ class RemoteGimbal:
             self._setpoint = None
             return True
         lapse = self.config.control.follow_timeout_s if timeout is None else timeout
-        body = {**target_body(target), "frame": frame, "timeout": lapse}
+        body = {**target_body(target, self.model.driven), "frame": frame, "timeout": lapse}
         if angular_velocity is not None:
             body["rate_dps"] = [math.degrees(v) for v in angular_velocity]
         if self._stream is not None:  # the setpoints this gimbal sends are one stream
@@ -244,8 +260,7 @@ class RemoteGimbal:
                 progress(run["pass"], run["keyframe"], run["fraction"])
 
         answer = self._awaited("/api/run", body, tick if progress is not None else None)
-        self._joints = self._joint_tuple(
-            {k: math.radians(v) for k, v in answer["joints_deg"].items()})
+        self._joints = _where(self.model, answer)
         if progress is not None:
             progress(loops, len(keyframes) - 1, 1.0)
         return RemotePlan.from_record(self.model, answer["planned"], {})
@@ -276,10 +291,6 @@ class RemoteGimbal:
         self._recording = _RemoteRecording(self.client)
         return self._recording
 
-    def _joint_tuple(self, by_name: dict[str, float]) -> Joints:
-        a, b, c = (by_name[n] for n in self.model.names)
-        return a, b, c
-
 
 class _RemoteRecording:
     """A recording the serve writes for this gimbal."""
@@ -295,6 +306,12 @@ class _RemoteRecording:
 
 
 REMOTE_IS_GIMBAL_LIKE: type[GimbalLike] = RemoteGimbal  # (mypy proves it complete)
+
+
+def _where(model: GimbalModel, answer: dict[str, Any]) -> Joints:
+    """The joints where a waited move's answer says it left them."""
+    return joint_tuple(model, _radians(answer["joints_deg"]),
+                     math.radians(answer.get("roll_residual_deg", 0.0)))
 
 
 def _body(plan: Plan) -> dict[str, Any]:

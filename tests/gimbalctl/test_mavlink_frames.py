@@ -94,7 +94,12 @@ def test_limits_mirror_pitch_and_yaw() -> None:
     lim = frames.limits(tilted)
     # Tilt up to 90° down is MAVLink pitch down to -90°; tilt -30° (up) is pitch +30°.
     assert (lim["pitch_min"], lim["pitch_max"]) == pytest.approx((R(-90), R(30)))
-    assert math.isnan(frames.limits(axes[:2])["roll_min"])
+    # A pan-tilt head cannot roll: its roll range is none (0), not unknown.
+    head = frames.limits(axes[:2])
+    assert (head["roll_min"], head["roll_max"]) == (0.0, 0.0)
+    assert head["pitch_min"] == pytest.approx(R(-120))
+    # Three joints with none about x (ZYZ): no roll joint, so its range is unknown (NaN).
+    assert math.isnan(frames.limits((*axes[:2], replace(axes[2], axis="z")))["roll_min"])
 
 
 @given(st.floats(-1000, 1000), st.floats(-1000, 1000), st.floats(-100, 100), angles)

@@ -68,8 +68,9 @@ def test_status_is_the_cli_record() -> None:
         assert response.status == 200
         record = await response.json()
         assert set(record) == {"name", "quaternion", "euler_deg", "sequence", "joints_deg",
-                               "lock_distance_deg", "servos", "loop", "bus", "recording",
-                               "recording_error", "stabilise", "earth"}
+                               "lock_distance_deg", "pointing_deg", "roll_residual_deg",
+                               "servos", "loop", "bus", "recording", "recording_error",
+                               "stabilise", "stabilise_axes", "earth"}
         assert record["recording"] is record["recording_error"] is None
         assert record["name"] == ctl.gimbal.config.name != ""
         assert [s["servo_id"] for s in record["servos"]] == [1, 2, 3]

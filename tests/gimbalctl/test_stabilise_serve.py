@@ -53,12 +53,15 @@ def test_the_api_feed_holds_the_camera_level_and_the_status_shows_the_earth_fram
         earth = Quaternion(*status["earth"]["quaternion"])
         assert math.degrees(earth.angle_to(Quaternion.identity())) < 0.3
         assert earth_error_deg(ctl, bank) < 0.3
-        assert await post(client, "/api/stabilise", {"on": False}) == {"stabilise": "easing"}
+        held = {"roll": "lock", "pitch": "lock", "yaw": "follow"}
+        assert await post(client, "/api/stabilise", {"on": False}) == {
+            "stabilise": "easing", "stabilise_axes": held}
         await asyncio.to_thread(pass_time, ctl, 1.5)
         assert abs(ctl.pose.joints[2]) < R(0.3)  # eased back to level with the base
         async with client.ws_connect("/api/stream?rate_hz=1") as ws:
             await ws.send_json({"type": "stabilise", "on": True, "yaw": "lock"})
-            assert await _reply(ws) == {"type": "stabilise", "stabilise": "stale"}
+            assert await _reply(ws) == {"type": "stabilise", "stabilise": "stale",
+                                        "stabilise_axes": {**held, "yaw": "lock"}}
             await ws.send_json({"type": "base", "quat": [1, 0, 0, 0]})
             assert await _reply(ws) == {"type": "base", "taken": True}
             await ws.send_json({"type": "base", "quat": [0, 0, 0, 0]})

@@ -30,12 +30,15 @@ def search_bauds(model: ServoModel, first: int, factory: int) -> list[int]:
 
 
 def position_limits(axis: AxisConfig) -> tuple[int, int] | None:
-    """(Min, Max)_Position_Limit in ticks for the axis's joint limits, rounded inward; None
-    where the model has no such registers or the joint needs more than one turn."""
+    """(Min, Max)_Position_Limit in ticks for the axis's joint limits, rounded inward and
+    within the servo's one turn (a joint of exactly one turn, ±180°, ends a tick past its
+    last); None where the model has no such registers or the joint needs more than one
+    turn."""
     model = axis.servo.servo_model
     if axis.needs_multi_turn or "Min_Position_Limit" not in model.registers:
         return None
-    return limits.tick_range(axis)
+    low, high = limits.tick_range(axis)
+    return max(low, model.tick_min), min(high, model.tick_max)
 
 
 def axis_settings(axis: AxisConfig) -> dict[str, int]:

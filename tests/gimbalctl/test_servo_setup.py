@@ -16,7 +16,7 @@ from firmware_sim.bus import SimBus
 from firmware_sim.servo import SimServo
 from gimbalctl.bus import ServoBus, open_bus
 from gimbalctl.config.models import WireProtocol, servo_model
-from gimbalctl.config.rig import GimbalConfig
+from gimbalctl.config.rig import GimbalConfig, load_config
 from gimbalctl.servo.identity import (
     factory_reset,
     find_servo,
@@ -27,10 +27,11 @@ from gimbalctl.servo.identity import (
     write_register,
 )
 from gimbalctl.servo.registers import Reading, Unlocked, dump, read_register, resolve_register
-from gimbalctl.servo.setup import AxisSetup, setup_axes
+from gimbalctl.servo.setup import AxisSetup, position_limits, setup_axes
 
 from .bus_rigs import RIGS, logged_frames, rig_config
 
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 LIMITS = (-60.0, 90.0)  # asymmetric, so the direction shows in the position limits
 # Ticks per degree from the datasheets: X series and STS3215 4096 per turn, AX-12A and
 # SCS0009 1024 over 300°.
@@ -141,6 +142,20 @@ def test_the_walk_sets_up_factory_servos_as_the_config_describes(protocol: WireP
         assert servo.read_item("Return_Delay_Time") == 0
         assert limits_of(servo) == expected_limits(config, n)
     assert [r.found.baudrate for r in done] == [FACTORY_BAUD[protocol]] * 3
+
+
+def test_position_limits_stay_within_the_servos_turn() -> None:
+    """A joint of exactly one turn (±180° about mid-range) ends a tick past the servo's
+    last: its position limits are the whole turn, not a tick beyond, which the servo
+    refuses."""
+    for path in sorted(CONFIGS.glob("*.toml")):
+        for axis in load_config(path).axes:
+            model = axis.servo.servo_model
+            if (ends := position_limits(axis)) is not None:
+                assert model.tick_min <= ends[0] < ends[1] <= model.tick_max, path.name
+    pan = load_config(CONFIGS / "pan-tilt-xl430.toml").axes[0]
+    assert (pan.min_deg, pan.max_deg, pan.zero_ticks) == (-180.0, 180.0, 2048)
+    assert position_limits(pan) == (0, 4095)
 
 
 def test_a_second_walk_recognises_the_servos_and_writes_nothing(tmp_path: Path) -> None:

@@ -21,13 +21,24 @@ if TYPE_CHECKING:
 
 
 def lock_words(config: GimbalConfig) -> str:
-    """Where the mechanism's gimbal lock lies, from its middle axis."""
+    """Where the mechanism's gimbal lock lies, from its middle axis: on a pan-tilt head,
+    its keyhole, where the camera looks along the base joint's axis."""
     from gimbalctl.orientation.euler import EulerSequence
 
     seq = EulerSequence.parse(config.sequence)
     middle = config.axes[1].name
     at = "0° or 180°" if seq.proper else "±90°"
-    return f"gimbal lock when {middle} is at {at} (see gimbalctl analyze)"
+    if not two_axis(config):
+        return f"gimbal lock when {middle} is at {at} (see gimbalctl analyze)"
+    from gimbalctl.analysis.lock import lock_set
+
+    return (f"keyhole when {middle} is at {at} ({lock_set(config.sequence).text}): "
+            f"{config.axes[0].name} is undefined there (see gimbalctl analyze)")
+
+
+def two_axis(config: GimbalConfig) -> bool:
+    """Whether the config is a pan-tilt head: two axes, no roll to give."""
+    return len(config.axes) == 2
 
 
 def explain(config: GimbalConfig) -> dict[str, Any]:
@@ -41,6 +52,7 @@ def explain(config: GimbalConfig) -> dict[str, Any]:
         "bus": {"protocol": config.bus.protocol, "port": config.bus.port,
                 "baudrate": config.bus.baudrate, "timeout_ms": config.bus.timeout_ms,
                 "retries": config.bus.retries},
+        "two_axis": two_axis(config),
         "sequence": config.sequence,
         "sequence_name": EulerSequence.parse(config.sequence).name,
         "gimbal_lock": lock_words(config),
@@ -76,7 +88,13 @@ def config_check(file: str, as_json: bool) -> None:
     bus = info["bus"]
     click.echo(f"{file}: ok — {info['name']}")
     click.echo(f"bus     {bus['protocol']} on {bus['port']} at {bus['baudrate']} baud")
-    click.echo(f"order   {info['sequence']}: {info['sequence_name']}, base to camera")
+    names = " and ".join(a["name"] for a in info["axes"])
+    if info["two_axis"]:
+        click.echo(f"head    two axes, {names}: points the optical axis, cannot roll "
+                   "the camera (reported as roll_residual_deg)")
+    click.echo(f"order   {info['sequence']}: {info['sequence_name']}, base to camera"
+               + (" (its x: the roll about the optical axis, free)" if info["two_axis"]
+                  else ""))
     click.echo(f"lock    {info['gimbal_lock']}")
     for a in info["axes"]:
         turns = ", multi-turn" if a["multi_turn"] else ""
@@ -180,8 +198,8 @@ def _mark(gimbal: Gimbal, keys: Keys, index: int, prompt: str) -> float:
         if key in STEPS:
             step = STEPS[key]
         elif key in ("left", "right"):
-            goal = nudged(gimbal.joints, gimbal.model.joints[index], index,
-                          step if key == "right" else -step)
+            goal = nudged(gimbal.joints[:gimbal.model.driven], gimbal.model.joints[index],
+                          index, step if key == "right" else -step)
             try:
                 gimbal.goto(JointAngles(goal, degrees=True))
                 note = ""
@@ -221,7 +239,7 @@ def calibrate(session: Session, output: str, zero_here: bool, as_json: bool) -> 
     axes = list(config.axes)
     if zero_here:
         with session.open_gimbal() as gimbal:
-            here = [math.degrees(v) for v in gimbal.joints]
+            here = [math.degrees(v) for v in gimbal.joints[:gimbal.model.driven]]
         axes = [calibrated(a, z, a.min_deg + z, a.max_deg + z) for a, z in zip(axes, here,
                                                                                  strict=True)]
     else:

@@ -98,7 +98,8 @@ def command_of(args: Sequence[str]) -> str | None:
 @click.version_option(package_name="gimbalctl", prog_name="gimbalctl")
 @click.pass_context
 def cli(ctx: click.Context, config_path: str | None, port: str | None, verbose: bool) -> None:
-    """Control a pan-tilt-roll camera gimbal built from serial-bus servos."""
+    """Control a camera gimbal built from serial-bus servos: pan-tilt-roll, or a
+    pan-tilt head."""
     startup.resume()  # the command begins
     for option, value in (("--config", config_path), ("--port", port)):
         if value is not None and not value.strip():

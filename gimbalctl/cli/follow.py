@@ -5,7 +5,7 @@ per setpoint::
 
     {"quat": [w, x, y, z]}
     {"euler": [pan, tilt, roll], "order": "ZYX"}     (degrees; order optional)
-    {"joints": [pan, tilt, roll]}                    (degrees)
+    {"joints": [pan, tilt, roll]}                    (degrees; [pan, tilt] on a head)
     {"look_at": [x, y, z]}
     ... with an optional "rate": [x, y, z] (deg/s, how the target turns)
 
@@ -26,24 +26,25 @@ from typing import IO, TYPE_CHECKING
 
 import click
 
+from gimbalctl.cli.moves import where_it_is
 from gimbalctl.cli.params import DURATION
 from gimbalctl.cli.session import Session, fail, pass_session
 from gimbalctl.errors import StreamStoppedError
 from gimbalctl.orientation.frames import RATE_FRAMES
-from gimbalctl.plain import degrees_by_name
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import GimbalLike
     from gimbalctl.orientation.targets import Setpointable
 
 
-def parse_setpoint(line: str) -> tuple[Setpointable, tuple[float, float, float] | None,
-                                       str | None]:
-    """One JSON line as (target, rate in rad/s or None, frame or None); ValueError naming
-    what is wrong (the API's words: see ``gimbalctl.motion.inputs``)."""
+def parse_setpoint(line: str, joints: int = 3,
+                   ) -> tuple[Setpointable, tuple[float, float, float] | None, str | None]:
+    """One JSON line as (target, rate in rad/s or None, frame or None) for a rig of
+    ``joints`` joints (2 on a pan-tilt head); ValueError naming what is wrong (the API's
+    words: see ``gimbalctl.motion.inputs``)."""
     from gimbalctl.motion.inputs import parse_setpoint as parse
 
-    aim, rate, frame = parse(line)
+    aim, rate, frame = parse(line, joints)
     return aim.setpoint, rate, frame
 
 
@@ -66,7 +67,7 @@ class _Reader:
                 if not line.strip():
                     continue
                 try:
-                    target, rate, frame = parse_setpoint(line)
+                    target, rate, frame = parse_setpoint(line, self.gimbal.model.driven)
                     self.gimbal.follow(target, rate, frame or self.frame, timeout=self.timeout)
                 except ValueError as exc:
                     self.error = f"stdin line {number}: {exc}"
@@ -99,12 +100,15 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
       {"quat": [w, x, y, z]}
       {"euler": [pan, tilt, roll]}          degrees, the mechanism's order
       {"euler": [...], "order": "zyx"}      or any sequence (as goto --order)
+      {"joints": [pan, tilt, roll]}         degrees ([pan, tilt] on a pan-tilt head)
       {"look_at": [x, y, z]}                a point, base frame
     Optional: "rate": [x, y, z] in deg/s, how the target turns (the loop leads
     instead of lagging), about the --frame axes ("frame" per line overrides).
     The latest setpoint is tracked with every joint inside its limits; one not
     renewed within --timeout lapses and the gimbal slows to a stop. At the end
-    of input the last setpoint is followed until it lapses. A bad line stops
+    of input the last setpoint is followed until it lapses. A pan-tilt head
+    points the optical axis; its --json lines say the roll it cannot give
+    (roll_residual_deg). A bad line stops
     the gimbal and exits 2 naming the line. Through a serve, a stop from any
     client ends the stream: follow exits 0 then, and the gimbal stays stopped
     until a new follow (or another command) starts.
@@ -133,14 +137,13 @@ def follow(session: Session, frame: str, timeout: float | None, as_json: bool,
 
 def _status_line(gimbal: GimbalLike) -> None:
     """One JSON line: when (the host's monotonic clock, which every process on it shares),
-    the joints, the camera orientation, the error to the setpoint."""
-    q = gimbal.orientation
+    the camera orientation, the joints (and a head's roll residual), the error to the
+    setpoint."""
     error = gimbal.tracking_error
     click.echo(json.dumps({
         "t": round(time.monotonic(), 4),
         "following": gimbal.following,
-        "quaternion": [round(v, 9) for v in q.as_wxyz()],
-        "joints_deg": degrees_by_name(gimbal.model.names, gimbal.joints),
+        **where_it_is(gimbal),
         "error_deg": None if error is None else round(math.degrees(error), 4),
     }))
     sys.stdout.flush()

@@ -7,7 +7,8 @@ WIDTH = 78
 TEXT = (
     'Usage: gimbalctl [OPTIONS] COMMAND [ARGS]...\n'
     '\n'
-    '  Control a pan-tilt-roll camera gimbal built from serial-bus servos.\n'
+    '  Control a camera gimbal built from serial-bus servos: pan-tilt-roll, or a\n'
+    '  pan-tilt head.\n'
     '\n'
     'Options:\n'
     '  --config FILE  Gimbal config (TOML). Default: $GIMBALCTL_CONFIG, else\n'

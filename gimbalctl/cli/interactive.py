@@ -3,10 +3,10 @@
 Keys turn in the camera operator's frame, as ``gimbalctl jog`` does (see
 ``gimbalctl.orientation.frames``): left/right pan about the base's vertical, up/down tilt about
 the camera's horizontal axis (up looks up, the horizon stays level, even with the
-camera rolled), ``[``/``]`` roll about the optical axis; ``1``-``4`` pick the step
-(0.5, 1, 5, 15°), space stops, ``h`` homes, ``q`` (or Ctrl-C) quits.  Key presses
-queue up: the camera heads for the sum of the steps asked for, and a step past a joint
-limit is refused on the spot.
+camera rolled), ``[``/``]`` roll about the optical axis (a pan-tilt head has no roll:
+they say so); ``1``-``4`` pick the step (0.5, 1, 5, 15°), space stops, ``h`` homes,
+``q`` (or Ctrl-C) quits.  Key presses queue up: the camera heads for the sum of the steps
+asked for, and a step past a joint limit is refused on the spot.
 """
 
 from __future__ import annotations
@@ -32,6 +32,8 @@ STEPS = {"1": 0.5, "2": 1.0, "3": 5.0, "4": 15.0}
 _ESCAPES = {b"\x1b[A": "up", b"\x1b[B": "down", b"\x1b[C": "right", b"\x1b[D": "left"}
 # key -> (turn, sign) in the operator's frame, as `gimbalctl jog` turns by default:
 # right-hand turns; up looks up, which is a negative tilt.
+NO_ROLL = "the head cannot roll"
+"""What the roll keys say on a pan-tilt head."""
 _TURNS = {"left": ("pan", 1), "right": ("pan", -1), "up": ("tilt", -1), "down": ("tilt", 1),
           "[": ("roll", -1), "]": ("roll", 1)}
 
@@ -96,7 +98,8 @@ def interactive_jog(gimbal: GimbalLike) -> None:
     note = ""
     with keyboard(fd):
         # Only now: keys typed before the terminal switched mode would be dropped.
-        click.echo("arrows pan/tilt, [ ] roll, 1-4 step, space stop, h home, q quit", err=True)
+        click.echo("arrows pan/tilt, " + ("" if gimbal.model.two_axis else "[ ] roll, ")
+                   + "1-4 step, space stop, h home, q quit", err=True)
         try:
             gimbal.step(0.0)  # engage: torque on, servos set for streaming by this loop
             while True:
@@ -127,18 +130,24 @@ def interactive_jog(gimbal: GimbalLike) -> None:
 
 def _stepped(gimbal: GimbalLike, target: Quaternion, key: str,
              step: float) -> tuple[Quaternion, str]:
-    """The target after one key's step, or the same target if a limit is in the way."""
+    """The target after one key's step, or the same target if a limit is in the way (or,
+    for a roll key, on a pan-tilt head).  A head's target is where it points the optical
+    axis: the camera then gets there exactly, with no roll it cannot give."""
     axis, sign = _TURNS[key]
+    model = gimbal.model
+    if axis == "roll" and model.two_axis:
+        return target, NO_ROLL
     wanted = turned(target, sign * math.radians(step), axis)
     try:
-        gimbal.model.solve(wanted, gimbal.joints)
+        model.solve(wanted, gimbal.joints)
     except UnreachableError as exc:
         return target, f"limit: {exc.axis}"
-    return wanted, ""
+    return model.pointed(wanted, gimbal.joints), ""
 
 
 def _status_line(gimbal: GimbalLike, step: float, note: str) -> None:
     joints = "  ".join(f"{name} {math.degrees(v):7.2f}°"
-                       for name, v in zip(gimbal.model.names, gimbal.joints, strict=True))
+                       for name, v in zip(gimbal.model.names,
+                                          gimbal.joints[:gimbal.model.driven], strict=True))
     state = "moving" if gimbal.moving else "still "
-    click.echo(f"\r{joints}  step {step:g}°  {state} {note:<14}", err=True, nl=False)
+    click.echo(f"\r{joints}  step {step:g}°  {state} {note:<{len(NO_ROLL)}}", err=True, nl=False)

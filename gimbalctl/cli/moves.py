@@ -13,6 +13,7 @@ from gimbalctl.cli.params import (
     ANGLE,
     ANGLES,
     DURATION,
+    JOINTS,
     LOOPS,
     POINT,
     QUATERNION,
@@ -24,11 +25,12 @@ from gimbalctl.cli.session import Session, emit_json, fail, pass_session, progre
 from gimbalctl.config.rig import PATHS
 from gimbalctl.orientation.frames import JOG_FRAMES
 from gimbalctl.plain import degrees_by_name, rounded
-from gimbalctl.records import plan_record
+from gimbalctl.records import plan_record, residual_deg
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import GimbalLike
     from gimbalctl.motion.trajectory import Plan
+    from gimbalctl.orientation.targets import JointAngles
 
 record_option = click.option(
     "--record", metavar="FILE", type=click.Path(dir_okay=False),
@@ -59,6 +61,8 @@ def run_move(session: Session, as_json: bool, wait: bool,
             rates = ", ".join(f"{n} {v:.0f}" for n, v in info["peak_rates_dps"].items())
             click.echo(f"planned: {plan.duration:.2f} s on the {plan.mode} path "
                        f"(peak °/s: {rates})")
+            if note := residual_note(info):
+                click.echo(note)
         if not wait:
             gimbal.goto(plan, wait=False)
             if as_json:
@@ -71,27 +75,48 @@ def run_move(session: Session, as_json: bool, wait: bool,
             gimbal.goto(plan, progress=show)
         finally:
             done()
-        joints = gimbal.joints
         if as_json:
-            emit_json({"planned": info, "waited": True,
-                       "quaternion": [rounded(v, 9) for v in gimbal.orientation.as_wxyz()],
-                       "joints_deg": degrees_by_name(gimbal.model.names, joints)})
+            emit_json({"planned": info, "waited": True, **where_it_is(gimbal)})
         else:
             click.echo("done: " + "  ".join(
-                f"{n} {math.degrees(v):.2f}°"
-                for n, v in zip(gimbal.model.names, joints, strict=True)))
+                f"{n} {v:.2f}°"
+                for n, v in degrees_by_name(gimbal.model.names, gimbal.joints).items()))
+
+
+def residual_note(info: dict[str, Any]) -> str | None:
+    """The line that says a plan's roll residual (a pan-tilt head's), when there is one
+    to say (``info`` is a plan record)."""
+    residual = info.get("roll_residual_deg", 0.0)
+    if abs(residual) < 0.05:  # 0.0 as shown
+        return None
+    return f"roll residual {residual:.1f}°: a pan-tilt head cannot roll the camera"
+
+
+def where_it_is(gimbal: GimbalLike) -> dict[str, Any]:
+    """Where a move left the camera, as data: its orientation (a head's as it really is,
+    without the roll it cannot give), the driven joints, and on a head the roll residual."""
+    model, joints = gimbal.model, gimbal.joints
+    where: dict[str, Any] = {
+        "quaternion": [rounded(v, 9) for v in model.camera(joints).as_wxyz()],
+        "joints_deg": degrees_by_name(model.names, joints)}
+    if model.two_axis:
+        where["roll_residual_deg"] = residual_deg(joints[2])
+    return where
 
 
 @click.command()
 @click.option("--quat", type=QUATERNION, metavar="W,X,Y,Z",
               help="Target orientation as a quaternion.")
 @click.option("--euler", type=ANGLES, metavar="A,B,C",
-              help="Target as Euler angles (degrees) in --order.")
+              help="Target as Euler angles (degrees) in --order (three on any rig: a "
+                   "pan-tilt head points the optical axis and reports the roll it cannot "
+                   "give).")
 @click.option("--order", metavar="SEQ",
               help="Euler sequence for --euler: ZYX, zyx, ZXY, ZYZ ... (UPPERCASE intrinsic, "
                    "lowercase extrinsic). Default: the mechanism's own axis order.")
-@click.option("--joints", type=ANGLES, metavar="A,B,C",
-              help="Joint angles (degrees), base to camera.")
+@click.option("--joints", type=JOINTS, metavar="A,B[,C]",
+              help="Joint angles (degrees), base to camera: one per joint (two on a "
+                   "pan-tilt head).")
 @click.option("--look-at", "look_at", type=POINT, metavar="X,Y,Z",
               help="Point the camera at a point (base frame: x forward, y left, z up).")
 @speed_option
@@ -112,7 +137,7 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
     """Move the camera to an orientation, joint angles or a point to look at."""
     from gimbalctl.orientation.euler import EulerSequence
     from gimbalctl.orientation.quaternion import Quaternion
-    from gimbalctl.orientation.targets import Euler, JointAngles
+    from gimbalctl.orientation.targets import Euler, LookAt
 
     given = [name for name, value in (("--quat", quat), ("--euler", euler),
                                       ("--joints", joints), ("--look-at", look_at))
@@ -123,7 +148,6 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
     if order is not None and euler is None:
         raise click.UsageError("--order goes with --euler")
     target: Any = None
-    point: tuple[float, ...] | None = None
     if quat is not None:
         if math.hypot(*quat) < 1e-9:
             raise click.BadParameter("the zero quaternion is not an orientation",
@@ -141,24 +165,30 @@ def goto(session: Session, quat: tuple[float, ...] | None, euler: tuple[float, .
         if path is not None:
             raise click.UsageError("--path is for orientation targets: --joints moves the "
                                    "joints straight there")
-        a, b, c = joints
-        target = JointAngles((a, b, c), degrees=True)
+        target = joint_target(joints, len(session.config().axes))
     else:
         assert look_at is not None
-        point = look_at
-        if math.hypot(*point) < 1e-6:
+        if math.hypot(*look_at) < 1e-6:
             raise click.BadParameter("the point is where the camera is", param_hint="--look-at")
+        x, y, z = look_at
+        target = LookAt((x, y, z))  # the horizon level, or on a head its pointing alone
     rad_speed = None if speed is None else math.radians(speed)
+    run_move(session, as_json, not no_wait,
+             lambda g: g.plan(target, speed=rad_speed, duration=duration, path=path), record)
 
-    def make(gimbal: GimbalLike) -> Plan:
-        aim = target
-        if point is not None:
-            from gimbalctl.orientation.targets import look_at_orientation
 
-            aim = look_at_orientation(point, gimbal.orientation)
-        return gimbal.plan(aim, speed=rad_speed, duration=duration, path=path)
+def joint_target(joints: tuple[float, ...], axes: int) -> JointAngles:
+    """``--joints`` as a target, checked as every joint target is (``parse_aim``): one
+    angle per joint of a rig with ``axes`` of them; a usage error naming the option."""
+    from gimbalctl.motion.inputs import InputError, parse_aim
+    from gimbalctl.orientation.targets import JointAngles
 
-    run_move(session, as_json, not no_wait, make, record)
+    try:
+        aim = parse_aim({"joints": list(joints)}, axes)
+    except InputError as exc:
+        raise click.BadParameter(exc.reason, param_hint="--joints") from None
+    assert isinstance(aim.target, JointAngles)
+    return aim.target
 
 
 @click.command(context_settings={"ignore_unknown_options": True})
@@ -185,6 +215,8 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
     tilt keep the horizon level however the camera points.  --frame camera turns
     about the camera's own axes (up z, left y, ahead x: a pan of a tilted camera
     then rolls the horizon), --frame base about the base's.
+    A pan-tilt head has no roll: jog roll is refused there, and a turn --axis
+    points the optical axis and reports the roll it cannot give.
     With no arguments, jog is interactive: arrow keys pan and tilt, [ and ] roll,
     1-4 pick the step (0.5, 1, 5, 15°), space stops, h homes, q quits.
     """
@@ -218,6 +250,10 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
             raise click.UsageError(f"unknown axis {words[0]!r}: name one of "
                                    f"{', '.join(given)} (or {', '.join(others)})")
         axis, amount = names[words[0]], words[1]
+        if axis == "roll" and len(given) == 2:
+            raise click.UsageError(f"a pan-tilt head cannot roll the camera: jog "
+                                   f"{given[0]} or {given[1]} (a turn --axis X,Y,Z reports "
+                                   "the roll it cannot give)")
     degrees = value(ANGLE, amount, "DEGREES")
     rad_speed = None if speed is None else math.radians(speed)
     chosen = frame or ("camera" if vector is not None else "operator")

@@ -105,18 +105,21 @@ class Integer(Checked):
 
 
 class Vector(Checked):
-    """``count`` comma-separated numbers, each within ``±limit``."""
+    """``count`` comma-separated numbers (or any of the counts ``count`` lists), each
+    within ``±limit``."""
 
     name = "numbers"
     kind = tuple
 
-    def __init__(self, count: int, limit: float) -> None:
-        self.count, self.limit = count, limit
+    def __init__(self, count: int | tuple[int, ...], limit: float) -> None:
+        self.counts = (count,) if isinstance(count, int) else count
+        self.limit = limit
 
     def parse(self, text: str) -> tuple[float, ...]:
         parts = text.split(",")
-        if len(parts) != self.count:
-            raise ValueError(f"needs {self.count} comma-separated numbers, got {text!r}")
+        if len(parts) not in self.counts:
+            counts = " or ".join(map(str, self.counts))
+            raise ValueError(f"needs {counts} comma-separated numbers, got {text!r}")
         return tuple(parse_number(p, -self.limit, self.limit) for p in parts)
 
 
@@ -134,6 +137,9 @@ class ServoID(Checked):
 
 
 ANGLES = Vector(3, MAX_ANGLE_DEG)
+JOINTS = Vector((2, 3), MAX_ANGLE_DEG)
+"""Joint angles: three on a pan-tilt-roll gimbal, two on a pan-tilt head (the rig's own
+count is checked with the rest of the target: ``motion.inputs.parse_aim``)."""
 QUATERNION = Vector(4, MAX_COORDINATE)
 POINT = Vector(3, MAX_COORDINATE)
 ANGLE = Number(-MAX_ANGLE_DEG, MAX_ANGLE_DEG)

@@ -37,8 +37,9 @@ def plot(file: str, output: str | None, show: bool | None, as_json: bool) -> Non
     """Draw a recording (goto, jog or run --record FILE, CSV or JSON lines) as a PNG.
 
     Per axis, the goal against the measured angle; then each joint's speed, the
-    orientation error and the distance to gimbal lock, and the servos' load and
-    temperature, all over time.  Needs matplotlib: pip install 'gimbalctl[plot]'.
+    orientation error and the distance to gimbal lock (a pan-tilt head's keyhole),
+    and the servos' load and temperature, all over time.  Needs matplotlib: pip
+    install 'gimbalctl[plot]'.
     """
     from pathlib import Path
 
@@ -70,7 +71,7 @@ def plot(file: str, output: str | None, show: bool | None, as_json: bool) -> Non
     speeds = ", ".join(f"{n} {v:.1f}" for n, v in peaks.items())
     click.echo(f"{file}: {len(t)} cycles over {duration:.2f} s; peak joint speed °/s: "
                f"{speeds}; orientation error up to {error:.3f}°; at least {lock:.1f}° from "
-               "gimbal lock")
+               f"{recording.lock}")
     click.echo(f"picture written to {png}")
 
 

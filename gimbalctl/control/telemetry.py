@@ -185,6 +185,12 @@ class Recording:
         """The ``kind`` column (goal, measured, velocity, load, temperature) of axis ``name``."""
         return self.columns[axis_column(kind, name)]
 
+    @property
+    def lock(self) -> str:
+        """What ``lock_distance_deg`` is the distance from: gimbal lock, or on a pan-tilt
+        head (two axes recorded) its keyhole."""
+        return "the keyhole" if len(self.names) == 2 else "gimbal lock"
+
 
 def read_recording(path: str | Path) -> Recording:
     """Read a CSV or JSON-lines recording; ValueError naming the file and what is wrong."""

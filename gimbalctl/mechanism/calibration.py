@@ -38,10 +38,11 @@ def calibrated(axis: AxisConfig, zero_deg: float, low_deg: float, high_deg: floa
 
 
 def nudged(joints: Sequence[float], joint: Joint, index: int,
-           step_deg: float) -> tuple[float, float, float]:
-    """The joint angles (degrees) with joint ``index`` moved by ``step_deg``, held within
-    its limits."""
+           step_deg: float) -> tuple[float, ...]:
+    """The joint angles ``joints`` (radians in, degrees out: as many as given, so a
+    pan-tilt head's two driven ones give a joint target of two) with joint ``index``
+    moved by ``step_deg``, held within its limits."""
     goal = [math.degrees(v) for v in joints]
     low, high = math.degrees(joint.min_rad), math.degrees(joint.max_rad)
     goal[index] = limits.clamp(goal[index] + step_deg, low, high)
-    return goal[0], goal[1], goal[2]
+    return tuple(goal)

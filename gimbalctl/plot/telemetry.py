@@ -18,7 +18,8 @@ from gimbalctl.control.telemetry import Recording
 
 def draw(recording: Recording, figure: Figure) -> None:
     """Per axis, goal against measured; then joint speed, orientation error with the
-    distance to gimbal lock, servo load and temperature; all over time."""
+    distance to gimbal lock (a pan-tilt head's keyhole), servo load and temperature; all
+    over time."""
     t = recording.columns["t_s"]
     names = recording.names
     rows = len(names) + 4
@@ -42,7 +43,7 @@ def draw(recording: Recording, figure: Figure) -> None:
                color="tab:red", linewidth=1.0)
     _label(error, "error (°)")
     lock = error.twinx()
-    lock.plot(t, recording.columns["lock_distance_deg"], label="from gimbal lock",
+    lock.plot(t, recording.columns["lock_distance_deg"], label=f"from {recording.lock}",
               color="tab:purple", linewidth=1.0, linestyle=":")
     lock.set_ylabel("from lock (°)", fontsize=8)
     lock.legend(loc="upper right", fontsize=7)

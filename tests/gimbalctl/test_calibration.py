@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from gimbalctl import GimbalModel
-from gimbalctl.config.rig import default_config
+from gimbalctl.config.rig import default_config, load_config
 from gimbalctl.mechanism.calibration import calibrated, full_range, nudged
 
 
@@ -46,3 +47,12 @@ def test_nudged_moves_one_joint_and_never_past_its_limits(index: int, step: floa
     for n in range(3):
         if n != index:
             assert goal[n] == pytest.approx(math.degrees(joints[n]))
+
+
+def test_nudged_on_a_head_gives_its_two_joints() -> None:
+    """A pan-tilt head's joint target has two values: its free roll is no joint to mark."""
+    model = GimbalModel.from_config(load_config(
+        Path(__file__).resolve().parents[2] / "configs" / "pan-tilt-sts3215.toml"))
+    goal = nudged((0.2, -0.1), model.joints[1], 1, -200.0)
+    assert goal == pytest.approx((math.degrees(0.2), -90.0))  # tilt held at its -90° limit
+    assert model.goal_of([math.radians(v) for v in goal])[:2] == pytest.approx((0.2, -math.pi / 2))

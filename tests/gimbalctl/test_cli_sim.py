@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from gimbalctl import load_config
+
 from .cli_runner import ok, refused, spawn
 
 CONFIGS = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.toml"))
@@ -84,7 +86,8 @@ def test_infinite_positions_are_corrupt_too() -> None:
 def test_every_shipped_config_runs_on_sim(config: Path) -> None:
     out = json.loads(ok("--config", str(config), "--port", f"sim://{config.stem}", "status",
                         "--json"))
-    assert len(out["servos"]) == 3
+    axes = len(load_config(config).axes)  # three, or two on a pan-tilt head
+    assert len(out["servos"]) == len(out["joints_deg"]) == axes
     models = {s["model"] for s in json.loads(ok(
         "--port", f"sim://{config.stem}", "sim", "status", "--json"))["servos"]}
     assert models == {line.split('model = "')[1].split('"')[0]

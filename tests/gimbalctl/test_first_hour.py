@@ -20,7 +20,9 @@ def test_status_names_the_branch_the_joints_are_on_beside_the_canonical_angles()
     ok("goto", "--joints", "0,95,0")
     lines = ok("status").splitlines()
     assert "ZYX = (180.00, 84.9" in lines[0] and "(joints' branch 0.00, 95.0" in lines[0]
-    assert lines[2].endswith("° away (how far tilt is from its singular angle)")
+    assert lines[1].startswith("pointing     azimuth 180.00°  elevation -84.9")
+    assert lines[3].startswith("gimbal lock  ")
+    assert lines[3].endswith("° away (how far tilt is from its singular angle)")
     ok("goto", "--joints", "30,-20,10")
     assert ok("status").splitlines()[0].endswith(")°")  # the joints' own branch: no note
 

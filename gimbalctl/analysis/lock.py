@@ -13,6 +13,12 @@ up and only their sum or difference is defined.  The distance to lock of an
 attitude is the angle of the middle joint from its nearest lock value; the
 outer joints must then turn up to 1/sin(distance) times faster than the camera
 (the rate amplification, capped at ``AMPLIFICATION_CAP``).  Pure Python: no numpy.
+
+A two-axis head (``two_axis``) is the mechanism of its two axes and a free roll about the
+optical axis (``ZYX`` for pan-tilt): its lock is the keyhole, where the optical axis lies
+along the base joint's axis and the base joint is undefined.  Its distance to the keyhole
+depends on where the camera points alone, so its attitudes are pointing directions (pan
+and tilt, roll 0), and it is named by its two axes (``ZY``).
 """
 
 from __future__ import annotations
@@ -70,10 +76,18 @@ def intrinsic(sequence: str) -> EulerSequence:
     return seq
 
 
-def order_label(sequence: str, names: Sequence[str] | None = None) -> str:
-    """Words for an axis order: joint names if given, else yaw/pitch/roll per letter."""
-    words = names if names is not None else [_ROLE[a] for a in sequence.lower()]
+def order_label(sequence: str, names: Sequence[str] | None = None,
+                two_axis: bool = False) -> str:
+    """Words for an axis order: joint names if given, else yaw/pitch/roll per letter (a
+    head's two)."""
+    words = names if names is not None else [_ROLE[a] for a in order_text(sequence,
+                                                                          two_axis).lower()]
     return "-".join(words)
+
+
+def order_text(sequence: str, two_axis: bool = False) -> str:
+    """How an axis order is written: its letters, a head's two (``ZY`` for ``ZYX``)."""
+    return sequence[:2] if two_axis else sequence
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,12 +174,13 @@ def _pinned(family: Sequence[Attitude]) -> dict[str, float]:
     return found
 
 
-def attitude_words(attitude: Attitude) -> str:
-    """'when looking straight down' at tilt ±90°, else 'at' the three angles."""
+def attitude_words(attitude: Attitude, two_axis: bool = False) -> str:
+    """'when looking straight down' at tilt ±90°, else 'at' the three angles (a head's
+    pointing: pan and tilt)."""
     pan, tilt, roll = attitude
     if abs(tilt) >= 90.0 - 1e-6:
         return "when looking straight down" if tilt > 0 else "when looking straight up"
-    return f"at pan {pan:.0f}°, tilt {tilt:.0f}°, roll {roll:.0f}°"
+    return f"at pan {pan:.0f}°, tilt {tilt:.0f}°" + ("" if two_axis else f", roll {roll:.0f}°")
 
 
 

@@ -1,4 +1,5 @@
-"""``gimbalctl analyze``: where gimbal lock lies, and which axis order keeps it away."""
+"""``gimbalctl analyze``: where gimbal lock lies (a two-axis head's keyhole), and which axis
+order (a head's mounting) keeps it away."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ from gimbalctl.plain import as_dict
 @click.command()
 @click.option("--region", metavar="SPEC",
               help="Working region in camera attitude (degrees; positive tilt looks down), "
-                   "e.g. 'pan=any, tilt=-30..90, roll=-20..20'. Default: the config's "
-                   "[analysis] region.")
+                   "e.g. 'pan=any, tilt=-30..90, roll=-20..20' (a two-axis head leaves "
+                   "the roll out). Default: the config's [analysis] region.")
 @click.option("--step", "step_deg", type=click.FloatRange(min=1.0, max=45.0), default=10.0,
               show_default=True, metavar="DEG", help="Sampling step over the region.")
 @click.option("--plot", metavar="FILE.png", type=click.Path(dir_okay=False),
@@ -21,7 +22,11 @@ from gimbalctl.plain import as_dict
 @pass_session
 def analyze(session: Session, region: str | None, step_deg: float, plot: str | None,
             as_json: bool) -> None:
-    """Show where the mechanism's gimbal lock lies and rank the axis orders for a region."""
+    """Show where the mechanism's gimbal lock lies and rank the axis orders for a region.
+
+    On a two-axis head: where its keyhole lies (the pan undefined there) and how its four
+    possible mountings rank.
+    """
     from gimbalctl.analysis.report import analyze as run_analysis
     from gimbalctl.cli.lock_report import report_lines
     from gimbalctl.orientation.region import Region

@@ -10,20 +10,28 @@ if TYPE_CHECKING:
     from gimbalctl.analysis.report import Analysis
 
 
-def lock_lines(lock: LockSet, middle_name: str = "its middle joint") -> list[str]:
-    """Where one axis order locks; ``middle_name`` names the middle joint."""
+def lock_lines(lock: LockSet, middle_name: str = "its middle joint",
+               keyhole_of: str | None = None) -> list[str]:
+    """Where one axis order locks; ``middle_name`` names the middle joint.  With
+    ``keyhole_of`` (a two-axis head's base joint) the lock is the head's keyhole, where
+    that joint is undefined."""
     from gimbalctl.analysis.lock import angle_values
 
-    return [f"{lock.sequence}: locks with {middle_name} ({lock.middle_axis}) at "
-            f"{angle_values(lock.lock_deg)}: {lock.text} ({lock.attitude})"]
+    where = f"{middle_name} ({lock.middle_axis}) at {angle_values(lock.lock_deg)}"
+    if keyhole_of is not None:
+        return [f"{lock.sequence[:2]}: keyhole with {where}: {lock.text} ({lock.attitude}); "
+                f"{keyhole_of} is undefined there"]
+    return [f"{lock.sequence}: locks with {where}: {lock.text} ({lock.attitude})"]
 
 
 def score_lines(score: OrderScore) -> list[str]:
     """How one axis order fares over a region."""
-    from gimbalctl.analysis.lock import attitude_words
+    from gimbalctl.analysis.lock import attitude_words, order_text
 
-    lines = [f"{score.label} ({score.sequence}): nearest the lock "
-             f"{score.min_distance_deg:.1f}° {attitude_words(score.worst_attitude_deg)}; "
+    head = score.two_axis
+    lines = [f"{score.label} ({order_text(score.sequence, head)}): nearest the "
+             f"{'keyhole' if head else 'lock'} {score.min_distance_deg:.1f}° "
+             f"{attitude_words(score.worst_attitude_deg, head)}; "
              f"{score.rates_words()} (mean {score.mean_amplification:.2f}×)"]
     if score.reachable_fraction is not None:
         blocked = ", ".join(f"{name} {share:.1%}" for name, share in score.blocked_by)
@@ -34,22 +42,28 @@ def score_lines(score: OrderScore) -> list[str]:
 
 def report_lines(analysis: Analysis) -> list[str]:
     """The whole analysis: the lock, the reach, and the region's ranking and advice."""
-    from gimbalctl.analysis.lock import order_label
+    from gimbalctl.analysis.lock import order_label, order_text
     from gimbalctl.orientation.region import deg_text
 
+    head = analysis.two_axis
     label = order_label(analysis.sequence, analysis.joints)
-    lines = [f"{analysis.name + ': ' if analysis.name else ''}{label} ({analysis.sequence})",
-             *lock_lines(analysis.lock, f"its middle joint {analysis.joints[1]}")]
+    lines = [f"{analysis.name + ': ' if analysis.name else ''}{label} "
+             f"({order_text(analysis.sequence, head)}){', a two-axis head' if head else ''}",
+             *lock_lines(analysis.lock, f"its middle joint {analysis.joints[1]}",
+                         analysis.joints[0] if head else None)]
     near = ", ".join(f"{share:.1%} beyond {level:g}×" for level, share in analysis.near_lock)
-    lines.append(f"joint-rate amplification over all attitudes (the same for every axis "
-                 f"order): {near}")
+    every, orders = (("pointing directions", "mounting") if head
+                     else ("attitudes", "axis order"))
+    lines.append(f"joint-rate amplification over all {every} (the same for every "
+                 f"{orders}): {near}")
     blocked = ", ".join(f"{name} {share:.1%}" for name, share in analysis.blocked_by)
     lines.append(f"unreachable within the joint limits: {analysis.unreachable_fraction:.1%} "
-                 "of all attitudes" + (f" (limit of {blocked})" if blocked else ""))
+                 f"of all {every}" + (f" (limit of {blocked})" if blocked else ""))
     if analysis.unreachable_tilts_deg:
         spans = ", ".join(f"{deg_text(lo)}..{deg_text(hi)}"
                           for lo, hi in analysis.unreachable_tilts_deg)
-        lines.append(f"  with the camera level, out of reach at some pan for tilt {spans}")
+        lines.append(f"  {'' if head else 'with the camera level, '}out of reach at some pan "
+                     f"for tilt {spans}")
     if analysis.region is not None and analysis.in_region is not None:
         lines += _region_lines(analysis)
     return lines
@@ -57,17 +71,25 @@ def report_lines(analysis: Analysis) -> list[str]:
 
 def _region_lines(analysis: Analysis) -> list[str]:
     """The working region's part: its score, every order's rank, the advice."""
+    from gimbalctl.analysis.lock import order_text
+
     assert analysis.region is not None and analysis.in_region is not None
-    lines = [f"working region: {analysis.region.describe()}",
-             *("  " + line for line in score_lines(analysis.in_region)),
-             "axis orders for this region, best first:"]
+    head, region = analysis.two_axis, analysis.region
+    where = f"working region: {region.describe()}"
+    if head:
+        where += (" (its pointing directions: a two-axis head has no roll to give"
+                  + (", so the roll range is left out)" if region.roll != (0.0, 0.0) else ")"))
+    lines = [where, *("  " + line for line in score_lines(analysis.in_region)),
+             f"{'mountings' if head else 'axis orders'} for this region, best first:"]
     for rank, score in enumerate(analysis.ranking, 1):
         # the mechanism's own order by its joints' names, as above; the others by role
         mine = score.sequence == analysis.sequence
-        label, order = ((analysis.in_region.label, f"{score.sequence}, yours") if mine
-                        else (score.label, score.sequence))
+        text = order_text(score.sequence, head)
+        label, order = ((analysis.in_region.label, f"{text}, yours") if mine
+                        else (score.label, text))
         lines.append(f"  {rank:2d}. {label} ({order}): "
-                     f"{score.min_distance_deg:.1f}° from lock, {score.rates_words()}"
+                     f"{score.min_distance_deg:.1f}° from {'keyhole' if head else 'lock'}, "
+                     f"{score.rates_words()}"
                      + ("" if score.reachable_fraction is None
                         else f", {score.reachable_fraction:.0%} reachable"))
     lines.append(analysis.recommendation)

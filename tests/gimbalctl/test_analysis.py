@@ -9,6 +9,7 @@ are measured by finite differences through GimbalModel.solve.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import random
@@ -27,12 +28,13 @@ from gimbalctl.analysis.lock import (
     rate_amplification,
     sphere_near_lock,
 )
-from gimbalctl.analysis.ranking import ORDERS, compare_orders, score_order
-from gimbalctl.analysis.report import analyze
+from gimbalctl.analysis.ranking import HEAD_ORDERS, ORDERS, compare_orders, score_order
+from gimbalctl.analysis.report import analyze, reachable_map
 from gimbalctl.cli.lock_report import lock_lines, report_lines
-from gimbalctl.orientation.euler import EulerSequence
+from gimbalctl.orientation.euler import EulerSequence, pointing_problem
 from gimbalctl.orientation.region import Region
 from gimbalctl.plain import as_dict
+from tests.gimbalctl.cli_runner import ok, refused
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 UNIT = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -333,3 +335,166 @@ def test_plot_map_writes_a_png(tmp_path: Path) -> None:
         assert image.shape[0] > 100 and image.shape[1] > 100
     with pytest.raises(ValueError, match="quantity"):
         plot_map(analysis, tmp_path / "bad.png", "speed")
+
+
+# -- two-axis heads: the keyhole and the mountings ------------------------------------
+
+HEADS = [CONFIGS / "pan-tilt-xl430.toml", CONFIGS / "pan-tilt-sts3215.toml"]
+FORWARD_DOME = "pan=-60..60, tilt=-30..90"  # ahead and below, out to 60° either side
+
+
+def head_model(order: str) -> GimbalModel:
+    return GimbalModel([Joint(f"j{n}", a.lower(), -2 * math.pi, 2 * math.pi)
+                        for n, a in enumerate(order[:2])])
+
+
+def test_the_head_mountings_are_the_pairs_a_config_accepts() -> None:
+    accepted = {a + b + "X" for a in "XYZ" for b in "XYZ"
+                if a != b and pointing_problem(a.lower(), b.lower()) is None}
+    assert set(HEAD_ORDERS) == accepted == {"ZYX", "YZX", "XYX", "XZX"}
+
+
+@pytest.mark.parametrize("order", HEAD_ORDERS)
+def test_a_heads_keyhole_is_where_the_optical_axis_lies_along_the_base_joint(
+        order: str) -> None:
+    """At the keyhole the camera points along the base joint's axis, whatever the base
+    joint's angle (it is undefined there): the words say which way."""
+    lock = lock_set(order)
+    model = head_model(order)
+    rng = random.Random(order)
+    assert (lock.camera_axis, lock.base_axis) == ("x", order[0].lower())
+    directions = {"x": ("forward", "backward"), "y": ("left", "right"),
+                  "z": ("straight up", "straight down")}
+    index = "xyz".index(lock.base_axis)
+    for middle in model.sequence.lock_middle:
+        for _ in range(5):
+            optical = model.pointing((rng.uniform(-math.pi, math.pi), middle))
+            assert abs(optical[index]) == pytest.approx(1.0, abs=1e-12)
+            assert directions[lock.base_axis][0 if optical[index] > 0 else 1] in lock.text
+    line = lock_lines(lock, "its middle joint b", keyhole_of="a")[0]
+    assert line.startswith(f"{order[:2]}: keyhole with its middle joint b")
+    assert line.endswith("a is undefined there")
+
+
+@pytest.mark.parametrize("order", HEAD_ORDERS)
+def test_a_heads_distance_to_the_keyhole_depends_on_where_it_points_alone(order: str) -> None:
+    rng = random.Random(11)
+    for _ in range(20):
+        pan, tilt = rng.uniform(-180, 180), rng.uniform(-90, 90)
+        distances = {round(geometric_distance_deg(order, attitude_quaternion(pan, tilt, roll)),
+                           9) for roll in (-150.0, -20.0, 0.0, 75.0)}
+        assert len(distances) == 1  # a turn about the optical axis leaves it where it is
+        score = score_order(order, single(pan, tilt, 33.0), two_axis=True)
+        assert score.min_distance_deg == pytest.approx(distances.pop(), abs=1e-7)
+        assert score.worst_attitude_deg == (pan, tilt, 0.0)
+        assert score.label == "-".join({"X": "roll", "Y": "pitch", "Z": "yaw"}[a]
+                                       for a in order[:2])
+
+
+def test_a_heads_rates_near_the_keyhole_are_the_pan_swinging_round() -> None:
+    """The amplification a head is scored by is its base joint's rate per unit turn of the
+    optical axis across the keyhole: measured by finite differences through the solver."""
+    model = GimbalModel.from_config(load_config(HEADS[0]))
+    for tilt in (-80.0, -87.0, 84.0):
+        joints = (math.radians(30.0), math.radians(tilt))
+        q = model.forward(joints)
+        solved = model.solve(q, joints)
+        step = 1e-6
+        turned = model.solve(q * Quaternion.from_axis_angle((0.0, 0.0, 1.0), step), solved)
+        rate = abs(turned[0] - solved[0]) / step  # the optical axis turned across
+        distance = math.radians(90.0 - abs(tilt))
+        assert rate == pytest.approx(rate_amplification(distance), rel=1e-4)
+
+
+def test_analysis_of_a_pan_tilt_head_ranks_the_four_mountings() -> None:
+    analysis = analyze(load_config(HEADS[0]), Region.parse(FORWARD_DOME))
+    assert analysis.two_axis and analysis.sequence == "ZYX"
+    assert analysis.joints == ("pan", "tilt")
+    assert analysis.limits_deg == ((-180.0, 180.0), (-110.0, 90.0))
+    assert analysis.in_region is not None and analysis.in_region.reaches_lock
+    assert sorted(s.sequence for s in analysis.ranking) == sorted(HEAD_ORDERS)
+    best = analysis.ranking[0]
+    assert best.sequence == "YZX"
+    assert best.min_distance_deg == pytest.approx(30.0)  # looking left or right at pan ±90°
+    for score in analysis.ranking[1:]:  # the others' keyholes lie in the dome
+        assert score.reaches_lock
+    text = analysis.recommendation
+    assert text.startswith("recommended: pitch-yaw (YZ) keeps its keyhole at pan ±90° at "
+                           "tilt 0°, 30° outside your region")
+    assert "your pan-tilt (ZY) reaches the keyhole when looking straight down" in text
+    lines = report_lines(analysis)
+    assert lines[0] == "pan-tilt head, XL430-W250: pan-tilt (ZY), a two-axis head"
+    assert lines[1].startswith("ZY: keyhole with its middle joint tilt (y) at ±90°: the "
+                               "camera looking straight down or straight up")
+    assert "mountings for this region, best first:" in lines
+    assert "   2. pan-tilt (ZY, yours): 0.0° from keyhole" in "\n".join(lines)
+    assert not any("roll" in line for line in lines if "nearest the keyhole" in line)
+
+
+def test_a_heads_tilt_and_pan_limits_leave_their_directions_out_of_reach() -> None:
+    """The STS3215 head tilts from -90° (the zenith) to 45° below the horizon and pans
+    ±175°: every direction more than 45° below the horizon is out of reach, and of the
+    others the 10° of azimuth behind it."""
+    analysis = analyze(load_config(HEADS[1]))
+    reached = (1.0 + math.sin(math.radians(45.0))) / 2 * 350.0 / 360.0
+    assert analysis.unreachable_fraction == pytest.approx(1.0 - reached, abs=0.01)
+    assert [name for name, _ in analysis.blocked_by] == ["tilt", "pan"]
+    assert any("out of reach at some pan for tilt" in line for line in report_lines(analysis))
+    reach = reachable_map(analysis, (0.0, 90.0, 178.0), (-90.0, 0.0, 40.0, 50.0, 90.0))
+    assert reach == ((True, True, True), (True, True, False), (True, True, False),
+                     (False, False, False), (False, False, False))
+
+
+def test_a_heads_region_is_its_pointing_directions_the_roll_left_out() -> None:
+    config = load_config(HEADS[1])
+    rolled = analyze(config, Region.parse(FORWARD_DOME + ", roll=±30"))
+    level = analyze(config, Region.parse(FORWARD_DOME))
+    assert rolled.in_region == level.in_region and rolled.ranking == level.ranking
+    assert any("so the roll range is left out" in line for line in report_lines(rolled))
+    assert not any("left out" in line for line in report_lines(level))
+
+
+def test_a_heads_analysis_round_trips_through_json() -> None:
+    data = as_dict(analyze(load_config(HEADS[1]), Region.parse("tilt=-90..-30")))
+    assert json.loads(json.dumps(data, allow_nan=False)) == data
+    assert data["two_axis"] is True and data["joints"] == ["pan", "tilt"]
+    assert data["limits_deg"] == [[-175.0, 175.0], [-90.0, 45.0]]
+    ranking = data["ranking"]
+    assert sorted(entry["sequence"] for entry in ranking) == sorted(HEAD_ORDERS)
+    assert all(entry["two_axis"] for entry in ranking)
+    assert data["in_region"]["worst_attitude_deg"][1] == -90.0  # the zenith, in the region
+
+
+def test_the_map_of_a_head_draws_its_keyhole(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    from matplotlib.image import imread
+
+    from gimbalctl.plot.lock_map import plot_map
+
+    analysis = analyze(load_config(HEADS[1]), Region.parse(FORWARD_DOME))
+    path = tmp_path / "head.png"
+    plot_map(analysis, path, step_deg=5.0, roll_deg=40.0)  # a head's map has no roll
+    image = imread(path)
+    assert image.shape[0] > 100 and image.shape[1] > 100
+
+
+@pytest.mark.parametrize("head", HEADS, ids=lambda path: path.stem)
+def test_gimbalctl_analyze_on_a_head(head: Path, tmp_path: Path) -> None:
+    """The command on each shipped head: text, --json and the map, the region given as
+    for three axes (a roll in it left out), a bad region refused naming it."""
+    region = "pan=-60..60, tilt=-30..90, roll=±10"
+    text = ok("--config", str(head), "analyze", "--region", region).splitlines()
+    assert text[0].endswith("pan-tilt (ZY), a two-axis head")
+    assert text[1].startswith("ZY: keyhole with its middle joint tilt (y) at ±90°")
+    assert "mountings for this region, best first:" in text
+    assert text[-1].startswith("recommended: pitch-yaw (YZ) keeps its keyhole")
+    data = json.loads(ok("--config", str(head), "analyze", "--json", "--region", region))
+    assert data["two_axis"] is True and data["ranking"][0]["sequence"] == "YZX"
+    assert data["region"]["roll"] == [-10.0, 10.0]
+    if importlib.util.find_spec("matplotlib") is not None:
+        image = tmp_path / "keyhole.png"
+        out = ok("--config", str(head), "analyze", "--plot", str(image))
+        assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert out.splitlines()[-1] == f"map written to {image}"
+    refused("--config", str(head), "analyze", "--region", "tilt=-30..100",
+            words="--region: region tilt: -30..100 leaves -90..90")

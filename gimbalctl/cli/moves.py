@@ -36,8 +36,8 @@ record_option = click.option(
     "--record", metavar="FILE", type=click.Path(dir_okay=False),
     help="Write telemetry, a row per control cycle (.csv, else JSON lines): time, target "
          "orientation, and per axis by name the goal, measured angle and speed, servo load "
-         "and temperature; orientation error and distance to gimbal lock. Draw it with "
-         "gimbalctl plot FILE.")
+         "and temperature; orientation error (a pan-tilt head's: its pointing error) and "
+         "distance to gimbal lock (a head's keyhole). Draw it with gimbalctl plot FILE.")
 
 
 def planned(gimbal: GimbalLike, plan: Plan) -> dict[str, Any]:

@@ -27,8 +27,9 @@ class Recording:
         t0 = control.clock.monotonic()
 
         def write(now: float, meant: Quaternion, goal: Joints, measured: Joints) -> None:
-            recorder.write(now - t0, meant, goal, measured,
-                           model.forward(measured).angle_to(meant),
+            # On a head the error is the pointing error: the roll it cannot give (its free
+            # joint, which turns fast enough to swing a whole cycle behind) is no error.
+            recorder.write(now - t0, meant, goal, measured, model.miss(measured, meant),
                            model.lock_distance(measured))
 
         self._write = write

@@ -61,7 +61,9 @@ class Recorder:
     joint angles, the measured joint speed (from successive measurements), each servo's
     load and temperature (read one servo every HEALTH_EVERY cycles; a row holds the last
     values read), the angle between the orientation the move means at that instant and
-    the one the measured joints give, and how far the joints are from gimbal lock.
+    the one the measured joints give (on a pan-tilt head, between their optical axes),
+    and how far the joints are from gimbal lock (a head's keyhole).  A head's recording
+    has columns for its two axes only.
 
     The control loop only hands each row over: a thread of the recorder's own formats
     and writes them, so a slow disk never holds up a cycle.  Only a regular file is

@@ -262,6 +262,20 @@ def test_record_and_plot_have_the_two_axes_only(head: str, tmp_path: Path) -> No
     assert "at least 40.0° from the keyhole" in text
 
 
+def test_a_recorded_roll_the_head_cannot_give_is_no_error(head: str, tmp_path: Path) -> None:
+    # A turn about the optical axis: the head stays where it points, the free roll swings
+    # fast (the bus reads it where it was last sent: 10-20° a cycle behind the plan's);
+    # the camera misses nothing.
+    run(head, "goto", "--joints", "20,-30")
+    record = tmp_path / "roll.jsonl"
+    run(head, "jog", "--axis", "1,0,0", "90", "--record", str(record))
+    rows = [json.loads(line) for line in record.read_text().splitlines()]
+    assert len(rows) > 3
+    assert max(r["orientation_error_deg"] for r in rows) < 0.01
+    pans = [r["goal_pan_deg"] for r in rows]
+    assert max(pans) - min(pans) < 1e-9  # the pan was never told to move
+
+
 def test_calibrate_zero_here_writes_two_axes(head: str, tmp_path: Path) -> None:
     mine = tmp_path / "head.toml"
     mine.write_text(Path(config_path(head)).read_text(encoding="utf-8"), encoding="utf-8")

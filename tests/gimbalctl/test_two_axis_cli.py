@@ -291,6 +291,36 @@ def test_calibrate_zero_here_writes_two_axes(head: str, tmp_path: Path) -> None:
     assert list(status["joints_deg"].values()) == pytest.approx([0, 0], abs=TICK_DEG)
 
 
+def test_interactive_calibrate_marks_the_two_axes(tmp_path: Path) -> None:
+    mine = tmp_path / "head.toml"
+    mine.write_text(Path(config_path("pan-tilt-sts3215")).read_text(encoding="utf-8"),
+                    encoding="utf-8")
+    out = tmp_path / "calibrated.toml"
+    term = Terminal("--config", str(mine), "--port", "sim://head", "calibrate", "--output",
+                    str(out))
+    right, left, enter = b"\x1b[C", b"\x1b[D", b"\r"
+    answers = {  # pan: zero 10° on, limits 10° either side of it; tilt: 1° either side
+        b"pan: jog to its mechanical zero": b"3" + right * 2 + enter,
+        b"pan: jog to its lower limit": b"3" + left * 2 + enter,
+        b"pan: jog to its upper limit": b"3" + right * 4 + enter,
+        b"tilt: jog to its mechanical zero": enter,
+        b"tilt: jog to its lower limit": left + enter,
+        b"tilt: jog to its upper limit": right * 2 + enter,
+    }
+    try:
+        for prompt, keys in answers.items():
+            term.read_until(prompt)
+            term.type(keys)
+    finally:
+        code = term.exit_code()
+    assert code == 0, term.output.decode(errors="replace")
+    assert b"roll" not in term.output
+    pan, tilt = (json.loads(ok("config", "check", str(out), "--json")))["axes"]
+    assert pan["zero_ticks"] == pytest.approx(2048 + 10 / TICK_DEG, abs=0.5 / TICK_DEG)
+    assert (pan["min_deg"], pan["max_deg"]) == pytest.approx((-10, 10), abs=1.0)
+    assert (tilt["min_deg"], tilt["max_deg"]) == pytest.approx((-1, 1), abs=1.0)
+
+
 def test_doctor_checks_the_two_servos(head: str) -> None:
     checks = as_json(head, "doctor")
     assert all(c["status"] == "ok" for c in checks)

@@ -375,8 +375,7 @@ def run(session: Session, file: str, loops: int | None, record: str | None,
             done()
         info = planned(gimbal, plan)
         if as_json:
-            emit_json({"planned": info, "waited": True,
-                       "joints_deg": degrees_by_name(gimbal.model.names, gimbal.joints)})
+            emit_json({"planned": info, "waited": True, **where_it_is(gimbal)})
         else:
             click.echo(f"played {len(script.keyframes)} keyframes: {plan.duration:.2f} s a pass")
 

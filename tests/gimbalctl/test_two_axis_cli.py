@@ -221,6 +221,10 @@ def test_run_plays_keyframes_with_two_value_joints(head: str, tmp_path: Path) ->
     rows = list(csv.DictReader(record.read_text().splitlines()))
     pans = [float(r["goal_pan_deg"]) for r in rows]
     assert min(abs(p - 40) for p in pans) < 0.5  # it passed through the first keyframe
+    done = as_json(head, "run", str(script))  # again: where it ends, as goto --json says
+    assert done["joints_deg"] == pytest.approx({"pan": -45, "tilt": 0}, abs=2 * TICK_DEG)
+    assert done["roll_residual_deg"] == 0.0  # the last keyframe is a look-at
+    assert angle_between(rotation(done["quaternion"]).apply(AHEAD), (1, -1, 0)) < 0.2
     script.write_text("[[keyframe]]\njoints = [40, -30, 5]\n")
     refused(*on(head, "run", str(script)), words="keyframe[0].joints")
 

@@ -144,7 +144,7 @@ def lock_middle(model: GimbalModel) -> float:
 
 def error_at(model: GimbalModel, joints: Sequence[float], target: Quaternion) -> float:
     """The error (degrees) of the camera at ``joints`` (on a head the pointing error)."""
-    return track_optimum.error_deg(model, model.camera(joints), target)
+    return math.degrees(model.miss(joints, target))
 
 
 class Case(NamedTuple):
@@ -219,7 +219,7 @@ def ours(case: Case) -> tuple[Errors, Errors]:
                 raise RuntimeError("the stepped clock left the sample grid")
             target = case.targets[k + 1]
             commanded.append(error_at(model, gimbal.commanded.position, target))
-            measured.append(track_optimum.error_deg(model, gimbal.orientation, target))
+            measured.append(error_at(model, gimbal.joints, target))
     return commanded, measured
 
 

@@ -9,8 +9,8 @@ weight (``MEAN_WEIGHT``) on the mean of the same terms, which makes the optimum 
 soon after the passage instead of idling at its worst error; it costs the worst error at most
 a factor sqrt(1 + MEAN_WEIGHT).
 
-On a two-axis head the error is the pointing error (``error_deg``): the angle between the
-camera's optical axis (x) and the target's, the roll about it free.  Only the head's two
+On a two-axis head the error is the pointing error (``GimbalModel.miss``): the angle between
+the camera's optical axis (x) and the target's, the roll about it free.  Only the head's two
 joints are variables, and the epigraph is ``(1 - u(p_k)·t_k) / 2 <= s`` with u and t the
 two optical axes: again the sine squared of half the error.
 
@@ -35,7 +35,6 @@ import casadi
 from gimbalctl import Quaternion
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joint, Joints
-from gimbalctl.orientation.quaternion import cross, dot
 
 MEAN_WEIGHT = 0.01
 DENSE = 10  # points checked inside each interval
@@ -47,16 +46,6 @@ _IPOPT: dict[str, float | str | bool] = {
 
 Trajectory = list[tuple[float, ...]]  # the driven joints at every sample
 OPTICAL = (1.0, 0.0, 0.0)  # the camera looks along its own x
-
-
-def error_deg(model: GimbalModel, camera: Quaternion, target: Quaternion) -> float:
-    """The error (degrees) of the camera's orientation against the target's: on a two-axis
-    head the angle between their optical axes (the roll about it is not the head's to
-    give), else the angle between the orientations."""
-    if not model.two_axis:
-        return math.degrees(camera.angle_to(target))
-    u, t = camera.rotate(OPTICAL), target.rotate(OPTICAL)
-    return math.degrees(math.atan2(math.sqrt(dot(cross(u, t), cross(u, t))), dot(u, t)))
 
 
 def driven(model: GimbalModel) -> tuple[Joint, ...]:
@@ -102,7 +91,8 @@ def _forward(model: GimbalModel, p: casadi.SX) -> list[casadi.SX]:
 
 
 def _term(model: GimbalModel, q: Sequence[casadi.SX], target: Quaternion) -> casadi.SX:
-    """The sine squared of half the error (``error_deg``) of the symbolic camera ``q``."""
+    """The sine squared of half the error (``GimbalModel.miss``) of the symbolic camera
+    ``q``."""
     w, x, y, z = q
     if model.two_axis:  # the optical axis: the first column of q's rotation matrix
         t = target.rotate(OPTICAL)
@@ -254,8 +244,8 @@ def _check_interval(name: str, p: float, v: float, a: float, dt: float, lo: floa
 
 
 def errors(model: GimbalModel, path: Trajectory, targets: Sequence[Quaternion]) -> list[float]:
-    """The error (degrees, ``error_deg``) of each sample of ``path``."""
-    return [error_deg(model, model.forward(p), q) for p, q in zip(path, targets, strict=True)]
+    """The error (degrees, ``GimbalModel.miss``) of each sample of ``path``."""
+    return [math.degrees(model.miss(p, q)) for p, q in zip(path, targets, strict=True)]
 
 
 def optimum(model: GimbalModel, targets: Sequence[Quaternion], first: int, start: Joints,

@@ -18,17 +18,27 @@ lock and next to it, on the auto (joint) path and the orientation path, with
 and without a jerk limit; pure pans on the orientation path; and the keyframe
 move configs/moves/orbit.toml with and without its dwells.  Run:
 ``python bench/bench_orientation.py [--n 20000] [--moves 200]``.
+
+``--against TREE`` compares ``solve`` with another checkout's gimbalctl (a git worktree of
+an older commit, say): the solve table alone, in child processes taking turns, this
+tree's (PYTHONPATH set to it) and TREE's, ``--rounds`` times each; per sequence the median
+of each side's medians, and the median ratio of the two sides' scipy/solve figures, each
+measured against scipy in its own run (above 1: this tree's solve is the faster).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
 import random
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TypeVar
 
 from gimbalctl import GimbalModel, Joint, Quaternion, UnreachableError
@@ -41,6 +51,8 @@ T = TypeVar("T")
 
 
 BATCH = 20  # calls per timed sample
+TREE = Path(__file__).resolve().parent.parent  # this checkout
+SEQUENCES = ("ZYX", "ZXY", "ZYZ", "ZYX rig")
 
 
 def interleaved_us(calls: Sequence[tuple[Callable[[T], object], Sequence[T]]],
@@ -72,28 +84,82 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=20000, help="calls per figure")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--moves", type=int, default=200, help="random moves per ratio")
+    parser.add_argument("--against", metavar="TREE", type=Path,
+                        help="compare solve with the gimbalctl of this checkout")
+    parser.add_argument("--rounds", type=int, default=5, help="runs per side (--against)")
+    parser.add_argument("--solve-json", action="store_true",
+                        help="print the solve table alone, as JSON (what --against runs)")
     args = parser.parse_args()
+    if args.against is not None:
+        compare(args.against, args.n, args.seed, args.rounds)
+        return
     core_is_light = "numpy" not in sys.modules and "scipy" not in sys.modules
-    from scipy.spatial.transform import Rotation
-
-    rng = random.Random(args.seed)
-    quats = [Quaternion(*(rng.gauss(0, 1) for _ in range(4))).normalized() for _ in range(args.n)]
+    table = solve_table(args.n, args.seed)
+    if args.solve_json:
+        import gimbalctl
+        print(json.dumps({"tree": str(Path(gimbalctl.__file__).parent.parent),
+                          "table": table}))
+        return
     print(f"{args.n} random unit quaternions, timed in batches of {BATCH}, ours and scipy's "
           "in turn; medians per call in µs, "
           "ratios pair by pair")
     print(f"gimbalctl imported without numpy or scipy: {core_is_light}")
     print(f"{'sequence':8} {'solve':>8} {'as_euler':>9} {'scipy':>8} {'scipy/solve':>12} "
           f"{'scipy/as_euler':>15}")
-    model = rig()
-    reachable = [model.forward([rng.uniform(j.min_rad, j.max_rad) for j in model.joints])
-                 for _ in range(args.n)]
-    for seq, targets, on in (("ZYX", quats, None), ("ZXY", quats, None), ("ZYZ", quats, None),
-                             ("ZYX rig", reachable, model)):
-        solve, euler, ref, over_solve, over_euler = bench_sequence(
-            seq[:3], targets, [q.as_xyzw() for q in targets], Rotation, on)
+    for seq in SEQUENCES:
+        solve, euler, ref, over_solve, over_euler = table[seq]
         print(f"{seq:8} {solve:8.2f} {euler:9.2f} {ref:8.2f} {over_solve:12.1f} "
               f"{over_euler:15.1f}")
     plan_ratios(args.moves, args.seed)
+
+
+def solve_table(n: int, seed: int) -> dict[str, tuple[float, float, float, float, float]]:
+    """Per sequence (``SEQUENCES``) what ``bench_sequence`` measures, on ``n`` random unit
+    quaternions (the rig's: drawn inside its limits)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = random.Random(seed)
+    quats = [Quaternion(*(rng.gauss(0, 1) for _ in range(4))).normalized() for _ in range(n)]
+    model = rig()
+    reachable = [model.forward([rng.uniform(j.min_rad, j.max_rad) for j in model.joints])
+                 for _ in range(n)]
+    table = {}
+    for seq in SEQUENCES:
+        targets, on = (reachable, model) if seq.endswith("rig") else (quats, None)
+        table[seq] = bench_sequence(seq[:3], targets, [q.as_xyzw() for q in targets],
+                                    Rotation, on)
+    return table
+
+
+def compare(other: Path, n: int, seed: int, rounds: int) -> None:
+    """solve here and in the checkout ``other``, in child processes taking turns."""
+    sides: dict[Path, list[dict[str, list[float]]]] = {TREE: [], other.resolve(): []}
+    for _ in range(rounds):
+        for tree, runs in sides.items():
+            env = {**os.environ, "PYTHONPATH": str(tree)}
+            out = subprocess.run([sys.executable, __file__, "--solve-json", "--n", str(n),
+                                  "--seed", str(seed)], env=env, capture_output=True,
+                                 text=True, check=True).stdout
+            answer = json.loads(out)
+            if Path(answer["tree"]).resolve() != tree:
+                sys.exit(f"the child imported gimbalctl from {answer['tree']}, not {tree}")
+            runs.append(answer["table"])
+    mine, theirs = sides[TREE], sides[other.resolve()]
+    print(f"solve, {n} random unit quaternions, {rounds} runs each taking turns; medians "
+          f"per call in µs (of each run's median), scipy/solve as measured in each run")
+    print(f"  this tree: {TREE}\n  against:   {other}")
+    print(f"{'sequence':8} {'solve':>8} {'against':>8} {'scipy/solve':>12} {'against':>8} "
+          f"{'ratio':>7}")
+    for seq in SEQUENCES:
+        here = statistics.median(run[seq][0] for run in mine)
+        there = statistics.median(run[seq][0] for run in theirs)
+        over_here = statistics.median(run[seq][3] for run in mine)
+        over_there = statistics.median(run[seq][3] for run in theirs)
+        ratio = statistics.median(a[seq][3] / b[seq][3] for a, b in zip(mine, theirs,
+                                                                        strict=True))
+        print(f"{seq:8} {here:8.3f} {there:8.3f} {over_here:12.2f} {over_there:8.2f} "
+              f"{ratio:7.3f}")
+    print("ratio: this tree's scipy/solve over the other's, run by run (above 1: faster here)")
 
 
 R = math.radians

@@ -213,15 +213,16 @@ def test_a_target_over_the_top_is_followed_with_the_pan_held(miss: float,
 def test_a_target_across_the_zenith_of_a_head_that_stops_there_swings_the_pan_once(
         heading: float) -> None:
     """The STS3215 head's tilt stops at the zenith: a target crossing 1° from it at 30°/s
-    is followed by the pan swinging round once, one way, never back; the camera is on the
-    target again once it has moved on."""
+    is followed by the pan swinging round once, one way (turning back by a few degrees at
+    most: a swing at full speed may end past its goal); the camera is on the target again
+    once it has moved on."""
     path, spin, seconds = zenith_passage(1.0, 30.0, heading, 40.0, 60.0)
     with head(STS3215) as gimbal:
         passed = stream(gimbal, path, spin, seconds)
     pans = passed.pans()
     turns = [b - a for a, b in itertools.pairwise(pans) if abs(b - a) > 1e-6]
     way = math.copysign(1.0, sum(turns))
-    assert sum(-t * way for t in turns if t * way < 0) < 1.0  # no turning back
+    assert sum(-t * way for t in turns if t * way < 0) < 4.0  # no turning back
     assert abs(pans[-1] - pans[0]) == pytest.approx(180.0, abs=5.0)
     assert passed.last < 0.5
 

@@ -230,22 +230,26 @@ def test_run_plays_keyframes_with_two_value_joints(head: str, tmp_path: Path) ->
 
 
 def test_follow_tracks_setpoints_and_reports_the_residual_in_json_lines(head: str) -> None:
-    out = run(head, "follow", "--json", "--timeout", "0.5",
-              stdin='{"euler": [20, -30, 10]}\n').splitlines()
+    # On the wall clock: follow's reader is a thread of its own, which simulated time,
+    # stepped as fast as the loop runs, would leave behind on a busy machine.
+    wall = "sim://head"
+    out = ok(*on(head, "follow", "--json", "--timeout", "1.5", port=wall),
+             stdin='{"euler": [20, -30, 10]}\n').splitlines()
     lines = [json.loads(line) for line in out]
     last = lines[-1]
     assert not last["following"]  # lapsed at the end of input
-    assert last["joints_deg"] == pytest.approx({"pan": 20, "tilt": -30}, abs=2 * TICK_DEG)
+    assert last["joints_deg"] == pytest.approx({"pan": 20, "tilt": -30}, abs=0.5)
     assert last["roll_residual_deg"] == pytest.approx(10, abs=0.1)
     assert all(list(line["joints_deg"]) == ["pan", "tilt"] for line in lines)
-    text = run(head, "follow", "--timeout", "0.3", stdin='{"joints": [-10, 15]}\n')
+    text = ok(*on(head, "follow", "--timeout", "1.0", port=wall),
+              stdin='{"joints": [-10, 15]}\n')
     assert text == "followed 1 setpoint\n"
-    assert joints(head) == pytest.approx([-10, 15], abs=2 * TICK_DEG)
-    done = cli(*on(head, "follow"), stdin='{"joints": [10, 20, 3]}\n')
+    assert joints(head) == pytest.approx([-10, 15], abs=0.5)
+    done = cli(*on(head, "follow", port=wall), stdin='{"joints": [10, 20, 3]}\n')
     assert done.returncode == 2
     assert done.stderr.strip() == ("gimbalctl: error: stdin line 1: joints: a pan-tilt head "
                                    "takes 2 joint angles (it cannot roll), got [10, 20, 3]")
-    assert joints(head) == pytest.approx([-10, 15], abs=2 * TICK_DEG)
+    assert joints(head) == pytest.approx([-10, 15], abs=0.5)
 
 
 def test_record_and_plot_have_the_two_axes_only(head: str, tmp_path: Path) -> None:

@@ -486,7 +486,7 @@ class Controller:
         setpoint = self._in_base(target_at, now, math.inf)
         near = self.state.position
         way = self._hold_passage.way_at(self.model, setpoint, now, near, self.state.velocity,
-                                        self._hold)
+                                        self._hold, period=self.period)
         try:
             goal, rate = joint_target(self.model, setpoint, now, near, self._hold, way=way)
         except UnreachableError:  # beyond a limit: wait at the joints' last goal
@@ -510,7 +510,7 @@ class Controller:
         near, waits = self.state.position, not drive.integrate
         passage = drive.passage or Passage()
         way = passage.way_at(self.model, aimed, now, near, self.state.velocity, self._hold,
-                             waits_at_limits=waits)
+                             waits_at_limits=waits, period=self.period)
         try:
             goal, rate = joint_target(self.model, aimed, now, near, self._hold,
                                       waits_at_limits=waits, way=way)

@@ -7,7 +7,10 @@ Next to the lock there are three ways to pass a target (``tracking.WAYS``):
 - "sweep": the exact solution all the way, the first joint swinging round as fast as it
   goes, the joints staying on their branch;
 - "through": the first joint held across the path for the whole passage, the middle
-  joint crossing its singular angle, so the joints come out on the other branch.
+  joint crossing its singular angle, so the joints come out on the other branch;
+- "lead": the sweep's swing of the first joint begun ahead of the target, at full speed,
+  timed to be halfway round at the closest approach (``tracking.Lead``): near the lock a
+  first joint off the target costs little, so the swing is best made there, not after.
 
 Which is best depends on the passage, how fast and how near it goes, and where each
 leaves the joints against their limits: a sweep needs the first joint fast, and coming
@@ -16,8 +19,9 @@ over the target's predicted path (at its rate, as far as it turns AHEAD, each jo
 its goal within its speed and acceleration),
 and the usual way is left only for one clearly better (hysteresis: a noisy target does
 not dither between them), looked at again every RECHOOSE_S while the target is near the
-lock.  The rollouts are worked a few steps a control cycle (STEPS_PER_CYCLE), so no cycle
-takes much longer than another: a choice is made a few cycles after it was begun.
+lock.  The rollouts are worked a few steps a control cycle (STEPS_PER_SECOND of the
+loop's time), so no cycle takes much longer than another: a choice is made a few cycles
+after it was begun, in as much time at any loop rate.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from dataclasses import replace
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
-from gimbalctl.motion.tracking import WAYS, Setpoint, joint_goal
+from gimbalctl.motion.tracking import WAYS, Lead, Setpoint, Way, joint_goal
 from gimbalctl.orientation.quaternion import dot
 
 AHEAD = math.radians(60.0)  # a passage is rolled out as far as the target turns this much
@@ -35,13 +39,16 @@ HORIZON_S = (0.5, 8.0)  # ... in no less and no more time than these
 STEPS = 20  # a rollout's steps over that
 _CLOSE = 3  # steps either side of the closest approach, besides
 _CLOSEST_SPACING_S = 0.005  # ... at least this far apart
-_REFINE = 12  # thirds taken off to find the closest approach
+_REFINE = 20  # thirds taken off to find the closest approach (to 0.03 % of 2 steps)
 NEAR_LOCK = math.radians(30.0)  # a target predicted to come this near the lock is passing it
 RECHOOSE_S = 0.2  # how often the way is looked at again
-STEPS_PER_CYCLE = 4  # rollout steps worked in one control cycle
+STEPS_PER_SECOND = 400  # rollout steps worked per second of the loop's cycles (4 at 100 Hz)
 _BETTER = 0.6  # the way taken is left for one whose worst error is under this share of its own
 _MARGIN = math.radians(0.5)  # ... and this much less
 _SUBSTEPS = 5  # a joint's chase of its goal is worked out in this many steps of a rollout's
+_SWING = math.radians(90.0)  # a sweep that turns the first joint this far can be led
+_TRUSTED = math.radians(10.0)  # a prediction is trusted as long as its turning's change
+# (from one look to the next) carries the target less than this off it
 
 
 class Passage:
@@ -49,44 +56,108 @@ class Passage:
     rollouts under way to choose it again.  One per stream; ``way_at`` every cycle."""
 
     def __init__(self) -> None:
-        self.way = "usual"
+        self.way: Way = "usual"
         self._trials: list[_Rollout] = []
+        self._closest = 0.0  # when the target passes nearest the lock, as last rolled out
         self._next = -math.inf  # when the way is next looked at
+        self._seen: tuple[float, tuple[float, float, float]] | None = None  # (t, turning)
+        self._trusted = 0.0  # s ahead the prediction is trusted, as of the last look
 
     def way_at(self, model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
-               speeds: Joints, hold_tolerance: float, *, waits_at_limits: bool = True) -> str:
+               speeds: Joints, hold_tolerance: float, *, waits_at_limits: bool = True,
+               period: float = 0.01) -> Way:
         """The way to pass the lock at ``t``, the joints at ``near`` turning at ``speeds``;
-        the rollouts worked on by STEPS_PER_CYCLE steps (begun anew every RECHOOSE_S while
-        the target turns towards the lock: see the module's docstring)."""
+        the rollouts worked on for a cycle of ``period`` s, STEPS_PER_SECOND (begun anew
+        every RECHOOSE_S while the target turns towards the lock: see the module's
+        docstring)."""
         if not self._trials:
             if t < self._next:
                 return self.way
             self._next = t + RECHOOSE_S
             # rolled out past the prediction's cap, unless that is past already
             ahead = replace(setpoint.as_of(t), until=math.inf)
-            times = _times(model, ahead, t)
-            if times is None:
+            found = _times(model, ahead, t)
+            if found is None:
                 self.way = "usual"
                 return self.way
-            self._trials = [_Rollout(way, ahead, t, times, near, speeds) for way in WAYS]
+            times, self._closest = found
+            self._trust(ahead, t)
+            self._trials = [_Rollout(way, ahead, t, times, near, speeds)
+                            for way in WAYS if way != "lead"]
             return self.way  # (the times took this cycle's share: the rollouts begin next)
-        budget = STEPS_PER_CYCLE
+        budget = max(1, round(STEPS_PER_SECOND * period))
         for trial in self._trials:
             budget = trial.run(model, hold_tolerance, waits_at_limits, budget)
+        if budget > 0 and (lead := self._lead(model, t)) is not None:
+            self._trials.append(lead)  # the sweep known: its lead rolled out next
+            budget = lead.run(model, hold_tolerance, waits_at_limits, budget)
         if budget > 0:  # every rollout done
-            worst = {trial.way: trial.worst for trial in self._trials}
-            best = min(WAYS, key=worst.__getitem__)
-            if worst[best] <= _BETTER * worst[self.way] - _MARGIN:
-                self.way = best
+            worst = {_kind(trial.way): trial.worst for trial in self._trials}
+            ways = {_kind(trial.way): trial.way for trial in self._trials}
+            best = min(worst, key=worst.__getitem__)
+            now = _kind(self.way)
+            if worst[best] <= _BETTER * worst.get(now, math.inf) - _MARGIN:
+                self.way = ways[best]
+            elif now in ways and isinstance(self.way, Lead) and self.way.start > t:
+                self.way = ways[now]  # a lead not yet begun: timed anew
             self._trials = []
         return self.way
 
+    def _trust(self, setpoint: Setpoint, t: float) -> None:
+        """How far ahead the target's prediction is trusted, from how its turning changed
+        since the last look: a constant turning (a pass overhead) for as long as the
+        rollouts look, a wobble's for the moment its change takes to carry the target
+        _TRUSTED off (|Δω / Δt| τ² / 2); none at the first look."""
+        spin = setpoint.rate if setpoint.frame == "base" else setpoint.orientation.rotate(
+            setpoint.rate)
+        seen, self._seen = self._seen, (t, spin)
+        if seen is None or not 0.0 < t - seen[0] <= 1.0:
+            self._trusted = 0.0
+            return
+        change = [a - b for a, b in zip(spin, seen[1], strict=True)]
+        accel = math.sqrt(dot(change, change)) / (t - seen[0])
+        self._trusted = math.inf if accel == 0.0 else math.sqrt(2.0 * _TRUSTED / accel)
 
-def _times(model: GimbalModel, setpoint: Setpoint, t: float) -> list[float] | None:
+    def _lead(self, model: GimbalModel, t: float) -> _Rollout | None:
+        """The lead's rollout, once the sweep's is done and it swings the first joint
+        _SWING or more, begun ahead and ended within the time the prediction is trusted
+        (else None): from the joints' state at ``t``, the swing to where the sweep ends, at
+        full speed from rest, its middle at the closest approach; a lead already under way
+        goes on from where it is (its start kept)."""
+        if any(_kind(trial.way) == "lead" for trial in self._trials):
+            return None
+        sweep = next(trial for trial in self._trials if trial.way == "sweep")
+        if sweep.steps < sweep.left:
+            return None
+        first, joint = sweep.goal[0], model.joints[0]
+        turn = abs(first - sweep.start[0])
+        if turn < _SWING:
+            return None
+        if turn > joint.max_speed ** 2 / joint.max_accel:
+            swing = turn / joint.max_speed + joint.max_speed / joint.max_accel
+        else:
+            swing = 2.0 * math.sqrt(turn / joint.max_accel)
+        start = self._closest - 0.5 * swing
+        if isinstance(self.way, Lead) and self.way.start <= t:
+            start = self.way.start
+        elif not 0.0 <= start - sweep.t <= self._trusted - swing:
+            return None  # too late to lead (the closest approach is upon it), or too far
+        return _Rollout(Lead(start, first), sweep.setpoint, sweep.t, sweep.times,
+                        sweep.start, sweep.speeds)
+
+
+def _kind(way: Way) -> str:
+    """The name among WAYS of ``way``."""
+    return "lead" if isinstance(way, Lead) else way
+
+
+def _times(model: GimbalModel, setpoint: Setpoint, t: float
+           ) -> tuple[list[float], float] | None:
     """The times after ``t`` a passage is rolled out at: STEPS over the horizon and
     _CLOSE around the target's closest approach to the lock (a sweep's error peaks there,
-    briefly), spaced by the time the target takes to turn its own miss.  None when the
-    target is not turning, or does not come within NEAR_LOCK of the lock."""
+    briefly), spaced by the time the target takes to turn its own miss; and the time of
+    that closest approach.  None when the target is not turning, or does not come within
+    NEAR_LOCK of the lock."""
     spin = math.sqrt(dot(setpoint.rate, setpoint.rate))
     if spin == 0.0:
         return None
@@ -108,7 +179,7 @@ def _times(model: GimbalModel, setpoint: Setpoint, t: float) -> list[float] | No
     end = t + STEPS * step
     close = (closest + j * spacing for j in range(-_CLOSE, _CLOSE + 1))
     return sorted({t + k * step for k in range(1, STEPS + 1)}
-                  | {c for c in close if t < c < end})
+                  | {c for c in close if t < c < end}), closest
 
 
 class _Rollout:
@@ -116,9 +187,10 @@ class _Rollout:
     reach: each step's goal by that way, each joint chasing it within its speed and
     acceleration (``_chase``); ``worst``: the largest error (rad) on the way."""
 
-    def __init__(self, way: str, setpoint: Setpoint, t: float, times: list[float],
+    def __init__(self, way: Way, setpoint: Setpoint, t: float, times: list[float],
                  near: Joints, speeds: Joints) -> None:
         self.way, self.setpoint, self.t, self.times = way, setpoint, t, times
+        self.start, self.speeds = near, speeds
         self.state = list(zip(near, speeds, strict=True))
         self.goal = near
         self.steps = 0

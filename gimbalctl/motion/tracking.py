@@ -33,7 +33,22 @@ _STREAM_SPIN = math.radians(720.0)  # a turning read off a stream is at most thi
 _AHEAD_INTERVALS = 2.0  # a turning read off the stream is predicted this many intervals ahead
 _ZERO: tuple[float, float, float] = (0.0, 0.0, 0.0)
 THROUGH_BAND = math.radians(15.0)  # lock distance within which "through" holds the first joint
-WAYS = ("usual", "sweep", "through")  # how a target may pass the lock: see ``passage``
+WAYS = ("usual", "sweep", "through", "lead")  # how a target may pass the lock: see ``passage``
+
+
+@dataclass(frozen=True, slots=True)
+class Lead:
+    """The "lead" way past the lock: the first joint's swing round it begun ahead of the
+    target (``passage`` times it about the closest approach).  From ``start`` the first
+    joint heads for ``first`` as fast as it may, the others putting the camera as near
+    the target as that leaves them (``GimbalModel.held``); before, the usual rule."""
+
+    start: float
+    first: float
+
+
+Way = str | Lead
+"""How a target next to the lock is passed: one of WAYS, the lead as a Lead."""
 
 
 Vector = tuple[float, float, float]
@@ -215,13 +230,27 @@ def _waiting_at_the_limit(model: GimbalModel, target: Quaternion, solved: Joints
     return solved
 
 
+def _leading(way: Way, t: float) -> Lead | None:
+    """The lead under way at ``t``, if ``way`` is one."""
+    return way if isinstance(way, Lead) and t >= way.start else None
+
+
 def _solver(model: GimbalModel, setpoint: Setpoint, target: Quaternion, near: Joints,
-            hold_tolerance: float, waits_at_limits: bool, way: str
+            hold_tolerance: float, waits_at_limits: bool, way: Way, t: float
             ) -> Callable[[Quaternion, Joints], Joints]:
     """How ``target`` and those a moment from it are solved: near the joints given, with
     the passing allowance ``target`` has (see ``joint_goal``)."""
+    lead = _leading(way, t)
+    if lead is not None:
+        def led(target: Quaternion, near: Joints) -> Joints:
+            held = model.held(target, near)
+            if held is None:  # the others cannot follow from there: the exact solution
+                return model.solve(target, near, tolerance=hold_tolerance)
+            return lead.first, held[1], held[2]
+        return led
+    rule = way if isinstance(way, str) else "usual"
     allowance = _passing_allowance(model, target, near, math.sqrt(dot(setpoint.rate,
-                                                                      setpoint.rate)), way)
+                                                                      setpoint.rate)), rule)
     tolerance = max(hold_tolerance, allowance)
 
     def solved(target: Quaternion, near: Joints) -> Joints:
@@ -235,7 +264,7 @@ def _solver(model: GimbalModel, setpoint: Setpoint, target: Quaternion, near: Jo
 
 def joint_goal(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
                hold_tolerance: float, *, waits_at_limits: bool = True,
-               way: str = "usual") -> Joints:
+               way: Way = "usual") -> Joints:
     """The joints that put the camera on ``setpoint`` at ``t``, solved near ``near`` (the
     commanded joints), so the joints never flip.  UnreachableError when outside the
     limits.  ``waits_at_limits``: a target just past the first joint's limit is waited for
@@ -244,22 +273,24 @@ def joint_goal(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
     setpoint = setpoint.as_of(t)
     target = setpoint.at(t)
     return _solver(model, setpoint, target, near, hold_tolerance, waits_at_limits,
-                   way)(target, near)
+                   way, t)(target, near)
 
 
 def joint_target(model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
                  hold_tolerance: float, *, waits_at_limits: bool = True,
-                 way: str = "usual") -> tuple[Joints, Joints]:
+                 way: Way = "usual") -> tuple[Joints, Joints]:
     """``joint_goal`` and the joints' velocity there: the solver's change over a short
-    look-ahead, the joints' share of the setpoint's own turning."""
+    look-ahead, the joints' share of the setpoint's own turning (on a lead, with the
+    first joint where it is: its swing is the chase's)."""
     setpoint = setpoint.as_of(t)
     target = setpoint.at(t)
-    solved = _solver(model, setpoint, target, near, hold_tolerance, waits_at_limits, way)
+    solved = _solver(model, setpoint, target, near, hold_tolerance, waits_at_limits, way, t)
     position = solved(target, near)
     if setpoint.rate == _ZERO:
         return position, _ZERO
     try:
-        ahead = solved(setpoint.at(t + _LOOKAHEAD), position)
+        ahead = solved(setpoint.at(t + _LOOKAHEAD),
+                       near if _leading(way, t) is not None else position)
     except UnreachableError:
         return position, _ZERO  # about to meet a limit: arrive there at rest
     return position, ((ahead[0] - position[0]) / _LOOKAHEAD,

@@ -28,10 +28,12 @@ def test_a_rollout_looks_at_the_closest_approach(miss: float, speed: float, head
     path, spin, _ = crossing(miss, speed, heading, roll)
     closest = math.radians(25.0) / math.radians(speed)  # 25° before the lock at the start
     now = gone * closest
-    times = passage._times(MODEL, Setpoint.make(path(now), spin, "base", now, 1.0), now)
-    if times is None:  # the lock more than NEAR_LOCK away over the whole horizon
+    found = passage._times(MODEL, Setpoint.make(path(now), spin, "base", now, 1.0), now)
+    if found is None:  # the lock more than NEAR_LOCK away over the whole horizon
         assert math.radians(25.0) * (1 - gone) > passage.NEAR_LOCK
         return
+    times, when = found
+    assert when == pytest.approx(closest, abs=2e-3 * max(closest, 1.0))
     assert times == sorted(times) and times[0] > now
     nearest = min(times, key=lambda t: abs(t - closest))
     assert nearest == pytest.approx(closest, abs=2e-3 * max(closest, 1.0))

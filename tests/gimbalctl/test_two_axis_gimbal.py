@@ -116,11 +116,11 @@ def test_a_roll_jog_moves_nothing_but_the_residual(head: Gimbal) -> None:
     assert math.degrees(head.status().roll_residual) == pytest.approx(15.0, abs=0.2)
 
 
-def test_a_pass_through_the_zenith_goes_over_the_top_without_a_flip() -> None:
+def test_a_pass_through_the_zenith_is_followed_without_a_flip() -> None:
     """A target crossing the zenith from ahead to 10° past it at 30°/s, streamed at 20 Hz,
-    then held: the XL430 head (tilt to -110°) ends over the top, on the target, and no
-    joint ever turns faster than its limit allows (no flip of the pan through the
-    keyhole, where it is undefined)."""
+    then held: no joint ever turns faster than its limit allows (no flip of the pan
+    through the keyhole, where it is undefined), the pan turns one way only (round the
+    keyhole, or not at all: over the top), and the head ends on the target."""
     gimbal, _ = open_sim(config=load_config(CONFIGS / "pan-tilt-xl430.toml"))
     rate, end = R(30.0), 2.0  # from 40° to 100° above the horizon ahead
 
@@ -131,15 +131,17 @@ def test_a_pass_through_the_zenith_goes_over_the_top_without_a_flip() -> None:
         gimbal.goto(path(0.0))
         limits = [j.max_speed for j in gimbal.model.joints[:2]]
         t0, last = gimbal.clock.monotonic(), gimbal.joints
+        turns = []
         while (t := gimbal.clock.monotonic() - t0) < end + 2.0:
             gimbal.follow(path(t))
             gimbal.step(0.05)
             joints, dt = gimbal.joints, gimbal.clock.monotonic() - t0 - t
             for k in range(2):
                 assert abs(joints[k] - last[k]) <= limits[k] * dt * 1.05 + R(0.2)
+            turns.append(joints[0] - last[0])
             last = joints
-        pan, tilt = (math.degrees(a) for a in gimbal.joints[:2])
-        assert abs(math.remainder(pan, 360.0)) < 1.0 and tilt == pytest.approx(-100.0, abs=0.5)
+        way = math.copysign(1.0, sum(turns))
+        assert sum(-t * way for t in turns if t * way < 0) < R(1.0)  # never back
         assert apart(optical(gimbal.orientation), optical(path(end))) < 0.5
 
 

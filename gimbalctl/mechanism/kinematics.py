@@ -495,7 +495,8 @@ class GimbalModel:
         distance to the lock, so the family is usable within a Δ that keeps
         that error inside ``tolerance``.  From that stretch take: a1 held at its
         current angle, a3 held, the coupled change shared between them in
-        proportion to their speeds (the fastest move) each way round, and each
+        proportion to their speeds (the fastest move; on a head the free roll takes it
+        all, the pan held) each way round, and each
         outer joint at either limit (where the limits cut the family).
         """
         seq = self.sequence
@@ -503,7 +504,7 @@ class GimbalModel:
         s = seq.coupling[0] if toward_first else seq.coupling[1]
         coupled = a1 + s * a3
         v1, v3 = self.joints[0].max_speed, self.joints[2].max_speed
-        share = v1 / (v1 + v3)
+        share = v1 / (v1 + v3) if self.driven == 3 else 0.0  # a head's free roll takes all
         change = _wrap(coupled - (c1 + s * c3))
         other_way = change - math.copysign(_TWO_PI, change)
         # (A hair inside the allowance, so rounding cannot carry a point past it.)

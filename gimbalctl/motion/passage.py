@@ -31,7 +31,7 @@ from dataclasses import replace
 
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel, Joints
-from gimbalctl.motion.tracking import WAYS, Lead, Setpoint, Way, joint_goal
+from gimbalctl.motion.tracking import WAYS, Lead, Setpoint, Vector, Way, joint_goal
 from gimbalctl.orientation.quaternion import dot
 
 AHEAD = math.radians(60.0)  # a passage is rolled out as far as the target turns this much
@@ -48,7 +48,9 @@ _MARGIN = math.radians(0.5)  # ... and this much less
 _SUBSTEPS = 5  # a joint's chase of its goal is worked out in this many steps of a rollout's
 _SWING = math.radians(90.0)  # a sweep that turns the first joint this far can be led
 _TRUSTED = math.radians(10.0)  # a prediction is trusted as long as its turning's change
-# (from one look to the next) carries the target less than this off it
+# (over the last _WATCH_S or more) carries the target less than this off it
+_WATCH_S = 0.1  # the target's turning is noted this often
+_WINDOW_S = 0.5  # ... and kept this long
 
 
 class Passage:
@@ -60,7 +62,9 @@ class Passage:
         self._trials: list[_Rollout] = []
         self._closest = 0.0  # when the target passes nearest the lock, as last rolled out
         self._next = -math.inf  # when the way is next looked at
-        self._seen: tuple[float, tuple[float, float, float]] | None = None  # (t, turning)
+        # The target's turning (base frame) as seen, (t, turning), _WATCH_S apart over the
+        # last _WINDOW_S, oldest first.
+        self._seen: list[tuple[float, Vector]] = []
         self._trusted = 0.0  # s ahead the prediction is trusted, as of the last look
 
     def way_at(self, model: GimbalModel, setpoint: Setpoint, t: float, near: Joints,
@@ -70,6 +74,7 @@ class Passage:
         the rollouts worked on for a cycle of ``period`` s, STEPS_PER_SECOND (begun anew
         every RECHOOSE_S while the target turns towards the lock: see the module's
         docstring)."""
+        self._watch(setpoint, t)
         if not self._trials:
             if t < self._next:
                 return self.way
@@ -81,7 +86,6 @@ class Passage:
                 self.way = "usual"
                 return self.way
             times, self._closest = found
-            self._trust(ahead, t)
             self._trials = [_Rollout(way, ahead, t, times, near, speeds)
                             for way in WAYS if way != "lead"]
             return self.way  # (the times took this cycle's share: the rollouts begin next)
@@ -92,8 +96,10 @@ class Passage:
             self._trials.append(lead)  # the sweep known: its lead rolled out next
             budget = lead.run(model, hold_tolerance, waits_at_limits, budget)
         if budget > 0:  # every rollout done
-            worst = {_kind(trial.way): trial.worst for trial in self._trials}
+            self._trust(t)
             ways = {_kind(trial.way): trial.way for trial in self._trials}
+            worst = {_kind(trial.way): trial.worst for trial in self._trials
+                     if not self._untrusted(trial.way, t)}
             best = min(worst, key=worst.__getitem__)
             now = _kind(self.way)
             if worst[best] <= _BETTER * worst.get(now, math.inf) - _MARGIN:
@@ -103,27 +109,51 @@ class Passage:
             self._trials = []
         return self.way
 
-    def _trust(self, setpoint: Setpoint, t: float) -> None:
-        """How far ahead the target's prediction is trusted, from how its turning changed
-        since the last look: a constant turning (a pass overhead) for as long as the
-        rollouts look, a wobble's for the moment its change takes to carry the target
-        _TRUSTED off (|Δω / Δt| τ² / 2); none at the first look."""
-        spin = setpoint.rate if setpoint.frame == "base" else setpoint.orientation.rotate(
-            setpoint.rate)
-        seen, self._seen = self._seen, (t, spin)
-        if seen is None or not 0.0 < t - seen[0] <= 1.0:
+    def _watch(self, setpoint: Setpoint, t: float) -> None:
+        """Note the target's turning (base frame) at ``t``, every _WATCH_S, while it turns
+        (a stream not yet read as turning says nothing of how it will)."""
+        seen = self._seen
+        if seen and t - seen[-1][0] < _WATCH_S:
+            return
+        now = setpoint.as_of(t)
+        if now.rate == (0.0, 0.0, 0.0):
+            return
+        seen.append((t, now.rate if now.frame == "base" else now.at(t).rotate(now.rate)))
+        while t - seen[0][0] > _WINDOW_S:
+            del seen[0]
+
+    def _trust(self, t: float) -> None:
+        """How far ahead the target's prediction is trusted at ``t``, from how its turning
+        changed over the last _WINDOW_S (the most, from any turning seen to the last): a
+        constant turning (a pass overhead) for as long as the rollouts look, a wobble's
+        for the moment its change takes to carry the target _TRUSTED off
+        (|Δω / Δt| τ² / 2); none without two turnings seen."""
+        seen = self._seen
+        if len(seen) < 2 or t - seen[-1][0] > _WATCH_S:
             self._trusted = 0.0
             return
-        change = [a - b for a, b in zip(spin, seen[1], strict=True)]
-        accel = math.sqrt(dot(change, change)) / (t - seen[0])
+        last, spin = seen[-1]
+        accel = 0.0
+        for when, before in seen[:-1]:
+            change = [a - b for a, b in zip(spin, before, strict=True)]
+            accel = max(accel, math.sqrt(dot(change, change)) / (last - when))
         self._trusted = math.inf if accel == 0.0 else math.sqrt(2.0 * _TRUSTED / accel)
+
+    def _untrusted(self, way: Way, t: float) -> bool:
+        """Whether ``way`` is a lead not yet under way at ``t`` that would end beyond the
+        time the prediction is trusted for (a lead under way goes on)."""
+        if not isinstance(way, Lead) or (isinstance(self.way, Lead)
+                                         and self.way.start <= t):
+            return False
+        return way.end - t > self._trusted
 
     def _lead(self, model: GimbalModel, t: float) -> _Rollout | None:
         """The lead's rollout, once the sweep's is done and it swings the first joint
-        _SWING or more, begun ahead and ended within the time the prediction is trusted
-        (else None): from the joints' state at ``t``, the swing to where the sweep ends, at
-        full speed from rest, its middle at the closest approach; a lead already under way
-        goes on from where it is (its start kept)."""
+        _SWING or more (else None): from the joints' state the rollouts began at, the swing
+        to where the sweep ends, at full speed from rest, its middle at the closest
+        approach (or at once, where that is late); a lead already under way goes on from
+        where it is (its start kept).  It is weighed only while the prediction is trusted
+        as far as its end (``_untrusted``)."""
         if any(_kind(trial.way) == "lead" for trial in self._trials):
             return None
         sweep = next(trial for trial in self._trials if trial.way == "sweep")
@@ -137,13 +167,12 @@ class Passage:
             swing = turn / joint.max_speed + joint.max_speed / joint.max_accel
         else:
             swing = 2.0 * math.sqrt(turn / joint.max_accel)
-        start = self._closest - 0.5 * swing
+        # Its middle at the closest approach, or at once where that is late already.
+        start = max(self._closest - 0.5 * swing, sweep.t)
         if isinstance(self.way, Lead) and self.way.start <= t:
             start = self.way.start
-        elif not 0.0 <= start - sweep.t <= self._trusted - swing:
-            return None  # too late to lead (the closest approach is upon it), or too far
-        return _Rollout(Lead(start, first), sweep.setpoint, sweep.t, sweep.times,
-                        sweep.start, sweep.speeds)
+        return _Rollout(Lead(start, first, start + swing), sweep.setpoint, sweep.t,
+                        sweep.times, sweep.start, sweep.speeds)
 
 
 def _kind(way: Way) -> str:

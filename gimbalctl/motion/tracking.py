@@ -45,6 +45,7 @@ class Lead:
 
     start: float
     first: float
+    end: float  # when the swing is done, at full speed from rest
 
 
 Way = str | Lead

@@ -90,6 +90,13 @@ def test_the_page_loads_clean_and_shows_what_the_api_reports(serve: Serve, page:
     lock = float(page.find_element("id", "lock").get_attribute("value"))
     assert lock == pytest.approx(record["lock_distance_deg"], abs=0.01)
     assert page.find_element("id", "lock-warning").is_displayed() is False
+    pointing = record["pointing_deg"]
+    assert near(shown_numbers(page, "pointing"), [pointing["azimuth"], pointing["elevation"]],
+                0.01)
+    assert page.find_element("id", "residual-row").is_displayed() is False  # it can roll
+    assert page.find_element("id", "lock-name").text == "gimbal lock"
+    assert page.find_element("id", "stabilise-axes").text == ", ".join(
+        f"{axis} {mode}" for axis, mode in record["stabilise_axes"].items())
     rows = page.execute_script(  # in one go: the rows are redrawn at every status
         "return [...document.querySelectorAll('#servo-rows tr')].map(r => r.innerText)")
     assert [r.split()[:2] for r in rows] == [[str(s["servo_id"]), s["axis"]]
@@ -269,7 +276,7 @@ def test_a_stop_wins_over_the_held_stick(serve: Serve, page: Any) -> None:
     ActionChains(page).release().perform()
 
 
-def _pixels(page: Any, element_id: str) -> Any:
+def pixels(page: Any, element_id: str) -> Any:
     import matplotlib.image
 
     png = page.find_element("id", element_id).screenshot_as_png
@@ -283,13 +290,13 @@ def _changed(before: Any, after: Any) -> float:
 
 
 def test_the_3d_view_turns_with_the_gimbal(serve: Serve, page: Any) -> None:
-    before = _pixels(page, "scene")
+    before = pixels(page, "scene")
     serve.move(joints=[60, -30, 20])
     wait_for(lambda: near(shown_numbers(page, "joints"), [60, -30, 20], 0.2), "the new pose")
-    assert _changed(before, _pixels(page, "scene")) > 0.02  # the drawing moved, not a pixel
+    assert _changed(before, pixels(page, "scene")) > 0.02  # the drawing moved, not a pixel
 
 
-def _drawn_in(picture: Any, rgb: tuple[int, int, int]) -> int:
+def drawn_in(picture: Any, rgb: tuple[int, int, int]) -> int:
     """How many pixels of ``picture`` are drawn in colour ``rgb``."""
     return int((abs(picture[..., :3] - [c / 255 for c in rgb]).sum(axis=-1) < 0.08).sum())
 
@@ -298,19 +305,20 @@ def test_the_plot_draws_the_measured_joints(serve: Serve, page: Any) -> None:
     labels = [e.text for e in page.find_elements("css selector", "#plot .u-legend .u-label")]
     assert {"pan measured", "tilt measured", "roll measured"} <= set(labels)
     pan, tilt = (217, 72, 15), (47, 158, 68)  # their lines' colours
-    before = _pixels(page, "plot")  # a fresh page at home: roll's line hides the others
+    before = pixels(page, "plot")  # a fresh page at home: roll's line hides the others
     serve.move(joints=[-50, 30, 0])
     time.sleep(0.5)  # a redraw or two
-    after = _pixels(page, "plot")
-    assert _drawn_in(after, pan) > _drawn_in(before, pan) + 100
-    assert _drawn_in(after, tilt) > _drawn_in(before, tilt) + 100
+    after = pixels(page, "plot")
+    assert drawn_in(after, pan) > drawn_in(before, pan) + 100
+    assert drawn_in(after, tilt) > drawn_in(before, tilt) + 100
 
 
-def _drawn_camera_frame(page: Any, record: dict[str, Any]) -> Any:
-    """The camera frame the 3-D view draws for ``record``'s sequence and joints."""
+def drawn_camera_frame(page: Any, record: dict[str, Any]) -> Any:
+    """The camera frame the 3-D view draws for ``record``'s sequence and joints (the
+    last joint's: a pan-tilt head's second)."""
     return page.execute_async_script(
         "const [sequence, joints, done] = arguments;"
-        "import('./view3d.js').then(m => done(m.linkFrames(sequence, joints)[2]));",
+        "import('./view3d.js').then(m => done(m.linkFrames(sequence, joints).at(-1)));",
         record["sequence"], [math.radians(v) for v in record["joints_deg"].values()])
 
 
@@ -325,7 +333,7 @@ def test_the_3d_view_draws_the_orientation_serve_reports(browser: Any, tmp_path:
         server.move(joints=[30, 20, 25])
         record = server.status()
         open_panel(browser, server.url)
-        drawn = _drawn_camera_frame(browser, record)
+        drawn = drawn_camera_frame(browser, record)
         expected = Quaternion(*record["quaternion"]).as_matrix()
         assert max(abs(drawn[i][j] - expected[i][j]) for i in range(3) for j in range(3)) < 1e-3
     finally:

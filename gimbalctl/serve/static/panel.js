@@ -80,14 +80,26 @@ function showStatus(status) {
   $("sequence").textContent = status.sequence;
   $("euler").textContent = `${fixed(status.euler_deg, 2)} °`;
   $("joints").textContent = names.map((n, i) => `${n} ${joints[i].toFixed(2)}°`).join("  ");
+  const { azimuth, elevation } = status.pointing_deg;
+  $("pointing").textContent = `${fixed([azimuth, elevation], 2)} °`;
+  // A pan-tilt head: two joints, no roll to give; its lock is the keyhole (pan undefined).
+  const head = names.length === 2;
+  $("residual-row").hidden = !head;
+  $("roll-residual").textContent = `${status.roll_residual_deg.toFixed(2)}°`;
+  $("roll-keys").hidden = head;
   $("stabilise").textContent = status.stabilise;
+  $("stabilise-axes").textContent = Object.entries(status.stabilise_axes)
+    .map(([axis, mode]) => `${axis} ${mode}`).join(", ") || "–";
   $("earth").textContent = status.earth ? `${fixed(status.earth.euler_deg, 2)} °` : "–";
   const lock = status.lock_distance_deg;
+  const where = head ? "the keyhole" : "gimbal lock";
   $("lock").value = lock;
+  $("lock-name").textContent = where;
   $("lock-text").textContent = `${lock.toFixed(1)}°`;
   const warning = $("lock-warning");
   warning.hidden = lock >= LOCK_WARN_DEG;
-  warning.textContent = `near gimbal lock: ${lock.toFixed(1)}° away, the joints turn fast here`;
+  warning.textContent = `near ${where}: ${lock.toFixed(1)}° away, the `
+    + `${head ? "pan turns" : "joints turn"} fast here`;
   view.show(status.sequence, joints.map((d) => (d * Math.PI) / 180));
   showServos(status.servos);
 }
@@ -149,7 +161,7 @@ const joystick = new Joystick($("joystick"), $("knob"), {
     // pan about the base's up axis (the horizon stays level), tilt about the camera's left
     const names = Object.keys(latest.joints_deg);
     const joints = names.map((n) => (latest.joints_deg[n] * Math.PI) / 180);
-    const left = apply(linkFrames(latest.sequence, joints)[2], [0, 1, 0]);
+    const left = apply(linkFrames(latest.sequence, joints).at(-1), [0, 1, 0]);
     const rate = left.map((v, i) => -tilt * top * v + (i === 2 ? -pan * top : 0));
     stream.rate(rate, "base");
   },

@@ -1,5 +1,5 @@
-// A live 3-D drawing of the mechanism on a 2-D canvas: base, the three joints in the
-// config's axis order, the camera and its field of view. Canvas 2-D rather than WebGL,
+// A live 3-D drawing of the mechanism on a 2-D canvas: base, the joints in the config's
+// axis order (three, or a pan-tilt head's two), the camera and its field of view. Canvas 2-D rather than WebGL,
 // so it draws the same on any phone, in a headless browser and without a GPU.
 // Frames are REP-103 (x forward, y left, z up); a joint turns right-handed about its axis.
 
@@ -29,11 +29,14 @@ export function apply(m, v) {
 const add = (a, b) => a.map((v, i) => v + b[i]);
 const scale = (a, k) => a.map((v) => v * k);
 
-/** Each joint's frame (base to camera) for `sequence` ("ZYX") and `joints` (radians). */
+/**
+ * Each joint's frame (base to camera) for `sequence` ("ZYX") and `joints` (radians): one
+ * per joint given, so the last is the camera's (a pan-tilt head's two: no roll).
+ */
 export function linkFrames(sequence, joints) {
   const frames = [];
   let m = rotation(UNIT.z, 0);
-  for (let i = 0; i < 3; i += 1) {
+  for (let i = 0; i < joints.length; i += 1) {
     m = multiply(m, rotation(UNIT[sequence[i].toLowerCase()], joints[i]));
     frames.push(m);
   }
@@ -50,7 +53,7 @@ export class MechanismView {
     this.orbitOnDrag();
   }
 
-  /** Draw the mechanism for `sequence` and `joints` (radians, base to camera). */
+  /** Draw the mechanism for `sequence` and `joints` (radians, base to camera; a ring each). */
   show(sequence, joints) {
     this.state = { sequence, joints };
     this.draw();
@@ -127,7 +130,7 @@ export class MechanismView {
       const parent = i ? frames[i - 1] : rotation(UNIT.z, 0);
       this.ring(pivot, parent, sequence[i].toLowerCase(), 0.75 - 0.17 * i, JOINT_COLOURS[i]);
     });
-    this.drawCamera(pivot, frames[2]);
+    this.drawCamera(pivot, frames[frames.length - 1]);
   }
 
   drawGround() {

@@ -151,12 +151,12 @@ def limits(axes: Sequence[AxisConfig]) -> dict[str, float]:
     its range is mirrored."""
     out = {f"{name}_{end}": math.nan for name in ("roll", "pitch", "yaw")
            for end in ("min", "max")}
-    if len(axes) == 2:
-        out["roll_min"] = out["roll_max"] = 0.0
     for axis in axes:
         name, sign = {"x": ("roll", 1), "y": ("pitch", -1), "z": ("yaw", -1)}[axis.axis]
         lo, hi = sorted((sign * math.radians(axis.min_deg), sign * math.radians(axis.max_deg)))
         out[f"{name}_min"], out[f"{name}_max"] = lo, hi
+    if len(axes) == 2:  # (whatever its joints: the roll about the optical axis is free)
+        out["roll_min"] = out["roll_max"] = 0.0
     return out
 
 

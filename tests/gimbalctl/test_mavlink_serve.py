@@ -25,7 +25,7 @@ import pytest
 from pymavlink import mavutil
 
 from firmware_sim.clock import GatedClock
-from gimbalctl import default_config
+from gimbalctl import GimbalConfig, default_config
 from gimbalctl.config.rig import MavlinkConfig
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import ServeController
@@ -133,10 +133,12 @@ class Rig:
 
 @contextmanager
 def mavlink_rig(home: tuple[float, float, float] | None = None,
-                component: int = GIMBAL) -> Iterator[Rig]:
+                component: int = GIMBAL, config: GimbalConfig | None = None) -> Iterator[Rig]:
+    """A stepped serve of ``config`` (the built-in gimbal's by default) speaking MAVLink
+    to a peer, once its first HEARTBEAT has come."""
     port = free_udp_port()
     settings = MavlinkConfig(f"udpout:127.0.0.1:{port}", component_id=component, home=home)
-    with running_controller(replace(default_config(), mavlink=settings),
+    with running_controller(replace(config or default_config(), mavlink=settings),
                             stepped=True) as controller:
         peer = Peer(port, clock=gated(controller))
         endpoint = MavlinkEndpoint(controller, settings)

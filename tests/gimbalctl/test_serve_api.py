@@ -23,6 +23,7 @@ import pytest
 from aiohttp import WSMsgType
 from aiohttp.test_utils import TestClient, TestServer
 
+from gimbalctl import GimbalConfig
 from gimbalctl.serve.api import PLANNER, make_app
 from gimbalctl.serve.controller import ServeController
 
@@ -45,9 +46,11 @@ async def api(controller: ServeController) -> AsyncIterator[Client]:
         yield client
 
 
-def run(test: Callable[[ServeController, Client], Awaitable[None]]) -> None:
-    """Run an async test against a fresh controller, on stepped time, and API."""
-    with running_controller(stepped=True) as controller:
+def run(test: Callable[[ServeController, Client], Awaitable[None]],
+        config: GimbalConfig | None = None) -> None:
+    """Run an async test against a fresh controller (of ``config``, by default the
+    built-in gimbal's), on stepped time, and API."""
+    with running_controller(config, stepped=True) as controller:
         async def main() -> None:
             async with api(controller) as client:
                 await test(controller, client)

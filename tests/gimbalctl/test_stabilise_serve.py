@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 from typing import Any
 
 import pytest
@@ -33,7 +34,7 @@ NAN = math.nan
 
 def earth_error_deg(controller: ServeController, base: Quaternion) -> float:
     """How far the camera of the last cycle is from level, on ``base``."""
-    camera = controller.model.forward(controller.pose.joints)
+    camera = controller.model.camera(controller.pose.joints)
     return math.degrees((base * camera).angle_to(Quaternion.identity()))
 
 
@@ -104,11 +105,14 @@ def test_bad_feed_input_is_refused_in_words(route: str, body: dict[str, Any],
 def autopilot_flies(rig: Rig, seconds: float, *, source: tuple[int, int] = (1, 1),
                     estimator: int = 1, hz: float = 25.0, delay: float = 0.0,
                     declared: bool = True, motion: BaseMotion | None = None,
-                    flags: int = 0) -> list[float]:
+                    flags: int = 0,
+                    error: Callable[[ServeController, Quaternion], float] = earth_error_deg,
+                    ) -> list[float]:
     """The autopilot streams a vehicle's attitude (NED <- FRD, at ``hz``, each of ``delay``
     s before, the delay ``declared`` or not): ``motion``, by default rolling and pitching
     ±10° at 1 Hz.  First a level, ahead PITCHYAW command with ``flags``.  The camera's
-    error from level and north (in the earth frame) each sample after the first second."""
+    ``error`` on the base's attitude (by default from level and north, in the earth frame)
+    each sample after the first second."""
     motion = motion or wobble(roll_deg=10, pitch_deg=10, hz=1.0)
     level = rig.peer.command(ML.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 0, NAN, NAN, flags, 0,
                              GIMBAL)  # a command: the gimbal holds (the feed alone never
@@ -122,7 +126,7 @@ def autopilot_flies(rig: Rig, seconds: float, *, source: tuple[int, int] = (1, 1
                         delay_us=round(delay * 1e6) if declared else 0)
         sync(rig)
         if t > 1.0:
-            errors.append(earth_error_deg(rig.controller, motion.at(rig.controller.pose.t - t0)))
+            errors.append(error(rig.controller, motion.at(rig.controller.pose.t - t0)))
         pass_time(rig.controller, max(0.0, t0 + t + 1.0 / hz - clock.monotonic()))
     return errors
 

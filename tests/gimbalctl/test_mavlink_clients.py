@@ -49,7 +49,7 @@ from typing import IO, Any, TypeVar
 import pytest
 from pymavlink import mavutil
 
-from gimbalctl import default_config
+from gimbalctl import GimbalConfig, default_config, load_config
 from gimbalctl.config.rig import MavlinkConfig, config_to_toml
 from gimbalctl.serve.client import ServeClient
 from gimbalctl.serve.locate import RunningServe, socket_path
@@ -65,7 +65,7 @@ else:
 
 T = TypeVar("T")
 NAN = math.nan
-Joints = tuple[float, float, float]  # pan, tilt, roll in degrees
+Joints = tuple[float, ...]  # pan, tilt, roll in degrees (pan, tilt on a pan-tilt head)
 
 TIMEOUT_S = 30.0  # the longest any condition is waited for (a busy 2-core machine)
 # A move ends when every joint is within the config's control.tolerance_deg (0.5°) of its
@@ -139,8 +139,7 @@ class Serve:
     def joints(self) -> Joints:
         """The joints measured at the serve's last control cycle, degrees."""
         record = self.client.request("GET", "/api/status", timeout=TIMEOUT_S)
-        pan, tilt, roll = (float(record["joints_deg"][axis]) for axis in ("pan", "tilt", "roll"))
-        return pan, tilt, roll
+        return tuple(float(v) for v in record["joints_deg"].values())
 
     def wait_ready(self) -> None:
         """Until the serve has printed its ready line (its API and MAVLink are up)."""
@@ -198,16 +197,17 @@ def environment(folder: Path, runtime: Path) -> dict[str, str]:
 
 
 @contextlib.contextmanager
-def serving(folder: Path, env: dict[str, str],
-            *rigs: tuple[str, MavlinkConfig]) -> Iterator[list[Serve]]:
-    """A serve of the built-in gimbal for each (name, [mavlink] table), started side by
-    side (each takes about a second to start); all stopped afterwards, however it went."""
+def serving(folder: Path, env: dict[str, str], *rigs: tuple[str, MavlinkConfig],
+            rig: GimbalConfig | None = None) -> Iterator[list[Serve]]:
+    """A serve of the built-in gimbal (or ``rig``) for each (name, [mavlink] table), started
+    side by side (each takes about a second to start); all stopped afterwards, however it
+    went."""
     started: list[Serve] = []
     logs: list[IO[str]] = []
     try:
         for name, mavlink in rigs:
             config = folder / f"{name}.toml"
-            config.write_text(config_to_toml(replace(default_config(), mavlink=mavlink)))
+            config.write_text(config_to_toml(replace(rig or default_config(), mavlink=mavlink)))
             port = f"sim://{name}?timing=none"
             log = folder / f"{name}.log"
             logs.append(log.open("w"))
@@ -257,16 +257,24 @@ class MavsdkRig:
 def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[MavsdkRig]:
     """One serve (sending to MAVSDK, as ``udpout`` to a ground station) and MAVSDK as a
     ground station listening for it, with the gimbal discovered."""
+    with mavsdk_rig(tmp_path_factory.mktemp("mavsdk")) as found:
+        yield found
+
+
+@contextlib.contextmanager
+def mavsdk_rig(folder: Path, config: GimbalConfig | None = None) -> Iterator[MavsdkRig]:
+    """A serve of ``config`` (the built-in gimbal's by default) and MAVSDK listening for it,
+    with the gimbal discovered (skipped where MAVSDK cannot be loaded)."""
     if NO_MAVSDK is not None:
         pytest.skip(NO_MAVSDK)
-    folder = tmp_path_factory.mktemp("mavsdk")
     runtime = Path(tempfile.mkdtemp(prefix="gimbalctl-rt-"))  # short: sockets' paths are
     try:                                                      # at most 108 bytes
         port = free_udp_port()
         mavlink = MavlinkConfig(f"udpout:127.0.0.1:{port}", home=HOME)
         configuration = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         ids = (configuration.system_id, configuration.component_id)
-        with (serving(folder, environment(folder, runtime), ("mavsdk", mavlink)) as (serve,),
+        with (serving(folder, environment(folder, runtime), ("mavsdk", mavlink),
+                      rig=config) as (serve,),
               Mavsdk(configuration) as ground):
             result = ground.add_any_connection(f"udpin://127.0.0.1:{port}")
             assert result == ConnectionResult.SUCCESS, result
@@ -298,6 +306,23 @@ def test_mavsdk_finds_the_gimbal_and_takes_then_releases_control(rig: MavsdkRig)
                       == ControlMode.NONE and s, "control released in GIMBAL_MANAGER_STATUS")
     assert (status.sysid_primary_control, status.compid_primary_control) == (0, 0)
     assert (status.sysid_secondary_control, status.compid_secondary_control) == (0, 0)
+
+
+def test_mavsdk_finds_a_pan_tilt_head_and_points_its_optical_axis(tmp_path: Path) -> None:
+    """The XL430 head: MAVSDK discovers it; a streamed attitude that rolls 5° as well pans
+    and tilts it, the roll residual in the status, and MAVSDK reads back the attitude the
+    camera has: no roll."""
+    head = load_config(Path(__file__).resolve().parents[2] / "configs/pan-tilt-xl430.toml")
+    with mavsdk_rig(tmp_path, head) as found:
+        (item,) = found.gimbal.gimbal_list().gimbals
+        assert item.model_name == head.name
+        found.gimbal.set_angles(found.gimbal_id, 5.0, 20.0, -30.0, GimbalMode.YAW_FOLLOW,
+                                SendMode.STREAM)
+        assert found.serve.still_at(joints_for(20.0, -30.0)[:2]) == pytest.approx(
+            (30.0, -20.0), abs=TOLERANCE_DEG)
+        record = found.serve.client.request("GET", "/api/status", timeout=TIMEOUT_S)
+        assert record["roll_residual_deg"] == pytest.approx(5.0, abs=TOLERANCE_DEG)
+        assert_mavsdk_reads(found, 20.0, -30.0, roll=0.0)
 
 
 def assert_mavsdk_reads(rig: MavsdkRig, pitch: float, yaw: float, roll: float = 0.0) -> None:

@@ -210,9 +210,6 @@ def test_the_shipped_heads_reach_the_zenith_and_refuse_past_their_limits(path: s
         assert info.value.axis == "tilt"
 
 
-@pytest.mark.xfail(strict=True, reason="next to the lock the solver shares the coupled turn "
-                   "by speed, and the free roll is only 20x as fast: the pan takes 5° of the "
-                   "90° here, where holding it costs the head nothing")
 def test_next_to_the_keyhole_an_allowance_holds_the_pan() -> None:
     """0.01° from the zenith, a target a quarter turn round in azimuth: pointing it exactly
     swings the pan 90°; with an allowance (as the planner and tracker give) the pan stays

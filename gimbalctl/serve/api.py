@@ -424,9 +424,9 @@ class Api:
 
     def _goals(self, pose: Pose) -> dict[str, Any]:
         """The goals last written and how far the camera is from where they point (on a
-        head, as the camera can be: the roll it cannot give left out of both)."""
+        head, its optical axis from theirs: ``GimbalModel.miss``, as ``--record`` says)."""
         model = self.controller.model
-        error = model.camera(pose.goals).angle_to(model.camera(pose.joints))
+        error = model.miss(pose.joints, model.forward(pose.goals))
         return {"goal_deg": degrees_by_name(model.names, pose.goals),
                 "orientation_error_deg": round(math.degrees(error), 4)}
 

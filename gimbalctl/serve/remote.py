@@ -234,7 +234,7 @@ class RemoteGimbal:
     def tracking_error(self) -> float | None:
         if not self.following or self._setpoint is None:
             return None
-        return self._setpoint.angle_to(self.orientation)
+        return self.model.miss(self._joints, self._setpoint)
 
     def torque(self, on: bool) -> None:
         self.client.request("POST", "/api/torque", {"on": on})

@@ -314,9 +314,13 @@ def done_at(text: str) -> list[float]:
     return [float(v.rstrip("°")) for v in values]
 
 
-def test_the_cli_through_a_heads_serve(served: ServedHead) -> None:
-    out = json.loads(through(served, "goto", "--joints", "20,-30", "--json"))
+def test_the_cli_through_a_heads_serve(served: ServedHead, tmp_path: Path) -> None:
+    recorded = tmp_path / "move.csv"  # the serve writes it, a row a cycle of its loop
+    out = json.loads(through(served, "goto", "--joints", "20,-30", "--json", "--record",
+                             str(recorded)))
     assert out["joints_deg"] == pytest.approx({"pan": 20.0, "tilt": -30.0}, abs=0.3)
+    header = recorded.read_text().splitlines()[0].split(",")
+    assert "goal_tilt_deg" in header and not any("roll" in column for column in header)
     error = through(served, "goto", "--joints", "0,0,10", code=2)
     assert "pan-tilt head takes 2 joint angles" in error
     assert served.serve.joints() == pytest.approx([20.0, -30.0], abs=0.3)  # nothing moved

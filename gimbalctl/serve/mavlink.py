@@ -372,10 +372,12 @@ class MavlinkEndpoint:
              yaw: str | None = None) -> bool:
         """Head for ``target``: a move for a one-off command (``once``), else a setpoint
         to track (streamed setpoints lapse unless renewed); ``yaw``: its yaw's frame while
-        stabilising ("follow" the heading, "lock" to north; None: not stabilising)."""
-        self._flags = frames.YAW_IN_VEHICLE_FRAME | (flags & (frames.ROLL_LOCK |
-                                                              frames.PITCH_LOCK |
-                                                              frames.YAW_LOCK))
+        stabilising ("follow" the heading, "lock" to north; None: not stabilising).  The
+        lock flags it asked for are the status's, but a roll lock on a pan-tilt head."""
+        locks = frames.PITCH_LOCK | frames.YAW_LOCK
+        if not self.controller.model.two_axis:
+            locks |= frames.ROLL_LOCK
+        self._flags = frames.YAW_IN_VEHICLE_FRAME | (flags & locks)
         self._rate = None
         if yaw is not None:
             self._yaw = yaw

@@ -219,14 +219,17 @@ def test_a_rolled_mavlink_setpoint_points_and_the_status_has_the_roll_it_really_
     taken alike, and NEUTRAL homes both joints."""
     with mavlink_rig(config=head) as rig:
         target = Quaternion.from_euler("ZYX", (R(40), R(-30), R(20)))  # vehicle frame, FRD
-        rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, 0, list(target.as_wxyz()),
+        locks = frames.ROLL_LOCK | frames.PITCH_LOCK  # (the head can hold one of them)
+        rig.peer.mav.gimbal_device_set_attitude_send(1, GIMBAL, locks, list(target.as_wxyz()),
                                                      NAN, NAN, NAN)
         pan, tilt, _ = settle(rig)
         assert (pan, tilt) == pytest.approx((-40.0, 30.0), abs=0.3)
         record = rig.controller.status()
         assert math.degrees(record.roll_residual) == pytest.approx(20.0, abs=0.3)
         rig.peer.drain()
-        sent = frames.setpoint(list(rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS").q))
+        attitude = rig.peer.receive("GIMBAL_DEVICE_ATTITUDE_STATUS")
+        assert attitude.flags & frames.PITCH_LOCK and not attitude.flags & frames.ROLL_LOCK
+        sent = frames.setpoint(list(attitude.q))
         assert sent is not None
         yaw, pitch, roll = (math.degrees(a) for a in sent.as_euler("ZYX"))
         assert (yaw, pitch, roll) == pytest.approx((40.0, -30.0, 0.0), abs=0.3)

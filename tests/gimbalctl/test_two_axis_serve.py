@@ -384,7 +384,7 @@ def test_the_panel_shows_two_joints_the_pointing_and_the_roll_residual(
     error = page.find_element("id", "error")
     wait_for(error.is_displayed, "the error line")
     assert "a pan-tilt head cannot roll the camera" in error.text
-    assert near(serve.still(), [30, -40], 0.3)
+    assert near(serve.joints(), [30, -40], 0.3)  # (refused before anything moved)
     serve.move(joints=[0, -85])
     warning = page.find_element("id", "lock-warning")
     wait_for(warning.is_displayed, "the keyhole warning")

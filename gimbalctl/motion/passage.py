@@ -8,9 +8,11 @@ Next to the lock there are three ways to pass a target (``tracking.WAYS``):
   goes, the joints staying on their branch;
 - "through": the first joint held across the path for the whole passage, the middle
   joint crossing its singular angle, so the joints come out on the other branch;
-- "lead": the sweep's swing of the first joint begun ahead of the target, at full speed,
-  timed to be halfway round at the closest approach (``tracking.Lead``): near the lock a
-  first joint off the target costs little, so the swing is best made there, not after.
+- "lead", on a two-axis head: the sweep's swing of the first joint begun ahead of the
+  target, at full speed, timed to be halfway round at the closest approach
+  (``tracking.Lead``): near the keyhole a pan off the target costs the pointing little,
+  so the swing is best made there, not after.  (On three axes a first joint off its
+  exact solution costs the camera's roll as well: there it is not weighed.)
 
 Which is best depends on the passage, how fast and how near it goes, and where each
 leaves the joints against their limits: a sweep needs the first joint fast, and coming
@@ -30,7 +32,7 @@ import math
 from dataclasses import replace
 
 from gimbalctl.errors import UnreachableError
-from gimbalctl.mechanism.kinematics import GimbalModel, Joints
+from gimbalctl.mechanism.kinematics import GimbalModel, Joint, Joints
 from gimbalctl.motion.tracking import WAYS, Lead, Setpoint, Vector, Way, joint_goal
 from gimbalctl.orientation.quaternion import dot
 
@@ -51,6 +53,8 @@ _TRUSTED = math.radians(10.0)  # a prediction is trusted as long as its turning'
 # (over the last _WATCH_S or more) carries the target less than this off it
 _WATCH_S = 0.1  # the target's turning is noted this often
 _WINDOW_S = 0.5  # ... and kept this long
+_SWING_HORIZON = 1.5  # rollouts look ahead at least this many half-turn swings' times,
+_PAST_LOCK = math.radians(5.0)  # where the middle joint cannot turn this far past the lock
 
 
 class Passage:
@@ -154,25 +158,40 @@ class Passage:
         approach (or at once, where that is late); a lead already under way goes on from
         where it is (its start kept).  It is weighed only while the prediction is trusted
         as far as its end (``_untrusted``)."""
-        if any(_kind(trial.way) == "lead" for trial in self._trials):
-            return None
+        if not model.two_axis or any(_kind(trial.way) == "lead" for trial in self._trials):
+            return None  # (on three axes a first joint off its exact solution costs roll)
         sweep = next(trial for trial in self._trials if trial.way == "sweep")
         if sweep.steps < sweep.left:
             return None
-        first, joint = sweep.goal[0], model.joints[0]
+        first = sweep.goal[0]
         turn = abs(first - sweep.start[0])
         if turn < _SWING:
             return None
-        if turn > joint.max_speed ** 2 / joint.max_accel:
-            swing = turn / joint.max_speed + joint.max_speed / joint.max_accel
-        else:
-            swing = 2.0 * math.sqrt(turn / joint.max_accel)
+        swing = swing_time(model.joints[0], turn)
         # Its middle at the closest approach, or at once where that is late already.
         start = max(self._closest - 0.5 * swing, sweep.t)
         if isinstance(self.way, Lead) and self.way.start <= t:
             start = self.way.start
         return _Rollout(Lead(start, first, start + swing), sweep.setpoint, sweep.t,
                         sweep.times, sweep.start, sweep.speeds)
+
+
+def _passes(model: GimbalModel, middle: float) -> bool:
+    """Whether the middle joint can turn _PAST_LOCK beyond the lock nearest the middle
+    angle ``middle`` (as ``angles_of`` gives it), on either branch's side of it."""
+    joint, sequence = model.joints[1], model.sequence
+    lock = min(sequence.lock_middle, key=lambda angle: abs(math.remainder(middle - angle,
+                                                                         2.0 * math.pi)))
+    return any(joint.min_rad <= c - _PAST_LOCK and c + _PAST_LOCK <= joint.max_rad
+               for c in (lock - 2.0 * math.pi, lock, lock + 2.0 * math.pi))
+
+
+def swing_time(joint: Joint, turn: float) -> float:
+    """Seconds ``joint`` takes to turn ``turn`` rad from rest to rest at full speed and
+    acceleration."""
+    if turn > joint.max_speed ** 2 / joint.max_accel:
+        return turn / joint.max_speed + joint.max_speed / joint.max_accel
+    return 2.0 * math.sqrt(turn / joint.max_accel)
 
 
 def _kind(way: Way) -> str:
@@ -190,13 +209,24 @@ def _times(model: GimbalModel, setpoint: Setpoint, t: float
     spin = math.sqrt(dot(setpoint.rate, setpoint.rate))
     if spin == 0.0:
         return None
-    step = min(max(AHEAD / spin, HORIZON_S[0]), HORIZON_S[1]) / STEPS
     sequence = model.sequence
 
-    def distance(at: float) -> float:
+    def middle(at: float) -> float:
         q = setpoint.at(at)
-        return sequence.lock_distance(sequence.angles_of(q.w, q.x, q.y, q.z)[1])
+        return sequence.angles_of(q.w, q.x, q.y, q.z)[1]
+
+    def distance(at: float) -> float:
+        return sequence.lock_distance(middle(at))
+
+    step = min(max(AHEAD / spin, HORIZON_S[0]), HORIZON_S[1]) / STEPS
     nearest, k = min((distance(t + k * step), k) for k in range(STEPS + 1))
+    swing = _SWING_HORIZON * swing_time(model.joints[0], math.pi)
+    if (model.two_axis and nearest < NEAR_LOCK and STEPS * step < swing
+            and not _passes(model, middle(t + k * step))):
+        # A head's lock its middle joint cannot pass: the first joint must swing round
+        # it, so the rollouts look as far as that swing and half again, to lead it.
+        step = min(swing, HORIZON_S[1]) / STEPS
+        nearest, k = min((distance(t + k * step), k) for k in range(STEPS + 1))
     if nearest >= NEAR_LOCK:
         return None
     lo, hi = t + max(k - 1, 0) * step, t + min(k + 1, STEPS) * step

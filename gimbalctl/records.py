@@ -15,6 +15,7 @@ from gimbalctl.plain import degrees_by_name, rounded
 if TYPE_CHECKING:
     from gimbalctl.control.timing import LoopStats
     from gimbalctl.gimbal import GimbalStatus
+    from gimbalctl.mechanism.kinematics import GimbalModel, Joints
     from gimbalctl.motion.trajectory import Plan
 
 
@@ -31,6 +32,18 @@ def plan_record(names: tuple[str, ...], plan: Plan) -> dict[str, Any]:
     if len(names) == 2:  # a head: the roll its goal lacks (the free joint's angle)
         record["roll_residual_deg"] = residual_deg(plan.final[2])
     return record
+
+
+def where_record(model: GimbalModel, joints: Joints) -> dict[str, Any]:
+    """Where a move left the camera, as ``goto --json`` and the serve's answers say it:
+    the orientation it has (a head's without the roll it cannot give), the driven joints,
+    and on a head the roll residual."""
+    where: dict[str, Any] = {
+        "quaternion": [rounded(v, 9) for v in model.camera(joints).as_wxyz()],
+        "joints_deg": degrees_by_name(model.names, joints)}
+    if model.two_axis:
+        where["roll_residual_deg"] = residual_deg(joints[2])
+    return where
 
 
 def residual_deg(free_roll: float) -> float:

@@ -26,11 +26,11 @@ from typing import IO, TYPE_CHECKING
 
 import click
 
-from gimbalctl.cli.moves import where_it_is
 from gimbalctl.cli.params import DURATION
 from gimbalctl.cli.session import Session, fail, pass_session
 from gimbalctl.errors import StreamStoppedError
 from gimbalctl.orientation.frames import RATE_FRAMES
+from gimbalctl.records import where_record
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import GimbalLike
@@ -143,7 +143,7 @@ def _status_line(gimbal: GimbalLike) -> None:
     click.echo(json.dumps({
         "t": round(time.monotonic(), 4),
         "following": gimbal.following,
-        **where_it_is(gimbal),
+        **where_record(gimbal.model, gimbal.joints),
         "error_deg": None if error is None else round(math.degrees(error), 4),
     }))
     sys.stdout.flush()

@@ -24,8 +24,8 @@ from gimbalctl.cli.params import (
 from gimbalctl.cli.session import Session, emit_json, fail, pass_session, progress_bar
 from gimbalctl.config.rig import PATHS
 from gimbalctl.orientation.frames import JOG_FRAMES
-from gimbalctl.plain import degrees_by_name, rounded
-from gimbalctl.records import plan_record, residual_deg
+from gimbalctl.plain import degrees_by_name
+from gimbalctl.records import plan_record, where_record
 
 if TYPE_CHECKING:
     from gimbalctl.gimbal import GimbalLike
@@ -76,7 +76,8 @@ def run_move(session: Session, as_json: bool, wait: bool,
         finally:
             done()
         if as_json:
-            emit_json({"planned": info, "waited": True, **where_it_is(gimbal)})
+            emit_json({"planned": info, "waited": True,
+                       **where_record(gimbal.model, gimbal.joints)})
         else:
             click.echo("done: " + "  ".join(
                 f"{n} {v:.2f}°"
@@ -90,18 +91,6 @@ def residual_note(info: dict[str, Any]) -> str | None:
     if abs(residual) < 0.05:  # 0.0 as shown
         return None
     return f"roll residual {residual:.1f}°: a pan-tilt head cannot roll the camera"
-
-
-def where_it_is(gimbal: GimbalLike) -> dict[str, Any]:
-    """Where a move left the camera, as data: its orientation (a head's as it really is,
-    without the roll it cannot give), the driven joints, and on a head the roll residual."""
-    model, joints = gimbal.model, gimbal.joints
-    where: dict[str, Any] = {
-        "quaternion": [rounded(v, 9) for v in model.camera(joints).as_wxyz()],
-        "joints_deg": degrees_by_name(model.names, joints)}
-    if model.two_axis:
-        where["roll_residual_deg"] = residual_deg(joints[2])
-    return where
 
 
 @click.command()
@@ -375,7 +364,8 @@ def run(session: Session, file: str, loops: int | None, record: str | None,
             done()
         info = planned(gimbal, plan)
         if as_json:
-            emit_json({"planned": info, "waited": True, **where_it_is(gimbal)})
+            emit_json({"planned": info, "waited": True,
+                       **where_record(gimbal.model, gimbal.joints)})
         else:
             click.echo(f"played {len(script.keyframes)} keyframes: {plan.duration:.2f} s a pass")
 

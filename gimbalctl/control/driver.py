@@ -22,12 +22,10 @@ from gimbalctl.control.servos import Mode, ServoSide
 from gimbalctl.errors import UnreachableError
 from gimbalctl.mechanism.kinematics import GimbalModel
 from gimbalctl.motion import keyframes as runs
-from gimbalctl.motion.planning import plan_to
+from gimbalctl.motion.planning import aimed_from, plan_to
 from gimbalctl.motion.tracking import Setpoint
 from gimbalctl.motion.trajectory import JointState, Plan
-from gimbalctl.orientation.quaternion import Quaternion
 from gimbalctl.orientation.targets import Euler, JointAngles, LookAt, Rate, Setpointable, Target
-from gimbalctl.orientation.targets import aim as aimed
 
 Progress = Callable[[float], None]
 
@@ -64,9 +62,7 @@ class Driver:
         """A move to ``target`` from the joints' state now (see ``Gimbal.plan``)."""
         now = self.clock.monotonic()
         start = self._framed(self.servos.start_state(), now)
-        goal = aimed(target, self.model.forward(start.position))
-        if isinstance(target, LookAt) and isinstance(goal, Quaternion):
-            goal = self.model.pointed(goal, start.position)
+        goal = aimed_from(self.model, target, start.position)
         plan = plan_to(self.model, start, goal, mode=path or self.config.path,
                        hold_tolerance=self._hold, speed=speed, duration=duration)
         self._planned = (plan, now)
@@ -154,6 +150,8 @@ class Driver:
             q = target
         setpoint = Setpoint.make(q, angular_velocity, frame, now, self._lapse(timeout)).after(
             self.control.setpoint)
+        if self.model.two_axis:
+            setpoint = setpoint.pointing()
         self._start_streaming()
         self.control.follow(setpoint)
         return True

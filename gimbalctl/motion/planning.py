@@ -52,7 +52,7 @@ from gimbalctl.motion.trajectory import (
     joint_move,
 )
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import Absolute, Euler, JointAngles
+from gimbalctl.orientation.targets import Absolute, Euler, JointAngles, LookAt, Target, aim
 
 _STEP = math.radians(1.0)  # a path sample every degree of camera turn, refined below
 _MAX_JOINT_STEP = math.radians(1.0)  # refine until no joint steps further between samples
@@ -481,6 +481,16 @@ def _joined(model: GimbalModel, start: JointState, path: PathMove) -> JoinedMove
         if move.duration < best.duration:
             best = move
     return best
+
+
+def aimed_from(model: GimbalModel, target: Target, joints: Joints) -> Absolute:
+    """``target`` as an orientation or joint angles from the joints at ``joints`` (a
+    point to look at, a jog); on a head a look-at points the optical axis with no roll
+    residual (``GimbalModel.pointed``)."""
+    goal = aim(target, model.forward(joints))
+    if isinstance(target, LookAt) and isinstance(goal, Quaternion):
+        return model.pointed(goal, joints)
+    return goal
 
 
 def plan_to(model: GimbalModel, start: JointState, target: Absolute, *, mode: str,

@@ -161,6 +161,17 @@ class Setpoint:
             return self.orientation
         return turned_at(self.orientation, self.rate, self.frame, t - self.since)
 
+    def pointing(self) -> Setpoint:
+        """The same setpoint turning only as its optical axis (camera x) does: its turning
+        about that axis taken out, for a head that cannot give the roll.  (A look-at's
+        orientation, or a yaw and pitch, spins about the optical axis next to the keyhole
+        as its pan swings round: read as turning, that spin is no motion to predict.)"""
+        axis = (1.0, 0.0, 0.0) if self.frame == "camera" else self.orientation.rotate(
+            (1.0, 0.0, 0.0))
+        along = dot(self.rate, axis)
+        x, y, z = (r - along * a for r, a in zip(self.rate, axis, strict=True))
+        return replace(self, rate=(x, y, z))
+
     def as_of(self, t: float) -> Setpoint:
         """This setpoint as it stands at ``t``: past the end of its prediction (a stream
         that stopped, or a burst read as one), still at the orientation given, the last

@@ -41,7 +41,6 @@ from aiohttp import WSMsgType, web
 
 from gimbalctl.errors import BusError, GimbalError, MoveTimeoutError, StreamStoppedError
 from gimbalctl.gimbal import Gimbal, GimbalStatus
-from gimbalctl.mechanism.kinematics import GimbalModel, Joints
 from gimbalctl.motion.inputs import (
     BASE_KEYS,
     MAX_TEXT_BYTES,
@@ -71,12 +70,11 @@ from gimbalctl.motion.keyframes import (
     legs,
     plan_keyframes,
 )
-from gimbalctl.motion.planning import PathMove
+from gimbalctl.motion.planning import PathMove, aimed_from
 from gimbalctl.motion.trajectory import JointState, Plan
-from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import HOME, Absolute, LookAt, Rate, Target, Turn, aim
+from gimbalctl.orientation.targets import HOME, Absolute, Rate, Target, Turn
 from gimbalctl.plain import degrees_by_name
-from gimbalctl.records import plan_record, residual_deg, status_record
+from gimbalctl.records import plan_record, status_record, where_record
 from gimbalctl.serve.controller import CancelledByStopError, LoopControl, Pose, ServeBusyError
 from gimbalctl.serve.planner import Planner
 
@@ -453,28 +451,12 @@ class Api:
             return {"type": "error", "error": str(exc)}
 
 
-def where_record(model: GimbalModel, joints: Joints) -> dict[str, Any]:
-    """Where a move left the camera, as ``goto --json`` says it: the orientation it has
-    (a head's without the roll it cannot give), the driven joints, and on a head the
-    roll residual."""
-    where: dict[str, Any] = {
-        "quaternion": [round(v, 9) for v in model.camera(joints).as_wxyz()],
-        "joints_deg": degrees_by_name(model.names, joints)}
-    if model.two_axis:
-        where["roll_residual_deg"] = residual_deg(joints[2])
-    return where
-
-
 def _start_of(target: Target, gimbal: Gimbal) -> tuple[Absolute, JointState]:
     """Where a move to ``target`` would start from, and the target from there (a dry run's
     inputs, for the planner's process): as the move's, a point to look at pointed to by
     a head with no roll residual."""
     start = gimbal.start_state()
-    model = gimbal.model
-    goal = aim(target, model.forward(start.position))
-    if isinstance(target, LookAt) and isinstance(goal, Quaternion):
-        goal = model.pointed(goal, start.position)
-    return goal, start
+    return aimed_from(gimbal.model, target, start.position), start
 
 
 def _the_pass(planned: Plan, keyframes: Sequence[Keyframe], hold: float,

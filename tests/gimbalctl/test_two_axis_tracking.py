@@ -284,10 +284,10 @@ def test_a_target_dithering_next_to_the_keyhole_is_held_without_swinging_the_pan
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "look-at setpoints on a head are pointed on the exact solution's branch "
-    "(GimbalModel.pointed): next to the keyhole their orientation spins about the "
-    "vertical as the exact pan swings, and the tracker follows part of it: the pan 11° "
-    "round, the camera 3.8° off where the pan held across the path keeps the miss (1.1°)"))
+    "tracker (the lead): as for an orientation stream over the top, the walk's predicted "
+    "path goes on past the tilt's reach, so the pan is led round (58° of it by the end) "
+    "where this walk stops 17° past the zenith; the look-at's spin about the optical axis "
+    "next to the keyhole is no longer read as turning (Setpoint.pointing)"))
 def test_a_look_at_stream_over_the_top_keeps_the_pan() -> None:
     """Look-at points passing 1 m over a 1 m-high head, 2 m ahead to 0.3 m behind (a
     target walking overhead): the optical axis is pointed with no roll residual, and

@@ -239,10 +239,12 @@ def jog(session: Session, words: tuple[str, ...], vector: tuple[float, ...] | No
             raise click.UsageError(f"unknown axis {words[0]!r}: name one of "
                                    f"{', '.join(given)} (or {', '.join(others)})")
         axis, amount = names[words[0]], words[1]
-        if axis == "roll" and len(given) == 2:
-            raise click.UsageError(f"a pan-tilt head cannot roll the camera: jog "
-                                   f"{given[0]} or {given[1]} (a turn --axis X,Y,Z reports "
-                                   "the roll it cannot give)")
+        from gimbalctl.motion.inputs import InputError, refuse_roll
+
+        try:
+            refuse_roll(axis, tuple(given))
+        except InputError as exc:
+            raise click.UsageError(exc.reason) from None
     degrees = value(ANGLE, amount, "DEGREES")
     rad_speed = None if speed is None else math.radians(speed)
     chosen = frame or ("camera" if vector is not None else "operator")

@@ -256,8 +256,18 @@ def parse_move(body: Mapping[str, Any]) -> MoveOptions:
                        flag(body, "dry_run"))
 
 
-def parse_jog(body: Mapping[str, Any]) -> tuple[float, str | tuple[float, ...], str]:
-    """(angle in rad, axis name or vector, frame) of a jog."""
+def refuse_roll(axis: str | tuple[float, ...], names: tuple[str, ...]) -> None:
+    """InputError for a named roll jog on a pan-tilt head (``names``: the rig's joints)."""
+    if axis == "roll" and len(names) == 2:
+        raise InputError("axis", f"a pan-tilt head cannot roll the camera: jog {names[0]} "
+                                 f"or {names[1]} (a turn about an axis X,Y,Z reports the "
+                                 "roll it cannot give)")
+
+
+def parse_jog(body: Mapping[str, Any], names: tuple[str, ...] = ()
+              ) -> tuple[float, str | tuple[float, ...], str]:
+    """(angle in rad, axis name or vector, frame) of a jog; ``names``: the rig's joints
+    (a roll refused on a pan-tilt head)."""
     degrees = number(body, "degrees")
     if degrees is None:  # absent, or null
         raise InputError("degrees", "missing (how far to turn)")
@@ -269,6 +279,7 @@ def parse_jog(body: Mapping[str, Any]) -> tuple[float, str | tuple[float, ...], 
             raise InputError("axis", "the axis must not be the zero vector")
     elif raw in AXES:
         axis = raw
+        refuse_roll(axis, names)
     else:
         raise InputError("axis", f"{raw!r} is not pan, tilt, roll or [x, y, z]")
     # As on the command line: the operator's frame for a named turn, the camera's for a vector.

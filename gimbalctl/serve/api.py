@@ -224,11 +224,7 @@ class Api:
 
     async def jog(self, request: web.Request) -> web.Response:
         body = await _body(request, ("axis", "degrees", "frame", "speed", "wait", "dry_run"))
-        angle, axis, frame = parse_jog(body)
-        if axis == "roll" and self.controller.model.two_axis:
-            raise InputError("axis", f"a pan-tilt head cannot roll the camera: jog "
-                                     f"{' or '.join(self.names)} (a turn about [x, y, z] "
-                                     "reports the roll it cannot give)")
+        angle, axis, frame = parse_jog(body, self.names)
         options = parse_move(body)
         return await self._run_move(Turn(angle, axis, frame), options,
                                     speed=options.speed)

@@ -280,6 +280,17 @@ class Terminal:
     def type(self, keys: bytes) -> None:
         os.write(self.fd, keys)
 
+    def answer(self, answers: dict[bytes, bytes]) -> None:
+        """Type each answer once its prompt is on the screen, in order; then the program
+        must end with exit code 0."""
+        try:
+            for prompt, keys in answers.items():
+                self.read_until(prompt)
+                self.type(keys)
+        finally:
+            code = self.exit_code()
+        assert code == 0, self.output.decode(errors="replace")
+
     def exit_code(self, timeout: float = 30.0) -> int:
         """Wait for the program to end (killing it after ``timeout``); its exit code."""
         end = time.monotonic() + timeout
@@ -333,13 +344,7 @@ def test_interactive_calibrate_through_a_pty(tmp_path: Path) -> None:
         b"roll: jog to its lower limit": left + enter,
         b"roll: jog to its upper limit": right * 2 + enter,
     }
-    try:
-        for prompt, keys in answers.items():
-            term.read_until(prompt)
-            term.type(keys)
-    finally:
-        code = term.exit_code()
-    assert code == 0, term.output.decode(errors="replace")
+    term.answer(answers)
     info = as_json("config", "check", str(out))
     pan, tilt, roll = info["axes"]
     # Marks are where the servos settled: within the move tolerance (0.5°) of the keys.

@@ -315,13 +315,7 @@ def test_interactive_calibrate_marks_the_two_axes(tmp_path: Path) -> None:
         b"tilt: jog to its lower limit": left + enter,
         b"tilt: jog to its upper limit": right * 2 + enter,
     }
-    try:
-        for prompt, keys in answers.items():
-            term.read_until(prompt)
-            term.type(keys)
-    finally:
-        code = term.exit_code()
-    assert code == 0, term.output.decode(errors="replace")
+    term.answer(answers)
     assert b"roll" not in term.output
     pan, tilt = (json.loads(ok("config", "check", str(out), "--json")))["axes"]
     assert pan["zero_ticks"] == pytest.approx(2048 + 10 / TICK_DEG, abs=0.5 / TICK_DEG)

@@ -1,12 +1,13 @@
-"""Requests to a running serve's API over its Unix socket (standard library http.client).
+"""Requests to a running serve's API over its Unix socket.
 
 What every CLI path through a serve shares: ``RemoteGimbal`` for the commands, and the
-lean ``status`` (``cli.lean``), which imports this and nothing heavier.
+lean ``status`` (``cli.lean``), which imports this and nothing heavier.  One request per
+connection, HTTP/1.1 with ``Connection: close``, written out here: the standard library's
+http.client brings in its e-mail header parser and ssl, 27 ms of a 50 ms status.
 """
 
 from __future__ import annotations
 
-import http.client
 import json
 import socket
 
@@ -26,17 +27,33 @@ class ServeFaultError(BusError):
     """The serve reported a fault (its 409), or went away mid-request."""
 
 
-class _UnixConnection(http.client.HTTPConnection):
-    """HTTP over a Unix socket."""
+class _ProtocolError(Exception):
+    """An answer that is not HTTP as the serve speaks it."""
 
-    def __init__(self, path: str, timeout: float | None) -> None:
-        super().__init__("localhost", timeout=timeout)
-        self._path = path
 
-    def connect(self) -> None:
-        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        self.sock.settimeout(self.timeout)
-        self.sock.connect(self._path)
+def _exchange(path: str, method: str, route: str, body: bytes | None,
+              timeout: float | None) -> tuple[int, bytes]:
+    """(status, body) of one request over the Unix socket at ``path``."""
+    head = (f"{method} {route} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n"
+            f"Content-Type: application/json\r\nContent-Length: {len(body or b'')}\r\n\r\n")
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+        sock.settimeout(timeout)
+        sock.connect(path)
+        sock.sendall(head.encode("ascii") + (body or b""))
+        chunks = []
+        while chunk := sock.recv(65536):
+            chunks.append(chunk)
+    answer = b"".join(chunks)
+    top, _, content = answer.partition(b"\r\n\r\n")
+    lines = top.decode("latin-1").split("\r\n")
+    words = lines[0].split(" ", 2)
+    if len(words) < 2 or not words[0].startswith("HTTP/") or not words[1].isdigit():
+        raise _ProtocolError(f"not an HTTP answer: {lines[0][:60]!r}")
+    headers = {k.strip().lower(): v.strip() for k, _, v in
+               (line.partition(":") for line in lines[1:])}
+    if "content-length" in headers:  # (the serve's JSON answers all say their length)
+        content = content[:int(headers["content-length"])]
+    return int(words[1]), content
 
 
 class ServeClient:
@@ -48,24 +65,21 @@ class ServeClient:
     def request(self, method: str, route: str, body: dict[str, Any] | None = None,
                 timeout: float | None = 30.0) -> Any:
         """The answer's JSON; a 400 raises RefusedError, a 409 ServeFaultError."""
-        conn = _UnixConnection(self.serve.path, timeout)
         try:
-            conn.request(method, route, body=None if body is None else json.dumps(body),
-                         headers={"Content-Type": "application/json"})
-            response = conn.getresponse()
-            data = json.loads(response.read() or b"null")
-        except (OSError, http.client.HTTPException, json.JSONDecodeError) as exc:
+            status, content = _exchange(self.serve.path, method, route,
+                                        None if body is None else json.dumps(body).encode(),
+                                        timeout)
+            data = json.loads(content or b"null")
+        except (OSError, ValueError, _ProtocolError) as exc:  # (JSONDecodeError: ValueError)
             raise ServeFaultError(f"lost the serve (pid {self.serve.pid}) on "
                                   f"{self.serve.path}: {exc}") from None
-        finally:
-            conn.close()
-        if response.status == 400:
+        if status == 400:
             raise RefusedError(data["error"])
-        if response.status == 409:
+        if status == 409:
             if data.get("stream_stopped"):
                 raise StreamStoppedError(data["error"])
             raise ServeFaultError(data["error"])
-        if response.status != 200:
+        if status != 200:
             raise GimbalError(f"the serve (pid {self.serve.pid}) answered {route} with "
-                              f"HTTP {response.status}")
+                              f"HTTP {status}")
         return data

@@ -90,8 +90,13 @@ class Passage:
                 self.way = "usual"
                 return self.way
             times, self._closest = found
-            self._trials = [_Rollout(way, ahead, t, times, near, speeds)
-                            for way in WAYS if way != "lead"]
+            q = ahead.at(self._closest)
+            blocked = model.two_axis and not _passes(
+                model, model.sequence.angles_of(q.w, q.x, q.y, q.z)[1])
+            # (A head that cannot pass the lock has no way through: its rollout would
+            # be the usual one's, a quarter of the time to a choice.)
+            self._trials = [_Rollout(way, ahead, t, times, near, speeds) for way in WAYS
+                            if way != "lead" and not (blocked and way == "through")]
             return self.way  # (the times took this cycle's share: the rollouts begin next)
         budget = max(1, round(STEPS_PER_SECOND * period))
         for trial in self._trials:

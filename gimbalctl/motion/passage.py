@@ -1,6 +1,6 @@
 """How a streamed target passes the lock: the way that keeps it nearest, found by rollout.
 
-Next to the lock there are three ways to pass a target (``tracking.WAYS``):
+Next to the lock there are four ways to pass a target (``tracking.WAYS``):
 
 - "usual": the tracker's own rule, the first joint held across the target's path while
   that misses it by no more than the passing allowance, the exact solution elsewhere;
@@ -24,6 +24,13 @@ not dither between them), looked at again every RECHOOSE_S while the target is n
 lock.  The rollouts are worked a few steps a control cycle (STEPS_PER_SECOND of the
 loop's time), so no cycle takes much longer than another: a choice is made a few cycles
 after it was begun, in as much time at any loop rate.
+
+A lead commits the first joint to a long swing on the strength of the prediction, so it
+is taken only while the prediction is trusted as far as the swing's end (the target's
+turning has changed little over the last half second: a pass overhead, not a wobble
+across the lock).  A head whose middle joint cannot pass the lock it nears has no way
+through (its rollout is skipped), and looks ahead as far as the first joint's half-turn
+swing and half again, so a fast target's swing is seen in time to lead it.
 """
 
 from __future__ import annotations
@@ -53,8 +60,8 @@ _TRUSTED = math.radians(10.0)  # a prediction is trusted as long as its turning'
 # (over the last _WATCH_S or more) carries the target less than this off it
 _WATCH_S = 0.1  # the target's turning is noted this often
 _WINDOW_S = 0.5  # ... and kept this long
-_SWING_HORIZON = 1.5  # rollouts look ahead at least this many half-turn swings' times,
-_PAST_LOCK = math.radians(5.0)  # where the middle joint cannot turn this far past the lock
+_SWING_HORIZON = 1.5  # half-turn swings' times a head's rollouts look ahead at least...
+_PAST_LOCK = math.radians(5.0)  # ... where its middle joint cannot turn this far past the lock
 
 
 class Passage:

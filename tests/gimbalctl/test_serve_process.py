@@ -95,21 +95,30 @@ def test_a_stream_reaches_the_loop_one_setpoint_at_a_time_and_ends_at_the_newest
 
 def test_a_stop_overtakes_the_setpoints_waiting_and_nothing_moves_after_it(
         loop: LoopProcess) -> None:
-    futures: list[Future[int]] = [loop.follow(JointAngles((0.001 * k, 0.0, 0.0)))
-                                  for k in range(500)]
-    loop.stop().result(10)
-    outcomes = []
-    for future in futures:
-        try:
-            outcomes.append(future.result(10))
-        except CancelledByStopError:
-            outcomes.append(None)
-    assert None in outcomes  # some never reached the loop
+    """500 setpoints sent as fast as a thread can, then a stop: the one waiting (if the
+    loop has not taken the newest already: a race, so up to five tries) is cancelled, and
+    the joints hold short of the last."""
+    for _ in range(5):
+        start = loop.pose.joints[0]
+        futures: list[Future[int]] = [loop.follow(JointAngles((start + 0.001 * k, 0.0, 0.0)))
+                                      for k in range(500)]
+        loop.stop().result(10)
+        outcomes = []
+        for future in futures:
+            try:
+                outcomes.append(future.result(10))
+            except CancelledByStopError:
+                outcomes.append(None)
+        assert set(outcomes) <= {0, None}
+        if None in outcomes:  # some never reached the loop
+            break
+    else:
+        pytest.fail("in five tries no setpoint was left waiting for the stop to overtake")
     time.sleep(0.1)  # the pose the loop publishes next
     held = loop.pose.joints
     time.sleep(0.5)
     assert loop.pose.joints == pytest.approx(held, abs=0.002)  # within an encoder tick
-    assert held[0] < 0.001 * 499 - 0.05  # well short of the last setpoint
+    assert held[0] < start + 0.001 * 499 - 0.05  # well short of the last setpoint
 
 
 @settings(max_examples=30, deadline=None)

@@ -38,6 +38,7 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 
 from gimbalctl.config.rig import PATHS
 from gimbalctl.errors import MotionError, UnreachableError
@@ -51,9 +52,10 @@ from gimbalctl.motion.trajectory import (
     check_within_a_day,
     joint_move,
 )
-from gimbalctl.orientation.quaternion import Quaternion
+from gimbalctl.orientation.quaternion import Quaternion, cross, dot
 from gimbalctl.orientation.targets import Absolute, Euler, JointAngles, LookAt, Target, aim
 
+_OPTICAL = (1.0, 0.0, 0.0)  # the camera looks along its x axis
 _STEP = math.radians(1.0)  # a path sample every degree of camera turn, refined below
 _MAX_JOINT_STEP = math.radians(1.0)  # refine until no joint steps further between samples
 _MIN_SPLIT = 1e-7  # fraction of the path below which a segment is not split again
@@ -545,12 +547,13 @@ def orientation_path(model: GimbalModel, start: Joints, target: Quaternion,
     """
     q0 = model.forward(start)
     nominal = 1.0 / max(2, math.ceil(q0.angle_to(target) / _STEP))
+    along = _pointing_path(q0, target) if model.two_axis else partial(q0.slerp, target)
 
     def solve(f: float, near: Joints) -> Joints:
         # The hold allowance tapers to zero over the last quarter, so the path
         # meets the exact final solution without a step.
         try:
-            return model.solve(q0.slerp(target, f), near,
+            return model.solve(along(f), near,
                                tolerance=hold_tolerance * min(1.0, 4.0 * (1.0 - f)))
         except UnreachableError as exc:
             raise UnreachableError(
@@ -576,7 +579,29 @@ def orientation_path(model: GimbalModel, start: Joints, target: Quaternion,
         fractions.append(f)
         joints.append(j)
         h = min(nominal, 2.0 * h)
-    return joints, [q0.slerp(target, f) for f in fractions]
+    return joints, [along(f) for f in fractions]
+
+
+def _pointing_path(q0: Quaternion, target: Quaternion) -> Callable[[float], Quaternion]:
+    """A head's orientation path from ``q0`` to ``target``: the optical axis along its
+    great circle, the roll about it (which the head cannot give: its free joint) turned
+    evenly beside.  The geodesic of the whole orientation would move the optical axis off
+    that circle wherever the roll differs: to a target upright behind, round the side
+    instead of over the top.  Where the two axes are opposite (no one circle), the
+    geodesic."""
+    u, v = q0.rotate(_OPTICAL), target.rotate(_OPTICAL)
+    normal = cross(u, v)
+    sine, cosine = math.sqrt(dot(normal, normal)), dot(u, v)
+    if sine < 1e-9 and cosine < 0.0:
+        return partial(q0.slerp, target)
+    angle = math.atan2(sine, cosine)
+    turn = Quaternion.identity() if sine < 1e-12 else Quaternion.from_axis_angle(normal, angle)
+    twist = (turn * q0).conjugate() * target  # about the optical axis (in the camera frame)
+    roll = math.remainder(2.0 * math.atan2(twist.x, twist.w), 2.0 * math.pi)  # short way
+    if sine < 1e-12:
+        return lambda f: q0 * Quaternion.from_axis_angle(_OPTICAL, f * roll)
+    return lambda f: (Quaternion.from_axis_angle(normal, f * angle) * q0
+                      * Quaternion.from_axis_angle(_OPTICAL, f * roll))
 
 
 def time_path(model: GimbalModel, mode: str, joints: Sequence[Joints],

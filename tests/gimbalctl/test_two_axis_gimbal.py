@@ -165,3 +165,20 @@ def test_a_streamed_target_is_missed_by_its_pointing_not_its_roll(head: Gimbal) 
     assert head.model.miss(head.joints, target) == pytest.approx(error, abs=R(0.05))
     assert head.model.miss((0.0, 0.0), target) == pytest.approx(
         R(apart(X, optical(target))), abs=1e-12)
+
+
+def test_an_orientation_path_moves_the_optical_axis_along_its_great_circle() -> None:
+    """To a target upright 75° up behind (the head ends over the top, its roll residual a
+    half turn), the orientation path keeps the optical axis in the vertical plane it
+    starts in, with the pan held: the geodesic of the whole orientation, roll and all,
+    swung the pan half a turn instead."""
+    gimbal, _ = open_sim(config=load_config(CONFIGS / "pan-tilt-xl430.toml"))
+    with gimbal:
+        gimbal.goto(JointAngles((0.0, -60.0), degrees=True))
+        plan = gimbal.plan(Euler((180.0, -75.0, 0.0), degrees=True), path="orientation")
+        assert math.degrees(abs(math.remainder(plan.final[2], 2 * math.pi))) == \
+            pytest.approx(180.0, abs=1e-6)
+        for k in range(101):
+            joints = plan.sample(plan.duration * k / 100)
+            assert abs(math.degrees(joints[0])) < 0.01
+            assert abs(gimbal.model.pointing(joints)[1]) < 1e-6  # in the x-z plane

@@ -70,9 +70,10 @@ BEHIND = {  # 75° up, behind: the target given three ways
     ("euler", "auto"), ("look-at", "auto"), ("look-at", "orientation"),
     ("camera", "orientation"),
     pytest.param("euler", "orientation", marks=pytest.mark.xfail(strict=True, reason=(
-        "planner: a head's orientation path is the geodesic of the whole orientation, the "
-        "roll it cannot give included: to a target upright behind it turns the pan half a "
-        "turn (1.27 s) instead of tilting over the top (0.5 s)"))),
+        "planner: a head's orientation path follows the optical axis's great circle, so "
+        "to a target upright behind it tilts over the top with the pan held (it turned "
+        "the pan half a turn, 1.27 s), but it takes 0.71 s, not the tilt's 0.5 s: the "
+        "half turn of roll it cannot give, carried by the free joint, is timed with it"))),
 ])
 def test_a_planned_move_over_the_top_holds_the_pan_and_takes_the_tilts_time(
         target: str, path: str) -> None:

@@ -139,15 +139,15 @@ class Driver:
         now = self.clock.monotonic()
         if isinstance(target, Rate):
             return self._rate(target, now)
-        if isinstance(target, LookAt):
-            position = self.control.current(now).position
-            q = self.model.pointed(target.quaternion(self.model.forward(position)), position)
-        elif isinstance(target, Euler):
-            q = target.quaternion(self.model.sequence.text)
-        elif isinstance(target, JointAngles):
-            q = self.model.forward(self.model.goal_of(target.radians))
+        # (A point to look at from where the joints are now, as a move's: ``aimed_from``.)
+        goal = (aimed_from(self.model, target, self.control.current(now).position)
+                if isinstance(target, LookAt) else target)
+        if isinstance(goal, Euler):
+            q = goal.quaternion(self.model.sequence.text)
+        elif isinstance(goal, JointAngles):
+            q = self.model.forward(self.model.goal_of(goal.radians))
         else:
-            q = target
+            q = goal
         setpoint = Setpoint.make(q, angular_velocity, frame, now, self._lapse(timeout)).after(
             self.control.setpoint)
         if self.model.two_axis:

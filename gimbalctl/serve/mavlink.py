@@ -41,7 +41,7 @@ from gimbalctl.mechanism.kinematics import GimbalModel
 from gimbalctl.motion.tracking import Vector, turning
 from gimbalctl.motion.trajectory import Plan
 from gimbalctl.orientation.quaternion import Quaternion
-from gimbalctl.orientation.targets import HOME, JointAngles, Rate, Target, look_at_orientation
+from gimbalctl.orientation.targets import HOME, JointAngles, LookAt, Rate, Target
 from gimbalctl.serve import frames
 from gimbalctl.serve.controller import LoopControl
 
@@ -367,7 +367,7 @@ class MavlinkEndpoint:
         future.add_done_callback(outcome)
         return True
 
-    def _aim(self, target: Quaternion | JointAngles, flags: int, *, once: bool,
+    def _aim(self, target: Quaternion | JointAngles | LookAt, flags: int, *, once: bool,
              angular_velocity: tuple[float, float, float] | None = None,
              yaw: str | None = None) -> bool:
         """Head for ``target``: a move for a one-off command (``once``), else a setpoint
@@ -592,8 +592,8 @@ class MavlinkEndpoint:
         direction = frames.roi_direction(home, (p[4], p[5], p[6]), self.heading)
         if not any(direction):
             return int(ML.MAV_RESULT_DENIED)
-        current = self.controller.model.camera(self.controller.pose.joints)
-        moved = self._aim(look_at_orientation(direction, current), 0, once=True)
+        # A move to the point, resolved as any look-at is (on a head: pointed, no residual).
+        moved = self._aim(LookAt(direction), 0, once=True)
         return int(ML.MAV_RESULT_ACCEPTED if moved else ML.MAV_RESULT_FAILED)
 
     def _roi_none(self, p: tuple[float, ...], source: tuple[int, int]) -> int:
